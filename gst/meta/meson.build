@@ -1,0 +1,38 @@
+sf_meta_sources = files(
+  'sf-detection-meta.cpp',
+  'sf-truth-meta.cpp',
+  'sf-meta-json.cpp',
+)
+sf_meta_lib = library('gststiffflop-' + api_version, sf_meta_sources,
+  include_directories : [sf_public_inc, config_inc],
+  dependencies : [gst_dep, gst_video_dep, json_glib_dep, m_dep],
+  version : '0.1.0',
+  soversion : '0',
+  install : true)
+sf_meta_dep = declare_dependency(link_with : sf_meta_lib,
+  include_directories : sf_public_inc,
+  dependencies : [gst_dep, gst_video_dep])
+
+pkg = import('pkgconfig')
+pkg.generate(sf_meta_lib,
+  name : 'gststiffflop-' + api_version,
+  description : 'gst-stiffflop detection and ground-truth metadata for GStreamer',
+  subdirs : ['gstreamer-' + api_version],
+  requires : ['gstreamer-1.0', 'gstreamer-video-1.0'],
+  filebase : 'gststiffflop-' + api_version)
+
+sf_gir = []
+gir_dep = dependency('gobject-introspection-1.0', required : get_option('introspection'))
+if gir_dep.found()
+  gnome = import('gnome')
+  sf_gir = gnome.generate_gir(sf_meta_lib,
+    sources : sf_public_headers,
+    namespace : 'StiffFlop',
+    nsversion : api_version,
+    identifier_prefix : 'GstSf',
+    symbol_prefix : 'gst_sf',
+    includes : ['Gst-1.0', 'GstVideo-1.0'],
+    header : 'gst/stiffflop/stiffflop.h',
+    extra_args : ['--accept-unprefixed', '--quiet'],
+    install : true)
+endif

@@ -1,0 +1,6 @@
+/* gst-stiffflop public API: include this one header. */
+#pragma once
+
+#include <gst/stiffflop/sf-detection-meta.h>
+#include <gst/stiffflop/sf-truth-meta.h>
+#include <gst/stiffflop/sf-meta-json.h>

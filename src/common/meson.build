@@ -1,0 +1,3 @@
+sf_algo_sources += files(
+  'camera_model.cpp',
+)

@@ -1,0 +1,1 @@
+# Python (PyGObject) tests, run with Debian's /usr/bin/python3
