@@ -22,7 +22,7 @@ CameraModel CameraModel::fromFov(int width, int height, double hfov_deg) {
   c.width = width;
   c.height = height;
   c.fx = c.fy = 0.5 * width / std::tan(0.5 * hfov_deg * CV_PI / 180.0);
-  c.cx = 0.5 * width - 0.5;  // OpenCV convention: centre of pixel 0 is 0
+  c.cx = 0.5 * width - 0.5; // OpenCV convention: centre of pixel 0 is 0
   c.cy = 0.5 * height - 0.5;
   return c;
 }
@@ -75,8 +75,10 @@ void CameraModel::undistortPixels(const std::vector<cv::Point2f> &in,
   std::vector<cv::Point2f> shifted(in.size());
   for (size_t i = 0; i < in.size(); ++i)
     shifted[i] = in[i] - cv::Point2f(0.5f, 0.5f);
-  // P = K keeps the result in pixels; a fixed-iteration criterion bounds the cost.
-  cv::undistortPoints(shifted, out, cv::Mat(K()), distCoeffs(), cv::noArray(), cv::Mat(K()));
+  // P = K keeps the result in pixels. OpenCV's default of 5 iterations leaves ~0.1 px errors
+  // near the corners of strongly distorted endoscope images; 20 iterations converge.
+  cv::undistortPoints(shifted, out, cv::Mat(K()), distCoeffs(), cv::noArray(), cv::Mat(K()),
+                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 1e-9));
   for (auto &p : out)
     p += cv::Point2f(0.5f, 0.5f);
 }
@@ -136,8 +138,8 @@ CameraModel fromStorage(cv::FileStorage &fs, const std::string &what) {
     fail(what, "field 'camera_matrix': focal lengths must be finite and positive");
   if (!(std::isfinite(c.cx) && std::isfinite(c.cy)))
     fail(what, "field 'camera_matrix': principal point is not finite");
-  cv::Mat D = readMatrixNode(
-      firstOf(fs, {"distortion_coefficients", "distCoeffs", "dist_coeffs", "D"}));
+  cv::Mat D =
+      readMatrixNode(firstOf(fs, {"distortion_coefficients", "distCoeffs", "dist_coeffs", "D"}));
   if (!D.empty()) {
     D = D.reshape(1, 1);
     if (D.cols < 4 || D.cols > 14)
@@ -169,12 +171,13 @@ CameraModel fromStorage(cv::FileStorage &fs, const std::string &what) {
   return c;
 }
 
-}  // namespace
+} // namespace
 
 CameraModel parseCameraModel(const std::string &text, const std::string &what) {
   std::string body = text;
   // ROS camera_info YAML has no "%YAML:1.0" directive, which OpenCV's YAML reader needs.
-  const bool looksXml = body.find("<?xml") != std::string::npos || body.find("<opencv_storage") != std::string::npos;
+  const bool looksXml =
+      body.find("<?xml") != std::string::npos || body.find("<opencv_storage") != std::string::npos;
   const bool looksJson = !body.empty() && body.find_first_not_of(" \t\r\n") != std::string::npos &&
                          body[body.find_first_not_of(" \t\r\n")] == '{';
   if (!looksXml && !looksJson && body.rfind("%YAML", 0) != 0)
@@ -187,7 +190,12 @@ CameraModel parseCameraModel(const std::string &text, const std::string &what) {
   }
   if (!fs.isOpened())
     fail(what, "not a readable OpenCV/ROS calibration file");
-  return fromStorage(fs, what);
+  try {
+    return fromStorage(fs, what);
+  } catch (const cv::Exception &e) {
+    // Truncated or mistyped matrices make OpenCV's readers assert.
+    fail(what, std::string("malformed calibration field (") + e.err + ")");
+  }
 }
 
 CameraModel loadCameraModel(const std::string &path) {
@@ -208,4 +216,4 @@ void saveCameraModel(const CameraModel &cam, const std::string &path) {
   fs << "distortion_coefficients" << cam.distCoeffs();
 }
 
-}  // namespace sf
+} // namespace sf

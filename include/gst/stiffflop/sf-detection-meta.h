@@ -217,49 +217,47 @@ typedef struct {
   gpointer _sf_reserved[8];
 } GstSfDetectionMeta;
 
-GType gst_sf_detection_meta_api_get_type (void);
-const GstMetaInfo *gst_sf_detection_meta_get_info (void);
-#define GST_SF_DETECTION_META_API_TYPE (gst_sf_detection_meta_api_get_type ())
-#define GST_SF_DETECTION_META_INFO (gst_sf_detection_meta_get_info ())
+GType gst_sf_detection_meta_api_get_type(void);
+const GstMetaInfo *gst_sf_detection_meta_get_info(void);
+#define GST_SF_DETECTION_META_API_TYPE (gst_sf_detection_meta_api_get_type())
+#define GST_SF_DETECTION_META_INFO (gst_sf_detection_meta_get_info())
 
 /* Returns the buffer's detection meta, or NULL. */
-GstSfDetectionMeta *gst_buffer_get_sf_detection_meta (GstBuffer *buffer);
+GstSfDetectionMeta *gst_buffer_get_sf_detection_meta(GstBuffer *buffer);
 /* Adds an empty meta sized for a width x height frame (the buffer must be writable). */
-GstSfDetectionMeta *gst_buffer_add_sf_detection_meta (GstBuffer *buffer, gint width, gint height);
+GstSfDetectionMeta *gst_buffer_add_sf_detection_meta(GstBuffer *buffer, gint width, gint height);
 /* Returns the existing meta or adds one: how analysis elements share one container. */
-GstSfDetectionMeta *gst_buffer_get_or_add_sf_detection_meta (GstBuffer *buffer, gint width,
-                                                             gint height);
+GstSfDetectionMeta *gst_buffer_get_or_add_sf_detection_meta(GstBuffer *buffer, gint width,
+                                                            gint height);
 
 /* Initialises a ring entry to "nothing known" (index -1, no pose, not registered). */
-void gst_sf_ring_init (GstSfRing *ring);
+void gst_sf_ring_init(GstSfRing *ring);
 /* Copies @ring into the meta; returns the stored entry (valid until the next add). */
-GstSfRing *gst_sf_detection_meta_add_ring (GstSfDetectionMeta *meta, const GstSfRing *ring);
-guint gst_sf_detection_meta_get_n_rings (const GstSfDetectionMeta *meta);
-GstSfRing *gst_sf_detection_meta_get_ring (const GstSfDetectionMeta *meta, guint i);
-void gst_sf_detection_meta_clear_rings (GstSfDetectionMeta *meta);
+GstSfRing *gst_sf_detection_meta_add_ring(GstSfDetectionMeta *meta, const GstSfRing *ring);
+guint gst_sf_detection_meta_get_n_rings(const GstSfDetectionMeta *meta);
+GstSfRing *gst_sf_detection_meta_get_ring(const GstSfDetectionMeta *meta, guint i);
+void gst_sf_detection_meta_clear_rings(GstSfDetectionMeta *meta);
 
 /* Adds an arm; arrays of @arm are copied (n_points and grid sizes say how long they are). */
-GstSfArm *gst_sf_detection_meta_add_arm (GstSfDetectionMeta *meta, const GstSfArm *arm);
-guint gst_sf_detection_meta_get_n_arms (const GstSfDetectionMeta *meta);
-GstSfArm *gst_sf_detection_meta_get_arm (const GstSfDetectionMeta *meta, guint i);
+GstSfArm *gst_sf_detection_meta_add_arm(GstSfDetectionMeta *meta, const GstSfArm *arm);
+guint gst_sf_detection_meta_get_n_arms(const GstSfDetectionMeta *meta);
+GstSfArm *gst_sf_detection_meta_get_arm(const GstSfDetectionMeta *meta, guint i);
 /* Allocates (or frees, with NULL) the registered centre line of an arm held by the meta. */
-gdouble *gst_sf_arm_alloc_centerline_target (GstSfArm *arm);
+gdouble *gst_sf_arm_alloc_centerline_target(GstSfArm *arm);
 
-void gst_sf_detection_meta_set_camera (GstSfDetectionMeta *meta, const GstSfCameraModel *camera);
-void gst_sf_detection_meta_set_frame (GstSfDetectionMeta *meta, const gchar *frame);
-void gst_sf_detection_meta_set_registration (GstSfDetectionMeta *meta,
-                                             GstSfRegistrationStatus status, const gchar *reason,
-                                             const gchar *target_frame,
-                                             const gdouble transform[16], GstClockTime stamp,
-                                             gint64 age);
+void gst_sf_detection_meta_set_camera(GstSfDetectionMeta *meta, const GstSfCameraModel *camera);
+void gst_sf_detection_meta_set_frame(GstSfDetectionMeta *meta, const gchar *frame);
+void gst_sf_detection_meta_set_registration(GstSfDetectionMeta *meta,
+                                            GstSfRegistrationStatus status, const gchar *reason,
+                                            const gchar *target_frame, const gdouble transform[16],
+                                            GstClockTime stamp, gint64 age);
 
-const gchar *gst_sf_registration_status_to_string (GstSfRegistrationStatus status);
-gboolean gst_sf_registration_status_from_string (const gchar *str,
-                                                 GstSfRegistrationStatus *status);
+const gchar *gst_sf_registration_status_to_string(GstSfRegistrationStatus status);
+gboolean gst_sf_registration_status_from_string(const gchar *str, GstSfRegistrationStatus *status);
 
 /* Adds the GstVideoRegionOfInterestMeta of one detection (roi type "ring-marker" / "arm") with a
  * parameter structure of the same name carrying the key numbers, so generic consumers see it. */
-GstVideoRegionOfInterestMeta *gst_sf_buffer_add_ring_roi (GstBuffer *buffer, const GstSfRing *ring);
-GstVideoRegionOfInterestMeta *gst_sf_buffer_add_arm_roi (GstBuffer *buffer, const GstSfArm *arm);
+GstVideoRegionOfInterestMeta *gst_sf_buffer_add_ring_roi(GstBuffer *buffer, const GstSfRing *ring);
+GstVideoRegionOfInterestMeta *gst_sf_buffer_add_arm_roi(GstBuffer *buffer, const GstSfArm *arm);
 
 G_END_DECLS

@@ -23,7 +23,7 @@ G_BEGIN_DECLS
  *
  * Returns: (transfer full): the JSON text
  */
-gchar *gst_sf_buffer_to_json (GstBuffer *buffer, gint64 frame_number, GstClockTime running_time);
+gchar *gst_sf_buffer_to_json(GstBuffer *buffer, gint64 frame_number, GstClockTime running_time);
 
 /**
  * gst_sf_detection_meta_to_json:
@@ -31,7 +31,7 @@ gchar *gst_sf_buffer_to_json (GstBuffer *buffer, gint64 frame_number, GstClockTi
  *
  * Returns: (transfer full): the "detections" object of the frame JSON
  */
-gchar *gst_sf_detection_meta_to_json (const GstSfDetectionMeta *meta);
+gchar *gst_sf_detection_meta_to_json(const GstSfDetectionMeta *meta);
 
 /**
  * gst_sf_truth_meta_to_json:
@@ -39,7 +39,7 @@ gchar *gst_sf_detection_meta_to_json (const GstSfDetectionMeta *meta);
  *
  * Returns: (transfer full): the "truth" object of the frame JSON
  */
-gchar *gst_sf_truth_meta_to_json (const GstSfTruthMeta *meta);
+gchar *gst_sf_truth_meta_to_json(const GstSfTruthMeta *meta);
 
 /**
  * gst_sf_buffer_add_meta_from_json:
@@ -52,7 +52,7 @@ gchar *gst_sf_truth_meta_to_json (const GstSfTruthMeta *meta);
  *
  * Returns: %TRUE on success
  */
-gboolean gst_sf_buffer_add_meta_from_json (GstBuffer *buffer, const gchar *json, GError **error);
+gboolean gst_sf_buffer_add_meta_from_json(GstBuffer *buffer, const gchar *json, GError **error);
 
 /**
  * gst_sf_buffer_get_n_rings:
@@ -60,7 +60,7 @@ gboolean gst_sf_buffer_add_meta_from_json (GstBuffer *buffer, const gchar *json,
  *
  * Returns: the number of detected rings on @buffer (0 without meta)
  */
-guint gst_sf_buffer_get_n_rings (GstBuffer *buffer);
+guint gst_sf_buffer_get_n_rings(GstBuffer *buffer);
 
 /**
  * gst_sf_buffer_get_ring_center:
@@ -73,8 +73,8 @@ guint gst_sf_buffer_get_n_rings (GstBuffer *buffer);
  *
  * Returns: %TRUE when entry @i exists and has that position
  */
-gboolean gst_sf_buffer_get_ring_center (GstBuffer *buffer, guint i, gboolean registered,
-                                        gdouble *x, gdouble *y, gdouble *z);
+gboolean gst_sf_buffer_get_ring_center(GstBuffer *buffer, guint i, gboolean registered, gdouble *x,
+                                       gdouble *y, gdouble *z);
 
 /**
  * gst_sf_buffer_get_arm_distance:
@@ -83,7 +83,7 @@ gboolean gst_sf_buffer_get_ring_center (GstBuffer *buffer, guint i, gboolean reg
  *
  * Returns: %TRUE when the buffer has an arm with a distance estimate
  */
-gboolean gst_sf_buffer_get_arm_distance (GstBuffer *buffer, gdouble *distance_mm);
+gboolean gst_sf_buffer_get_arm_distance(GstBuffer *buffer, gdouble *distance_mm);
 
 /**
  * gst_sf_buffer_get_registration_status:
@@ -91,7 +91,7 @@ gboolean gst_sf_buffer_get_arm_distance (GstBuffer *buffer, gdouble *distance_mm
  *
  * Returns: (transfer none): "none", "ok", "no-tracker-data", "stale", ... ("none" without meta)
  */
-const gchar *gst_sf_buffer_get_registration_status (GstBuffer *buffer);
+const gchar *gst_sf_buffer_get_registration_status(GstBuffer *buffer);
 
 /**
  * GstSfJsonError:
@@ -101,7 +101,7 @@ typedef enum {
   GST_SF_JSON_ERROR_INVALID,
 } GstSfJsonError;
 
-#define GST_SF_JSON_ERROR (gst_sf_json_error_quark ())
-GQuark gst_sf_json_error_quark (void);
+#define GST_SF_JSON_ERROR (gst_sf_json_error_quark())
+GQuark gst_sf_json_error_quark(void);
 
 G_END_DECLS

@@ -98,21 +98,21 @@ typedef struct {
   gpointer _sf_reserved[8];
 } GstSfTruthMeta;
 
-GType gst_sf_truth_meta_api_get_type (void);
-const GstMetaInfo *gst_sf_truth_meta_get_info (void);
-#define GST_SF_TRUTH_META_API_TYPE (gst_sf_truth_meta_api_get_type ())
-#define GST_SF_TRUTH_META_INFO (gst_sf_truth_meta_get_info ())
+GType gst_sf_truth_meta_api_get_type(void);
+const GstMetaInfo *gst_sf_truth_meta_get_info(void);
+#define GST_SF_TRUTH_META_API_TYPE (gst_sf_truth_meta_api_get_type())
+#define GST_SF_TRUTH_META_INFO (gst_sf_truth_meta_get_info())
 
-GstSfTruthMeta *gst_buffer_get_sf_truth_meta (GstBuffer *buffer);
-GstSfTruthMeta *gst_buffer_add_sf_truth_meta (GstBuffer *buffer, gint width, gint height);
+GstSfTruthMeta *gst_buffer_get_sf_truth_meta(GstBuffer *buffer);
+GstSfTruthMeta *gst_buffer_add_sf_truth_meta(GstBuffer *buffer, gint width, gint height);
 
 /* Copies @n points (3 doubles each) and their projections (2 doubles each, may be NULL). */
-void gst_sf_truth_meta_set_backbone (GstSfTruthMeta *meta, guint n, const gdouble *points_3d,
-                                     const gdouble *points_px);
-void gst_sf_truth_meta_add_ring (GstSfTruthMeta *meta, const GstSfTruthRing *ring);
-void gst_sf_truth_meta_add_connector (GstSfTruthMeta *meta, const GstSfTruthConnector *c);
+void gst_sf_truth_meta_set_backbone(GstSfTruthMeta *meta, guint n, const gdouble *points_3d,
+                                    const gdouble *points_px);
+void gst_sf_truth_meta_add_ring(GstSfTruthMeta *meta, const GstSfTruthRing *ring);
+void gst_sf_truth_meta_add_connector(GstSfTruthMeta *meta, const GstSfTruthConnector *c);
 /* Takes a reference on @mask / @diffuse (NULL clears). */
-void gst_sf_truth_meta_set_mask (GstSfTruthMeta *meta, GstBuffer *mask);
-void gst_sf_truth_meta_set_diffuse (GstSfTruthMeta *meta, GstBuffer *diffuse);
+void gst_sf_truth_meta_set_mask(GstSfTruthMeta *meta, GstBuffer *mask);
+void gst_sf_truth_meta_set_diffuse(GstSfTruthMeta *meta, GstBuffer *diffuse);
 
 G_END_DECLS
