@@ -29,3 +29,7 @@ if python3.found()
     depends : [sf_plugin],
     env : sf_test_env, suite : 'common', timeout : 60)
 endif
+
+test('c-api',
+  executable('test-c-api', 'test_c_api.c', dependencies : [sf_meta_dep, gst_dep, gst_video_dep]),
+  env : sf_test_env, suite : 'common', timeout : 30)
