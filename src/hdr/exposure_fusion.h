@@ -1,0 +1,62 @@
+/* Fast two-exposure fusion in the spirit of Mertens, Kautz & Van Reeth (2007):
+ * well-exposedness, saturation and contrast weights and a Laplacian-pyramid blend, but all of
+ * it on block-mean thumbnails (1/8 of the size in each direction by default). The full-size
+ * output is then one pass:
+ *
+ *   out = S + w (L - S) + d,
+ *
+ * with w the long image's weight and d the low-frequency correction the thumbnail pyramid
+ * blend makes over a plain blend (d = F_thumb - (W L_thumb + (1 - W) S_thumb)), both
+ * bilinearly upsampled, and w additionally faded out where the long pixel is clipped.
+ * Where the pair analysis marks motion, the weight falls back to the long exposure alone
+ * (clipped pixels included) and d is faded out, so a moving object is taken from a single
+ * frame and leaves no double edges. */
+#pragma once
+
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "hdr/pair_analysis.h"
+
+namespace sf {
+namespace hdr {
+
+struct FusionParams {
+  /* Mertens exponents of contrast, saturation and well-exposedness. */
+  float contrast_weight = 1.f;
+  float saturation_weight = 1.f;
+  float exposedness_weight = 1.f;
+  /* Width of the well-exposedness Gaussian around mid-grey (0..1 scale). */
+  float exposedness_sigma = 0.2f;
+  /* Long pixels fade out of the blend between these levels (max of R, G, B). */
+  int clip_fade_start = 230;
+  int clip_fade_end = 252;
+};
+
+class ExposureFusion {
+public:
+  /* `analysis` must come from PairAnalyzer::analyze on the same pair (with motion if
+   * `deghost`). `out` must be allocated with the inputs' size and type and not alias them.
+   * Padding bytes are copied from the long image. */
+  void merge(const cv::Mat &long_img, const cv::Mat &short_img, int color_offset,
+             const PairAnalysis &analysis, const FusionParams &params, bool deghost, cv::Mat &out);
+
+  /* The thumbnail-resolution long weight of the last merge (CV_32F, 0..1), for tests. */
+  const cv::Mat &lastWeight() const { return weight_; }
+
+private:
+  void lowResolution(const PairAnalysis &a, const FusionParams &p, bool deghost);
+
+  cv::Mat weight_, wl_, ws_, gray_, lap_, plane_; /* thumbnail size */
+  cv::Mat wd_;                                    /* CV_32FC(5): W, motion, d0, d1, d2 */
+  std::vector<cv::Mat> gw_, pl_, ps_;             /* pyramids */
+  std::vector<int> xi_;
+  std::vector<float> xa_;
+  std::vector<float> hrow_[2];
+  int hrow_y_[2] = {-1, -1};
+  std::vector<float> wrow_, mrow_, drow_;
+};
+
+} // namespace hdr
+} // namespace sf

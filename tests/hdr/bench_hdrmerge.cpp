@@ -1,0 +1,169 @@
+/* hdrmerge benchmark: ms per 1920x1080 output on one core for the hsv and fusion methods and
+ * cv::MergeMertens on the same pair in the same run; MEF-SSIM and clipped-pixel fractions on
+ * synthetic exposure pairs. Run: meson test -C build --benchmark --suite hdr --verbose
+ * (or build/tests/hdr/bench_hdrmerge directly). */
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/photo.hpp>
+
+#include "exposure_pairs.h"
+#include "hdr/hdr_merge.h"
+#include "mef_ssim.h"
+
+using sf::hdr::HdrMerger;
+using sf::hdr::MergeParams;
+using sf::hdr::Method;
+
+namespace {
+
+double nowMs() {
+  return std::chrono::duration<double, std::milli>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+struct Timing {
+  double best, median;
+};
+
+template <typename F> Timing timeIt(F &&f, int reps) {
+  std::vector<double> t;
+  f(); /* warm-up: allocations, LUTs */
+  for (int i = 0; i < reps; ++i) {
+    const double t0 = nowMs();
+    f();
+    t.push_back(nowMs() - t0);
+  }
+  std::sort(t.begin(), t.end());
+  return {t.front(), t[t.size() / 2]};
+}
+
+cv::Mat mertens(const cv::Mat &l, const cv::Mat &s) {
+  static cv::Ptr<cv::MergeMertens> m = cv::createMergeMertens();
+  cv::Mat f, out;
+  m->process(std::vector<cv::Mat>{l, s}, f);
+  f.convertTo(out, CV_8UC3, 255.0);
+  return out;
+}
+
+} // namespace
+
+int main() {
+  cv::setNumThreads(1);
+  sfhdrtest::PairSpec spec;
+  spec.size = cv::Size(1920, 1080);
+  spec.seed = 7;
+  const sfhdrtest::Pair big = sfhdrtest::makePair(spec);
+
+  HdrMerger merger;
+  MergeParams hsv, fusion, hsv_ng, fusion_ng;
+  hsv.method = Method::Hsv;
+  fusion.method = Method::Fusion;
+  hsv_ng = hsv;
+  hsv_ng.deghost = false;
+  fusion_ng = fusion;
+  fusion_ng.deghost = false;
+  cv::Mat out(big.long_img.size(), big.long_img.type());
+  cv::Mat bgrx_l = sfhdrtest::toLayout(big.long_img, 4, 0, false);
+  cv::Mat bgrx_s = sfhdrtest::toLayout(big.short_img, 4, 0, false);
+  cv::Mat out4(bgrx_l.size(), bgrx_l.type());
+
+  const int reps = 15;
+  const Timing t_hsv =
+      timeIt([&] { merger.merge(big.long_img, big.short_img, 0, hsv, out); }, reps);
+  const Timing t_hsv_ng =
+      timeIt([&] { merger.merge(big.long_img, big.short_img, 0, hsv_ng, out); }, reps);
+  const Timing t_fus =
+      timeIt([&] { merger.merge(big.long_img, big.short_img, 0, fusion, out); }, reps);
+  const Timing t_fus_ng =
+      timeIt([&] { merger.merge(big.long_img, big.short_img, 0, fusion_ng, out); }, reps);
+  const Timing t_fus4 = timeIt([&] { merger.merge(bgrx_l, bgrx_s, 0, fusion, out4); }, reps);
+  const Timing t_hsv4 = timeIt([&] { merger.merge(bgrx_l, bgrx_s, 0, hsv, out4); }, reps);
+  const Timing t_mm = timeIt([&] { (void)mertens(big.long_img, big.short_img); }, 3);
+
+  std::printf("hdrmerge speed, 1920x1080, one core (cv::setNumThreads(1)), best / median of "
+              "%d runs (cv::MergeMertens: of 3)\n\n",
+              reps);
+  std::printf(
+      "| method | format | ms best | ms median | goal | speed-up vs MergeMertens (best) |\n");
+  std::printf("|---|---|---|---|---|---|\n");
+  auto row = [&](const char *name, const char *fmt, Timing t, const char *goal) {
+    std::printf("| %s | %s | %.2f | %.2f | %s | %.0fx |\n", name, fmt, t.best, t.median, goal,
+                t_mm.best / t.best);
+  };
+  row("hsv (deghost on, default)", "BGR", t_hsv, "<= 4 ms");
+  row("hsv (deghost off)", "BGR", t_hsv_ng, "<= 4 ms");
+  row("hsv (deghost on)", "BGRx", t_hsv4, "<= 4 ms");
+  row("fusion (deghost on, default)", "BGR", t_fus, "<= 6 ms");
+  row("fusion (deghost off)", "BGR", t_fus_ng, "<= 6 ms");
+  row("fusion (deghost on)", "BGRx", t_fus4, "<= 6 ms");
+  row("cv::MergeMertens (baseline)", "BGR", t_mm, "-");
+
+  /* Quality on synthetic pairs (static scene). */
+  std::printf("\nquality on synthetic static pairs (exposure ratio 6, noise 1.5 levels, "
+              "gamma 1/2.2); MEF-SSIM (higher is better, 1 = ideal)\n\n");
+  std::printf("| pair | size | long | short | hsv | fusion | MergeMertens | fusion - Mertens |\n");
+  std::printf("|---|---|---|---|---|---|---|---|\n");
+  struct Acc {
+    double over = 0, under = 0;
+  };
+  Acc acc_l, acc_s, acc_h, acc_f, acc_m;
+  double sum_f = 0, sum_m = 0, sum_h = 0;
+  int npairs = 0, fusion_wins = 0;
+  const unsigned seeds[] = {1, 2, 3, 4, 5};
+  const double ratios[] = {4.0, 6.0, 8.0, 6.0, 12.0};
+  for (int i = 0; i < 5; ++i) {
+    sfhdrtest::PairSpec q;
+    q.size = (i == 4) ? cv::Size(1920, 1080) : cv::Size(960, 540);
+    q.seed = seeds[i];
+    q.ratio = ratios[i];
+    const sfhdrtest::Pair p = sfhdrtest::makePair(q);
+    cv::Mat oh(p.long_img.size(), CV_8UC3), of(p.long_img.size(), CV_8UC3);
+    merger.merge(p.long_img, p.short_img, 0, hsv, oh);
+    merger.merge(p.long_img, p.short_img, 0, fusion, of);
+    const cv::Mat om = mertens(p.long_img, p.short_img);
+    const std::vector<cv::Mat> src{p.long_img, p.short_img};
+    const double ql = sfhdrtest::mefSsim(src, p.long_img);
+    const double qs = sfhdrtest::mefSsim(src, p.short_img);
+    const double qh = sfhdrtest::mefSsim(src, oh);
+    const double qf = sfhdrtest::mefSsim(src, of);
+    const double qm = sfhdrtest::mefSsim(src, om);
+    std::printf("| seed %u, ratio %.0f | %dx%d | %.4f | %.4f | %.4f | %.4f | %.4f | %+.4f |\n",
+                q.seed, q.ratio, q.size.width, q.size.height, ql, qs, qh, qf, qm, qf - qm);
+    sum_f += qf;
+    sum_m += qm;
+    sum_h += qh;
+    fusion_wins += qf >= qm;
+    ++npairs;
+    auto add = [](Acc &a, const cv::Mat &m) {
+      a.over += sfhdrtest::overFraction(m);
+      a.under += sfhdrtest::underFraction(m);
+    };
+    add(acc_l, p.long_img);
+    add(acc_s, p.short_img);
+    add(acc_h, oh);
+    add(acc_f, of);
+    add(acc_m, om);
+  }
+  std::printf("| mean | | | | %.4f | %.4f | %.4f | %+.4f |\n", sum_h / npairs, sum_f / npairs,
+              sum_m / npairs, (sum_f - sum_m) / npairs);
+  std::printf("\nfusion >= MergeMertens on %d of %d pairs (goal: all)\n", fusion_wins, npairs);
+
+  std::printf("\nclipped pixels, mean over the same pairs (over: any channel >= 254; under: "
+              "all channels <= 2)\n\n");
+  std::printf("| image | over-exposed | under-exposed |\n|---|---|---|\n");
+  auto crow = [&](const char *n, const Acc &a) {
+    std::printf("| %s | %.3f %% | %.3f %% |\n", n, 100 * a.over / npairs, 100 * a.under / npairs);
+  };
+  crow("long exposure", acc_l);
+  crow("short exposure", acc_s);
+  crow("hsv", acc_h);
+  crow("fusion", acc_f);
+  crow("MergeMertens", acc_m);
+  return 0;
+}
