@@ -12,3 +12,8 @@ test('hdr-algos', test_hdr_algos, env : sf_test_env, suite : 'hdr', timeout : 12
 bench_hdrmerge = executable('bench_hdrmerge', 'bench_hdrmerge.cpp',
   dependencies : [sf_algos_dep, sf_hdr_testlib_dep])
 benchmark('hdrmerge-bench', bench_hdrmerge, env : sf_test_env, suite : 'hdr', timeout : 600)
+
+test_hdrmerge_element = executable('test_hdrmerge_element', 'test_hdrmerge_element.cpp',
+  dependencies : sf_gst_test_deps + [sf_algos_dep, sf_hdr_testlib_dep])
+test('hdrmerge-element', test_hdrmerge_element, env : sf_test_env, suite : 'hdr', timeout : 120,
+  depends : [sf_plugin])
