@@ -1,0 +1,455 @@
+#include "svm/arm_geometry.h"
+
+#include <algorithm>
+#include <cmath>
+#include <queue>
+
+#include <opencv2/imgproc.hpp>
+
+namespace sf {
+
+namespace {
+
+// Bilinear sample of the smoothed score grid at an edge-based pixel position.
+struct ScoreField {
+  const cv::Mat *s; // CV_32F rows x cols
+  const PatchGrid *g;
+  double at(const cv::Point2d &p) const {
+    // Cell (r, c) centre in edge-based px: origin + c*stride + P/2.
+    const double fx = (p.x - g->origin_x - 0.5 * g->patch_size) / g->stride;
+    const double fy = (p.y - g->origin_y - 0.5 * g->patch_size) / g->stride;
+    const double cx = std::clamp(fx, 0.0, double(g->cols - 1));
+    const double cy = std::clamp(fy, 0.0, double(g->rows - 1));
+    const int x0 = std::min(int(cx), g->cols - 1), y0 = std::min(int(cy), g->rows - 1);
+    const int x1 = std::min(x0 + 1, g->cols - 1), y1 = std::min(y0 + 1, g->rows - 1);
+    const double ax = cx - x0, ay = cy - y0;
+    const float *r0 = s->ptr<float>(y0), *r1 = s->ptr<float>(y1);
+    return (1 - ay) * ((1 - ax) * r0[x0] + ax * r0[x1]) + ay * ((1 - ax) * r1[x0] + ax * r1[x1]);
+  }
+};
+
+bool inside(const cv::Point2d &p, int w, int h) {
+  return p.x >= 0 && p.y >= 0 && p.x < w && p.y < h;
+}
+
+std::vector<cv::Point2d> smoothPolyline(const std::vector<cv::Point2d> &p, double sigma) {
+  const int n = int(p.size());
+  if (n < 3 || sigma <= 0)
+    return p;
+  const int rad = std::max(1, int(std::ceil(2.5 * sigma)));
+  std::vector<cv::Point2d> out(n);
+  for (int i = 0; i < n; ++i) {
+    cv::Point2d acc(0, 0);
+    double wsum = 0;
+    for (int k = -rad; k <= rad; ++k) {
+      int j = i + k;
+      cv::Point2d q;
+      // Odd reflection at the ends keeps the end points and the end tangents.
+      if (j < 0)
+        q = 2 * p[0] - p[std::min(n - 1, -j)];
+      else if (j >= n)
+        q = 2 * p[n - 1] - p[std::max(0, 2 * (n - 1) - j)];
+      else
+        q = p[j];
+      const double w = std::exp(-0.5 * k * k / (sigma * sigma));
+      acc += w * q;
+      wsum += w;
+    }
+    out[i] = acc / wsum;
+  }
+  return out;
+}
+
+std::vector<cv::Point2d> resample(const std::vector<cv::Point2d> &p, int n) {
+  std::vector<double> s(p.size(), 0.0);
+  for (size_t i = 1; i < p.size(); ++i)
+    s[i] = s[i - 1] + cv::norm(p[i] - p[i - 1]);
+  std::vector<cv::Point2d> out;
+  if (p.size() < 2 || s.back() <= 0)
+    return p;
+  size_t k = 0;
+  for (int i = 0; i < n; ++i) {
+    const double t = s.back() * i / (n - 1);
+    while (k + 2 < p.size() && s[k + 1] < t)
+      ++k;
+    const double seg = s[k + 1] - s[k];
+    const double a = seg > 0 ? (t - s[k]) / seg : 0;
+    out.push_back(p[k] + a * (p[k + 1] - p[k]));
+  }
+  return out;
+}
+
+// Colour step along a line: the position (in t) where the mean colour of the w samples before
+// and the w samples after differ most. Returns false when the best contrast is too weak.
+bool refineEdge(const cv::Mat &img, const PixelLayout &lay, const cv::Point2d &c,
+                const cv::Point2d &n, double t_lo, double t_hi, int w, double *t_edge) {
+  const int L = int(std::floor(t_hi - t_lo)) + 1;
+  if (L < 2 * w + 3)
+    return false;
+  float cols[3][512];
+  if (L > 512)
+    return false;
+  for (int j = 0; j < L; ++j) {
+    const cv::Point2d q = c + n * (t_lo + j);
+    const int x = int(std::floor(q.x)), y = int(std::floor(q.y));
+    if (x < 0 || y < 0 || x >= img.cols || y >= img.rows)
+      return false;
+    const unsigned char *px = img.ptr<unsigned char>(y) + x * lay.channels;
+    cols[0][j] = px[lay.r], cols[1][j] = px[lay.g], cols[2][j] = px[lay.b];
+  }
+  double pre[3][513];
+  for (int k = 0; k < 3; ++k) {
+    pre[k][0] = 0;
+    for (int j = 0; j < L; ++j)
+      pre[k][j + 1] = pre[k][j] + cols[k][j];
+  }
+  double best = -1, contrast[512];
+  int bj = -1;
+  for (int j = w; j + w <= L; ++j) {
+    double d2 = 0;
+    for (int k = 0; k < 3; ++k) {
+      const double a = (pre[k][j] - pre[k][j - w]) / w, b = (pre[k][j + w] - pre[k][j]) / w;
+      d2 += (a - b) * (a - b);
+    }
+    contrast[j] = std::sqrt(d2);
+    if (contrast[j] > best)
+      best = contrast[j], bj = j;
+  }
+  if (bj < 0 || best < 12.0)
+    return false;
+  double off = 0;
+  if (bj > w && bj + w < L) {
+    const double a = contrast[bj - 1], b = contrast[bj], cc = contrast[bj + 1];
+    const double den = a - 2 * b + cc;
+    if (den < 0)
+      off = std::clamp(0.5 * (a - cc) / den, -0.5, 0.5);
+  }
+  // The step between samples j-1 and j lies at t_lo + j - 0.5.
+  *t_edge = t_lo + bj - 0.5 + off;
+  return true;
+}
+
+} // namespace
+
+void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const PatchGrid &grid,
+                                    const cv::Mat &image, const PixelLayout &layout,
+                                    const CameraModel &camera, const ArmGeometryConfig &cfg,
+                                    ArmGeometry &out) {
+  out = ArmGeometry();
+  const int R = grid.rows, C = grid.cols;
+  if (grid.count() == 0 || int(scores.size()) != grid.count())
+    return;
+  cv::Mat(R, C, CV_32F, const_cast<float *>(scores.data())).copyTo(score_);
+  if (cfg.smoothing > 0)
+    cv::GaussianBlur(score_, smooth_, cv::Size(0, 0), cfg.smoothing, cfg.smoothing,
+                     cv::BORDER_REPLICATE);
+  else
+    score_.copyTo(smooth_);
+  out.smoothed.assign(smooth_.begin<float>(), smooth_.end<float>());
+  bin_ = smooth_ > 0;
+  const int nl = cv::connectedComponentsWithStats(bin_, labels_, stats_, cents_, 8, CV_32S);
+  int best = -1, area = 0;
+  for (int l = 1; l < nl; ++l)
+    if (stats_.at<int>(l, cv::CC_STAT_AREA) > area)
+      area = stats_.at<int>(l, cv::CC_STAT_AREA), best = l;
+  out.region = cv::Mat::zeros(R, C, CV_8U);
+  if (best < 0 || area < cfg.min_region_patches)
+    return;
+  out.region = labels_ == best;
+  out.region /= 255;
+  out.found = true;
+  out.region_patches = area;
+  double conf = 0;
+  for (int r = 0; r < R; ++r)
+    for (int c = 0; c < C; ++c)
+      if (out.region.at<uchar>(r, c))
+        conf += std::min(1.0f, std::abs(smooth_.at<float>(r, c)));
+  conf /= area;
+  out.confidence = conf;
+  if (area > cfg.max_fill_fraction * grid.count() || cfg.n_points < 2)
+    return; // the arm fills the view: no meaningful centre line or diameter
+
+  // Geodesic distances inside the region (Dijkstra on the cells, 8-neighbours): the farthest
+  // cell from anywhere is one end, distances from it order the cells along the tube.
+  auto geodesic = [&](int start, std::vector<float> &d) {
+    d.assign(R * C, 1e30f);
+    using Item = std::pair<float, int>;
+    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> q;
+    d[start] = 0;
+    q.push({0.f, start});
+    while (!q.empty()) {
+      auto [dv, v] = q.top();
+      q.pop();
+      if (dv > d[v])
+        continue;
+      const int vr = v / C, vc = v % C;
+      for (int dr = -1; dr <= 1; ++dr)
+        for (int dc = -1; dc <= 1; ++dc) {
+          const int nr = vr + dr, nc = vc + dc;
+          if ((!dr && !dc) || nr < 0 || nc < 0 || nr >= R || nc >= C ||
+              !out.region.at<uchar>(nr, nc))
+            continue;
+          const float nd = dv + ((dr && dc) ? 1.41421356f : 1.f);
+          if (nd < d[nr * C + nc]) {
+            d[nr * C + nc] = nd;
+            q.push({nd, nr * C + nc});
+          }
+        }
+    }
+  };
+  int start = -1;
+  for (int i = 0; i < R * C && start < 0; ++i)
+    if (out.region.at<uchar>(i / C, i % C))
+      start = i;
+  geodesic(start, dist_);
+  int a = start;
+  for (int i = 0; i < R * C; ++i)
+    if (dist_[i] < 1e29f && dist_[i] > dist_[a])
+      a = i;
+  geodesic(a, dist_);
+  float dmax = 0;
+  for (int i = 0; i < R * C; ++i)
+    if (dist_[i] < 1e29f)
+      dmax = std::max(dmax, dist_[i]);
+  const int nslices = int(dmax) + 1;
+  std::vector<cv::Point2d> sum(nslices, {0, 0});
+  std::vector<int> cnt(nslices, 0);
+  for (int i = 0; i < R * C; ++i) {
+    if (dist_[i] > 1e29f)
+      continue;
+    const int k = std::min(nslices - 1, int(dist_[i]));
+    const cv::Rect rc = grid.rect(i / C, i % C);
+    sum[k] += cv::Point2d(rc.x + 0.5 * rc.width, rc.y + 0.5 * rc.height);
+    ++cnt[k];
+  }
+  std::vector<cv::Point2d> raw;
+  for (int k = 0; k < nslices; ++k)
+    if (cnt[k])
+      raw.push_back(sum[k] / cnt[k]);
+  if (raw.size() < 2)
+    return;
+  const ScoreField field{&smooth_, &grid};
+  const int W = image.cols, H = image.rows;
+  const double P = grid.patch_size;
+
+  std::vector<cv::Point2d> line = resample(smoothPolyline(raw, 1.5), std::max(cfg.n_points, 8));
+  // Extend both ends along their tangents to where the arm ends (score field) or leaves the
+  // image; an end inside the image is a round cap: pull it back by the local radius later.
+  bool end_in_image[2] = {false, false};
+  for (int e = 0; e < 2; ++e) {
+    const size_t i0 = e == 0 ? 0 : line.size() - 1, i1 = e == 0 ? 1 : line.size() - 2;
+    const cv::Point2d t = (line[i0] - line[i1]) / std::max(1e-9, cv::norm(line[i0] - line[i1]));
+    cv::Point2d p = line[i0];
+    for (int k = 0; k < int(4 * P); ++k) {
+      const cv::Point2d q = p + t;
+      if (!inside(q, W, H))
+        break;
+      if (field.at(q) <= 0) {
+        end_in_image[e] = true;
+        break;
+      }
+      p = q;
+    }
+    line[i0] = p;
+  }
+
+  const int n = cfg.n_points;
+  const int w = std::max(3, int(P / 3));
+  const double R_mm = 0.5 * cfg.diameter_mm;
+  for (int pass = 0; pass < 2; ++pass) {
+    line = resample(line, n);
+    out.left.assign(n, {0, 0});
+    out.right.assign(n, {0, 0});
+    out.diameter_px.assign(n, 0);
+    out.measured.assign(n, 0);
+    out.refined.assign(n, 0);
+    std::vector<cv::Point2d> centres(n);
+    for (int i = 0; i < n; ++i) {
+      const cv::Point2d d = line[std::min(n - 1, i + 1)] - line[std::max(0, i - 1)];
+      const cv::Point2d t = d / std::max(1e-9, cv::norm(d));
+      const cv::Point2d nn(-t.y, t.x);
+      double ext[2] = {0, 0};
+      bool ok[2] = {false, false};
+      for (int sgn = 0; sgn < 2; ++sgn) {
+        const cv::Point2d dir = sgn == 0 ? nn : -nn;
+        double prev = field.at(line[i]);
+        for (double s = 0.5; s < std::max(W, H); s += 0.5) {
+          const cv::Point2d q = line[i] + dir * s;
+          if (!inside(q, W, H)) {
+            ext[sgn] = s - 0.5;
+            break;
+          }
+          const double v = field.at(q);
+          if (v <= 0) {
+            ext[sgn] = s - 0.5 + (prev > v ? 0.5 * prev / (prev - v) : 0.0);
+            ok[sgn] = true;
+            break;
+          }
+          prev = v;
+        }
+        if (ok[sgn] && cfg.refine_edges) {
+          double te;
+          const double lo = ext[sgn] - 0.6 * P - w, hi = ext[sgn] + 0.6 * P + w;
+          if (refineEdge(image, layout, line[i], dir, std::max(1.0, lo), hi, w, &te)) {
+            ext[sgn] = te;
+            out.refined[i] |= 1 << sgn;
+          }
+        }
+      }
+      out.refined[i] = out.refined[i] == 3;
+      out.left[i] = line[i] + nn * ext[0];
+      out.right[i] = line[i] - nn * ext[1];
+      out.diameter_px[i] = ext[0] + ext[1];
+      out.measured[i] = ok[0] && ok[1];
+      centres[i] = out.measured[i] ? 0.5 * (out.left[i] + out.right[i]) : line[i];
+    }
+    line = smoothPolyline(centres, 1.0);
+    if (pass == 0) {
+      // Round caps: an end inside the image lies one radius before the silhouette's tip.
+      for (int e = 0; e < 2; ++e) {
+        if (!end_in_image[e])
+          continue;
+        const int i0 = e == 0 ? 0 : n - 1, i1 = e == 0 ? 1 : n - 2;
+        const cv::Point2d d = line[i1] - line[i0];
+        const double len = cv::norm(d);
+        const double r = 0.5 * out.diameter_px[i1];
+        if (len > 1e-9)
+          line[i0] += d / len * std::min(r, 0.5 * cv::norm(line[n - 1] - line[0]));
+      }
+    }
+  }
+  out.centerline = line;
+  for (int i = 0; i < n; ++i)
+    out.diameter_px[i] = cv::norm(out.left[i] - out.right[i]);
+
+  // Distance from the known diameter: the rays to both edges are tangent to the tube, so the
+  // half angle between them satisfies sin(theta) = R / range (for a small angle this is the
+  // familiar Z = f * D / d).
+  if (!camera.valid)
+    return;
+  std::vector<cv::Point2f> px, und;
+  for (int i = 0; i < n; ++i) {
+    px.emplace_back(float(out.left[i].x), float(out.left[i].y));
+    px.emplace_back(float(out.right[i].x), float(out.right[i].y));
+    px.emplace_back(float(out.centerline[i].x), float(out.centerline[i].y));
+  }
+  camera.undistortPixels(px, und);
+  auto ray = [&](const cv::Point2f &q) {
+    const cv::Vec3d v((q.x - 0.5 - camera.cx) / camera.fx, (q.y - 0.5 - camera.cy) / camera.fy, 1);
+    return cv::normalize(v);
+  };
+  std::vector<double> range(n, 0);
+  std::vector<int> valid;
+  for (int i = 0; i < n; ++i) {
+    if (!out.measured[i])
+      continue;
+    const cv::Vec3d r1 = ray(und[3 * i]), r2 = ray(und[3 * i + 1]);
+    const double half = 0.5 * std::acos(std::clamp(r1.dot(r2), -1.0, 1.0));
+    if (half < 1e-6)
+      continue;
+    range[i] = R_mm / std::sin(half);
+    valid.push_back(i);
+  }
+  if (valid.size() < 2)
+    return;
+  // Median of 5 over the measured samples rejects single disturbed edges (rings, highlights).
+  std::vector<double> med(valid.size());
+  for (size_t k = 0; k < valid.size(); ++k) {
+    std::vector<double> win;
+    for (int j = -2; j <= 2; ++j) {
+      const int m = int(k) + j;
+      if (m >= 0 && m < int(valid.size()))
+        win.push_back(range[valid[m]]);
+    }
+    std::nth_element(win.begin(), win.begin() + win.size() / 2, win.end());
+    med[k] = win[win.size() / 2];
+  }
+  out.centerline_3d.resize(n);
+  double zsum = 0;
+  for (int i = 0; i < n; ++i) {
+    // Interpolate the range of unmeasured samples (constant beyond the measured ones).
+    double rg;
+    auto it = std::lower_bound(valid.begin(), valid.end(), i);
+    if (it == valid.begin())
+      rg = med.front();
+    else if (it == valid.end())
+      rg = med.back();
+    else {
+      const size_t k1 = it - valid.begin(), k0 = k1 - 1;
+      const double a = double(i - valid[k0]) / (valid[k1] - valid[k0]);
+      rg = (1 - a) * med[k0] + a * med[k1];
+    }
+    cv::Vec3d dir;
+    if (out.measured[i])
+      dir = cv::normalize(ray(und[3 * i]) + ray(und[3 * i + 1]));
+    else
+      dir = ray(und[3 * i + 2]);
+    const cv::Vec3d p = rg * dir;
+    out.centerline_3d[i] = {p[0], p[1], p[2]};
+    zsum += p[2];
+  }
+  out.distance_mm = zsum / n;
+  out.has_3d = true;
+  out.confidence *= 0.5 + 0.5 * double(valid.size()) / n;
+}
+
+cv::Mat armMask(const ArmGeometry &g, const PatchGrid &grid, cv::Size size) {
+  cv::Mat m = cv::Mat::zeros(size, CV_8U);
+  if (!g.found)
+    return m;
+  const int n = int(g.centerline.size());
+  if (n < 2) {
+    for (int r = 0; r < grid.rows; ++r)
+      for (int c = 0; c < grid.cols; ++c)
+        if (g.region.at<uchar>(r, c))
+          m(grid.rect(r, c) & cv::Rect(0, 0, size.width, size.height)).setTo(255);
+    return m;
+  }
+  // fillPoly works on pixel centres: shift edge-based points by -0.5, with 4 fractional bits.
+  constexpr int shift = 4;
+  auto fix = [&](const cv::Point2d &p) {
+    return cv::Point(int(std::lround((p.x - 0.5) * (1 << shift))),
+                     int(std::lround((p.y - 0.5) * (1 << shift))));
+  };
+  for (int i = 0; i + 1 < n; ++i) {
+    std::vector<cv::Point> quad = {fix(g.left[i]), fix(g.left[i + 1]), fix(g.right[i + 1]),
+                                   fix(g.right[i])};
+    cv::fillConvexPoly(m, quad, cv::Scalar(255), cv::LINE_8, shift);
+  }
+  for (int e : {0, n - 1}) {
+    const double r = 0.5 * g.diameter_px[e];
+    cv::circle(m, fix(g.centerline[e]), int(std::lround(r * (1 << shift))), cv::Scalar(255), -1,
+               cv::LINE_8, shift);
+  }
+  return m;
+}
+
+double armRingPlausibility(const ArmGeometry &g, const std::vector<RingObservation> &rings) {
+  const int n = int(g.centerline.size());
+  if (rings.empty() || n < 2)
+    return -1;
+  double total = 0;
+  for (const auto &ring : rings) {
+    // Nearest point of the centre-line polyline.
+    double best = 1e18, r_px = 0, z = 0;
+    for (int i = 0; i + 1 < n; ++i) {
+      const cv::Point2d a = g.centerline[i], d = g.centerline[i + 1] - a;
+      const double dd = d.dot(d);
+      const double t = dd > 0 ? std::clamp((ring.center_px - a).dot(d) / dd, 0.0, 1.0) : 0.0;
+      const double dist = cv::norm(ring.center_px - (a + t * d));
+      if (dist < best) {
+        best = dist;
+        r_px = 0.5 * ((1 - t) * g.diameter_px[i] + t * g.diameter_px[i + 1]);
+        if (g.has_3d)
+          z = (1 - t) * g.centerline_3d[i].z + t * g.centerline_3d[i + 1].z;
+      }
+    }
+    double s = std::clamp(1.0 - best / std::max(1.0, r_px), 0.0, 1.0);
+    if (ring.has_depth && g.has_3d && z > 0)
+      s *= std::clamp(1.0 - std::abs(ring.depth_mm - z) / (0.15 * z), 0.0, 1.0);
+    total += s;
+  }
+  return total / rings.size();
+}
+
+} // namespace sf

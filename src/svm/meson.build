@@ -1,0 +1,19 @@
+sf_algo_sources += files(
+  'patch_features.cpp',
+  'svm_model.cpp',
+  'patch_classifier.cpp',
+  'svm_training.cpp',
+  'tube_scene.cpp',
+  'arm_geometry.cpp',
+  'arm_detector.cpp',
+)
+# Where the default model lives: installed data dir, and the source tree for uninstalled runs.
+sf_svm_data_install_dir = get_option('prefix') / get_option('datadir') / 'gst-stiffflop' / 'svm'
+sf_algo_deps += declare_dependency(compile_args : [
+  '-DSF_SVM_DATADIR="' + sf_svm_data_install_dir + '"',
+  '-DSF_SVM_SOURCE_DATADIR="' + meson.project_source_root() / 'data' / 'svm' + '"',
+])
+if fs.exists(meson.project_source_root() / 'data' / 'svm' / 'default-model.yml')
+  install_data(meson.project_source_root() / 'data' / 'svm' / 'default-model.yml',
+    install_dir : sf_svm_data_install_dir)
+endif

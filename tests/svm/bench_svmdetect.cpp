@@ -1,0 +1,267 @@
+// Benchmark of svmdetect's analysis on scenes NOT used for training: patch accuracy, mask IoU,
+// distance error, centre-line error, and time per frame of classification + geometry against
+// cv::ml::SVM::predict on the same patches, measured in the same run.
+//
+//   bench_svmdetect [--model FILE] [--frames N] [--size WxH] [--seed S] [--train20]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <numeric>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/utility.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "svm/arm_detector.h"
+#include "svm/svm_training.h"
+#include "svm/tube_scene.h"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+struct Stats {
+  std::vector<double> v;
+  void add(double x) { v.push_back(x); }
+  double mean() const {
+    return v.empty() ? NAN : std::accumulate(v.begin(), v.end(), 0.0) / v.size();
+  }
+  double pct(double q) const {
+    if (v.empty())
+      return NAN;
+    std::vector<double> s = v;
+    std::sort(s.begin(), s.end());
+    return s[std::min(s.size() - 1, size_t(q * (s.size() - 1) + 0.5))];
+  }
+  double max() const { return v.empty() ? NAN : *std::max_element(v.begin(), v.end()); }
+};
+
+double distToPolyline2(const cv::Point2d &p, const std::vector<cv::Point2d> &l, int *seg,
+                       double *tpar) {
+  double best = 1e30;
+  for (size_t i = 0; i + 1 < l.size(); ++i) {
+    const cv::Point2d d = l[i + 1] - l[i];
+    const double dd = d.dot(d);
+    const double t = dd > 0 ? std::clamp((p - l[i]).dot(d) / dd, 0.0, 1.0) : 0.0;
+    const double dist = cv::norm(p - (l[i] + t * d));
+    if (dist < best)
+      best = dist, *seg = int(i), *tpar = t;
+  }
+  return best;
+}
+
+double distToPolyline3(const cv::Point3d &p, const std::vector<cv::Point3d> &l) {
+  double best = 1e30;
+  for (size_t i = 0; i + 1 < l.size(); ++i) {
+    const cv::Point3d d = l[i + 1] - l[i];
+    const double dd = d.dot(d);
+    const double t = dd > 0 ? std::clamp((p - l[i]).dot(d) / dd, 0.0, 1.0) : 0.0;
+    best = std::min(best, cv::norm(p - (l[i] + t * d)));
+  }
+  return best;
+}
+
+struct Result {
+  Stats patch_acc, patch_acc_region, iou, dist_err_pct, frame_dist_err_pct, lateral_mm, err3d_mm;
+  Stats t_feat, t_class, t_geom, t_total, t_opencv;
+  long decisions = 0, disagreements = 0, fallbacks = 0;
+  int frames = 0, frames_found = 0, frames_3d = 0;
+};
+
+Result evaluate(sf::ArmDetector &det, const std::vector<sf::TubeScene> &scenes, bool timing) {
+  Result res;
+  sf::ArmGeometryConfig gc;
+  gc.diameter_mm = scenes.empty() ? 14 : scenes[0].diameter_mm;
+  sf::ArmDetection d;
+  cv::Mat feats;
+  std::vector<float> ref;
+  for (const auto &s : scenes) {
+    ++res.frames;
+    // Warm-up once so the first frame's allocations are not timed.
+    if (timing && res.frames == 1)
+      det.detect(s.image, sf::PixelLayout::bgr(), s.camera, gc, d);
+    det.detect(s.image, sf::PixelLayout::bgr(), s.camera, gc, d);
+    res.fallbacks += det.classifier().lastFallbacks();
+    if (timing) {
+      res.t_feat.add(d.ms_features);
+      res.t_class.add(d.ms_classify);
+      res.t_geom.add(d.ms_geometry);
+      res.t_total.add(d.ms_features + d.ms_classify + d.ms_geometry);
+      det.features().computeGrid(s.image, sf::PixelLayout::bgr(), d.grid, feats);
+      const auto t0 = Clock::now();
+      det.classifier().scoresOpenCV(feats, ref);
+      res.t_opencv.add(ms(t0, Clock::now()));
+      // Decisions against cv::ml::SVM::predict (labels) on the same patches.
+      cv::Mat std = feats.clone(), lab;
+      det.model().standardise(std);
+      det.model().svm->predict(std, lab);
+      for (int i = 0; i < lab.rows; ++i) {
+        ++res.decisions;
+        res.disagreements += (d.scores[i] > 0) != (std::lround(lab.at<float>(i)) == sf::kArmLabel);
+      }
+    }
+    // Patch accuracy against the majority label of the true mask.
+    long ok = 0, okr = 0, n = 0;
+    for (int r = 0; r < d.grid.rows; ++r)
+      for (int c = 0; c < d.grid.cols; ++c) {
+        const cv::Rect rc = d.grid.rect(r, c);
+        const bool truth = cv::countNonZero(s.mask(rc)) * 2 > rc.area();
+        ok += (d.scores[r * d.grid.cols + c] > 0) == truth;
+        okr += (d.geometry.found && d.geometry.region.at<uchar>(r, c)) == truth;
+        ++n;
+      }
+    res.patch_acc.add(100.0 * ok / n);
+    res.patch_acc_region.add(100.0 * okr / n);
+    const int truth_px = cv::countNonZero(s.mask);
+    if (truth_px > 0) {
+      cv::Mat m = sf::armMask(d.geometry, d.grid, s.image.size());
+      const int inter = cv::countNonZero(m & s.mask), uni = cv::countNonZero(m | s.mask);
+      res.iou.add(uni ? double(inter) / uni : 1.0);
+    }
+    if (d.geometry.found)
+      ++res.frames_found;
+    if (!d.geometry.has_3d || s.backbone.empty())
+      continue;
+    ++res.frames_3d;
+    std::vector<cv::Point2d> bb_px;
+    for (const auto &b : s.backbone)
+      bb_px.push_back(s.camera.project(b));
+    double zsum = 0, ztrue_sum = 0;
+    int nz = 0;
+    for (size_t i = 0; i < d.geometry.centerline.size(); ++i) {
+      int seg = 0;
+      double t = 0;
+      const double dpx = distToPolyline2(d.geometry.centerline[i], bb_px, &seg, &t);
+      const cv::Point3d bt = s.backbone[seg] + t * (s.backbone[seg + 1] - s.backbone[seg]);
+      // Samples beyond the backbone's ends (the tip cap) are compared with the end point.
+      res.lateral_mm.add(dpx * bt.z / s.camera.fx);
+      res.err3d_mm.add(distToPolyline3(d.geometry.centerline_3d[i], s.backbone));
+      if (bt.z >= 40 && bt.z <= 100 && d.geometry.measured[i])
+        res.dist_err_pct.add(100.0 * std::abs(d.geometry.centerline_3d[i].z - bt.z) / bt.z);
+      zsum += d.geometry.centerline_3d[i].z;
+      ztrue_sum += bt.z;
+      ++nz;
+    }
+    if (nz)
+      res.frame_dist_err_pct.add(100.0 * std::abs(zsum - ztrue_sum) / ztrue_sum);
+  }
+  return res;
+}
+
+std::vector<sf::TubeScene> renderScenes(int n, int w, int h, unsigned seed0) {
+  std::vector<sf::TubeScene> v;
+  for (int k = 0; k < n; ++k) {
+    sf::TubeSceneParams p;
+    p.width = w, p.height = h;
+    p.seed = seed0 + unsigned(k);
+    p.style = int(p.seed % 6);
+    v.push_back(sf::renderTubeScene(p));
+  }
+  return v;
+}
+
+void printAccuracy(const char *title, const Result &r) {
+  std::printf("\n%s (%d frames, arm found in %d, 3-D in %d)\n", title, r.frames, r.frames_found,
+              r.frames_3d);
+  std::printf("| quantity | mean | median | p90 | max | goal |\n|---|---|---|---|---|---|\n");
+  auto row = [](const char *q, const Stats &s, const char *goal) {
+    std::printf("| %s | %.3f | %.3f | %.3f | %.3f | %s |\n", q, s.mean(), s.pct(0.5), s.pct(0.9),
+                s.max(), goal);
+  };
+  row("patch accuracy, raw SVM (%)", r.patch_acc, ">= 97");
+  row("patch accuracy, kept region (%)", r.patch_acc_region, "");
+  row("mask IoU", r.iou, ">= 0.90");
+  row("distance error per sample, 40-100 mm (%)", r.dist_err_pct, "<= 5");
+  row("distance error per frame, mean depth (%)", r.frame_dist_err_pct, "<= 5");
+  row("centre line lateral error (mm)", r.lateral_mm, "<= 1");
+  row("centre line 3-D error (mm)", r.err3d_mm, "");
+}
+
+} // namespace
+
+int main(int argc, char **argv) {
+  std::string model_path = sf::defaultSvmModelPath();
+  int frames = 10, w = 1920, h = 1080;
+  unsigned seed = 90000;
+  bool train20 = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--model" && i + 1 < argc)
+      model_path = argv[++i];
+    else if (a == "--frames" && i + 1 < argc)
+      frames = std::atoi(argv[++i]);
+    else if (a == "--size" && i + 1 < argc)
+      std::sscanf(argv[++i], "%dx%d", &w, &h);
+    else if (a == "--seed" && i + 1 < argc)
+      seed = unsigned(std::atol(argv[++i]));
+    else if (a == "--train20")
+      train20 = true;
+    else {
+      std::fprintf(stderr, "usage: bench_svmdetect [--model FILE] [--frames N] [--size WxH] "
+                           "[--seed S] [--train20]\n");
+      return 2;
+    }
+  }
+  if (model_path.empty()) {
+    std::fprintf(stderr, "bench_svmdetect: no model (give --model)\n");
+    return 1;
+  }
+  cv::setNumThreads(1); // the goal is per core
+  sf::SvmModel model = sf::loadSvmModel(model_path);
+  std::printf("svmdetect benchmark: %d test scenes %dx%d (tube test renderer, seeds %u..%u, not "
+              "used in training), 1 thread\n",
+              frames, w, h, seed, seed + frames - 1);
+  std::printf("model: %s\n  %s\n", model_path.c_str(), model.describe().c_str());
+  sf::ArmDetector det(model, 0);
+  const auto scenes = renderScenes(frames, w, h, seed);
+  const Result r = evaluate(det, scenes, true);
+  printAccuracy("accuracy, default model", r);
+  std::printf("\ntime per %dx%d frame (%s), 1 thread, %ld patches per frame\n", w, h,
+              det.classifier().collapsed() ? "collapsed cubic" : "OpenCV predict",
+              r.decisions / std::max(1, r.frames));
+  std::printf("| step | mean ms | median ms | max ms |\n|---|---|---|---|\n");
+  auto trow = [](const char *q, const Stats &s) {
+    std::printf("| %s | %.3f | %.3f | %.3f |\n", q, s.mean(), s.pct(0.5), s.max());
+  };
+  trow("features", r.t_feat);
+  trow("classification (collapsed SVM)", r.t_class);
+  trow("geometry", r.t_geom);
+  trow("total: classification + geometry", r.t_total);
+  trow("baseline: cv::ml::SVM::predict, same patches", r.t_opencv);
+  std::printf("ratio predict / collapsed classification: %.1fx; predict / total: %.1fx\n",
+              r.t_opencv.mean() / r.t_class.mean(), r.t_opencv.mean() / r.t_total.mean());
+  std::printf("decisions compared with cv::ml::SVM::predict: %ld, different: %ld, near-boundary "
+              "re-evaluations: %ld\n",
+              r.decisions, r.disagreements, r.fallbacks);
+
+  if (train20) {
+    // What a user can label by hand: 20 frames, same sampling and grid.
+    std::vector<sf::LabelledImage> imgs;
+    for (int k = 0; k < 20; ++k) {
+      sf::TubeSceneParams p;
+      p.width = 960, p.height = 540;
+      p.seed = 20000 + unsigned(k);
+      p.style = int(p.seed % 6);
+      sf::TubeScene s = sf::renderTubeScene(p);
+      imgs.push_back({"t20", s.image, s.mask});
+    }
+    sf::PatchSamples samp = sf::samplePatches(imgs, model.features, sf::PatchSampling());
+    sf::SvmTrainingConfig tc;
+    sf::TrainingReport rep;
+    sf::SvmModel m20 = sf::trainSvmModel(samp, model.features, tc, &rep);
+    sf::ArmDetector det20(m20, 0);
+    const Result r20 = evaluate(det20, scenes, false);
+    std::printf("\nmodel trained on only 20 frames (960x540, seeds 20000..20019): %s, CV accuracy "
+                "%.4f\n",
+                m20.describe().c_str(), rep.best.cv.accuracy());
+    printAccuracy("accuracy, 20-frame model", r20);
+  }
+  return 0;
+}

@@ -1,0 +1,10 @@
+sf_svm_test_env = sf_test_env
+test_svm_algos = executable('test_svm_algos', 'test_svm_algos.cpp',
+  dependencies : [sf_algos_dep, gtest_dep])
+test('svm-algos', test_svm_algos, env : sf_test_env, suite : 'svm', timeout : 120)
+if get_option('benchmarks')
+  bench_svmdetect = executable('bench_svmdetect', 'bench_svmdetect.cpp',
+    dependencies : [sf_algos_dep])
+  benchmark('svmdetect-bench', bench_svmdetect, args : ['--frames', '6', '--train20'],
+    env : sf_test_env, suite : 'svm', timeout : 600)
+endif
