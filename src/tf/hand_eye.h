@@ -1,0 +1,37 @@
+/* Hand-eye calibration of the tracked endoscope: from pairs (tracker <- endoscope locator,
+ * camera <- calibration board) compute the static link locator <- camera with every method of
+ * cv::calibrateHandEye, and judge each by how consistently it places the (fixed) board in the
+ * tracker frame. */
+#pragma once
+
+#include "tf/rigid_pose.h"
+
+#include <string>
+#include <vector>
+
+namespace sf {
+namespace tf {
+
+struct HandEyePair {
+  Pose tracker_from_locator; /* the tracker's pose of the endoscope locator */
+  Pose camera_from_board;    /* the board's pose in the camera (solvePnP) */
+};
+
+struct HandEyeResult {
+  std::string method; /* "tsai", "park", "horaud", "andreff", "daniilidis" */
+  bool ok = false;
+  Pose locator_from_camera;      /* the static link endoscope_locator -> camera */
+  double rms_translation_mm = 0; /* RMS spread of the board origin in the tracker frame */
+  double rms_rotation_deg = 0;   /* RMS spread of the board orientation in the tracker frame */
+  std::string error;
+};
+
+/* Runs all five methods (needs >= 3 pairs with non-parallel rotation axes). Results are sorted
+ * as the methods are listed above; pick by the residuals. */
+std::vector<HandEyeResult> calibrateHandEyeAll(const std::vector<HandEyePair> &pairs);
+/* The board's pose spread for a given locator <- camera. */
+void handEyeResiduals(const std::vector<HandEyePair> &pairs, const Pose &locator_from_camera,
+                      double *rms_translation_mm, double *rms_rotation_deg);
+
+} // namespace tf
+} // namespace sf
