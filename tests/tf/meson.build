@@ -2,3 +2,14 @@
 test('tf-tree', executable('test_transform_tree', 'test_transform_tree.cpp',
     dependencies : [sf_algos_dep, gtest_dep]),
   env : sf_test_env, suite : 'tf', timeout : 60)
+
+sf_pose_glue_test_deps = [sf_algos_dep, gtest_dep, gst_dep, json_glib_dep, gio_dep, sf_igtl_dep]
+test('tf-pose-sources', executable('test_pose_sources', ['test_pose_sources.cpp'] + sf_pose_glue_sources,
+    include_directories : [config_inc, include_directories('../../gst/common')],
+    dependencies : sf_pose_glue_test_deps),
+  env : sf_test_env, suite : 'tf', timeout : 90)
+
+test('tf-framexform', executable('test_framexform', 'test_framexform.cpp',
+    include_directories : [config_inc],
+    dependencies : sf_gst_test_deps + [eigen_dep, gio_dep]),
+  env : sf_test_env, suite : 'tf', timeout : 120)
