@@ -181,6 +181,9 @@ struct _GstArmSynthSrc {
   /* streaming state */
   GstVideoInfo info;
   guint64 n_frames;
+  GstClockTime live_offset; /* running time of frame 0 in live mode */
+  GstClockID clock_id;      /* pending live wait (object lock) */
+  gboolean flushing;
   SynthImpl *impl;
 };
 
@@ -559,6 +562,7 @@ static gboolean gst_arm_synth_src_start(GstBaseSrc *src) {
   GST_OBJECT_LOCK(self);
   self->impl = impl;
   self->n_frames = 0;
+  self->live_offset = GST_CLOCK_TIME_NONE;
   GST_OBJECT_UNLOCK(self);
   return TRUE;
 }
@@ -668,16 +672,58 @@ static void convert_into(const cv::Mat &bgr, GstVideoFrame *frame) {
                         c->range == GST_VIDEO_COLOR_RANGE_0_255);
 }
 
-static void gst_arm_synth_src_get_times(GstBaseSrc *src, GstBuffer *buffer, GstClockTime *start,
-                                        GstClockTime *end) {
-  /* Live: let the base class wait for the clock until each frame's time. */
-  if (gst_base_src_is_live(src) && GST_BUFFER_PTS_IS_VALID(buffer)) {
-    *start = GST_BUFFER_PTS(buffer);
-    *end = GST_BUFFER_DURATION_IS_VALID(buffer) ? *start + GST_BUFFER_DURATION(buffer)
-                                                : GST_CLOCK_TIME_NONE;
-  } else {
-    *start = *end = GST_CLOCK_TIME_NONE;
+/* Live mode paces frames itself (see wait_live()), so that every frame's time stamp is known
+ * when its side-stream samples are written: base-class syncing would add its start-up offset to
+ * the time stamps after fill(). */
+static gboolean gst_arm_synth_src_unlock(GstBaseSrc *src) {
+  GstArmSynthSrc *self = GST_ARM_SYNTH_SRC(src);
+  GST_OBJECT_LOCK(self);
+  self->flushing = TRUE;
+  if (self->clock_id)
+    gst_clock_id_unschedule(self->clock_id);
+  GST_OBJECT_UNLOCK(self);
+  return TRUE;
+}
+
+static gboolean gst_arm_synth_src_unlock_stop(GstBaseSrc *src) {
+  GstArmSynthSrc *self = GST_ARM_SYNTH_SRC(src);
+  GST_OBJECT_LOCK(self);
+  self->flushing = FALSE;
+  GST_OBJECT_UNLOCK(self);
+  return TRUE;
+}
+
+/* Live: the running time of frame 0 is the clock's running time when it is made; frame n is
+ * delivered when its exposure has ended (like a camera), i.e. at PTS + duration. */
+static GstFlowReturn wait_live(GstArmSynthSrc *self, guint64 n, GstClockTime frame_time,
+                               GstClockTime dur, GstClockTime *pts) {
+  GstClock *clock = gst_element_get_clock(GST_ELEMENT(self));
+  if (!clock) {
+    *pts = frame_time;
+    return GST_FLOW_OK;
   }
+  const GstClockTime base = gst_element_get_base_time(GST_ELEMENT(self));
+  GST_OBJECT_LOCK(self);
+  if (n == 0 || !GST_CLOCK_TIME_IS_VALID(self->live_offset)) {
+    const GstClockTime now = gst_clock_get_time(clock);
+    self->live_offset = now > base ? now - base : 0;
+  }
+  *pts = self->live_offset + frame_time;
+  if (self->flushing) {
+    GST_OBJECT_UNLOCK(self);
+    gst_object_unref(clock);
+    return GST_FLOW_FLUSHING;
+  }
+  GstClockID id = gst_clock_new_single_shot_id(clock, base + *pts + dur);
+  self->clock_id = id;
+  GST_OBJECT_UNLOCK(self);
+  const GstClockReturn r = gst_clock_id_wait(id, NULL);
+  GST_OBJECT_LOCK(self);
+  self->clock_id = NULL;
+  GST_OBJECT_UNLOCK(self);
+  gst_clock_id_unref(id);
+  gst_object_unref(clock);
+  return r == GST_CLOCK_UNSCHEDULED ? GST_FLOW_FLUSHING : GST_FLOW_OK;
 }
 
 static gboolean gst_arm_synth_src_query(GstBaseSrc *src, GstQuery *query) {
@@ -710,9 +756,10 @@ static GstFlowReturn gst_arm_synth_src_fill(GstPushSrc *psrc, GstBuffer *buffer)
     return GST_FLOW_NOT_NEGOTIATED;
   }
   const gint fn = GST_VIDEO_INFO_FPS_N(&info), fd = GST_VIDEO_INFO_FPS_D(&info);
-  const GstClockTime pts = gst_util_uint64_scale(n * GST_SECOND, fd, fn);
-  const GstClockTime next = gst_util_uint64_scale((n + 1) * GST_SECOND, fd, fn);
-  const double t = (double)n * fd / fn;
+  const GstClockTime ft = gst_util_uint64_scale(n * GST_SECOND, fd, fn);
+  const GstClockTime dur = gst_util_uint64_scale((n + 1) * GST_SECOND, fd, fn) - ft;
+  GstClockTime pts = ft;
+  const double t = (double)n * fd / fn; /* scene time: independent of the clock */
 
   GstVideoFrame frame;
   if (!gst_video_frame_map(&frame, &info, buffer, GST_MAP_WRITE)) {
@@ -741,9 +788,14 @@ static GstFlowReturn gst_arm_synth_src_fill(GstPushSrc *psrc, GstBuffer *buffer)
     return GST_FLOW_ERROR;
   }
 
+  if (gst_base_src_is_live(GST_BASE_SRC(self))) {
+    const GstFlowReturn fr = wait_live(self, n, ft, dur, &pts);
+    if (fr != GST_FLOW_OK)
+      return fr;
+  }
   GST_BUFFER_PTS(buffer) = pts;
   GST_BUFFER_DTS(buffer) = GST_CLOCK_TIME_NONE;
-  GST_BUFFER_DURATION(buffer) = next - pts;
+  GST_BUFFER_DURATION(buffer) = dur;
   GST_BUFFER_OFFSET(buffer) = n;
   GST_BUFFER_OFFSET_END(buffer) = n + 1;
   if (n == 0)
@@ -987,7 +1039,8 @@ static void gst_arm_synth_src_class_init(GstArmSynthSrcClass *klass) {
   base_class->stop = GST_DEBUG_FUNCPTR(gst_arm_synth_src_stop);
   base_class->fixate = GST_DEBUG_FUNCPTR(gst_arm_synth_src_fixate);
   base_class->set_caps = GST_DEBUG_FUNCPTR(gst_arm_synth_src_set_caps);
-  base_class->get_times = GST_DEBUG_FUNCPTR(gst_arm_synth_src_get_times);
+  base_class->unlock = GST_DEBUG_FUNCPTR(gst_arm_synth_src_unlock);
+  base_class->unlock_stop = GST_DEBUG_FUNCPTR(gst_arm_synth_src_unlock_stop);
   base_class->query = GST_DEBUG_FUNCPTR(gst_arm_synth_src_query);
   push_class->fill = GST_DEBUG_FUNCPTR(gst_arm_synth_src_fill);
 }
@@ -1013,6 +1066,9 @@ static void gst_arm_synth_src_init(GstArmSynthSrc *self) {
   self->truth_diffuse = DEFAULT_TRUTH_DIFFUSE;
   self->is_live = DEFAULT_IS_LIVE;
   self->explicitly_set = 0;
+  self->live_offset = GST_CLOCK_TIME_NONE;
+  self->clock_id = NULL;
+  self->flushing = FALSE;
   gst_video_info_init(&self->info);
   gst_base_src_set_format(GST_BASE_SRC(self), GST_FORMAT_TIME);
   gst_base_src_set_live(GST_BASE_SRC(self), DEFAULT_IS_LIVE);

@@ -28,9 +28,9 @@ ProjectedEllipse ellipseFromConic(const cv::Matx33d &Cin) {
   const double q0 = gx * x0 + gy * y0 + C(2, 2);
   // Eigenvalues of the 2x2 part.
   const double tr = A + Cc, disc = std::sqrt(std::max(0.0, 0.25 * (A - Cc) * (A - Cc) + B * B));
-  const double l1 = 0.5 * tr - disc, l2 = 0.5 * tr + disc;  // |l1| <= |l2| when both > 0
+  const double l1 = 0.5 * tr - disc, l2 = 0.5 * tr + disc; // |l1| <= |l2| when both > 0
   double lmin = l1, lmax = l2;
-  if (tr < 0) {  // both negative: flip so that the smaller magnitude is the major axis
+  if (tr < 0) { // both negative: flip so that the smaller magnitude is the major axis
     lmin = l2;
     lmax = l1;
   }
@@ -47,7 +47,7 @@ ProjectedEllipse ellipseFromConic(const cv::Matx33d &Cin) {
     vx = wx;
     vy = wy;
   }
-  if (std::hypot(vx, vy) == 0) {  // a circle: any direction
+  if (std::hypot(vx, vy) == 0) { // a circle: any direction
     vx = 1;
     vy = 0;
   }
@@ -75,7 +75,43 @@ ProjectedEllipse projectCircle(const cv::Vec3d &c, const cv::Vec3d &n_in, double
     mx = std::max(mx, std::abs(C.val[i]));
   if (mx > 0)
     C *= 1.0 / mx;
-  ProjectedEllipse e = ellipseFromConic(C);
+  // The ellipse parameters come from the well-conditioned normalised conic (pixel conics of
+  // thin ellipses lose the determinant to cancellation), mapped to pixels by the affine K.
+  ProjectedEllipse e;
+  const ProjectedEllipse en = ellipseFromConic(Cn);
+  if (en.valid) {
+    const double ca = std::cos(en.angle_deg * CV_PI / 180), sa = std::sin(en.angle_deg * CV_PI / 180);
+    // Semi-axis vectors in normalised coordinates, scaled by (fx, fy).
+    const cv::Vec2d ax(cam.fx * en.a * ca, cam.fy * en.a * sa), bx(-cam.fx * en.b * sa, cam.fy * en.b * ca);
+    // The image of the unit circle under [ax bx]: its axes are the singular vectors.
+    const cv::Matx22d Mt(ax[0], bx[0], ax[1], bx[1]);
+    cv::Matx22d S = Mt * Mt.t();  // = a'^2 u u^T + b'^2 v v^T
+    const double tr = S(0, 0) + S(1, 1);
+    const double disc = std::sqrt(std::max(0.0, 0.25 * (S(0, 0) - S(1, 1)) * (S(0, 0) - S(1, 1)) +
+                                                    S(0, 1) * S(0, 1)));
+    const double l1 = 0.5 * tr + disc, l2 = std::max(0.0, 0.5 * tr - disc);
+    double vx = S(0, 1), vy = l1 - S(0, 0);
+    const double wx = l1 - S(1, 1), wy = S(0, 1);
+    if (std::hypot(wx, wy) > std::hypot(vx, vy)) {
+      vx = wx;
+      vy = wy;
+    }
+    if (std::hypot(vx, vy) == 0) {
+      vx = 1;
+      vy = 0;
+    }
+    double ang = std::atan2(vy, vx) * 180.0 / CV_PI;
+    if (ang < 0)
+      ang += 180.0;
+    if (ang >= 180.0)
+      ang -= 180.0;
+    e.cx = cam.fx * en.cx + cam.cx + 0.5;
+    e.cy = cam.fy * en.cy + cam.cy + 0.5;
+    e.a = std::sqrt(l1);
+    e.b = std::sqrt(l2);
+    e.angle_deg = ang;
+    e.valid = std::isfinite(e.a) && std::isfinite(e.b) && e.a > 0;
+  }
   // The image is an ellipse only if every point of the circle is in front of the camera.
   const double zmin = c(2) - r * std::sqrt(std::max(0.0, 1.0 - n(2) * n(2)));
   if (!(zmin > 1e-6))
@@ -92,4 +128,4 @@ double conicDistance(const cv::Matx33d &C, double u, double v) {
   return g > 0 ? std::abs(q) / g : 1e9;
 }
 
-}  // namespace sf::synth
+} // namespace sf::synth

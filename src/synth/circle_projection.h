@@ -9,10 +9,10 @@
 namespace sf::synth {
 
 struct ProjectedEllipse {
-  bool valid = false;  // false when the circle is not entirely in front of the camera
-  double cx = 0, cy = 0;  // centre (edge-based pixels: centre of pixel (0,0) is (0.5, 0.5))
-  double a = 0, b = 0;    // semi-axes (px), a >= b
-  double angle_deg = 0;   // major axis from +x towards +y, in [0, 180)
+  bool valid = false;    // false when the circle is not entirely in front of the camera
+  double cx = 0, cy = 0; // centre (edge-based pixels: centre of pixel (0,0) is (0.5, 0.5))
+  double a = 0, b = 0;   // semi-axes (px), a >= b
+  double angle_deg = 0;  // major axis from +x towards +y, in [0, 180)
   // Conic in edge-based undistorted pixel coordinates p = (u, v, 1): p^T C p = 0 on the image
   // of the circle, p^T C p < 0 for rays that pass through the circle's disc.
   cv::Matx33d conic;
@@ -37,4 +37,4 @@ inline double conicValue(const cv::Matx33d &C, double u, double v) {
          2 * C(1, 2) * v + C(2, 2);
 }
 
-}  // namespace sf::synth
+} // namespace sf::synth

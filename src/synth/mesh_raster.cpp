@@ -34,7 +34,7 @@ MeshVertex lerp(const MeshVertex &a, const MeshVertex &b, float t) {
   return v;
 }
 
-}  // namespace
+} // namespace
 
 void GBuffer::drawTriangle(const MeshVertex &a, const MeshVertex &b, const MeshVertex &c,
                            uint8_t label, float near_z) {
@@ -76,7 +76,7 @@ void GBuffer::drawProjected(const MeshVertex *v, uint8_t label) {
   if (!(std::abs(area) > 1e-12f))
     return;
   int i1 = 1, i2 = 2;
-  if (area < 0) {  // make it counter-clockwise in image coordinates (y down)
+  if (area < 0) { // make it counter-clockwise in image coordinates (y down)
     std::swap(i1, i2);
     area = -area;
   }
@@ -96,9 +96,9 @@ void GBuffer::drawProjected(const MeshVertex *v, uint8_t label) {
 
   // Edge functions e_k(x, y) >= 0 inside; barycentric weights = e_k / area.
   const float inv = 1.0f / area;
-  const float A0 = (y1 - y2), B0 = (x2 - x1), C0 = x1 * y2 - x2 * y1;  // opposite vertex 0
-  const float A1 = (y2 - y0), B1 = (x0 - x2), C1 = x2 * y0 - x0 * y2;  // opposite vertex i1
-  const float A2 = (y0 - y1), B2 = (x1 - x0), C2 = x0 * y1 - x1 * y0;  // opposite vertex i2
+  const float A0 = (y1 - y2), B0 = (x2 - x1), C0 = x1 * y2 - x2 * y1; // opposite vertex 0
+  const float A1 = (y2 - y0), B1 = (x0 - x2), C1 = x2 * y0 - x0 * y2; // opposite vertex i1
+  const float A2 = (y0 - y1), B2 = (x1 - x0), C2 = x0 * y1 - x1 * y0; // opposite vertex i2
   // Top-left rule so that shared edges are drawn exactly once.
   auto topLeft = [](float A, float B) { return A > 0 || (A == 0 && B < 0); };
   const float b0 = topLeft(A0, B0) ? 0.f : 1e-7f, b1 = topLeft(A1, B1) ? 0.f : 1e-7f,
@@ -136,4 +136,4 @@ void GBuffer::drawProjected(const MeshVertex *v, uint8_t label) {
   }
 }
 
-}  // namespace sf::synth
+} // namespace sf::synth

@@ -13,14 +13,14 @@ namespace sf::synth {
 
 // Per-pixel surface sample of the closest triangle.
 struct Fragment {
-  float invz;        // 1 / depth (0 = empty)
-  float s;           // arc length on the arm backbone (mm) or instrument parameter
-  float ang;         // angle around the tube / (2 pi), in [0, 1]
-  float nx, ny, nz;  // surface normal, camera frame (not renormalised)
+  float invz;       // 1 / depth (0 = empty)
+  float s;          // arc length on the arm backbone (mm) or instrument parameter
+  float ang;        // angle around the tube / (2 pi), in [0, 1]
+  float nx, ny, nz; // surface normal, camera frame (not renormalised)
 };
 
 struct MeshVertex {
-  cv::Vec3f p;  // camera frame (mm)
+  cv::Vec3f p; // camera frame (mm)
   float s, ang;
   cv::Vec3f n;
 };
@@ -28,7 +28,7 @@ struct MeshVertex {
 class GBuffer {
 public:
   void resize(int width, int height);
-  void clear();  // clears the region touched since the last clear
+  void clear(); // clears the region touched since the last clear
   int width() const { return w_; }
   int height() const { return h_; }
   uint8_t *labels() { return labels_.data(); }
@@ -57,4 +57,4 @@ private:
   cv::Rect touched_;
 };
 
-}  // namespace sf::synth
+} // namespace sf::synth

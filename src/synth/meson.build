@@ -4,6 +4,7 @@ sf_algo_sources += files(
   'pcc_arm.cpp',
   'pixel_formats.cpp',
   'pose_streams.cpp',
+  'random_scene.cpp',
   'scene.cpp',
   'scene_motion.cpp',
   'scene_renderer.cpp',

@@ -52,12 +52,11 @@ BackboneFrame PccBackbone::frame(double s) const {
     const BackboneFrame &e = base_frames_.back();
     return {e.p + (s - total) * e.tangent(), e.R};
   }
-  const size_t i =
-      std::min<size_t>(std::upper_bound(starts_.begin(), starts_.end(), s) - starts_.begin() - 1,
-                       segs_.size() - 1);
+  const size_t i = std::min<size_t>(
+      std::upper_bound(starts_.begin(), starts_.end(), s) - starts_.begin() - 1, segs_.size() - 1);
   const BackboneFrame &b = base_frames_[i];
   const BackboneFrame l = segmentLocalFrame(segs_[i], s - starts_[i]);
   return {b.p + b.R * l.p, b.R * l.R};
 }
 
-}  // namespace sf::synth
+} // namespace sf::synth

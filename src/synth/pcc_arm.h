@@ -14,9 +14,9 @@
 namespace sf::synth {
 
 struct ArmSegment {
-  double length = 50.0;    // mm, > 0
-  double curvature = 0.0;  // 1/mm, >= 0 (bending radius = 1/curvature)
-  double phi_deg = 0.0;    // bending-plane angle about the segment's base z axis (degrees)
+  double length = 50.0;   // mm, > 0
+  double curvature = 0.0; // 1/mm, >= 0 (bending radius = 1/curvature)
+  double phi_deg = 0.0;   // bending-plane angle about the segment's base z axis (degrees)
 };
 
 // Rigid frame on the backbone: origin on the curve, columns of R = (n1, n2, tangent).
@@ -32,8 +32,7 @@ class PccBackbone {
 public:
   PccBackbone() = default;
   // base_extension: straight length before s = 0; tip_extension: straight length after the tip.
-  PccBackbone(const std::vector<ArmSegment> &segments, double base_extension,
-              double tip_extension);
+  PccBackbone(const std::vector<ArmSegment> &segments, double base_extension, double tip_extension);
 
   double totalLength() const { return starts_.empty() ? 0.0 : starts_.back(); }
   double sMin() const { return -base_ext_; }
@@ -49,12 +48,12 @@ public:
 
 private:
   std::vector<ArmSegment> segs_;
-  std::vector<double> starts_;  // starts_[i] = arc length of connector i; size = n + 1
-  std::vector<BackboneFrame> base_frames_;  // frame at connector i
+  std::vector<double> starts_;             // starts_[i] = arc length of connector i; size = n + 1
+  std::vector<BackboneFrame> base_frames_; // frame at connector i
   double base_ext_ = 0, tip_ext_ = 0;
 };
 
 // Frame at arc length sigma along one constant-curvature segment, relative to its base frame.
 BackboneFrame segmentLocalFrame(const ArmSegment &seg, double sigma);
 
-}  // namespace sf::synth
+} // namespace sf::synth

@@ -11,20 +11,20 @@ void convertBgr(const cv::Mat &bgr, cv::Mat &dst, PixelFormat format, double kr,
                 bool full_range) {
   CV_Assert(bgr.type() == CV_8UC3 && dst.rows == bgr.rows && dst.cols == bgr.cols);
   switch (format) {
-    case PixelFormat::BGR:
-      bgr.copyTo(dst);
-      return;
-    case PixelFormat::RGB:
-      cv::cvtColor(bgr, dst, cv::COLOR_BGR2RGB);
-      return;
-    case PixelFormat::BGRx:
-      cv::cvtColor(bgr, dst, cv::COLOR_BGR2BGRA);
-      return;
-    case PixelFormat::RGBx:
-      cv::cvtColor(bgr, dst, cv::COLOR_BGR2RGBA);
-      return;
-    case PixelFormat::UYVY:
-      break;
+  case PixelFormat::BGR:
+    bgr.copyTo(dst);
+    return;
+  case PixelFormat::RGB:
+    cv::cvtColor(bgr, dst, cv::COLOR_BGR2RGB);
+    return;
+  case PixelFormat::BGRx:
+    cv::cvtColor(bgr, dst, cv::COLOR_BGR2BGRA);
+    return;
+  case PixelFormat::RGBx:
+    cv::cvtColor(bgr, dst, cv::COLOR_BGR2RGBA);
+    return;
+  case PixelFormat::UYVY:
+    break;
   }
   CV_Assert(dst.type() == CV_8UC2);
   // Fixed-point (Q14) Y'CbCr; OpenCV 4.6 has no BGR -> UYVY conversion.
@@ -48,13 +48,13 @@ void convertBgr(const cv::Mat &bgr, cv::Mat &dst, PixelFormat format, double kr,
       const int b1 = s[3 * x1], g1 = s[3 * x1 + 1], r1 = s[3 * x1 + 2];
       const int Y0 = yo + ((YR * r0 + YG * g0 + YB * b0 + 8192) >> 14);
       const int Y1 = yo + ((YR * r1 + YG * g1 + YB * b1 + 8192) >> 14);
-      const int rs = r0 + r1, gs = g0 + g1, bs = b0 + b1;  // pair sums (x2)
+      const int rs = r0 + r1, gs = g0 + g1, bs = b0 + b1; // pair sums (x2)
       const int U = 128 + ((UR * rs + UG * gs + UB * bs + 16384) >> 15);
       const int V = 128 + ((VR * rs + VG * gs + VB * bs + 16384) >> 15);
       uint8_t *o = d + 2 * x;
       o[0] = (uint8_t)std::clamp(U, 0, 255);
       o[1] = (uint8_t)std::clamp(Y0, 0, 255);
-      if (x + 1 < bgr.cols || dst.step[0] >= (size_t)(2 * x + 4)) {  // odd width: padding
+      if (x + 1 < bgr.cols || dst.step[0] >= (size_t)(2 * x + 4)) { // odd width: padding
         o[2] = (uint8_t)std::clamp(V, 0, 255);
         o[3] = (uint8_t)std::clamp(Y1, 0, 255);
       }
@@ -62,4 +62,4 @@ void convertBgr(const cv::Mat &bgr, cv::Mat &dst, PixelFormat format, double kr,
   }
 }
 
-}  // namespace sf::synth
+} // namespace sf::synth

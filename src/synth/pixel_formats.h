@@ -14,4 +14,4 @@ enum class PixelFormat { BGR, RGB, BGRx, RGBx, UYVY };
 void convertBgr(const cv::Mat &bgr, cv::Mat &dst, PixelFormat format, double kr = 0.2126,
                 double kb = 0.0722, bool full_range = false);
 
-}  // namespace sf::synth
+} // namespace sf::synth

@@ -52,7 +52,7 @@ std::string quat(const RigidTransform &T) {
          fmt("%.12f", q[3]) + "]";
 }
 
-}  // namespace
+} // namespace
 
 std::string poseSampleJson(const PoseSample &s) {
   std::string o = "{\"name\": \"" + s.name + "\", \"parent\": \"" + s.parent +
@@ -75,7 +75,9 @@ std::string poseSamplesJson(const std::vector<PoseSample> &samples) {
   return o + "]";
 }
 
-const char *poseCsvHeader() { return "time,name,parent,x,y,z,qw,qx,qy,qz,valid"; }
+const char *poseCsvHeader() {
+  return "time,name,parent,x,y,z,qw,qx,qy,qz,valid";
+}
 
 std::string poseSampleCsv(const PoseSample &s) {
   const auto q = s.pose.quaternion();
@@ -97,7 +99,8 @@ std::string treeConfigJson(const Scene &scene, const std::string &endo, const st
   o += st("endoscope_locator", "camera", k.endoscope_locator_to_camera) + ",\n";
   o += st("base_locator", "sf_base", k.base_locator_to_sf_base) + "\n  ],\n";
   o += "  \"moving\": [\n    {\"parent\": \"tracker\", \"child\": \"endoscope_locator\", "
-       "\"source\": " + src(endo) + ", \"latency_ms\": 0},\n";
+       "\"source\": " +
+       src(endo) + ", \"latency_ms\": 0},\n";
   o += "    {\"parent\": \"tracker\", \"child\": \"base_locator\", \"source\": " + src(base) +
        ", \"latency_ms\": 0}\n  ],\n";
   o += "  \"measurement_volume\": {\"type\": \"box\", \"min\": " + vec3(k.volume_min) +
@@ -126,4 +129,4 @@ void PoseFileWriter::close() {
     out_.close();
 }
 
-}  // namespace sf::synth
+} // namespace sf::synth

@@ -16,10 +16,10 @@ namespace sf::synth {
 
 struct PoseSample {
   std::string name, parent;
-  double time = 0;  // seconds (running time of the frame)
-  RigidTransform pose;  // parent -> name
+  double time = 0;     // seconds (running time of the frame)
+  RigidTransform pose; // parent -> name
   bool valid = true;
-  int64_t seq = -1;  // < 0: not written
+  int64_t seq = -1; // < 0: not written
   bool has_normal = false;
   cv::Vec3d normal{0, 0, 1};
 };
@@ -32,7 +32,7 @@ std::vector<PoseSample> controlSamples(const FrameTruth &truth, double time_s, i
 std::string poseSampleJson(const PoseSample &s);
 // A JSON array of samples (one UDP datagram).
 std::string poseSamplesJson(const std::vector<PoseSample> &samples);
-const char *poseCsvHeader();  // without newline
+const char *poseCsvHeader(); // without newline
 std::string poseSampleCsv(const PoseSample &s);
 
 // The tree configuration (static hand-eye and base transforms of the scene, and which source
@@ -46,7 +46,7 @@ public:
   // Throws std::runtime_error when the file cannot be created.
   void open(const std::string &path);
   bool isOpen() const { return out_.is_open(); }
-  void write(const std::vector<PoseSample> &samples);  // flushes
+  void write(const std::vector<PoseSample> &samples); // flushes
   void close();
   bool good() const { return out_.good(); }
 
@@ -55,4 +55,4 @@ private:
   bool csv_ = false;
 };
 
-}  // namespace sf::synth
+} // namespace sf::synth

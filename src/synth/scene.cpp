@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <cctype>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -70,7 +71,7 @@ RigidTransform rotAxis(const cv::Vec3d &axis, double deg, const cv::Vec3d &t) {
                                         a(2) * std::sin(h));
 }
 
-}  // namespace
+} // namespace
 
 TrackingSpec::TrackingSpec() {
   // The rack with the arm sits in the middle of the tracker's volume; the base locator is
@@ -81,7 +82,9 @@ TrackingSpec::TrackingSpec() {
   endoscope_locator_to_camera = rotAxis({0.1, 0.3, 1.0}, 35.0, {6.0, -12.0, 320.0});
 }
 
-Scene::Scene() { setSegmentCount(2); }
+Scene::Scene() {
+  setSegmentCount(2);
+}
 
 void Scene::setSegmentCount(int n) {
   static const ArmSegment defaults[4] = {
@@ -140,8 +143,8 @@ struct Reader {
     const double v = n.real();
     if (!std::isfinite(v) || v < lo || v > hi) {
       std::ostringstream os;
-      os << "must be between " << lo << " and " << hi << (*unit ? " " : "") << unit << " (got "
-         << v << ")";
+      os << "must be between " << lo << " and " << hi << (*unit ? " " : "") << unit << " (got " << v
+         << ")";
       fail(f, os.str());
     }
     out = v;
@@ -240,16 +243,152 @@ struct Reader {
   }
 };
 
-}  // namespace
+// OpenCV's JSON reader is lenient (it accepts ",," and trailing text), so the syntax is checked
+// strictly first, with the line and column of the first error.
+class JsonSyntax {
+public:
+  JsonSyntax(const std::string &t, const std::string &what) : t_(t), what_(what) {}
+  void check() {
+    ws();
+    value(0);
+    ws();
+    if (i_ < t_.size())
+      fail("unexpected text after the end of the scene object");
+  }
 
-Scene parseScene(const std::string &json_text, const std::string &what) {
+private:
+  const std::string &t_;
+  const std::string &what_;
+  size_t i_ = 0;
+
+  [[noreturn]] void fail(const std::string &msg) const {
+    int line = 1, col = 1;
+    for (size_t k = 0; k < i_ && k < t_.size(); ++k) {
+      if (t_[k] == '\n') {
+        ++line;
+        col = 1;
+      } else {
+        ++col;
+      }
+    }
+    throw std::runtime_error(what_ + ": not valid JSON (line " + std::to_string(line) +
+                             ", column " + std::to_string(col) + "): " + msg);
+  }
+  bool digit() const { return i_ < t_.size() && std::isdigit((unsigned char)t_[i_]); }
+  void ws() {
+    while (i_ < t_.size() && (t_[i_] == ' ' || t_[i_] == '\t' || t_[i_] == '\n' || t_[i_] == '\r'))
+      ++i_;
+  }
+  bool eat(char c) {
+    if (i_ < t_.size() && t_[i_] == c) {
+      ++i_;
+      return true;
+    }
+    return false;
+  }
+  void str() {
+    if (!eat('"'))
+      fail("expected a string");
+    while (i_ < t_.size() && t_[i_] != '"') {
+      if ((unsigned char)t_[i_] < 0x20)
+        fail("control character in a string");
+      if (t_[i_] == '\\') {
+        ++i_;
+        if (i_ >= t_.size() || std::string("\"\\/bfnrtu").find(t_[i_]) == std::string::npos)
+          fail("bad escape in a string");
+      }
+      ++i_;
+    }
+    if (!eat('"'))
+      fail("unterminated string");
+  }
+  void number() {
+    const size_t s = i_;
+    eat('-');
+    if (!eat('0')) {
+      if (!(i_ < t_.size() && t_[i_] >= '1' && t_[i_] <= '9')) {
+        i_ = s;
+        fail("expected a value");
+      }
+      while (digit())
+        ++i_;
+    }
+    if (eat('.')) {
+      if (!digit())
+        fail("bad number");
+      while (digit())
+        ++i_;
+    }
+    if (eat('e') || eat('E')) {
+      if (!eat('+'))
+        eat('-');
+      if (!digit())
+        fail("bad number");
+      while (digit())
+        ++i_;
+    }
+  }
+  void value(int depth) {
+    if (depth > 64)
+      fail("nested too deeply");
+    ws();
+    if (i_ >= t_.size())
+      fail("unexpected end of the file");
+    const char c = t_[i_];
+    if (c == '{') {
+      ++i_;
+      ws();
+      if (eat('}'))
+        return;
+      do {
+        ws();
+        str();
+        ws();
+        if (!eat(':'))
+          fail("expected ':'");
+        value(depth + 1);
+        ws();
+      } while (eat(','));
+      if (!eat('}'))
+        fail("expected ',' or '}'");
+    } else if (c == '[') {
+      ++i_;
+      ws();
+      if (eat(']'))
+        return;
+      do {
+        value(depth + 1);
+        ws();
+      } while (eat(','));
+      if (!eat(']'))
+        fail("expected ',' or ']'");
+    } else if (c == '"') {
+      str();
+    } else if (t_.compare(i_, 4, "true") == 0) {
+      i_ += 4;
+    } else if (t_.compare(i_, 5, "false") == 0) {
+      i_ += 5;
+    } else if (t_.compare(i_, 4, "null") == 0) {
+      fail("null is not a valid value in a scene file (leave the field out for its default)");
+    } else {
+      number();
+    }
+  }
+};
+
+} // namespace
+
+Scene parseScene(
+const std::string &json_text, const std::string &what) {
   Reader rd{what};
   cv::FileStorage fs;
   const size_t first = json_text.find_first_not_of(" \t\r\n");
   if (first == std::string::npos || json_text[first] != '{')
     throw std::runtime_error(what + ": not a JSON scene (expected an object starting with '{')");
+  JsonSyntax(json_text, what).check();
   try {
-    fs.open(json_text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_JSON);
+    fs.open(json_text,
+            cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_JSON);
   } catch (const cv::Exception &e) {
     std::string msg = e.err;
     const size_t pos = msg.find("): ");
@@ -273,8 +412,8 @@ Scene parseScene(const std::string &json_text, const std::string &what) {
     const std::string p = "arm";
     rd.keys(a, p,
             {"segments", "diameter", "ring_width", "base_extension", "tip_extension",
-             "sleeve_albedo", "ring_albedo", "sleeve_specular", "sleeve_shininess",
-             "ring_specular", "ring_shininess", "braid_pitch", "braid_contrast"});
+             "sleeve_albedo", "ring_albedo", "sleeve_specular", "sleeve_shininess", "ring_specular",
+             "ring_shininess", "braid_pitch", "braid_contrast"});
     rd.number(a, p, "diameter", s.arm.diameter, 1, 60, "mm");
     rd.number(a, p, "ring_width", s.arm.ring_width, 0.2, 30, "mm");
     rd.number(a, p, "base_extension", s.arm.base_extension, 0, 500, "mm");
@@ -350,8 +489,8 @@ Scene parseScene(const std::string &json_text, const std::string &what) {
   if (const cv::FileNode n = root["instrument"]; !n.empty()) {
     const std::string p = "instrument";
     rd.keys(n, p,
-            {"enabled", "tip", "direction", "diameter", "length", "albedo", "specular",
-             "shininess", "sway_mm", "sway_period"});
+            {"enabled", "tip", "direction", "diameter", "length", "albedo", "specular", "shininess",
+             "sway_mm", "sway_period"});
     rd.boolean(n, p, "enabled", s.instrument.enabled);
     rd.vec3(n, p, "tip", s.instrument.tip);
     rd.vec3(n, p, "direction", s.instrument.direction);
@@ -477,9 +616,11 @@ std::string xf(const RigidTransform &T) {
   return "{\"position\": " + vec(T.t) + ", \"quaternion\": [" + num(q[0]) + ", " + num(q[1]) +
          ", " + num(q[2]) + ", " + num(q[3]) + "]}";
 }
-const char *b(bool v) { return v ? "true" : "false"; }
+const char *b(bool v) {
+  return v ? "true" : "false";
+}
 
-}  // namespace
+} // namespace
 
 std::string sceneToJson(const Scene &s) {
   std::ostringstream o;
@@ -488,15 +629,17 @@ std::string sceneToJson(const Scene &s) {
   for (size_t i = 0; i < s.arm.segments.size(); ++i) {
     const ArmSegment &g = s.arm.segments[i];
     o << "      {\"length\": " << num(g.length) << ", \"curvature\": " << num(g.curvature)
-      << ", \"phi\": " << num(g.phi_deg) << ", \"motion\": {\"curvature\": "
-      << osc(s.arm.motion[i].curvature) << ", \"phi\": " << osc(s.arm.motion[i].phi) << "}}"
+      << ", \"phi\": " << num(g.phi_deg)
+      << ", \"motion\": {\"curvature\": " << osc(s.arm.motion[i].curvature)
+      << ", \"phi\": " << osc(s.arm.motion[i].phi) << "}}"
       << (i + 1 < s.arm.segments.size() ? "," : "") << "\n";
   }
   const ArmSpec &a = s.arm;
   o << "    ],\n    \"diameter\": " << num(a.diameter) << ", \"ring_width\": " << num(a.ring_width)
     << ", \"base_extension\": " << num(a.base_extension)
-    << ", \"tip_extension\": " << num(a.tip_extension) << ",\n    \"sleeve_albedo\": "
-    << vec(a.sleeve_albedo) << ", \"ring_albedo\": " << vec(a.ring_albedo)
+    << ", \"tip_extension\": " << num(a.tip_extension)
+    << ",\n    \"sleeve_albedo\": " << vec(a.sleeve_albedo)
+    << ", \"ring_albedo\": " << vec(a.ring_albedo)
     << ",\n    \"sleeve_specular\": " << num(a.sleeve_specular)
     << ", \"sleeve_shininess\": " << num(a.sleeve_shininess)
     << ", \"ring_specular\": " << num(a.ring_specular)
@@ -508,8 +651,8 @@ std::string sceneToJson(const Scene &s) {
   if (!c.calibration.empty())
     o << "\"calibration\": \"" << c.calibration << "\", ";
   o << "\"hfov\": " << num(c.hfov_deg) << ", \"distortion\": [" << num(c.distortion[0]) << ", "
-    << num(c.distortion[1]) << ", " << num(c.distortion[2]) << ", " << num(c.distortion[3])
-    << ", " << num(c.distortion[4]) << "],\n    \"position\": " << vec(c.position)
+    << num(c.distortion[1]) << ", " << num(c.distortion[2]) << ", " << num(c.distortion[3]) << ", "
+    << num(c.distortion[4]) << "],\n    \"position\": " << vec(c.position)
     << ", \"target\": " << vec(c.target) << ", \"up\": " << vec(c.up)
     << ",\n    \"wobble_mm\": " << num(c.wobble_mm) << ", \"wobble_deg\": " << num(c.wobble_deg)
     << ", \"wobble_period\": " << num(c.wobble_period_s) << "},\n";
@@ -517,8 +660,8 @@ std::string sceneToJson(const Scene &s) {
   o << "  \"tissue\": {\"distance\": " << num(t.distance)
     << ", \"curvature_radius\": " << num(t.curvature_radius)
     << ", \"fold_amplitude\": " << num(t.fold_amplitude)
-    << ", \"fold_wavelength\": " << num(t.fold_wavelength) << ",\n    \"albedo\": "
-    << vec(t.albedo) << ", \"color_variation\": " << num(t.color_variation)
+    << ", \"fold_wavelength\": " << num(t.fold_wavelength) << ",\n    \"albedo\": " << vec(t.albedo)
+    << ", \"color_variation\": " << num(t.color_variation)
     << ", \"vessel_density\": " << num(t.vessel_density) << ", \"specular\": " << num(t.specular)
     << ", \"shininess\": " << num(t.shininess) << ", \"wetness\": " << num(t.wetness)
     << ",\n    \"texel_mm\": " << num(t.texel_mm) << ", \"texture_size\": " << t.texture_size
@@ -557,4 +700,4 @@ std::string sceneToJson(const Scene &s) {
   return o.str();
 }
 
-}  // namespace sf::synth
+} // namespace sf::synth

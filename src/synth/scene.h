@@ -37,55 +37,55 @@ struct Oscillation {
 };
 
 struct SegmentMotion {
-  Oscillation curvature;  // 1/mm
-  Oscillation phi;        // degrees
+  Oscillation curvature; // 1/mm
+  Oscillation phi;       // degrees
 };
 
 struct ArmSpec {
   std::vector<ArmSegment> segments;  // 1..4
-  std::vector<SegmentMotion> motion;  // same size as segments (commanded shape over time)
+  std::vector<SegmentMotion> motion; // same size as segments (commanded shape over time)
   double diameter = 14.0;
   double ring_width = 3.0;
-  double base_extension = 30.0;  // straight rigid mount before the base ring
-  double tip_extension = 4.0;    // straight tip piece after the last connector
-  cv::Vec3d sleeve_albedo{0.78, 0.76, 0.72};  // linear RGB
+  double base_extension = 30.0;              // straight rigid mount before the base ring
+  double tip_extension = 4.0;                // straight tip piece after the last connector
+  cv::Vec3d sleeve_albedo{0.78, 0.76, 0.72}; // linear RGB
   cv::Vec3d ring_albedo{0.10, 0.62, 0.22};
   double sleeve_specular = 0.18, sleeve_shininess = 12;
   double ring_specular = 0.35, ring_shininess = 40;
-  double braid_pitch = 4.0;  // braided-sleeve pattern period along the arm (mm)
+  double braid_pitch = 4.0; // braided-sleeve pattern period along the arm (mm)
   double braid_contrast = 0.25;
 };
 
 struct CameraSpec {
-  std::string calibration;  // OpenCV / ROS YAML; empty: use hfov_deg
+  std::string calibration; // OpenCV / ROS YAML; empty: use hfov_deg
   double hfov_deg = 70.0;
-  std::array<double, 5> distortion{{0, 0, 0, 0, 0}};  // k1 k2 p1 p2 k3 when no calibration
-  cv::Vec3d position{-100, -40, -20};  // sf_base
+  std::array<double, 5> distortion{{0, 0, 0, 0, 0}}; // k1 k2 p1 p2 k3 when no calibration
+  cv::Vec3d position{-100, -40, -20};                // sf_base
   cv::Vec3d target{0, 5, 40};
   cv::Vec3d up{-1, 0, 0};  // direction that appears up in the image
   double wobble_mm = 2.0;  // smooth camera motion amplitude (translation)
-  double wobble_deg = 1.0;  // rotation amplitude
+  double wobble_deg = 1.0; // rotation amplitude
   double wobble_period_s = 7.0;
 };
 
 struct TissueSpec {
-  double distance = 215.0;  // from the initial camera position along its optical axis
-  double curvature_radius = 260.0;  // the wall curves towards the camera (concave cavity)
-  double fold_amplitude = 5.0;  // smooth folds (mm)
+  double distance = 215.0;         // from the initial camera position along its optical axis
+  double curvature_radius = 260.0; // the wall curves towards the camera (concave cavity)
+  double fold_amplitude = 5.0;     // smooth folds (mm)
   double fold_wavelength = 45.0;
-  cv::Vec3d albedo{0.80, 0.33, 0.30};  // linear RGB of the tissue base colour
+  cv::Vec3d albedo{0.80, 0.33, 0.30}; // linear RGB of the tissue base colour
   double color_variation = 0.35;
-  double vessel_density = 1.0;  // relative number of vessels
+  double vessel_density = 1.0; // relative number of vessels
   double specular = 0.9, shininess = 28;
-  double wetness = 0.5;  // fraction of the surface with strong wet highlights
+  double wetness = 0.5; // fraction of the surface with strong wet highlights
   double texel_mm = 0.12;
   int texture_size = 2048;
 };
 
 struct InstrumentSpec {
   bool enabled = false;
-  cv::Vec3d tip{-25, 30, 60};  // sf_base
-  cv::Vec3d direction{-0.3, 0.9, -0.2};  // from the tip towards the shaft
+  cv::Vec3d tip{-25, 30, 60};           // sf_base
+  cv::Vec3d direction{-0.3, 0.9, -0.2}; // from the tip towards the shaft
   double diameter = 5.0;
   double length = 250.0;
   cv::Vec3d albedo{0.45, 0.46, 0.48};
@@ -94,35 +94,35 @@ struct InstrumentSpec {
 };
 
 struct LightSpec {
-  double intensity = 1.0;  // irradiance at reference_distance, relative to full scale
+  double intensity = 1.0; // irradiance at reference_distance, relative to full scale
   double reference_distance = 120.0;
-  double specular = 1.0;   // global gain of the specular lobes
-  double vignetting = 0.35;  // 0 = none, 1 = full cos^4 fall-off
+  double specular = 1.0;    // global gain of the specular lobes
+  double vignetting = 0.35; // 0 = none, 1 = full cos^4 fall-off
 };
 
 struct SensorSpec {
-  double noise_sigma = 1.5;  // DN (8-bit)
+  double noise_sigma = 1.5; // DN (8-bit)
   double exposure = 1.0;
-  bool alternate = false;  // even frames long (exposure), odd frames short (exposure / ratio)
+  bool alternate = false; // even frames long (exposure), odd frames short (exposure / ratio)
   double exposure_ratio = 4.0;
-  int motion_blur = 1;     // sub-frames averaged per frame (1 = off)
-  double shutter = 0.5;    // exposure time as a fraction of the frame period (motion blur)
+  int motion_blur = 1;  // sub-frames averaged per frame (1 = off)
+  double shutter = 0.5; // exposure time as a fraction of the frame period (motion blur)
 };
 
 // Scripted deviation of the real arm from the commanded shape (an external force).
 struct Perturbation {
-  double start_s = 0, end_s = 0;  // active in [start, end]
-  double ramp_s = 0.2;            // smooth onset and release
-  double amount_mm = 5.0;         // tip displacement at full strength
-  double direction_deg = 90.0;    // direction of the extra bending, about sf_base z
-  int segment = -1;               // -1: all segments bend; else only this one (0-based)
+  double start_s = 0, end_s = 0; // active in [start, end]
+  double ramp_s = 0.2;           // smooth onset and release
+  double amount_mm = 5.0;        // tip displacement at full strength
+  double direction_deg = 90.0;   // direction of the extra bending, about sf_base z
+  int segment = -1;              // -1: all segments bend; else only this one (0-based)
 };
 
 // Static transforms of the tracking setup (docs/pose-streams.md).
 struct TrackingSpec {
-  RigidTransform tracker_to_base_locator;       // base locator on the rack (fixed)
-  RigidTransform base_locator_to_sf_base;       // base registration
-  RigidTransform endoscope_locator_to_camera;   // hand-eye calibration
+  RigidTransform tracker_to_base_locator;     // base locator on the rack (fixed)
+  RigidTransform base_locator_to_sf_base;     // base registration
+  RigidTransform endoscope_locator_to_camera; // hand-eye calibration
   cv::Vec3d volume_min{-400, -400, 900}, volume_max{400, 400, 2400};
   TrackingSpec();
 };
@@ -139,7 +139,7 @@ struct Scene {
   std::vector<Perturbation> perturbations;
   TrackingSpec tracking;
 
-  Scene();  // the default scene (2 segments, 3 rings)
+  Scene(); // the default scene (2 segments, 3 rings)
   // Sets the number of segments, keeping existing ones and filling new ones with defaults.
   void setSegmentCount(int n);
 };
@@ -153,4 +153,4 @@ void validateScene(const Scene &scene, const std::string &what = "scene");
 // The scene as JSON (the same schema parseScene reads), e.g. to store randomised scenes.
 std::string sceneToJson(const Scene &scene);
 
-}  // namespace sf::synth
+} // namespace sf::synth

@@ -16,7 +16,8 @@ uint64_t mix64(uint64_t x) {
 }
 
 double seededUnit(uint64_t seed, uint64_t tag) {
-  return (double)(mix64(mix64(seed) ^ (tag * 0x632BE59BD9B4E019ull)) >> 11) * (1.0 / 9007199254740992.0);
+  return (double)(mix64(mix64(seed) ^ (tag * 0x632BE59BD9B4E019ull)) >> 11) *
+         (1.0 / 9007199254740992.0);
 }
 
 RigidTransform lookAt(const cv::Vec3d &position, const cv::Vec3d &target, const cv::Vec3d &up) {
@@ -35,8 +36,8 @@ namespace {
 double osc(const Oscillation &o, double t, uint64_t seed, uint64_t tag) {
   if (o.amplitude == 0)
     return 0;
-  const double ph = o.phase_deg < -360.0 ? 2 * CV_PI * seededUnit(seed, tag)
-                                         : o.phase_deg * CV_PI / 180.0;
+  const double ph =
+      o.phase_deg < -360.0 ? 2 * CV_PI * seededUnit(seed, tag) : o.phase_deg * CV_PI / 180.0;
   return o.amplitude * std::sin(2 * CV_PI * t / o.period_s + ph);
 }
 
@@ -67,7 +68,7 @@ std::vector<ArmSegment> perturbed(const std::vector<ArmSegment> &segs, const Per
   return out;
 }
 
-}  // namespace
+} // namespace
 
 SceneState evaluateScene(const Scene &scene, double t) {
   SceneState st;
@@ -122,8 +123,8 @@ SceneState evaluateScene(const Scene &scene, double t) {
     st.actual_segments = perturbed(st.commanded_segments, *active, 0.5 * (lo + hi));
   }
   st.actual = PccBackbone(st.actual_segments, arm.base_extension, arm.tip_extension);
-  st.perturbation_mm =
-      cv::norm(st.actual.point(st.actual.totalLength()) - st.commanded.point(st.commanded.totalLength()));
+  st.perturbation_mm = cv::norm(st.actual.point(st.actual.totalLength()) -
+                                st.commanded.point(st.commanded.totalLength()));
 
   // Camera: look-at pose plus a smooth wobble.
   const CameraSpec &c = scene.camera;
@@ -161,4 +162,4 @@ SceneState evaluateScene(const Scene &scene, double t) {
   return st;
 }
 
-}  // namespace sf::synth
+} // namespace sf::synth

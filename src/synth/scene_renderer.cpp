@@ -15,9 +15,9 @@ namespace sf::synth {
 
 namespace {
 
-constexpr int kGrid = 16;       // background ray-casting grid (px)
-constexpr int kAround = 72;     // tube vertices around the circumference
-constexpr double kRowStep = 1.5;  // tube vertex rows along the backbone (mm)
+constexpr int kGrid = 16;        // background ray-casting grid (px)
+constexpr int kAround = 72;      // tube vertices around the circumference
+constexpr double kRowStep = 1.5; // tube vertex rows along the backbone (mm)
 constexpr int kCapRows = 8;
 constexpr size_t kNoiseTable = 1u << 22;
 
@@ -28,7 +28,9 @@ inline uint32_t lerpPacked(uint32_t a, uint32_t b, uint32_t f) {
   return rb | (ga << 8);
 }
 
-inline uint8_t sat8(float v) { return (uint8_t)(v >= 255.f ? 255 : (v <= 0.f ? 0 : (int)(v + 0.5f))); }
+inline uint8_t sat8(float v) {
+  return (uint8_t)(v >= 255.f ? 255 : (v <= 0.f ? 0 : (int)(v + 0.5f)));
+}
 
 struct PowTable {
   std::array<float, 1025> v;
@@ -43,7 +45,7 @@ struct Fold {
   double kx, ky, phase;
 };
 
-}  // namespace
+} // namespace
 
 struct SceneRenderer::Impl {
   Scene scene;
@@ -54,19 +56,19 @@ struct SceneRenderer::Impl {
   int cw = 0, ch = 0;
   double fx = 1, fy = 1, ox = 0, oy = 0;
   bool distorted = false;
-  cv::Mat map1, map2;  // output pixel -> canvas (fixed point maps)
+  cv::Mat map1, map2; // output pixel -> canvas (fixed point maps)
   GBuffer gb;
   cv::Mat3b color, diffuse;
   cv::Mat3w accum, accum_diffuse;
   TissueTexture tissue;
   cv::Mat1f braid;
   int braid_around = 24;
-  std::vector<uint8_t> noise_pos, noise_neg;  // positive and negative parts (saturating SIMD)
+  std::vector<uint8_t> noise_pos, noise_neg; // positive and negative parts (saturating SIMD)
   PowTable pow_sleeve, pow_ring, pow_inst;
   // Tissue wall frame (sf_base) and folds.
   cv::Vec3d tQ, te1, te2, tm;
   Fold folds[3];
-  std::vector<cv::Vec4f> grid;  // tu, tv, diffuse factor, specular factor
+  std::vector<cv::Vec4f> grid; // tu, tv, diffuse factor, specular factor
   int gw = 0, gh = 0;
   std::vector<MeshVertex> verts;
   struct Pending {
@@ -78,7 +80,7 @@ struct SceneRenderer::Impl {
 
   // Per-render geometry (camera frame).
   SceneState state;
-  RigidTransform Tcb;  // sf_base -> camera coordinates
+  RigidTransform Tcb; // sf_base -> camera coordinates
   double radius = 7;
   struct BandConic {
     cv::Matx33d C[2];
@@ -107,7 +109,8 @@ struct SceneRenderer::Impl {
   double rayTubeDistance(double u, double v, double &s) const;
   double rayInstrumentDistance(double u, double v) const;
   double instrumentSignedDistance(double u, double v) const;
-  double bandSignedDistance(int k, double u, double v) const;
+  double bandSignedDistance(int k, double u, double v, double z0, double s0) const;
+  bool exactHit(double u, double v, double z0, double s0, double &s_hit) const;
   double signedDistance(int idx, uint8_t lp, int qidx, uint8_t lq) const;
   void addNoise(cv::Mat &bgr, uint64_t index) const;
   FrameTruth computeTruth(uint64_t index, double t, double exposure, bool is_long,
@@ -117,11 +120,21 @@ struct SceneRenderer::Impl {
 
 SceneRenderer::SceneRenderer() : impl_(new Impl) {}
 SceneRenderer::~SceneRenderer() = default;
-bool SceneRenderer::configured() const { return impl_->ok; }
-const Scene &SceneRenderer::scene() const { return impl_->scene; }
-const CameraModel &SceneRenderer::camera() const { return impl_->cam; }
-int SceneRenderer::width() const { return impl_->W; }
-int SceneRenderer::height() const { return impl_->H; }
+bool SceneRenderer::configured() const {
+  return impl_->ok;
+}
+const Scene &SceneRenderer::scene() const {
+  return impl_->scene;
+}
+const CameraModel &SceneRenderer::camera() const {
+  return impl_->cam;
+}
+int SceneRenderer::width() const {
+  return impl_->W;
+}
+int SceneRenderer::height() const {
+  return impl_->H;
+}
 
 void SceneRenderer::configure(const Scene &scene, int width, int height,
                               const CameraModel *camera) {
@@ -144,8 +157,7 @@ void SceneRenderer::Impl::configure(const Scene &s, int w, int h, const CameraMo
     if (cam.width > 0 && cam.height > 0 && (cam.width != w || cam.height != h))
       throw std::runtime_error("camera.calibration: " + s.camera.calibration + " is for " +
                                std::to_string(cam.width) + "x" + std::to_string(cam.height) +
-                               " but the frame is " + std::to_string(w) + "x" +
-                               std::to_string(h));
+                               " but the frame is " + std::to_string(w) + "x" + std::to_string(h));
   } else {
     cam = CameraModel::fromFov(w, h, s.camera.hfov_deg);
     cam.dist = s.camera.distortion;
@@ -194,7 +206,7 @@ void SceneRenderer::Impl::configure(const Scene &s, int w, int h, const CameraMo
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x) {
         const cv::Point2f &p = out[(size_t)y * w + x];
-        mx.at<float>(y, x) = p.x - x0 - 0.5f;  // canvas centre-based coordinates for remap
+        mx.at<float>(y, x) = p.x - x0 - 0.5f; // canvas centre-based coordinates for remap
         my.at<float>(y, x) = p.y - y0 - 0.5f;
       }
     cv::convertMaps(mx, my, map1, map2, CV_16SC2);
@@ -239,7 +251,8 @@ void SceneRenderer::Impl::configure(const Scene &s, int w, int h, const CameraMo
   tQ = c0.t + s.tissue.distance * z0;
   for (int i = 0; i < 3; ++i) {
     const double a = 2 * CV_PI * seededUnit(s.seed, 500 + i);
-    const double k = 2 * CV_PI / (s.tissue.fold_wavelength * (0.7 + 0.6 * seededUnit(s.seed, 510 + i)));
+    const double k =
+        2 * CV_PI / (s.tissue.fold_wavelength * (0.7 + 0.6 * seededUnit(s.seed, 510 + i)));
     folds[i] = {k * std::cos(a), k * std::sin(a), 2 * CV_PI * seededUnit(s.seed, 520 + i)};
   }
   for (int j = 0; j <= kAround; ++j) {
@@ -252,7 +265,9 @@ void SceneRenderer::Impl::configure(const Scene &s, int w, int h, const CameraMo
   ok = true;
 }
 
-void SceneRenderer::setExposure(double exposure) { impl_->scene.sensor.exposure = exposure; }
+void SceneRenderer::setExposure(double exposure) {
+  impl_->scene.sensor.exposure = exposure;
+}
 
 double SceneRenderer::frameExposure(uint64_t index, bool *is_long) const {
   const SensorSpec &s = impl_->scene.sensor;
@@ -288,7 +303,7 @@ void SceneRenderer::Impl::buildArm() {
     for (int j = 0; j < NA; ++j) {
       const cv::Vec3d radial = cos_tab[j] * n1 + sin_tab[j] * n2;
       const cv::Vec3d p = c + rad * radial;
-      const double cr = rad / r;  // cos of the cap angle (1 on the tube)
+      const double cr = rad / r; // cos of the cap angle (1 on the tube)
       const cv::Vec3d n = cr * radial + along * t;
       verts.push_back({cv::Vec3f(p), (float)s, (float)j / kAround, cv::Vec3f(n)});
     }
@@ -375,7 +390,8 @@ void SceneRenderer::Impl::buildInstrument() {
   for (int i = 0; i + 1 < nrows; ++i)
     for (int j = 0; j + 1 < NA; ++j) {
       const MeshVertex &a = verts[(size_t)i * NA + j], &b = verts[(size_t)i * NA + j + 1],
-                       &c = verts[(size_t)(i + 1) * NA + j + 1], &e = verts[(size_t)(i + 1) * NA + j];
+                       &c = verts[(size_t)(i + 1) * NA + j + 1],
+                       &e = verts[(size_t)(i + 1) * NA + j];
       if (a.n.dot(a.p) > 0 && b.n.dot(b.p) > 0 && c.n.dot(c.p) > 0 && e.n.dot(e.p) > 0)
         continue;
       gb.drawTriangle(a, b, c, kLabelInstrument);
@@ -396,7 +412,8 @@ void SceneRenderer::Impl::shadeForeground(double exposure, bool want_diffuse) {
   const float ref2 = (float)(L.reference_distance * L.reference_distance);
   const float vig = (float)L.vignetting;
   const float spec_gain = (float)L.specular;
-  const float sl[3] = {(float)A.sleeve_albedo[2], (float)A.sleeve_albedo[1], (float)A.sleeve_albedo[0]};
+  const float sl[3] = {(float)A.sleeve_albedo[2], (float)A.sleeve_albedo[1],
+                       (float)A.sleeve_albedo[0]};
   const float rg[3] = {(float)A.ring_albedo[2], (float)A.ring_albedo[1], (float)A.ring_albedo[0]};
   const float ia[3] = {(float)I.albedo[2], (float)I.albedo[1], (float)I.albedo[0]};
   const float inv_pitch = (float)(1.0 / A.braid_pitch);
@@ -432,7 +449,8 @@ void SceneRenderer::Impl::shadeForeground(double exposure, bool want_diffuse) {
       } else if (l == kLabelSleeve) {
         alb = sl;
         const float u = f.s * inv_pitch, v = f.ang * braid_around;
-        const int iu = ((int)std::floor(u * bs)) & (bs - 1), iv = ((int)std::floor(v * bs)) & (bs - 1);
+        const int iu = ((int)std::floor(u * bs)) & (bs - 1),
+                  iv = ((int)std::floor(v * bs)) & (bs - 1);
         gain = braid(iu, iv);
         spec = (float)A.sleeve_specular * pow_sleeve(ndl) * gain;
       } else {
@@ -516,8 +534,9 @@ void SceneRenderer::Impl::renderBackground(double exposure, bool want_diffuse) {
       const double E = E0 * ref2 / (dist * dist) * vig;
       const double tu = std::clamp(x / T.texel_mm + 0.5 * N, 0.0, N - 1.002);
       const double tv = std::clamp(y / T.texel_mm + 0.5 * N, 0.0, N - 1.002);
-      g = cv::Vec4f((float)tu, (float)tv, (float)std::min(3e4, E * cosv),
-                    (float)std::min(3e4, E * T.specular * L.specular * std::pow(cosv, T.shininess)));
+      g = cv::Vec4f(
+          (float)tu, (float)tv, (float)std::min(3e4, E * cosv),
+          (float)std::min(3e4, E * T.specular * L.specular * std::pow(cosv, T.shininess)));
     }
   if (want_diffuse)
     backgroundPixels<true>();
@@ -559,8 +578,8 @@ template <bool kDiffuse> void SceneRenderer::Impl::backgroundPixels() {
         const int iu = tu >> 8, iv = tv >> 8;
         const uint32_t fxw = iu & 255, fyw = iv & 255;
         const uint32_t *t0 = tex + (size_t)(iv >> 8) * TN + (iu >> 8);
-        const uint32_t c = lerpPacked(lerpPacked(t0[0], t0[1], fxw),
-                                      lerpPacked(t0[TN], t0[TN + 1], fxw), fyw);
+        const uint32_t c =
+            lerpPacked(lerpPacked(t0[0], t0[1], fxw), lerpPacked(t0[TN], t0[TN + 1], fxw), fyw);
         const int D = std::max(0, dd >> 8), S = std::max(0, ss >> 8);
         const int B = c & 255, G = (c >> 8) & 255, Rr = (c >> 16) & 255, gl = c >> 24;
         const int sp = gl * S;
@@ -675,17 +694,115 @@ double SceneRenderer::Impl::instrumentSignedDistance(double u, double v) const {
   return g > 1e-9 ? (r - D) / g : (r - D) * 1e9;
 }
 
-double SceneRenderer::Impl::bandSignedDistance(int k, double u, double v) const {
+bool SceneRenderer::Impl::exactHit(double u, double v, double z0, double s0,
+                                   double &s_hit) const {
+  // First intersection of the pixel ray X = z m with the tube, by Newton on the depth z from
+  // the mesh's depth, with the nearest backbone point refined (secant Newton) at each step.
+  const cv::Vec3d m = rayDir(u, v);
+  const PccBackbone &bb = state.actual;
+  double z = z0, s = s0;
+  cv::Vec3d c, t;
+  auto g = [&](const cv::Vec3d &X, double sv) {
+    cv::Vec3d cc, tt;
+    backboneAt(sv, cc, tt);
+    return (X - cc).dot(tt);
+  };
+  double dist = 0;
+  for (int it = 0; it < 12; ++it) {
+    const cv::Vec3d X = z * m;
+    for (int k = 0; k < 5; ++k) {
+      const double h = 1e-3, g0 = g(X, s), g1 = g(X, s + h);
+      const double gp = (g1 - g0) / h;
+      if (std::abs(gp) < 1e-6)
+        break;
+      const double ns = std::clamp(s - std::clamp(g0 / gp, -5.0, 5.0), bb.sMin(), bb.sMax());
+      const bool done = std::abs(ns - s) < 1e-10;
+      s = ns;
+      if (done)
+        break;
+    }
+    backboneAt(s, c, t);
+    const cv::Vec3d d = X - c;
+    dist = cv::norm(d);
+    const double f = dist - radius;
+    const double fp = d.dot(m) / std::max(dist, 1e-12);
+    if (std::abs(f) < 1e-9)
+      break;
+    if (fp > -0.05) // nearly grazing: Newton on z is not reliable, bisect below
+      break;
+    z -= std::clamp(f / fp, -1.0, 1.0);
+  }
+  if (std::abs(dist - radius) < 1e-9) {
+    s_hit = s;
+    return true;
+  }
+  // Robust path: from the ray's closest approach to the backbone (inside the tube if the ray
+  // hits it) back towards the camera, the distance to the backbone grows monotonically.
+  double sc = s0;
+  if (rayTubeDistance(u, v, sc) > radius)
+    return false;
+  backboneAt(sc, c, t);
+  const cv::Vec3d mh = cv::normalize(m);
+  const double zc = c.dot(mh) * mh[2];
+  double lo = std::max(1e-3, zc - 3 * radius), hi = zc;
+  s = sc;
+  auto nearestDist = [&](double zz, double &sv) {
+    const cv::Vec3d X = zz * m;
+    for (int k = 0; k < 8; ++k) {
+      const double h = 1e-3, g0 = g(X, sv), g1 = g(X, sv + h);
+      const double gp = (g1 - g0) / h;
+      if (std::abs(gp) < 1e-6)
+        break;
+      const double ns = std::clamp(sv - std::clamp(g0 / gp, -5.0, 5.0), bb.sMin(), bb.sMax());
+      const bool done = std::abs(ns - sv) < 1e-10;
+      sv = ns;
+      if (done)
+        break;
+    }
+    cv::Vec3d cc, tt;
+    backboneAt(sv, cc, tt);
+    return cv::norm(X - cc);
+  };
+  double slo = s;
+  if (nearestDist(lo, slo) < radius)
+    return false; // not a clean entry (self-occlusion); let the caller fall back
+  for (int it = 0; it < 50; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    double sm = s;
+    if (nearestDist(mid, sm) < radius) {
+      hi = mid;
+      s = sm;
+    } else {
+      lo = mid;
+    }
+  }
+  nearestDist(hi, s);
+  s_hit = s;
+  return true;
+}
+
+double SceneRenderer::Impl::bandSignedDistance(int k, double u, double v, double z0,
+                                               double s0) const {
   const BandConic &b = bands[k];
+  double mag = 1e9;
+  for (int e = 0; e < 2; ++e)
+    if (b.valid[e])
+      mag = std::min(mag, conicDistance(b.C[e], u, v));
+  // Inside or outside from the exact surface point's arc length.
+  double sh;
+  if (exactHit(u, v, z0, s0, sh)) {
+    const double sc = state.actual.connectorS(k), hw = 0.5 * scene.arm.ring_width;
+    return std::abs(sh - sc) < hw ? mag : -mag;
+  }
+  // Fallback (grazing rays): the side of each edge plane from the conic sign. The ray passes
+  // through the edge disc (q < 0) when the point is on the camera's side of the plane.
   double best = 1e9;
   for (int e = 0; e < 2; ++e) {
     if (!b.valid[e])
       continue;
     const double q = conicValue(b.C[e], u, v);
-    // Side of the edge plane the surface point is on: the ray passes through the edge disc
-    // (q < 0) exactly when the point is on the camera's side of the plane.
     const int tau = q < 0 ? b.sigma[e] : -b.sigma[e];
-    const int want = e == 0 ? +1 : -1;  // inside the band: tip side of edge 0, base side of 1
+    const int want = e == 0 ? +1 : -1; // inside the band: tip side of edge 0, base side of 1
     const double dist = conicDistance(b.C[e], u, v);
     best = std::min(best, tau == want ? dist : -dist);
   }
@@ -700,8 +817,9 @@ double SceneRenderer::Impl::signedDistance(int idx, uint8_t lp, int qidx, uint8_
   if (ap && aq) {
     const int k = lp >= kLabelRingBase ? lp - kLabelRingBase : lq - kLabelRingBase;
     if ((lp >= kLabelRingBase) == (lq >= kLabelRingBase))
-      return 1e9;  // self-occlusion of the sleeve, or two bands: no analytic edge
-    const double d = bandSignedDistance(k, u, v);
+      return 1e9; // self-occlusion of the sleeve, or two bands: no analytic edge
+    const int src = fr[idx].invz > 0 ? idx : qidx;
+    const double d = bandSignedDistance(k, u, v, 1.0 / fr[src].invz, fr[src].s);
     return lp >= kLabelRingBase ? d : -d;
   }
   bool inst_front;
@@ -815,7 +933,8 @@ void SceneRenderer::Impl::addNoise(cv::Mat &bgr, uint64_t index) const {
   if (rowlen >= kNoiseTable)
     return;
   for (int y = 0; y < bgr.rows; ++y) {
-    const uint64_t h = mix64(mix64(scene.seed ^ 0x5EEDull) + index * 0x100000001B3ull + (uint64_t)y);
+    const uint64_t h =
+        mix64(mix64(scene.seed ^ 0x5EEDull) + index * 0x100000001B3ull + (uint64_t)y);
     const size_t off = h % (kNoiseTable - rowlen);
     const uint8_t *np = noise_pos.data() + off, *nn = noise_neg.data() + off;
     uint8_t *p = bgr.ptr<uint8_t>(y);
@@ -858,9 +977,7 @@ FrameTruth SceneRenderer::Impl::computeTruth(uint64_t index, double t, double ex
   auto proj = [&](const cv::Vec3d &p) {
     return p[2] > 1e-9 ? cam.project(cv::Point3d(p[0], p[1], p[2])) : cv::Point2d(nan, nan);
   };
-  auto inImage = [&](const cv::Point2d &p) {
-    return p.x >= 0 && p.y >= 0 && p.x < W && p.y < H;
-  };
+  auto inImage = [&](const cv::Point2d &p) { return p.x >= 0 && p.y >= 0 && p.x < W && p.y < H; };
   const int nb = std::max(2, (int)std::ceil(bb.totalLength()) + 1);
   for (int i = 0; i < nb; ++i) {
     const double s = bb.totalLength() * i / (nb - 1);
@@ -1021,4 +1138,4 @@ FrameTruth SceneRenderer::truthOnly(uint64_t index, double time_s) const {
   return t;
 }
 
-}  // namespace sf::synth
+} // namespace sf::synth

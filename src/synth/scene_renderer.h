@@ -35,27 +35,29 @@ namespace sf::synth {
 // Labels of the label image (RenderedFrame::labels).
 enum : uint8_t {
   kLabelBackground = 0,
-  kLabelSleeve = 1,     // arm body, caps and mount
-  kLabelRingBase = 2,   // ring band k has label kLabelRingBase + k (k = 0..4)
+  kLabelSleeve = 1,   // arm body, caps and mount
+  kLabelRingBase = 2, // ring band k has label kLabelRingBase + k (k = 0..4)
   kLabelInstrument = 8,
 };
-inline bool isArmLabel(uint8_t l) { return l >= kLabelSleeve && l < kLabelInstrument; }
+inline bool isArmLabel(uint8_t l) {
+  return l >= kLabelSleeve && l < kLabelInstrument;
+}
 
 struct TruthRing {
   int index = 0;
-  double s = 0;  // arc length of the band centre (mm)
-  cv::Vec3d center, normal;  // camera frame
-  ProjectedEllipse edges[2];  // [0] base-side edge, [1] tip-side edge (undistorted pixels)
-  cv::Point2d projected_center;  // CameraModel::project(center) (NaN if behind the camera)
-  double visible_fraction = 0;   // of the band's mid circle: in the image, facing, unoccluded
-  bool in_view = false;          // any part of the band's edge circles inside the image
+  double s = 0;                 // arc length of the band centre (mm)
+  cv::Vec3d center, normal;     // camera frame
+  ProjectedEllipse edges[2];    // [0] base-side edge, [1] tip-side edge (undistorted pixels)
+  cv::Point2d projected_center; // CameraModel::project(center) (NaN if behind the camera)
+  double visible_fraction = 0;  // of the band's mid circle: in the image, facing, unoccluded
+  bool in_view = false;         // any part of the band's edge circles inside the image
 };
 
 struct TruthConnector {
   int index = 0;
-  cv::Vec3d commanded, actual;  // sf_base (mm)
+  cv::Vec3d commanded, actual; // sf_base (mm)
   cv::Vec3d commanded_normal, actual_normal;
-  RigidTransform commanded_pose, actual_pose;  // sf_base -> connector frame
+  RigidTransform commanded_pose, actual_pose; // sf_base -> connector frame
 };
 
 struct FrameTruth {
@@ -66,10 +68,10 @@ struct FrameTruth {
   bool arm_in_view = false;
   double arm_diameter = 0;
   std::vector<cv::Vec3d> backbone;      // camera frame, s from 0 to the tip, ~1 mm apart
-  std::vector<cv::Point2d> backbone_px;  // projections (NaN behind the camera)
+  std::vector<cv::Point2d> backbone_px; // projections (NaN behind the camera)
   std::vector<TruthRing> rings;
   std::vector<TruthConnector> connectors;
-  RigidTransform camera_to_base;  // maps camera coordinates to sf_base (camera pose in sf_base)
+  RigidTransform camera_to_base; // maps camera coordinates to sf_base (camera pose in sf_base)
   RigidTransform tracker_to_endoscope_locator, tracker_to_base_locator;
   double exposure = 1.0;
   bool exposure_long = false;
@@ -78,18 +80,18 @@ struct FrameTruth {
 };
 
 struct RenderOptions {
-  bool mask = true;      // fill RenderedFrame::mask
-  bool diffuse = false;  // fill RenderedFrame::diffuse (noise-free, specular-free)
-  bool labels = false;   // fill RenderedFrame::labels
-  bool noise = true;     // add sensor noise to bgr
-  double frame_duration_s = 0.02;  // frame period, for the motion-blur shutter
+  bool mask = true;               // fill RenderedFrame::mask
+  bool diffuse = false;           // fill RenderedFrame::diffuse (noise-free, specular-free)
+  bool labels = false;            // fill RenderedFrame::labels
+  bool noise = true;              // add sensor noise to bgr
+  double frame_duration_s = 0.02; // frame period, for the motion-blur shutter
 };
 
 struct RenderedFrame {
-  cv::Mat bgr;      // CV_8UC3, width x height (owned by the caller, reused)
-  cv::Mat mask;     // CV_8UC1, 255 = arm (pixel centre inside the arm)
-  cv::Mat diffuse;  // CV_8UC3
-  cv::Mat labels;   // CV_8UC1, see the label enum
+  cv::Mat bgr;     // CV_8UC3, width x height (owned by the caller, reused)
+  cv::Mat mask;    // CV_8UC1, 255 = arm (pixel centre inside the arm)
+  cv::Mat diffuse; // CV_8UC3
+  cv::Mat labels;  // CV_8UC1, see the label enum
   FrameTruth truth;
 };
 
@@ -129,4 +131,4 @@ private:
   std::unique_ptr<Impl> impl_;
 };
 
-}  // namespace sf::synth
+} // namespace sf::synth

@@ -51,7 +51,7 @@ void drawVessel(cv::Mat1f &v, cv::RNG &rng, cv::Point2d p, double dir, double wi
   }
 }
 
-}  // namespace
+} // namespace
 
 TissueTexture makeTissueTexture(const TissueSpec &spec, uint64_t seed) {
   const int N = spec.texture_size;
@@ -69,8 +69,8 @@ TissueTexture makeTissueTexture(const TissueSpec &spec, uint64_t seed) {
                                   (N * spec.texel_mm / 245.0));
   for (int i = 0; i < nv; ++i) {
     const cv::Point2d p(rng.uniform(0.0, (double)N), rng.uniform(0.0, (double)N));
-    drawVessel(vessels, rng, p, rng.uniform(0.0, 2 * CV_PI),
-               rng.uniform(0.25, 1.1) / spec.texel_mm, 0);
+    drawVessel(vessels, rng, p, rng.uniform(0.0, 2 * CV_PI), rng.uniform(0.25, 1.1) / spec.texel_mm,
+               0);
   }
   cv::GaussianBlur(vessels, vessels, cv::Size(0, 0), std::max(0.6, 0.15 / spec.texel_mm));
   cv::min(vessels, 1.0, vessels);
@@ -122,10 +122,10 @@ cv::Mat1f makeBraidTexture(const ArmSpec &spec, uint64_t seed, int size) {
       // Over-under weave: which family is on top alternates by cell.
       const bool top = ((int)std::floor(2 * (u + v)) + (int)std::floor(2 * (u - v) + 4)) % 2;
       const double strand = top ? std::max(a, 0.6 * b) : std::max(b, 0.6 * a);
-      t(y, x) = (float)(1.0 - spec.braid_contrast * (1.0 - std::pow(strand, 0.7)) +
-                        0.05 * noise(y, x));
+      t(y, x) =
+          (float)(1.0 - spec.braid_contrast * (1.0 - std::pow(strand, 0.7)) + 0.05 * noise(y, x));
     }
   return t;
 }
 
-}  // namespace sf::synth
+} // namespace sf::synth

@@ -22,4 +22,4 @@ TissueTexture makeTissueTexture(const TissueSpec &spec, uint64_t seed);
 // One period of the braid pattern: CV_32F gains (~1), rows = along the arm, cols = around.
 cv::Mat1f makeBraidTexture(const ArmSpec &spec, uint64_t seed, int size = 64);
 
-}  // namespace sf::synth
+} // namespace sf::synth
