@@ -14,26 +14,29 @@ namespace sf {
 namespace specular {
 
 /* The rotation, for tests and documentation: m = M * rgb and its inverse. */
-cv::Vec3f rgbToM (const cv::Vec3f &rgb);
-cv::Vec3f mToRgb (const cv::Vec3f &m);
+cv::Vec3f rgbToM(const cv::Vec3f &rgb);
+cv::Vec3f mToRgb(const cv::Vec3f &m);
 
 class Miyazaki {
 public:
   struct Params {
-    int radius = 3;           /* half-size of the minimum window (px) */
+    int radius = 3;            /* half-size of the minimum window (px) */
     double min_saturation = 5; /* s below this (8-bit levels) carries no usable ratio */
+    /* Pixels whose ratio is within this fraction above the local minimum are left alone:
+     * sensor noise spreads q, and the minimum of a window picks its low tail. */
+    double tolerance = 0.1;
   };
-  void setParams (const Params &p) { params_ = p; }
-  const Params &params () const { return params_; }
+  void setParams(const Params &p) { params_ = p; }
+  const Params &params() const { return params_; }
 
   /* Same contract as ShenCai::apply (no image-wide statistics: every frame stands alone). */
-  void apply (const cv::Mat &in, cv::Mat &out, cv::Mat *removed);
+  void apply(const cv::Mat &in, cv::Mat &out, cv::Mat *removed);
 
 private:
-  template <typename Out> void run (const cv::Mat &in, cv::Mat &out, cv::Mat *removed);
+  template <typename Out> void run(const cv::Mat &in, cv::Mat &out, cv::Mat *removed);
   Params params_;
   cv::Mat q_, qmin_; /* ratio m3/s in 8.8 fixed point (CV_16U), and its local minimum */
 };
 
-}  // namespace specular
-}  // namespace sf
+} // namespace specular
+} // namespace sf

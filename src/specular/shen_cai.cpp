@@ -2,6 +2,7 @@
 
 #include "specular/pixel_access.h"
 
+#include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
@@ -10,32 +11,29 @@
 namespace sf {
 namespace specular {
 
-void ShenCai::reset ()
-{
+void ShenCai::reset() {
   have_stats_ = false;
   k_ = raw_k_ = 1;
-  regions_.release ();
+  regions_.release();
 }
 
-void ShenCai::setThreshold (double sum, double sumsq, double n, int max_min)
-{
+void ShenCai::setThreshold(double sum, double sumsq, double n, int max_min) {
   const double mean = n > 0 ? sum / n : 0;
   /* MATLAB's std: N-1 normalisation. */
-  const double var = n > 1 ? std::max (0.0, (sumsq - n * mean * mean) / (n - 1)) : 0;
-  tv_ = mean + params_.nu * std::sqrt (var);
+  const double var = n > 1 ? std::max(0.0, (sumsq - n * mean * mean) / (n - 1)) : 0;
+  tv_ = mean + params_.nu * std::sqrt(var);
   /* H = mat2gray(beta) > 0.1 with beta = max(Imin - T_v, 0), i.e. Imin - T_v > 0.1 max(beta). */
-  const double max_beta = std::max (0.0, max_min - tv_);
+  const double max_beta = std::max(0.0, max_min - tv_);
   hthr_ = max_beta > 0 ? tv_ + 0.1 * max_beta : 1e9;
 }
 
-void ShenCai::regionsFromMask (const cv::Mat &h, int dilate_size)
-{
-  regions_.create (h.size (), CV_8UC1);
-  regions_.setTo (0);
-  const int n = cv::connectedComponentsWithStats (h, labels_, cc_stats_, cc_centroids_, 8, CV_32S);
+void ShenCai::regionsFromMask(const cv::Mat &h, int dilate_size) {
+  regions_.create(h.size(), CV_8UC1);
+  regions_.setTo(0);
+  const int n = cv::connectedComponentsWithStats(h, labels_, cc_stats_, cc_centroids_, 8, CV_32S);
   int best = 0, best_area = 0;
   for (int i = 1; i < n; ++i) {
-    const int a = cc_stats_.at<int> (i, cv::CC_STAT_AREA);
+    const int a = cc_stats_.at<int>(i, cv::CC_STAT_AREA);
     if (a > best_area) {
       best_area = a;
       best = i;
@@ -45,154 +43,247 @@ void ShenCai::regionsFromMask (const cv::Mat &h, int dilate_size)
     return;
   /* Work inside the region's bounding box grown by the dilation radius. */
   const int r = dilate_size / 2;
-  cv::Rect box (cc_stats_.at<int> (best, cv::CC_STAT_LEFT) - r,
-      cc_stats_.at<int> (best, cv::CC_STAT_TOP) - r,
-      cc_stats_.at<int> (best, cv::CC_STAT_WIDTH) + 2 * r,
-      cc_stats_.at<int> (best, cv::CC_STAT_HEIGHT) + 2 * r);
-  box &= cv::Rect (0, 0, h.cols, h.rows);
-  cv::Mat d = (labels_ (box) == best);
-  cv::dilate (d, dilated_, cv::getStructuringElement (cv::MORPH_RECT, {dilate_size, dilate_size}),
-      {-1, -1}, 1, cv::BORDER_CONSTANT, 0);
-  cv::Mat reg = regions_ (box);
-  reg.setTo (2, dilated_);
-  reg.setTo (1, d);
+  cv::Rect box(cc_stats_.at<int>(best, cv::CC_STAT_LEFT) - r,
+               cc_stats_.at<int>(best, cv::CC_STAT_TOP) - r,
+               cc_stats_.at<int>(best, cv::CC_STAT_WIDTH) + 2 * r,
+               cc_stats_.at<int>(best, cv::CC_STAT_HEIGHT) + 2 * r);
+  box &= cv::Rect(0, 0, h.cols, h.rows);
+  cv::Mat d = (labels_(box) == best);
+  cv::dilate(d, dilated_, cv::getStructuringElement(cv::MORPH_RECT, {dilate_size, dilate_size}),
+             {-1, -1}, 1, cv::BORDER_CONSTANT, 0);
+  cv::Mat reg = regions_(box);
+  reg.setTo(2, dilated_);
+  reg.setTo(1, d);
 }
 
-void ShenCai::setK (const RegionSums &s)
-{
+void ShenCai::setK(const RegionSums &s) {
   double k = 1.0;
   if (s.n[0] > 0 && s.n[1] > 0) {
     const double db = s.beta[0] / s.n[0] - s.beta[1] / s.n[1];
     if (db > 1e-6) {
       k = 1e30;
       for (int c = 0; c < 3; ++c)
-        k = std::min (k, (s.c[0][c] / s.n[0] - s.c[1][c] / s.n[1]) / db);
+        k = std::min(k, (s.c[0][c] / s.n[0] - s.c[1][c] / s.n[1]) / db);
     }
   }
   raw_k_ = k;
-  k_ = std::clamp (k, params_.k_min, params_.k_max);
+  k_ = std::clamp(k, params_.k_min, params_.k_max);
 }
 
-void ShenCai::analyse (const cv::Mat &img)
-{
-  const int step = colourPixelStep (img);
+void ShenCai::analyse(const cv::Mat &img) {
+  const int step = colourPixelStep(img);
   double sum = 0, sumsq = 0;
   int max_min = 0;
   for (int y = 0; y < img.rows; ++y) {
-    const uint8_t *p = img.ptr<uint8_t> (y);
+    const uint8_t *p = img.ptr<uint8_t>(y);
     for (int x = 0; x < img.cols; ++x, p += step) {
-      const int m = std::min ({p[0], p[1], p[2]});
+      const int m = std::min({p[0], p[1], p[2]});
       sum += m;
       sumsq += m * m;
-      max_min = std::max (max_min, m);
+      max_min = std::max(max_min, m);
     }
   }
-  setThreshold (sum, sumsq, (double) img.total (), max_min);
+  setThreshold(sum, sumsq, (double)img.total(), max_min);
 
-  h_.create (img.size (), CV_8UC1);
+  h_.create(img.size(), CV_8UC1);
   for (int y = 0; y < img.rows; ++y) {
-    const uint8_t *p = img.ptr<uint8_t> (y);
-    uint8_t *h = h_.ptr<uint8_t> (y);
+    const uint8_t *p = img.ptr<uint8_t>(y);
+    uint8_t *h = h_.ptr<uint8_t>(y);
     for (int x = 0; x < img.cols; ++x, p += step)
-      h[x] = std::min ({p[0], p[1], p[2]}) > hthr_ ? 1 : 0;
+      h[x] = std::min({p[0], p[1], p[2]}) > hthr_ ? 1 : 0;
   }
-  regionsFromMask (h_, 5);
+  regionsFromMask(h_, 5);
   RegionSums s;
   for (int y = 0; y < img.rows; ++y) {
-    const uint8_t *p = img.ptr<uint8_t> (y);
-    const uint8_t *r = regions_.ptr<uint8_t> (y);
+    const uint8_t *p = img.ptr<uint8_t>(y);
+    const uint8_t *r = regions_.ptr<uint8_t>(y);
     for (int x = 0; x < img.cols; ++x, p += step) {
       if (!r[x])
         continue;
       const int i = r[x] - 1;
-      const double beta = std::max (0.0, std::min ({p[0], p[1], p[2]}) - tv_);
+      const double beta = std::max(0.0, std::min({p[0], p[1], p[2]}) - tv_);
       s.n[i] += 1;
       s.beta[i] += beta;
       for (int c = 0; c < 3; ++c)
         s.c[i][c] += p[c];
     }
   }
-  setK (s);
+  setK(s);
   regions_half_ = false;
   have_stats_ = true;
 }
 
-template <typename Out> void ShenCai::run (const cv::Mat &in, cv::Mat &out, cv::Mat *removed)
-{
-  const int step = in.channels ();
-  const int ostep = out.type () == CV_32FC3 ? 3 : out.channels ();
-  /* Per frame, the subtracted amount depends only on min(R,G,B): a 256-entry table. */
-  int lut256[256];
-  float lutf[256];
-  uint8_t lut_removed[256];
-  for (int m = 0; m < 256; ++m) {
-    const double d = k_ * std::max (0.0, m - tv_);
-    lut256[m] = (int) std::lround (d * 256);
-    lutf[m] = (float) d;
-    lut_removed[m] = clampU8 ((int) std::lround (d));
+namespace {
+constexpr int kSample = 8; /* video statistics for k: every 8th row and column */
+
+/* out = in - round(k * max(Imin - T_v, 0)) for 8-bit pixels of CN channels; statistics of
+ * Imin (sum, sum of squares, max) accumulated on the way. */
+template <int CN>
+void msfRowU8(const uint8_t *p, uint8_t *o, uint8_t *rm, int w, int tv16, int k4096, int64_t &sum,
+              int64_t &sumsq, int &max_min) {
+  int x = 0;
+#if CV_SIMD128
+  const cv::v_uint16x8 vtv = cv::v_setall_u16((uint16_t)tv16);
+  const cv::v_uint16x8 vk = cv::v_setall_u16((uint16_t)k4096);
+  const cv::v_uint16x8 vround =
+      cv::v_setall_u16((uint16_t)(k4096 > 0 ? (32768 + k4096 / 2) / k4096 : 0));
+  cv::v_uint32x4 vsum = cv::v_setzero_u32();
+  cv::v_int32x4 vsq = cv::v_setzero_s32();
+  cv::v_uint8x16 vmax = cv::v_setzero_u8();
+  for (; x + 16 <= w; x += 16, p += 16 * CN, o += 16 * CN) {
+    cv::v_uint8x16 a, b, c, d;
+    if constexpr (CN == 4)
+      cv::v_load_deinterleave(p, a, b, c, d);
+    else
+      cv::v_load_deinterleave(p, a, b, c);
+    const cv::v_uint8x16 m = cv::v_min(cv::v_min(a, b), c);
+    vmax = cv::v_max(vmax, m);
+    cv::v_uint16x8 mlo, mhi;
+    cv::v_expand(m, mlo, mhi);
+    cv::v_uint32x4 e0, e1;
+    cv::v_expand(mlo + mhi, e0, e1); /* (<= 510 per lane: no overflow) */
+    vsum += e0 + e1;
+    vsq += cv::v_dotprod(cv::v_reinterpret_as_s16(mlo), cv::v_reinterpret_as_s16(mlo)) +
+           cv::v_dotprod(cv::v_reinterpret_as_s16(mhi), cv::v_reinterpret_as_s16(mhi));
+    /* beta in 1/16 levels (saturating subtract = max(., 0)); delta = round(beta k) as
+     * (beta16 + 8/k) * k4096 >> 16 with one high-half multiply. */
+    const cv::v_uint16x8 blo = cv::v_shl<4>(mlo) - vtv, bhi = cv::v_shl<4>(mhi) - vtv;
+    const cv::v_uint16x8 dlo = cv::v_mul_hi(blo + vround, vk);
+    const cv::v_uint16x8 dhi = cv::v_mul_hi(bhi + vround, vk);
+    const cv::v_uint8x16 dd = cv::v_pack(dlo, dhi);
+    a = a - dd; /* saturating */
+    b = b - dd;
+    c = c - dd;
+    if constexpr (CN == 4)
+      cv::v_store_interleave(o, a, b, c, d);
+    else
+      cv::v_store_interleave(o, a, b, c);
+    if (rm)
+      cv::v_store(rm + x, dd);
   }
-  const int half_w = (in.cols + 1) / 2, half_h = (in.rows + 1) / 2;
-  h_.create (half_h, half_w, CV_8UC1);
-  const bool have_regions = !regions_.empty () && regions_half_ &&
-      regions_.cols == half_w && regions_.rows == half_h;
-  RegionSums s;
+  sum += cv::v_reduce_sum(vsum);
+  sumsq += cv::v_reduce_sum(vsq);
+  max_min = std::max(max_min, (int)cv::v_reduce_max(vmax));
+#endif
+  for (; x < w; ++x, p += CN, o += CN) {
+    const int m = std::min({p[0], p[1], p[2]});
+    sum += m;
+    sumsq += m * m;
+    max_min = std::max(max_min, m);
+    const int beta16 = std::max(0, m * 16 - tv16);
+    const int rnd = k4096 > 0 ? (32768 + k4096 / 2) / k4096 : 0;
+    const int dd = beta16 > 0 ? std::min(255, ((beta16 + rnd) * k4096) >> 16) : 0;
+    for (int c = 0; c < 3; ++c)
+      o[c] = (uint8_t)std::max(0, p[c] - dd);
+    if (CN == 4)
+      o[3] = p[3];
+    if (rm)
+      rm[x] = (uint8_t)dd;
+  }
+}
+} // namespace
+
+template <typename Out> void ShenCai::run(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
+  const int step = in.channels();
+  const int ostep = out.type() == CV_32FC3 ? 3 : out.channels();
+  const int sw = (in.cols + kSample - 1) / kSample, sh = (in.rows + kSample - 1) / kSample;
+  h_.create(sh, sw, CV_8UC1);
+  const bool have_regions =
+      !regions_.empty() && regions_half_ && regions_.cols == sw && regions_.rows == sh;
   int64_t sum = 0, sumsq = 0;
   int max_min = 0;
+  const int tv16 = (int)std::lround(tv_ * 16);
+  const int k4096 = (int)std::lround(k_ * 4096);
   for (int y = 0; y < in.rows; ++y) {
-    const uint8_t *p = in.ptr<uint8_t> (y);
-    Out *o = out.ptr<Out> (y);
-    uint8_t *rm = removed ? removed->ptr<uint8_t> (y) : nullptr;
-    int64_t rsum = 0, rsumsq = 0;
-    const bool sample_row = (y & 1) == 0;
-    uint8_t *h = sample_row ? h_.ptr<uint8_t> (y / 2) : nullptr;
-    const uint8_t *reg = sample_row && have_regions ? regions_.ptr<uint8_t> (y / 2) : nullptr;
-    for (int x = 0; x < in.cols; ++x, p += step, o += ostep) {
-      const int m = std::min ({p[0], p[1], p[2]});
-      rsum += m;
-      rsumsq += m * m;
-      max_min = std::max (max_min, m);
-      if (sample_row && (x & 1) == 0) {
-        h[x / 2] = m > hthr_ ? 1 : 0;
-        if (reg && reg[x / 2]) {
-          const int i = reg[x / 2] - 1;
-          s.n[i] += 1;
-          s.beta[i] += std::max (0.0, m - tv_);
-          for (int c = 0; c < 3; ++c)
-            s.c[i][c] += p[c];
-        }
+    const uint8_t *p = in.ptr<uint8_t>(y);
+    uint8_t *rm = removed ? removed->ptr<uint8_t>(y) : nullptr;
+    if constexpr (std::is_same<Out, float>::value) {
+      /* Reference path (benchmarks): exact floating point, unclipped. */
+      float *o = out.ptr<float>(y);
+      for (int x = 0; x < in.cols; ++x, p += step, o += ostep) {
+        const int m = std::min({p[0], p[1], p[2]});
+        sum += m;
+        sumsq += m * m;
+        max_min = std::max(max_min, m);
+        const double d = k_ * std::max(0.0, m - tv_);
+        writeMinus(p, (float)d, o);
+        if (rm)
+          rm[x] = clampU8((int)std::lround(d));
       }
-      if constexpr (std::is_same<Out, float>::value)
-        writeMinus (p, lutf[m], o);
+    } else {
+      uint8_t *o = out.ptr<uint8_t>(y);
+      if (step == 4 && ostep == 4)
+        msfRowU8<4>(p, o, rm, in.cols, tv16, k4096, sum, sumsq, max_min);
       else
-        writeMinus (p, lut256[m], o);
-      if (rm)
-        rm[x] = lut_removed[m];
+        msfRowU8<3>(p, o, rm, in.cols, tv16, k4096, sum, sumsq, max_min);
     }
-    sum += rsum;
-    sumsq += rsumsq;
+  }
+  /* Video statistics for k on a sparse grid (the input rows are re-read: in place, the output
+   * differs from the input only where beta > 0, which the sums below account for). */
+  RegionSums rs;
+  for (int sy = 0; sy < sh; ++sy) {
+    const uint8_t *src = (std::is_same<Out, float>::value || in.data != out.data)
+                             ? in.ptr<uint8_t>(sy * kSample)
+                             : nullptr;
+    const uint8_t *dst = out.type() == CV_32FC3 ? nullptr : out.ptr<uint8_t>(sy * kSample);
+    uint8_t *h = h_.ptr<uint8_t>(sy);
+    const uint8_t *reg = have_regions ? regions_.ptr<uint8_t>(sy) : nullptr;
+    for (int sx = 0; sx < sw; ++sx) {
+      const int x = sx * kSample;
+      int px[3];
+      if (src) {
+        for (int c = 0; c < 3; ++c)
+          px[c] = src[x * step + c];
+      } else {
+        /* In place: undo the subtraction with the same integer delta. */
+        const uint8_t *q = dst + x * ostep;
+        const int dd = removed ? removed->ptr<uint8_t>(sy * kSample)[x] : -1;
+        if (dd < 0) {
+          h[sx] = 0;
+          continue;
+        }
+        for (int c = 0; c < 3; ++c)
+          px[c] = q[c] + dd; /* exact unless the channel was clipped at 0 */
+      }
+      const int m = std::min({px[0], px[1], px[2]});
+      h[sx] = m > hthr_ ? 1 : 0;
+      if (reg && reg[sx]) {
+        const int i = reg[sx] - 1;
+        rs.n[i] += 1;
+        rs.beta[i] += std::max(0.0, m - tv_);
+        for (int c = 0; c < 3; ++c)
+          rs.c[i][c] += px[c];
+      }
+    }
   }
   /* Statistics for the next frame. k comes from this frame's pixels in the regions found on
    * the previous frame; the regions for the next frame from this frame's mask. */
   if (have_regions)
-    setK (s);
-  setThreshold ((double) sum, (double) sumsq, (double) in.total (), max_min);
-  regionsFromMask (h_, 3); /* 3x3 at half resolution ~ the published 5x5 ring at full */
+    setK(rs);
+  setThreshold((double)sum, (double)sumsq, (double)in.total(), max_min);
+  regionsFromMask(h_, 3);
   regions_half_ = true;
 }
 
-void ShenCai::apply (const cv::Mat &in, cv::Mat &out, cv::Mat *removed)
-{
-  colourPixelStep (in);
-  checkOutput (in, out);
-  if (removed)
-    removed->create (in.size (), CV_8UC1);
+void ShenCai::apply(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
+  colourPixelStep(in);
+  checkOutput(in, out);
   if (!have_stats_)
-    analyse (in);
-  if (out.type () == CV_32FC3)
-    run<float> (in, out, removed);
+    analyse(in);
+  /* The removed amount is needed in place to recover the input for the k statistics. */
+  cv::Mat *rm = removed;
+  if (!rm && in.data == out.data) {
+    removed_tmp_.create(in.size(), CV_8UC1);
+    rm = &removed_tmp_;
+  } else if (rm) {
+    rm->create(in.size(), CV_8UC1);
+  }
+  removed = rm;
+  if (out.type() == CV_32FC3)
+    run<float>(in, out, removed);
   else
-    run<uint8_t> (in, out, removed);
+    run<uint8_t>(in, out, removed);
 }
 
-}  // namespace specular
-}  // namespace sf
+} // namespace specular
+} // namespace sf

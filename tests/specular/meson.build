@@ -8,3 +8,13 @@ bench_despecular = executable('bench_despecular',
 benchmark('despecular', bench_despecular,
   args : [meson.project_source_root() / '..' / 'shared' / 'data' / 'sihr-shen'],
   suite : 'specular', env : sf_test_env, timeout : 600)
+
+test_specular_algos = executable('test_specular_algos', 'test_specular_algos.cpp',
+  dependencies : [sf_algos_dep, gtest_dep],
+  install : false)
+test('specular-algos', test_specular_algos, suite : 'specular', env : sf_test_env, timeout : 120)
+
+test_gstdespecular = executable('test_gstdespecular', 'test_gstdespecular.cpp',
+  dependencies : sf_gst_test_deps + [opencv_dep],
+  install : false)
+test('gst-despecular', test_gstdespecular, suite : 'specular', env : sf_test_env, timeout : 120)

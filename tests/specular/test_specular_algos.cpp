@@ -1,0 +1,303 @@
+/* Unit tests of the highlight removers on synthetic scenes with exact diffuse truth (no file
+ * input: the real benchmark photographs are only read by the benchmark). */
+#include "specular_scenes.h"
+
+#include "specular/despecular.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace sf::specular;
+
+namespace {
+
+const Method kMethods[] = {Method::ShenCai, Method::Miyazaki, Method::IntensityRatio};
+
+cv::Mat run(Method m, const cv::Mat &in, bool inpaint = false, int alpha = -1) {
+  Despecular d;
+  Despecular::Params p;
+  p.method = m;
+  p.inpaint = inpaint;
+  d.setParams(p);
+  cv::Mat out = in.clone();
+  d.process(out, alpha);
+  return out;
+}
+
+double maxAbsDiff(const cv::Mat &a, const cv::Mat &b) {
+  cv::Mat d;
+  cv::absdiff(a, b, d);
+  double mx = 0;
+  cv::minMaxLoc(d.reshape(1), nullptr, &mx);
+  return mx;
+}
+
+} // namespace
+
+TEST(MSpace, RotationRoundTripAndWhiteOnlyMovesIntensity) {
+  const cv::Vec3f c(200, 60, 50), white(30, 30, 30);
+  const cv::Vec3f m = rgbToM(c), back = mToRgb(m);
+  for (int i = 0; i < 3; ++i)
+    EXPECT_NEAR(back[i], c[i], 1e-3);
+  const cv::Vec3f ms = rgbToM(c + white);
+  /* hue and saturation (m1, m2) unchanged, intensity m3 up by the white amount */
+  EXPECT_NEAR(ms[0], m[0], 1e-4);
+  EXPECT_NEAR(ms[1], m[1], 1e-4);
+  EXPECT_NEAR(ms[2], m[2] + 30, 1e-4);
+}
+
+TEST(ShenCai, MatchesThePublishedFormulaOnAStill) {
+  cv::Mat in = sf_test::addHighlights(sf_test::diffuseScene(200, 150, 2.0), 120);
+  /* Independent computation of T_v (mean + 0.5 std with N-1) and of I - k beta. */
+  cv::Mat mins(in.size(), CV_64F);
+  for (int y = 0; y < in.rows; ++y)
+    for (int x = 0; x < in.cols; ++x) {
+      const cv::Vec3b p = in.at<cv::Vec3b>(y, x);
+      mins.at<double>(y, x) = std::min({p[0], p[1], p[2]}) / 255.0;
+    }
+  cv::Scalar mean, sd;
+  cv::meanStdDev(mins, mean, sd);
+  const double n = (double)mins.total();
+  const double tv = mean[0] + 0.5 * sd[0] * std::sqrt(n / (n - 1));
+
+  ShenCai sc;
+  sc.analyse(in);
+  EXPECT_NEAR(sc.threshold(), tv, 1e-9);
+  EXPECT_DOUBLE_EQ(sc.k(), std::clamp(sc.rawK(), 0.5, 1.2));
+  cv::Mat out(in.size(), CV_32FC3);
+  sc.apply(in, out, nullptr);
+  double worst = 0;
+  for (int y = 0; y < in.rows; ++y)
+    for (int x = 0; x < in.cols; ++x) {
+      const double beta = std::max(0.0, mins.at<double>(y, x) - tv);
+      for (int c = 0; c < 3; ++c) {
+        const double want = in.at<cv::Vec3b>(y, x)[c] / 255.0 - sc.k() * beta;
+        worst = std::max(worst, std::fabs(want - out.at<cv::Vec3f>(y, x)[c]));
+      }
+    }
+  EXPECT_LT(worst, 1e-5);
+  /* The 8-bit path rounds the same result. */
+  cv::Mat out8 = in.clone(), ref8;
+  ShenCai sc8;
+  sc8.analyse(in);
+  sc8.apply(out8, out8, nullptr);
+  out.convertTo(ref8, CV_8UC3, 255.0);
+  EXPECT_LE(maxAbsDiff(out8, ref8), 1.0);
+}
+
+TEST(AllMethods, RemoveHighlightsFromASyntheticScene) {
+  const cv::Mat diffuse = sf_test::diffuseScene(321, 240, 2.0);
+  cv::Mat spec;
+  const cv::Mat in = sf_test::addHighlights(diffuse, 120, &spec);
+  const double before = sf_test::psnr01(in, diffuse);
+  /* Each method must recover a clear part of the truth (at least +0.5 dB; measured: shen-cai
+   * +3.3, miyazaki +1.9, intensity-ratio +6.9); the default must be the best. */
+  double best_other = 0, ratio = 0;
+  for (Method m : kMethods) {
+    const double after = sf_test::psnr01(run(m, in), diffuse);
+    SCOPED_TRACE(methodName(m));
+    EXPECT_GT(after, before + 0.5);
+    if (m == Method::IntensityRatio)
+      ratio = after;
+    else
+      best_other = std::max(best_other, after);
+  }
+  EXPECT_GT(ratio, best_other);
+  EXPECT_GT(ratio, before + 5.0);
+  /* In the highlight lobes, the default removes most of the added light. */
+  cv::Mat out = run(Method::IntensityRatio, in);
+  double added = 0, left = 0;
+  for (int y = 0; y < in.rows; ++y)
+    for (int x = 0; x < in.cols; ++x)
+      if (spec.at<float>(y, x) > 20)
+        for (int c = 0; c < 3; ++c) {
+          added += in.at<cv::Vec3b>(y, x)[c] - diffuse.at<cv::Vec3b>(y, x)[c];
+          left += std::fabs((double)out.at<cv::Vec3b>(y, x)[c] - diffuse.at<cv::Vec3b>(y, x)[c]);
+        }
+  EXPECT_LT(left, 0.35 * added);
+}
+
+TEST(AllMethods, AllWhiteAllBlackAndFlatGreyAreUntouched) {
+  for (Method m : kMethods)
+    for (int v : {0, 255, 128})
+      for (bool inpaint : {false, true}) {
+        SCOPED_TRACE(std::string(methodName(m)) + " level " + std::to_string(v) +
+                     (inpaint ? " inpaint" : ""));
+        const cv::Mat in(37, 53, CV_8UC3, cv::Scalar(v, v, v));
+        EXPECT_EQ(maxAbsDiff(run(m, in, inpaint), in), 0);
+        cv::Mat f;
+        Despecular d;
+        Despecular::Params p;
+        p.method = m;
+        d.setParams(p);
+        d.processFloat(in, f);
+        EXPECT_TRUE(cv::checkRange(f));
+      }
+}
+
+TEST(AllMethods, NoNaNOnNoise) {
+  cv::Mat in(64, 67, CV_8UC3);
+  cv::randu(in, 0, 256);
+  for (Method m : kMethods) {
+    cv::Mat f;
+    Despecular d;
+    Despecular::Params p;
+    p.method = m;
+    d.setParams(p);
+    d.processFloat(in, f);
+    EXPECT_TRUE(cv::checkRange(f)) << methodName(m);
+  }
+}
+
+TEST(AllMethods, HighlightFreeImageColourShiftWithinStatedBounds) {
+  /* Stated bounds (docs/despecular.md), mean |change| per channel in 8-bit levels and the
+   * largest change, on a highlight-free tissue-like scene with noise std 2 levels:
+   *   intensity-ratio: mean <= 1.0, max <= 8
+   *   shen-cai:        mean <= 3.5, max <= 24 (the published method always lowers every pixel
+   *                    whose min(R,G,B) is above T_v = mean + 0.5 std)
+   *   miyazaki:        mean <= 2.0, max <= 64 (at edges between materials of different
+   *                    intensity/saturation ratio). */
+  const cv::Mat diffuse = sf_test::diffuseScene(321, 240, 2.0);
+  const struct {
+    Method m;
+    double mean, max;
+  } bounds[] = {
+      {Method::IntensityRatio, 1.0, 8}, {Method::ShenCai, 3.5, 24}, {Method::Miyazaki, 2.0, 64}};
+  for (const auto &b : bounds) {
+    cv::Mat d;
+    cv::absdiff(run(b.m, diffuse), diffuse, d);
+    SCOPED_TRACE(methodName(b.m));
+    EXPECT_LE(cv::mean(d.reshape(1))[0], b.mean);
+    EXPECT_LE(maxAbsDiff(run(b.m, diffuse), diffuse), b.max);
+  }
+}
+
+TEST(AllMethods, OddWidthsStridesAndTinyImages) {
+  const cv::Mat scene = sf_test::addHighlights(sf_test::diffuseScene(400, 120, 2.0), 140);
+  for (Method m : kMethods) {
+    SCOPED_TRACE(methodName(m));
+    /* A 321-pixel-wide view with the 400-pixel stride of its parent vs a continuous copy. */
+    cv::Mat parent = scene.clone();
+    cv::Mat view = parent(cv::Rect(37, 5, 321, 101));
+    cv::Mat copy = view.clone();
+    const cv::Mat outside_before = parent.colRange(0, 37).clone();
+    Despecular a, b;
+    Despecular::Params p;
+    p.method = m;
+    a.setParams(p);
+    b.setParams(p);
+    a.process(view);
+    b.process(copy);
+    EXPECT_EQ(maxAbsDiff(view, copy), 0);
+    EXPECT_EQ(maxAbsDiff(parent.colRange(0, 37), outside_before), 0); /* no overrun */
+    for (cv::Size s :
+         {cv::Size(1, 1), cv::Size(2, 2), cv::Size(15, 1), cv::Size(1, 17), cv::Size(17, 3)}) {
+      cv::Mat tiny = scene(cv::Rect(100, 50, s.width, s.height)).clone();
+      EXPECT_NO_THROW(run(m, tiny, true));
+    }
+  }
+}
+
+TEST(AllMethods, FourByteLayoutsMatchThreeByteAndKeepTheFourthByte) {
+  const cv::Mat scene = sf_test::addHighlights(sf_test::diffuseScene(321, 64, 2.0), 140);
+  cv::Mat four;
+  cv::cvtColor(scene, four, cv::COLOR_BGR2BGRA);
+  four.reshape(1, four.rows * four.cols).col(3).setTo(77);
+  for (Method m : kMethods) {
+    SCOPED_TRACE(methodName(m));
+    const cv::Mat out3 = run(m, scene);
+    const cv::Mat out4 = run(m, four);
+    cv::Mat colour4, pad;
+    cv::cvtColor(out4, colour4, cv::COLOR_BGRA2BGR);
+    cv::extractChannel(out4, pad, 3);
+    EXPECT_EQ(maxAbsDiff(out3, colour4), 0);
+    EXPECT_EQ(cv::countNonZero(pad != 77), 0);
+    /* With a mask requested, alpha = 255 exactly where the mask says highlight. */
+    Despecular d;
+    Despecular::Params p;
+    p.method = m;
+    d.setParams(p);
+    cv::Mat withmask = four.clone();
+    const FrameReport rep = d.process(withmask, 3);
+    cv::extractChannel(withmask, pad, 3);
+    EXPECT_EQ(maxAbsDiff(pad, d.mask()), 0);
+    EXPECT_GT(rep.highlight_fraction, 0.005);
+    EXPECT_LT(rep.highlight_fraction, 0.5);
+  }
+}
+
+TEST(Inpaint, FillsClippedCoresWithTheSurroundingColour) {
+  const cv::Mat diffuse = sf_test::diffuseScene(321, 240, 2.0);
+  const cv::Mat in = sf_test::addHighlights(diffuse, 300); /* cores clip at 255 */
+  CoreInpaint probe;
+  ASSERT_GT(probe.findCores(in), 50);
+  for (Method m : kMethods) {
+    SCOPED_TRACE(methodName(m));
+    const cv::Mat plain = run(m, in, false), filled = run(m, in, true);
+    /* error against the truth inside the cores */
+    double e_plain = 0, e_fill = 0;
+    int n = 0;
+    for (int y = 0; y < in.rows; ++y)
+      for (int x = 0; x < in.cols; ++x) {
+        const cv::Vec3b p = in.at<cv::Vec3b>(y, x);
+        if (std::min({p[0], p[1], p[2]}) < 250)
+          continue;
+        ++n;
+        for (int c = 0; c < 3; ++c) {
+          e_plain +=
+              std::fabs((double)plain.at<cv::Vec3b>(y, x)[c] - diffuse.at<cv::Vec3b>(y, x)[c]);
+          e_fill +=
+              std::fabs((double)filled.at<cv::Vec3b>(y, x)[c] - diffuse.at<cv::Vec3b>(y, x)[c]);
+        }
+      }
+    ASSERT_GT(n, 0);
+    /* The filled cores are much closer to the truth than the grey left by the separation
+     * alone, and within 20 levels on average (one core sits 13 px from a material edge and
+     * the truth is shaded: a fill from the surroundings cannot be exact there; measured
+     * 15-19 levels). */
+    EXPECT_LT(e_fill / (3 * n), 20.0);
+    EXPECT_LT(e_fill, 0.5 * e_plain);
+  }
+}
+
+TEST(Video, StatisticsFromThePreviousFrameMatchExactOnes) {
+  const cv::Mat diffuse = sf_test::diffuseScene(321, 240, 2.0);
+  const cv::Mat in = sf_test::addHighlights(diffuse, 120);
+  for (Method m : kMethods) {
+    SCOPED_TRACE(methodName(m));
+    Despecular d;
+    Despecular::Params p;
+    p.method = m;
+    d.setParams(p);
+    cv::Mat first = in.clone(), second = in.clone(), third = in.clone();
+    d.process(first);  /* exact statistics of this frame */
+    d.process(second); /* statistics of the previous (identical) frame */
+    d.process(third);
+    const double a = sf_test::psnr01(first, diffuse), b = sf_test::psnr01(second, diffuse),
+                 c = sf_test::psnr01(third, diffuse);
+    EXPECT_NEAR(b, a, 0.5);
+    EXPECT_NEAR(c, a, 0.5);
+  }
+}
+
+TEST(Video, MethodSwitchUsesExactStatisticsOnTheNextFrame) {
+  const cv::Mat a = sf_test::addHighlights(sf_test::diffuseScene(160, 120, 2.0, 1), 120);
+  const cv::Mat b = sf_test::addHighlights(sf_test::diffuseScene(160, 120, 2.0, 2), 90);
+  for (Method from : kMethods)
+    for (Method to : kMethods) {
+      if (from == to)
+        continue;
+      Despecular d;
+      Despecular::Params p;
+      p.method = from;
+      d.setParams(p);
+      cv::Mat x = a.clone();
+      d.process(x);
+      p.method = to;
+      d.setParams(p);
+      cv::Mat y = b.clone();
+      d.process(y);
+      EXPECT_EQ(maxAbsDiff(y, run(to, b)), 0) << methodName(from) << " -> " << methodName(to);
+    }
+}
