@@ -1,8 +1,8 @@
 #include "specular/intensity_ratio.h"
 
 #include "specular/pixel_access.h"
+#include "specular/row_kernels.h"
 
-#include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
@@ -219,95 +219,8 @@ void IntensityRatio::analyse(const cv::Mat &img) {
   have_stats_ = true;
 }
 
-namespace {
-
-/* Per row: idx = (Imax - Imin) * 256 + (Imid - Imin), Imax and Imin (vectorised). */
-template <int CN>
-void featureRow(const uint8_t *p, int w, uint16_t *idx, uint8_t *mx, uint8_t *mn) {
-  int x = 0;
-#if CV_SIMD128
-  for (; x + 16 <= w; x += 16, p += 16 * CN) {
-    cv::v_uint8x16 a, b, c, d;
-    if constexpr (CN == 4)
-      cv::v_load_deinterleave(p, a, b, c, d);
-    else
-      cv::v_load_deinterleave(p, a, b, c);
-    const cv::v_uint8x16 m = cv::v_min(cv::v_min(a, b), c), M = cv::v_max(cv::v_max(a, b), c);
-    cv::v_uint16x8 al, ah, bl, bh, cl, ch, ml, mh, Ml, Mh;
-    cv::v_expand(a, al, ah);
-    cv::v_expand(b, bl, bh);
-    cv::v_expand(c, cl, ch);
-    cv::v_expand(m, ml, mh);
-    cv::v_expand(M, Ml, Mh);
-    /* dmid = a + b + c - 2 m - M;  idx = (M - m) << 8 | dmid */
-    const cv::v_uint16x8 il = cv::v_shl<8>(Ml - ml) + (al + bl + cl - ml - ml - Ml);
-    const cv::v_uint16x8 ih = cv::v_shl<8>(Mh - mh) + (ah + bh + ch - mh - mh - Mh);
-    cv::v_store(idx + x, il);
-    cv::v_store(idx + x + 8, ih);
-    cv::v_store(mx + x, M);
-    cv::v_store(mn + x, m);
-  }
-#endif
-  for (; x < w; ++x, p += CN) {
-    const int m = std::min({p[0], p[1], p[2]}), M = std::max({p[0], p[1], p[2]});
-    idx[x] = (uint16_t)((M - m) * 256 + (p[0] + p[1] + p[2] - 2 * m - M));
-    mx[x] = (uint8_t)M;
-    mn[x] = (uint8_t)m;
-  }
-}
-
-/* I_s = max(min(Imax - Q_d range, Imin - mu), 0) from the gathered table values (8.8). */
-void specRow(const uint16_t *t, const uint8_t *mx, const uint8_t *mn, int w, int cap256,
-             uint8_t *s) {
-  int x = 0;
-#if CV_SIMD128
-  const cv::v_uint16x8 vcap = cv::v_setall_u16((uint16_t)cap256);
-  const cv::v_uint16x8 vhalf = cv::v_setall_u16(128);
-  for (; x + 16 <= w; x += 16) {
-    cv::v_uint16x8 Ml, Mh, ml, mh;
-    cv::v_expand(cv::v_load(mx + x), Ml, Mh);
-    cv::v_expand(cv::v_load(mn + x), ml, mh);
-    /* saturating subtractions: negative -> 0 */
-    const cv::v_uint16x8 lo =
-        cv::v_min(cv::v_shl<8>(Ml) - cv::v_load(t + x), cv::v_shl<8>(ml) - vcap);
-    const cv::v_uint16x8 hi =
-        cv::v_min(cv::v_shl<8>(Mh) - cv::v_load(t + x + 8), cv::v_shl<8>(mh) - vcap);
-    cv::v_store(s + x, cv::v_pack(cv::v_shr<8>(lo + vhalf), cv::v_shr<8>(hi + vhalf)));
-  }
-#endif
-  for (; x < w; ++x) {
-    const int v = std::min(mx[x] * 256 - (int)t[x], mn[x] * 256 - cap256);
-    s[x] = v > 0 ? (uint8_t)((v + 128) >> 8) : 0;
-  }
-}
-
-template <int CN> void subtractRow(const uint8_t *p, const uint8_t *s, uint8_t *o, int w) {
-  int x = 0;
-#if CV_SIMD128
-  for (; x + 16 <= w; x += 16, p += 16 * CN, o += 16 * CN) {
-    cv::v_uint8x16 a, b, c, d;
-    if constexpr (CN == 4)
-      cv::v_load_deinterleave(p, a, b, c, d);
-    else
-      cv::v_load_deinterleave(p, a, b, c);
-    const cv::v_uint8x16 dd = cv::v_load(s + x);
-    if constexpr (CN == 4)
-      cv::v_store_interleave(o, a - dd, b - dd, c - dd, d);
-    else
-      cv::v_store_interleave(o, a - dd, b - dd, c - dd);
-  }
-#endif
-  for (; x < w; ++x, p += CN, o += CN) {
-    for (int c = 0; c < 3; ++c)
-      o[c] = (uint8_t)std::max(0, p[c] - s[x]);
-    if (CN == 4)
-      o[3] = p[3];
-  }
-}
-
-} // namespace
-
 void IntensityRatio::apply(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
+  const RowKernels &K = rowKernels();
   colourPixelStep(in);
   checkOutput(in, out);
   if (!have_stats_)
@@ -337,12 +250,12 @@ void IntensityRatio::apply(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
   for (int y = 0; y < in.rows; ++y) {
     const uint8_t *p = in.ptr<uint8_t>(y);
     if (in.channels() == 4)
-      featureRow<4>(p, w, idx_.data(), mx_.data(), mn_.data());
+      K.feature[1](p, w, idx_.data(), mx_.data(), mn_.data());
     else
-      featureRow<3>(p, w, idx_.data(), mx_.data(), mn_.data());
+      K.feature[0](p, w, idx_.data(), mx_.data(), mn_.data());
     for (int x = 0; x < w; ++x)
       tabv_[x] = tab[idx_[x]];
-    specRow(tabv_.data(), mx_.data(), mn_.data(), w, cap256, spec_.ptr<uint8_t>(y));
+    K.spec(tabv_.data(), mx_.data(), mn_.data(), w, cap256, spec_.ptr<uint8_t>(y));
     if (y & 1)
       continue;
     int64_t rs = 0;
@@ -378,9 +291,9 @@ void IntensityRatio::apply(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
   } else {
     for (int y = 0; y < in.rows; ++y) {
       if (in.channels() == 4)
-        subtractRow<4>(in.ptr<uint8_t>(y), spec.ptr<uint8_t>(y), out.ptr<uint8_t>(y), w);
+        K.subtract[1](in.ptr<uint8_t>(y), spec.ptr<uint8_t>(y), out.ptr<uint8_t>(y), w);
       else
-        subtractRow<3>(in.ptr<uint8_t>(y), spec.ptr<uint8_t>(y), out.ptr<uint8_t>(y), w);
+        K.subtract[0](in.ptr<uint8_t>(y), spec.ptr<uint8_t>(y), out.ptr<uint8_t>(y), w);
     }
   }
   if (removed)

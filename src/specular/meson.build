@@ -5,4 +5,16 @@ sf_algo_sources += files(
   'intensity_ratio.cpp',
   'core_inpaint.cpp',
   'despecular.cpp',
+  'row_kernels.cpp',
 )
+# The row kernels again for AVX2 (picked at run time when the CPU has it): a separate library
+# because only this file may be compiled with -mavx2.
+if host_machine.cpu_family() == 'x86_64' and meson.get_compiler('cpp').has_argument('-mavx2')
+  sf_specular_avx2 = static_library('sf_specular_avx2', 'row_kernels_avx2.cpp',
+    cpp_args : ['-mavx2', '-mfma'],
+    include_directories : include_directories('..'),
+    dependencies : [opencv_dep],
+    pic : true)
+  sf_algo_deps += declare_dependency(link_with : sf_specular_avx2,
+    compile_args : ['-DSF_HAVE_AVX2_KERNELS=1'])
+endif

@@ -1,8 +1,8 @@
 #include "specular/shen_cai.h"
 
 #include "specular/pixel_access.h"
+#include "specular/row_kernels.h"
 
-#include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
@@ -10,6 +10,10 @@
 
 namespace sf {
 namespace specular {
+
+namespace {
+constexpr int kSample = 8; /* video statistics for k: every 8th row and column */
+}
 
 void ShenCai::reset() {
   have_stats_ = false;
@@ -113,77 +117,8 @@ void ShenCai::analyse(const cv::Mat &img) {
   have_stats_ = true;
 }
 
-namespace {
-constexpr int kSample = 8; /* video statistics for k: every 8th row and column */
-
-/* out = in - round(k * max(Imin - T_v, 0)) for 8-bit pixels of CN channels; statistics of
- * Imin (sum, sum of squares, max) accumulated on the way. */
-template <int CN>
-void msfRowU8(const uint8_t *p, uint8_t *o, uint8_t *rm, int w, int tv16, int k4096, int64_t &sum,
-              int64_t &sumsq, int &max_min) {
-  int x = 0;
-#if CV_SIMD128
-  const cv::v_uint16x8 vtv = cv::v_setall_u16((uint16_t)tv16);
-  const cv::v_uint16x8 vk = cv::v_setall_u16((uint16_t)k4096);
-  const cv::v_uint16x8 vround =
-      cv::v_setall_u16((uint16_t)(k4096 > 0 ? (32768 + k4096 / 2) / k4096 : 0));
-  cv::v_uint32x4 vsum = cv::v_setzero_u32();
-  cv::v_int32x4 vsq = cv::v_setzero_s32();
-  cv::v_uint8x16 vmax = cv::v_setzero_u8();
-  for (; x + 16 <= w; x += 16, p += 16 * CN, o += 16 * CN) {
-    cv::v_uint8x16 a, b, c, d;
-    if constexpr (CN == 4)
-      cv::v_load_deinterleave(p, a, b, c, d);
-    else
-      cv::v_load_deinterleave(p, a, b, c);
-    const cv::v_uint8x16 m = cv::v_min(cv::v_min(a, b), c);
-    vmax = cv::v_max(vmax, m);
-    cv::v_uint16x8 mlo, mhi;
-    cv::v_expand(m, mlo, mhi);
-    cv::v_uint32x4 e0, e1;
-    cv::v_expand(mlo + mhi, e0, e1); /* (<= 510 per lane: no overflow) */
-    vsum += e0 + e1;
-    vsq += cv::v_dotprod(cv::v_reinterpret_as_s16(mlo), cv::v_reinterpret_as_s16(mlo)) +
-           cv::v_dotprod(cv::v_reinterpret_as_s16(mhi), cv::v_reinterpret_as_s16(mhi));
-    /* beta in 1/16 levels (saturating subtract = max(., 0)); delta = round(beta k) as
-     * (beta16 + 8/k) * k4096 >> 16 with one high-half multiply. */
-    const cv::v_uint16x8 blo = cv::v_shl<4>(mlo) - vtv, bhi = cv::v_shl<4>(mhi) - vtv;
-    const cv::v_uint16x8 dlo = cv::v_mul_hi(blo + vround, vk);
-    const cv::v_uint16x8 dhi = cv::v_mul_hi(bhi + vround, vk);
-    const cv::v_uint8x16 dd = cv::v_pack(dlo, dhi);
-    a = a - dd; /* saturating */
-    b = b - dd;
-    c = c - dd;
-    if constexpr (CN == 4)
-      cv::v_store_interleave(o, a, b, c, d);
-    else
-      cv::v_store_interleave(o, a, b, c);
-    if (rm)
-      cv::v_store(rm + x, dd);
-  }
-  sum += cv::v_reduce_sum(vsum);
-  sumsq += cv::v_reduce_sum(vsq);
-  max_min = std::max(max_min, (int)cv::v_reduce_max(vmax));
-#endif
-  for (; x < w; ++x, p += CN, o += CN) {
-    const int m = std::min({p[0], p[1], p[2]});
-    sum += m;
-    sumsq += m * m;
-    max_min = std::max(max_min, m);
-    const int beta16 = std::max(0, m * 16 - tv16);
-    const int rnd = k4096 > 0 ? (32768 + k4096 / 2) / k4096 : 0;
-    const int dd = beta16 > 0 ? std::min(255, ((beta16 + rnd) * k4096) >> 16) : 0;
-    for (int c = 0; c < 3; ++c)
-      o[c] = (uint8_t)std::max(0, p[c] - dd);
-    if (CN == 4)
-      o[3] = p[3];
-    if (rm)
-      rm[x] = (uint8_t)dd;
-  }
-}
-} // namespace
-
 template <typename Out> void ShenCai::run(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
+  const RowKernels &K = rowKernels();
   const int step = in.channels();
   const int ostep = out.type() == CV_32FC3 ? 3 : out.channels();
   const int sw = (in.cols + kSample - 1) / kSample, sh = (in.rows + kSample - 1) / kSample;
@@ -213,9 +148,9 @@ template <typename Out> void ShenCai::run(const cv::Mat &in, cv::Mat &out, cv::M
     } else {
       uint8_t *o = out.ptr<uint8_t>(y);
       if (step == 4 && ostep == 4)
-        msfRowU8<4>(p, o, rm, in.cols, tv16, k4096, sum, sumsq, max_min);
+        K.msf[1](p, o, rm, in.cols, tv16, k4096, sum, sumsq, max_min);
       else
-        msfRowU8<3>(p, o, rm, in.cols, tv16, k4096, sum, sumsq, max_min);
+        K.msf[0](p, o, rm, in.cols, tv16, k4096, sum, sumsq, max_min);
     }
   }
   /* Video statistics for k on a sparse grid (the input rows are re-read: in place, the output

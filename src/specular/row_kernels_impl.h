@@ -1,0 +1,325 @@
+/* The per-row SIMD kernels of the highlight removers (OpenCV universal intrinsics, 16 pixels a
+ * step, scalar tails). This file is compiled twice: for the baseline target and, on x86-64,
+ * for AVX2 (row_kernels_avx2.cpp), each copy in its own namespace (SF_ROW_NS, and OpenCV's
+ * per-target intrinsics namespace) so that no symbol is shared; row_kernels.cpp picks one at
+ * run time. Nothing from the standard library is instantiated here for the same reason. */
+#ifndef SF_ROW_NS
+#error "define SF_ROW_NS before including row_kernels_impl.h"
+#endif
+
+#include "specular/row_kernels.h"
+
+#include <opencv2/core/hal/intrin.hpp>
+
+namespace sf {
+namespace specular {
+namespace SF_ROW_NS {
+namespace {
+
+template <typename T> inline T imin(T a, T b) {
+  return b < a ? b : a;
+}
+template <typename T> inline T imax(T a, T b) {
+  return a < b ? b : a;
+}
+inline int min3(int a, int b, int c) {
+  return imin(imin(a, b), c);
+}
+inline int max3(int a, int b, int c) {
+  return imax(imax(a, b), c);
+}
+#if CV_SIMD
+constexpr int VL = cv::v_uint8::nlanes; /* pixels per step: 16 (SSE2, NEON) or 32 (AVX2) */
+#endif
+
+/* out = in - round(k * max(Imin - T_v, 0)) for 8-bit pixels of CN channels; statistics of
+ * Imin (sum, sum of squares, max) accumulated on the way. */
+template <int CN>
+void msfRowU8(const uint8_t *p, uint8_t *o, uint8_t *rm, int w, int tv16, int k4096, int64_t &sum,
+              int64_t &sumsq, int &max_min) {
+  int x = 0;
+#if CV_SIMD
+  const cv::v_uint16 vtv = cv::vx_setall_u16((uint16_t)tv16);
+  const cv::v_uint16 vk = cv::vx_setall_u16((uint16_t)k4096);
+  const cv::v_uint16 vround =
+      cv::vx_setall_u16((uint16_t)(k4096 > 0 ? (32768 + k4096 / 2) / k4096 : 0));
+  cv::v_uint32 vsum = cv::vx_setzero_u32();
+  cv::v_int32 vsq = cv::vx_setzero_s32();
+  cv::v_uint8 vmax = cv::vx_setzero_u8();
+  for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
+    cv::v_uint8 a, b, c, d;
+    if constexpr (CN == 4)
+      cv::v_load_deinterleave(p, a, b, c, d);
+    else
+      cv::v_load_deinterleave(p, a, b, c);
+    const cv::v_uint8 m = cv::v_min(cv::v_min(a, b), c);
+    vmax = cv::v_max(vmax, m);
+    cv::v_uint16 mlo, mhi;
+    cv::v_expand(m, mlo, mhi);
+    cv::v_uint32 e0, e1;
+    cv::v_expand(mlo + mhi, e0, e1); /* (<= 510 per lane: no overflow) */
+    vsum += e0 + e1;
+    vsq += cv::v_dotprod(cv::v_reinterpret_as_s16(mlo), cv::v_reinterpret_as_s16(mlo)) +
+           cv::v_dotprod(cv::v_reinterpret_as_s16(mhi), cv::v_reinterpret_as_s16(mhi));
+    /* beta in 1/16 levels (saturating subtract = max(., 0)); delta = round(beta k) as
+     * (beta16 + 8/k) * k4096 >> 16 with one high-half multiply. */
+    const cv::v_uint16 blo = cv::v_shl<4>(mlo) - vtv, bhi = cv::v_shl<4>(mhi) - vtv;
+    const cv::v_uint16 dlo = cv::v_mul_hi(blo + vround, vk);
+    const cv::v_uint16 dhi = cv::v_mul_hi(bhi + vround, vk);
+    const cv::v_uint8 dd = cv::v_pack(dlo, dhi);
+    a = a - dd; /* saturating */
+    b = b - dd;
+    c = c - dd;
+    if constexpr (CN == 4)
+      cv::v_store_interleave(o, a, b, c, d);
+    else
+      cv::v_store_interleave(o, a, b, c);
+    if (rm)
+      cv::v_store(rm + x, dd);
+  }
+  sum += cv::v_reduce_sum(vsum);
+  sumsq += cv::v_reduce_sum(vsq);
+  max_min = imax(max_min, (int)cv::v_reduce_max(vmax));
+#endif
+  for (; x < w; ++x, p += CN, o += CN) {
+    const int m = min3(p[0], p[1], p[2]);
+    sum += m;
+    sumsq += m * m;
+    max_min = imax(max_min, m);
+    const int beta16 = imax(0, m * 16 - tv16);
+    const int rnd = k4096 > 0 ? (32768 + k4096 / 2) / k4096 : 0;
+    const int dd = beta16 > 0 ? imin(255, ((beta16 + rnd) * k4096) >> 16) : 0;
+    for (int c = 0; c < 3; ++c)
+      o[c] = (uint8_t)imax(0, p[c] - dd);
+    if (CN == 4)
+      o[3] = p[3];
+    if (rm)
+      rm[x] = (uint8_t)dd;
+  }
+}
+
+/* Per 8 pixels (one half of a 16-pixel block): 4 s^2 = (2R-G-B)^2 + 3 (G-B)^2 as two int32x4
+ * and R+G+B as two float32x4. */
+#if CV_SIMD
+inline void mSpaceHalf(const cv::v_uint16 &r, const cv::v_uint16 &g, const cv::v_uint16 &b,
+                       cv::v_float32 &s4a, cv::v_float32 &s4b, cv::v_float32 &suma,
+                       cv::v_float32 &sumb) {
+  const cv::v_int16 ri = cv::v_reinterpret_as_s16(r), gi = cv::v_reinterpret_as_s16(g),
+                    bi = cv::v_reinterpret_as_s16(b);
+  const cv::v_int16 A = ri + ri - gi - bi, B = gi - bi;
+  cv::v_int16 z0, z1;
+  cv::v_zip(A, B, z0, z1);
+  const cv::v_int16 B3 = B + B + B;
+  cv::v_int16 w0, w1;
+  cv::v_zip(A, B3, w0, w1);
+  s4a = cv::v_cvt_f32(cv::v_dotprod(z0, w0));
+  s4b = cv::v_cvt_f32(cv::v_dotprod(z1, w1));
+  const cv::v_uint16 sum = r + g + b;
+  cv::v_uint32 sa, sb;
+  cv::v_expand(sum, sa, sb);
+  suma = cv::v_cvt_f32(cv::v_reinterpret_as_s32(sa));
+  sumb = cv::v_cvt_f32(cv::v_reinterpret_as_s32(sb));
+}
+#endif
+
+template <int CN> void ratioRowU8(const uint8_t *p, uint16_t *q, int w, float s_floor) {
+  int x = 0;
+#if CV_SIMD
+  /* q = m3 / s * 256 = (sum / 3) * 256 / (sqrt(4 s^2) / 2) */
+  const cv::v_float32 vscale = cv::vx_setall_f32(512.0f / 3.0f);
+  const cv::v_float32 vfloor = cv::vx_setall_f32(4 * s_floor * s_floor);
+  const cv::v_float32 vmaxq = cv::vx_setall_f32(65535.0f);
+  for (; x + VL <= w; x += VL, p += VL * CN) {
+    cv::v_uint8 a, b, c, d;
+    if constexpr (CN == 4)
+      cv::v_load_deinterleave(p, a, b, c, d);
+    else
+      cv::v_load_deinterleave(p, a, b, c);
+    cv::v_uint16 al, ah, bl, bh, cl, ch;
+    cv::v_expand(a, al, ah);
+    cv::v_expand(b, bl, bh);
+    cv::v_expand(c, cl, ch);
+    cv::v_float32 s4[4], sm[4];
+    mSpaceHalf(al, bl, cl, s4[0], s4[1], sm[0], sm[1]);
+    mSpaceHalf(ah, bh, ch, s4[2], s4[3], sm[2], sm[3]);
+    cv::v_int32 qi[4];
+    for (int i = 0; i < 4; ++i) {
+      cv::v_float32 v = sm[i] * vscale * cv::v_invsqrt(cv::v_max(s4[i], cv::vx_setall_f32(1e-6f)));
+      v = cv::v_select(s4[i] >= vfloor, cv::v_min(v, vmaxq), vmaxq);
+      qi[i] = cv::v_round(v);
+    }
+    cv::v_store(q + x, cv::v_pack_u(qi[0], qi[1]));
+    cv::v_store(q + x + VL / 2, cv::v_pack_u(qi[2], qi[3]));
+  }
+#endif
+  for (; x < w; ++x, p += CN) {
+    const float A = 2.0f * p[0] - p[1] - p[2], B = (float)p[1] - p[2];
+    const float s4 = A * A + 3 * B * B;
+    const float sum = (float)p[0] + p[1] + p[2];
+    q[x] = s4 >= 4 * s_floor * s_floor
+               ? (uint16_t)imin(65535.0f,
+                                __builtin_nearbyintf(sum * (512.0f / 3.0f) / __builtin_sqrtf(s4)))
+               : 65535;
+  }
+}
+
+template <int CN>
+void clampRowU8(const uint8_t *p, const uint16_t *qd, uint8_t *o, uint8_t *rm, int w,
+                float qscale) {
+  int x = 0;
+#if CV_SIMD
+  /* m3_d = min(m3, q_d s): d = m3 - m3_d = max(sum/3 - q_d/256 * sqrt(4 s^2)/2, 0). */
+  const cv::v_float32 vthird = cv::vx_setall_f32(1.0f / 3.0f);
+  const cv::v_float32 vq = cv::vx_setall_f32(qscale * 0.5f);
+  const cv::v_float32 vzero = cv::vx_setzero_f32();
+  const cv::v_uint32 vnone = cv::vx_setall_u32(65535);
+  for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
+    cv::v_uint8 a, b, c, d;
+    if constexpr (CN == 4)
+      cv::v_load_deinterleave(p, a, b, c, d);
+    else
+      cv::v_load_deinterleave(p, a, b, c);
+    cv::v_uint16 al, ah, bl, bh, cl, ch;
+    cv::v_expand(a, al, ah);
+    cv::v_expand(b, bl, bh);
+    cv::v_expand(c, cl, ch);
+    cv::v_float32 s4[4], sm[4];
+    mSpaceHalf(al, bl, cl, s4[0], s4[1], sm[0], sm[1]);
+    mSpaceHalf(ah, bh, ch, s4[2], s4[3], sm[2], sm[3]);
+    cv::v_uint32 qq[4];
+    cv::v_expand(cv::vx_load(qd + x), qq[0], qq[1]);
+    cv::v_expand(cv::vx_load(qd + x + VL / 2), qq[2], qq[3]);
+    cv::v_int32 di[4];
+    for (int i = 0; i < 4; ++i) {
+      const cv::v_float32 qf = cv::v_cvt_f32(cv::v_reinterpret_as_s32(qq[i]));
+      const cv::v_float32 sq = s4[i] * cv::v_invsqrt(cv::v_max(s4[i], cv::vx_setall_f32(1e-6f)));
+      cv::v_float32 dv = cv::v_max(sm[i] * vthird - qf * vq * sq, vzero);
+      dv = cv::v_select(cv::v_reinterpret_as_f32(qq[i] == vnone), vzero, dv);
+      di[i] = cv::v_round(dv);
+    }
+    const cv::v_uint8 dd = cv::v_pack(cv::v_pack_u(di[0], di[1]), cv::v_pack_u(di[2], di[3]));
+    a = a - dd;
+    b = b - dd;
+    c = c - dd;
+    if constexpr (CN == 4)
+      cv::v_store_interleave(o, a, b, c, d);
+    else
+      cv::v_store_interleave(o, a, b, c);
+    if (rm)
+      cv::v_store(rm + x, dd);
+  }
+#endif
+  for (; x < w; ++x, p += CN, o += CN) {
+    const float A = 2.0f * p[0] - p[1] - p[2], B = (float)p[1] - p[2];
+    const float s = 0.5f * __builtin_sqrtf(A * A + 3 * B * B);
+    const float m3 = ((float)p[0] + p[1] + p[2]) * (1.0f / 3);
+    const float dv = qd[x] == 65535 ? 0.0f : imax(0.0f, m3 - qd[x] * qscale * s);
+    const int dd = imin(255, (int)__builtin_nearbyintf(dv));
+    for (int c = 0; c < 3; ++c)
+      o[c] = (uint8_t)imax(0, p[c] - dd);
+    if (CN == 4)
+      o[3] = p[3];
+    if (rm)
+      rm[x] = (uint8_t)dd;
+  }
+}
+
+/* Per row: idx = (Imax - Imin) * 256 + (Imid - Imin), Imax and Imin (vectorised). */
+template <int CN>
+void featureRow(const uint8_t *p, int w, uint16_t *idx, uint8_t *mx, uint8_t *mn) {
+  int x = 0;
+#if CV_SIMD
+  for (; x + VL <= w; x += VL, p += VL * CN) {
+    cv::v_uint8 a, b, c, d;
+    if constexpr (CN == 4)
+      cv::v_load_deinterleave(p, a, b, c, d);
+    else
+      cv::v_load_deinterleave(p, a, b, c);
+    const cv::v_uint8 m = cv::v_min(cv::v_min(a, b), c), M = cv::v_max(cv::v_max(a, b), c);
+    cv::v_uint16 al, ah, bl, bh, cl, ch, ml, mh, Ml, Mh;
+    cv::v_expand(a, al, ah);
+    cv::v_expand(b, bl, bh);
+    cv::v_expand(c, cl, ch);
+    cv::v_expand(m, ml, mh);
+    cv::v_expand(M, Ml, Mh);
+    /* dmid = a + b + c - 2 m - M;  idx = (M - m) << 8 | dmid */
+    const cv::v_uint16 il = cv::v_shl<8>(Ml - ml) + (al + bl + cl - ml - ml - Ml);
+    const cv::v_uint16 ih = cv::v_shl<8>(Mh - mh) + (ah + bh + ch - mh - mh - Mh);
+    cv::v_store(idx + x, il);
+    cv::v_store(idx + x + VL / 2, ih);
+    cv::v_store(mx + x, M);
+    cv::v_store(mn + x, m);
+  }
+#endif
+  for (; x < w; ++x, p += CN) {
+    const int m = min3(p[0], p[1], p[2]), M = max3(p[0], p[1], p[2]);
+    idx[x] = (uint16_t)((M - m) * 256 + (p[0] + p[1] + p[2] - 2 * m - M));
+    mx[x] = (uint8_t)M;
+    mn[x] = (uint8_t)m;
+  }
+}
+
+/* I_s = max(min(Imax - Q_d range, Imin - mu), 0) from the gathered table values (8.8). */
+void specRow(const uint16_t *t, const uint8_t *mx, const uint8_t *mn, int w, int cap256,
+             uint8_t *s) {
+  int x = 0;
+#if CV_SIMD
+  const cv::v_uint16 vcap = cv::vx_setall_u16((uint16_t)cap256);
+  const cv::v_uint16 vhalf = cv::vx_setall_u16(128);
+  for (; x + VL <= w; x += VL) {
+    cv::v_uint16 Ml, Mh, ml, mh;
+    cv::v_expand(cv::vx_load(mx + x), Ml, Mh);
+    cv::v_expand(cv::vx_load(mn + x), ml, mh);
+    /* saturating subtractions: negative -> 0 */
+    const cv::v_uint16 lo =
+        cv::v_min(cv::v_shl<8>(Ml) - cv::vx_load(t + x), cv::v_shl<8>(ml) - vcap);
+    const cv::v_uint16 hi =
+        cv::v_min(cv::v_shl<8>(Mh) - cv::vx_load(t + x + VL / 2), cv::v_shl<8>(mh) - vcap);
+    cv::v_store(s + x, cv::v_pack(cv::v_shr<8>(lo + vhalf), cv::v_shr<8>(hi + vhalf)));
+  }
+#endif
+  for (; x < w; ++x) {
+    const int v = imin(mx[x] * 256 - (int)t[x], mn[x] * 256 - cap256);
+    s[x] = v > 0 ? (uint8_t)((v + 128) >> 8) : 0;
+  }
+}
+
+template <int CN> void subtractRow(const uint8_t *p, const uint8_t *s, uint8_t *o, int w) {
+  int x = 0;
+#if CV_SIMD
+  for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
+    cv::v_uint8 a, b, c, d;
+    if constexpr (CN == 4)
+      cv::v_load_deinterleave(p, a, b, c, d);
+    else
+      cv::v_load_deinterleave(p, a, b, c);
+    const cv::v_uint8 dd = cv::vx_load(s + x);
+    if constexpr (CN == 4)
+      cv::v_store_interleave(o, a - dd, b - dd, c - dd, d);
+    else
+      cv::v_store_interleave(o, a - dd, b - dd, c - dd);
+  }
+#endif
+  for (; x < w; ++x, p += CN, o += CN) {
+    for (int c = 0; c < 3; ++c)
+      o[c] = (uint8_t)imax(0, p[c] - s[x]);
+    if (CN == 4)
+      o[3] = p[3];
+  }
+}
+
+} // namespace
+
+extern const RowKernels kKernels;
+const RowKernels kKernels = {
+    {msfRowU8<3>, msfRowU8<4>},
+    {ratioRowU8<3>, ratioRowU8<4>},
+    {clampRowU8<3>, clampRowU8<4>},
+    {featureRow<3>, featureRow<4>},
+    specRow,
+    {subtractRow<3>, subtractRow<4>},
+};
+
+} // namespace SF_ROW_NS
+} // namespace specular
+} // namespace sf
