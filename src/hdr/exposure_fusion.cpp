@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 
 namespace sf {
@@ -52,25 +53,119 @@ void mertensWeight(const cv::Mat &thumb, const FusionParams &p, cv::Mat &gray, c
   }
 }
 
+/* Fixed-point per-pixel maths of the full-size pass (the SIMD path computes exactly this):
+ * A, M in 1/128 (0..128), D in quarter levels; guard from the long pixel's max channel. */
+struct GuardParams {
+  int g1;    /* level where a long pixel's weight reaches 0 */
+  int range; /* g1 - fade start */
+  int gk;    /* floor(32767 / range): (g1 - v) * gk >> 8 is the guard in 1/128 */
+};
+
+inline int guardOf(int vmax, const GuardParams &g) {
+  const int gd = std::clamp(g.g1 - vmax, 0, g.range);
+  return gd >= g.range ? 128 : (gd * g.gk) >> 8;
+}
+
 template <int NCH, int OFF>
-void fuseRow(const uint8_t *l, const uint8_t *s, uint8_t *o, int w, const float *wrow,
-             const float *mrow, const float *drow, const float *guard) {
-  for (int x = 0; x < w; ++x, l += NCH, s += NCH, o += NCH) {
-    const int l0 = l[OFF], l1 = l[OFF + 1], l2 = l[OFF + 2];
-    const int vl = std::max(l0, std::max(l1, l2));
-    /* clipped long pixels fade out, except in moving areas (the long frame alone there) */
-    const float g = guard[vl];
-    const float a = wrow[x] * (g + mrow[x] * (1.f - g));
-    const float s0 = s[OFF], s1 = s[OFF + 1], s2 = s[OFF + 2];
-    const float v0 = s0 + a * (l0 - s0) + drow[3 * x] + 0.5f;
-    const float v1 = s1 + a * (l1 - s1) + drow[3 * x + 1] + 0.5f;
-    const float v2 = s2 + a * (l2 - s2) + drow[3 * x + 2] + 0.5f;
-    o[OFF] = static_cast<uint8_t>(std::clamp(v0, 0.f, 255.f));
-    o[OFF + 1] = static_cast<uint8_t>(std::clamp(v1, 0.f, 255.f));
-    o[OFF + 2] = static_cast<uint8_t>(std::clamp(v2, 0.f, 255.f));
-    if (NCH == 4)
-      o[OFF == 0 ? 3 : 0] = l[OFF == 0 ? 3 : 0];
+inline void fusePixel(const uint8_t *l, const uint8_t *s, uint8_t *o, int A, int M, int D0, int D1,
+                      int D2, const GuardParams &gp) {
+  const int l0 = l[OFF], l1 = l[OFF + 1], l2 = l[OFF + 2];
+  const int g = guardOf(std::max(l0, std::max(l1, l2)), gp);
+  const int gm = g + ((M * (128 - g)) >> 7);
+  const int a = (A * gm) >> 7;
+  const int d[3] = {D0, D1, D2};
+  const int lv[3] = {l0, l1, l2};
+  for (int c = 0; c < 3; ++c) {
+    const int sv = s[OFF + c];
+    const int v = sv + ((a * (lv[c] - sv) + 64) >> 7) + ((d[c] + 2) >> 2);
+    o[OFF + c] = static_cast<uint8_t>(std::clamp(v, 0, 255));
   }
+  if (NCH == 4)
+    o[OFF == 0 ? 3 : 0] = l[OFF == 0 ? 3 : 0];
+}
+
+#if CV_SIMD128
+/* 8 pixels' worth (one int16 half) of the pixel maths. */
+inline cv::v_int16x8 fuseChannel(const cv::v_int16x8 &a, const cv::v_int16x8 &l,
+                                 const cv::v_int16x8 &s, const cv::v_int16x8 &d) {
+  const cv::v_int16x8 c64 = cv::v_setall_s16(64), c2 = cv::v_setall_s16(2);
+  const cv::v_int16x8 t = cv::v_shr<7>(cv::v_mul_wrap(a, l - s) + c64);
+  return s + t + cv::v_shr<2>(d + c2);
+}
+
+inline cv::v_int16x8 effectiveWeight(const cv::v_int16x8 &vmax, const cv::v_int16x8 &A,
+                                     const cv::v_int16x8 &M, const GuardParams &gp) {
+  const cv::v_int16x8 zero = cv::v_setzero_s16(), c128 = cv::v_setall_s16(128);
+  const cv::v_int16x8 range = cv::v_setall_s16(static_cast<short>(gp.range));
+  cv::v_int16x8 gd = cv::v_setall_s16(static_cast<short>(gp.g1)) - vmax;
+  gd = cv::v_min(cv::v_max(gd, zero), range);
+  cv::v_int16x8 g = cv::v_shr<8>(cv::v_reinterpret_as_s16(
+      cv::v_mul_wrap(cv::v_reinterpret_as_u16(gd), cv::v_setall_u16(static_cast<ushort>(gp.gk)))));
+  g = cv::v_select(gd >= range, c128, g);
+  const cv::v_int16x8 gm = g + cv::v_shr<7>(cv::v_mul_wrap(M, c128 - g));
+  return cv::v_shr<7>(cv::v_mul_wrap(A, gm));
+}
+#endif
+
+template <int NCH, int OFF>
+void fuseRowFixed(const uint8_t *l, const uint8_t *s, uint8_t *o, int w, const int16_t *A,
+                  const int16_t *M, const int16_t *D0, const int16_t *D1, const int16_t *D2,
+                  const GuardParams &gp) {
+  int x = 0;
+#if CV_SIMD128
+  for (; x + 16 <= w; x += 16) {
+    cv::v_uint8x16 lc[4], sc[4];
+    if (NCH == 3) {
+      cv::v_load_deinterleave(l + 3 * x, lc[0], lc[1], lc[2]);
+      cv::v_load_deinterleave(s + 3 * x, sc[0], sc[1], sc[2]);
+    } else {
+      cv::v_load_deinterleave(l + 4 * x, lc[0], lc[1], lc[2], lc[3]);
+      cv::v_load_deinterleave(s + 4 * x, sc[0], sc[1], sc[2], sc[3]);
+    }
+    const cv::v_uint8x16 vmax8 = cv::v_max(lc[OFF], cv::v_max(lc[OFF + 1], lc[OFF + 2]));
+    cv::v_uint16x8 vm_lo, vm_hi;
+    cv::v_expand(vmax8, vm_lo, vm_hi);
+    const cv::v_int16x8 a_lo =
+        effectiveWeight(cv::v_reinterpret_as_s16(vm_lo), cv::v_load(A + x), cv::v_load(M + x), gp);
+    const cv::v_int16x8 a_hi = effectiveWeight(cv::v_reinterpret_as_s16(vm_hi),
+                                               cv::v_load(A + x + 8), cv::v_load(M + x + 8), gp);
+    const int16_t *Dp[3] = {D0, D1, D2};
+    cv::v_uint8x16 oc[4];
+    for (int c = 0; c < 3; ++c) {
+      cv::v_uint16x8 l_lo, l_hi, s_lo, s_hi;
+      cv::v_expand(lc[OFF + c], l_lo, l_hi);
+      cv::v_expand(sc[OFF + c], s_lo, s_hi);
+      const cv::v_int16x8 r_lo = fuseChannel(a_lo, cv::v_reinterpret_as_s16(l_lo),
+                                             cv::v_reinterpret_as_s16(s_lo), cv::v_load(Dp[c] + x));
+      const cv::v_int16x8 r_hi =
+          fuseChannel(a_hi, cv::v_reinterpret_as_s16(l_hi), cv::v_reinterpret_as_s16(s_hi),
+                      cv::v_load(Dp[c] + x + 8));
+      oc[OFF + c] = cv::v_pack_u(r_lo, r_hi);
+    }
+    if (NCH == 3) {
+      cv::v_store_interleave(o + 3 * x, oc[0], oc[1], oc[2]);
+    } else {
+      oc[OFF == 0 ? 3 : 0] = lc[OFF == 0 ? 3 : 0];
+      cv::v_store_interleave(o + 4 * x, oc[0], oc[1], oc[2], oc[3]);
+    }
+  }
+#endif
+  for (; x < w; ++x)
+    fusePixel<NCH, OFF>(l + NCH * x, s + NCH * x, o + NCH * x, A[x], M[x], D0[x], D1[x], D2[x], gp);
+}
+
+/* dst = a + ((b - a) * t) >> 8 for t in 0..255, as the SIMD mul_hi computes it. */
+void lerpRow(const int16_t *a, const int16_t *b, int t, int16_t *dst, int n) {
+  int i = 0;
+#if CV_SIMD128
+  const cv::v_int16x8 vt = cv::v_setall_s16(static_cast<short>(t << 7));
+  for (; i + 8 <= n; i += 8) {
+    const cv::v_int16x8 va = cv::v_load(a + i), vb = cv::v_load(b + i);
+    cv::v_store(dst + i, va + cv::v_mul_hi(cv::v_shl<1>(vb - va), vt));
+  }
+#endif
+  for (; i < n; ++i)
+    dst[i] = static_cast<int16_t>(a[i] + (((2 * (b[i] - a[i])) * (t << 7)) >> 16));
 }
 
 } // namespace
@@ -186,11 +281,10 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
 
   lowResolution(a, p, deghost);
 
-  float guard[256];
-  const float g0 = static_cast<float>(p.clip_fade_start);
-  const float g1 = static_cast<float>(std::max(p.clip_fade_start + 1, p.clip_fade_end));
-  for (int v = 0; v < 256; ++v)
-    guard[v] = std::clamp((g1 - v) / (g1 - g0), 0.f, 1.f);
+  GuardParams gp;
+  gp.g1 = std::max(p.clip_fade_start + 1, p.clip_fade_end);
+  gp.range = std::max(1, gp.g1 - p.clip_fade_start);
+  gp.gk = 32767 / gp.range;
 
   const int w = L.cols, h = L.rows, lw = a.low.width, lh = a.low.height, B = a.block;
   xi_.resize(w);
@@ -208,28 +302,42 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
       t = 0.f;
     }
     xi_[x] = x0;
-    xa_[x] = t;
+    xa_[x] = static_cast<int>(std::lround(t * 256.f));
   }
+  /* thumbnail rows in fixed point: A, M in 1/128, D in quarter levels */
+  fixed_.create(lh, lw * 5, CV_16S);
+  for (int cy = 0; cy < lh; ++cy) {
+    const float *src = wd_.ptr<float>(cy);
+    int16_t *dst = fixed_.ptr<int16_t>(cy);
+    for (int cx = 0; cx < lw; ++cx) {
+      dst[5 * cx] = static_cast<int16_t>(std::lround(std::clamp(src[5 * cx], 0.f, 1.f) * 128.f));
+      dst[5 * cx + 1] =
+          static_cast<int16_t>(std::lround(std::clamp(src[5 * cx + 1], 0.f, 1.f) * 128.f));
+      for (int c = 0; c < 3; ++c)
+        dst[5 * cx + 2 + c] = static_cast<int16_t>(
+            std::lround(std::clamp(src[5 * cx + 2 + c], -2000.f, 2000.f) * 4.f));
+    }
+  }
+  const size_t plane = static_cast<size_t>(w);
   for (auto &r : hrow_)
-    r.resize(static_cast<size_t>(w) * 5);
+    r.resize(plane * 5);
   hrow_y_[0] = hrow_y_[1] = -1;
-  wrow_.resize(w);
-  mrow_.resize(w);
-  drow_.resize(static_cast<size_t>(w) * 3);
+  row_.resize(plane * 5);
 
-  auto hrow = [&](int cy) -> const float * {
+  /* horizontally upsampled thumbnail row, five planes of w values each */
+  auto hrow = [&](int cy) -> const int16_t * {
     for (int k = 0; k < 2; ++k)
       if (hrow_y_[k] == cy)
         return hrow_[k].data();
-    /* replace the slot not holding the row just below (rows are visited in order) */
     const int k = (hrow_y_[0] == cy - 1) ? 1 : 0;
-    const float *src = wd_.ptr<float>(cy);
-    float *d = hrow_[k].data();
+    const int16_t *src = fixed_.ptr<int16_t>(cy);
+    int16_t *d = hrow_[k].data();
     for (int x = 0; x < w; ++x) {
-      const int x0 = xi_[x], x1 = std::min(lw - 1, x0 + 1);
-      const float t = xa_[x];
-      for (int c = 0; c < 5; ++c)
-        d[5 * x + c] = src[5 * x0 + c] + t * (src[5 * x1 + c] - src[5 * x0 + c]);
+      const int x0 = xi_[x], x1 = std::min(lw - 1, x0 + 1), t = xa_[x];
+      for (int c = 0; c < 5; ++c) {
+        const int va = src[5 * x0 + c], vb = src[5 * x1 + c];
+        d[c * plane + x] = static_cast<int16_t>(va + (((vb - va) * t) >> 8));
+      }
     }
     hrow_y_[k] = cy;
     return d;
@@ -249,25 +357,21 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
       t = 0.f;
     }
     const int cy1 = std::min(lh - 1, cy0 + 1);
-    const float *h0 = hrow(cy0);
-    const float *h1 = hrow(cy1);
-    float *wr = wrow_.data(), *mr = mrow_.data(), *dr = drow_.data();
-    for (int x = 0; x < w; ++x) {
-      wr[x] = h0[5 * x] + t * (h1[5 * x] - h0[5 * x]);
-      mr[x] = h0[5 * x + 1] + t * (h1[5 * x + 1] - h0[5 * x + 1]);
-      dr[3 * x] = h0[5 * x + 2] + t * (h1[5 * x + 2] - h0[5 * x + 2]);
-      dr[3 * x + 1] = h0[5 * x + 3] + t * (h1[5 * x + 3] - h0[5 * x + 3]);
-      dr[3 * x + 2] = h0[5 * x + 4] + t * (h1[5 * x + 4] - h0[5 * x + 4]);
-    }
+    const int16_t *h0 = hrow(cy0);
+    const int16_t *h1 = hrow(cy1);
+    const int ty = std::min(255, static_cast<int>(std::lround(t * 256.f)));
+    lerpRow(h0, h1, ty, row_.data(), static_cast<int>(plane * 5));
+    const int16_t *A = row_.data(), *M = A + plane, *D0 = M + plane, *D1 = D0 + plane,
+                  *D2 = D1 + plane;
     const uint8_t *l = L.ptr<uint8_t>(y);
     const uint8_t *s = S.ptr<uint8_t>(y);
     uint8_t *o = O.ptr<uint8_t>(y);
     if (nch == 3)
-      fuseRow<3, 0>(l, s, o, w, wr, mr, dr, guard);
+      fuseRowFixed<3, 0>(l, s, o, w, A, M, D0, D1, D2, gp);
     else if (off == 0)
-      fuseRow<4, 0>(l, s, o, w, wr, mr, dr, guard);
+      fuseRowFixed<4, 0>(l, s, o, w, A, M, D0, D1, D2, gp);
     else
-      fuseRow<4, 1>(l, s, o, w, wr, mr, dr, guard);
+      fuseRowFixed<4, 1>(l, s, o, w, A, M, D0, D1, D2, gp);
   }
 }
 

@@ -13,6 +13,7 @@
  * frame and leaves no double edges. */
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -51,11 +52,10 @@ private:
   cv::Mat weight_, wl_, ws_, gray_, lap_, plane_; /* thumbnail size */
   cv::Mat wd_;                                    /* CV_32FC(5): W, motion, d0, d1, d2 */
   std::vector<cv::Mat> gw_, pl_, ps_;             /* pyramids */
-  std::vector<int> xi_;
-  std::vector<float> xa_;
-  std::vector<float> hrow_[2];
+  cv::Mat fixed_;                                 /* CV_16S thumbnail rows in fixed point */
+  std::vector<int> xi_, xa_;
+  std::vector<int16_t> hrow_[2], row_;
   int hrow_y_[2] = {-1, -1};
-  std::vector<float> wrow_, mrow_, drow_;
 };
 
 } // namespace hdr

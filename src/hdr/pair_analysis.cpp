@@ -4,6 +4,7 @@
 #include <cmath>
 #include <vector>
 
+#include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 
 namespace sf {
@@ -17,49 +18,56 @@ inline int luma3(const uint8_t *p) {
 
 } // namespace
 
-void blockThumbnail(const cv::Mat &img, int color_offset, int block, cv::Mat &thumb,
-                    cv::Mat *clip_fraction, int clip_level) {
+namespace {
+
+/* acc[i] += src[i] for n bytes, widened to 16 bits (SIMD where available). */
+void accumulateRow(const uint8_t *src, uint16_t *acc, int n) {
+  int i = 0;
+#if CV_SIMD128
+  for (; i + 16 <= n; i += 16) {
+    cv::v_uint16x8 lo, hi;
+    cv::v_expand(cv::v_load(src + i), lo, hi);
+    cv::v_store(acc + i, cv::v_load(acc + i) + lo);
+    cv::v_store(acc + i + 8, cv::v_load(acc + i + 8) + hi);
+  }
+#endif
+  for (; i < n; ++i)
+    acc[i] = static_cast<uint16_t>(acc[i] + src[i]);
+}
+
+} // namespace
+
+void blockThumbnail(const cv::Mat &img, int color_offset, int block, cv::Mat &thumb, int row_step) {
   CV_Assert(img.type() == CV_8UC3 || img.type() == CV_8UC4);
-  CV_Assert(block > 0);
+  CV_Assert(block > 0 && row_step > 0 && row_step <= block && block * 255 / row_step < 65536);
   const int w = img.cols, h = img.rows, nch = img.channels();
   const int lw = (w + block - 1) / block, lh = (h + block - 1) / block;
   thumb.create(lh, lw, CV_32FC3);
-  if (clip_fraction)
-    clip_fraction->create(lh, lw, CV_32F);
-  std::vector<uint32_t> sums(static_cast<size_t>(lw) * 3);
-  std::vector<uint32_t> clips(lw);
+  thread_local std::vector<uint16_t> acc;
+  acc.resize(static_cast<size_t>(w) * nch);
   for (int cy = 0; cy < lh; ++cy) {
-    std::fill(sums.begin(), sums.end(), 0u);
-    std::fill(clips.begin(), clips.end(), 0u);
+    std::fill(acc.begin(), acc.end(), 0);
     const int y0 = cy * block, y1 = std::min(h, y0 + block);
-    for (int y = y0; y < y1; ++y) {
-      const uint8_t *row = img.ptr<uint8_t>(y) + color_offset;
-      for (int cx = 0; cx < lw; ++cx) {
-        const int x0 = cx * block, x1 = std::min(w, x0 + block);
-        uint32_t a = 0, b = 0, c = 0, k = 0;
-        for (int x = x0; x < x1; ++x) {
-          const uint8_t *p = row + x * nch;
-          a += p[0];
-          b += p[1];
-          c += p[2];
-          k += std::max(p[0], std::max(p[1], p[2])) >= clip_level;
-        }
-        sums[3 * cx] += a;
-        sums[3 * cx + 1] += b;
-        sums[3 * cx + 2] += c;
-        clips[cx] += k;
-      }
+    /* every row_step-th row of the cell (at least one) */
+    int nrows = 0;
+    for (int y = y0 + (y1 - y0 > row_step / 2 ? row_step / 2 : 0); y < y1; y += row_step) {
+      accumulateRow(img.ptr<uint8_t>(y), acc.data(), w * nch);
+      ++nrows;
     }
     float *out = thumb.ptr<float>(cy);
-    float *cf = clip_fraction ? clip_fraction->ptr<float>(cy) : nullptr;
     for (int cx = 0; cx < lw; ++cx) {
       const int x0 = cx * block, x1 = std::min(w, x0 + block);
-      const float inv = 1.f / static_cast<float>((x1 - x0) * (y1 - y0));
-      out[3 * cx] = sums[3 * cx] * inv;
-      out[3 * cx + 1] = sums[3 * cx + 1] * inv;
-      out[3 * cx + 2] = sums[3 * cx + 2] * inv;
-      if (cf)
-        cf[cx] = clips[cx] * inv;
+      uint32_t a = 0, b = 0, c = 0;
+      for (int x = x0; x < x1; ++x) {
+        const uint16_t *q = &acc[static_cast<size_t>(x) * nch + color_offset];
+        a += q[0];
+        b += q[1];
+        c += q[2];
+      }
+      const float inv = 1.f / static_cast<float>((x1 - x0) * nrows);
+      out[3 * cx] = a * inv;
+      out[3 * cx + 1] = b * inv;
+      out[3 * cx + 2] = c * inv;
     }
   }
 }
@@ -90,8 +98,9 @@ void PairAnalyzer::analyze(const cv::Mat &long_img, const cv::Mat &short_img, in
   const int block = params.block;
   out.block = block;
   out.full = long_img.size();
-  blockThumbnail(long_img, color_offset, block, out.long_thumb, &out.long_clip, params.clip_level);
-  blockThumbnail(short_img, color_offset, block, out.short_thumb);
+  const int row_step = std::max(1, std::min(2, block / 2));
+  blockThumbnail(long_img, color_offset, block, out.long_thumb, row_step);
+  blockThumbnail(short_img, color_offset, block, out.short_thumb, row_step);
   out.low = out.long_thumb.size();
   const cv::Scalar ml = cv::mean(out.long_thumb), ms = cv::mean(out.short_thumb);
   out.long_mean = (ml[0] + ml[1] + ml[2]) / 3.0;
@@ -184,57 +193,68 @@ void PairAnalyzer::analyze(const cv::Mat &long_img, const cv::Mat &short_img, in
     out.imf[v] = std::min(255.f, curve[a] + t * (curve[b] - curve[a]));
   }
 
+  /* Second sparse pass (every second pixel of every second row): per cell the fraction of
+   * clipped long pixels and, for motion, the mean |long - IMF(short)| over unclipped long
+   * pixels and the fraction of pixels clipped in the long frame although the short one
+   * predicts a level well below the clip (something bright moved in). Integer maths. */
+  const int lw = out.low.width, lh = out.low.height;
+  const size_t ncell = static_cast<size_t>(lw) * lh;
+  cell_n_.assign(ncell, 0);
+  cell_clip_.assign(ncell, 0);
+  cell_bad_.assign(ncell, 0);
+  cell_mad_.assign(ncell, 0);
+  cell_pred_.assign(ncell, 0);
+  int16_t imf16[256];
+  for (int v = 0; v < 256; ++v)
+    imf16[v] = static_cast<int16_t>(std::lround(out.imf[v]));
+  const int mstep = (block >= 4) ? 2 : 1;
+  const int clip = params.clip_level;
+  int shift = 0;
+  while ((1 << shift) < block)
+    ++shift;
+  const bool pow2 = (1 << shift) == block;
+  for (int y = 0; y < h; y += mstep) {
+    const uint8_t *rl = long_img.ptr<uint8_t>(y) + color_offset;
+    const uint8_t *rs = short_img.ptr<uint8_t>(y) + color_offset;
+    const size_t base = static_cast<size_t>(y / block) * lw;
+    uint32_t *cn = &cell_n_[base], *cc = &cell_clip_[base], *cb = &cell_bad_[base];
+    uint32_t *cm = &cell_mad_[base], *cp = &cell_pred_[base];
+    for (int x = 0; x < w; x += mstep) {
+      const int cx = pow2 ? (x >> shift) : x / block;
+      const uint8_t *pl = rl + x * nch, *ps = rs + x * nch;
+      const int vmax = std::max(pl[0], std::max(pl[1], pl[2]));
+      const int l = luma3(pl), p = imf16[luma3(ps)];
+      cn[cx]++;
+      cp[cx] += p;
+      if (vmax >= clip) {
+        cc[cx]++;
+        cb[cx] += p < clip - 40;
+      } else {
+        cm[cx] += static_cast<uint32_t>(std::abs(l - p));
+      }
+    }
+  }
+  out.long_clip.create(out.low, CV_32F);
+  cv::Mat raw(out.low, CV_8U);
+  for (int cy = 0; cy < lh; ++cy) {
+    float *clipf = out.long_clip.ptr<float>(cy);
+    uint8_t *m = raw.ptr<uint8_t>(cy);
+    for (int cx = 0; cx < lw; ++cx) {
+      const size_t i = static_cast<size_t>(cy) * lw + cx;
+      const float n = static_cast<float>(std::max(1u, cell_n_[i]));
+      clipf[cx] = cell_clip_[i] / n;
+      const float mean_pred = cell_pred_[i] / n;
+      const float mad = cell_mad_[i] / n;
+      const bool moving =
+          mad > params.ghost_abs + params.ghost_rel * mean_pred || cell_bad_[i] / n > 0.25f;
+      m[cx] = moving ? 255 : 0;
+    }
+  }
   if (!with_motion) {
     out.motion.create(out.low, CV_8U);
     out.motion.setTo(0);
     out.motion_fraction = 0.0;
     return;
-  }
-
-  /* Motion: mean |long - IMF(short)| per cell on every second pixel of every second row, and
-   * the fraction of pixels clipped in the long frame although the short one predicts a level
-   * well below the clip (something bright moved in). */
-  const int lw = out.low.width, lh = out.low.height;
-  score_.create(out.low, CV_32F);
-  count_.create(out.low, CV_32F);
-  clipbad_.create(out.low, CV_32F);
-  score_.setTo(0);
-  count_.setTo(0);
-  clipbad_.setTo(0);
-  cv::Mat pred_sum = cv::Mat::zeros(out.low, CV_32F);
-  const int mstep = (block >= 4) ? 2 : 1;
-  const int clip = params.clip_level;
-  for (int y = 0; y < h; y += mstep) {
-    const uint8_t *rl = long_img.ptr<uint8_t>(y) + color_offset;
-    const uint8_t *rs = short_img.ptr<uint8_t>(y) + color_offset;
-    const int cy = y / block;
-    float *sc = score_.ptr<float>(cy), *cn = count_.ptr<float>(cy);
-    float *cb = clipbad_.ptr<float>(cy), *ps = pred_sum.ptr<float>(cy);
-    for (int x = 0; x < w; x += mstep) {
-      const int cx = x / block;
-      const int l = luma3(rl + x * nch), s = luma3(rs + x * nch);
-      const float p = out.imf[s];
-      cn[cx] += 1.f;
-      ps[cx] += p;
-      if (l < clip)
-        sc[cx] += std::fabs(l - p);
-      else if (p < clip - 40)
-        cb[cx] += 1.f;
-    }
-  }
-  cv::Mat raw(out.low, CV_8U);
-  for (int cy = 0; cy < lh; ++cy) {
-    const float *sc = score_.ptr<float>(cy), *cn = count_.ptr<float>(cy);
-    const float *cb = clipbad_.ptr<float>(cy), *ps = pred_sum.ptr<float>(cy);
-    uint8_t *m = raw.ptr<uint8_t>(cy);
-    for (int cx = 0; cx < lw; ++cx) {
-      const float n = std::max(1.f, cn[cx]);
-      const float mean_pred = ps[cx] / n;
-      const float mad = sc[cx] / n;
-      const bool moving =
-          mad > params.ghost_abs + params.ghost_rel * mean_pred || cb[cx] / n > 0.25f;
-      m[cx] = moving ? 255 : 0;
-    }
   }
   cv::dilate(raw, out.motion, cv::Mat::ones(3, 3, CV_8U));
   out.motion_fraction = cv::countNonZero(out.motion) / static_cast<double>(lw * lh);

@@ -8,6 +8,7 @@
 
 #include <array>
 #include <cstdint>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -45,9 +46,10 @@ struct PairAnalysis {
 };
 
 /* Block-mean thumbnails of one image (CV_32FC3 result, cells at the right/bottom border are
- * partial). `img` is CV_8UC3 or CV_8UC4. */
+ * partial), from every `row_step`-th row of each cell (all columns). `img` is CV_8UC3 or
+ * CV_8UC4. */
 void blockThumbnail(const cv::Mat &img, int color_offset, int block, cv::Mat &thumb,
-                    cv::Mat *clip_fraction = nullptr, int clip_level = 250);
+                    int row_step = 1);
 
 /* Mean luma (channel mean) of an image from a sparse grid (every `step`-th row and column);
  * used to tell the long frame from the short one in an alternating stream. */
@@ -62,7 +64,7 @@ public:
 
 private:
   std::array<uint32_t, 64 * 64> joint_{};
-  cv::Mat score_, count_, clipbad_;
+  std::vector<uint32_t> cell_n_, cell_clip_, cell_bad_, cell_mad_, cell_pred_;
 };
 
 } // namespace hdr
