@@ -154,6 +154,32 @@ void fuseRowFixed(const uint8_t *l, const uint8_t *s, uint8_t *o, int w, const i
     fusePixel<NCH, OFF>(l + NCH * x, s + NCH * x, o + NCH * x, A[x], M[x], D0[x], D1[x], D2[x], gp);
 }
 
+/* One plane of a thumbnail row upsampled to full width (linear, cell centres at
+ * (i + 0.5) * block - 0.5, clamped at the borders); SIMD for the usual block of 8. */
+void upsampleRow(const int16_t *src, int lw, int block, const int *xi, const int *xa, int16_t *dst,
+                 int w) {
+  int x = 0;
+#if CV_SIMD128
+  if (block == 8) {
+    /* pixels 8i+4 .. 8i+11 lie between cells i and i+1 with weights (16 + 32k) / 256 */
+    const cv::v_int16x8 t7(16 << 7, 48 << 7, 80 << 7, 112 << 7, 144 << 7, 176 << 7, 208 << 7,
+                           240 << 7);
+    for (; x < std::min(4, w); ++x)
+      dst[x] = src[0];
+    for (int i = 0; i + 1 < lw && x + 8 <= w; ++i, x += 8) {
+      const cv::v_int16x8 va = cv::v_setall_s16(src[i]);
+      const cv::v_int16x8 vd = cv::v_setall_s16(static_cast<short>(2 * (src[i + 1] - src[i])));
+      cv::v_store(dst + x, va + cv::v_mul_hi(vd, t7));
+    }
+  }
+#endif
+  for (; x < w; ++x) {
+    const int x0 = xi[x], x1 = std::min(lw - 1, x0 + 1), t = xa[x];
+    const int va = src[x0], vb = src[x1];
+    dst[x] = static_cast<int16_t>(va + (((2 * (vb - va)) * (t << 7)) >> 16));
+  }
+}
+
 /* dst = a + ((b - a) * t) >> 8 for t in 0..255, as the SIMD mul_hi computes it. */
 void lerpRow(const int16_t *a, const int16_t *b, int t, int16_t *dst, int n) {
   int i = 0;
@@ -302,27 +328,31 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
       t = 0.f;
     }
     xi_[x] = x0;
-    xa_[x] = static_cast<int>(std::lround(t * 256.f));
+    xa_[x] = static_cast<int>(t * 256.f + 0.5f);
   }
-  /* thumbnail rows in fixed point: A, M in 1/128, D in quarter levels */
+  /* thumbnail rows in fixed point, five planes per row: A (1/128), D0, D1, D2 (quarter
+   * levels), M (1/128); M last so that rows without motion can skip it */
   fixed_.create(lh, lw * 5, CV_16S);
+  row_has_motion_.assign(lh, 0);
   for (int cy = 0; cy < lh; ++cy) {
     const float *src = wd_.ptr<float>(cy);
     int16_t *dst = fixed_.ptr<int16_t>(cy);
     for (int cx = 0; cx < lw; ++cx) {
-      dst[5 * cx] = static_cast<int16_t>(std::lround(std::clamp(src[5 * cx], 0.f, 1.f) * 128.f));
-      dst[5 * cx + 1] =
-          static_cast<int16_t>(std::lround(std::clamp(src[5 * cx + 1], 0.f, 1.f) * 128.f));
+      dst[cx] = static_cast<int16_t>(std::clamp(src[5 * cx], 0.f, 1.f) * 128.f + 0.5f);
       for (int c = 0; c < 3; ++c)
-        dst[5 * cx + 2 + c] = static_cast<int16_t>(
-            std::lround(std::clamp(src[5 * cx + 2 + c], -2000.f, 2000.f) * 4.f));
+        dst[(1 + c) * lw + cx] = static_cast<int16_t>(
+            std::floor(std::clamp(src[5 * cx + 2 + c], -2000.f, 2000.f) * 4.f + 0.5f));
+      const int16_t m = static_cast<int16_t>(std::clamp(src[5 * cx + 1], 0.f, 1.f) * 128.f + 0.5f);
+      dst[4 * lw + cx] = m;
+      row_has_motion_[cy] |= m != 0;
     }
   }
   const size_t plane = static_cast<size_t>(w);
   for (auto &r : hrow_)
     r.resize(plane * 5);
   hrow_y_[0] = hrow_y_[1] = -1;
-  row_.resize(plane * 5);
+  row_.assign(plane * 5, 0);
+  last_row_motion_ = false;
 
   /* horizontally upsampled thumbnail row, five planes of w values each */
   auto hrow = [&](int cy) -> const int16_t * {
@@ -330,15 +360,13 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
       if (hrow_y_[k] == cy)
         return hrow_[k].data();
     const int k = (hrow_y_[0] == cy - 1) ? 1 : 0;
-    const int16_t *src = fixed_.ptr<int16_t>(cy);
     int16_t *d = hrow_[k].data();
-    for (int x = 0; x < w; ++x) {
-      const int x0 = xi_[x], x1 = std::min(lw - 1, x0 + 1), t = xa_[x];
-      for (int c = 0; c < 5; ++c) {
-        const int va = src[5 * x0 + c], vb = src[5 * x1 + c];
-        d[c * plane + x] = static_cast<int16_t>(va + (((vb - va) * t) >> 8));
-      }
-    }
+    const int nplanes = row_has_motion_[cy] ? 5 : 4;
+    for (int c = 0; c < nplanes; ++c)
+      upsampleRow(fixed_.ptr<int16_t>(cy) + c * lw, lw, B, xi_.data(), xa_.data(), d + c * plane,
+                  w);
+    if (nplanes == 4)
+      std::fill(d + 4 * plane, d + 5 * plane, 0);
     hrow_y_[k] = cy;
     return d;
   };
@@ -360,9 +388,13 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
     const int16_t *h0 = hrow(cy0);
     const int16_t *h1 = hrow(cy1);
     const int ty = std::min(255, static_cast<int>(std::lround(t * 256.f)));
-    lerpRow(h0, h1, ty, row_.data(), static_cast<int>(plane * 5));
-    const int16_t *A = row_.data(), *M = A + plane, *D0 = M + plane, *D1 = D0 + plane,
-                  *D2 = D1 + plane;
+    const bool motion_rows = row_has_motion_[cy0] || row_has_motion_[cy1];
+    lerpRow(h0, h1, ty, row_.data(), static_cast<int>(plane * (motion_rows ? 5 : 4)));
+    if (!motion_rows && last_row_motion_)
+      std::fill(row_.begin() + 4 * plane, row_.end(), 0);
+    last_row_motion_ = motion_rows;
+    const int16_t *A = row_.data(), *D0 = A + plane, *D1 = D0 + plane, *D2 = D1 + plane,
+                  *M = D2 + plane;
     const uint8_t *l = L.ptr<uint8_t>(y);
     const uint8_t *s = S.ptr<uint8_t>(y);
     uint8_t *o = O.ptr<uint8_t>(y);

@@ -56,6 +56,8 @@ private:
   std::vector<int> xi_, xa_;
   std::vector<int16_t> hrow_[2], row_;
   int hrow_y_[2] = {-1, -1};
+  std::vector<uint8_t> row_has_motion_;
+  bool last_row_motion_ = false;
 };
 
 } // namespace hdr

@@ -8,7 +8,8 @@ void HdrMerger::merge(const cv::Mat &L, const cv::Mat &S, int off, const MergePa
   CV_Assert(!L.empty() && L.size() == S.size() && L.type() == S.type());
   CV_Assert(O.size() == L.size() && O.type() == L.type());
   CV_Assert(O.data != L.data && O.data != S.data);
-  analyzer_.analyze(L, S, off, p.analysis, p.deghost, analysis_);
+  /* hsv needs no thumbnails: only the level ratio and, for deghosting, the motion map */
+  analyzer_.analyze(L, S, off, p.analysis, p.deghost, analysis_, p.method == Method::Fusion);
   bool passthrough = false;
   if (p.method == Method::Hsv) {
     if (analysis_.exposure_ratio < p.hsv_min_level_ratio) {

@@ -3,10 +3,39 @@
 #include <algorithm>
 #include <cmath>
 
+#include <opencv2/core/hal/intrin.hpp>
+
 namespace sf {
 namespace hdr {
 
 namespace {
+
+/* One pixel of the merge (the SIMD path computes the non-white case identically and hands
+ * white pixels to this function). Returns whether the pixel was white. */
+template <int NCH, int OFF>
+inline bool mergePixel(const uint8_t *l, const uint8_t *s, uint8_t *o, const uint16_t *lut,
+                       uint16_t keep, int white_level, int sat_fx, bool moving) {
+  const int l0 = l[OFF], l1 = l[OFF + 1], l2 = l[OFF + 2];
+  const int vl = std::max(l0, std::max(l1, l2));
+  const int nl = std::min(l0, std::min(l1, l2));
+  /* white: V high and S = (V - min) / V small (fixed point 8.8) */
+  const bool white = !moving && vl >= white_level && ((vl - nl) << 8) <= sat_fx * vl;
+  if (white) {
+    const int s0 = s[OFF], s1 = s[OFF + 1], s2 = s[OFF + 2];
+    const int vs = std::max(s0, std::max(s1, s2));
+    const uint32_t k = lut[(vl << 8) | vs];
+    o[OFF] = static_cast<uint8_t>(std::min<uint32_t>(255u, (s0 * k + 128) >> 8));
+    o[OFF + 1] = static_cast<uint8_t>(std::min<uint32_t>(255u, (s1 * k + 128) >> 8));
+    o[OFF + 2] = static_cast<uint8_t>(std::min<uint32_t>(255u, (s2 * k + 128) >> 8));
+  } else {
+    o[OFF] = static_cast<uint8_t>((l0 * keep + 128) >> 8);
+    o[OFF + 1] = static_cast<uint8_t>((l1 * keep + 128) >> 8);
+    o[OFF + 2] = static_cast<uint8_t>((l2 * keep + 128) >> 8);
+  }
+  if (NCH == 4)
+    o[OFF == 0 ? 3 : 0] = l[OFF == 0 ? 3 : 0];
+  return white;
+}
 
 template <int NCH, int OFF>
 void mergeRows(const cv::Mat &L, const cv::Mat &S, cv::Mat &O, const uint16_t *lut, uint16_t keep,
@@ -22,30 +51,45 @@ void mergeRows(const cv::Mat &L, const cv::Mat &S, cv::Mat &O, const uint16_t *l
     const uint8_t *s = S.ptr<uint8_t>(y);
     uint8_t *o = O.ptr<uint8_t>(y);
     const uint8_t *mrow = motion ? motion->ptr<uint8_t>(y >> shift) : nullptr;
-    for (int x = 0; x < w; ++x, l += NCH, s += NCH, o += NCH) {
-      const int l0 = l[OFF], l1 = l[OFF + 1], l2 = l[OFF + 2];
-      const int vl = std::max(l0, std::max(l1, l2));
-      const int nl = std::min(l0, std::min(l1, l2));
-      /* white: V high and S = (V - min) / V small (fixed point 8.8) */
-      bool white = vl >= white_level && ((vl - nl) << 8) <= sat_fx * vl;
-      if (white && mrow && mrow[x >> shift])
-        white = false;
-      if (white) {
-        const int s0 = s[OFF], s1 = s[OFF + 1], s2 = s[OFF + 2];
-        const int vs = std::max(s0, std::max(s1, s2));
-        const uint32_t k = lut[(vl << 8) | vs];
-        o[OFF] = static_cast<uint8_t>(std::min<uint32_t>(255u, (s0 * k + 128) >> 8));
-        o[OFF + 1] = static_cast<uint8_t>(std::min<uint32_t>(255u, (s1 * k + 128) >> 8));
-        o[OFF + 2] = static_cast<uint8_t>(std::min<uint32_t>(255u, (s2 * k + 128) >> 8));
-        ++nwhite;
-      } else {
-        o[OFF] = static_cast<uint8_t>((l0 * keep + 128) >> 8);
-        o[OFF + 1] = static_cast<uint8_t>((l1 * keep + 128) >> 8);
-        o[OFF + 2] = static_cast<uint8_t>((l2 * keep + 128) >> 8);
+    int x = 0;
+#if CV_SIMD128
+    /* Non-white pixels are the long bytes times a constant, so 16 pixels are processed as raw
+     * bytes without deinterleaving; a chunk with any byte at or above the white level may hold
+     * white pixels and is redone per pixel (the same maths). */
+    const cv::v_uint16x8 vkeep = cv::v_setall_u16(keep), c128 = cv::v_setall_u16(128);
+    const cv::v_uint8x16 vwl = cv::v_setall_u8(static_cast<uchar>(std::min(255, white_level)));
+    /* 4-byte pixels: keep the padding byte of the long image */
+    uchar padmask[16];
+    for (int i = 0; i < 16; ++i)
+      padmask[i] = (NCH == 4 && (i & 3) == (OFF == 0 ? 3 : 0)) ? 0xFF : 0;
+    const cv::v_uint8x16 vpad = cv::v_load(padmask);
+    for (; x + 16 <= w; x += 16) {
+      const uint8_t *lp = l + NCH * x;
+      uint8_t *op = o + NCH * x;
+      bool maybe_white = false;
+      for (int k = 0; k < NCH; ++k) {
+        const cv::v_uint8x16 v = cv::v_load(lp + 16 * k);
+        /* padding bytes (often 0xFF) do not count */
+        const cv::v_uint8x16 colour = NCH == 4 ? cv::v_select(vpad, cv::v_setzero_u8(), v) : v;
+        maybe_white = maybe_white || cv::v_check_any(colour >= vwl);
+        cv::v_uint16x8 lo, hi;
+        cv::v_expand(v, lo, hi);
+        cv::v_uint8x16 r = cv::v_pack(cv::v_shr<8>(cv::v_mul_wrap(lo, vkeep) + c128),
+                                      cv::v_shr<8>(cv::v_mul_wrap(hi, vkeep) + c128));
+        if (NCH == 4)
+          r = cv::v_select(vpad, v, r);
+        cv::v_store(op + 16 * k, r);
       }
-      if (NCH == 4)
-        o[OFF == 0 ? 3 : 0] = l[OFF == 0 ? 3 : 0];
+      if (maybe_white) {
+        for (int k = x; k < x + 16; ++k)
+          nwhite += mergePixel<NCH, OFF>(l + NCH * k, s + NCH * k, o + NCH * k, lut, keep,
+                                         white_level, sat_fx, mrow && mrow[k >> shift]);
+      }
     }
+#endif
+    for (; x < w; ++x)
+      nwhite += mergePixel<NCH, OFF>(l + NCH * x, s + NCH * x, o + NCH * x, lut, keep, white_level,
+                                     sat_fx, mrow && mrow[x >> shift]);
   }
   *white_count = nwhite;
 }

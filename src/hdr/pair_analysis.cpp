@@ -93,32 +93,41 @@ double meanLuma(const cv::Mat &img, int color_offset, int step) {
 }
 
 void PairAnalyzer::analyze(const cv::Mat &long_img, const cv::Mat &short_img, int color_offset,
-                           const PairAnalysisParams &params, bool with_motion, PairAnalysis &out) {
+                           const PairAnalysisParams &params, bool with_motion, PairAnalysis &out,
+                           bool with_thumbnails) {
   CV_Assert(long_img.size() == short_img.size() && long_img.type() == short_img.type());
   const int block = params.block;
   out.block = block;
   out.full = long_img.size();
-  const int row_step = std::max(1, std::min(2, block / 2));
-  blockThumbnail(long_img, color_offset, block, out.long_thumb, row_step);
-  blockThumbnail(short_img, color_offset, block, out.short_thumb, row_step);
-  out.low = out.long_thumb.size();
-  const cv::Scalar ml = cv::mean(out.long_thumb), ms = cv::mean(out.short_thumb);
-  out.long_mean = (ml[0] + ml[1] + ml[2]) / 3.0;
-  out.short_mean = (ms[0] + ms[1] + ms[2]) / 3.0;
+  if (with_thumbnails) {
+    const int row_step = std::max(1, std::min(2, block / 2));
+    blockThumbnail(long_img, color_offset, block, out.long_thumb, row_step);
+    blockThumbnail(short_img, color_offset, block, out.short_thumb, row_step);
+    out.low = out.long_thumb.size();
+  } else {
+    out.long_thumb.release();
+    out.short_thumb.release();
+    out.low = cv::Size((long_img.cols + block - 1) / block, (long_img.rows + block - 1) / block);
+  }
 
   /* Joint histogram of (short, long) luma on a sparse full-resolution grid: the per-bin
    * median is the IMF. Pixels (not thumbnails) so that edges do not bias the curve. */
   const int nch = long_img.channels();
   const int w = long_img.cols, h = long_img.rows;
   const int step = (w * h > 64 * 64) ? 4 : 1;
+  const int imf_ystep = (w * h > 512 * 512) ? 8 : step; /* ~65k samples at 1080p */
   std::fill(joint_.begin(), joint_.end(), 0u);
-  double sum_l = 0, sum_s = 0;
-  for (int y = step / 2; y < h; y += step) {
+  double sum_l = 0, sum_s = 0, all_l = 0, all_s = 0;
+  uint64_t all_n = 0;
+  for (int y = imf_ystep / 2; y < h; y += imf_ystep) {
     const uint8_t *rl = long_img.ptr<uint8_t>(y) + color_offset;
     const uint8_t *rs = short_img.ptr<uint8_t>(y) + color_offset;
     for (int x = step / 2; x < w; x += step) {
       const int l = luma3(rl + x * nch), s = luma3(rs + x * nch);
       joint_[(s >> 2) * 64 + (l >> 2)]++;
+      all_l += l;
+      all_s += s;
+      ++all_n;
       if (l >= 16 && l <= 235 && s >= 4) {
         sum_l += l;
         sum_s += s;
@@ -126,6 +135,8 @@ void PairAnalyzer::analyze(const cv::Mat &long_img, const cv::Mat &short_img, in
     }
   }
   out.exposure_ratio = sum_s > 0 ? sum_l / sum_s : 1.0;
+  out.long_mean = all_n ? all_l / all_n : 0.0;
+  out.short_mean = all_n ? all_s / all_n : 0.0;
 
   float centre[64];
   bool valid[64];
@@ -193,7 +204,15 @@ void PairAnalyzer::analyze(const cv::Mat &long_img, const cv::Mat &short_img, in
     out.imf[v] = std::min(255.f, curve[a] + t * (curve[b] - curve[a]));
   }
 
-  /* Second sparse pass (every second pixel of every second row): per cell the fraction of
+  if (!with_motion && !with_thumbnails) {
+    out.long_clip.release();
+    out.motion.create(out.low, CV_8U);
+    out.motion.setTo(0);
+    out.motion_fraction = 0.0;
+    return;
+  }
+
+  /* Second sparse pass: per cell the fraction of
    * clipped long pixels and, for motion, the mean |long - IMF(short)| over unclipped long
    * pixels and the fraction of pixels clipped in the long frame although the short one
    * predicts a level well below the clip (something bright moved in). Integer maths. */
@@ -207,13 +226,14 @@ void PairAnalyzer::analyze(const cv::Mat &long_img, const cv::Mat &short_img, in
   int16_t imf16[256];
   for (int v = 0; v < 256; ++v)
     imf16[v] = static_cast<int16_t>(std::lround(out.imf[v]));
-  const int mstep = (block >= 4) ? 2 : 1;
+  /* every second column of every fourth row: 8 samples per 8x8 cell */
+  const int mstep = (block >= 4) ? 2 : 1, ystep = (block >= 8) ? 4 : mstep;
   const int clip = params.clip_level;
   int shift = 0;
   while ((1 << shift) < block)
     ++shift;
   const bool pow2 = (1 << shift) == block;
-  for (int y = 0; y < h; y += mstep) {
+  for (int y = (ystep > 1 && h > 2) ? 1 : 0; y < h; y += ystep) {
     const uint8_t *rl = long_img.ptr<uint8_t>(y) + color_offset;
     const uint8_t *rs = short_img.ptr<uint8_t>(y) + color_offset;
     const size_t base = static_cast<size_t>(y / block) * lw;

@@ -57,10 +57,12 @@ double meanLuma(const cv::Mat &img, int color_offset, int step = 4);
 
 class PairAnalyzer {
 public:
-  /* Thumbnails, IMF and exposure ratio; with `with_motion` also the motion map (one extra
+  /* IMF, exposure ratio and means; with `with_thumbnails` the thumbnails and per-cell clip
+   * fractions, with `with_motion` the motion map (the per-cell data come from one extra
    * sparse pass over the full-resolution pair). */
   void analyze(const cv::Mat &long_img, const cv::Mat &short_img, int color_offset,
-               const PairAnalysisParams &params, bool with_motion, PairAnalysis &out);
+               const PairAnalysisParams &params, bool with_motion, PairAnalysis &out,
+               bool with_thumbnails = true);
 
 private:
   std::array<uint32_t, 64 * 64> joint_{};

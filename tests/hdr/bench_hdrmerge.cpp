@@ -4,6 +4,7 @@
  * (or build/tests/hdr/bench_hdrmerge directly). */
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <vector>
 
@@ -21,26 +22,36 @@ using sf::hdr::Method;
 
 namespace {
 
-double nowMs() {
+double wallMs() {
   return std::chrono::duration<double, std::milli>(
              std::chrono::steady_clock::now().time_since_epoch())
       .count();
 }
 
+/* CPU time of this thread: the cost on one core, not inflated by other processes competing
+ * for the machine's cores (wall time is printed too). */
+double cpuMs() {
+  timespec t;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+}
+
 struct Timing {
-  double best, median;
+  double cpu_best, cpu_median, wall_median;
 };
 
 template <typename F> Timing timeIt(F &&f, int reps) {
-  std::vector<double> t;
+  std::vector<double> c, w;
   f(); /* warm-up: allocations, LUTs */
   for (int i = 0; i < reps; ++i) {
-    const double t0 = nowMs();
+    const double w0 = wallMs(), c0 = cpuMs();
     f();
-    t.push_back(nowMs() - t0);
+    c.push_back(cpuMs() - c0);
+    w.push_back(wallMs() - w0);
   }
-  std::sort(t.begin(), t.end());
-  return {t.front(), t[t.size() / 2]};
+  std::sort(c.begin(), c.end());
+  std::sort(w.begin(), w.end());
+  return {c.front(), c[c.size() / 2], w[w.size() / 2]};
 }
 
 cv::Mat mertens(const cv::Mat &l, const cv::Mat &s) {
@@ -73,7 +84,7 @@ int main() {
   cv::Mat bgrx_s = sfhdrtest::toLayout(big.short_img, 4, 0, false);
   cv::Mat out4(bgrx_l.size(), bgrx_l.type());
 
-  const int reps = 15;
+  const int reps = 21;
   const Timing t_hsv =
       timeIt([&] { merger.merge(big.long_img, big.short_img, 0, hsv, out); }, reps);
   const Timing t_hsv_ng =
@@ -86,15 +97,16 @@ int main() {
   const Timing t_hsv4 = timeIt([&] { merger.merge(bgrx_l, bgrx_s, 0, hsv, out4); }, reps);
   const Timing t_mm = timeIt([&] { (void)mertens(big.long_img, big.short_img); }, 3);
 
-  std::printf("hdrmerge speed, 1920x1080, one core (cv::setNumThreads(1)), best / median of "
-              "%d runs (cv::MergeMertens: of 3)\n\n",
+  std::printf("hdrmerge speed, 1920x1080, one core (cv::setNumThreads(1)); thread CPU time "
+              "best / median of %d runs (cv::MergeMertens: of 3), wall-clock median for "
+              "reference\n\n",
               reps);
-  std::printf(
-      "| method | format | ms best | ms median | goal | speed-up vs MergeMertens (best) |\n");
-  std::printf("|---|---|---|---|---|---|\n");
+  std::printf("| method | format | CPU ms best | CPU ms median | wall ms median | goal | "
+              "MergeMertens / this (CPU best) |\n");
+  std::printf("|---|---|---|---|---|---|---|\n");
   auto row = [&](const char *name, const char *fmt, Timing t, const char *goal) {
-    std::printf("| %s | %s | %.2f | %.2f | %s | %.0fx |\n", name, fmt, t.best, t.median, goal,
-                t_mm.best / t.best);
+    std::printf("| %s | %s | %.2f | %.2f | %.2f | %s | %.0fx |\n", name, fmt, t.cpu_best,
+                t.cpu_median, t.wall_median, goal, t_mm.cpu_best / t.cpu_best);
   };
   row("hsv (deghost on, default)", "BGR", t_hsv, "<= 4 ms");
   row("hsv (deghost off)", "BGR", t_hsv_ng, "<= 4 ms");
@@ -103,6 +115,7 @@ int main() {
   row("fusion (deghost off)", "BGR", t_fus_ng, "<= 6 ms");
   row("fusion (deghost on)", "BGRx", t_fus4, "<= 6 ms");
   row("cv::MergeMertens (baseline)", "BGR", t_mm, "-");
+  std::printf("\nratio goal: >= 50x\n");
 
   /* Quality on synthetic pairs (static scene). */
   std::printf("\nquality on synthetic static pairs (exposure ratio 6, noise 1.5 levels, "
