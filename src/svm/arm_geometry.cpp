@@ -304,18 +304,73 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
       centres[i] = out.measured[i] ? 0.5 * (out.left[i] + out.right[i]) : line[i];
     }
     line = smoothPolyline(centres, 1.0);
-    if (pass == 0) {
-      // Round caps: an end inside the image lies one radius before the silhouette's tip.
-      for (int e = 0; e < 2; ++e) {
-        if (!end_in_image[e])
+    if (pass == 1)
+      break;
+    // Fix the ends before the second pass. The slice centroids are biased where the tube
+    // leaves the image obliquely or ends in its round cap, so: (a) at an end where the
+    // perpendicular cannot be measured (it runs into the image border), continue the measured
+    // part straight to the border; (b) at an end inside the image, cut the line where the full
+    // diameter stops (the cap begins where the backbone ends).
+    std::vector<double> dm;
+    for (int i = 0; i < n; ++i)
+      if (out.measured[i])
+        dm.push_back(out.diameter_px[i]);
+    if (dm.size() < 3)
+      break;
+    std::nth_element(dm.begin(), dm.begin() + dm.size() / 2, dm.end());
+    const double med = dm[dm.size() / 2];
+    std::vector<cv::Point2d> fixed(line.begin(), line.end());
+    for (int e = 0; e < 2; ++e) {
+      // An end within a radius and a patch of the border is where the arm leaves the image
+      // (the extension above may have stopped short on a biased tangent).
+      const cv::Point2d q = line[e == 0 ? 0 : n - 1];
+      const double border = std::min(std::min(q.x, W - q.x), std::min(q.y, H - q.y));
+      end_in_image[e] = border > 0.5 * med + P;
+      auto idx = [&](int k) { return e == 0 ? k : n - 1 - k; }; // k counts from this end
+      int m = 0;
+      while (m < n && !out.measured[idx(m)])
+        ++m;
+      if (m >= n - 2)
+        continue;
+      if (!end_in_image[e]) {
+        if (m == 0)
           continue;
-        const int i0 = e == 0 ? 0 : n - 1, i1 = e == 0 ? 1 : n - 2;
-        const cv::Point2d d = line[i1] - line[i0];
-        const double len = cv::norm(d);
-        const double r = 0.5 * out.diameter_px[i1];
-        if (len > 1e-9)
-          line[i0] += d / len * std::min(r, 0.5 * cv::norm(line[n - 1] - line[0]));
+        const cv::Point2d a = line[idx(m)], b = line[idx(std::min(n - 1, m + 2))];
+        const cv::Point2d t = (a - b) / std::max(1e-9, cv::norm(a - b));
+        // Distance along t from a to the image border.
+        double smax = 1e18;
+        if (t.x > 1e-9)
+          smax = std::min(smax, (W - a.x) / t.x);
+        if (t.x < -1e-9)
+          smax = std::min(smax, -a.x / t.x);
+        if (t.y > 1e-9)
+          smax = std::min(smax, (H - a.y) / t.y);
+        if (t.y < -1e-9)
+          smax = std::min(smax, -a.y / t.y);
+        for (int k = 0; k < m; ++k)
+          fixed[idx(k)] = a + t * (smax * double(m - k) / m);
+      } else {
+        int k = m;
+        while (k < n - 2 && out.diameter_px[idx(k)] < 0.9 * med)
+          ++k;
+        for (int j = 0; j < k; ++j)
+          fixed[idx(j)] = line[idx(k)] + (line[idx(k)] - line[idx(k + 1)]) * (1e-3 * (k - j));
       }
+    }
+    line = fixed;
+  }
+  // Samples in a round cap (much narrower than the arm) say nothing about the distance.
+  {
+    std::vector<double> dm;
+    for (int i = 0; i < n; ++i)
+      if (out.measured[i])
+        dm.push_back(out.diameter_px[i]);
+    if (!dm.empty()) {
+      std::nth_element(dm.begin(), dm.begin() + dm.size() / 2, dm.end());
+      const double med = dm[dm.size() / 2];
+      for (int i = 0; i < n; ++i)
+        if (out.measured[i] && out.diameter_px[i] < 0.8 * med)
+          out.measured[i] = 0;
     }
   }
   out.centerline = line;
@@ -444,9 +499,14 @@ double armRingPlausibility(const ArmGeometry &g, const std::vector<RingObservati
           z = (1 - t) * g.centerline_3d[i].z + t * g.centerline_3d[i + 1].z;
       }
     }
-    double s = std::clamp(1.0 - best / std::max(1.0, r_px), 0.0, 1.0);
-    if (ring.has_depth && g.has_3d && z > 0)
-      s *= std::clamp(1.0 - std::abs(ring.depth_mm - z) / (0.15 * z), 0.0, 1.0);
+    // Gaussian agreement scores: a ring a quarter radius off the line scores 0.88, one whose
+    // depth differs by the 5 % distance tolerance scores 0.61.
+    const double lat = best / std::max(1.0, 0.5 * r_px);
+    double s = std::exp(-0.5 * lat * lat);
+    if (ring.has_depth && g.has_3d && z > 0) {
+      const double dz = (ring.depth_mm - z) / (0.05 * z);
+      s *= std::exp(-0.5 * dz * dz);
+    }
     total += s;
   }
   return total / rings.size();

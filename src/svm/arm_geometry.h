@@ -62,9 +62,9 @@ struct RingObservation {
   double depth_mm = 0; // z of the ring centre in the camera frame
 };
 
-// Agreement of rings with the arm: each ring should lie on the centre line (within the local
-// apparent radius) and, when both have depth, at the same depth (within 15 %). Returns 0..1, the
-// mean over rings, or -1 when there is nothing to check.
+// Agreement of rings with the arm: each ring should lie on the centre line (Gaussian score with
+// sigma = half the local apparent radius) and, when both have depth, at the same depth (sigma =
+// 5 % of the depth). Returns 0..1, the mean over rings, or -1 when there is nothing to check.
 double armRingPlausibility(const ArmGeometry &g, const std::vector<RingObservation> &rings);
 
 } // namespace sf

@@ -114,7 +114,8 @@ TubeScene renderTubeScene(const TubeSceneParams &p) {
                                                  : cv::Vec3d(55, 60, 150);
   const cv::Vec3d tissue_dark(40, 35, 120);
   const cv::Vec3d arm_albedo = style % 2 == 0 ? cv::Vec3d(200, 198, 192) : cv::Vec3d(175, 185, 200);
-  const double light = 0.8 + 0.35 * u(rng);
+  // Style 5 (held out of the default model's training) is also dimmer than the others.
+  const double light = (0.8 + 0.35 * u(rng)) * (style == 5 ? 0.7 : 1.0);
 
   // Tissue: multi-octave noise in brightness and hue, vessels, vignetting, a few highlights.
   cv::Mat n1 = noiseField(W, H, rng, 5, 90 * scale), n2 = noiseField(W, H, rng, 4, 40 * scale);

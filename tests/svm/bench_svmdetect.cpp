@@ -161,7 +161,8 @@ std::vector<sf::TubeScene> renderScenes(int n, int w, int h, unsigned seed0) {
     sf::TubeSceneParams p;
     p.width = w, p.height = h;
     p.seed = seed0 + unsigned(k);
-    p.style = int(p.seed % 6);
+    // Alternate the held-out style 5 (dim, dark tissue, bluish arm) with seen styles.
+    p.style = k % 2 == 0 ? 5 : int(p.seed % 5);
     v.push_back(sf::renderTubeScene(p));
   }
   return v;
@@ -248,7 +249,7 @@ int main(int argc, char **argv) {
       sf::TubeSceneParams p;
       p.width = 960, p.height = 540;
       p.seed = 20000 + unsigned(k);
-      p.style = int(p.seed % 6);
+      p.style = int(p.seed % 5);
       sf::TubeScene s = sf::renderTubeScene(p);
       imgs.push_back({"t20", s.image, s.mask});
     }

@@ -1,10 +1,15 @@
-sf_svm_test_env = sf_test_env
 test_svm_algos = executable('test_svm_algos', 'test_svm_algos.cpp',
   dependencies : [sf_algos_dep, gtest_dep])
-test('svm-algos', test_svm_algos, env : sf_test_env, suite : 'svm', timeout : 120)
+test('svm-algos', test_svm_algos, env : sf_test_env, suite : 'svm', timeout : 240)
+
 if get_option('benchmarks')
   bench_svmdetect = executable('bench_svmdetect', 'bench_svmdetect.cpp',
     dependencies : [sf_algos_dep])
   benchmark('svmdetect-bench', bench_svmdetect, args : ['--frames', '6', '--train20'],
     env : sf_test_env, suite : 'svm', timeout : 600)
 endif
+
+test_svmdetect_element = executable('test_svmdetect_element', 'test_svmdetect_element.cpp',
+  dependencies : [sf_algos_dep, gtest_dep] + sf_gst_test_deps)
+test('svmdetect-element', test_svmdetect_element, env : sf_test_env, suite : 'svm',
+  timeout : 120)

@@ -167,8 +167,8 @@ int main(int argc, char **argv) {
       p.width = tube_w;
       p.height = tube_h;
       p.seed = tube_seed + unsigned(k);
-      p.style = int(p.seed % 6);
-      p.arm = k % 10 != 9; // every tenth scene without arm: pure background
+      p.style = int(p.seed % 5); // styles 0..4; 5 is kept for testing
+      p.arm = k % 10 != 9;       // every tenth scene without arm: pure background
       sf::TubeScene s = sf::renderTubeScene(p);
       images.push_back({"tube-" + std::to_string(p.seed), s.image, s.mask});
       if (!quiet)
