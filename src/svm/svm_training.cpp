@@ -48,8 +48,11 @@ std::vector<LabelledImage> loadImageMaskFolder(const std::string &dir) {
   if (!fsys::is_directory(root, ec))
     throw std::runtime_error(dir + ": not a folder");
   std::vector<std::pair<fsys::path, fsys::path>> pairs;
-  if (fsys::is_directory(root / "images", ec) && fsys::is_directory(root / "masks", ec)) {
-    for (const auto &e : fsys::directory_iterator(root / "images"))
+  // images/ + masks/, or frames/ + masks/ (what the synthetic dataset exporter writes).
+  const fsys::path imgdir =
+      fsys::is_directory(root / "images", ec) ? root / "images" : root / "frames";
+  if (fsys::is_directory(imgdir, ec) && fsys::is_directory(root / "masks", ec)) {
+    for (const auto &e : fsys::directory_iterator(imgdir))
       if (e.is_regular_file() && isPng(e.path())) {
         const fsys::path m = root / "masks" / e.path().filename();
         if (!fsys::exists(m))
@@ -70,8 +73,8 @@ std::vector<LabelledImage> loadImageMaskFolder(const std::string &dir) {
     }
   }
   if (pairs.empty())
-    throw std::runtime_error(dir + ": no image + mask pairs (expected images/X.png with "
-                                   "masks/X.png, or X.png with X_mask.png)");
+    throw std::runtime_error(dir + ": no image + mask pairs (expected images/X.png or "
+                                   "frames/X.png with masks/X.png, or X.png with X_mask.png)");
   std::sort(pairs.begin(), pairs.end());
   std::vector<LabelledImage> out;
   for (const auto &p : pairs)

@@ -19,9 +19,10 @@ struct LabelledImage {
   cv::Mat mask;  // 8-bit, same size, > 127 where the arm is
 };
 
-// Reads image + mask PNG pairs from @dir: either DIR/images/X.png with DIR/masks/X.png, or
-// DIR/X.png with DIR/X_mask.png. Throws std::runtime_error for an empty or missing folder, an
-// image without mask, an unreadable file, or a mask whose size differs from its image.
+// Reads image + mask PNG pairs from @dir: DIR/images/X.png (or DIR/frames/X.png, the layout of
+// the synthetic dataset exporter) with DIR/masks/X.png, or DIR/X.png with DIR/X_mask.png. Throws
+// std::runtime_error for an empty or missing folder, an image without mask, an unreadable file, or
+// a mask whose size differs from its image.
 std::vector<LabelledImage> loadImageMaskFolder(const std::string &dir);
 
 // Mixed patches (partly arm): a patch is an arm sample when at least arm_min_fraction of its

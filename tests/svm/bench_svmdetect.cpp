@@ -84,20 +84,29 @@ Result evaluate(sf::ArmDetector &det, const std::vector<sf::TubeScene> &scenes, 
   std::vector<float> ref;
   for (const auto &s : scenes) {
     ++res.frames;
-    // Warm-up once so the first frame's allocations are not timed.
-    if (timing && res.frames == 1)
+    // The machine is shared: time each step as the best of several runs (the first run also
+    // warms up the buffers), as is usual for wall-clock micro-benchmarks.
+    const int reps = timing ? 5 : 1;
+    double bf = 1e30, bc = 1e30, bg = 1e30, bt = 1e30, bo = 1e30;
+    for (int rep = 0; rep < reps; ++rep) {
       det.detect(s.image, sf::PixelLayout::bgr(), s.camera, gc, d);
-    det.detect(s.image, sf::PixelLayout::bgr(), s.camera, gc, d);
+      bf = std::min(bf, d.ms_features), bc = std::min(bc, d.ms_classify);
+      bg = std::min(bg, d.ms_geometry);
+      bt = std::min(bt, d.ms_features + d.ms_classify + d.ms_geometry);
+    }
     res.fallbacks += det.classifier().lastFallbacks();
     if (timing) {
-      res.t_feat.add(d.ms_features);
-      res.t_class.add(d.ms_classify);
-      res.t_geom.add(d.ms_geometry);
-      res.t_total.add(d.ms_features + d.ms_classify + d.ms_geometry);
+      res.t_feat.add(bf);
+      res.t_class.add(bc);
+      res.t_geom.add(bg);
+      res.t_total.add(bt);
       det.features().computeGrid(s.image, sf::PixelLayout::bgr(), d.grid, feats);
-      const auto t0 = Clock::now();
-      det.classifier().scoresOpenCV(feats, ref);
-      res.t_opencv.add(ms(t0, Clock::now()));
+      for (int rep = 0; rep < 3; ++rep) {
+        const auto t0 = Clock::now();
+        det.classifier().scoresOpenCV(feats, ref);
+        bo = std::min(bo, ms(t0, Clock::now()));
+      }
+      res.t_opencv.add(bo);
       // Decisions against cv::ml::SVM::predict (labels) on the same patches.
       cv::Mat std = feats.clone(), lab;
       det.model().standardise(std);
@@ -224,8 +233,15 @@ int main(int argc, char **argv) {
   const auto scenes = renderScenes(frames, w, h, seed);
   const Result r = evaluate(det, scenes, true);
   printAccuracy("accuracy, default model", r);
-  std::printf("\ntime per %dx%d frame (%s), 1 thread, %ld patches per frame\n", w, h,
-              det.classifier().collapsed() ? "collapsed cubic" : "OpenCV predict",
+  double load[3] = {0, 0, 0};
+  if (FILE *f = std::fopen("/proc/loadavg", "r")) {
+    if (std::fscanf(f, "%lf %lf %lf", &load[0], &load[1], &load[2]) != 3)
+      load[0] = -1;
+    std::fclose(f);
+  }
+  std::printf("\ntime per %dx%d frame (%s), 1 thread, best of 5 runs per frame (3 for predict), "
+              "load average %.2f, %ld patches per frame\n",
+              w, h, det.classifier().collapsed() ? "collapsed cubic" : "OpenCV predict", load[0],
               r.decisions / std::max(1, r.frames));
   std::printf("| step | mean ms | median ms | max ms |\n|---|---|---|---|\n");
   auto trow = [](const char *q, const Stats &s) {
@@ -247,7 +263,7 @@ int main(int argc, char **argv) {
     std::vector<sf::LabelledImage> imgs;
     for (int k = 0; k < 20; ++k) {
       sf::TubeSceneParams p;
-      p.width = 960, p.height = 540;
+      p.width = w, p.height = h;
       p.seed = 20000 + unsigned(k);
       p.style = int(p.seed % 5);
       sf::TubeScene s = sf::renderTubeScene(p);
@@ -259,9 +275,9 @@ int main(int argc, char **argv) {
     sf::SvmModel m20 = sf::trainSvmModel(samp, model.features, tc, &rep);
     sf::ArmDetector det20(m20, 0);
     const Result r20 = evaluate(det20, scenes, false);
-    std::printf("\nmodel trained on only 20 frames (960x540, seeds 20000..20019): %s, CV accuracy "
+    std::printf("\nmodel trained on only 20 frames (%dx%d, seeds 20000..20019): %s, CV accuracy "
                 "%.4f\n",
-                m20.describe().c_str(), rep.best.cv.accuracy());
+                w, h, m20.describe().c_str(), rep.best.cv.accuracy());
     printAccuracy("accuracy, 20-frame model", r20);
   }
   return 0;

@@ -291,6 +291,12 @@ TEST(Training, FolderInputsAndErrors) {
   cv::imwrite((root / "split" / "images" / "a.png").string(), s.image);
   cv::imwrite((root / "split" / "masks" / "a.png").string(), s.mask);
   EXPECT_EQ(sf::loadImageMaskFolder((root / "split").string()).size(), 1u);
+  // Layout 3: frames/ + masks/ (the synthetic dataset exporter)
+  fsys::create_directories(root / "export" / "frames");
+  fsys::create_directories(root / "export" / "masks");
+  cv::imwrite((root / "export" / "frames" / "000000.png").string(), s.image);
+  cv::imwrite((root / "export" / "masks" / "000000.png").string(), s.mask);
+  EXPECT_EQ(sf::loadImageMaskFolder((root / "export").string()).size(), 1u);
 
   // Missing mask, wrong-size mask.
   cv::imwrite((root / "flat" / "b.png").string(), s.image);
