@@ -1,6 +1,7 @@
 test_svm_algos = executable('test_svm_algos', 'test_svm_algos.cpp',
   dependencies : [sf_algos_dep, gtest_dep])
-test('svm-algos', test_svm_algos, env : sf_test_env, suite : 'svm', timeout : 240)
+test('svm-algos', test_svm_algos, env : sf_test_env, suite : 'svm', timeout : 240,
+  depends : get_option('tools') ? [sf_svm_train] : [])
 
 if get_option('benchmarks')
   bench_svmdetect = executable('bench_svmdetect', 'bench_svmdetect.cpp',

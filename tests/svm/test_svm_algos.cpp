@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <unistd.h>
 #include <filesystem>
@@ -499,4 +500,59 @@ TEST(Geometry, RingPlausibility) {
   EXPECT_GT(sf::armRingPlausibility(d.geometry, good), 0.6);
   EXPECT_LT(sf::armRingPlausibility(d.geometry, off_line), 0.2);
   EXPECT_LT(sf::armRingPlausibility(d.geometry, off_depth), 0.2);
+}
+
+TEST(Geometry, OverlappingStride) {
+  sf::ArmDetector det(defaultModel(), 12);
+  auto s = scene(903, 960, 540);
+  sf::ArmDetection d;
+  det.detect(s.image, sf::PixelLayout::bgr(), s.camera, {}, d);
+  EXPECT_EQ(d.grid.stride, 12);
+  EXPECT_EQ(d.grid.cols, (960 - 25) / 12 + 1);
+  ASSERT_TRUE(d.geometry.has_3d);
+  cv::Mat m = sf::armMask(d.geometry, d.grid, s.image.size());
+  const double iou = double(cv::countNonZero(m & s.mask)) / cv::countNonZero(m | s.mask);
+  EXPECT_GE(iou, 0.85);
+  EXPECT_THROW(sf::ArmDetector(defaultModel(), 1000), std::invalid_argument);
+}
+
+// The command-line tool: an empty folder is a clear error; a small folder trains a model that
+// the element's loader accepts, with a report.
+TEST(TrainTool, EmptyFolderAndSmallRun) {
+  const char *build = std::getenv("SF_BUILD_DIR");
+  if (!build)
+    GTEST_SKIP() << "SF_BUILD_DIR not set (run through meson test)";
+  const std::string tool = std::string(build) + "/tools/svm/sf-svm-train";
+  const fsys::path root = tmpPath("tool");
+  fsys::remove_all(root);
+  fsys::create_directories(root / "empty");
+  const std::string err = (root / "err.txt").string();
+  int rc = std::system((tool + " --quiet --data " + (root / "empty").string() + " --out " +
+                        (root / "m.yml").string() + " 2>" + err)
+                           .c_str());
+  EXPECT_NE(rc, 0);
+  std::ifstream ef(err);
+  const std::string msg((std::istreambuf_iterator<char>(ef)), {});
+  EXPECT_NE(msg.find("no image + mask pairs"), std::string::npos) << msg;
+  EXPECT_FALSE(fsys::exists(root / "m.yml"));
+
+  fsys::create_directories(root / "data" / "images");
+  fsys::create_directories(root / "data" / "masks");
+  for (int k = 0; k < 3; ++k) {
+    auto s = scene(700 + k);
+    cv::imwrite((root / "data" / "images" / (std::to_string(k) + ".png")).string(), s.image);
+    cv::imwrite((root / "data" / "masks" / (std::to_string(k) + ".png")).string(), s.mask);
+  }
+  rc = std::system((tool + " --quiet --folds 2 --c 1 --data " + (root / "data").string() +
+                    " --out " + (root / "m.yml").string() + " --report " +
+                    (root / "r.txt").string() + " > /dev/null")
+                       .c_str());
+  ASSERT_EQ(rc, 0);
+  auto m = sf::loadSvmModel((root / "m.yml").string());
+  EXPECT_NE(m.provenance.find("--data"), std::string::npos);
+  std::ifstream rf((root / "r.txt").string());
+  const std::string rep((std::istreambuf_iterator<char>(rf)), {});
+  EXPECT_NE(rep.find("confusion matrix"), std::string::npos);
+  EXPECT_NE(rep.find("chosen: C=1"), std::string::npos);
+  EXPECT_NE(rep.find("mixed (not used"), std::string::npos);
 }
