@@ -523,6 +523,8 @@ TEST(TrainTool, EmptyFolderAndSmallRun) {
   if (!build)
     GTEST_SKIP() << "SF_BUILD_DIR not set (run through meson test)";
   const std::string tool = std::string(build) + "/tools/svm/sf-svm-train";
+  if (!fsys::exists(tool))
+    GTEST_SKIP() << "tools not built (-Dtools=false)";
   const fsys::path root = tmpPath("tool");
   fsys::remove_all(root);
   fsys::create_directories(root / "empty");

@@ -247,6 +247,26 @@ TEST(SvmDetect, NoArmGivesNoEntry) {
   gst_buffer_unref(out);
 }
 
+TEST(SvmDetect, AllArmFrameGivesRegionWithoutCentreLine) {
+  sf::TubeSceneParams q;
+  q.width = 640, q.height = 360, q.seed = 6, q.rings = false, q.diameter_mm = 11.0;
+  for (double x = -60; x <= 60; x += 1)
+    q.backbone.push_back({x, 0, 6.0});
+  auto s = sf::renderTubeScene(q);
+  GstBuffer *out = runOne(s.image, "BGR", {});
+  GstSfDetectionMeta *meta = gst_buffer_get_sf_detection_meta(out);
+  ASSERT_TRUE(meta);
+  ASSERT_EQ(gst_sf_detection_meta_get_n_arms(meta), 1u);
+  const GstSfArm *arm = gst_sf_detection_meta_get_arm(meta, 0);
+  EXPECT_EQ(arm->n_points, 0u);
+  EXPECT_FALSE(arm->has_3d);
+  int pos = 0;
+  for (guint i = 0; i < arm->grid_cols * arm->grid_rows; ++i)
+    pos += arm->scores[i] > 0;
+  EXPECT_GT(pos, int(0.9 * arm->grid_cols * arm->grid_rows));
+  gst_buffer_unref(out);
+}
+
 TEST(SvmDetect, TinyFramesWarnAndGiveNoArm) {
   std::string warning;
   const std::string err = pipelineError(
