@@ -3,6 +3,10 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
+#include <opencv2/imgproc.hpp>
+
+#include <opencv2/imgproc.hpp>
+
 #include <cmath>
 
 namespace sf {
@@ -88,6 +92,57 @@ std::vector<HandEyeResult> calibrateHandEyeAll(const std::vector<HandEyePair> &p
     out.push_back(r);
   }
   return out;
+}
+
+bool chessboardPose(const cv::Mat &image, cv::Size pattern, double square_mm,
+                    const CameraModel &camera, Pose *out, double *rms_px, std::string *why) {
+  if (image.empty()) {
+    *why = "empty image";
+    return false;
+  }
+  if (!camera.valid) {
+    *why = "no camera calibration";
+    return false;
+  }
+  cv::Mat gray;
+  if (image.channels() == 1)
+    gray = image;
+  else
+    cv::cvtColor(image, gray, image.channels() == 4 ? cv::COLOR_BGRA2GRAY : cv::COLOR_BGR2GRAY);
+  std::vector<cv::Point2f> corners;
+  if (!cv::findChessboardCorners(gray, pattern, corners,
+                                 cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) {
+    *why = "chessboard not found";
+    return false;
+  }
+  cv::cornerSubPix(gray, corners, cv::Size(5, 5), cv::Size(-1, -1),
+                   cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 50, 1e-3));
+  std::vector<cv::Point3f> obj;
+  for (int r = 0; r < pattern.height; ++r)
+    for (int c = 0; c < pattern.width; ++c)
+      obj.emplace_back(float(c * square_mm), float(r * square_mm), 0.f);
+  cv::Mat rvec, tvec;
+  const cv::Matx33d K = camera.K();
+  if (!cv::solvePnP(obj, corners, K, camera.distCoeffs(), rvec, tvec, false,
+                    cv::SOLVEPNP_ITERATIVE)) {
+    *why = "solvePnP failed";
+    return false;
+  }
+  std::vector<cv::Point2f> proj;
+  cv::projectPoints(obj, rvec, tvec, K, camera.distCoeffs(), proj);
+  double acc = 0;
+  for (size_t i = 0; i < proj.size(); ++i) {
+    const cv::Point2f d = proj[i] - corners[i];
+    acc += d.dot(d);
+  }
+  *rms_px = std::sqrt(acc / proj.size());
+  cv::Mat R;
+  cv::Rodrigues(rvec, R);
+  Eigen::Matrix3d re;
+  cv::cv2eigen(R, re);
+  out->q = Eigen::Quaterniond(re).normalized();
+  out->t = Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2));
+  return true;
 }
 
 } // namespace tf

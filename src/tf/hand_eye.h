@@ -4,7 +4,13 @@
  * tracker frame. */
 #pragma once
 
+#include "common/camera_model.h"
+#include "common/camera_model.h"
 #include "tf/rigid_pose.h"
+
+#include <opencv2/core.hpp>
+
+#include <opencv2/core.hpp>
 
 #include <string>
 #include <vector>
@@ -32,6 +38,13 @@ std::vector<HandEyeResult> calibrateHandEyeAll(const std::vector<HandEyePair> &p
 /* The board's pose spread for a given locator <- camera. */
 void handEyeResiduals(const std::vector<HandEyePair> &pairs, const Pose &locator_from_camera,
                       double *rms_translation_mm, double *rms_rotation_deg);
+
+/* The pose of a chessboard (pattern = inner corners, square size in mm; board frame: origin at
+ * the first inner corner, x along the rows, z into the board) in the camera, from one image.
+ * Returns false with *why when the board is not found. *rms_px: reprojection RMS. */
+bool chessboardPose(const cv::Mat &image, cv::Size pattern, double square_mm,
+                    const CameraModel &camera, Pose *camera_from_board, double *rms_px,
+                    std::string *why);
 
 } // namespace tf
 } // namespace sf

@@ -13,3 +13,16 @@ test('tf-framexform', executable('test_framexform', 'test_framexform.cpp',
     include_directories : [config_inc],
     dependencies : sf_gst_test_deps + [eigen_dep, gio_dep]),
   env : sf_test_env, suite : 'tf', timeout : 120)
+
+if get_option('benchmarks')
+  benchmark('tf-lookup', executable('bench_tf_lookup', 'bench_tf_lookup.cpp',
+      dependencies : [sf_algos_dep]),
+    suite : 'tf', timeout : 120)
+endif
+
+if get_option('tools')
+  test('tf-tools', executable('test_tf_tools', 'test_tf_tools.cpp',
+      dependencies : [sf_algos_dep, dependency('gtest', main : false), dependency('glib-2.0')]),
+    args : [sf_handeye_exe, sf_locator_check_exe],
+    env : sf_test_env, suite : 'tf', timeout : 90)
+endif

@@ -586,3 +586,22 @@ TEST(TreeConfig, WriteStaticTransform) {
   ASSERT_TRUE(loadTreeConfig(fresh, &c2, &err)) << err;
   EXPECT_EQ(c2.statics.size(), 1u);
 }
+
+TEST (TreeConfig, ExamplesInPipelinesLoad)
+{
+  const char *src = g_getenv ("SF_SOURCE_DIR");
+  ASSERT_TRUE (src);
+  for (const char *name : { "tree.json", "tree-live.json" }) {
+    TreeConfig cfg;
+    std::string err;
+    const std::string path = std::string (src) + "/pipelines/" + name;
+    ASSERT_TRUE (loadTreeConfig (path, &cfg, &err)) << err;
+    TreeInputs in;
+    std::vector<std::string> w;
+    EXPECT_TRUE (in.open (cfg, 10 * GST_SECOND, &w, &err)) << err;
+    EXPECT_TRUE (w.empty ());
+    tf::TreeLookup fail;
+    tf::TransformTree::Path p;
+    EXPECT_TRUE (in.tree ().resolve ("sf_base", "camera", &p, &fail)) << fail.message;
+  }
+}
