@@ -2,6 +2,7 @@ sf_meta_sources = files(
   'sf-detection-meta.cpp',
   'sf-truth-meta.cpp',
   'sf-meta-json.cpp',
+  'sf-deviation-message.cpp',
 )
 sf_meta_lib = library('gststiffflop-' + api_version, sf_meta_sources,
   include_directories : [sf_public_inc, config_inc],

@@ -4,3 +4,4 @@
 #include <gst/stiffflop/sf-detection-meta.h>
 #include <gst/stiffflop/sf-truth-meta.h>
 #include <gst/stiffflop/sf-meta-json.h>
+#include <gst/stiffflop/sf-deviation-message.h>
