@@ -1,0 +1,89 @@
+/* Deviation between the connector frames the control model commands and the ring markers the
+ * vision system detects (both in the arm base frame), and the warning level / status derived
+ * from the worst one (design document 8.3, research note 6.2).
+ *
+ * Warning level (monotone in the deviation d, mm):
+ *   level = 0                      for d <= acceptable
+ *         = (d - acceptable) / (unacceptable - acceptable)   in between
+ *         = 1                      for d >= unacceptable
+ * (a step at `unacceptable` when unacceptable <= acceptable). Status: alarm at level 1, warning
+ * above 0, ok at 0; unknown (level -1, never 0) when there is nothing to compare.
+ * Smoothing: the median of the worst deviation over the last N frames (N = 1: off). A single
+ * outlier frame is ignored with N >= 3, and a step is seen (N - 1) / 2 frames late.
+ * Hysteresis (mm): a raised status is kept until the smoothed deviation falls `hysteresis`
+ * below the limit that raised it. */
+#pragma once
+
+#include "fusion/connector_model.h"
+
+#include <deque>
+#include <string>
+#include <vector>
+
+namespace sf {
+namespace fusion {
+
+struct DetectedConnector {
+  int index = -1;
+  Eigen::Vector3d center = Eigen::Vector3d::Zero ();
+  bool has_normal = false;
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ ();
+};
+
+struct ConnectorDeviation {
+  int index = -1;
+  double deviation_mm = 0;
+  double angle_deg = -1; /* -1: one side has no orientation */
+  Eigen::Vector3d detected, commanded;
+};
+
+struct Evaluation {
+  bool known = false;
+  std::string reason; /* why unknown, or notes (unmatched indices) */
+  std::vector<ConnectorDeviation> connectors;
+  std::vector<int> unmatched; /* detected indices without commanded data */
+  double worst_mm = -1;
+  double worst_angle_deg = -1;
+  int worst_index = -1;
+};
+
+/* Compares detections with the model at time t. Detections with non-finite numbers or index -1
+ * are ignored. */
+Evaluation evaluateDeviation (const std::vector<DetectedConnector> &detected,
+                              const ConnectorModel &model, int64_t t_ns,
+                              const tf::LookupParams &params);
+
+double warningLevel (double deviation_mm, double acceptable_mm, double unacceptable_mm);
+
+enum class WarningStatus { Unknown = 0, Ok, Warning, Alarm };
+const char *warningStatusName (WarningStatus s);
+
+struct WarningParams {
+  double acceptable_mm = 4.0;
+  double unacceptable_mm = 8.0;
+  double hysteresis_mm = 0.0;
+  int smoothing = 1;
+};
+
+struct Decision {
+  WarningStatus status = WarningStatus::Unknown;
+  double level = -1;
+  double smoothed_mm = -1;
+  bool entered_alarm = false, left_alarm = false;
+};
+
+class WarningState {
+public:
+  /* known = false: status unknown, level -1, smoothing history dropped. */
+  Decision update (bool known, double worst_mm, const WarningParams &p);
+  void reset ();
+  WarningStatus status () const { return status_; }
+
+private:
+  std::deque<double> window_;
+  std::vector<double> scratch_;
+  WarningStatus status_ = WarningStatus::Unknown;
+};
+
+}  // namespace fusion
+}  // namespace sf
