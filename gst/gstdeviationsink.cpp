@@ -65,11 +65,11 @@
 #include "fusion/backbone_spline.h"
 #include "fusion/deviation.h"
 
-GST_DEBUG_CATEGORY_STATIC (gst_deviation_sink_debug);
+GST_DEBUG_CATEGORY_STATIC(gst_deviation_sink_debug);
 #define GST_CAT_DEFAULT gst_deviation_sink_debug
 
-#define GST_TYPE_DEVIATION_SINK (gst_deviation_sink_get_type ())
-G_DECLARE_FINAL_TYPE (GstDeviationSink, gst_deviation_sink, GST, DEVIATION_SINK, GstBaseSink)
+#define GST_TYPE_DEVIATION_SINK (gst_deviation_sink_get_type())
+G_DECLARE_FINAL_TYPE(GstDeviationSink, gst_deviation_sink, GST, DEVIATION_SINK, GstBaseSink)
 
 #define DEFAULT_CONTROL NULL
 #define DEFAULT_CONTROL_STAMP "auto"
@@ -112,7 +112,7 @@ struct Impl {
   GstSfDeviationStatus last_status = GST_SF_DEVIATION_UNKNOWN;
   guint64 buffers = 0, alarms = 0, unknown = 0, rejected_samples = 0, unmatched_samples = 0;
 };
-}  // namespace
+} // namespace
 
 struct _GstDeviationSink {
   GstBaseSink parent;
@@ -153,419 +153,401 @@ enum {
   PROP_STATS,
 };
 
-G_DEFINE_TYPE_WITH_CODE (GstDeviationSink, gst_deviation_sink, GST_TYPE_BASE_SINK,
-    GST_DEBUG_CATEGORY_INIT (gst_deviation_sink_debug, "deviationsink", 0,
-        "stiffflop deviation between control model and detections"));
-GST_ELEMENT_REGISTER_DEFINE (deviationsink, "deviationsink", GST_RANK_NONE,
-    GST_TYPE_DEVIATION_SINK);
+G_DEFINE_TYPE_WITH_CODE(
+    GstDeviationSink, gst_deviation_sink, GST_TYPE_BASE_SINK,
+    GST_DEBUG_CATEGORY_INIT(gst_deviation_sink_debug, "deviationsink", 0,
+                            "stiffflop deviation between control model and detections"));
+GST_ELEMENT_REGISTER_DEFINE(deviationsink, "deviationsink", GST_RANK_NONE, GST_TYPE_DEVIATION_SINK);
 
-static GstStaticPadTemplate sink_template = GST_STATIC_PAD_TEMPLATE ("sink", GST_PAD_SINK,
-    GST_PAD_ALWAYS, GST_STATIC_CAPS ("video/x-raw(ANY)"));
+static GstStaticPadTemplate sink_template = GST_STATIC_PAD_TEMPLATE(
+    "sink", GST_PAD_SINK, GST_PAD_ALWAYS, GST_STATIC_CAPS("video/x-raw(ANY)"));
 
-static void
-set_string (gchar **dst, const GValue *v, const char *fallback)
-{
-  g_free (*dst);
-  const gchar *s = g_value_get_string (v);
-  *dst = g_strdup (s && *s ? s : fallback);
+static void set_string(gchar **dst, const GValue *v, const char *fallback) {
+  g_free(*dst);
+  const gchar *s = g_value_get_string(v);
+  *dst = g_strdup(s && *s ? s : fallback);
 }
 
-static void
-gst_deviation_sink_set_property (GObject *object, guint prop_id, const GValue *value,
-    GParamSpec *pspec)
-{
-  GstDeviationSink *self = GST_DEVIATION_SINK (object);
-  GST_OBJECT_LOCK (self);
+static void gst_deviation_sink_set_property(GObject *object, guint prop_id, const GValue *value,
+                                            GParamSpec *pspec) {
+  GstDeviationSink *self = GST_DEVIATION_SINK(object);
+  GST_OBJECT_LOCK(self);
   switch (prop_id) {
-    case PROP_CONTROL:
-      set_string (&self->control, value, NULL);
-      break;
-    case PROP_CONTROL_STAMP:
-      set_string (&self->control_stamp, value, DEFAULT_CONTROL_STAMP);
-      break;
-    case PROP_CONTROL_LATENCY:
-      self->control_latency = g_value_get_int64 (value);
-      break;
-    case PROP_MODEL_FRAME:
-      set_string (&self->model_frame, value, DEFAULT_MODEL_FRAME);
-      break;
-    case PROP_ACCEPTABLE:
-      self->acceptable = g_value_get_double (value);
-      break;
-    case PROP_UNACCEPTABLE:
-      self->unacceptable = g_value_get_double (value);
-      break;
-    case PROP_SMOOTHING:
-      self->smoothing = g_value_get_uint (value);
-      break;
-    case PROP_HYSTERESIS:
-      self->hysteresis = g_value_get_double (value);
-      break;
-    case PROP_MAX_AGE:
-      self->max_age = g_value_get_uint64 (value);
-      break;
-    case PROP_MAX_GAP:
-      self->max_gap = g_value_get_uint64 (value);
-      break;
-    case PROP_TOLERANCE:
-      self->tolerance = g_value_get_uint64 (value);
-      break;
-    case PROP_MAX_WAIT:
-      self->max_wait = g_value_get_uint64 (value);
-      break;
-    case PROP_POST_MESSAGES:
-      self->post_messages = g_value_get_boolean (value);
-      break;
-    case PROP_INTERVAL:
-      self->interval = g_value_get_uint64 (value);
-      break;
-    case PROP_LOCATION:
-      set_string (&self->location, value, NULL);
-      break;
-    default:
-      G_OBJECT_WARN_INVALID_PROPERTY_ID (object, prop_id, pspec);
-      break;
+  case PROP_CONTROL:
+    set_string(&self->control, value, NULL);
+    break;
+  case PROP_CONTROL_STAMP:
+    set_string(&self->control_stamp, value, DEFAULT_CONTROL_STAMP);
+    break;
+  case PROP_CONTROL_LATENCY:
+    self->control_latency = g_value_get_int64(value);
+    break;
+  case PROP_MODEL_FRAME:
+    set_string(&self->model_frame, value, DEFAULT_MODEL_FRAME);
+    break;
+  case PROP_ACCEPTABLE:
+    self->acceptable = g_value_get_double(value);
+    break;
+  case PROP_UNACCEPTABLE:
+    self->unacceptable = g_value_get_double(value);
+    break;
+  case PROP_SMOOTHING:
+    self->smoothing = g_value_get_uint(value);
+    break;
+  case PROP_HYSTERESIS:
+    self->hysteresis = g_value_get_double(value);
+    break;
+  case PROP_MAX_AGE:
+    self->max_age = g_value_get_uint64(value);
+    break;
+  case PROP_MAX_GAP:
+    self->max_gap = g_value_get_uint64(value);
+    break;
+  case PROP_TOLERANCE:
+    self->tolerance = g_value_get_uint64(value);
+    break;
+  case PROP_MAX_WAIT:
+    self->max_wait = g_value_get_uint64(value);
+    break;
+  case PROP_POST_MESSAGES:
+    self->post_messages = g_value_get_boolean(value);
+    break;
+  case PROP_INTERVAL:
+    self->interval = g_value_get_uint64(value);
+    break;
+  case PROP_LOCATION:
+    set_string(&self->location, value, NULL);
+    break;
+  default:
+    G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
+    break;
   }
-  GST_OBJECT_UNLOCK (self);
+  GST_OBJECT_UNLOCK(self);
 }
 
-static void
-gst_deviation_sink_get_property (GObject *object, guint prop_id, GValue *value, GParamSpec *pspec)
-{
-  GstDeviationSink *self = GST_DEVIATION_SINK (object);
+static void gst_deviation_sink_get_property(GObject *object, guint prop_id, GValue *value,
+                                            GParamSpec *pspec) {
+  GstDeviationSink *self = GST_DEVIATION_SINK(object);
   Impl *impl = self->impl;
   if (prop_id == PROP_STATS) {
-    const guint64 acc = impl->model.accepted (), rej = impl->model.rejected ();
+    const guint64 acc = impl->model.accepted(), rej = impl->model.rejected();
     sf::SourceStats st;
     std::string uri;
-    GST_OBJECT_LOCK (self);
+    GST_OBJECT_LOCK(self);
     if (impl->source) {
-      st = impl->source->stats ();
-      uri = impl->source->uri ();
+      st = impl->source->stats();
+      uri = impl->source->uri();
     }
-    GstStructure *s = gst_structure_new ("deviationsink-stats", "buffers", G_TYPE_UINT64,
-        impl->buffers, "alarms", G_TYPE_UINT64, impl->alarms, "unknown", G_TYPE_UINT64,
-        impl->unknown, "model-samples", G_TYPE_UINT64, acc, "model-samples-rejected",
-        G_TYPE_UINT64, rej + impl->rejected_samples, "model-samples-unmatched", G_TYPE_UINT64,
-        impl->unmatched_samples, "source", G_TYPE_STRING, uri.c_str (), "source-received",
-        G_TYPE_UINT64, st.received, "source-malformed", G_TYPE_UINT64, st.malformed,
-        "source-connected", G_TYPE_BOOLEAN, st.connected, NULL);
-    GST_OBJECT_UNLOCK (self);
-    g_value_take_boxed (value, s);
+    GstStructure *s = gst_structure_new(
+        "deviationsink-stats", "buffers", G_TYPE_UINT64, impl->buffers, "alarms", G_TYPE_UINT64,
+        impl->alarms, "unknown", G_TYPE_UINT64, impl->unknown, "model-samples", G_TYPE_UINT64, acc,
+        "model-samples-rejected", G_TYPE_UINT64, rej + impl->rejected_samples,
+        "model-samples-unmatched", G_TYPE_UINT64, impl->unmatched_samples, "source", G_TYPE_STRING,
+        uri.c_str(), "source-received", G_TYPE_UINT64, st.received, "source-malformed",
+        G_TYPE_UINT64, st.malformed, "source-connected", G_TYPE_BOOLEAN, st.connected, NULL);
+    GST_OBJECT_UNLOCK(self);
+    g_value_take_boxed(value, s);
     return;
   }
-  GST_OBJECT_LOCK (self);
+  GST_OBJECT_LOCK(self);
   switch (prop_id) {
-    case PROP_CONTROL:
-      g_value_set_string (value, self->control);
-      break;
-    case PROP_CONTROL_STAMP:
-      g_value_set_string (value, self->control_stamp);
-      break;
-    case PROP_CONTROL_LATENCY:
-      g_value_set_int64 (value, self->control_latency);
-      break;
-    case PROP_MODEL_FRAME:
-      g_value_set_string (value, self->model_frame);
-      break;
-    case PROP_ACCEPTABLE:
-      g_value_set_double (value, self->acceptable);
-      break;
-    case PROP_UNACCEPTABLE:
-      g_value_set_double (value, self->unacceptable);
-      break;
-    case PROP_SMOOTHING:
-      g_value_set_uint (value, self->smoothing);
-      break;
-    case PROP_HYSTERESIS:
-      g_value_set_double (value, self->hysteresis);
-      break;
-    case PROP_MAX_AGE:
-      g_value_set_uint64 (value, self->max_age);
-      break;
-    case PROP_MAX_GAP:
-      g_value_set_uint64 (value, self->max_gap);
-      break;
-    case PROP_TOLERANCE:
-      g_value_set_uint64 (value, self->tolerance);
-      break;
-    case PROP_MAX_WAIT:
-      g_value_set_uint64 (value, self->max_wait);
-      break;
-    case PROP_POST_MESSAGES:
-      g_value_set_boolean (value, self->post_messages);
-      break;
-    case PROP_INTERVAL:
-      g_value_set_uint64 (value, self->interval);
-      break;
-    case PROP_LOCATION:
-      g_value_set_string (value, self->location);
-      break;
-    case PROP_LEVEL:
-      g_value_set_double (value, impl->last_level);
-      break;
-    case PROP_STATUS:
-      g_value_set_string (value, gst_sf_deviation_status_to_string (impl->last_status));
-      break;
-    default:
-      G_OBJECT_WARN_INVALID_PROPERTY_ID (object, prop_id, pspec);
-      break;
+  case PROP_CONTROL:
+    g_value_set_string(value, self->control);
+    break;
+  case PROP_CONTROL_STAMP:
+    g_value_set_string(value, self->control_stamp);
+    break;
+  case PROP_CONTROL_LATENCY:
+    g_value_set_int64(value, self->control_latency);
+    break;
+  case PROP_MODEL_FRAME:
+    g_value_set_string(value, self->model_frame);
+    break;
+  case PROP_ACCEPTABLE:
+    g_value_set_double(value, self->acceptable);
+    break;
+  case PROP_UNACCEPTABLE:
+    g_value_set_double(value, self->unacceptable);
+    break;
+  case PROP_SMOOTHING:
+    g_value_set_uint(value, self->smoothing);
+    break;
+  case PROP_HYSTERESIS:
+    g_value_set_double(value, self->hysteresis);
+    break;
+  case PROP_MAX_AGE:
+    g_value_set_uint64(value, self->max_age);
+    break;
+  case PROP_MAX_GAP:
+    g_value_set_uint64(value, self->max_gap);
+    break;
+  case PROP_TOLERANCE:
+    g_value_set_uint64(value, self->tolerance);
+    break;
+  case PROP_MAX_WAIT:
+    g_value_set_uint64(value, self->max_wait);
+    break;
+  case PROP_POST_MESSAGES:
+    g_value_set_boolean(value, self->post_messages);
+    break;
+  case PROP_INTERVAL:
+    g_value_set_uint64(value, self->interval);
+    break;
+  case PROP_LOCATION:
+    g_value_set_string(value, self->location);
+    break;
+  case PROP_LEVEL:
+    g_value_set_double(value, impl->last_level);
+    break;
+  case PROP_STATUS:
+    g_value_set_string(value, gst_sf_deviation_status_to_string(impl->last_status));
+    break;
+  default:
+    G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
+    break;
   }
-  GST_OBJECT_UNLOCK (self);
+  GST_OBJECT_UNLOCK(self);
 }
 
 /* Routes one control-model sample into the connector buffers (any thread). */
-static bool
-deviation_sink_take_sample (GstDeviationSink *self, const sf::tf::PoseSample &s, gint64 stamp,
-    std::string *why)
-{
+static bool deviation_sink_take_sample(GstDeviationSink *self, const sf::tf::PoseSample &s,
+                                       gint64 stamp, std::string *why) {
   Impl *impl = self->impl;
-  const int idx = sf::tf::connectorIndex (s.name);
+  const int idx = sf::tf::connectorIndex(s.name);
   if (idx < 0) {
     *why = "\"" + s.name + "\" is not a connector<i> sample";
-    GST_OBJECT_LOCK (self);
+    GST_OBJECT_LOCK(self);
     impl->unmatched_samples++;
-    GST_OBJECT_UNLOCK (self);
+    GST_OBJECT_UNLOCK(self);
     return false;
   }
-  GST_OBJECT_LOCK (self);
+  GST_OBJECT_LOCK(self);
   const std::string frame = impl->model_frame;
   const gint64 latency = impl->control_latency;
-  GST_OBJECT_UNLOCK (self);
+  GST_OBJECT_UNLOCK(self);
   sf::tf::Pose pose;
-  if ((!s.parent.empty () && s.parent != frame) || !sf::tf::samplePose (s, &pose, why)) {
-    if (why->empty () || (!s.parent.empty () && s.parent != frame))
+  if ((!s.parent.empty() && s.parent != frame) || !sf::tf::samplePose(s, &pose, why)) {
+    if (why->empty() || (!s.parent.empty() && s.parent != frame))
       *why = "connector sample in \"" + s.parent + "\", the model frame is \"" + frame + "\"";
-    impl->model.countRejected ();
+    impl->model.countRejected();
     return false;
   }
-  Eigen::Vector3d n (s.normal[0], s.normal[1], s.normal[2]);
-  if (!impl->model.insert (idx, stamp - latency, pose, s.has_normal ? &n : nullptr, s.valid)) {
+  Eigen::Vector3d n(s.normal[0], s.normal[1], s.normal[2]);
+  if (!impl->model.insert(idx, stamp - latency, pose, s.has_normal ? &n : nullptr, s.valid)) {
     *why = "rejected (non-finite, non-unit or older than the buffer)";
     return false;
   }
   return true;
 }
 
-static gboolean
-gst_deviation_sink_start (GstBaseSink *sink)
-{
-  GstDeviationSink *self = GST_DEVIATION_SINK (sink);
+static gboolean gst_deviation_sink_start(GstBaseSink *sink) {
+  GstDeviationSink *self = GST_DEVIATION_SINK(sink);
   Impl *impl = self->impl;
-  GST_OBJECT_LOCK (self);
+  GST_OBJECT_LOCK(self);
   const std::string control = self->control ? self->control : "";
   const std::string stamp = self->control_stamp;
   const std::string location = self->location ? self->location : "";
   impl->model_frame = self->model_frame;
   impl->control_latency = self->control_latency;
-  GST_OBJECT_UNLOCK (self);
+  GST_OBJECT_UNLOCK(self);
 
-  impl->model.clear ();
-  impl->state.reset ();
+  impl->model.clear();
+  impl->state.reset();
   impl->acc_active = false;
-  GST_OBJECT_LOCK (self);
+  GST_OBJECT_LOCK(self);
   impl->buffers = impl->alarms = impl->unknown = impl->rejected_samples = 0;
   impl->unmatched_samples = 0;
   impl->last_level = -1;
   impl->last_status = GST_SF_DEVIATION_UNKNOWN;
-  GST_OBJECT_UNLOCK (self);
+  GST_OBJECT_UNLOCK(self);
 
-  if (!location.empty ()) {
-    impl->log = fopen (location.c_str (), "w");
+  if (!location.empty()) {
+    impl->log = fopen(location.c_str(), "w");
     if (!impl->log) {
-      GST_ELEMENT_ERROR (self, RESOURCE, OPEN_WRITE, ("Could not open \"%s\" for writing: %s.",
-          location.c_str (), g_strerror (errno)), (NULL));
+      GST_ELEMENT_ERROR(
+          self, RESOURCE, OPEN_WRITE,
+          ("Could not open \"%s\" for writing: %s.", location.c_str(), g_strerror(errno)), (NULL));
       return FALSE;
     }
   }
-  impl->have_source = !control.empty ();
+  impl->have_source = !control.empty();
   if (impl->have_source) {
     sf::SourceOptions opts;
     std::string err;
-    if (!sf::stampModeFromString (stamp, &opts.stamp)) {
-      GST_ELEMENT_ERROR (self, RESOURCE, SETTINGS, ("Invalid control-stamp \"%s\".", stamp.c_str ()),
-          ("use auto, arrival, sender or sender-unix"));
+    if (!sf::stampModeFromString(stamp, &opts.stamp)) {
+      GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("Invalid control-stamp \"%s\".", stamp.c_str()),
+                        ("use auto, arrival, sender or sender-unix"));
       return FALSE;
     }
-    auto src = sf::PoseSource::create (control, opts, &err);
-    if (!src || !src->start (
-                    [self] (const sf::tf::PoseSample &s, gint64 t) {
+    auto src = sf::PoseSource::create(control, opts, &err);
+    if (!src || !src->start(
+                    [self](const sf::tf::PoseSample &s, gint64 t) {
                       std::string why;
-                      deviation_sink_take_sample (self, s, t, &why);
+                      deviation_sink_take_sample(self, s, t, &why);
                     },
-                    sf::elementRunningTimeClock (GST_ELEMENT (self)), &err)) {
-      GST_ELEMENT_ERROR (self, RESOURCE, OPEN_READ, ("Cannot open the control-model source: %s",
-          err.c_str ()), (NULL));
+                    sf::elementRunningTimeClock(GST_ELEMENT(self)), &err)) {
+      GST_ELEMENT_ERROR(self, RESOURCE, OPEN_READ,
+                        ("Cannot open the control-model source: %s", err.c_str()), (NULL));
       return FALSE;
     }
-    GST_OBJECT_LOCK (self);
-    impl->source = std::move (src);
-    GST_OBJECT_UNLOCK (self);
+    GST_OBJECT_LOCK(self);
+    impl->source = std::move(src);
+    GST_OBJECT_UNLOCK(self);
   }
   return TRUE;
 }
 
-static gboolean
-gst_deviation_sink_stop (GstBaseSink *sink)
-{
-  GstDeviationSink *self = GST_DEVIATION_SINK (sink);
+static gboolean gst_deviation_sink_stop(GstBaseSink *sink) {
+  GstDeviationSink *self = GST_DEVIATION_SINK(sink);
   Impl *impl = self->impl;
-  GST_OBJECT_LOCK (self);
-  std::unique_ptr<sf::PoseSource> src = std::move (impl->source);
-  GST_OBJECT_UNLOCK (self);
+  GST_OBJECT_LOCK(self);
+  std::unique_ptr<sf::PoseSource> src = std::move(impl->source);
+  GST_OBJECT_UNLOCK(self);
   if (src)
-    src->stop ();
+    src->stop();
   if (impl->log) {
-    fclose (impl->log);
+    fclose(impl->log);
     impl->log = nullptr;
   }
   return TRUE;
 }
 
-static const char *
-registration_reason_prefix (GstSfRegistrationStatus s)
-{
+static const char *registration_reason_prefix(GstSfRegistrationStatus s) {
   switch (s) {
-    case GST_SF_REGISTRATION_NONE:
-      return "detections not registered (no framexform upstream?)";
-    case GST_SF_REGISTRATION_NO_TRACKER_DATA:
-      return "no tracker data";
-    case GST_SF_REGISTRATION_STALE:
-      return "tracker stale";
-    case GST_SF_REGISTRATION_OUT_OF_VOLUME:
-      return "tracker: locator out of the measurement volume";
-    case GST_SF_REGISTRATION_GAP:
-      return "tracker gap";
-    case GST_SF_REGISTRATION_FUTURE:
-      return "tracker data not arrived yet";
-    case GST_SF_REGISTRATION_NO_POSE:
-      return "the detections carry no 3-D pose";
-    default:
-      return "registration failed";
+  case GST_SF_REGISTRATION_NONE:
+    return "detections not registered (no framexform upstream?)";
+  case GST_SF_REGISTRATION_NO_TRACKER_DATA:
+    return "no tracker data";
+  case GST_SF_REGISTRATION_STALE:
+    return "tracker stale";
+  case GST_SF_REGISTRATION_OUT_OF_VOLUME:
+    return "tracker: locator out of the measurement volume";
+  case GST_SF_REGISTRATION_GAP:
+    return "tracker gap";
+  case GST_SF_REGISTRATION_FUTURE:
+    return "tracker data not arrived yet";
+  case GST_SF_REGISTRATION_NO_POSE:
+    return "the detections carry no 3-D pose";
+  default:
+    return "registration failed";
   }
 }
 
-static void
-append_json_string (std::string &out, const std::string &s)
-{
+static void append_json_string(std::string &out, const std::string &s) {
   out += '"';
   for (unsigned char c : s) {
     if (c == '"' || c == '\\') {
       out += '\\';
-      out += char (c);
+      out += char(c);
     } else if (c < 0x20) {
       char b[8];
-      snprintf (b, sizeof b, "\\u%04x", c);
+      snprintf(b, sizeof b, "\\u%04x", c);
       out += b;
     } else {
-      out += char (c);
+      out += char(c);
     }
   }
   out += '"';
 }
 
-static void
-append_num (std::string &out, double v)
-{
+static void append_num(std::string &out, double v) {
   char b[32];
-  if (!std::isfinite (v))
+  if (!std::isfinite(v))
     out += "null";
   else {
-    g_ascii_formatd (b, sizeof b, "%.4f", v);
+    g_ascii_formatd(b, sizeof b, "%.4f", v);
     out += b;
   }
 }
 
-static GstFlowReturn
-gst_deviation_sink_render (GstBaseSink *sink, GstBuffer *buf)
-{
-  GstDeviationSink *self = GST_DEVIATION_SINK (sink);
+static GstFlowReturn gst_deviation_sink_render(GstBaseSink *sink, GstBuffer *buf) {
+  GstDeviationSink *self = GST_DEVIATION_SINK(sink);
   Impl *impl = self->impl;
 
-  const GstClockTime pts = GST_BUFFER_PTS (buf);
-  if (GST_CLOCK_TIME_IS_VALID (pts))
-    gst_object_sync_values (GST_OBJECT (self), pts);
+  const GstClockTime pts = GST_BUFFER_PTS(buf);
+  if (GST_CLOCK_TIME_IS_VALID(pts))
+    gst_object_sync_values(GST_OBJECT(self), pts);
 
-  GST_OBJECT_LOCK (self);
+  GST_OBJECT_LOCK(self);
   sf::fusion::WarningParams wp;
   wp.acceptable_mm = self->acceptable;
   wp.unacceptable_mm = self->unacceptable;
   wp.hysteresis_mm = self->hysteresis;
-  wp.smoothing = (int) self->smoothing;
+  wp.smoothing = (int)self->smoothing;
   sf::tf::LookupParams lp;
-  lp.max_age_ns = (gint64) MIN (self->max_age, (guint64) G_MAXINT64);
-  lp.max_gap_ns = (gint64) MIN (self->max_gap, (guint64) G_MAXINT64);
-  lp.tolerance_ns = (gint64) MIN (self->tolerance, (guint64) G_MAXINT64);
-  const gint64 max_wait = (gint64) MIN (self->max_wait, (guint64) G_MAXINT64);
+  lp.max_age_ns = (gint64)MIN(self->max_age, (guint64)G_MAXINT64);
+  lp.max_gap_ns = (gint64)MIN(self->max_gap, (guint64)G_MAXINT64);
+  lp.tolerance_ns = (gint64)MIN(self->tolerance, (guint64)G_MAXINT64);
+  const gint64 max_wait = (gint64)MIN(self->max_wait, (guint64)G_MAXINT64);
   const gboolean post = self->post_messages;
   const guint64 interval = self->interval;
-  sf::PoseSource *src = impl->source.get ();
-  GST_OBJECT_UNLOCK (self);
+  sf::PoseSource *src = impl->source.get();
+  GST_OBJECT_UNLOCK(self);
 
   const GstSegment *seg = &sink->segment;
   GstClockTime stream_time = GST_CLOCK_TIME_NONE, running_time = GST_CLOCK_TIME_NONE;
-  if (GST_CLOCK_TIME_IS_VALID (pts) && seg->format == GST_FORMAT_TIME) {
-    stream_time = gst_segment_to_stream_time (seg, GST_FORMAT_TIME, pts);
-    running_time = gst_segment_to_running_time (seg, GST_FORMAT_TIME, pts);
+  if (GST_CLOCK_TIME_IS_VALID(pts) && seg->format == GST_FORMAT_TIME) {
+    stream_time = gst_segment_to_stream_time(seg, GST_FORMAT_TIME, pts);
+    running_time = gst_segment_to_running_time(seg, GST_FORMAT_TIME, pts);
   }
 
   GstSfDeviation dev;
-  gst_sf_deviation_init (&dev);
+  gst_sf_deviation_init(&dev);
   dev.timestamp = pts;
   dev.stream_time = stream_time;
   dev.running_time = running_time;
-  dev.duration = GST_BUFFER_DURATION (buf);
-  impl->reason.clear ();
-  impl->conns.clear ();
-  impl->backbone.clear ();
+  dev.duration = GST_BUFFER_DURATION(buf);
+  impl->reason.clear();
+  impl->conns.clear();
+  impl->backbone.clear();
   sf::fusion::Evaluation ev;
   bool known = false;
 
   try {
-    GstSfDetectionMeta *meta = gst_buffer_get_sf_detection_meta (buf);
+    GstSfDetectionMeta *meta = gst_buffer_get_sf_detection_meta(buf);
     if (!meta) {
       impl->reason = "the buffer carries no detection metadata";
     } else if (meta->registration.status != GST_SF_REGISTRATION_OK) {
-      impl->reason = registration_reason_prefix (meta->registration.status);
+      impl->reason = registration_reason_prefix(meta->registration.status);
       if (meta->registration.reason) {
         impl->reason += ": ";
         impl->reason += meta->registration.reason;
       }
     } else if (!meta->registration.target_frame ||
-        impl->model_frame != meta->registration.target_frame) {
-      impl->reason = std::string ("the detections are registered in \"") +
-          (meta->registration.target_frame ? meta->registration.target_frame : "?") +
-          "\", the control model is in \"" + impl->model_frame + "\"";
-    } else if (!impl->have_source && impl->model.size () == 0) {
+               impl->model_frame != meta->registration.target_frame) {
+      impl->reason = std::string("the detections are registered in \"") +
+                     (meta->registration.target_frame ? meta->registration.target_frame : "?") +
+                     "\", the control model is in \"" + impl->model_frame + "\"";
+    } else if (!impl->have_source && impl->model.size() == 0) {
       impl->reason = "no control-model source configured (set control, or push connector poses)";
     } else {
-      const gint64 t = (gint64) meta->registration.stamp;
+      const gint64 t = (gint64)meta->registration.stamp;
       dev.capture_time = meta->registration.stamp;
       if (src)
-        src->poll (t);
-      impl->detected.clear ();
-      impl->ring_centres.clear ();
+        src->poll(t);
+      impl->detected.clear();
+      impl->ring_centres.clear();
       for (guint i = 0; i < meta->rings->len; ++i) {
-        const GstSfRing *r = &g_array_index (meta->rings, GstSfRing, i);
+        const GstSfRing *r = &g_array_index(meta->rings, GstSfRing, i);
         if (!r->registered || r->index < 0)
           continue;
         sf::fusion::DetectedConnector d;
         d.index = r->index;
-        d.center = Eigen::Vector3d (r->center_target[0], r->center_target[1], r->center_target[2]);
-        d.normal = Eigen::Vector3d (r->normal_target[0], r->normal_target[1], r->normal_target[2]);
-        d.has_normal = d.normal.allFinite () && d.normal.norm () > 0.5;
-        impl->detected.push_back (d);
-        if (d.center.allFinite ())
-          impl->ring_centres.push_back ({ d.index, d.center });
+        d.center = Eigen::Vector3d(r->center_target[0], r->center_target[1], r->center_target[2]);
+        d.normal = Eigen::Vector3d(r->normal_target[0], r->normal_target[1], r->normal_target[2]);
+        d.has_normal = d.normal.allFinite() && d.normal.norm() > 0.5;
+        impl->detected.push_back(d);
+        if (d.center.allFinite())
+          impl->ring_centres.push_back({d.index, d.center});
       }
-      ev = sf::fusion::evaluateDeviation (impl->detected, impl->model, t, lp);
+      ev = sf::fusion::evaluateDeviation(impl->detected, impl->model, t, lp);
       /* live control streams: wait (bounded) for samples that have not arrived yet */
-      if (!ev.known && max_wait > 0 && ev.reason.find ("in the future") != std::string::npos) {
-        const auto deadline = std::chrono::steady_clock::now () + std::chrono::nanoseconds (max_wait);
-        while (!ev.known && std::chrono::steady_clock::now () < deadline &&
-            ev.reason.find ("in the future") != std::string::npos) {
-          std::this_thread::sleep_for (std::chrono::microseconds (500));
-          ev = sf::fusion::evaluateDeviation (impl->detected, impl->model, t, lp);
+      if (!ev.known && max_wait > 0 && ev.reason.find("in the future") != std::string::npos) {
+        const auto deadline = std::chrono::steady_clock::now() + std::chrono::nanoseconds(max_wait);
+        while (!ev.known && std::chrono::steady_clock::now() < deadline &&
+               ev.reason.find("in the future") != std::string::npos) {
+          std::this_thread::sleep_for(std::chrono::microseconds(500));
+          ev = sf::fusion::evaluateDeviation(impl->detected, impl->model, t, lp);
         }
       }
       known = ev.known;
@@ -579,48 +561,49 @@ gst_deviation_sink_render (GstBaseSink *sink, GstBuffer *buf)
           g.detected[k] = c.detected[k];
           g.commanded[k] = c.commanded[k];
         }
-        impl->conns.push_back (g);
+        impl->conns.push_back(g);
       }
       /* fusion: backbone through the ring centres, agreement with the arm centre line */
-      std::sort (impl->ring_centres.begin (), impl->ring_centres.end (),
-          [] (const auto &a, const auto &b) { return a.first < b.first; });
-      impl->ring_pts.clear ();
+      std::sort(impl->ring_centres.begin(), impl->ring_centres.end(),
+                [](const auto &a, const auto &b) { return a.first < b.first; });
+      impl->ring_pts.clear();
       for (const auto &rc : impl->ring_centres)
-        impl->ring_pts.push_back (rc.second);
-      sf::fusion::sampleBackbone (impl->ring_pts, 8, &impl->backbone);
-      dev.backbone_points = (guint) impl->ring_pts.size ();
+        impl->ring_pts.push_back(rc.second);
+      sf::fusion::sampleBackbone(impl->ring_pts, 8, &impl->backbone);
+      dev.backbone_points = (guint)impl->ring_pts.size();
       for (guint i = 0; i < meta->arms->len; ++i) {
-        const GstSfArm *a = &g_array_index (meta->arms, GstSfArm, i);
+        const GstSfArm *a = &g_array_index(meta->arms, GstSfArm, i);
         if (!a->registered || !a->centerline_target)
           continue;
-        impl->centerline.clear ();
+        impl->centerline.clear();
         for (guint k = 0; k < a->n_points; ++k)
-          impl->centerline.emplace_back (a->centerline_target[3 * k],
-              a->centerline_target[3 * k + 1], a->centerline_target[3 * k + 2]);
-        sf::fusion::centerlineAgreement (impl->centerline, impl->backbone, &dev.centerline_rms_mm,
-            &dev.centerline_max_mm);
+          impl->centerline.emplace_back(a->centerline_target[3 * k],
+                                        a->centerline_target[3 * k + 1],
+                                        a->centerline_target[3 * k + 2]);
+        sf::fusion::centerlineAgreement(impl->centerline, impl->backbone, &dev.centerline_rms_mm,
+                                        &dev.centerline_max_mm);
         break;
       }
     }
   } catch (const std::exception &e) {
-    GST_ELEMENT_ERROR (self, STREAM, FAILED, ("Deviation computation failed."), ("%s", e.what ()));
+    GST_ELEMENT_ERROR(self, STREAM, FAILED, ("Deviation computation failed."), ("%s", e.what()));
     return GST_FLOW_ERROR;
   }
 
-  const sf::fusion::Decision d = impl->state.update (known, ev.worst_mm, wp);
+  const sf::fusion::Decision d = impl->state.update(known, ev.worst_mm, wp);
   dev.level = d.level;
-  dev.status = (GstSfDeviationStatus) d.status;
+  dev.status = (GstSfDeviationStatus)d.status;
   dev.max_deviation_mm = known ? ev.worst_mm : -1;
   dev.max_angle_deg = known ? ev.worst_angle_deg : -1;
   dev.smoothed_deviation_mm = d.smoothed_mm;
   dev.worst_connector = known ? ev.worst_index : -1;
-  dev.reason = (gchar *) impl->reason.c_str (); /* borrowed: not cleared below */
-  dev.n_connectors = (guint) impl->conns.size ();
-  dev.connectors = impl->conns.data ();
+  dev.reason = (gchar *)impl->reason.c_str(); /* borrowed: not cleared below */
+  dev.n_connectors = (guint)impl->conns.size();
+  dev.connectors = impl->conns.data();
 
   /* interval: accumulate the worst and post when the interval is full */
   bool post_now = post;
-  if (post && interval > 0 && GST_CLOCK_TIME_IS_VALID (running_time)) {
+  if (post && interval > 0 && GST_CLOCK_TIME_IS_VALID(running_time)) {
     if (!impl->acc_active) {
       impl->acc_active = true;
       impl->acc_start = running_time;
@@ -628,12 +611,12 @@ gst_deviation_sink_render (GstBaseSink *sink, GstBuffer *buf)
       impl->acc_dev = -1;
       impl->acc_status = GST_SF_DEVIATION_UNKNOWN;
     }
-    impl->acc_level = std::max (impl->acc_level, dev.level);
-    impl->acc_dev = std::max (impl->acc_dev, dev.max_deviation_mm);
+    impl->acc_level = std::max(impl->acc_level, dev.level);
+    impl->acc_dev = std::max(impl->acc_dev, dev.max_deviation_mm);
     if (dev.status != GST_SF_DEVIATION_UNKNOWN && dev.status > impl->acc_status)
       impl->acc_status = dev.status;
-    const GstClockTime end = running_time +
-        (GST_BUFFER_DURATION_IS_VALID (buf) ? GST_BUFFER_DURATION (buf) : 0);
+    const GstClockTime end =
+        running_time + (GST_BUFFER_DURATION_IS_VALID(buf) ? GST_BUFFER_DURATION(buf) : 0);
     post_now = end - impl->acc_start >= interval;
     if (post_now) {
       dev.duration = end - impl->acc_start;
@@ -646,123 +629,125 @@ gst_deviation_sink_render (GstBaseSink *sink, GstBuffer *buf)
 
   if (impl->log) {
     std::string &l = impl->line;
-    l.clear ();
+    l.clear();
     l += "{\"pts\":";
-    l += GST_CLOCK_TIME_IS_VALID (pts) ? std::to_string (pts) : "null";
+    l += GST_CLOCK_TIME_IS_VALID(pts) ? std::to_string(pts) : "null";
     l += ",\"running_time\":";
-    l += GST_CLOCK_TIME_IS_VALID (running_time) ? std::to_string (running_time) : "null";
+    l += GST_CLOCK_TIME_IS_VALID(running_time) ? std::to_string(running_time) : "null";
     l += ",\"capture_time\":";
-    l += GST_CLOCK_TIME_IS_VALID (dev.capture_time) ? std::to_string (dev.capture_time) : "null";
+    l += GST_CLOCK_TIME_IS_VALID(dev.capture_time) ? std::to_string(dev.capture_time) : "null";
     l += ",\"level\":";
-    append_num (l, d.level);
+    append_num(l, d.level);
     l += ",\"status\":\"";
-    l += sf::fusion::warningStatusName (d.status);
+    l += sf::fusion::warningStatusName(d.status);
     l += "\",\"reason\":";
-    append_json_string (l, impl->reason);
+    append_json_string(l, impl->reason);
     l += ",\"max_deviation_mm\":";
-    append_num (l, known ? ev.worst_mm : -1);
+    append_num(l, known ? ev.worst_mm : -1);
     l += ",\"smoothed_deviation_mm\":";
-    append_num (l, d.smoothed_mm);
+    append_num(l, d.smoothed_mm);
     l += ",\"connectors\":[";
-    for (size_t i = 0; i < impl->conns.size (); ++i) {
+    for (size_t i = 0; i < impl->conns.size(); ++i) {
       const auto &c = impl->conns[i];
       l += i ? ",{\"index\":" : "{\"index\":";
-      l += std::to_string (c.index);
+      l += std::to_string(c.index);
       l += ",\"deviation_mm\":";
-      append_num (l, c.deviation_mm);
+      append_num(l, c.deviation_mm);
       l += ",\"angle_deg\":";
-      append_num (l, c.angle_deg);
+      append_num(l, c.angle_deg);
       l += ",\"detected\":[";
       for (int k = 0; k < 3; ++k) {
         if (k)
           l += ',';
-        append_num (l, c.detected[k]);
+        append_num(l, c.detected[k]);
       }
       l += "],\"commanded\":[";
       for (int k = 0; k < 3; ++k) {
         if (k)
           l += ',';
-        append_num (l, c.commanded[k]);
+        append_num(l, c.commanded[k]);
       }
       l += "]}";
     }
     l += "],\"backbone\":[";
-    for (size_t i = 0; i < impl->backbone.size (); ++i) {
+    for (size_t i = 0; i < impl->backbone.size(); ++i) {
       l += i ? ",[" : "[";
       for (int k = 0; k < 3; ++k) {
         if (k)
           l += ',';
-        append_num (l, impl->backbone[i][k]);
+        append_num(l, impl->backbone[i][k]);
       }
       l += ']';
     }
     l += "],\"centerline_rms_mm\":";
-    append_num (l, dev.centerline_rms_mm);
+    append_num(l, dev.centerline_rms_mm);
     l += "}\n";
-    if (fwrite (l.data (), 1, l.size (), impl->log) != l.size () || fflush (impl->log) != 0) {
-      GST_ELEMENT_ERROR (self, RESOURCE, WRITE, ("Could not write the decision log: %s.",
-          g_strerror (errno)), (NULL));
+    if (fwrite(l.data(), 1, l.size(), impl->log) != l.size() || fflush(impl->log) != 0) {
+      GST_ELEMENT_ERROR(self, RESOURCE, WRITE,
+                        ("Could not write the decision log: %s.", g_strerror(errno)), (NULL));
       return GST_FLOW_ERROR;
     }
   }
 
-  GST_OBJECT_LOCK (self);
+  GST_OBJECT_LOCK(self);
   impl->buffers++;
   if (d.entered_alarm)
     impl->alarms++;
   if (d.status == sf::fusion::WarningStatus::Unknown)
     impl->unknown++;
   impl->last_level = d.level;
-  impl->last_status = (GstSfDeviationStatus) d.status;
-  GST_OBJECT_UNLOCK (self);
+  impl->last_status = (GstSfDeviationStatus)d.status;
+  GST_OBJECT_UNLOCK(self);
 
   if (post_now) {
-    GstStructure *s = gst_sf_deviation_to_structure (&dev);
-    gst_element_post_message (GST_ELEMENT (self), gst_message_new_element (GST_OBJECT (self), s));
+    GstStructure *s = gst_sf_deviation_to_structure(&dev);
+    gst_element_post_message(GST_ELEMENT(self), gst_message_new_element(GST_OBJECT(self), s));
   }
   if (d.entered_alarm) {
-    GST_ELEMENT_WARNING_WITH_DETAILS (self, STREAM, FAILED,
+    GST_ELEMENT_WARNING_WITH_DETAILS(
+        self, STREAM, FAILED,
         ("Deviation alarm: connector %d is %.1f mm from the position commanded by the control "
-         "model (unacceptable: %.1f mm).", ev.worst_index, ev.worst_mm, wp.unacceptable_mm),
-        (NULL), ("warning-type", G_TYPE_STRING, "deviation-alarm", "level", G_TYPE_DOUBLE,
-            d.level, "connector", G_TYPE_INT, ev.worst_index, "deviation-mm", G_TYPE_DOUBLE,
-            ev.worst_mm, NULL));
+         "model (unacceptable: %.1f mm).",
+         ev.worst_index, ev.worst_mm, wp.unacceptable_mm),
+        (NULL),
+        ("warning-type", G_TYPE_STRING, "deviation-alarm", "level", G_TYPE_DOUBLE, d.level,
+         "connector", G_TYPE_INT, ev.worst_index, "deviation-mm", G_TYPE_DOUBLE, ev.worst_mm,
+         NULL));
   } else if (d.left_alarm) {
-    GST_ELEMENT_INFO_WITH_DETAILS (self, STREAM, FAILED,
-        ("Deviation alarm ended: status %s.", sf::fusion::warningStatusName (d.status)), (NULL),
+    GST_ELEMENT_INFO_WITH_DETAILS(
+        self, STREAM, FAILED,
+        ("Deviation alarm ended: status %s.", sf::fusion::warningStatusName(d.status)), (NULL),
         ("info-type", G_TYPE_STRING, "deviation-alarm-ended", "status", G_TYPE_STRING,
-            sf::fusion::warningStatusName (d.status), NULL));
+         sf::fusion::warningStatusName(d.status), NULL));
   }
   return GST_FLOW_OK;
 }
 
-static gboolean
-gst_deviation_sink_push_sample (GstDeviationSink *self, sf::tf::PoseSample &s, guint64 stamp)
-{
+static gboolean gst_deviation_sink_push_sample(GstDeviationSink *self, sf::tf::PoseSample &s,
+                                               guint64 stamp) {
   gint64 t;
-  if (GST_CLOCK_TIME_IS_VALID (stamp))
-    t = (gint64) stamp;
+  if (GST_CLOCK_TIME_IS_VALID(stamp))
+    t = (gint64)stamp;
   else if (s.has_time)
-    t = (gint64) llround (s.time_s * 1e9);
+    t = (gint64)llround(s.time_s * 1e9);
   else {
-    const GstClockTime now = sf::elementRunningTimeClock (GST_ELEMENT (self)) ();
-    if (!GST_CLOCK_TIME_IS_VALID (now))
+    const GstClockTime now = sf::elementRunningTimeClock(GST_ELEMENT(self))();
+    if (!GST_CLOCK_TIME_IS_VALID(now))
       return FALSE;
-    t = (gint64) now;
+    t = (gint64)now;
   }
   std::string why;
-  if (!deviation_sink_take_sample (self, s, t, &why)) {
-    GST_DEBUG_OBJECT (self, "pushed connector pose rejected: %s", why.c_str ());
+  if (!deviation_sink_take_sample(self, s, t, &why)) {
+    GST_DEBUG_OBJECT(self, "pushed connector pose rejected: %s", why.c_str());
     return FALSE;
   }
   return TRUE;
 }
 
-static gboolean
-gst_deviation_sink_push_pose (GstDeviationSink *self, const gchar *name, const gchar *parent,
-    guint64 running_time, gdouble x, gdouble y, gdouble z, gdouble qw, gdouble qx, gdouble qy,
-    gdouble qz)
-{
+static gboolean gst_deviation_sink_push_pose(GstDeviationSink *self, const gchar *name,
+                                             const gchar *parent, guint64 running_time, gdouble x,
+                                             gdouble y, gdouble z, gdouble qw, gdouble qx,
+                                             gdouble qy, gdouble qz) {
   if (!name)
     return FALSE;
   sf::tf::PoseSample s;
@@ -776,127 +761,158 @@ gst_deviation_sink_push_pose (GstDeviationSink *self, const gchar *name, const g
   s.quaternion[2] = qy;
   s.quaternion[3] = qz;
   s.has_quaternion = true;
-  return gst_deviation_sink_push_sample (self, s, running_time);
+  return gst_deviation_sink_push_sample(self, s, running_time);
 }
 
-static gboolean
-gst_deviation_sink_push_json (GstDeviationSink *self, const gchar *json, guint64 running_time)
-{
+static gboolean gst_deviation_sink_push_json(GstDeviationSink *self, const gchar *json,
+                                             guint64 running_time) {
   std::vector<sf::tf::PoseSample> v;
   std::string why;
-  if (!json || !sf::parsePoseJson (json, -1, &v, &why))
+  if (!json || !sf::parsePoseJson(json, -1, &v, &why))
     return FALSE;
   gboolean ok = TRUE;
   for (auto &s : v)
-    ok &= gst_deviation_sink_push_sample (self, s, running_time);
+    ok &= gst_deviation_sink_push_sample(self, s, running_time);
   return ok;
 }
 
-static void
-gst_deviation_sink_finalize (GObject *object)
-{
-  GstDeviationSink *self = GST_DEVIATION_SINK (object);
-  g_free (self->control);
-  g_free (self->control_stamp);
-  g_free (self->model_frame);
-  g_free (self->location);
+static void gst_deviation_sink_finalize(GObject *object) {
+  GstDeviationSink *self = GST_DEVIATION_SINK(object);
+  g_free(self->control);
+  g_free(self->control_stamp);
+  g_free(self->model_frame);
+  g_free(self->location);
   delete self->impl;
-  G_OBJECT_CLASS (gst_deviation_sink_parent_class)->finalize (object);
+  G_OBJECT_CLASS(gst_deviation_sink_parent_class)->finalize(object);
 }
 
-static void
-gst_deviation_sink_class_init (GstDeviationSinkClass *klass)
-{
-  GObjectClass *gobject_class = G_OBJECT_CLASS (klass);
-  GstElementClass *element_class = GST_ELEMENT_CLASS (klass);
-  GstBaseSinkClass *sink_class = GST_BASE_SINK_CLASS (klass);
+static void gst_deviation_sink_class_init(GstDeviationSinkClass *klass) {
+  GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
+  GstElementClass *element_class = GST_ELEMENT_CLASS(klass);
+  GstBaseSinkClass *sink_class = GST_BASE_SINK_CLASS(klass);
 
   gobject_class->set_property = gst_deviation_sink_set_property;
   gobject_class->get_property = gst_deviation_sink_get_property;
   gobject_class->finalize = gst_deviation_sink_finalize;
 
-  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS);
-  const GParamFlags ready = (GParamFlags) (rw | GST_PARAM_MUTABLE_READY);
-  const GParamFlags playing = (GParamFlags) (rw | GST_PARAM_MUTABLE_PLAYING);
-  const GParamFlags live =
-      (GParamFlags) (rw | GST_PARAM_MUTABLE_PLAYING | GST_PARAM_CONTROLLABLE);
-  const GParamFlags ro = (GParamFlags) (G_PARAM_READABLE | G_PARAM_STATIC_STRINGS);
+  const GParamFlags rw = (GParamFlags)(G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS);
+  const GParamFlags ready = (GParamFlags)(rw | GST_PARAM_MUTABLE_READY);
+  const GParamFlags playing = (GParamFlags)(rw | GST_PARAM_MUTABLE_PLAYING);
+  const GParamFlags live = (GParamFlags)(rw | GST_PARAM_MUTABLE_PLAYING | GST_PARAM_CONTROLLABLE);
+  const GParamFlags ro = (GParamFlags)(G_PARAM_READABLE | G_PARAM_STATIC_STRINGS);
 
-  g_object_class_install_property (gobject_class, PROP_CONTROL,
-      g_param_spec_string ("control", "Control model source",
+  g_object_class_install_property(
+      gobject_class, PROP_CONTROL,
+      g_param_spec_string(
+          "control", "Control model source",
           "Pose source of the commanded connector frames (samples named connector<i>): "
           "igtl://HOST:PORT, udp://[ADDR:]PORT or file:///path; unset: poses are pushed with the "
           "push-pose / push-json signals",
           DEFAULT_CONTROL, ready));
-  g_object_class_install_property (gobject_class, PROP_CONTROL_STAMP,
-      g_param_spec_string ("control-stamp", "Control stamp mode",
+  g_object_class_install_property(
+      gobject_class, PROP_CONTROL_STAMP,
+      g_param_spec_string(
+          "control-stamp", "Control stamp mode",
           "How control-model samples are stamped: auto, arrival, sender (their time is a running "
           "time) or sender-unix (Unix time, synchronised clocks)",
           DEFAULT_CONTROL_STAMP, ready));
-  g_object_class_install_property (gobject_class, PROP_CONTROL_LATENCY,
-      g_param_spec_int64 ("control-latency", "Control latency",
+  g_object_class_install_property(
+      gobject_class, PROP_CONTROL_LATENCY,
+      g_param_spec_int64(
+          "control-latency", "Control latency",
           "The control-model samples describe the arm this long before their stamp (ns)",
           -10 * GST_SECOND, 10 * GST_SECOND, DEFAULT_CONTROL_LATENCY, ready));
-  g_object_class_install_property (gobject_class, PROP_MODEL_FRAME,
-      g_param_spec_string ("model-frame", "Model frame",
+  g_object_class_install_property(
+      gobject_class, PROP_MODEL_FRAME,
+      g_param_spec_string(
+          "model-frame", "Model frame",
           "Frame of the commanded connector poses; the detections must be registered into it",
           DEFAULT_MODEL_FRAME, ready));
-  g_object_class_install_property (gobject_class, PROP_ACCEPTABLE,
-      g_param_spec_double ("acceptable", "Acceptable deviation",
-          "Deviation (mm) up to which the warning level is 0; effective on the next buffer",
-          0.0, 1000.0, DEFAULT_ACCEPTABLE, live));
-  g_object_class_install_property (gobject_class, PROP_UNACCEPTABLE,
-      g_param_spec_double ("unacceptable", "Unacceptable deviation",
+  g_object_class_install_property(
+      gobject_class, PROP_ACCEPTABLE,
+      g_param_spec_double(
+          "acceptable", "Acceptable deviation",
+          "Deviation (mm) up to which the warning level is 0; effective on the next buffer", 0.0,
+          1000.0, DEFAULT_ACCEPTABLE, live));
+  g_object_class_install_property(
+      gobject_class, PROP_UNACCEPTABLE,
+      g_param_spec_double(
+          "unacceptable", "Unacceptable deviation",
           "Deviation (mm) from which the warning level is 1 (alarm); linear in between; "
           "effective on the next buffer",
           0.0, 1000.0, DEFAULT_UNACCEPTABLE, live));
-  g_object_class_install_property (gobject_class, PROP_SMOOTHING,
-      g_param_spec_uint ("smoothing", "Smoothing",
+  g_object_class_install_property(
+      gobject_class, PROP_SMOOTHING,
+      g_param_spec_uint(
+          "smoothing", "Smoothing",
           "Median of the worst deviation over this many frames (1 = off; 3 ignores single-frame "
           "outliers and reacts one frame later)",
           1, 31, DEFAULT_SMOOTHING, playing));
-  g_object_class_install_property (gobject_class, PROP_HYSTERESIS,
-      g_param_spec_double ("hysteresis", "Hysteresis",
+  g_object_class_install_property(
+      gobject_class, PROP_HYSTERESIS,
+      g_param_spec_double(
+          "hysteresis", "Hysteresis",
           "A raised status (warning, alarm) is kept until the deviation is this far (mm) below "
           "the limit that raised it",
           0.0, 1000.0, DEFAULT_HYSTERESIS, playing));
-  g_object_class_install_property (gobject_class, PROP_MAX_AGE,
-      g_param_spec_uint64 ("max-age", "Maximum age",
+  g_object_class_install_property(
+      gobject_class, PROP_MAX_AGE,
+      g_param_spec_uint64(
+          "max-age", "Maximum age",
           "A connector whose newest commanded pose is older than this at the capture time is "
-          "stale (ns)", 0, 60 * GST_SECOND, DEFAULT_MAX_AGE, playing));
-  g_object_class_install_property (gobject_class, PROP_MAX_GAP,
-      g_param_spec_uint64 ("max-gap", "Maximum gap",
+          "stale (ns)",
+          0, 60 * GST_SECOND, DEFAULT_MAX_AGE, playing));
+  g_object_class_install_property(
+      gobject_class, PROP_MAX_GAP,
+      g_param_spec_uint64(
+          "max-gap", "Maximum gap",
           "Commanded poses further apart than this are not interpolated between (ns)", 0,
           60 * GST_SECOND, DEFAULT_MAX_GAP, playing));
-  g_object_class_install_property (gobject_class, PROP_TOLERANCE,
-      g_param_spec_uint64 ("tolerance", "Tolerance",
+  g_object_class_install_property(
+      gobject_class, PROP_TOLERANCE,
+      g_param_spec_uint64(
+          "tolerance", "Tolerance",
           "How far outside the buffered commanded poses the nearest one is still used (ns)", 0,
           GST_SECOND, DEFAULT_TOLERANCE, playing));
-  g_object_class_install_property (gobject_class, PROP_MAX_WAIT,
-      g_param_spec_uint64 ("max-wait", "Maximum wait",
+  g_object_class_install_property(
+      gobject_class, PROP_MAX_WAIT,
+      g_param_spec_uint64(
+          "max-wait", "Maximum wait",
           "Wait this long (ns) for commanded poses of the capture time that have not arrived yet",
           0, GST_SECOND, DEFAULT_MAX_WAIT, playing));
-  g_object_class_install_property (gobject_class, PROP_POST_MESSAGES,
-      g_param_spec_boolean ("post-messages", "Post messages",
+  g_object_class_install_property(
+      gobject_class, PROP_POST_MESSAGES,
+      g_param_spec_boolean(
+          "post-messages", "Post messages",
           "Post a stiffflop-deviation element message per buffer (or per interval)",
           DEFAULT_POST_MESSAGES, playing));
-  g_object_class_install_property (gobject_class, PROP_INTERVAL,
-      g_param_spec_uint64 ("interval", "Interval",
+  g_object_class_install_property(
+      gobject_class, PROP_INTERVAL,
+      g_param_spec_uint64(
+          "interval", "Interval",
           "Post one message per this much running time (ns) carrying the worst level, "
           "deviation and status of the interval; 0 = one message per buffer",
           0, G_MAXUINT64, DEFAULT_INTERVAL, playing));
-  g_object_class_install_property (gobject_class, PROP_LOCATION,
-      g_param_spec_string ("location", "Location",
+  g_object_class_install_property(
+      gobject_class, PROP_LOCATION,
+      g_param_spec_string(
+          "location", "Location",
           "Write every decision as one JSON line to this file (truncated at start); unset: no log",
           DEFAULT_LOCATION, ready));
-  g_object_class_install_property (gobject_class, PROP_LEVEL,
-      g_param_spec_double ("level", "Level",
-          "Warning level of the last buffer (0..1, -1 when unknown)", -1.0, 1.0, -1.0, ro));
-  g_object_class_install_property (gobject_class, PROP_STATUS,
-      g_param_spec_string ("status", "Status",
-          "Status of the last buffer: ok, warning, alarm or unknown", "unknown", ro));
-  g_object_class_install_property (gobject_class, PROP_STATS,
-      g_param_spec_boxed ("stats", "Statistics",
+  g_object_class_install_property(
+      gobject_class, PROP_LEVEL,
+      g_param_spec_double("level", "Level",
+                          "Warning level of the last buffer (0..1, -1 when unknown)", -1.0, 1.0,
+                          -1.0, ro));
+  g_object_class_install_property(
+      gobject_class, PROP_STATUS,
+      g_param_spec_string("status", "Status",
+                          "Status of the last buffer: ok, warning, alarm or unknown", "unknown",
+                          ro));
+  g_object_class_install_property(
+      gobject_class, PROP_STATS,
+      g_param_spec_boxed(
+          "stats", "Statistics",
           "Counters: buffers, alarms entered, unknown decisions, control-model samples accepted, "
           "rejected and unmatched, and the source's received / malformed counts",
           GST_TYPE_STRUCTURE, ro));
@@ -910,40 +926,38 @@ gst_deviation_sink_class_init (GstDeviationSinkClass *klass)
    * Pushes one commanded connector pose (mm, quaternion w x y z; its z axis is the backbone
    * tangent). Returns %TRUE when stored.
    */
-  g_signal_new_class_handler ("push-pose", G_TYPE_FROM_CLASS (klass),
-      (GSignalFlags) (G_SIGNAL_RUN_LAST | G_SIGNAL_ACTION),
-      G_CALLBACK (gst_deviation_sink_push_pose), NULL, NULL, NULL, G_TYPE_BOOLEAN, 10,
-      G_TYPE_STRING, G_TYPE_STRING, G_TYPE_UINT64, G_TYPE_DOUBLE, G_TYPE_DOUBLE, G_TYPE_DOUBLE,
-      G_TYPE_DOUBLE, G_TYPE_DOUBLE, G_TYPE_DOUBLE, G_TYPE_DOUBLE);
+  g_signal_new_class_handler(
+      "push-pose", G_TYPE_FROM_CLASS(klass), (GSignalFlags)(G_SIGNAL_RUN_LAST | G_SIGNAL_ACTION),
+      G_CALLBACK(gst_deviation_sink_push_pose), NULL, NULL, NULL, G_TYPE_BOOLEAN, 10, G_TYPE_STRING,
+      G_TYPE_STRING, G_TYPE_UINT64, G_TYPE_DOUBLE, G_TYPE_DOUBLE, G_TYPE_DOUBLE, G_TYPE_DOUBLE,
+      G_TYPE_DOUBLE, G_TYPE_DOUBLE, G_TYPE_DOUBLE);
   /**
    * GstDeviationSink::push-json:
    * @json: one connector sample or an array of them (docs/pose-streams.md, optional "normal")
    * @running_time: stamp (ns), or GST_CLOCK_TIME_NONE to use the samples' "time"
    */
-  g_signal_new_class_handler ("push-json", G_TYPE_FROM_CLASS (klass),
-      (GSignalFlags) (G_SIGNAL_RUN_LAST | G_SIGNAL_ACTION),
-      G_CALLBACK (gst_deviation_sink_push_json), NULL, NULL, NULL, G_TYPE_BOOLEAN, 2,
-      G_TYPE_STRING, G_TYPE_UINT64);
+  g_signal_new_class_handler("push-json", G_TYPE_FROM_CLASS(klass),
+                             (GSignalFlags)(G_SIGNAL_RUN_LAST | G_SIGNAL_ACTION),
+                             G_CALLBACK(gst_deviation_sink_push_json), NULL, NULL, NULL,
+                             G_TYPE_BOOLEAN, 2, G_TYPE_STRING, G_TYPE_UINT64);
 
-  gst_element_class_set_static_metadata (element_class,
-      "Control model vs. vision deviation warning", "Sink/Analyzer/Metadata",
+  gst_element_class_set_static_metadata(
+      element_class, "Control model vs. vision deviation warning", "Sink/Analyzer/Metadata",
       "Compares the connector frames commanded by the arm's control model with the registered "
       "ring detections and posts a normalised warning level and status on the bus",
       "gst-stiffflop developers");
-  gst_element_class_add_static_pad_template (element_class, &sink_template);
+  gst_element_class_add_static_pad_template(element_class, &sink_template);
 
-  sink_class->start = GST_DEBUG_FUNCPTR (gst_deviation_sink_start);
-  sink_class->stop = GST_DEBUG_FUNCPTR (gst_deviation_sink_stop);
-  sink_class->render = GST_DEBUG_FUNCPTR (gst_deviation_sink_render);
+  sink_class->start = GST_DEBUG_FUNCPTR(gst_deviation_sink_start);
+  sink_class->stop = GST_DEBUG_FUNCPTR(gst_deviation_sink_stop);
+  sink_class->render = GST_DEBUG_FUNCPTR(gst_deviation_sink_render);
 }
 
-static void
-gst_deviation_sink_init (GstDeviationSink *self)
-{
+static void gst_deviation_sink_init(GstDeviationSink *self) {
   self->control = NULL;
-  self->control_stamp = g_strdup (DEFAULT_CONTROL_STAMP);
+  self->control_stamp = g_strdup(DEFAULT_CONTROL_STAMP);
   self->control_latency = DEFAULT_CONTROL_LATENCY;
-  self->model_frame = g_strdup (DEFAULT_MODEL_FRAME);
+  self->model_frame = g_strdup(DEFAULT_MODEL_FRAME);
   self->acceptable = DEFAULT_ACCEPTABLE;
   self->unacceptable = DEFAULT_UNACCEPTABLE;
   self->smoothing = DEFAULT_SMOOTHING;
@@ -955,6 +969,6 @@ gst_deviation_sink_init (GstDeviationSink *self)
   self->post_messages = DEFAULT_POST_MESSAGES;
   self->interval = DEFAULT_INTERVAL;
   self->location = DEFAULT_LOCATION;
-  self->impl = new Impl ();
-  gst_base_sink_set_sync (GST_BASE_SINK (self), TRUE);
+  self->impl = new Impl();
+  gst_base_sink_set_sync(GST_BASE_SINK(self), TRUE);
 }

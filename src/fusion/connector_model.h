@@ -15,32 +15,41 @@ namespace fusion {
 
 struct CommandedConnector {
   tf::LookupStatus status = tf::LookupStatus::NoData;
-  Eigen::Vector3d position = Eigen::Vector3d::Zero (); /* mm, in the model's frame */
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ ();   /* unit backbone tangent */
+  Eigen::Vector3d position = Eigen::Vector3d::Zero(); /* mm, in the model's frame */
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  /* unit backbone tangent */
   int64_t age_ns = -1;
 };
 
 class ConnectorModel {
 public:
-  explicit ConnectorModel (int64_t buffer_length_ns = 10000000000LL) : length_ns_ (buffer_length_ns) {}
+  explicit ConnectorModel(int64_t buffer_length_ns = 10000000000LL)
+      : length_ns_(buffer_length_ns) {}
 
   /* The connector frame: its z axis is the backbone tangent. An explicit normal (the contract's
    * optional "normal") overrides the quaternion's z axis. Returns false (and counts) for
    * non-finite numbers, non-unit quaternions or a zero normal. */
-  bool insert (int index, int64_t stamp_ns, const tf::Pose &pose, const Eigen::Vector3d *normal,
-               bool valid);
-  void clear ()
-  {
-    std::lock_guard<std::mutex> lk (mu_);
-    buffers_.clear ();
+  bool insert(int index, int64_t stamp_ns, const tf::Pose &pose, const Eigen::Vector3d *normal,
+              bool valid);
+  void clear() {
+    std::lock_guard<std::mutex> lk(mu_);
+    buffers_.clear();
     rejected_ = accepted_ = 0;
   }
-  void countRejected () { std::lock_guard<std::mutex> lk (mu_); rejected_++; }
-  CommandedConnector lookup (int index, int64_t t_ns, const tf::LookupParams &p) const;
-  bool known (int index) const;
-  size_t size () const;
-  uint64_t rejected () const { std::lock_guard<std::mutex> lk (mu_); return rejected_; }
-  uint64_t accepted () const { std::lock_guard<std::mutex> lk (mu_); return accepted_; }
+  void countRejected() {
+    std::lock_guard<std::mutex> lk(mu_);
+    rejected_++;
+  }
+  CommandedConnector lookup(int index, int64_t t_ns, const tf::LookupParams &p) const;
+  bool known(int index) const;
+  size_t size() const;
+  uint64_t rejected() const {
+    std::lock_guard<std::mutex> lk(mu_);
+    return rejected_;
+  }
+  uint64_t accepted() const {
+    std::lock_guard<std::mutex> lk(mu_);
+    return accepted_;
+  }
 
 private:
   int64_t length_ns_;
@@ -49,5 +58,5 @@ private:
   uint64_t rejected_ = 0, accepted_ = 0;
 };
 
-}  // namespace fusion
-}  // namespace sf
+} // namespace fusion
+} // namespace sf

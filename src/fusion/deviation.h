@@ -25,9 +25,9 @@ namespace fusion {
 
 struct DetectedConnector {
   int index = -1;
-  Eigen::Vector3d center = Eigen::Vector3d::Zero ();
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
   bool has_normal = false;
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ ();
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
 };
 
 struct ConnectorDeviation {
@@ -49,14 +49,14 @@ struct Evaluation {
 
 /* Compares detections with the model at time t. Detections with non-finite numbers or index -1
  * are ignored. */
-Evaluation evaluateDeviation (const std::vector<DetectedConnector> &detected,
-                              const ConnectorModel &model, int64_t t_ns,
-                              const tf::LookupParams &params);
+Evaluation evaluateDeviation(const std::vector<DetectedConnector> &detected,
+                             const ConnectorModel &model, int64_t t_ns,
+                             const tf::LookupParams &params);
 
-double warningLevel (double deviation_mm, double acceptable_mm, double unacceptable_mm);
+double warningLevel(double deviation_mm, double acceptable_mm, double unacceptable_mm);
 
 enum class WarningStatus { Unknown = 0, Ok, Warning, Alarm };
-const char *warningStatusName (WarningStatus s);
+const char *warningStatusName(WarningStatus s);
 
 struct WarningParams {
   double acceptable_mm = 4.0;
@@ -75,9 +75,9 @@ struct Decision {
 class WarningState {
 public:
   /* known = false: status unknown, level -1, smoothing history dropped. */
-  Decision update (bool known, double worst_mm, const WarningParams &p);
-  void reset ();
-  WarningStatus status () const { return status_; }
+  Decision update(bool known, double worst_mm, const WarningParams &p);
+  void reset();
+  WarningStatus status() const { return status_; }
 
 private:
   std::deque<double> window_;
@@ -85,5 +85,5 @@ private:
   WarningStatus status_ = WarningStatus::Unknown;
 };
 
-}  // namespace fusion
-}  // namespace sf
+} // namespace fusion
+} // namespace sf

@@ -1,5 +1,1 @@
-sf_algo_sources += files(
-  'connector_model.cpp',
-  'deviation.cpp',
-  'backbone_spline.cpp',
-)
+sf_algo_sources += files('connector_model.cpp', 'deviation.cpp', 'backbone_spline.cpp', )

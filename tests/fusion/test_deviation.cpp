@@ -13,182 +13,176 @@ using Eigen::Vector3d;
 
 static constexpr int64_t MS = 1000000;
 
-TEST (WarningLevel, MonotoneMap)
-{
-  EXPECT_DOUBLE_EQ (warningLevel (0, 2, 4), 0.0);
-  EXPECT_DOUBLE_EQ (warningLevel (2, 2, 4), 0.0);
-  EXPECT_DOUBLE_EQ (warningLevel (3, 2, 4), 0.5);
-  EXPECT_DOUBLE_EQ (warningLevel (4, 2, 4), 1.0);
-  EXPECT_DOUBLE_EQ (warningLevel (40, 2, 4), 1.0);
-  EXPECT_DOUBLE_EQ (warningLevel (3.9, 4, 4), 0.0); /* degenerate: a step */
-  EXPECT_DOUBLE_EQ (warningLevel (4, 4, 4), 1.0);
-  EXPECT_DOUBLE_EQ (warningLevel (NAN, 2, 4), -1.0);
+TEST(WarningLevel, MonotoneMap) {
+  EXPECT_DOUBLE_EQ(warningLevel(0, 2, 4), 0.0);
+  EXPECT_DOUBLE_EQ(warningLevel(2, 2, 4), 0.0);
+  EXPECT_DOUBLE_EQ(warningLevel(3, 2, 4), 0.5);
+  EXPECT_DOUBLE_EQ(warningLevel(4, 2, 4), 1.0);
+  EXPECT_DOUBLE_EQ(warningLevel(40, 2, 4), 1.0);
+  EXPECT_DOUBLE_EQ(warningLevel(3.9, 4, 4), 0.0); /* degenerate: a step */
+  EXPECT_DOUBLE_EQ(warningLevel(4, 4, 4), 1.0);
+  EXPECT_DOUBLE_EQ(warningLevel(NAN, 2, 4), -1.0);
   double prev = -1;
   for (double d = 0; d < 10; d += 0.01) {
-    const double l = warningLevel (d, 2, 4);
-    EXPECT_GE (l, prev);
-    EXPECT_GE (l, 0.0);
-    EXPECT_LE (l, 1.0);
+    const double l = warningLevel(d, 2, 4);
+    EXPECT_GE(l, prev);
+    EXPECT_GE(l, 0.0);
+    EXPECT_LE(l, 1.0);
     prev = l;
   }
 }
 
-static std::vector<Decision> runSeries (const std::vector<double> &dev, const WarningParams &p)
-{
+static std::vector<Decision> runSeries(const std::vector<double> &dev, const WarningParams &p) {
   WarningState s;
   std::vector<Decision> out;
   for (double d : dev)
-    out.push_back (s.update (d >= 0, d, p));
+    out.push_back(s.update(d >= 0, d, p));
   return out;
 }
 
-TEST (WarningState, StepSmoothingHysteresis)
-{
+TEST(WarningState, StepSmoothingHysteresis) {
   WarningParams p;
   p.acceptable_mm = 2;
   p.unacceptable_mm = 4;
-  std::vector<double> series (40, 0.3);
+  std::vector<double> series(40, 0.3);
   for (int k = 10; k < 20; ++k)
     series[k] = 5.3; /* a 5 mm deviation from frame 10 to 19 */
-  auto d = runSeries (series, p);
-  EXPECT_EQ (d[9].status, WarningStatus::Ok);
-  EXPECT_EQ (d[10].status, WarningStatus::Alarm); /* at frame k */
-  EXPECT_TRUE (d[10].entered_alarm);
-  EXPECT_DOUBLE_EQ (d[10].level, 1.0);
-  EXPECT_EQ (d[20].status, WarningStatus::Ok);
-  EXPECT_TRUE (d[20].left_alarm);
+  auto d = runSeries(series, p);
+  EXPECT_EQ(d[9].status, WarningStatus::Ok);
+  EXPECT_EQ(d[10].status, WarningStatus::Alarm); /* at frame k */
+  EXPECT_TRUE(d[10].entered_alarm);
+  EXPECT_DOUBLE_EQ(d[10].level, 1.0);
+  EXPECT_EQ(d[20].status, WarningStatus::Ok);
+  EXPECT_TRUE(d[20].left_alarm);
   p.smoothing = 3;
-  d = runSeries (series, p);
-  EXPECT_EQ (d[10].status, WarningStatus::Ok);
-  EXPECT_EQ (d[11].status, WarningStatus::Alarm); /* no later than k + 1 */
-  EXPECT_EQ (d[21].status, WarningStatus::Ok);
+  d = runSeries(series, p);
+  EXPECT_EQ(d[10].status, WarningStatus::Ok);
+  EXPECT_EQ(d[11].status, WarningStatus::Alarm); /* no later than k + 1 */
+  EXPECT_EQ(d[21].status, WarningStatus::Ok);
   /* a single outlier frame does not flip the alarm with smoothing 3 */
-  std::vector<double> spike (20, 0.3);
+  std::vector<double> spike(20, 0.3);
   spike[7] = 9;
-  for (const auto &x : runSeries (spike, p))
-    EXPECT_NE (x.status, WarningStatus::Alarm);
+  for (const auto &x : runSeries(spike, p))
+    EXPECT_NE(x.status, WarningStatus::Alarm);
   p.smoothing = 1;
-  EXPECT_EQ (runSeries (spike, p)[7].status, WarningStatus::Alarm);
+  EXPECT_EQ(runSeries(spike, p)[7].status, WarningStatus::Alarm);
   /* hysteresis: 3.8 after 4.5 stays alarm with 0.5 mm hysteresis, 3.4 leaves */
   p.hysteresis_mm = 0.5;
-  d = runSeries ({ 1.0, 4.5, 3.8, 3.6, 3.4, 1.8, 1.6, 1.4 }, p);
-  EXPECT_EQ (d[1].status, WarningStatus::Alarm);
-  EXPECT_EQ (d[2].status, WarningStatus::Alarm);
-  EXPECT_EQ (d[3].status, WarningStatus::Alarm);
-  EXPECT_EQ (d[4].status, WarningStatus::Warning);
-  EXPECT_EQ (d[5].status, WarningStatus::Warning); /* 1.8 > 2 - 0.5 */
-  EXPECT_EQ (d[7].status, WarningStatus::Ok);
+  d = runSeries({1.0, 4.5, 3.8, 3.6, 3.4, 1.8, 1.6, 1.4}, p);
+  EXPECT_EQ(d[1].status, WarningStatus::Alarm);
+  EXPECT_EQ(d[2].status, WarningStatus::Alarm);
+  EXPECT_EQ(d[3].status, WarningStatus::Alarm);
+  EXPECT_EQ(d[4].status, WarningStatus::Warning);
+  EXPECT_EQ(d[5].status, WarningStatus::Warning); /* 1.8 > 2 - 0.5 */
+  EXPECT_EQ(d[7].status, WarningStatus::Ok);
   /* missing data: unknown, level -1 (never 0) */
-  d = runSeries ({ 1.0, -1, 1.0 }, p);
-  EXPECT_EQ (d[1].status, WarningStatus::Unknown);
-  EXPECT_DOUBLE_EQ (d[1].level, -1.0);
-  EXPECT_EQ (d[2].status, WarningStatus::Ok);
+  d = runSeries({1.0, -1, 1.0}, p);
+  EXPECT_EQ(d[1].status, WarningStatus::Unknown);
+  EXPECT_DOUBLE_EQ(d[1].level, -1.0);
+  EXPECT_EQ(d[2].status, WarningStatus::Ok);
 }
 
-static sf::tf::Pose at (double x, double y, double z)
-{
+static sf::tf::Pose at(double x, double y, double z) {
   sf::tf::Pose p;
-  p.t = Vector3d (x, y, z);
+  p.t = Vector3d(x, y, z);
   return p;
 }
 
-TEST (Deviation, MatchesByIndexAndInterpolates)
-{
+TEST(Deviation, MatchesByIndexAndInterpolates) {
   ConnectorModel m;
   for (int i = 0; i <= 10; ++i) {
-    m.insert (0, i * 10 * MS, at (0, 0, 0), nullptr, true);
-    m.insert (1, i * 10 * MS, at (i * 1.0, 0, 40), nullptr, true); /* moving 100 mm/s in x */
-    const Vector3d n (0, 1, 1);
-    m.insert (2, i * 10 * MS, at (0, 0, 80), &n, true);
+    m.insert(0, i * 10 * MS, at(0, 0, 0), nullptr, true);
+    m.insert(1, i * 10 * MS, at(i * 1.0, 0, 40), nullptr, true); /* moving 100 mm/s in x */
+    const Vector3d n(0, 1, 1);
+    m.insert(2, i * 10 * MS, at(0, 0, 80), &n, true);
   }
-  std::vector<DetectedConnector> det (4);
+  std::vector<DetectedConnector> det(4);
   det[0].index = 0;
-  det[0].center = Vector3d (0, 3, 4); /* 5 mm off */
+  det[0].center = Vector3d(0, 3, 4); /* 5 mm off */
   det[1].index = 1;
-  det[1].center = Vector3d (4.5, 0, 40); /* exactly the commanded position at 45 ms */
+  det[1].center = Vector3d(4.5, 0, 40); /* exactly the commanded position at 45 ms */
   det[2].index = 2;
-  det[2].center = Vector3d (0, 0, 80);
+  det[2].center = Vector3d(0, 0, 80);
   det[2].has_normal = true;
-  det[2].normal = Vector3d (0, 0, 1);
+  det[2].normal = Vector3d(0, 0, 1);
   det[3].index = 7; /* the model has no connector 7 */
-  det[3].center = Vector3d (1, 1, 1);
+  det[3].center = Vector3d(1, 1, 1);
   sf::tf::LookupParams lp;
-  Evaluation e = evaluateDeviation (det, m, 45 * MS, lp);
-  ASSERT_TRUE (e.known);
-  ASSERT_EQ (e.connectors.size (), 3u);
-  EXPECT_NEAR (e.connectors[0].deviation_mm, 5.0, 1e-9);
-  EXPECT_NEAR (e.connectors[1].deviation_mm, 0.0, 1e-9);
-  EXPECT_NEAR (e.connectors[2].angle_deg, 45.0, 1e-6);
-  EXPECT_DOUBLE_EQ (e.connectors[0].angle_deg, -1.0);
-  EXPECT_EQ (e.worst_index, 0);
-  EXPECT_NEAR (e.worst_mm, 5.0, 1e-9);
-  ASSERT_EQ (e.unmatched.size (), 1u);
-  EXPECT_NE (e.reason.find ("index 7 unknown"), std::string::npos) << e.reason;
+  Evaluation e = evaluateDeviation(det, m, 45 * MS, lp);
+  ASSERT_TRUE(e.known);
+  ASSERT_EQ(e.connectors.size(), 3u);
+  EXPECT_NEAR(e.connectors[0].deviation_mm, 5.0, 1e-9);
+  EXPECT_NEAR(e.connectors[1].deviation_mm, 0.0, 1e-9);
+  EXPECT_NEAR(e.connectors[2].angle_deg, 45.0, 1e-6);
+  EXPECT_DOUBLE_EQ(e.connectors[0].angle_deg, -1.0);
+  EXPECT_EQ(e.worst_index, 0);
+  EXPECT_NEAR(e.worst_mm, 5.0, 1e-9);
+  ASSERT_EQ(e.unmatched.size(), 1u);
+  EXPECT_NE(e.reason.find("index 7 unknown"), std::string::npos) << e.reason;
   /* NaN detection ignored; only unknown indices: unknown with reason */
-  std::vector<DetectedConnector> bad (2);
+  std::vector<DetectedConnector> bad(2);
   bad[0].index = 1;
-  bad[0].center = Vector3d (NAN, 0, 0);
+  bad[0].center = Vector3d(NAN, 0, 0);
   bad[1].index = 9;
-  e = evaluateDeviation (bad, m, 45 * MS, lp);
-  EXPECT_FALSE (e.known);
-  EXPECT_NE (e.reason.find ("unknown to the control model"), std::string::npos) << e.reason;
+  e = evaluateDeviation(bad, m, 45 * MS, lp);
+  EXPECT_FALSE(e.known);
+  EXPECT_NE(e.reason.find("unknown to the control model"), std::string::npos) << e.reason;
   /* stale model */
-  e = evaluateDeviation (det, m, 2000 * MS, lp);
-  EXPECT_FALSE (e.known);
-  EXPECT_NE (e.reason.find ("stale"), std::string::npos) << e.reason;
+  e = evaluateDeviation(det, m, 2000 * MS, lp);
+  EXPECT_FALSE(e.known);
+  EXPECT_NE(e.reason.find("stale"), std::string::npos) << e.reason;
   /* nothing detected */
-  e = evaluateDeviation ({}, m, 45 * MS, lp);
-  EXPECT_FALSE (e.known);
-  EXPECT_NE (e.reason.find ("no registered ring"), std::string::npos);
+  e = evaluateDeviation({}, m, 45 * MS, lp);
+  EXPECT_FALSE(e.known);
+  EXPECT_NE(e.reason.find("no registered ring"), std::string::npos);
   /* empty model */
   ConnectorModel empty;
-  e = evaluateDeviation (det, empty, 45 * MS, lp);
-  EXPECT_FALSE (e.known);
+  e = evaluateDeviation(det, empty, 45 * MS, lp);
+  EXPECT_FALSE(e.known);
   /* validation */
-  EXPECT_FALSE (m.insert (3, 0, at (NAN, 0, 0), nullptr, true));
-  const Vector3d zero (0, 0, 0);
-  EXPECT_FALSE (m.insert (3, 0, at (0, 0, 0), &zero, true));
-  EXPECT_EQ (m.rejected (), 2u);
+  EXPECT_FALSE(m.insert(3, 0, at(NAN, 0, 0), nullptr, true));
+  const Vector3d zero(0, 0, 0);
+  EXPECT_FALSE(m.insert(3, 0, at(0, 0, 0), &zero, true));
+  EXPECT_EQ(m.rejected(), 2u);
 }
 
-TEST (Backbone, SplineThroughPointsAndAgreement)
-{
+TEST(Backbone, SplineThroughPointsAndAgreement) {
   /* points on a circle arc of radius 100 mm (a constant-curvature module) */
   std::vector<Vector3d> pts;
   for (int i = 0; i < 4; ++i) {
     const double a = i * 0.25;
-    pts.emplace_back (100 * (1 - std::cos (a)), 0, 100 * std::sin (a));
+    pts.emplace_back(100 * (1 - std::cos(a)), 0, 100 * std::sin(a));
   }
   std::vector<Vector3d> bb;
-  sampleBackbone (pts, 16, &bb);
-  ASSERT_EQ (bb.size (), 3u * 16 + 1);
-  for (size_t i = 0; i < pts.size (); ++i)
-    EXPECT_LT ((bb[i * 16] - pts[i]).norm (), 1e-9);
+  sampleBackbone(pts, 16, &bb);
+  ASSERT_EQ(bb.size(), 3u * 16 + 1);
+  for (size_t i = 0; i < pts.size(); ++i)
+    EXPECT_LT((bb[i * 16] - pts[i]).norm(), 1e-9);
   /* the spline stays close to the true arc */
   double worst = 0;
   for (const auto &p : bb) {
-    const double r = std::hypot (p.x () - 100, p.z ());
-    worst = std::max (worst, std::abs (r - 100));
+    const double r = std::hypot(p.x() - 100, p.z());
+    worst = std::max(worst, std::abs(r - 100));
   }
-  EXPECT_LT (worst, 0.2);
+  EXPECT_LT(worst, 0.2);
   /* a centre line on the arc agrees within the spline error; one shifted by 2 mm does not */
   std::vector<Vector3d> cl, shifted;
   for (int i = 1; i < 30; ++i) {
     const double a = 0.75 * i / 30.0;
-    cl.emplace_back (100 * (1 - std::cos (a)), 0, 100 * std::sin (a));
-    shifted.emplace_back (100 * (1 - std::cos (a)), 2, 100 * std::sin (a));
+    cl.emplace_back(100 * (1 - std::cos(a)), 0, 100 * std::sin(a));
+    shifted.emplace_back(100 * (1 - std::cos(a)), 2, 100 * std::sin(a));
   }
   double rms, mx;
-  EXPECT_EQ (centerlineAgreement (cl, bb, &rms, &mx), 29);
-  EXPECT_LT (mx, 0.2);
-  centerlineAgreement (shifted, bb, &rms, &mx);
-  EXPECT_NEAR (rms, 2.0, 0.2);
+  EXPECT_EQ(centerlineAgreement(cl, bb, &rms, &mx), 29);
+  EXPECT_LT(mx, 0.2);
+  centerlineAgreement(shifted, bb, &rms, &mx);
+  EXPECT_NEAR(rms, 2.0, 0.2);
   /* degenerate inputs */
-  sampleBackbone ({ pts[0] }, 8, &bb);
-  EXPECT_TRUE (bb.empty ());
-  EXPECT_EQ (centerlineAgreement (cl, bb, &rms, &mx), 0);
-  EXPECT_DOUBLE_EQ (rms, -1.0);
-  sampleBackbone ({ pts[0], pts[0] }, 8, &bb); /* coincident points: no NaN */
+  sampleBackbone({pts[0]}, 8, &bb);
+  EXPECT_TRUE(bb.empty());
+  EXPECT_EQ(centerlineAgreement(cl, bb, &rms, &mx), 0);
+  EXPECT_DOUBLE_EQ(rms, -1.0);
+  sampleBackbone({pts[0], pts[0]}, 8, &bb); /* coincident points: no NaN */
   for (const auto &p : bb)
-    EXPECT_TRUE (p.allFinite ());
+    EXPECT_TRUE(p.allFinite());
 }

@@ -92,18 +92,18 @@ typedef struct {
 } GstSfDeviation;
 
 /* Sets every field to "unknown" (level -1, no connectors). */
-void gst_sf_deviation_init (GstSfDeviation *dev);
+void gst_sf_deviation_init(GstSfDeviation *dev);
 /* Frees the reason and the connector array and re-initialises. */
-void gst_sf_deviation_clear (GstSfDeviation *dev);
+void gst_sf_deviation_clear(GstSfDeviation *dev);
 /* Builds the message structure (fields in the documented order). Returns a new structure. */
-GstStructure *gst_sf_deviation_to_structure (const GstSfDeviation *dev);
+GstStructure *gst_sf_deviation_to_structure(const GstSfDeviation *dev);
 /* Parses a structure built by gst_sf_deviation_to_structure(); FALSE when it is not a
  * "stiffflop-deviation" structure or a field has the wrong type (dev is then cleared). */
-gboolean gst_sf_deviation_from_structure (const GstStructure *structure, GstSfDeviation *dev);
+gboolean gst_sf_deviation_from_structure(const GstStructure *structure, GstSfDeviation *dev);
 /* Convenience for bus handlers: FALSE for any other message. */
-gboolean gst_sf_deviation_message_parse (GstMessage *message, GstSfDeviation *dev);
+gboolean gst_sf_deviation_message_parse(GstMessage *message, GstSfDeviation *dev);
 
-const gchar *gst_sf_deviation_status_to_string (GstSfDeviationStatus status);
-gboolean gst_sf_deviation_status_from_string (const gchar *str, GstSfDeviationStatus *status);
+const gchar *gst_sf_deviation_status_to_string(GstSfDeviationStatus status);
+gboolean gst_sf_deviation_status_from_string(const gchar *str, GstSfDeviationStatus *status);
 
 G_END_DECLS
