@@ -7,7 +7,8 @@
  * region outline (patch grid of svmdetect), its centre line (red) with diameters perpendicular to
  * it (violet) and the distance label, the ring markers' edge ellipses with centres and indices,
  * their pose axes, the backbone through the rings, the registration (tracker) status and, when
- * the deviation of the arm from its control model is on the buffer, the warning level bar.
+ * a control-model source is set (#GstDetectOverlay:control, the same properties and evaluation
+ * as deviationsink), the warning level bar with the deviation status.
  * Each layer is switched by the #GstDetectOverlay:layers flags.
  *
  * Works on RGB, BGR, RGBx, BGRx, RGBA and BGRA. For YUV streams (UYVY from a DeckLink card,
@@ -27,6 +28,7 @@
 #include <gst/video/video.h>
 #include <gst/stiffflop/stiffflop.h>
 
+#include "common/sf-deviation-props.h"
 #include "common/sf-element-util.h"
 #include "overlay/overlay_drawer.h"
 
@@ -65,11 +67,14 @@ struct _GstDetectOverlay {
   guint layers;
   gint line_width;
   gdouble font_scale;
+  sf::DeviationProps *deviation; /* C++ object: allocated in _init */
   /* streaming: reused per frame */
   sf::OverlayFrame *scratch;
+  sf::DeviationMonitor *monitor;
+  sf::DeviationOutcome *outcome;
 };
 
-enum { PROP_0, PROP_LAYERS, PROP_LINE_WIDTH, PROP_FONT_SCALE };
+enum { PROP_0, PROP_LAYERS, PROP_LINE_WIDTH, PROP_FONT_SCALE, PROP_DEVIATION_FIRST };
 
 #define DEFAULT_LAYERS sf::overlay::ALL
 #define DEFAULT_LINE_WIDTH 0
@@ -102,7 +107,9 @@ static void gst_detect_overlay_set_property(GObject *object, guint prop_id, cons
     self->font_scale = g_value_get_double(value);
     break;
   default:
-    G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
+    if (prop_id < PROP_DEVIATION_FIRST ||
+        !sf::setDeviationProperty(*self->deviation, prop_id - PROP_DEVIATION_FIRST, value))
+      G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
     break;
   }
   GST_OBJECT_UNLOCK(self);
@@ -123,7 +130,9 @@ static void gst_detect_overlay_get_property(GObject *object, guint prop_id, GVal
     g_value_set_double(value, self->font_scale);
     break;
   default:
-    G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
+    if (prop_id < PROP_DEVIATION_FIRST ||
+        !sf::getDeviationProperty(*self->deviation, prop_id - PROP_DEVIATION_FIRST, value))
+      G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
     break;
   }
   GST_OBJECT_UNLOCK(self);
@@ -177,6 +186,25 @@ static void fill_frame(sf::OverlayFrame &f, const GstSfDetectionMeta *m) {
   f.status.deviation = sf::DeviationState::None;
 }
 
+static gboolean gst_detect_overlay_start(GstBaseTransform *trans) {
+  GstDetectOverlay *self = GST_DETECT_OVERLAY(trans);
+  GST_OBJECT_LOCK(self);
+  const sf::DeviationSettings settings = self->deviation->settings();
+  GST_OBJECT_UNLOCK(self);
+  std::string err;
+  if (!self->monitor->start(GST_ELEMENT(self), settings, &err)) {
+    GST_ELEMENT_ERROR(self, RESOURCE, OPEN_READ,
+                      ("Cannot open the control-model source: %s", err.c_str()), (NULL));
+    return FALSE;
+  }
+  return TRUE;
+}
+
+static gboolean gst_detect_overlay_stop(GstBaseTransform *trans) {
+  GST_DETECT_OVERLAY(trans)->monitor->stop();
+  return TRUE;
+}
+
 static GstFlowReturn gst_detect_overlay_transform_frame_ip(GstVideoFilter *filter,
                                                            GstVideoFrame *frame) {
   GstDetectOverlay *self = GST_DETECT_OVERLAY(filter);
@@ -185,17 +213,33 @@ static GstFlowReturn gst_detect_overlay_transform_frame_ip(GstVideoFilter *filte
   sf::OverlayStyle style;
   style.line_width = self->line_width;
   style.font_scale = self->font_scale;
+  const sf::DeviationParams dparams = self->deviation->params();
   GST_OBJECT_UNLOCK(self);
 
   const GstSfDetectionMeta *m = gst_buffer_get_sf_detection_meta(frame->buffer);
-  if (!m || layers == 0)
+  const bool with_deviation = self->monitor->hasSource();
+  if ((!m && !with_deviation) || layers == 0)
     return GST_FLOW_OK;
   const GstVideoFormat fmt = GST_VIDEO_FRAME_FORMAT(frame);
   style.rgb_order =
       fmt == GST_VIDEO_FORMAT_RGB || fmt == GST_VIDEO_FORMAT_RGBx || fmt == GST_VIDEO_FORMAT_RGBA;
   try {
     sf::OverlayFrame &f = *self->scratch;
-    fill_frame(f, m);
+    if (m) {
+      fill_frame(f, m);
+    } else {
+      f.rings.clear();
+      f.arms.clear();
+      f.camera = sf::CameraModel();
+      f.status = sf::OverlayStatus();
+    }
+    if (with_deviation) {
+      /* The same evaluation as deviationsink, so the bar shows what the sink reports. */
+      self->monitor->evaluate(m, dparams, self->outcome);
+      f.status.deviation = sf::toDeviationState(self->outcome->decision.status);
+      f.status.level = self->outcome->decision.level;
+      f.status.deviation_reason = self->outcome->reason;
+    }
     cv::Mat img = sf::frameMat(frame);
     sf::drawOverlay(img, f, layers, style);
   } catch (const std::exception &e) {
@@ -206,7 +250,11 @@ static GstFlowReturn gst_detect_overlay_transform_frame_ip(GstVideoFilter *filte
 }
 
 static void gst_detect_overlay_finalize(GObject *object) {
-  delete GST_DETECT_OVERLAY(object)->scratch;
+  GstDetectOverlay *self = GST_DETECT_OVERLAY(object);
+  delete self->scratch;
+  delete self->monitor;
+  delete self->deviation;
+  delete self->outcome;
   G_OBJECT_CLASS(gst_detect_overlay_parent_class)->finalize(object);
 }
 
@@ -246,7 +294,11 @@ static void gst_detect_overlay_class_init(GstDetectOverlayClass *klass) {
       "gst-stiffflop developers");
   gst_element_class_add_static_pad_template(element_class, &sink_template);
   gst_element_class_add_static_pad_template(element_class, &src_template);
+  sf::installDeviationProperties(gobject_class, PROP_DEVIATION_FIRST);
+
   filter_class->transform_frame_ip = GST_DEBUG_FUNCPTR(gst_detect_overlay_transform_frame_ip);
+  GST_BASE_TRANSFORM_CLASS(klass)->start = GST_DEBUG_FUNCPTR(gst_detect_overlay_start);
+  GST_BASE_TRANSFORM_CLASS(klass)->stop = GST_DEBUG_FUNCPTR(gst_detect_overlay_stop);
   gst_type_mark_as_plugin_api(GST_TYPE_DETECT_OVERLAY_LAYERS, (GstPluginAPIFlags)0);
 }
 
@@ -255,4 +307,7 @@ static void gst_detect_overlay_init(GstDetectOverlay *self) {
   self->line_width = DEFAULT_LINE_WIDTH;
   self->font_scale = DEFAULT_FONT_SCALE;
   self->scratch = new sf::OverlayFrame();
+  self->deviation = new sf::DeviationProps();
+  self->monitor = new sf::DeviationMonitor();
+  self->outcome = new sf::DeviationOutcome();
 }

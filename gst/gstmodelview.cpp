@@ -28,6 +28,7 @@
 #include <gst/video/video.h>
 #include <gst/stiffflop/stiffflop.h>
 
+#include "common/sf-deviation-props.h"
 #include "common/sf-element-util.h"
 #include "overlay/scene_view.h"
 
@@ -42,9 +43,12 @@ struct _GstModelView {
   /* properties (object lock) */
   sf::SceneViewpoint viewpoint;
   gdouble arm_diameter_mm;
+  sf::DeviationProps *deviation; /* C++ object: allocated in _init */
   /* streaming */
   GstVideoInfo out_info;
   sf::SceneContent *scene;
+  sf::DeviationMonitor *monitor;
+  sf::DeviationOutcome *outcome;
 };
 
 enum {
@@ -57,6 +61,7 @@ enum {
   PROP_TARGET_Z,
   PROP_FOV,
   PROP_ARM_DIAMETER,
+  PROP_DEVIATION_FIRST,
 };
 
 #define DEFAULT_AZIMUTH 45.0
@@ -111,7 +116,9 @@ static void gst_model_view_set_property(GObject *object, guint prop_id, const GV
     self->arm_diameter_mm = g_value_get_double(value);
     break;
   default:
-    G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
+    if (prop_id < PROP_DEVIATION_FIRST ||
+        !sf::setDeviationProperty(*self->deviation, prop_id - PROP_DEVIATION_FIRST, value))
+      G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
     break;
   }
   GST_OBJECT_UNLOCK(self);
@@ -148,7 +155,9 @@ static void gst_model_view_get_property(GObject *object, guint prop_id, GValue *
     g_value_set_double(value, self->arm_diameter_mm);
     break;
   default:
-    G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
+    if (prop_id < PROP_DEVIATION_FIRST ||
+        !sf::getDeviationProperty(*self->deviation, prop_id - PROP_DEVIATION_FIRST, value))
+      G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
     break;
   }
   GST_OBJECT_UNLOCK(self);
@@ -251,6 +260,7 @@ static GstFlowReturn gst_model_view_transform(GstBaseTransform *trans, GstBuffer
   GST_OBJECT_LOCK(self);
   const sf::SceneViewpoint vp = self->viewpoint;
   const double diameter = self->arm_diameter_mm;
+  const sf::DeviationParams dparams = self->deviation->params();
   GST_OBJECT_UNLOCK(self);
 
   GstVideoFrame out;
@@ -265,7 +275,17 @@ static GstFlowReturn gst_model_view_transform(GstBaseTransform *trans, GstBuffer
   try {
     sf::SceneContent &s = *self->scene;
     s.arm_diameter_mm = diameter;
-    fill_scene(s, gst_buffer_get_sf_detection_meta(inbuf));
+    const GstSfDetectionMeta *meta = gst_buffer_get_sf_detection_meta(inbuf);
+    fill_scene(s, meta);
+    s.commanded.clear();
+    if (self->monitor->hasSource()) {
+      /* The same evaluation as deviationsink: the model turns red when the sink alarms. */
+      self->monitor->evaluate(meta, dparams, self->outcome);
+      s.state = sf::toDeviationState(self->outcome->decision.status);
+      s.level = self->outcome->decision.level;
+      for (const auto &c : self->outcome->commanded)
+        s.commanded.emplace_back(c.second.x(), c.second.y(), c.second.z());
+    }
     cv::Mat img = sf::frameMat(&out);
     sf::SceneView::render(img, rgb, vp, s);
   } catch (const std::exception &e) {
@@ -285,8 +305,31 @@ static void gst_model_view_before_transform(GstBaseTransform *trans, GstBuffer *
     gst_object_sync_values(GST_OBJECT(trans), st);
 }
 
+static gboolean gst_model_view_start(GstBaseTransform *trans) {
+  GstModelView *self = GST_MODEL_VIEW(trans);
+  GST_OBJECT_LOCK(self);
+  const sf::DeviationSettings settings = self->deviation->settings();
+  GST_OBJECT_UNLOCK(self);
+  std::string err;
+  if (!self->monitor->start(GST_ELEMENT(self), settings, &err)) {
+    GST_ELEMENT_ERROR(self, RESOURCE, OPEN_READ,
+                      ("Cannot open the control-model source: %s", err.c_str()), (NULL));
+    return FALSE;
+  }
+  return TRUE;
+}
+
+static gboolean gst_model_view_stop(GstBaseTransform *trans) {
+  GST_MODEL_VIEW(trans)->monitor->stop();
+  return TRUE;
+}
+
 static void gst_model_view_finalize(GObject *object) {
-  delete GST_MODEL_VIEW(object)->scene;
+  GstModelView *self = GST_MODEL_VIEW(object);
+  delete self->scene;
+  delete self->monitor;
+  delete self->deviation;
+  delete self->outcome;
   G_OBJECT_CLASS(gst_model_view_parent_class)->finalize(object);
 }
 
@@ -346,7 +389,11 @@ static void gst_model_view_class_init(GstModelViewClass *klass) {
   trans_class->set_caps = GST_DEBUG_FUNCPTR(gst_model_view_set_caps);
   trans_class->get_unit_size = GST_DEBUG_FUNCPTR(gst_model_view_get_unit_size);
   trans_class->transform = GST_DEBUG_FUNCPTR(gst_model_view_transform);
+  sf::installDeviationProperties(gobject_class, PROP_DEVIATION_FIRST);
+
   trans_class->before_transform = GST_DEBUG_FUNCPTR(gst_model_view_before_transform);
+  trans_class->start = GST_DEBUG_FUNCPTR(gst_model_view_start);
+  trans_class->stop = GST_DEBUG_FUNCPTR(gst_model_view_stop);
   trans_class->passthrough_on_same_caps = FALSE;
 }
 
@@ -358,4 +405,7 @@ static void gst_model_view_init(GstModelView *self) {
   self->viewpoint.fov_deg = DEFAULT_FOV;
   self->arm_diameter_mm = DEFAULT_ARM_DIAMETER;
   self->scene = new sf::SceneContent();
+  self->deviation = new sf::DeviationProps();
+  self->monitor = new sf::DeviationMonitor();
+  self->outcome = new sf::DeviationOutcome();
 }

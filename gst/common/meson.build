@@ -16,3 +16,9 @@ if igtl_dep.found()
     meson.get_compiler('cpp').find_library('OpenIGTLink', dirs : ['/usr/lib'])])
   sf_plugin_extra_deps += sf_igtl_dep
 endif
+# The deviation between control model and detections, shared by deviationsink, detectoverlay and
+# modelview, and the properties that configure it.
+sf_plugin_sources += files(
+  'sf-deviation-monitor.cpp',
+  'sf-deviation-props.cpp',
+)

@@ -223,6 +223,19 @@ void drawStatus(const Painter &p, const OverlayStatus &s) {
 
 } // namespace
 
+DeviationState toDeviationState(fusion::WarningStatus s) {
+  switch (s) {
+  case fusion::WarningStatus::Ok:
+    return DeviationState::Ok;
+  case fusion::WarningStatus::Warning:
+    return DeviationState::Warning;
+  case fusion::WarningStatus::Alarm:
+    return DeviationState::Alarm;
+  default:
+    return DeviationState::Unknown;
+  }
+}
+
 void drawOverlay(cv::Mat &img, const OverlayFrame &frame, unsigned layers,
                  const OverlayStyle &style) {
   CV_Assert(img.type() == CV_8UC3 || img.type() == CV_8UC4);

@@ -10,6 +10,7 @@
 #include <opencv2/core.hpp>
 
 #include "common/camera_model.h"
+#include "fusion/deviation.h"
 
 namespace sf {
 
@@ -37,6 +38,8 @@ struct OverlayArm {
 };
 
 enum class DeviationState { None, Unknown, Ok, Warning, Alarm };
+// The warning status of the deviation evaluation (src/fusion) as drawn.
+DeviationState toDeviationState(fusion::WarningStatus s);
 
 struct OverlayStatus {
   std::string registration = "none"; // registration status string of the meta
