@@ -1,0 +1,174 @@
+#include "ring/ellipse.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace sf {
+namespace ring {
+
+bool Ellipse::valid() const {
+  return std::isfinite(cx) && std::isfinite(cy) && std::isfinite(a) && std::isfinite(b) &&
+         std::isfinite(theta) && a > 0 && b > 0;
+}
+
+cv::Point2d Ellipse::point(double phi) const {
+  const double c = std::cos(theta), s = std::sin(theta);
+  const double x = a * std::cos(phi), y = b * std::sin(phi);
+  return {cx + c * x - s * y, cy + s * x + c * y};
+}
+
+cv::Point2d Ellipse::normal(double phi) const {
+  const double c = std::cos(theta), s = std::sin(theta);
+  const double nx = b * std::cos(phi), ny = a * std::sin(phi);
+  const double l = std::hypot(nx, ny);
+  return {(c * nx - s * ny) / l, (s * nx + c * ny) / l};
+}
+
+double Ellipse::phaseOf(const cv::Point2d &p) const {
+  const double c = std::cos(theta), s = std::sin(theta);
+  const double dx = p.x - cx, dy = p.y - cy;
+  const double u = c * dx + s * dy, v = -s * dx + c * dy;
+  return std::atan2(v / b, u / a);
+}
+
+Conic Ellipse::conic() const {
+  const double c = std::cos(theta), s = std::sin(theta);
+  const double ia2 = 1.0 / (a * a), ib2 = 1.0 / (b * b);
+  const double A = c * c * ia2 + s * s * ib2;
+  const double B = 2 * c * s * (ia2 - ib2);
+  const double C = s * s * ia2 + c * c * ib2;
+  const double D = -2 * A * cx - B * cy;
+  const double E = -B * cx - 2 * C * cy;
+  const double F = A * cx * cx + B * cx * cy + C * cy * cy - 1.0;
+  return {A, B, C, D, E, F};
+}
+
+Ellipse Ellipse::normalised() const {
+  Ellipse e = *this;
+  if (e.b > e.a) {
+    std::swap(e.a, e.b);
+    e.theta += CV_PI / 2;
+  }
+  e.theta = std::remainder(e.theta, CV_PI);
+  if (e.theta <= -CV_PI / 2)
+    e.theta += CV_PI;
+  return e;
+}
+
+bool conicToEllipse(const Conic &q, Ellipse &e) {
+  double A = q[0], B = q[1], C = q[2], D = q[3], E = q[4], F = q[5];
+  const double disc = B * B - 4 * A * C;
+  if (!(disc < 0))
+    return false;
+  // Centre: gradient zero.
+  const double cx = (2 * C * D - B * E) / disc;
+  const double cy = (2 * A * E - B * D) / disc;
+  // Value at the centre; the ellipse is (p-c)^T M (p-c) = -F0.
+  const double F0 = A * cx * cx + B * cx * cy + C * cy * cy + D * cx + E * cy + F;
+  if (!std::isfinite(F0) || F0 == 0)
+    return false;
+  if (F0 > 0) {
+    A = -A;
+    B = -B;
+    C = -C;
+  }
+  const double k = std::abs(F0);
+  // M = [[A, B/2], [B/2, C]] / k must be positive definite.
+  const double m00 = A / k, m01 = B / (2 * k), m11 = C / k;
+  const double tr = m00 + m11, det = m00 * m11 - m01 * m01;
+  if (!(tr > 0 && det > 0))
+    return false;
+  const double d = std::sqrt(std::max(0.0, tr * tr / 4 - det));
+  const double l1 = tr / 2 - d, l2 = tr / 2 + d; // l1 <= l2: major axis belongs to l1
+  if (!(l1 > 0))
+    return false;
+  e.cx = cx;
+  e.cy = cy;
+  e.a = 1.0 / std::sqrt(l1);
+  e.b = 1.0 / std::sqrt(l2);
+  // Eigenvector of l1.
+  double vx, vy;
+  if (std::abs(m01) > 1e-300) {
+    vx = l1 - m11;
+    vy = m01;
+  } else if (m00 <= m11) {
+    vx = 1;
+    vy = 0;
+  } else {
+    vx = 0;
+    vy = 1;
+  }
+  e.theta = std::atan2(vy, vx);
+  e = e.normalised();
+  return e.valid();
+}
+
+double orthogonalDistance(const Ellipse &e, const cv::Point2d &p, double *phase) {
+  // Eberly's robust method: in the ellipse frame (first quadrant, a >= b) the foot point solves
+  // (a u / (s + a^2))^2 + (b v / (s + b^2))^2 = 1 (scaled here), found by bisection, which is
+  // safe for points inside the ellipse where Newton on the angle converges to wrong roots.
+  const double c = std::cos(e.theta), s = std::sin(e.theta);
+  const double dx = p.x - e.cx, dy = p.y - e.cy;
+  double u = c * dx + s * dy, v = -s * dx + c * dy;
+  double a = e.a, b = e.b;
+  bool swapped = false;
+  if (b > a) {
+    std::swap(a, b);
+    std::swap(u, v);
+    swapped = true;
+  }
+  const double y0 = std::abs(u), y1 = std::abs(v);
+  double x0, x1;
+  if (y1 > 0) {
+    if (y0 > 0) {
+      const double z0 = y0 / a, z1 = y1 / b, g = z0 * z0 + z1 * z1 - 1;
+      if (g != 0) {
+        const double r0 = (a / b) * (a / b), n0 = r0 * z0;
+        double s0 = z1 - 1, s1 = g < 0 ? 0 : std::hypot(n0, z1) - 1, sm = 0;
+        for (int it = 0; it < 160; ++it) {
+          sm = 0.5 * (s0 + s1);
+          if (sm == s0 || sm == s1)
+            break;
+          const double q0 = n0 / (sm + r0), q1 = z1 / (sm + 1);
+          const double gg = q0 * q0 + q1 * q1 - 1;
+          if (gg > 0)
+            s0 = sm;
+          else if (gg < 0)
+            s1 = sm;
+          else
+            break;
+        }
+        x0 = r0 * y0 / (sm + r0);
+        x1 = y1 / (sm + 1);
+      } else {
+        x0 = y0;
+        x1 = y1;
+      }
+    } else {
+      x0 = 0;
+      x1 = b;
+    }
+  } else {
+    const double numer = a * y0, denom = a * a - b * b;
+    if (numer < denom) {
+      const double xd = numer / denom;
+      x0 = a * xd;
+      x1 = b * std::sqrt(std::max(0.0, 1 - xd * xd));
+    } else {
+      x0 = a;
+      x1 = 0;
+    }
+  }
+  const double dist = std::hypot(x0 - y0, x1 - y1);
+  const bool outside = (y0 * y0) / (a * a) + (y1 * y1) / (b * b) > 1.0;
+  if (phase) {
+    double fu = u < 0 ? -x0 : x0, fv = v < 0 ? -x1 : x1;
+    if (swapped)
+      std::swap(fu, fv);
+    *phase = std::atan2(fv / e.b, fu / e.a);
+  }
+  return outside ? dist : -dist;
+}
+
+} // namespace ring
+} // namespace sf

@@ -1,0 +1,321 @@
+#include "ring/ellipse_fit.h"
+
+#include <algorithm>
+#include <cmath>
+
+// GCC 12 reports false maybe-uninitialized warnings inside Eigen's fixed-size eigen solvers.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include <Eigen/Dense>
+
+namespace sf {
+namespace ring {
+
+bool fitEllipseTaubin(const cv::Point2d *pts, int n, const double *w, Ellipse &out) {
+  if (n < 5)
+    return false;
+  // Normalise (centroid, RMS radius sqrt(2)) for conditioning.
+  double sw = 0, mx = 0, my = 0;
+  for (int i = 0; i < n; ++i) {
+    const double wi = w ? w[i] : 1.0;
+    sw += wi;
+    mx += wi * pts[i].x;
+    my += wi * pts[i].y;
+  }
+  if (!(sw > 0))
+    return false;
+  mx /= sw;
+  my /= sw;
+  double r2 = 0;
+  for (int i = 0; i < n; ++i) {
+    const double wi = w ? w[i] : 1.0;
+    r2 += wi * ((pts[i].x - mx) * (pts[i].x - mx) + (pts[i].y - my) * (pts[i].y - my));
+  }
+  r2 /= sw;
+  if (!(r2 > 1e-18))
+    return false;
+  const double s = std::sqrt(r2 / 2.0);
+  // Covariance of z = (x^2, xy, y^2, x, y) and Taubin's gradient matrix N.
+  Eigen::Matrix<double, 5, 1> mean = Eigen::Matrix<double, 5, 1>::Zero();
+  Eigen::Matrix<double, 5, 5> M = Eigen::Matrix<double, 5, 5>::Zero();
+  double sxx = 0, sxy = 0, syy = 0, sx = 0, sy = 0;
+  for (int i = 0; i < n; ++i) {
+    const double wi = w ? w[i] : 1.0;
+    const double x = (pts[i].x - mx) / s, y = (pts[i].y - my) / s;
+    Eigen::Matrix<double, 5, 1> z;
+    z << x * x, x * y, y * y, x, y;
+    mean += wi * z;
+    M.noalias() += wi * z * z.transpose();
+    sxx += wi * x * x;
+    sxy += wi * x * y;
+    syy += wi * y * y;
+    sx += wi * x;
+    sy += wi * y;
+  }
+  mean /= sw;
+  M /= sw;
+  M -= mean * mean.transpose();
+  sxx /= sw;
+  sxy /= sw;
+  syy /= sw;
+  sx /= sw;
+  sy /= sw;
+  Eigen::Matrix<double, 5, 5> N;
+  N << 4 * sxx, 2 * sxy, 0, 2 * sx, 0,     //
+      2 * sxy, sxx + syy, 2 * sxy, sy, sx, //
+      0, 2 * sxy, 4 * syy, 0, 2 * sy,      //
+      2 * sx, sy, 0, 1, 0,                 //
+      0, sx, 2 * sy, 0, 1;
+  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::Matrix<double, 5, 5>> ges(M, N);
+  if (ges.info() != Eigen::Success)
+    return false;
+  const Eigen::Matrix<double, 5, 1> t = ges.eigenvectors().col(0);
+  const double F = -mean.dot(t);
+  Ellipse en;
+  if (!conicToEllipse({t(0), t(1), t(2), t(3), t(4), F}, en))
+    return false;
+  out.cx = en.cx * s + mx;
+  out.cy = en.cy * s + my;
+  out.a = en.a * s;
+  out.b = en.b * s;
+  out.theta = en.theta;
+  return out.valid();
+}
+
+bool fitEllipseTaubin(const std::vector<cv::Point2d> &pts, Ellipse &out) {
+  return fitEllipseTaubin(pts.data(), static_cast<int>(pts.size()), nullptr, out);
+}
+
+namespace {
+
+double msacCost(const std::vector<cv::Point2d> &pts, const Conic &q, double t2) {
+  double cost = 0;
+  for (const auto &p : pts) {
+    const double d = sampsonDistance(q, p.x, p.y);
+    cost += std::min(d * d, t2);
+  }
+  return cost;
+}
+
+} // namespace
+
+bool ransacEllipse(const std::vector<cv::Point2d> &pts, const RansacParams &p, std::mt19937 &rng,
+                   RansacResult &out) {
+  out = RansacResult();
+  const int n = static_cast<int>(pts.size());
+  const int k =
+      std::min(n, std::max(p.min_sample, static_cast<int>(std::lround(p.sample_fraction * n))));
+  if (n < std::max(5, p.min_sample))
+    return false;
+  const double t2 = p.inlier_threshold * p.inlier_threshold;
+  std::vector<cv::Point2d> sample(k);
+  double best = 1e300;
+  Ellipse bestE;
+  const int min_span = std::max(k, static_cast<int>(std::ceil(p.min_span_fraction * n)));
+  for (int it = 0; it < std::max(1, p.iterations); ++it) {
+    // A random sub-arc, sampled in k strata: spread points condition the fit, and sub-arcs
+    // let some hypotheses leave out a contiguous run of outliers (band corners, highlights).
+    const int span = min_span + static_cast<int>(rng() % static_cast<unsigned>(n - min_span + 1));
+    const int start = static_cast<int>(rng() % static_cast<unsigned>(n - span + 1));
+    for (int j = 0; j < k; ++j) {
+      const int lo = start + (j * span) / k, hi = start + ((j + 1) * span) / k;
+      sample[j] =
+          pts[lo + (hi > lo ? static_cast<int>(rng() % static_cast<unsigned>(hi - lo)) : 0)];
+    }
+    Ellipse e;
+    ++out.hypotheses;
+    if (!fitEllipseTaubin(sample.data(), k, nullptr, e) || !p.limits.accept(e))
+      continue;
+    const double c = msacCost(pts, e.conic(), t2);
+    if (c < best) {
+      best = c;
+      bestE = e;
+    }
+  }
+  if (best >= 1e300)
+    return false;
+  // Local optimisation: refit on the inliers while the cost drops.
+  std::vector<cv::Point2d> in;
+  for (int lo = 0; lo < 3; ++lo) {
+    const Conic q = bestE.conic();
+    in.clear();
+    for (const auto &pt : pts)
+      if (std::abs(sampsonDistance(q, pt.x, pt.y)) < p.inlier_threshold)
+        in.push_back(pt);
+    Ellipse e;
+    if (static_cast<int>(in.size()) < 5 || !fitEllipseTaubin(in, e) || !p.limits.accept(e))
+      break;
+    const double c = msacCost(pts, e.conic(), t2);
+    if (!(c < best))
+      break;
+    best = c;
+    bestE = e;
+  }
+  const Conic q = bestE.conic();
+  out.inlier.assign(n, 0);
+  int ni = 0;
+  double ss = 0;
+  for (int i = 0; i < n; ++i) {
+    const double d = sampsonDistance(q, pts[i].x, pts[i].y);
+    if (std::abs(d) < p.inlier_threshold) {
+      out.inlier[i] = 1;
+      ++ni;
+      ss += d * d;
+    }
+  }
+  out.ellipse = bestE;
+  out.inlier_ratio = double(ni) / n;
+  out.rms = ni ? std::sqrt(ss / ni) : 0;
+  out.ok = ni >= 5;
+  return out.ok;
+}
+
+double arcCoverage(const std::vector<double> &phases, const std::vector<std::uint8_t> *use) {
+  bool bins[360] = {};
+  for (size_t i = 0; i < phases.size(); ++i) {
+    if (use && !(*use)[i])
+      continue;
+    double d = phases[i] * 180.0 / CV_PI;
+    d = std::fmod(d, 360.0);
+    if (d < 0)
+      d += 360.0;
+    bins[std::min(359, static_cast<int>(d))] = true;
+  }
+  int covered = 0;
+  for (int i = 0; i < 360; ++i)
+    if (bins[i] || (bins[(i + 359) % 360] && bins[(i + 1) % 360]))
+      ++covered;
+  return covered / 360.0;
+}
+
+bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &init,
+                            const GeometricParams &p, GeometricResult &out) {
+  out = GeometricResult();
+  const int n = static_cast<int>(pts.size());
+  if (n < 6 || !init.valid())
+    return false;
+  std::vector<double> phi(n), w(n, 1.0), res(n);
+  for (int i = 0; i < n; ++i)
+    orthogonalDistance(init, pts[i], &phi[i]);
+  // Parameters (cx, cy, a, b, theta).
+  Eigen::Matrix<double, 5, 1> x;
+  x << init.cx, init.cy, init.a, init.b, init.theta;
+  auto cost = [&](const Eigen::Matrix<double, 5, 1> &q, const std::vector<double> &ph,
+                  std::vector<double> *r) {
+    const double c = std::cos(q(4)), s = std::sin(q(4));
+    double sum = 0;
+    for (int i = 0; i < n; ++i) {
+      const double u = q(2) * std::cos(ph[i]), v = q(3) * std::sin(ph[i]);
+      const double ex = pts[i].x - (q(0) + c * u - s * v), ey = pts[i].y - (q(1) + s * u + c * v);
+      const double d2 = ex * ex + ey * ey;
+      if (r)
+        (*r)[i] = std::sqrt(d2);
+      sum += w[i] * d2;
+    }
+    return sum;
+  };
+  double lambda = 1e-3;
+  std::vector<double> Vi(n), gphi(n), phiNew(n);
+  std::vector<Eigen::Matrix<double, 5, 1>> Wi(n);
+  cost(x, phi, &res);
+  for (int it = 0; it < p.iterations; ++it) {
+    // Robust weights from the current residuals (Tukey biweight on a MAD scale).
+    std::vector<double> tmp(res);
+    std::nth_element(tmp.begin(), tmp.begin() + n / 2, tmp.end());
+    const double sigma = std::max(p.min_sigma, 1.4826 * tmp[n / 2]);
+    const double cut = p.tukey_c * sigma;
+    for (int i = 0; i < n; ++i) {
+      const double u = res[i] / cut;
+      w[i] = u < 1 ? (1 - u * u) * (1 - u * u) : 0.0;
+    }
+    const double c0 = cost(x, phi, nullptr);
+    const double c = std::cos(x(4)), s = std::sin(x(4));
+    Eigen::Matrix<double, 5, 5> U = Eigen::Matrix<double, 5, 5>::Zero();
+    Eigen::Matrix<double, 5, 1> gp = Eigen::Matrix<double, 5, 1>::Zero();
+    for (int i = 0; i < n; ++i) {
+      const double cp = std::cos(phi[i]), sp = std::sin(phi[i]);
+      const double u = x(2) * cp, v = x(3) * sp;
+      const double ex = pts[i].x - (x(0) + c * u - s * v), ey = pts[i].y - (x(1) + s * u + c * v);
+      // d model / d params (2 x 5) and d model / d phi (2 x 1).
+      Eigen::Matrix<double, 2, 5> A;
+      A << 1, 0, c * cp, -s * sp, -s * u - c * v, //
+          0, 1, s * cp, c * sp, c * u - s * v;
+      const Eigen::Vector2d B(c * (-x(2) * sp) - s * (x(3) * cp),
+                              s * (-x(2) * sp) + c * (x(3) * cp));
+      const Eigen::Vector2d e(ex, ey);
+      const double wi = std::max(w[i], 1e-6); // keep every phase well-posed
+      U.noalias() += wi * A.transpose() * A;
+      gp.noalias() += wi * A.transpose() * e;
+      Wi[i] = wi * A.transpose() * B;
+      Vi[i] = wi * B.squaredNorm();
+      gphi[i] = wi * B.dot(e);
+    }
+    bool improved = false;
+    for (int tries = 0; tries < 6 && !improved; ++tries) {
+      Eigen::Matrix<double, 5, 5> S = U;
+      Eigen::Matrix<double, 5, 1> rhs = gp;
+      for (int k = 0; k < 5; ++k)
+        S(k, k) += lambda * std::max(U(k, k), 1e-9);
+      for (int i = 0; i < n; ++i) {
+        const double v = Vi[i] * (1 + lambda) + 1e-12;
+        S.noalias() -= Wi[i] * Wi[i].transpose() / v;
+        rhs.noalias() -= Wi[i] * (gphi[i] / v);
+      }
+      const Eigen::Matrix<double, 5, 1> dx = S.ldlt().solve(rhs);
+      if (!dx.allFinite()) {
+        lambda *= 10;
+        continue;
+      }
+      for (int i = 0; i < n; ++i)
+        phiNew[i] = phi[i] + (gphi[i] - Wi[i].dot(dx)) / (Vi[i] * (1 + lambda) + 1e-12);
+      const Eigen::Matrix<double, 5, 1> xn = x + dx;
+      if (xn(2) > 0 && xn(3) > 0 && cost(xn, phiNew, nullptr) <= c0) {
+        x = xn;
+        phi.swap(phiNew);
+        lambda = std::max(1e-7, lambda * 0.3);
+        improved = true;
+        out.iterations = it + 1;
+        if (dx.head<4>().cwiseAbs().maxCoeff() < 1e-6)
+          it = p.iterations; // converged
+      } else {
+        lambda *= 10;
+      }
+    }
+    cost(x, phi, &res);
+    if (!improved)
+      break;
+  }
+  Ellipse e;
+  e.cx = x(0);
+  e.cy = x(1);
+  e.a = x(2);
+  e.b = x(3);
+  e.theta = x(4);
+  e = e.normalised();
+  if (!p.limits.accept(e))
+    return false;
+  out.ellipse = e;
+  out.residual.resize(n);
+  out.phase.resize(n);
+  std::vector<std::uint8_t> use(n, 0);
+  int ni = 0;
+  double ss = 0;
+  for (int i = 0; i < n; ++i) {
+    out.residual[i] = orthogonalDistance(e, pts[i], &out.phase[i]);
+    if (std::abs(out.residual[i]) < p.inlier_threshold) {
+      use[i] = 1;
+      ++ni;
+      ss += out.residual[i] * out.residual[i];
+    }
+  }
+  out.inlier_ratio = double(ni) / n;
+  out.rms = ni ? std::sqrt(ss / ni) : 0;
+  out.arc_fraction = arcCoverage(out.phase, &use);
+  out.ok = ni >= 6;
+  return out.ok;
+}
+
+} // namespace ring
+} // namespace sf
+
+#pragma GCC diagnostic pop

@@ -1,0 +1,86 @@
+// Step 4 of ringdetect: ellipse fits for (partial) arcs.
+//  - fitEllipseTaubin: algebraic least squares with Taubin's normalisation (nearly unbiased, no
+//    ellipse constraint, exact on noise-free arcs of any length). Used instead of OpenCV 4.6's
+//    fitEllipseDirect (inaccurate on arcs < 180 deg) and fitEllipseAMS (silently falls back to
+//    fitEllipse on near-circular data with > ~100 points).
+//  - ransacEllipse: the paper's RANSAC: fits to random samples of a fraction of the arc's points,
+//    scored against the whole arc by the truncated Sampson distance (MSAC), then refit on the
+//    inliers.
+//  - refineEllipseGeometric: orthogonal-distance (geometric) fit by Gauss-Newton/Levenberg-
+//    Marquardt with one phase per point, eliminated per iteration (O(n)), with robust weights.
+#pragma once
+
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "ring/ellipse.h"
+
+namespace sf {
+namespace ring {
+
+// Weighted Taubin fit (weights may be null). Returns false for degenerate input or a non-ellipse.
+bool fitEllipseTaubin(const cv::Point2d *pts, int n, const double *weights, Ellipse &out);
+bool fitEllipseTaubin(const std::vector<cv::Point2d> &pts, Ellipse &out);
+
+struct EllipseLimits {
+  double min_semi_axis = 2.0;    // px
+  double max_semi_axis = 2000.0; // px
+  double min_axis_ratio = 0.03;  // b / a
+  bool accept(const Ellipse &e) const {
+    return e.valid() && e.b >= min_semi_axis && e.a <= max_semi_axis && e.b >= min_axis_ratio * e.a;
+  }
+};
+
+struct RansacParams {
+  int iterations = 64;
+  double sample_fraction = 0.10;  // of the arc's points per hypothesis
+  int min_sample = 6;             // a conic needs 5; one more for stability
+  double inlier_threshold = 1.5;  // Sampson distance (px)
+  double min_span_fraction = 0.3; // each sample is drawn from a random sub-arc at least this long
+  EllipseLimits limits;
+};
+
+struct RansacResult {
+  bool ok = false;
+  Ellipse ellipse;
+  double inlier_ratio = 0;
+  double rms = 0; // RMS Sampson distance of the inliers (px)
+  int hypotheses = 0;
+  std::vector<std::uint8_t> inlier;
+};
+
+// pts must be ordered along the arc (contour order). rng is the caller's, so runs are repeatable.
+bool ransacEllipse(const std::vector<cv::Point2d> &pts, const RansacParams &p, std::mt19937 &rng,
+                   RansacResult &out);
+
+struct GeometricParams {
+  int iterations = 12;
+  double inlier_threshold = 1.0; // px, orthogonal distance
+  double min_sigma = 0.05;       // px: floor of the robust scale
+  double tukey_c = 4.685;        // Tukey biweight constant, in robust sigmas
+  EllipseLimits limits;
+};
+
+struct GeometricResult {
+  bool ok = false;
+  Ellipse ellipse;
+  double rms = 0; // RMS orthogonal distance of the inliers (px)
+  double inlier_ratio = 0;
+  double arc_fraction = 0; // fraction of the circumference covered by inliers (1-deg bins)
+  int iterations = 0;
+  std::vector<double> residual; // signed orthogonal distances (px)
+  std::vector<double> phase;    // foot-point phases
+};
+
+bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &init,
+                            const GeometricParams &p, GeometricResult &out);
+
+// Fraction of 2*pi covered by the given phases in 1-degree bins (gaps of one bin are bridged).
+double arcCoverage(const std::vector<double> &phases,
+                   const std::vector<std::uint8_t> *use = nullptr);
+
+} // namespace ring
+} // namespace sf

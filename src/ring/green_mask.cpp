@@ -1,0 +1,257 @@
+#include "ring/green_mask.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace sf {
+namespace ring {
+
+GreenTest::GreenTest(const GreenThresholds &t) {
+  const double lo = std::clamp(t.hue_min, 60.0, 180.0), hi = std::clamp(t.hue_max, 60.0, 180.0);
+  hue_lo = static_cast<int>(std::ceil(lo - 120.0));
+  hue_hi = static_cast<int>(std::floor(hi - 120.0));
+  sat_num = static_cast<int>(std::lround(std::clamp(t.sat_min, 0.0, 1.0) * 256.0));
+  val_min = static_cast<int>(std::ceil(std::clamp(t.val_min, 0.0, 255.0)));
+  hl_val =
+      t.highlight_val >= 255.0 ? 256 : static_cast<int>(std::ceil(std::max(0.0, t.highlight_val)));
+  hl_sat_num = static_cast<int>(std::lround(std::clamp(t.highlight_sat, 0.0, 1.0) * 256.0));
+}
+
+namespace {
+
+// Limited-range YUV -> RGB in 10-bit fixed point.
+struct YuvMatrix {
+  int ky, rv, gu, gv, bu;
+  explicit YuvMatrix(bool bt709)
+      : ky(1192), rv(bt709 ? 1836 : 1634), gu(bt709 ? -218 : -401), gv(bt709 ? -546 : -832),
+        bu(bt709 ? 2163 : 2066) {}
+  inline void rgb(int y, int u, int v, int &r, int &g, int &b) const {
+    const int yy = ky * (y - 16) + 512;
+    u -= 128;
+    v -= 128;
+    r = std::clamp((yy + rv * v) >> 10, 0, 255);
+    g = std::clamp((yy + gu * u + gv * v) >> 10, 0, 255);
+    b = std::clamp((yy + bu * u) >> 10, 0, 255);
+  }
+};
+
+struct RgbOrder {
+  int bpp, r, g, b;
+};
+
+RgbOrder rgbOrder(PixelLayout l) {
+  switch (l) {
+  case PixelLayout::RGB:
+    return {3, 0, 1, 2};
+  case PixelLayout::BGR:
+    return {3, 2, 1, 0};
+  case PixelLayout::RGBx:
+    return {4, 0, 1, 2};
+  case PixelLayout::BGRx:
+    return {4, 2, 1, 0};
+  case PixelLayout::xRGB:
+    return {4, 1, 2, 3};
+  case PixelLayout::xBGR:
+    return {4, 3, 2, 1};
+  default:
+    return {0, 0, 0, 0};
+  }
+}
+
+template <int BPP, int R, int G, int B>
+void maskRgb(const ImageView &img, const GreenTest &test, const cv::Rect &roi, int step,
+             cv::Mat &mask) {
+  for (int j = 0; j < mask.rows; ++j) {
+    const std::uint8_t *row =
+        img.plane[0] + static_cast<size_t>(roi.y + j * step) * img.stride[0] + roi.x * BPP;
+    std::uint8_t *out = mask.ptr<std::uint8_t>(j);
+    for (int i = 0; i < mask.cols; ++i) {
+      const std::uint8_t *p = row + i * step * BPP;
+      out[i] = test(p[R], p[G], p[B]) ? 255 : 0;
+    }
+  }
+}
+
+// Chroma of luma sample (x, y), nearest sample.
+inline void chromaNearest(const ImageView &img, int x, int y, int &yv, int &u, int &v) {
+  switch (img.layout) {
+  case PixelLayout::UYVY: {
+    const std::uint8_t *p = img.plane[0] + static_cast<size_t>(y) * img.stride[0] + (x & ~1) * 2;
+    u = p[0];
+    v = p[2];
+    yv = p[(x & 1) ? 3 : 1];
+    return;
+  }
+  case PixelLayout::YUY2: {
+    const std::uint8_t *p = img.plane[0] + static_cast<size_t>(y) * img.stride[0] + (x & ~1) * 2;
+    u = p[1];
+    v = p[3];
+    yv = p[(x & 1) ? 2 : 0];
+    return;
+  }
+  case PixelLayout::I420:
+    yv = img.plane[0][static_cast<size_t>(y) * img.stride[0] + x];
+    u = img.plane[1][static_cast<size_t>(y >> 1) * img.stride[1] + (x >> 1)];
+    v = img.plane[2][static_cast<size_t>(y >> 1) * img.stride[2] + (x >> 1)];
+    return;
+  case PixelLayout::NV12: {
+    yv = img.plane[0][static_cast<size_t>(y) * img.stride[0] + x];
+    const std::uint8_t *uv = img.plane[1] + static_cast<size_t>(y >> 1) * img.stride[1] + (x & ~1);
+    u = uv[0];
+    v = uv[1];
+    return;
+  }
+  default:
+    yv = u = v = 128;
+  }
+}
+
+void maskYuv(const ImageView &img, const GreenTest &test, const cv::Rect &roi, int step,
+             cv::Mat &mask) {
+  const YuvMatrix m(img.bt709);
+  for (int j = 0; j < mask.rows; ++j) {
+    const int y = roi.y + j * step;
+    std::uint8_t *out = mask.ptr<std::uint8_t>(j);
+    for (int i = 0; i < mask.cols; ++i) {
+      int yv, u, v, r, g, b;
+      chromaNearest(img, roi.x + i * step, y, yv, u, v);
+      m.rgb(yv, u, v, r, g, b);
+      out[i] = test(r, g, b) ? 255 : 0;
+    }
+  }
+}
+
+// Chroma planes as (U, V) at continuous chroma-grid coordinates, bilinear, clamped.
+struct ChromaSampler {
+  const ImageView &img;
+  int cw, ch;
+  explicit ChromaSampler(const ImageView &i) : img(i) {
+    cw = (img.width + 1) / 2;
+    ch = (img.layout == PixelLayout::UYVY || img.layout == PixelLayout::YUY2)
+             ? img.height
+             : (img.height + 1) / 2;
+  }
+  inline void at(int cx, int cy, int &u, int &v) const {
+    switch (img.layout) {
+    case PixelLayout::UYVY: {
+      const std::uint8_t *p = img.plane[0] + static_cast<size_t>(cy) * img.stride[0] + cx * 4;
+      u = p[0];
+      v = p[2];
+      return;
+    }
+    case PixelLayout::YUY2: {
+      const std::uint8_t *p = img.plane[0] + static_cast<size_t>(cy) * img.stride[0] + cx * 4;
+      u = p[1];
+      v = p[3];
+      return;
+    }
+    case PixelLayout::I420:
+      u = img.plane[1][static_cast<size_t>(cy) * img.stride[1] + cx];
+      v = img.plane[2][static_cast<size_t>(cy) * img.stride[2] + cx];
+      return;
+    case PixelLayout::NV12: {
+      const std::uint8_t *p = img.plane[1] + static_cast<size_t>(cy) * img.stride[1] + cx * 2;
+      u = p[0];
+      v = p[1];
+      return;
+    }
+    default:
+      u = v = 128;
+    }
+  }
+  inline void bilinear(double fx, double fy, double &u, double &v) const {
+    fx = std::clamp(fx, 0.0, double(cw - 1));
+    fy = std::clamp(fy, 0.0, double(ch - 1));
+    const int x0 = static_cast<int>(fx), y0 = static_cast<int>(fy);
+    const int x1 = std::min(x0 + 1, cw - 1), y1 = std::min(y0 + 1, ch - 1);
+    const double ax = fx - x0, ay = fy - y0;
+    int u00, v00, u10, v10, u01, v01, u11, v11;
+    at(x0, y0, u00, v00);
+    at(x1, y0, u10, v10);
+    at(x0, y1, u01, v01);
+    at(x1, y1, u11, v11);
+    u = (1 - ay) * ((1 - ax) * u00 + ax * u10) + ay * ((1 - ax) * u01 + ax * u11);
+    v = (1 - ay) * ((1 - ax) * v00 + ax * v10) + ay * ((1 - ax) * v01 + ax * v11);
+  }
+};
+
+} // namespace
+
+void greenMask(const ImageView &img, const GreenThresholds &t, const cv::Rect &roi_in, int step,
+               cv::Mat &mask) {
+  step = std::max(1, step);
+  const cv::Rect roi = roi_in & cv::Rect(0, 0, img.width, img.height);
+  const int cols = roi.width > 0 ? (roi.width + step - 1) / step : 0;
+  const int rows = roi.height > 0 ? (roi.height + step - 1) / step : 0;
+  mask.create(rows, cols, CV_8UC1);
+  if (rows == 0 || cols == 0 || !img.valid())
+    return;
+  const GreenTest test(t);
+  switch (img.layout) {
+  case PixelLayout::RGB:
+    return maskRgb<3, 0, 1, 2>(img, test, roi, step, mask);
+  case PixelLayout::BGR:
+    return maskRgb<3, 2, 1, 0>(img, test, roi, step, mask);
+  case PixelLayout::RGBx:
+    return maskRgb<4, 0, 1, 2>(img, test, roi, step, mask);
+  case PixelLayout::BGRx:
+    return maskRgb<4, 2, 1, 0>(img, test, roi, step, mask);
+  case PixelLayout::xRGB:
+    return maskRgb<4, 1, 2, 3>(img, test, roi, step, mask);
+  case PixelLayout::xBGR:
+    return maskRgb<4, 3, 2, 1>(img, test, roi, step, mask);
+  default:
+    return maskYuv(img, test, roi, step, mask);
+  }
+}
+
+void greenness(const ImageView &img, const cv::Rect &roi_in, cv::Mat &out) {
+  const cv::Rect roi = roi_in & cv::Rect(0, 0, img.width, img.height);
+  out.create(std::max(0, roi.height), std::max(0, roi.width), CV_32FC1);
+  if (roi.area() <= 0 || !img.valid())
+    return;
+  if (!img.isYuv()) {
+    const RgbOrder o = rgbOrder(img.layout);
+    for (int j = 0; j < roi.height; ++j) {
+      const std::uint8_t *p =
+          img.plane[0] + static_cast<size_t>(roi.y + j) * img.stride[0] + roi.x * o.bpp;
+      float *q = out.ptr<float>(j);
+      for (int i = 0; i < roi.width; ++i, p += o.bpp)
+        q[i] = static_cast<float>(2 * p[o.g] - p[o.r] - p[o.b]);
+    }
+    return;
+  }
+  // 2G - R - B of the YUV -> RGB matrix: the luma terms cancel, only chroma is left.
+  const double ku = img.bt709 ? -(2 * 0.2132 + 2.1124) : -(2 * 0.3918 + 2.0172);
+  const double kv = img.bt709 ? -(2 * 0.5329 + 1.7927) : -(2 * 0.8130 + 1.5960);
+  const double scale = 1.0; // chroma units are already 8-bit
+  const ChromaSampler cs(img);
+  const bool v_sub = !(img.layout == PixelLayout::UYVY || img.layout == PixelLayout::YUY2);
+  for (int j = 0; j < roi.height; ++j) {
+    const int y = roi.y + j;
+    const double fy = v_sub ? (y - 0.5) * 0.5 : y; // 4:2:0 chroma rows sit between luma rows
+    float *q = out.ptr<float>(j);
+    for (int i = 0; i < roi.width; ++i) {
+      double u, v;
+      cs.bilinear((roi.x + i) * 0.5, fy, u, v); // chroma co-sited with even luma columns
+      q[i] = static_cast<float>(scale * (ku * (u - 128.0) + kv * (v - 128.0)));
+    }
+  }
+}
+
+void pixelRgb(const ImageView &img, int x, int y, int &r, int &g, int &b) {
+  if (!img.isYuv()) {
+    const RgbOrder o = rgbOrder(img.layout);
+    const std::uint8_t *p = img.plane[0] + static_cast<size_t>(y) * img.stride[0] + x * o.bpp;
+    r = p[o.r];
+    g = p[o.g];
+    b = p[o.b];
+    return;
+  }
+  int yv, u, v;
+  chromaNearest(img, x, y, yv, u, v);
+  YuvMatrix(img.bt709).rgb(yv, u, v, r, g, b);
+}
+
+} // namespace ring
+} // namespace sf

@@ -1,0 +1,36 @@
+// A read-only view of one video frame in any of the layouts ringdetect accepts, so that the
+// colour steps can read camera formats (UYVY, I420, NV12) directly, without a conversion pass.
+#pragma once
+
+#include <cstdint>
+
+namespace sf {
+namespace ring {
+
+enum class PixelLayout {
+  RGB, // 3 bytes per pixel
+  BGR,
+  RGBx, // 4 bytes per pixel; the fourth byte (x or alpha) is ignored
+  BGRx,
+  xRGB,
+  xBGR,
+  UYVY, // packed 4:2:2, chroma co-sited with the even luma sample
+  YUY2,
+  I420, // planar 4:2:0 (Y, U, V), chroma co-sited horizontally, centred vertically (MPEG-2)
+  NV12, // Y plane + interleaved UV plane, same siting as I420
+};
+
+struct ImageView {
+  PixelLayout layout = PixelLayout::RGB;
+  int width = 0;
+  int height = 0;
+  const std::uint8_t *plane[3] = {nullptr, nullptr, nullptr};
+  int stride[3] = {0, 0, 0}; // bytes per row of each plane
+  bool bt709 = false;        // YUV matrix: BT.709 instead of BT.601 (limited range in both)
+
+  bool isYuv() const { return layout >= PixelLayout::UYVY; }
+  bool valid() const { return width > 0 && height > 0 && plane[0] != nullptr; }
+};
+
+} // namespace ring
+} // namespace sf

@@ -1,0 +1,11 @@
+sf_algo_sources += files(
+  'band_contours.cpp',
+  'circle_pose.cpp',
+  'ellipse.cpp',
+  'ellipse_fit.cpp',
+  'green_mask.cpp',
+  'band_pose.cpp',
+  'ring_identity.cpp',
+  'ring_detector.cpp',
+  'subpixel_edges.cpp',
+)

@@ -1,0 +1,526 @@
+#include "ring/ring_detector.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+#include <opencv2/imgproc.hpp>
+
+namespace sf {
+namespace ring {
+
+const char *ambiguityCueName(AmbiguityCue c) {
+  switch (c) {
+  case AmbiguityCue::BandEdges:
+    return "band-edges";
+  case AmbiguityCue::PreviousFrame:
+    return "previous-frame";
+  case AmbiguityCue::Neighbours:
+    return "neighbours";
+  case AmbiguityCue::Single:
+    return "single";
+  default:
+    return "none";
+  }
+}
+
+RingDetector::RingDetector() : rng_(12345u) {}
+
+void RingDetector::setCamera(const CameraModel *cam) {
+  have_cam_ = cam && cam->valid;
+  if (have_cam_)
+    cam_ = *cam;
+  identity_.reset();
+}
+
+void RingDetector::reset() {
+  identity_.reset();
+  rng_.seed(12345u);
+}
+
+namespace {
+
+// Visible phase interval [phi0, phi1] (phi1 > phi0) of a set of phases: the complement of the
+// largest gap.
+void phaseRange(std::vector<double> &ph, double &phi0, double &phi1) {
+  std::sort(ph.begin(), ph.end());
+  const int n = static_cast<int>(ph.size());
+  double gap = 2 * CV_PI - (ph[n - 1] - ph[0]);
+  int at = n - 1; // gap after element at
+  for (int i = 0; i + 1 < n; ++i)
+    if (ph[i + 1] - ph[i] > gap) {
+      gap = ph[i + 1] - ph[i];
+      at = i;
+    }
+  phi0 = ph[(at + 1) % n];
+  phi1 = ph[at];
+  if (phi1 <= phi0)
+    phi1 += 2 * CV_PI;
+}
+
+} // namespace
+
+bool RingDetector::accepted(const EdgeFit &f) const {
+  return f.rms <= params_.max_residual_px && f.inlier_ratio >= params_.min_inlier_ratio &&
+         f.arc_fraction >= params_.min_arc_fraction;
+}
+
+bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> &pts, bool closed,
+                           EdgeWork &w) {
+  EdgeFit &out = w.fit;
+  const RingDetectorParams &P = params_;
+  if (pts.size() < 8)
+    return false;
+  und_ = pts;
+  if (have_cam_)
+    undistortEdgePixels(cam_, und_);
+  RansacParams rp = P.ransac;
+  rp.limits.max_semi_axis = 0.6 * P.rules.max_size;
+  rp.limits.min_semi_axis = 0.25 * P.rules.min_size;
+  if (!ransacEllipse(und_, rp, rng_, ransac_)) {
+    if (std::getenv("SF_RING_DEBUG")) {
+      std::fprintf(stderr, "ransac failed on %zu points\n", und_.size());
+      FILE *f = std::fopen("/tmp/rs/fail.txt", "w");
+      for (const auto &q : und_)
+        std::fprintf(f, "%.3f %.3f\n", q.x, q.y);
+      std::fclose(f);
+    }
+    return false;
+  }
+  stats_.edges_fitted++;
+  Ellipse e = ransac_.ellipse;
+  // Visible arc of the inliers.
+  phases_.clear();
+  for (size_t i = 0; i < und_.size(); ++i)
+    if (ransac_.inlier[i])
+      phases_.push_back(e.phaseOf(und_[i]));
+  if (phases_.size() < 5)
+    return false;
+  double phi0, phi1;
+  if (closed) {
+    phi0 = 0;
+    phi1 = 2 * CV_PI;
+  } else {
+    phaseRange(phases_, phi0, phi1);
+  }
+  // Greenness around the raw arc points.
+  cv::Rect bb = cv::boundingRect(std::vector<cv::Point2f>(pts.begin(), pts.end()));
+  const int m = static_cast<int>(P.edges.half_window) + 4 + P.coarse_step;
+  bb = cv::Rect(bb.x - m, bb.y - m, bb.width + 2 * m, bb.height + 2 * m) &
+       cv::Rect(0, 0, img.width, img.height);
+  if (bb.width < 4 || bb.height < 4)
+    return false;
+  greenness(img, bb, green_);
+  cv::GaussianBlur(green_, green_blur_, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+  GeometricParams gp = P.geometric;
+  gp.limits = rp.limits;
+  const CameraModel *cam = have_cam_ ? &cam_ : nullptr;
+  const int passes = P.refine_twice ? 2 : 1;
+  int inside = 0;
+  for (int pass = 0; pass < passes; ++pass) {
+    sub_.clear();
+    inside = 0;
+    subpixelEdgesAlongEllipse(green_blur_, bb.tl(), e, phi0, phi1, cam, P.edges, sub_, nullptr,
+                              &inside);
+    if (sub_.size() < 8 || !refineEllipseGeometric(sub_, e, gp, geo_))
+      return false;
+    e = geo_.ellipse;
+    if (pass + 1 < passes && !closed) {
+      phases_.clear();
+      for (size_t i = 0; i < sub_.size(); ++i)
+        if (std::abs(geo_.residual[i]) < gp.inlier_threshold)
+          phases_.push_back(geo_.phase[i]);
+      if (phases_.size() < 5)
+        return false;
+      phaseRange(phases_, phi0, phi1);
+    }
+  }
+  out.ellipse = e;
+  out.rms = geo_.rms;
+  out.inlier_ratio = geo_.inlier_ratio;
+  out.arc_fraction =
+      closed ? geo_.arc_fraction : std::min(geo_.arc_fraction, (phi1 - phi0) / (2 * CV_PI) + 0.01);
+  out.points = static_cast<int>(sub_.size());
+  out.band_inside = 2 * inside > static_cast<int>(sub_.size());
+  out.mid_phase = 0.5 * (phi0 + phi1);
+  w.pts = sub_;
+  w.closed = closed;
+  return true;
+}
+
+bool RingDetector::refitMerged(EdgeWork &w) {
+  GeometricParams gp = params_.geometric;
+  gp.limits.max_semi_axis = 0.6 * params_.rules.max_size;
+  gp.limits.min_semi_axis = 0.25 * params_.rules.min_size;
+  if (!refineEllipseGeometric(w.pts, w.fit.ellipse, gp, geo_))
+    return false;
+  w.fit.ellipse = geo_.ellipse;
+  w.fit.rms = geo_.rms;
+  w.fit.inlier_ratio = geo_.inlier_ratio;
+  w.fit.arc_fraction = geo_.arc_fraction;
+  w.fit.points = static_cast<int>(w.pts.size());
+  phases_.clear();
+  for (size_t i = 0; i < w.pts.size(); ++i)
+    if (std::abs(geo_.residual[i]) < gp.inlier_threshold)
+      phases_.push_back(geo_.phase[i]);
+  if (phases_.size() >= 5) {
+    double phi0, phi1;
+    phaseRange(phases_, phi0, phi1);
+    w.fit.mid_phase = 0.5 * (phi0 + phi1);
+  }
+  return true;
+}
+
+namespace {
+
+int findRoot(std::vector<int> &par, int i) {
+  while (par[i] != i)
+    i = par[i] = par[par[i]];
+  return i;
+}
+
+// Median orthogonal distance of (up to 24 of) the points to the ellipse.
+double medianDistance(const Ellipse &e, const std::vector<cv::Point2d> &pts) {
+  double d[24];
+  const int n = static_cast<int>(pts.size()), m = std::min(24, n);
+  for (int k = 0; k < m; ++k)
+    d[k] = std::abs(orthogonalDistance(e, pts[(static_cast<size_t>(k) * n) / m]));
+  std::nth_element(d, d + m / 2, d + m);
+  return d[m / 2];
+}
+
+} // namespace
+
+// A highlight can cut one band into pieces: edges of different pieces that lie on one ellipse
+// are the same edge; their points are pooled and refitted.
+void RingDetector::mergeEdges() {
+  const int n = static_cast<int>(n_work_);
+  edge_group_.resize(n);
+  for (int i = 0; i < n; ++i)
+    edge_group_[i] = i;
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j) {
+      const EdgeWork &a = work_[i], &b = work_[j];
+      if (a.cand == b.cand || a.pts.empty() || b.pts.empty())
+        continue;
+      const Ellipse &ea = a.fit.ellipse, &eb = b.fit.ellipse;
+      const double s = std::max(ea.a, eb.a);
+      if (std::hypot(ea.cx - eb.cx, ea.cy - eb.cy) > 0.15 * s + 3 ||
+          std::abs(ea.a - eb.a) > 0.15 * s + 3 || std::abs(ea.b - eb.b) > 0.2 * s + 3)
+        continue;
+      if (medianDistance(ea, b.pts) > 1.0 || medianDistance(eb, a.pts) > 1.0)
+        continue;
+      edge_group_[findRoot(edge_group_, j)] = findRoot(edge_group_, i);
+    }
+  for (int i = 0; i < n; ++i) {
+    const int r = findRoot(edge_group_, i);
+    if (r == i)
+      continue;
+    EdgeWork &root = work_[r];
+    EdgeWork &w = work_[i];
+    // The longer arc seeds the refit.
+    if (w.pts.size() > root.pts.size())
+      root.fit.ellipse = w.fit.ellipse;
+    root.pts.insert(root.pts.end(), w.pts.begin(), w.pts.end());
+    root.fit.band_inside = root.fit.band_inside || w.fit.band_inside;
+    w.pts.clear();
+  }
+  for (int i = 0; i < n; ++i)
+    if (findRoot(edge_group_, i) == i &&
+        work_[i].fit.points != static_cast<int>(work_[i].pts.size()))
+      if (!refitMerged(work_[i]))
+        work_[i].pts.clear();
+}
+
+void RingDetector::poseOf(RingDetection &r) {
+  const RingDetectorParams &P = params_;
+  const double R = 0.5 * P.ring_diameter_mm, w = P.band_width_mm;
+  CirclePose sol[2][2];
+  for (int k = 0; k < r.n_edges; ++k)
+    if (circlePosesFromEllipse(r.edges[k].ellipse, cam_, R, sol[k]) != 2) {
+      if (std::getenv("SF_RING_DEBUG"))
+        std::fprintf(stderr, "no circle pose for %.2f %.2f %.2f %.2f %.4f\n", r.edges[k].ellipse.cx,
+                     r.edges[k].ellipse.cy, r.edges[k].ellipse.a, r.edges[k].ellipse.b,
+                     r.edges[k].ellipse.theta);
+      return;
+    }
+  BandPose bp;
+  int chosen[2] = {0, 0};
+  if (r.n_edges == 2 &&
+      bandPoseFromEdges(sol[0], sol[1], w, P.max_band_score, P.min_margin_deg, bp)) {
+    // Which combination was chosen: the edge circles closest to the chosen normal.
+    for (int k = 0; k < 2; ++k)
+      chosen[k] =
+          axisAngleDeg(sol[k][0].normal, bp.normal) <= axisAngleDeg(sol[k][1].normal, bp.normal)
+              ? 0
+              : 1;
+  } else {
+    if (r.n_edges == 2) {
+      // Inconsistent edges: keep the one with the longer arc.
+      const int keep = r.edges[0].arc_fraction * r.edges[0].inlier_ratio >=
+                               r.edges[1].arc_fraction * r.edges[1].inlier_ratio
+                           ? 0
+                           : 1;
+      r.edges[0] = r.edges[keep];
+      sol[0][0] = sol[keep][0];
+      sol[0][1] = sol[keep][1];
+      r.n_edges = 1;
+    }
+    // The band's side of the edge: the other edge, projected, must lie on the band's side.
+    const EdgeFit &ef = r.edges[0];
+    const Conic q = ef.ellipse.conic();
+    const cv::Point2d pm = ef.ellipse.point(ef.mid_phase);
+    const cv::Vec3d ray((pm.x - 0.5 - cam_.cx) / cam_.fx, (pm.y - 0.5 - cam_.cy) / cam_.fy, 1.0);
+    int side[2] = {1, 1};
+    for (int k = 0; k < 2; ++k) {
+      const CirclePose &s = sol[0][k];
+      const double t = s.center.dot(s.normal) / ray.dot(s.normal);
+      const cv::Vec3d X = t * ray;
+      const cv::Vec3d Xp = X + w * s.normal;
+      const cv::Point2d pp = projectUndistorted(cam_, Xp);
+      const double v = q[0] * pp.x * pp.x + q[1] * pp.x * pp.y + q[2] * pp.y * pp.y + q[3] * pp.x +
+                       q[4] * pp.y + q[5];
+      const bool inside = v < 0;
+      side[k] = inside == ef.band_inside ? 1 : -1;
+    }
+    if (P.min_edges >= 2)
+      return; // the two edges do not make one band
+    bandPoseFromOneEdge(sol[0], w, side, bp);
+    bp.cue = AmbiguityCue::None;
+  }
+  if (std::getenv("SF_RING_DEBUG"))
+    std::fprintf(stderr, "pose edges %d score %.2f margin %.2f z %.2f\n", r.n_edges,
+                 bp.consistency_deg, bp.margin_deg, bp.center[2]);
+  if (!(bp.center[2] >= P.min_distance_mm && bp.center[2] <= P.max_distance_mm))
+    return;
+  r.has_pose = true;
+  r.center = bp.center;
+  r.normal = bp.normal;
+  r.alt_center = bp.alt_center;
+  r.alt_normal = bp.alt_normal;
+  r.cue = bp.cue;
+  for (int k = 0; k < r.n_edges; ++k)
+    r.edges[k].circle_center = sol[k][chosen[k]].center;
+  r.image_center = projectUndistorted(cam_, r.center);
+}
+
+void RingDetector::resolveAndNumber(std::vector<RingDetection> &rings, int width, int height) {
+  items_.resize(rings.size());
+  for (size_t i = 0; i < rings.size(); ++i) {
+    IdentityItem &it = items_[i];
+    it = IdentityItem();
+    it.px = rings[i].image_center;
+    it.has3d = rings[i].has_pose;
+    it.center = rings[i].center;
+    it.size_px = 2 * rings[i].edges[0].ellipse.a;
+  }
+  IdentityParams ip = params_.identity;
+  ip.width = width;
+  ip.height = height;
+  if (params_.max_rings > 0)
+    ip.expected = params_.max_rings;
+  identity_.assign(items_, ip);
+  std::vector<int> byChain(rings.size());
+  for (size_t i = 0; i < rings.size(); ++i) {
+    rings[i].index = items_[i].index;
+    rings[i].track_id = items_[i].track_id;
+    byChain[items_[i].chain_pos] = static_cast<int>(i);
+  }
+  // Ambiguity: previous frame, then the neighbouring rings along the chain.
+  auto apply = [](RingDetection &r, const cv::Vec3d &prior, AmbiguityCue cue) {
+    BandPose bp;
+    bp.center = r.center;
+    bp.normal = r.normal;
+    bp.alt_center = r.alt_center;
+    bp.alt_normal = r.alt_normal;
+    chooseByPrior(bp, prior, cue);
+    const bool swapped = bp.normal != r.normal;
+    r.center = bp.center;
+    r.normal = bp.normal;
+    r.alt_center = bp.alt_center;
+    r.alt_normal = bp.alt_normal;
+    r.cue = cue;
+    return swapped;
+  };
+  for (auto &r : rings) {
+    cv::Vec3d prev;
+    if (r.has_pose && r.cue == AmbiguityCue::None && identity_.previousNormal(r.track_id, prev))
+      apply(r, prev, AmbiguityCue::PreviousFrame);
+  }
+  const int n = static_cast<int>(rings.size());
+  for (int k = 0; k < n; ++k) {
+    RingDetection &r = rings[byChain[k]];
+    if (!r.has_pose || r.cue != AmbiguityCue::None)
+      continue;
+    // Nearest chain neighbour with a pose; resolved neighbours first.
+    int nb = -1;
+    for (int s : {-1, 1}) {
+      const int j = k + s;
+      if (j < 0 || j >= n || !rings[byChain[j]].has_pose)
+        continue;
+      if (nb < 0 || (rings[byChain[j]].cue != AmbiguityCue::None &&
+                     rings[byChain[nb]].cue == AmbiguityCue::None))
+        nb = byChain[j];
+    }
+    if (nb >= 0)
+      apply(r, rings[nb].center - r.center, AmbiguityCue::Neighbours);
+    else if (n == 1 || r.n_edges == 1)
+      r.cue = AmbiguityCue::None;
+  }
+  // Orient normals from base to tip (by ring numbers, else chain order, else last frame).
+  for (int k = 0; k < n; ++k) {
+    RingDetection &r = rings[byChain[k]];
+    if (!r.has_pose)
+      continue;
+    cv::Vec3d dir(0, 0, 0);
+    for (int j = 0; j < n; ++j) {
+      const RingDetection &o = rings[byChain[j]];
+      if (j == k || !o.has_pose)
+        continue;
+      int order = 0;
+      if (r.index >= 0 && o.index >= 0)
+        order = o.index > r.index ? 1 : -1;
+      else
+        order = j > k ? 1 : -1;
+      if (std::abs(j - k) == 1 || (r.index >= 0 && std::abs(o.index - r.index) == 1))
+        dir += order * cv::normalize(o.center - r.center);
+    }
+    cv::Vec3d prev;
+    if (cv::norm(dir) < 1e-9 && identity_.previousNormal(r.track_id, prev))
+      dir = prev;
+    if (cv::norm(dir) > 1e-9) {
+      if (r.normal.dot(dir) < 0)
+        r.normal = -r.normal;
+      if (r.alt_normal.dot(dir) < 0)
+        r.alt_normal = -r.alt_normal;
+    }
+    // Base-side edge first.
+    if (r.n_edges == 2 && (r.edges[0].circle_center - r.center).dot(r.normal) >
+                              (r.edges[1].circle_center - r.center).dot(r.normal))
+      std::swap(r.edges[0], r.edges[1]);
+    identity_.setNormal(r.track_id, r.normal);
+    if (r.cue == AmbiguityCue::None)
+      r.confidence *= 0.7;
+  }
+}
+
+void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out) {
+  out.clear();
+  stats_ = DetectorStats();
+  if (!img.valid())
+    return;
+  const RingDetectorParams &P = params_;
+  const int step = std::max(1, P.coarse_step);
+  greenMask(img, P.colour, cv::Rect(0, 0, img.width, img.height), step, mask_);
+  findBandCandidates(mask_, step, cv::Point(0, 0), P.rules, cands_, &stats_.rejects);
+  stats_.candidates = static_cast<int>(cands_.size());
+  // Fit every edge of every candidate, then pool the edges of bands cut into pieces.
+  n_work_ = 0;
+  for (size_t ci = 0; ci < cands_.size(); ++ci)
+    for (int k = 0; k < 2; ++k) {
+      if (work_.size() <= n_work_)
+        work_.emplace_back();
+      EdgeWork &w = work_[n_work_];
+      w.fit = EdgeFit();
+      w.pts.clear();
+      w.cand = static_cast<int>(ci);
+      if (fitEdge(img, cands_[ci].edge[k], cands_[ci].closed[k], w))
+        ++n_work_;
+    }
+  mergeEdges();
+  if (std::getenv("SF_RING_DEBUG"))
+    for (size_t i = 0; i < n_work_; ++i) {
+      const EdgeFit &f = work_[i].fit;
+      std::fprintf(
+          stderr,
+          "work %zu cand %d group %d c %.2f %.2f a %.2f b %.2f rms %.3f in %.2f arc %.2f pts %zu\n",
+          i, work_[i].cand, findRoot(edge_group_, static_cast<int>(i)), f.ellipse.cx, f.ellipse.cy,
+          f.ellipse.a, f.ellipse.b, f.rms, f.inlier_ratio, f.arc_fraction, work_[i].pts.size());
+    }
+  // Rings: candidates that share an edge are one band.
+  std::vector<int> candGroup(cands_.size());
+  for (size_t i = 0; i < cands_.size(); ++i)
+    candGroup[i] = static_cast<int>(i);
+  for (size_t i = 0; i < n_work_; ++i) {
+    const int r = findRoot(edge_group_, static_cast<int>(i));
+    candGroup[findRoot(candGroup, work_[i].cand)] = findRoot(candGroup, work_[r].cand);
+  }
+  for (size_t g = 0; g < cands_.size(); ++g) {
+    if (findRoot(candGroup, static_cast<int>(g)) != static_cast<int>(g))
+      continue;
+    // The band's distinct edges (roots of edge groups), largest first.
+    int best[2] = {-1, -1};
+    for (size_t i = 0; i < n_work_; ++i) {
+      if (findRoot(edge_group_, static_cast<int>(i)) != static_cast<int>(i) ||
+          work_[i].pts.empty() || findRoot(candGroup, work_[i].cand) != static_cast<int>(g) ||
+          !accepted(work_[i].fit))
+        continue;
+      stats_.edges_accepted++;
+      const int np = work_[i].fit.points;
+      if (best[0] < 0 || np > work_[best[0]].fit.points) {
+        best[1] = best[0];
+        best[0] = static_cast<int>(i);
+      } else if (best[1] < 0 || np > work_[best[1]].fit.points) {
+        best[1] = static_cast<int>(i);
+      }
+    }
+    RingDetection r;
+    r.undistorted = have_cam_ && cam_.hasDistortion();
+    for (int k = 0; k < 2; ++k)
+      if (best[k] >= 0)
+        r.edges[r.n_edges++] = work_[best[k]].fit;
+    if (r.n_edges == 0)
+      continue;
+    if (r.n_edges == 2) {
+      const double ra = r.edges[0].ellipse.a / r.edges[1].ellipse.a;
+      if (ra < 0.6 || ra > 1.0 / 0.6) { // not two edges of one band: keep the longer arc
+        if (r.edges[1].arc_fraction * r.edges[1].inlier_ratio >
+            r.edges[0].arc_fraction * r.edges[0].inlier_ratio)
+          r.edges[0] = r.edges[1];
+        r.n_edges = 1;
+      }
+    }
+    if (r.n_edges < P.min_edges)
+      continue;
+    if (r.n_edges == 1 && (r.edges[0].arc_fraction < 1.5 * P.min_arc_fraction ||
+                           r.edges[0].inlier_ratio < std::min(0.9, P.min_inlier_ratio + 0.1)))
+      continue; // a lone edge must be convincing on its own
+    r.image_center = {0, 0};
+    for (int k = 0; k < r.n_edges; ++k)
+      r.image_center +=
+          cv::Point2d(r.edges[k].ellipse.cx, r.edges[k].ellipse.cy) * (1.0 / r.n_edges);
+    if (have_cam_) {
+      poseOf(r);
+      if (!r.has_pose)
+        continue;
+    }
+    double rms = 0, inl = 0, arc = 0;
+    for (int k = 0; k < r.n_edges; ++k) {
+      rms = std::max(rms, r.edges[k].rms);
+      inl += r.edges[k].inlier_ratio / r.n_edges;
+      arc = std::max(arc, r.edges[k].arc_fraction);
+    }
+    r.residual_px = rms;
+    r.inlier_ratio = inl;
+    r.arc_fraction = arc;
+    const double qf = std::exp(-0.5 * (rms / P.max_residual_px) * (rms / P.max_residual_px));
+    r.confidence = qf * inl * std::min(1.0, arc / 0.4) * (r.n_edges == 2 ? 1.0 : 0.75);
+    out.push_back(r);
+  }
+  if (P.max_rings > 0 && static_cast<int>(out.size()) > P.max_rings) {
+    std::sort(out.begin(), out.end(), [](const RingDetection &a, const RingDetection &b) {
+      return a.confidence > b.confidence;
+    });
+    out.resize(P.max_rings);
+  }
+  resolveAndNumber(out, img.width, img.height);
+  std::sort(out.begin(), out.end(), [](const RingDetection &a, const RingDetection &b) {
+    const int ia = a.index < 0 ? 1 << 20 : a.index, ib = b.index < 0 ? 1 << 20 : b.index;
+    return ia < ib;
+  });
+  stats_.rings = static_cast<int>(out.size());
+}
+
+} // namespace ring
+} // namespace sf

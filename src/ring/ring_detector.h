@@ -1,0 +1,127 @@
+// ringdetect's whole algorithm on one frame: green mask -> band contours -> convex/concave
+// split -> RANSAC ellipse per part -> sub-pixel edge points + geometric refinement (in
+// undistorted coordinates) -> circle poses -> ambiguity -> ring numbers over frames.
+// Holds every scratch buffer, so a frame allocates nothing once sizes are stable.
+#pragma once
+
+#include <random>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "common/camera_model.h"
+#include "ring/band_contours.h"
+#include "ring/band_pose.h"
+#include "ring/ellipse_fit.h"
+#include "ring/green_mask.h"
+#include "ring/image_view.h"
+#include "ring/ring_identity.h"
+#include "ring/subpixel_edges.h"
+
+namespace sf {
+namespace ring {
+
+struct RingDetectorParams {
+  GreenThresholds colour;
+  BandRules rules;
+  RansacParams ransac;
+  GeometricParams geometric;
+  EdgeSearchParams edges;
+  IdentityParams identity;
+  int coarse_step = 2;            // the mask and contours run at 1/coarse_step resolution
+  double max_residual_px = 0.6;   // acceptance: RMS orthogonal residual of an edge fit
+  double min_inlier_ratio = 0.6;  // acceptance: inlier fraction of an edge's points
+  double min_arc_fraction = 0.15; // acceptance: covered fraction of an edge's circumference
+  double ring_diameter_mm = 15.0;
+  double band_width_mm = 3.0;
+  double max_band_score = 25.0; // two-edge consistency limit (deg-equivalent, see band_pose.h)
+  double min_margin_deg = 2.0;  // two-edge decision needs this margin over the runner-up
+  double min_distance_mm = 5.0; // plausible ring distances from the camera
+  double max_distance_mm = 1000.0;
+  int max_rings = 0;        // expected number of rings: keep the best N (0 = all)
+  int min_edges = 2;        // 2: a ring needs both band edges (1: a lone convincing edge will do)
+  bool refine_twice = true; // resample the edges along the refined ellipse once more
+};
+
+struct EdgeFit {
+  Ellipse ellipse; // undistorted, edge-based pixels
+  double rms = 0;  // px
+  double inlier_ratio = 0;
+  double arc_fraction = 0;
+  int points = 0;
+  bool band_inside = false; // the band lies inside this ellipse
+  double mid_phase = 0;     // phase at the middle of the visible arc
+  cv::Vec3d circle_center;  // centre of this edge's circle in the chosen pose (mm)
+};
+
+struct RingDetection {
+  int index = -1;
+  unsigned track_id = 0;
+  int n_edges = 0;
+  EdgeFit edges[2];
+  bool undistorted = false;
+  double residual_px = 0, inlier_ratio = 0, arc_fraction = 0, confidence = 0;
+  bool has_pose = false;
+  cv::Vec3d center, normal, alt_center, alt_normal;
+  AmbiguityCue cue = AmbiguityCue::None;
+  cv::Point2d image_center; // projection of the 3-D centre (with pose), else mean ellipse centre
+};
+
+struct DetectorStats {
+  int candidates = 0;
+  int edges_fitted = 0;
+  int edges_accepted = 0;
+  int rings = 0;
+  BandRejects rejects;
+};
+
+class RingDetector {
+public:
+  RingDetector();
+  void setParams(const RingDetectorParams &p) { params_ = p; }
+  const RingDetectorParams &params() const { return params_; }
+  // Calibration (null or invalid: pixels only, no pose).
+  void setCamera(const CameraModel *cam);
+  void reset();
+  void detect(const ImageView &img, std::vector<RingDetection> &out);
+  const cv::Mat &coarseMask() const { return mask_; }
+  const DetectorStats &stats() const { return stats_; }
+
+private:
+  struct EdgeWork {
+    EdgeFit fit;
+    std::vector<cv::Point2d> pts; // sub-pixel edge points (undistorted)
+    int cand = -1;
+    bool closed = false;
+  };
+  bool fitEdge(const ImageView &img, const std::vector<cv::Point2d> &pts, bool closed,
+               EdgeWork &out);
+  bool accepted(const EdgeFit &f) const;
+  void mergeEdges();
+  bool refitMerged(EdgeWork &w);
+  void poseOf(RingDetection &r);
+  void resolveAndNumber(std::vector<RingDetection> &rings, int width, int height);
+
+  RingDetectorParams params_;
+  CameraModel cam_;
+  bool have_cam_ = false;
+  std::mt19937 rng_;
+  RingIdentity identity_;
+  DetectorStats stats_;
+  // scratch
+  cv::Mat mask_, green_, green_blur_;
+  std::vector<BandCandidate> cands_;
+  std::vector<cv::Point2d> und_, sub_;
+  std::vector<double> phases_;
+  RansacResult ransac_;
+  GeometricResult geo_;
+  std::vector<IdentityItem> items_;
+  std::vector<EdgeWork> work_;
+  size_t n_work_ = 0;
+  std::vector<int> edge_group_;
+};
+
+const char *ambiguityCueName(AmbiguityCue c);
+
+} // namespace ring
+} // namespace sf

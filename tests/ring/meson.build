@@ -1,0 +1,12 @@
+# ringdetect: unit tests of every step on rendered scenes with exact ground truth, element tests,
+# and the benchmark (meson test -C build --benchmark --suite ring).
+ring_scene_lib = static_library('ring_scene', 'ring_scene.cpp',
+  dependencies : [sf_algos_dep])
+ring_scene_dep = declare_dependency(link_with : ring_scene_lib, dependencies : [sf_algos_dep])
+
+foreach t : ['green_mask', 'ellipse_fit', 'band_contours', 'subpixel_edges', 'circle_pose',
+             'band_pose', 'ring_identity', 'ring_detector']
+  exe = executable('test_ring_' + t, 'test_' + t + '.cpp',
+    dependencies : [ring_scene_dep, gtest_dep])
+  test('ring_' + t, exe, env : sf_test_env, suite : 'ring', timeout : 120)
+endforeach

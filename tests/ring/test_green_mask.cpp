@@ -1,0 +1,176 @@
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include "ring/green_mask.h"
+#include "ring_scene.h"
+
+using namespace sf::ring;
+
+namespace {
+
+ImageView viewOf(const cv::Mat &m, PixelLayout l) {
+  ImageView v;
+  v.layout = l;
+  v.width = m.cols;
+  v.height = m.rows;
+  v.plane[0] = m.data;
+  v.stride[0] = static_cast<int>(m.step);
+  return v;
+}
+
+sftest::SceneParams smallScene() {
+  sftest::SceneParams p;
+  p.cam = sf::CameraModel::fromFov(640, 480, 80);
+  p.rings = sftest::armRings({-10, 2, 55}, {1, 0.1, 0.35}, 2, 18, 10, {0, 0, 1});
+  return p;
+}
+
+} // namespace
+
+TEST(GreenMask, HsvRulesOnKnownColours) {
+  const GreenTest t(GreenThresholds{});
+  EXPECT_TRUE(t(40, 175, 75));    // the marker green
+  EXPECT_TRUE(t(20, 120, 80));    // blue-ish green, hue 156 deg
+  EXPECT_FALSE(t(20, 120, 110));  // cyan-ish, hue 174 deg
+  EXPECT_FALSE(t(178, 78, 66));   // tissue
+  EXPECT_FALSE(t(250, 250, 248)); // specular highlight (no saturation)
+  EXPECT_FALSE(t(10, 30, 12));    // too dark
+  EXPECT_FALSE(t(100, 110, 100)); // grey with a green tint: saturation too low
+  EXPECT_FALSE(t(140, 160, 20));  // yellow-green: hue ~ 66 deg
+}
+
+TEST(GreenMask, ThresholdsMoveTheDecision) {
+  GreenThresholds th;
+  th.sat_min = 0.8;
+  EXPECT_FALSE(GreenTest(th)(40, 175, 75));
+  th = GreenThresholds();
+  th.hue_min = 130; // marker hue is ~133 deg
+  EXPECT_TRUE(GreenTest(th)(40, 175, 75));
+  th.hue_min = 140;
+  EXPECT_FALSE(GreenTest(th)(40, 175, 75));
+}
+
+TEST(GreenMask, AllRgbLayoutsAgree) {
+  sftest::SceneParams p = smallScene();
+  const cv::Mat rgb = sftest::renderScene(p, nullptr);
+  cv::Mat ref;
+  greenMask(viewOf(rgb, PixelLayout::RGB), GreenThresholds(), cv::Rect(0, 0, 640, 480), 1, ref);
+  ASSERT_GT(cv::countNonZero(ref), 500);
+  cv::Mat bgr, rgbx, bgrx, xrgb, xbgr;
+  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  cv::cvtColor(rgb, rgbx, cv::COLOR_RGB2RGBA);
+  cv::cvtColor(rgb, bgrx, cv::COLOR_RGB2BGRA);
+  const int fromTo1[] = {0, 1, 1, 2, 2, 3}; // xRGB: byte 0 unused
+  xrgb = cv::Mat::zeros(rgb.size(), CV_8UC4);
+  cv::mixChannels(&rgb, 1, &xrgb, 1, fromTo1, 3);
+  const int fromTo2[] = {0, 3, 1, 2, 2, 1};
+  xbgr = cv::Mat::zeros(rgb.size(), CV_8UC4);
+  cv::mixChannels(&rgb, 1, &xbgr, 1, fromTo2, 3);
+  const std::pair<cv::Mat *, PixelLayout> cases[] = {{&bgr, PixelLayout::BGR},
+                                                     {&rgbx, PixelLayout::RGBx},
+                                                     {&bgrx, PixelLayout::BGRx},
+                                                     {&xrgb, PixelLayout::xRGB},
+                                                     {&xbgr, PixelLayout::xBGR}};
+  for (const auto &c : cases) {
+    cv::Mat m;
+    greenMask(viewOf(*c.first, c.second), GreenThresholds(), cv::Rect(0, 0, 640, 480), 1, m);
+    EXPECT_EQ(cv::countNonZero(m != ref), 0) << "layout " << static_cast<int>(c.second);
+    cv::Mat g0, g1;
+    greenness(viewOf(rgb, PixelLayout::RGB), cv::Rect(10, 20, 300, 200), g0);
+    greenness(viewOf(*c.first, c.second), cv::Rect(10, 20, 300, 200), g1);
+    EXPECT_EQ(cv::norm(g0, g1, cv::NORM_INF), 0.0);
+  }
+}
+
+TEST(GreenMask, CoarseStepSamplesEveryNthPixel) {
+  const cv::Mat rgb = sftest::renderScene(smallScene(), nullptr);
+  cv::Mat full, coarse;
+  greenMask(viewOf(rgb, PixelLayout::RGB), GreenThresholds(), cv::Rect(0, 0, 640, 480), 1, full);
+  greenMask(viewOf(rgb, PixelLayout::RGB), GreenThresholds(), cv::Rect(0, 0, 640, 480), 2, coarse);
+  ASSERT_EQ(coarse.cols, 320);
+  ASSERT_EQ(coarse.rows, 240);
+  for (int j = 0; j < coarse.rows; ++j)
+    for (int i = 0; i < coarse.cols; ++i)
+      ASSERT_EQ(coarse.at<uchar>(j, i), full.at<uchar>(2 * j, 2 * i));
+}
+
+// Camera formats straight from DeckLink/V4L2: the mask must match the RGB mask except at the
+// band edges (chroma subsampling), and the greenness edge must sit at the same place.
+TEST(GreenMask, YuvLayoutsMatchRgb) {
+  const cv::Mat rgb = sftest::renderScene(smallScene(), nullptr);
+  cv::Mat ref;
+  greenMask(viewOf(rgb, PixelLayout::RGB), GreenThresholds(), cv::Rect(0, 0, 640, 480), 1, ref);
+  cv::Mat interior;
+  cv::erode(ref, interior, cv::Mat(), cv::Point(-1, -1), 2);
+  cv::Mat exterior;
+  cv::dilate(ref, exterior, cv::Mat(), cv::Point(-1, -1), 2);
+  exterior = 255 - exterior;
+  const int ni = cv::countNonZero(interior), ne = cv::countNonZero(exterior);
+  ASSERT_GT(ni, 300);
+  std::vector<std::uint8_t> uyvy = sftest::toUyvy(rgb, 640 * 2 + 16);
+  int ys, cs;
+  std::vector<std::uint8_t> i420 = sftest::toI420(rgb, ys, cs);
+  int ys2, cs2;
+  std::vector<std::uint8_t> nv12 = sftest::toNv12(rgb, ys2, cs2);
+  ImageView v[3];
+  v[0].layout = PixelLayout::UYVY;
+  v[0].plane[0] = uyvy.data();
+  v[0].stride[0] = 640 * 2 + 16;
+  v[1].layout = PixelLayout::I420;
+  v[1].plane[0] = i420.data();
+  v[1].stride[0] = ys;
+  v[1].plane[1] = i420.data() + static_cast<size_t>(ys) * 480;
+  v[1].stride[1] = cs;
+  v[1].plane[2] = v[1].plane[1] + static_cast<size_t>(cs) * 240;
+  v[1].stride[2] = cs;
+  v[2].layout = PixelLayout::NV12;
+  v[2].plane[0] = nv12.data();
+  v[2].stride[0] = ys2;
+  v[2].plane[1] = nv12.data() + static_cast<size_t>(ys2) * 480;
+  v[2].stride[1] = cs2;
+  cv::Mat gref;
+  greenness(viewOf(rgb, PixelLayout::RGB), cv::Rect(0, 0, 640, 480), gref);
+  for (auto &vv : v) {
+    vv.width = 640;
+    vv.height = 480;
+    cv::Mat m;
+    greenMask(vv, GreenThresholds(), cv::Rect(0, 0, 640, 480), 1, m);
+    // Interior of the band green, background far from it not green (>= 99 %).
+    EXPECT_GE(cv::countNonZero(m & interior), 0.99 * ni) << static_cast<int>(vv.layout);
+    EXPECT_LE(cv::countNonZero(m & exterior), 0.01 * ne) << static_cast<int>(vv.layout);
+    // Greenness from chroma agrees with 2G-R-B where the colour is smooth.
+    cv::Mat g;
+    greenness(vv, cv::Rect(0, 0, 640, 480), g);
+    cv::Mat diff = cv::abs(g - gref);
+    const double meanInterior = cv::mean(diff, interior)[0];
+    EXPECT_LT(meanInterior, 12.0) << static_cast<int>(vv.layout); // of ~300 contrast
+  }
+}
+
+TEST(GreenMask, OddWidthPaddedStrideAndTinyFrames) {
+  sftest::SceneParams p = smallScene();
+  p.cam = sf::CameraModel::fromFov(321, 241, 80);
+  p.rings = sftest::armRings({-5, 0, 50}, {1, 0.1, 0.3}, 1, 18, 0, {0, 0, 1});
+  const cv::Mat rgb = sftest::renderScene(p, nullptr);
+  cv::Mat padded(241, 321 * 3 + 5, CV_8UC1, cv::Scalar(0));
+  cv::Mat view(241, 321, CV_8UC3, padded.data, padded.step);
+  rgb.copyTo(view);
+  cv::Mat a, b;
+  greenMask(viewOf(rgb, PixelLayout::RGB), GreenThresholds(), cv::Rect(0, 0, 321, 241), 2, a);
+  greenMask(viewOf(view, PixelLayout::RGB), GreenThresholds(), cv::Rect(0, 0, 321, 241), 2, b);
+  EXPECT_EQ(a.cols, 161);
+  EXPECT_EQ(cv::countNonZero(a != b), 0);
+  EXPECT_GT(cv::countNonZero(a), 20);
+  // 1x1 and empty ROIs.
+  cv::Mat one(1, 1, CV_8UC3, cv::Scalar(40, 175, 75));
+  cv::Mat m;
+  greenMask(viewOf(one, PixelLayout::RGB), GreenThresholds(), cv::Rect(0, 0, 1, 1), 2, m);
+  ASSERT_EQ(m.total(), 1u);
+  EXPECT_EQ(m.at<uchar>(0, 0), 255);
+  greenMask(viewOf(one, PixelLayout::RGB), GreenThresholds(), cv::Rect(5, 5, 3, 3), 2, m);
+  EXPECT_TRUE(m.empty());
+  cv::Mat g;
+  greenness(viewOf(one, PixelLayout::RGB), cv::Rect(0, 0, 1, 1), g);
+  EXPECT_FLOAT_EQ(g.at<float>(0, 0), 2 * 175 - 40 - 75);
+}
