@@ -10,3 +10,10 @@ foreach t : ['green_mask', 'ellipse_fit', 'band_contours', 'subpixel_edges', 'ci
     dependencies : [ring_scene_dep, gtest_dep])
   test('ring_' + t, exe, env : sf_test_env, suite : 'ring', timeout : 120)
 endforeach
+
+if gst_check_dep.found()
+  gst_ringdetect_test = executable('test_gst_ringdetect', 'test_gst_ringdetect.cpp',
+    dependencies : [ring_scene_dep] + sf_gst_test_deps)
+  test('ring_gst_ringdetect', gst_ringdetect_test, env : sf_test_env, suite : 'ring',
+    timeout : 120, depends : [sf_plugin])
+endif

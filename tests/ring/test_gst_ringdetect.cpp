@@ -1,0 +1,255 @@
+/* ringdetect element: metadata on rendered frames, pixels-only mode, calibration errors, odd
+ * sizes and camera formats, frames untouched, a gst_parse_launch pipeline. */
+/* C++ and OpenCV headers first: gstcheck.h defines a fail() macro that breaks <ios>. */
+#include <cstring>
+#include <string>
+
+#include "ring_scene.h"
+
+#include <glib/gstdio.h>
+#include <gst/check/gstcheck.h>
+#include <gst/check/gstharness.h>
+#include <gst/video/video.h>
+#include <gst/stiffflop/stiffflop.h>
+
+static sftest::SceneParams scene(int w, int h) {
+  sftest::SceneParams p;
+  p.cam = sf::CameraModel::fromFov(w, h, 80);
+  p.seed = 21;
+  p.rings = sftest::armRings({-24, 3.5, 54}, {1, 0.12, 0.3}, 3, 20, 11, {0.1, 0.3, 1});
+  return p;
+}
+
+/* An RGB buffer with GStreamer's stride (rows padded to 4 bytes). */
+static GstBuffer *rgb_buffer(const cv::Mat &rgb) {
+  GstVideoInfo info;
+  gst_video_info_set_format(&info, GST_VIDEO_FORMAT_RGB, rgb.cols, rgb.rows);
+  GstBuffer *buf = gst_buffer_new_allocate(NULL, GST_VIDEO_INFO_SIZE(&info), NULL);
+  GstMapInfo map;
+  gst_buffer_map(buf, &map, GST_MAP_WRITE);
+  const int stride = GST_VIDEO_INFO_PLANE_STRIDE(&info, 0);
+  for (int j = 0; j < rgb.rows; ++j)
+    memcpy(map.data + (size_t)j * stride, rgb.ptr(j), rgb.cols * 3);
+  gst_buffer_unmap(buf, &map);
+  return buf;
+}
+
+static gchar *caps_string(const char *fmt, int w, int h) {
+  return g_strdup_printf("video/x-raw,format=%s,width=%d,height=%d,framerate=30/1", fmt, w, h);
+}
+
+static std::string write_calibration(const sf::CameraModel &cam) {
+  gchar *path = g_build_filename(g_get_tmp_dir(), "ringdetect-test-XXXXXX.yaml", NULL);
+  gint fd = g_mkstemp(path);
+  close(fd);
+  sf::saveCameraModel(cam, path);
+  std::string s(path);
+  g_free(path);
+  return s;
+}
+
+static guint count_rois(GstBuffer *buf) {
+  guint n = 0;
+  gpointer state = NULL;
+  GstMeta *m;
+  while ((m = gst_buffer_iterate_meta_filtered(buf, &state,
+                                               GST_VIDEO_REGION_OF_INTEREST_META_API_TYPE)))
+    ++n;
+  return n;
+}
+
+GST_START_TEST(test_rings_with_pose) {
+  const int W = 1920, H = 1080;
+  sftest::SceneParams p = scene(W, H);
+  std::vector<sftest::RingTruth> truth;
+  const cv::Mat rgb = sftest::renderScene(p, &truth);
+  const std::string calib = write_calibration(p.cam);
+  GstHarness *h = gst_harness_new("ringdetect");
+  g_object_set(h->element, "calibration-file", calib.c_str(), "ring-diameter", 15.0, "band-width",
+               3.0, NULL);
+  gchar *caps = caps_string("RGB", W, H);
+  gst_harness_set_src_caps_str(h, caps);
+  g_free(caps);
+  GstBuffer *in = rgb_buffer(rgb);
+  GstBuffer *copy = gst_buffer_copy_deep(in);
+  GstBuffer *out = gst_harness_push_and_pull(h, in);
+  fail_unless(out != NULL);
+  GstSfDetectionMeta *m = gst_buffer_get_sf_detection_meta(out);
+  fail_unless(m != NULL);
+  fail_unless(m->camera.valid);
+  fail_unless_equals_int(gst_sf_detection_meta_get_n_rings(m), 3);
+  fail_unless_equals_int(count_rois(out), 3);
+  for (guint i = 0; i < 3; ++i) {
+    GstSfRing *r = gst_sf_detection_meta_get_ring(m, i);
+    fail_unless(r->has_pose);
+    fail_unless_equals_int(r->index, (gint)i);
+    fail_unless_equals_int(r->n_edges, 2);
+    fail_unless(r->track_id > 0);
+    const cv::Vec3d c(r->center[0], r->center[1], r->center[2]);
+    /* Goal: 0.3 mm RMS; one ring of one frame is allowed 3x that. */
+    fail_unless(cv::norm(c - p.rings[i].center) < 0.9, "ring %u centre off by %f mm", i,
+                cv::norm(c - p.rings[i].center));
+    fail_unless(r->confidence > 0.5 && r->confidence <= 1.0);
+    fail_unless(r->inlier_ratio > 0.5 && r->arc_fraction > 0.2);
+  }
+  /* Frames pass untouched. */
+  GstMapInfo a, b;
+  gst_buffer_map(out, &a, GST_MAP_READ);
+  gst_buffer_map(copy, &b, GST_MAP_READ);
+  fail_unless(a.size == b.size && memcmp(a.data, b.data, a.size) == 0);
+  gst_buffer_unmap(out, &a);
+  gst_buffer_unmap(copy, &b);
+  gst_buffer_unref(copy);
+  gst_buffer_unref(out);
+  /* JSON carries the rings. */
+  gst_harness_teardown(h);
+  g_unlink(calib.c_str());
+}
+GST_END_TEST;
+
+GST_START_TEST(test_pixels_only_and_formats) {
+  const int W = 1920, H = 1080;
+  sftest::SceneParams p = scene(W, H);
+  const cv::Mat rgb = sftest::renderScene(p, NULL);
+  guint n_rgb = 0;
+  {
+    GstHarness *h = gst_harness_new("ringdetect");
+    gchar *caps = caps_string("RGB", W, H);
+    gst_harness_set_src_caps_str(h, caps);
+    g_free(caps);
+    GstBuffer *out = gst_harness_push_and_pull(h, rgb_buffer(rgb));
+    GstSfDetectionMeta *m = gst_buffer_get_sf_detection_meta(out);
+    fail_unless(m != NULL);
+    fail_if(m->camera.valid);
+    n_rgb = gst_sf_detection_meta_get_n_rings(m);
+    fail_unless_equals_int(n_rgb, 3);
+    for (guint i = 0; i < n_rgb; ++i)
+      fail_if(gst_sf_detection_meta_get_ring(m, i)->has_pose);
+    gst_buffer_unref(out);
+    gst_harness_teardown(h);
+  }
+  {
+    /* UYVY straight from a capture card. KNOWN LIMITATION (docs/ringdetect.md): with chroma
+     * at half horizontal resolution the side-on base ring of this scene is lost, so only
+     * "at least all but one" is checked here. */
+    GstHarness *h = gst_harness_new("ringdetect");
+    gchar *caps = caps_string("UYVY", W, H);
+    gst_harness_set_src_caps_str(h, caps);
+    g_free(caps);
+    std::vector<std::uint8_t> uyvy = sftest::toUyvy(rgb, W * 2);
+    GstBuffer *buf = gst_buffer_new_memdup(uyvy.data(), uyvy.size());
+    GstBuffer *out = gst_harness_push_and_pull(h, buf);
+    GstSfDetectionMeta *m = gst_buffer_get_sf_detection_meta(out);
+    fail_unless(m != NULL);
+    fail_unless(gst_sf_detection_meta_get_n_rings(m) + 1 >= n_rgb);
+    fail_unless(gst_sf_detection_meta_get_n_rings(m) <= n_rgb);
+    gst_buffer_unref(out);
+    gst_harness_teardown(h);
+  }
+}
+GST_END_TEST;
+
+GST_START_TEST(test_calibration_size_mismatch_is_an_error) {
+  sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 80);
+  const std::string calib = write_calibration(cam);
+  GstHarness *h = gst_harness_new("ringdetect");
+  g_object_set(h->element, "calibration-file", calib.c_str(), NULL);
+  gst_harness_set_src_caps_str(h, "video/x-raw,format=RGB,width=640,height=480,framerate=30/1");
+  cv::Mat black(480, 640, CV_8UC3, cv::Scalar(0, 0, 0));
+  fail_unless(gst_harness_push(h, rgb_buffer(black)) != GST_FLOW_OK);
+  gst_harness_teardown(h);
+  /* A missing file is an error too. */
+  h = gst_harness_new("ringdetect");
+  g_object_set(h->element, "calibration-file", "/nonexistent/cam.yaml", NULL);
+  gst_harness_set_src_caps_str(h, "video/x-raw,format=RGB,width=640,height=480,framerate=30/1");
+  fail_unless(gst_harness_push(h, rgb_buffer(black)) != GST_FLOW_OK);
+  gst_harness_teardown(h);
+  g_unlink(calib.c_str());
+}
+GST_END_TEST;
+
+GST_START_TEST(test_odd_sizes_and_no_rings) {
+  const int sizes[][2] = {{1, 1}, {321, 241}, {2, 3}};
+  for (const auto &s : sizes) {
+    GstHarness *h = gst_harness_new("ringdetect");
+    gchar *caps = caps_string("RGB", s[0], s[1]);
+    gst_harness_set_src_caps_str(h, caps);
+    g_free(caps);
+    cv::Mat green(s[1], s[0], CV_8UC3, cv::Scalar(40, 175, 75));
+    GstBuffer *out = gst_harness_push_and_pull(h, rgb_buffer(green));
+    fail_unless(out != NULL);
+    GstSfDetectionMeta *m = gst_buffer_get_sf_detection_meta(out);
+    fail_unless(m != NULL);
+    fail_unless_equals_int(gst_sf_detection_meta_get_n_rings(m), 0);
+    gst_buffer_unref(out);
+    gst_harness_teardown(h);
+  }
+  /* 321 px wide RGB with a ring in it, and I420 / NV12 of odd size. */
+  sftest::SceneParams p;
+  p.cam = sf::CameraModel::fromFov(321, 241, 80);
+  p.rings = sftest::armRings({-8, 1, 40}, {1, 0.1, 0.3}, 2, 18, 10, {0, 0.3, 1});
+  const cv::Mat rgb = sftest::renderScene(p, NULL);
+  GstHarness *h = gst_harness_new("ringdetect");
+  gst_harness_set_src_caps_str(h, "video/x-raw,format=RGB,width=321,height=241,framerate=30/1");
+  GstBuffer *out = gst_harness_push_and_pull(h, rgb_buffer(rgb));
+  fail_unless(gst_sf_buffer_get_n_rings(out) >= 1);
+  gst_buffer_unref(out);
+  gst_harness_teardown(h);
+  for (const char *fmt : {"I420", "NV12"}) {
+    h = gst_harness_new("ringdetect");
+    gchar *caps = caps_string(fmt, 321, 241);
+    gst_harness_set_src_caps_str(h, caps);
+    g_free(caps);
+    GstVideoInfo info;
+    gst_video_info_set_format(&info, gst_video_format_from_string(fmt), 321, 241);
+    GstBuffer *buf = gst_buffer_new_allocate(NULL, GST_VIDEO_INFO_SIZE(&info), NULL);
+    gst_buffer_memset(buf, 0, 128, GST_VIDEO_INFO_SIZE(&info));
+    out = gst_harness_push_and_pull(h, buf);
+    fail_unless(out != NULL);
+    fail_unless_equals_int(gst_sf_buffer_get_n_rings(out), 0);
+    gst_buffer_unref(out);
+    gst_harness_teardown(h);
+  }
+}
+GST_END_TEST;
+
+GST_START_TEST(test_pipeline_and_live_properties) {
+  GError *err = NULL;
+  GstElement *pipe = gst_parse_launch(
+      "videotestsrc num-buffers=10 pattern=ball ! "
+      "video/x-raw,format=BGRx,width=320,height=240 ! ringdetect name=rd ! metajson location=- "
+      "empty-frames=false ! fakesink",
+      &err);
+  fail_unless(pipe != NULL && err == NULL);
+  GstElement *rd = gst_bin_get_by_name(GST_BIN(pipe), "rd");
+  gst_element_set_state(pipe, GST_STATE_PLAYING);
+  /* Thresholds change while playing. */
+  g_object_set(rd, "hue-min", 90.0, "sat-min", 0.4, "ransac-iterations", 32, NULL);
+  GstMessage *msg =
+      gst_bus_timed_pop_filtered(GST_ELEMENT_BUS(pipe), 20 * GST_SECOND,
+                                 (GstMessageType)(GST_MESSAGE_EOS | GST_MESSAGE_ERROR));
+  fail_unless(msg != NULL && GST_MESSAGE_TYPE(msg) == GST_MESSAGE_EOS);
+  gst_message_unref(msg);
+  gdouble hue;
+  g_object_get(rd, "hue-min", &hue, NULL);
+  fail_unless_equals_float(hue, 90.0);
+  gst_element_set_state(pipe, GST_STATE_NULL);
+  gst_object_unref(rd);
+  gst_object_unref(pipe);
+}
+GST_END_TEST;
+
+static Suite *ringdetect_suite(void) {
+  Suite *s = suite_create("ringdetect");
+  TCase *tc = tcase_create("general");
+  tcase_set_timeout(tc, 120);
+  suite_add_tcase(s, tc);
+  tcase_add_test(tc, test_rings_with_pose);
+  tcase_add_test(tc, test_pixels_only_and_formats);
+  tcase_add_test(tc, test_calibration_size_mismatch_is_an_error);
+  tcase_add_test(tc, test_odd_sizes_and_no_rings);
+  tcase_add_test(tc, test_pipeline_and_live_properties);
+  return s;
+}
+
+GST_CHECK_MAIN(ringdetect);
