@@ -3,6 +3,7 @@
 #include <gst/check/gstharness.h>
 #include <gst/stiffflop/stiffflop.h>
 #include <glib/gstdio.h>
+#include <unistd.h>
 #include <json-glib/json-glib.h>
 
 #include <cmath>
@@ -10,7 +11,10 @@
 #include <vector>
 
 static gchar *tmp_file(const char *name) {
-  return g_build_filename(g_get_tmp_dir(), name, NULL);
+  gchar *unique = g_strdup_printf("%d-%s", (int)getpid(), name);
+  gchar *path = g_build_filename(g_get_tmp_dir(), unique, NULL);
+  g_free(unique);
+  return path;
 }
 
 /* Runs a pipeline to EOS; returns the error message text if it failed ("" when fine). */
