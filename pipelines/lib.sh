@@ -1,0 +1,29 @@
+# Shared by the pipeline scripts (sourced, not run).
+# - Uses the build tree's plugin when run from a checkout (unless SF_INSTALLED=1).
+# - SF_SOURCE replaces the capture source (tests use armsynthsrc/videotestsrc with the same caps),
+#   SF_SINK the final sink, and SF_PRINT=1 prints the pipeline instead of running it.
+SF_TOP=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+if [ -z "${SF_INSTALLED:-}" ] && [ -d "$SF_TOP/build/gst" ]; then
+  export GST_PLUGIN_PATH_1_0="$SF_TOP/build/gst${GST_PLUGIN_PATH_1_0:+:$GST_PLUGIN_PATH_1_0}"
+  export LD_LIBRARY_PATH="$SF_TOP/build/gst/meta${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+fi
+# Example configuration shipped next to the scripts (override with the variables).
+SF_CALIBRATION=${SF_CALIBRATION:-$SF_TOP/pipelines/endoscope-1920x1080.yaml}
+SF_TREE=${SF_TREE:-$SF_TOP/pipelines/tree-live.json}
+SF_CONTROL=${SF_CONTROL:-udp://127.0.0.1:5006}
+
+# The analysis chain on RGB frames: specular removal, arm and ring detection, registration.
+sf_analysis() {
+  printf '%s' "videoconvert ! despecular ! svmdetect calibration=$SF_CALIBRATION ! " \
+    "ringdetect calibration-file=$SF_CALIBRATION ! framexform config=$SF_TREE"
+}
+
+sf_run() {
+  if [ -n "${SF_PRINT:-}" ]; then
+    printf '%s\n' "$1"
+  else
+    set -f  # the description is split on spaces, never globbed
+    # shellcheck disable=SC2086
+    exec gst-launch-1.0 -e $1
+  fi
+}
