@@ -112,13 +112,13 @@ def main():
         print(f"error: {err}", file=sys.stderr)
         return 1
 
-    limits = "acceptable=2 unacceptable=4 smoothing=3"
+    limits = "acceptable=3 unacceptable=6 smoothing=5 hysteresis=1"
     ctl = f"control=file://{control} {limits}"
     view_w = (w // 2) & ~1
     video = os.path.join(out, "annotated.mp4")
     desc = (
         f"{scene} ! {caps} ! videoconvert ! despecular ! svmdetect calibration={cal} ! "
-        f"ringdetect calibration-file={cal} ! framexform config={tree} ! tee name=t "
+        f"ringdetect calibration-file={cal} ring-diameter=14 ! framexform config={tree} ! tee name=t "
         f"t. ! queue max-size-bytes=0 max-size-time=2000000000 ! deviationsink name=dev {ctl} "
         f"location={os.path.join(out, 'deviation.jsonl')} sync=false "
         f"t. ! queue max-size-bytes=0 max-size-time=2000000000 ! "

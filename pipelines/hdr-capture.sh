@@ -5,4 +5,4 @@
 . "$(dirname "$0")/lib.sh"
 SRC=${SF_SOURCE:-"v4l2src device=${SF_DEVICE:-/dev/video0} ! video/x-raw,width=1920,height=1080,framerate=50/1"}
 SINK=${SF_SINK:-"autovideosink sync=false"}
-sf_run "$SRC ! videoconvert ! hdrmerge mode=alternate ! $(sf_analysis) ! detectoverlay ! videoconvert ! $SINK"
+sf_run "$SRC ! videoconvert ! hdrmerge mode=alternating ! $(sf_analysis) ! detectoverlay ! videoconvert ! $SINK"

@@ -28,3 +28,6 @@ endforeach
 if fs.is_dir('python')
   subdir('python')
 endif
+if fs.is_dir('pipelines')
+  subdir('pipelines')
+endif

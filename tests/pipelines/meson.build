@@ -1,0 +1,5 @@
+# The scripts in pipelines/, run with armsynthsrc in place of the hardware sources.
+if python3.found()
+  test('pipeline-scripts', python3, args : [files('test_pipelines.py')],
+    depends : [sf_plugin], env : sf_test_env, suite : 'overlay', timeout : 300)
+endif
