@@ -7,3 +7,15 @@ test('fusion-deviationsink', executable('test_deviationsink', 'test_deviationsin
     include_directories : [config_inc],
     dependencies : sf_gst_test_deps + [eigen_dep, dependency('gstreamer-app-1.0')]),
   env : sf_test_env, suite : 'fusion', timeout : 120)
+
+if python3.found()
+  test('fusion-example', python3, args : [files('test_example.py')],
+    env : sf_test_env, suite : 'fusion', timeout : 60)
+endif
+
+if get_option('benchmarks')
+  benchmark('fusion-deviationsink', executable('bench_deviationsink', 'bench_deviationsink.cpp',
+      include_directories : [config_inc],
+      dependencies : sf_gst_test_deps + [eigen_dep]),
+    env : sf_test_env, suite : 'fusion', timeout : 120)
+endif
