@@ -6,6 +6,7 @@
 #include "fusion/deviation.h"
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 using namespace sf::fusion;
@@ -164,6 +165,9 @@ TEST(Backbone, SplineThroughPointsAndAgreement) {
     const double r = std::hypot(p.x() - 100, p.z());
     worst = std::max(worst, std::abs(r - 100));
   }
+  std::printf("backbone spline through 4 centres 25 mm apart on a 100 mm radius arc: max "
+              "distance from the arc %.4f mm\n",
+              worst);
   EXPECT_LT(worst, 0.2);
   /* a centre line on the arc agrees within the spline error; one shifted by 2 mm does not */
   std::vector<Vector3d> cl, shifted;
@@ -174,6 +178,7 @@ TEST(Backbone, SplineThroughPointsAndAgreement) {
   }
   double rms, mx;
   EXPECT_EQ(centerlineAgreement(cl, bb, &rms, &mx), 29);
+  std::printf("centre line on the arc: agreement rms %.4f mm, max %.4f mm\n", rms, mx);
   EXPECT_LT(mx, 0.2);
   centerlineAgreement(shifted, bb, &rms, &mx);
   EXPECT_NEAR(rms, 2.0, 0.2);
