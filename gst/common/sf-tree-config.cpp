@@ -27,7 +27,8 @@ struct Ctx {
 bool getString(JsonObject *o, const char *key, std::string *out, bool required, Ctx &c,
                const std::string &entry) {
   JsonNode *n = json_object_get_member(o, key);
-  if (!n) {
+  /* null counts as absent ("source": null = pushed by the application, as armsynthsrc writes) */
+  if (!n || JSON_NODE_HOLDS_NULL(n)) {
     if (required)
       return c.fail(entry + ": \"" + key + "\" is missing");
     return true;

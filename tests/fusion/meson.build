@@ -19,3 +19,10 @@ if get_option('benchmarks')
       dependencies : sf_gst_test_deps + [eigen_dep]),
     env : sf_test_env, suite : 'fusion', timeout : 120)
 endif
+
+if fs.exists(meson.project_source_root() / 'gst' / 'gstarmsynthsrc.cpp')
+  test('fusion-e2e-synth', executable('test_e2e_deviation', 'test_e2e_deviation.cpp',
+      include_directories : [config_inc],
+      dependencies : sf_gst_test_deps),
+    env : sf_test_env, suite : 'fusion', timeout : 180)
+endif

@@ -26,3 +26,10 @@ if get_option('tools')
     args : [sf_handeye_exe, sf_locator_check_exe],
     env : sf_test_env, suite : 'tf', timeout : 90)
 endif
+
+if fs.exists(meson.project_source_root() / 'gst' / 'gstarmsynthsrc.cpp')
+  test('tf-e2e-synth', executable('test_e2e_registration', 'test_e2e_registration.cpp',
+      include_directories : [config_inc],
+      dependencies : sf_gst_test_deps),
+    env : sf_test_env, suite : 'tf', timeout : 180)
+endif

@@ -587,21 +587,31 @@ TEST(TreeConfig, WriteStaticTransform) {
   EXPECT_EQ(c2.statics.size(), 1u);
 }
 
-TEST (TreeConfig, ExamplesInPipelinesLoad)
-{
-  const char *src = g_getenv ("SF_SOURCE_DIR");
-  ASSERT_TRUE (src);
-  for (const char *name : { "tree.json", "tree-live.json" }) {
+TEST(TreeConfig, ExamplesInPipelinesLoad) {
+  const char *src = g_getenv("SF_SOURCE_DIR");
+  ASSERT_TRUE(src);
+  for (const char *name : {"tree.json", "tree-live.json"}) {
     TreeConfig cfg;
     std::string err;
-    const std::string path = std::string (src) + "/pipelines/" + name;
-    ASSERT_TRUE (loadTreeConfig (path, &cfg, &err)) << err;
+    const std::string path = std::string(src) + "/pipelines/" + name;
+    ASSERT_TRUE(loadTreeConfig(path, &cfg, &err)) << err;
     TreeInputs in;
     std::vector<std::string> w;
-    EXPECT_TRUE (in.open (cfg, 10 * GST_SECOND, &w, &err)) << err;
-    EXPECT_TRUE (w.empty ());
+    EXPECT_TRUE(in.open(cfg, 10 * GST_SECOND, &w, &err)) << err;
+    EXPECT_TRUE(w.empty());
     tf::TreeLookup fail;
     tf::TransformTree::Path p;
-    EXPECT_TRUE (in.tree ().resolve ("sf_base", "camera", &p, &fail)) << fail.message;
+    EXPECT_TRUE(in.tree().resolve("sf_base", "camera", &p, &fail)) << fail.message;
   }
+}
+
+TEST(TreeConfig, NullSourceMeansPushed) {
+  TreeConfig cfg;
+  std::string err;
+  ASSERT_TRUE(parseTreeConfig(
+      R"({"moving": [{"parent": "tracker", "child": "endoscope_locator", "source": null}]})", "",
+      &cfg, &err))
+      << err;
+  ASSERT_EQ(cfg.movings.size(), 1u);
+  EXPECT_TRUE(cfg.movings[0].source.empty());
 }
