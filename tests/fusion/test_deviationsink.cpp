@@ -396,6 +396,38 @@ GST_END_TEST;
 
 /* framexform -> deviationsink through a real pipeline: tracker replay file that stops at 1 s,
  * control model from a file. */
+/* Thresholds set from another thread while buffers flow, and pushes from a third (locking). */
+GST_START_TEST(test_property_stress) {
+  Sink s = makeSink("acceptable=2 unacceptable=4");
+  GValue v = G_VALUE_INIT;
+  g_value_init(&v, G_TYPE_DOUBLE);
+  g_value_set_double(&v, 3.0);
+  GstHarnessThread *t1 =
+      gst_harness_stress_property_start_full(s.h, "unacceptable", &v, G_USEC_PER_SEC / 1000);
+  g_value_set_double(&v, 1.0);
+  GstHarnessThread *t2 =
+      gst_harness_stress_property_start_full(s.h, "acceptable", &v, G_USEC_PER_SEC / 1000);
+  g_value_unset(&v);
+  int w = 0, inf = 0;
+  for (int f = 0; f < 200; ++f) {
+    const double t = 0.02 * f;
+    pushModel(s.h->element, t);
+    gst_harness_push(s.h, frame(t, kZero));
+    GstSfDeviation d;
+    gst_sf_deviation_init(&d);
+    fail_unless(drain(s.bus, &d, &w, &inf));
+    fail_unless_equals_int(d.status, GST_SF_DEVIATION_OK);
+    gst_sf_deviation_clear(&d);
+    GstStructure *st = NULL;
+    g_object_get(s.h->element, "stats", &st, NULL);
+    gst_structure_free(st);
+  }
+  gst_harness_stress_thread_stop(t1);
+  gst_harness_stress_thread_stop(t2);
+  destroy(s);
+}
+GST_END_TEST;
+
 GST_START_TEST(test_tracker_stopped_pipeline) {
   const std::string dir = tmpDir();
   {
@@ -506,6 +538,7 @@ static Suite *deviationsink_suite(void) {
   tcase_add_test(tc, test_level_accuracy_and_live_thresholds);
   tcase_add_test(tc, test_unknown_with_reasons);
   tcase_add_test(tc, test_message_shape_log_interval);
+  tcase_add_test(tc, test_property_stress);
   tcase_add_test(tc, test_tracker_stopped_pipeline);
   return s;
 }

@@ -581,6 +581,36 @@ GST_START_TEST(test_tracker_never_connects) {
 GST_END_TEST;
 #endif
 
+/* Properties set from another thread while buffers flow (locking). */
+GST_START_TEST(test_property_stress) {
+  const std::string file = writeTrackerFile("stress.jsonl", 0.0, 3.0);
+  const std::string cfg = writeConfig("stress.json", "file://" + file, "file://" + file, 0);
+  GstHarness *h = makeHarness(cfg);
+  GValue v = G_VALUE_INIT;
+  g_value_init(&v, G_TYPE_INT64);
+  g_value_set_int64(&v, 0);
+  GstHarnessThread *t1 =
+      gst_harness_stress_property_start_full(h, "video-offset", &v, G_USEC_PER_SEC / 1000);
+  g_value_unset(&v);
+  g_value_init(&v, G_TYPE_STRING);
+  g_value_set_string(&v, "sf_base");
+  GstHarnessThread *t2 =
+      gst_harness_stress_property_start_full(h, "target-frame", &v, G_USEC_PER_SEC / 1000);
+  g_value_unset(&v);
+  for (double t = 0.02; t < 2.0; t += 0.02) {
+    GstBuffer *out = gst_harness_push_and_pull(h, frameAt(t));
+    fail_unless_equals_int(check(out, t).status, GST_SF_REGISTRATION_OK);
+    GstStructure *st = NULL;
+    g_object_get(h->element, "stats", &st, NULL);
+    gst_structure_free(st);
+    gst_buffer_unref(out);
+  }
+  gst_harness_stress_thread_stop(t1);
+  gst_harness_stress_thread_stop(t2);
+  gst_harness_teardown(h);
+}
+GST_END_TEST;
+
 GST_START_TEST(test_pipeline_with_sfmetatest) {
   /* static-only tree: the sfmetatest ring (camera z = 60 mm) lands at a known base position */
   const std::string cfg = tmpDir() + "/static.json";
@@ -646,6 +676,7 @@ static Suite *framexform_suite(void) {
 #if HAVE_IGTL
   tcase_add_test(tc, test_tracker_never_connects);
 #endif
+  tcase_add_test(tc, test_property_stress);
   tcase_add_test(tc, test_pipeline_with_sfmetatest);
   return s;
 }
