@@ -298,6 +298,8 @@ GST_START_TEST(test_stale_and_future) {
   const std::string cfg = writeConfig("stops.json", "file://" + file, "file://" + file, 0);
   GstHarness *h = makeHarness(cfg);
   g_object_set(h->element, "max-age", (guint64)(200 * GST_MSECOND), NULL);
+  GstBus *bus = gst_bus_new();
+  gst_element_set_bus(h->element, bus);
   const double last = 0.993;
   guint n_stale = 0, n_future = 0, n_ok = 0;
   for (double t = 0.02; t <= 2.0 + 1e-9; t += 0.02) {
@@ -323,6 +325,24 @@ GST_START_TEST(test_stale_and_future) {
   g_print("tracker stopped at %.3f s: %u ok, %u future, %u stale frames\n", last, n_ok, n_future,
           n_stale);
   fail_unless(n_stale > 30);
+  /* rate-limited warnings: one when the status became "future", one when it became "stale"
+   * (the run takes far less than warning-interval = 1 s), each with the status in its details */
+  int warnings = 0;
+  std::vector<std::string> statuses;
+  while (GstMessage *msg = gst_bus_pop_filtered(bus, GST_MESSAGE_WARNING)) {
+    const GstStructure *details = NULL;
+    gst_message_parse_warning_details(msg, &details);
+    fail_unless(details != NULL);
+    fail_unless_equals_string(gst_structure_get_string(details, "warning-type"), "registration");
+    statuses.push_back(gst_structure_get_string(details, "status"));
+    warnings++;
+    gst_message_unref(msg);
+  }
+  fail_unless_equals_int(warnings, 2);
+  fail_unless_equals_string(statuses[0].c_str(), "future");
+  fail_unless_equals_string(statuses[1].c_str(), "stale");
+  gst_element_set_bus(h->element, NULL);
+  gst_object_unref(bus);
   GstStructure *stats = NULL;
   g_object_get(h->element, "stats", &stats, NULL);
   fail_unless(stats != NULL);
