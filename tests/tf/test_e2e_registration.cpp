@@ -190,6 +190,94 @@ GST_START_TEST(test_stream_stops) {
 }
 GST_END_TEST;
 
+/* The whole chain with the real detector: armsynthsrc (with a calibration) ! ringdetect !
+ * framexform. The registration itself must add < 0.5 mm to what ringdetect measured (the
+ * detected camera-frame centre mapped with the true camera pose is the reference); the total
+ * error against the true ring centres is the detector's and is reported. */
+GST_START_TEST(test_with_ringdetect) {
+  record();
+  const std::string calib = g_dir + "/cam.yaml";
+  e2e::writeFile(calib, "%YAML:1.0\n---\nimage_width: 1280\nimage_height: 720\ncamera_matrix: "
+                        "!!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 914.0, 0., "
+                        "639.5, 0., 914.0, 359.5, 0., 0., 1. ]\ndistortion_coefficients: "
+                        "!!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n   data: [ 0., 0., 0., "
+                        "0., 0. ]\n");
+  struct Acc {
+    int frames = 0, ok = 0, rings = 0, true_rings = 0;
+    double max_reg = 0;
+    std::vector<double> errs;
+  } acc;
+  const std::string desc =
+      "armsynthsrc seed=7 num-buffers=30 calibration=" + calib +
+      " ! video/x-raw,width=1280,height=720 ! ringdetect calibration-file=" + calib +
+      " ring-diameter=14 ! framexform config=" + g_dir +
+      "/tree.json max-wait=0 ! fakesink name=out";
+  const std::string err = e2e::runToEos(desc, [&acc](GstElement *pipe) {
+    GstElement *out = gst_bin_get_by_name(GST_BIN(pipe), "out");
+    GstPad *op = gst_element_get_static_pad(out, "sink");
+    gst_pad_add_probe(
+        op, GST_PAD_PROBE_TYPE_BUFFER,
+        [](GstPad *, GstPadProbeInfo *info, gpointer data) -> GstPadProbeReturn {
+          Acc *a = (Acc *)data;
+          GstBuffer *buf = GST_PAD_PROBE_INFO_BUFFER(info);
+          GstSfTruthMeta *t = gst_buffer_get_sf_truth_meta(buf);
+          GstSfDetectionMeta *m = gst_buffer_get_sf_detection_meta(buf);
+          if (!t || !m)
+            return GST_PAD_PROBE_OK;
+          a->frames++;
+          for (guint i = 0; i < t->rings->len; ++i)
+            a->true_rings += g_array_index(t->rings, GstSfTruthRing, i).in_view ? 1 : 0;
+          if (m->registration.status != GST_SF_REGISTRATION_OK &&
+              m->registration.status != GST_SF_REGISTRATION_NO_POSE)
+            return GST_PAD_PROBE_OK;
+          a->ok++;
+          for (guint i = 0; i < m->rings->len; ++i) {
+            const GstSfRing *r = &g_array_index(m->rings, GstSfRing, i);
+            if (!r->registered)
+              continue;
+            double ref[3];
+            e2e::truthToBase(t, r->center, ref);
+            a->max_reg = std::max(a->max_reg, std::sqrt(std::pow(ref[0] - r->center_target[0], 2) +
+                                                        std::pow(ref[1] - r->center_target[1], 2) +
+                                                        std::pow(ref[2] - r->center_target[2], 2)));
+            for (guint k = 0; k < t->rings->len; ++k) {
+              const GstSfTruthRing *tr = &g_array_index(t->rings, GstSfTruthRing, k);
+              if (tr->index != r->index)
+                continue;
+              double truth[3];
+              e2e::truthToBase(t, tr->center, truth);
+              a->errs.push_back(std::sqrt(std::pow(truth[0] - r->center_target[0], 2) +
+                                          std::pow(truth[1] - r->center_target[1], 2) +
+                                          std::pow(truth[2] - r->center_target[2], 2)));
+            }
+            a->rings++;
+          }
+          return GST_PAD_PROBE_OK;
+        },
+        &acc, NULL);
+    gst_object_unref(op);
+    gst_object_unref(out);
+  });
+  fail_unless(err.empty(), "pipeline failed: %s", err.c_str());
+  std::sort(acc.errs.begin(), acc.errs.end());
+  const auto pct = [&acc](double q) {
+    return acc.errs.empty() ? -1.0
+                            : acc.errs[std::min(acc.errs.size() - 1, size_t(q * acc.errs.size()))];
+  };
+  g_print("armsynthsrc ! ringdetect ! framexform (1280x720, 30 frames, ring-diameter 14 mm): %d/%d "
+          "frames registered, "
+          "%d registered rings of %d in view; registration adds at most %.6f mm; error of the "
+          "registered centres against the truth (detector + registration): median %.3f mm, "
+          "95th percentile %.3f mm, max %.3f mm\n",
+          acc.ok, acc.frames, acc.rings, acc.true_rings, acc.max_reg, pct(0.5), pct(0.95),
+          acc.errs.empty() ? -1.0 : acc.errs.back());
+  fail_unless_equals_int(acc.frames, 30);
+  fail_unless_equals_int(acc.ok, 30);
+  fail_unless(acc.rings > 0, "ringdetect registered no ring");
+  fail_unless(acc.max_reg < 0.5, "%f mm", acc.max_reg);
+}
+GST_END_TEST;
+
 static Suite *e2e_suite(void) {
   Suite *s = suite_create("e2e-registration");
   TCase *tc = tcase_create("general");
@@ -198,6 +286,7 @@ static Suite *e2e_suite(void) {
   tcase_add_test(tc, test_exact);
   tcase_add_test(tc, test_delayed_40ms);
   tcase_add_test(tc, test_stream_stops);
+  tcase_add_test(tc, test_with_ringdetect);
   return s;
 }
 
