@@ -62,8 +62,7 @@
 #include <thread>
 
 #include "common/sf-pose-source.h"
-#include "fusion/backbone_spline.h"
-#include "fusion/deviation.h"
+#include "common/sf-deviation-monitor.h"
 
 GST_DEBUG_CATEGORY_STATIC(gst_deviation_sink_debug);
 #define GST_CAT_DEFAULT gst_deviation_sink_debug
@@ -89,16 +88,11 @@ G_DECLARE_FINAL_TYPE(GstDeviationSink, gst_deviation_sink, GST, DEVIATION_SINK, 
 
 namespace {
 struct Impl {
-  std::unique_ptr<sf::PoseSource> source;
-  sf::fusion::ConnectorModel model;
-  bool have_source = false;
-  std::string model_frame = DEFAULT_MODEL_FRAME;
-  gint64 control_latency = 0;
-  sf::fusion::WarningState state;
+  /* control-model source, connector buffers, evaluation and warning state, shared with
+   * detectoverlay / modelview (gst/common/sf-deviation-monitor.h) */
+  sf::DeviationMonitor monitor;
+  sf::DeviationOutcome outcome;
   /* reused per buffer */
-  std::vector<sf::fusion::DetectedConnector> detected;
-  std::vector<std::pair<int, Eigen::Vector3d>> ring_centres;
-  std::vector<Eigen::Vector3d> ring_pts, backbone, centerline;
   std::vector<GstSfConnectorDeviation> conns;
   std::string line, reason;
   FILE *log = nullptr;
@@ -230,21 +224,22 @@ static void gst_deviation_sink_get_property(GObject *object, guint prop_id, GVal
   GstDeviationSink *self = GST_DEVIATION_SINK(object);
   Impl *impl = self->impl;
   if (prop_id == PROP_STATS) {
-    const guint64 acc = impl->model.accepted(), rej = impl->model.rejected();
+    const guint64 acc = impl->monitor.model().accepted(), rej = impl->monitor.model().rejected();
+    const guint64 unmatched = impl->monitor.unmatchedSamples();
     sf::SourceStats st;
     std::string uri;
     GST_OBJECT_LOCK(self);
-    if (impl->source) {
-      st = impl->source->stats();
-      uri = impl->source->uri();
+    if (const sf::PoseSource *src = impl->monitor.source()) {
+      st = src->stats();
+      uri = src->uri();
     }
     GstStructure *s = gst_structure_new(
         "deviationsink-stats", "buffers", G_TYPE_UINT64, impl->buffers, "alarms", G_TYPE_UINT64,
         impl->alarms, "unknown", G_TYPE_UINT64, impl->unknown, "model-samples", G_TYPE_UINT64, acc,
         "model-samples-rejected", G_TYPE_UINT64, rej + impl->rejected_samples,
-        "model-samples-unmatched", G_TYPE_UINT64, impl->unmatched_samples, "source", G_TYPE_STRING,
-        uri.c_str(), "source-received", G_TYPE_UINT64, st.received, "source-malformed",
-        G_TYPE_UINT64, st.malformed, "source-connected", G_TYPE_BOOLEAN, st.connected, NULL);
+        "model-samples-unmatched", G_TYPE_UINT64, unmatched, "source", G_TYPE_STRING, uri.c_str(),
+        "source-received", G_TYPE_UINT64, st.received, "source-malformed", G_TYPE_UINT64,
+        st.malformed, "source-connected", G_TYPE_BOOLEAN, st.connected, NULL);
     GST_OBJECT_UNLOCK(self);
     g_value_take_boxed(value, s);
     return;
@@ -310,36 +305,6 @@ static void gst_deviation_sink_get_property(GObject *object, guint prop_id, GVal
 }
 
 /* Routes one control-model sample into the connector buffers (any thread). */
-static bool deviation_sink_take_sample(GstDeviationSink *self, const sf::tf::PoseSample &s,
-                                       gint64 stamp, std::string *why) {
-  Impl *impl = self->impl;
-  const int idx = sf::tf::connectorIndex(s.name);
-  if (idx < 0) {
-    *why = "\"" + s.name + "\" is not a connector<i> sample";
-    GST_OBJECT_LOCK(self);
-    impl->unmatched_samples++;
-    GST_OBJECT_UNLOCK(self);
-    return false;
-  }
-  GST_OBJECT_LOCK(self);
-  const std::string frame = impl->model_frame;
-  const gint64 latency = impl->control_latency;
-  GST_OBJECT_UNLOCK(self);
-  sf::tf::Pose pose;
-  if ((!s.parent.empty() && s.parent != frame) || !sf::tf::samplePose(s, &pose, why)) {
-    if (why->empty() || (!s.parent.empty() && s.parent != frame))
-      *why = "connector sample in \"" + s.parent + "\", the model frame is \"" + frame + "\"";
-    impl->model.countRejected();
-    return false;
-  }
-  Eigen::Vector3d n(s.normal[0], s.normal[1], s.normal[2]);
-  if (!impl->model.insert(idx, stamp - latency, pose, s.has_normal ? &n : nullptr, s.valid)) {
-    *why = "rejected (non-finite, non-unit or older than the buffer)";
-    return false;
-  }
-  return true;
-}
-
 static gboolean gst_deviation_sink_start(GstBaseSink *sink) {
   GstDeviationSink *self = GST_DEVIATION_SINK(sink);
   Impl *impl = self->impl;
@@ -347,12 +312,13 @@ static gboolean gst_deviation_sink_start(GstBaseSink *sink) {
   const std::string control = self->control ? self->control : "";
   const std::string stamp = self->control_stamp;
   const std::string location = self->location ? self->location : "";
-  impl->model_frame = self->model_frame;
-  impl->control_latency = self->control_latency;
+  sf::DeviationSettings settings;
+  settings.control = control;
+  settings.stamp = stamp;
+  settings.control_latency = self->control_latency;
+  settings.model_frame = self->model_frame;
   GST_OBJECT_UNLOCK(self);
 
-  impl->model.clear();
-  impl->state.reset();
   impl->acc_active = false;
   GST_OBJECT_LOCK(self);
   impl->buffers = impl->alarms = impl->unknown = impl->rejected_samples = 0;
@@ -370,29 +336,11 @@ static gboolean gst_deviation_sink_start(GstBaseSink *sink) {
       return FALSE;
     }
   }
-  impl->have_source = !control.empty();
-  if (impl->have_source) {
-    sf::SourceOptions opts;
-    std::string err;
-    if (!sf::stampModeFromString(stamp, &opts.stamp)) {
-      GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("Invalid control-stamp \"%s\".", stamp.c_str()),
-                        ("use auto, arrival, sender or sender-unix"));
-      return FALSE;
-    }
-    auto src = sf::PoseSource::create(control, opts, &err);
-    if (!src || !src->start(
-                    [self](const sf::tf::PoseSample &s, gint64 t) {
-                      std::string why;
-                      deviation_sink_take_sample(self, s, t, &why);
-                    },
-                    sf::elementRunningTimeClock(GST_ELEMENT(self)), &err)) {
-      GST_ELEMENT_ERROR(self, RESOURCE, OPEN_READ,
-                        ("Cannot open the control-model source: %s", err.c_str()), (NULL));
-      return FALSE;
-    }
-    GST_OBJECT_LOCK(self);
-    impl->source = std::move(src);
-    GST_OBJECT_UNLOCK(self);
+  std::string err;
+  if (!impl->monitor.start(GST_ELEMENT(self), settings, &err)) {
+    GST_ELEMENT_ERROR(self, RESOURCE, OPEN_READ,
+                      ("Cannot open the control-model source: %s", err.c_str()), (NULL));
+    return FALSE;
   }
   return TRUE;
 }
@@ -400,37 +348,12 @@ static gboolean gst_deviation_sink_start(GstBaseSink *sink) {
 static gboolean gst_deviation_sink_stop(GstBaseSink *sink) {
   GstDeviationSink *self = GST_DEVIATION_SINK(sink);
   Impl *impl = self->impl;
-  GST_OBJECT_LOCK(self);
-  std::unique_ptr<sf::PoseSource> src = std::move(impl->source);
-  GST_OBJECT_UNLOCK(self);
-  if (src)
-    src->stop();
+  impl->monitor.stop();
   if (impl->log) {
     fclose(impl->log);
     impl->log = nullptr;
   }
   return TRUE;
-}
-
-static const char *registration_reason_prefix(GstSfRegistrationStatus s) {
-  switch (s) {
-  case GST_SF_REGISTRATION_NONE:
-    return "detections not registered (no framexform upstream?)";
-  case GST_SF_REGISTRATION_NO_TRACKER_DATA:
-    return "no tracker data";
-  case GST_SF_REGISTRATION_STALE:
-    return "tracker stale";
-  case GST_SF_REGISTRATION_OUT_OF_VOLUME:
-    return "tracker: locator out of the measurement volume";
-  case GST_SF_REGISTRATION_GAP:
-    return "tracker gap";
-  case GST_SF_REGISTRATION_FUTURE:
-    return "tracker data not arrived yet";
-  case GST_SF_REGISTRATION_NO_POSE:
-    return "the detections carry no 3-D pose";
-  default:
-    return "registration failed";
-  }
 }
 
 static void append_json_string(std::string &out, const std::string &s) {
@@ -469,19 +392,18 @@ static GstFlowReturn gst_deviation_sink_render(GstBaseSink *sink, GstBuffer *buf
     gst_object_sync_values(GST_OBJECT(self), pts);
 
   GST_OBJECT_LOCK(self);
-  sf::fusion::WarningParams wp;
+  sf::DeviationParams params;
+  sf::fusion::WarningParams &wp = params.warning;
   wp.acceptable_mm = self->acceptable;
   wp.unacceptable_mm = self->unacceptable;
   wp.hysteresis_mm = self->hysteresis;
   wp.smoothing = (int)self->smoothing;
-  sf::tf::LookupParams lp;
-  lp.max_age_ns = (gint64)MIN(self->max_age, (guint64)G_MAXINT64);
-  lp.max_gap_ns = (gint64)MIN(self->max_gap, (guint64)G_MAXINT64);
-  lp.tolerance_ns = (gint64)MIN(self->tolerance, (guint64)G_MAXINT64);
-  const gint64 max_wait = (gint64)MIN(self->max_wait, (guint64)G_MAXINT64);
+  params.lookup.max_age_ns = (gint64)MIN(self->max_age, (guint64)G_MAXINT64);
+  params.lookup.max_gap_ns = (gint64)MIN(self->max_gap, (guint64)G_MAXINT64);
+  params.lookup.tolerance_ns = (gint64)MIN(self->tolerance, (guint64)G_MAXINT64);
+  params.max_wait_ns = (gint64)MIN(self->max_wait, (guint64)G_MAXINT64);
   const gboolean post = self->post_messages;
   const guint64 interval = self->interval;
-  sf::PoseSource *src = impl->source.get();
   GST_OBJECT_UNLOCK(self);
 
   const GstSegment *seg = &sink->segment;
@@ -497,107 +419,40 @@ static GstFlowReturn gst_deviation_sink_render(GstBaseSink *sink, GstBuffer *buf
   dev.stream_time = stream_time;
   dev.running_time = running_time;
   dev.duration = GST_BUFFER_DURATION(buf);
-  impl->reason.clear();
   impl->conns.clear();
-  impl->backbone.clear();
-  sf::fusion::Evaluation ev;
-  bool known = false;
-
+  sf::DeviationOutcome &out = impl->outcome;
   try {
-    GstSfDetectionMeta *meta = gst_buffer_get_sf_detection_meta(buf);
-    if (!meta) {
-      impl->reason = "the buffer carries no detection metadata";
-    } else if (meta->registration.status != GST_SF_REGISTRATION_OK) {
-      impl->reason = registration_reason_prefix(meta->registration.status);
-      if (meta->registration.reason) {
-        impl->reason += ": ";
-        impl->reason += meta->registration.reason;
-      }
-    } else if (!meta->registration.target_frame ||
-               impl->model_frame != meta->registration.target_frame) {
-      impl->reason = std::string("the detections are registered in \"") +
-                     (meta->registration.target_frame ? meta->registration.target_frame : "?") +
-                     "\", the control model is in \"" + impl->model_frame + "\"";
-    } else if (!impl->have_source && impl->model.size() == 0) {
-      impl->reason = "no control-model source configured (set control, or push connector poses)";
-    } else {
-      const gint64 t = (gint64)meta->registration.stamp;
-      dev.capture_time = meta->registration.stamp;
-      if (src)
-        src->poll(t);
-      impl->detected.clear();
-      impl->ring_centres.clear();
-      for (guint i = 0; i < meta->rings->len; ++i) {
-        const GstSfRing *r = &g_array_index(meta->rings, GstSfRing, i);
-        if (!r->registered || r->index < 0)
-          continue;
-        sf::fusion::DetectedConnector d;
-        d.index = r->index;
-        d.center = Eigen::Vector3d(r->center_target[0], r->center_target[1], r->center_target[2]);
-        d.normal = Eigen::Vector3d(r->normal_target[0], r->normal_target[1], r->normal_target[2]);
-        d.has_normal = d.normal.allFinite() && d.normal.norm() > 0.5;
-        impl->detected.push_back(d);
-        if (d.center.allFinite())
-          impl->ring_centres.push_back({d.index, d.center});
-      }
-      ev = sf::fusion::evaluateDeviation(impl->detected, impl->model, t, lp);
-      /* live control streams: wait (bounded) for samples that have not arrived yet */
-      if (!ev.known && max_wait > 0 && ev.reason.find("in the future") != std::string::npos) {
-        const auto deadline = std::chrono::steady_clock::now() + std::chrono::nanoseconds(max_wait);
-        while (!ev.known && std::chrono::steady_clock::now() < deadline &&
-               ev.reason.find("in the future") != std::string::npos) {
-          std::this_thread::sleep_for(std::chrono::microseconds(500));
-          ev = sf::fusion::evaluateDeviation(impl->detected, impl->model, t, lp);
-        }
-      }
-      known = ev.known;
-      impl->reason = ev.reason;
-      for (const auto &c : ev.connectors) {
-        GstSfConnectorDeviation g;
-        g.index = c.index;
-        g.deviation_mm = c.deviation_mm;
-        g.angle_deg = c.angle_deg;
-        for (int k = 0; k < 3; ++k) {
-          g.detected[k] = c.detected[k];
-          g.commanded[k] = c.commanded[k];
-        }
-        impl->conns.push_back(g);
-      }
-      /* fusion: backbone through the ring centres, agreement with the arm centre line */
-      std::sort(impl->ring_centres.begin(), impl->ring_centres.end(),
-                [](const auto &a, const auto &b) { return a.first < b.first; });
-      impl->ring_pts.clear();
-      for (const auto &rc : impl->ring_centres)
-        impl->ring_pts.push_back(rc.second);
-      sf::fusion::sampleBackbone(impl->ring_pts, 8, &impl->backbone);
-      dev.backbone_points = (guint)impl->ring_pts.size();
-      for (guint i = 0; i < meta->arms->len; ++i) {
-        const GstSfArm *a = &g_array_index(meta->arms, GstSfArm, i);
-        if (!a->registered || !a->centerline_target)
-          continue;
-        impl->centerline.clear();
-        for (guint k = 0; k < a->n_points; ++k)
-          impl->centerline.emplace_back(a->centerline_target[3 * k],
-                                        a->centerline_target[3 * k + 1],
-                                        a->centerline_target[3 * k + 2]);
-        sf::fusion::centerlineAgreement(impl->centerline, impl->backbone, &dev.centerline_rms_mm,
-                                        &dev.centerline_max_mm);
-        break;
-      }
-    }
+    impl->monitor.evaluate(gst_buffer_get_sf_detection_meta(buf), params, &out);
   } catch (const std::exception &e) {
     GST_ELEMENT_ERROR(self, STREAM, FAILED, ("Deviation computation failed."), ("%s", e.what()));
     return GST_FLOW_ERROR;
   }
-
-  const sf::fusion::Decision d = impl->state.update(known, ev.worst_mm, wp);
+  const sf::fusion::Evaluation &ev = out.evaluation;
+  const sf::fusion::Decision &d = out.decision;
+  const bool known = out.known;
+  for (const auto &c : ev.connectors) {
+    GstSfConnectorDeviation g;
+    g.index = c.index;
+    g.deviation_mm = c.deviation_mm;
+    g.angle_deg = c.angle_deg;
+    for (int k = 0; k < 3; ++k) {
+      g.detected[k] = c.detected[k];
+      g.commanded[k] = c.commanded[k];
+    }
+    impl->conns.push_back(g);
+  }
+  if (out.capture_time >= 0)
+    dev.capture_time = (GstClockTime)out.capture_time;
+  dev.backbone_points = out.backbone_points;
+  dev.centerline_rms_mm = out.centerline_rms_mm;
+  dev.centerline_max_mm = out.centerline_max_mm;
   dev.level = d.level;
   dev.status = (GstSfDeviationStatus)d.status;
   dev.max_deviation_mm = known ? ev.worst_mm : -1;
   dev.max_angle_deg = known ? ev.worst_angle_deg : -1;
   dev.smoothed_deviation_mm = d.smoothed_mm;
   dev.worst_connector = known ? ev.worst_index : -1;
-  dev.reason = (gchar *)impl->reason.c_str(); /* borrowed: not cleared below */
+  dev.reason = (gchar *)out.reason.c_str(); /* borrowed: not cleared below */
   dev.n_connectors = (guint)impl->conns.size();
   dev.connectors = impl->conns.data();
 
@@ -641,7 +496,7 @@ static GstFlowReturn gst_deviation_sink_render(GstBaseSink *sink, GstBuffer *buf
     l += ",\"status\":\"";
     l += sf::fusion::warningStatusName(d.status);
     l += "\",\"reason\":";
-    append_json_string(l, impl->reason);
+    append_json_string(l, out.reason);
     l += ",\"max_deviation_mm\":";
     append_num(l, known ? ev.worst_mm : -1);
     l += ",\"smoothed_deviation_mm\":";
@@ -670,12 +525,12 @@ static GstFlowReturn gst_deviation_sink_render(GstBaseSink *sink, GstBuffer *buf
       l += "]}";
     }
     l += "],\"backbone\":[";
-    for (size_t i = 0; i < impl->backbone.size(); ++i) {
+    for (size_t i = 0; i < out.backbone.size(); ++i) {
       l += i ? ",[" : "[";
       for (int k = 0; k < 3; ++k) {
         if (k)
           l += ',';
-        append_num(l, impl->backbone[i][k]);
+        append_num(l, out.backbone[i][k]);
       }
       l += ']';
     }
@@ -737,7 +592,7 @@ static gboolean gst_deviation_sink_push_sample(GstDeviationSink *self, sf::tf::P
     t = (gint64)now;
   }
   std::string why;
-  if (!deviation_sink_take_sample(self, s, t, &why)) {
+  if (!self->impl->monitor.takeSample(s, t, &why)) {
     GST_DEBUG_OBJECT(self, "pushed connector pose rejected: %s", why.c_str());
     return FALSE;
   }

@@ -62,6 +62,8 @@ public:
   /* Samples that were not connector<i> samples. */
   guint64 unmatchedSamples() const;
   const fusion::ConnectorModel &model() const { return model_; }
+  /* The control-model source (NULL without one), for its counters. */
+  const PoseSource *source() const { return source_.get(); }
 
   /* Evaluates the registered detections of @meta (may be NULL) against the model. */
   void evaluate(const GstSfDetectionMeta *meta, const DeviationParams &params,
