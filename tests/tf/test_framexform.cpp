@@ -298,6 +298,8 @@ GST_START_TEST(test_stale_and_future) {
   const std::string cfg = writeConfig("stops.json", "file://" + file, "file://" + file, 0);
   GstHarness *h = makeHarness(cfg);
   g_object_set(h->element, "max-age", (guint64)(200 * GST_MSECOND), NULL);
+  GstBus *bus = gst_bus_new();
+  gst_element_set_bus(h->element, bus);
   const double last = 0.993;
   guint n_stale = 0, n_future = 0, n_ok = 0;
   for (double t = 0.02; t <= 2.0 + 1e-9; t += 0.02) {
@@ -323,6 +325,24 @@ GST_START_TEST(test_stale_and_future) {
   g_print("tracker stopped at %.3f s: %u ok, %u future, %u stale frames\n", last, n_ok, n_future,
           n_stale);
   fail_unless(n_stale > 30);
+  /* rate-limited warnings: one when the status became "future", one when it became "stale"
+   * (the run takes far less than warning-interval = 1 s), each with the status in its details */
+  int warnings = 0;
+  std::vector<std::string> statuses;
+  while (GstMessage *msg = gst_bus_pop_filtered(bus, GST_MESSAGE_WARNING)) {
+    const GstStructure *details = NULL;
+    gst_message_parse_warning_details(msg, &details);
+    fail_unless(details != NULL);
+    fail_unless_equals_string(gst_structure_get_string(details, "warning-type"), "registration");
+    statuses.push_back(gst_structure_get_string(details, "status"));
+    warnings++;
+    gst_message_unref(msg);
+  }
+  fail_unless_equals_int(warnings, 2);
+  fail_unless_equals_string(statuses[0].c_str(), "future");
+  fail_unless_equals_string(statuses[1].c_str(), "stale");
+  gst_element_set_bus(h->element, NULL);
+  gst_object_unref(bus);
   GstStructure *stats = NULL;
   g_object_get(h->element, "stats", &stats, NULL);
   fail_unless(stats != NULL);
@@ -581,6 +601,36 @@ GST_START_TEST(test_tracker_never_connects) {
 GST_END_TEST;
 #endif
 
+/* Properties set from another thread while buffers flow (locking). */
+GST_START_TEST(test_property_stress) {
+  const std::string file = writeTrackerFile("stress.jsonl", 0.0, 3.0);
+  const std::string cfg = writeConfig("stress.json", "file://" + file, "file://" + file, 0);
+  GstHarness *h = makeHarness(cfg);
+  GValue v = G_VALUE_INIT;
+  g_value_init(&v, G_TYPE_INT64);
+  g_value_set_int64(&v, 0);
+  GstHarnessThread *t1 =
+      gst_harness_stress_property_start_full(h, "video-offset", &v, G_USEC_PER_SEC / 1000);
+  g_value_unset(&v);
+  g_value_init(&v, G_TYPE_STRING);
+  g_value_set_string(&v, "sf_base");
+  GstHarnessThread *t2 =
+      gst_harness_stress_property_start_full(h, "target-frame", &v, G_USEC_PER_SEC / 1000);
+  g_value_unset(&v);
+  for (double t = 0.02; t < 2.0; t += 0.02) {
+    GstBuffer *out = gst_harness_push_and_pull(h, frameAt(t));
+    fail_unless_equals_int(check(out, t).status, GST_SF_REGISTRATION_OK);
+    GstStructure *st = NULL;
+    g_object_get(h->element, "stats", &st, NULL);
+    gst_structure_free(st);
+    gst_buffer_unref(out);
+  }
+  gst_harness_stress_thread_stop(t1);
+  gst_harness_stress_thread_stop(t2);
+  gst_harness_teardown(h);
+}
+GST_END_TEST;
+
 GST_START_TEST(test_pipeline_with_sfmetatest) {
   /* static-only tree: the sfmetatest ring (camera z = 60 mm) lands at a known base position */
   const std::string cfg = tmpDir() + "/static.json";
@@ -646,6 +696,7 @@ static Suite *framexform_suite(void) {
 #if HAVE_IGTL
   tcase_add_test(tc, test_tracker_never_connects);
 #endif
+  tcase_add_test(tc, test_property_stress);
   tcase_add_test(tc, test_pipeline_with_sfmetatest);
   return s;
 }
