@@ -41,6 +41,7 @@
 #include <cstring>
 #include <exception>
 #include <string>
+#include <vector>
 
 #include <gio/gio.h>
 #include <gst/base/gstpushsrc.h>
@@ -109,6 +110,7 @@ enum {
   PROP_TRACKER_UDP,
   PROP_CONTROL_UDP,
   PROP_TREE_LOCATION,
+  PROP_LOOP_FRAMES,
   PROP_LAST
 };
 
@@ -131,6 +133,7 @@ enum {
 #define DEFAULT_TRUTH_MASK TRUE
 #define DEFAULT_TRUTH_DIFFUSE FALSE
 #define DEFAULT_IS_LIVE FALSE
+#define DEFAULT_LOOP_FRAMES 0
 
 struct UdpTarget {
   GSocket *socket = nullptr;
@@ -141,7 +144,15 @@ struct UdpTarget {
   }
 };
 
+/* One pre-rendered frame of the loop mode: the output bytes and everything for the truth. */
+struct CachedFrame {
+  std::vector<guint8> bytes;
+  sf::synth::FrameTruth truth;
+  cv::Mat mask, diffuse;
+};
+
 struct SynthImpl {
+  std::vector<CachedFrame> cache;
   sf::synth::Scene scene;
   sf::synth::SceneRenderer renderer;
   sf::synth::RenderedFrame frame;
@@ -175,6 +186,7 @@ struct _GstArmSynthSrc {
   gdouble perturbation_mm, perturbation_start, perturbation_end;
   gboolean truth_mask, truth_diffuse;
   gboolean is_live;
+  guint loop_frames;
   gchar *tracker_location, *control_location, *tracker_udp, *control_udp, *tree_location;
   guint64 explicitly_set; /* bit per PROP_ id: overrides the scene file */
 
@@ -287,6 +299,9 @@ static void gst_arm_synth_src_set_property(GObject *object, guint prop_id, const
     g_free(self->control_udp);
     self->control_udp = g_value_dup_string(value);
     break;
+  case PROP_LOOP_FRAMES:
+    self->loop_frames = g_value_get_uint(value);
+    break;
   case PROP_TREE_LOCATION:
     g_free(self->tree_location);
     self->tree_location = g_value_dup_string(value);
@@ -381,6 +396,9 @@ static void gst_arm_synth_src_get_property(GObject *object, guint prop_id, GValu
     break;
   case PROP_CONTROL_UDP:
     g_value_set_string(value, self->control_udp);
+    break;
+  case PROP_LOOP_FRAMES:
+    g_value_set_uint(value, self->loop_frames);
     break;
   case PROP_TREE_LOCATION:
     g_value_set_string(value, self->tree_location);
@@ -750,6 +768,7 @@ static GstFlowReturn gst_arm_synth_src_fill(GstPushSrc *psrc, GstBuffer *buffer)
   const gboolean want_mask = self->truth_mask, want_diffuse = self->truth_diffuse;
   const gdouble exposure = self->exposure;
   const bool exposure_set = is_set(self, PROP_EXPOSURE);
+  const guint loop = self->loop_frames;
   GST_OBJECT_UNLOCK(self);
   if (!impl || !impl->configured) {
     GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, ("No caps were negotiated."), (NULL));
@@ -759,7 +778,10 @@ static GstFlowReturn gst_arm_synth_src_fill(GstPushSrc *psrc, GstBuffer *buffer)
   const GstClockTime ft = gst_util_uint64_scale(n * GST_SECOND, fd, fn);
   const GstClockTime dur = gst_util_uint64_scale((n + 1) * GST_SECOND, fd, fn) - ft;
   GstClockTime pts = ft;
-  const double t = (double)n * fd / fn; /* scene time: independent of the clock */
+  /* Loop mode repeats the first `loop` frames of the scene (rendered once, then copied). */
+  const guint64 idx = loop ? n % loop : n;
+  const double t = (double)idx * fd / fn; /* scene time: independent of the clock */
+  const bool cached = loop && idx < impl->cache.size();
 
   GstVideoFrame frame;
   if (!gst_video_frame_map(&frame, &info, buffer, GST_MAP_WRITE)) {
@@ -767,22 +789,42 @@ static GstFlowReturn gst_arm_synth_src_fill(GstPushSrc *psrc, GstBuffer *buffer)
     return GST_FLOW_ERROR;
   }
   std::string err;
-  try {
-    /* exposure is changeable while playing: it goes into the scene before each frame */
-    if (exposure_set && impl->scene.sensor.exposure != exposure) {
-      impl->scene.sensor.exposure = exposure;
-      impl->renderer.setExposure(exposure);
+  if (cached) {
+    const CachedFrame &c = impl->cache[idx];
+    gst_video_frame_unmap(&frame);
+    gst_buffer_fill(buffer, 0, c.bytes.data(), c.bytes.size());
+    impl->frame.truth = c.truth;
+    impl->frame.truth.frame_number = n;
+    impl->frame.mask = c.mask;
+    impl->frame.diffuse = c.diffuse;
+  } else
+    try {
+      /* exposure is changeable while playing: it goes into the scene before each frame */
+      if (exposure_set && impl->scene.sensor.exposure != exposure) {
+        impl->scene.sensor.exposure = exposure;
+        impl->renderer.setExposure(exposure);
+      }
+      sf::synth::RenderOptions opt;
+      opt.mask = want_mask;
+      opt.diffuse = want_diffuse;
+      opt.frame_duration_s = (double)fd / fn;
+      impl->renderer.render(idx, t, impl->frame, opt);
+      convert_into(impl->frame.bgr, &frame);
+      impl->frame.truth.frame_number = n;
+    } catch (const std::exception &e) {
+      err = e.what();
     }
-    sf::synth::RenderOptions opt;
-    opt.mask = want_mask;
-    opt.diffuse = want_diffuse;
-    opt.frame_duration_s = (double)fd / fn;
-    impl->renderer.render(n, t, impl->frame, opt);
-    convert_into(impl->frame.bgr, &frame);
-  } catch (const std::exception &e) {
-    err = e.what();
+  if (!cached)
+    gst_video_frame_unmap(&frame);
+  if (err.empty() && loop && !cached && idx == impl->cache.size()) {
+    CachedFrame c;
+    c.bytes.resize(gst_buffer_get_size(buffer));
+    gst_buffer_extract(buffer, 0, c.bytes.data(), c.bytes.size());
+    c.truth = impl->frame.truth;
+    c.mask = impl->frame.mask.clone();
+    c.diffuse = impl->frame.diffuse.empty() ? cv::Mat() : impl->frame.diffuse.clone();
+    impl->cache.push_back(std::move(c));
   }
-  gst_video_frame_unmap(&frame);
   if (!err.empty()) {
     GST_ELEMENT_ERROR(self, LIBRARY, FAILED, ("Rendering failed: %s", err.c_str()), (NULL));
     return GST_FLOW_ERROR;
@@ -1020,6 +1062,13 @@ static void gst_arm_synth_src_class_init(GstArmSynthSrcClass *klass) {
           "udp://HOST:PORT",
           NULL, RW_READY));
   g_object_class_install_property(
+      gobject_class, PROP_LOOP_FRAMES,
+      g_param_spec_uint("loop-frames", "Loop frames",
+                        "Pre-render and loop mode: render the first N frames once, then repeat "
+                        "them (time stamps, truth and side streams continue; memory: N frames "
+                        "of the output format plus masks). 0 renders every frame",
+                        0, 10000, DEFAULT_LOOP_FRAMES, RW_READY));
+  g_object_class_install_property(
       gobject_class, PROP_TREE_LOCATION,
       g_param_spec_string(
           "tree-location", "Tree configuration file",
@@ -1065,6 +1114,7 @@ static void gst_arm_synth_src_init(GstArmSynthSrc *self) {
   self->truth_mask = DEFAULT_TRUTH_MASK;
   self->truth_diffuse = DEFAULT_TRUTH_DIFFUSE;
   self->is_live = DEFAULT_IS_LIVE;
+  self->loop_frames = DEFAULT_LOOP_FRAMES;
   self->explicitly_set = 0;
   self->live_offset = GST_CLOCK_TIME_NONE;
   self->clock_id = NULL;

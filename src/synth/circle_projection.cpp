@@ -80,15 +80,17 @@ ProjectedEllipse projectCircle(const cv::Vec3d &c, const cv::Vec3d &n_in, double
   ProjectedEllipse e;
   const ProjectedEllipse en = ellipseFromConic(Cn);
   if (en.valid) {
-    const double ca = std::cos(en.angle_deg * CV_PI / 180), sa = std::sin(en.angle_deg * CV_PI / 180);
+    const double ca = std::cos(en.angle_deg * CV_PI / 180),
+                 sa = std::sin(en.angle_deg * CV_PI / 180);
     // Semi-axis vectors in normalised coordinates, scaled by (fx, fy).
-    const cv::Vec2d ax(cam.fx * en.a * ca, cam.fy * en.a * sa), bx(-cam.fx * en.b * sa, cam.fy * en.b * ca);
+    const cv::Vec2d ax(cam.fx * en.a * ca, cam.fy * en.a * sa),
+        bx(-cam.fx * en.b * sa, cam.fy * en.b * ca);
     // The image of the unit circle under [ax bx]: its axes are the singular vectors.
     const cv::Matx22d Mt(ax[0], bx[0], ax[1], bx[1]);
-    cv::Matx22d S = Mt * Mt.t();  // = a'^2 u u^T + b'^2 v v^T
+    cv::Matx22d S = Mt * Mt.t(); // = a'^2 u u^T + b'^2 v v^T
     const double tr = S(0, 0) + S(1, 1);
-    const double disc = std::sqrt(std::max(0.0, 0.25 * (S(0, 0) - S(1, 1)) * (S(0, 0) - S(1, 1)) +
-                                                    S(0, 1) * S(0, 1)));
+    const double disc = std::sqrt(
+        std::max(0.0, 0.25 * (S(0, 0) - S(1, 1)) * (S(0, 0) - S(1, 1)) + S(0, 1) * S(0, 1)));
     const double l1 = 0.5 * tr + disc, l2 = std::max(0.0, 0.5 * tr - disc);
     double vx = S(0, 1), vy = l1 - S(0, 0);
     const double wx = l1 - S(1, 1), wy = S(0, 1);

@@ -17,8 +17,8 @@ void GBuffer::resize(int width, int height) {
 void GBuffer::clear() {
   const cv::Rect r = touched_;
   for (int y = r.y; y < r.y + r.height; ++y) {
+    // Fragments are valid only where the label is set: clearing the labels is enough.
     std::memset(&labels_[(size_t)y * w_ + r.x], 0, r.width);
-    std::memset((void *)&frags_[(size_t)y * w_ + r.x], 0, sizeof(Fragment) * r.width);
   }
   touched_ = cv::Rect();
 }
@@ -122,7 +122,7 @@ void GBuffer::drawProjected(const MeshVertex *v, uint8_t label) {
       const float l0 = e0 * inv, l1 = e1 * inv, l2 = e2 * inv;
       const float iz = l0 * w0 + l1 * w1 + l2 * w2;
       Fragment &f = frow[x];
-      if (iz <= f.invz)
+      if (lrow[x] && iz <= f.invz)
         continue;
       const float z = 1.0f / iz;
       f.invz = iz;

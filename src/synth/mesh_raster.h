@@ -11,7 +11,7 @@
 
 namespace sf::synth {
 
-// Per-pixel surface sample of the closest triangle.
+// Per-pixel surface sample of the closest triangle (valid where the pixel's label is non-zero).
 struct Fragment {
   float invz;       // 1 / depth (0 = empty)
   float s;          // arc length on the arm backbone (mm) or instrument parameter
@@ -36,6 +36,8 @@ public:
   Fragment *fragments() { return frags_.data(); }
   const Fragment *fragments() const { return frags_.data(); }
   cv::Rect touched() const { return touched_; }
+  // Marks a region as touched (cleared by the next clear()), e.g. after relabelling pixels.
+  void touch(const cv::Rect &r) { touched_ = touched_.area() ? (touched_ | r) : r; }
 
   // Projection: pixel (edge-based) = (fx x/z + ox, fy y/z + oy).
   void setProjection(double fx, double fy, double ox, double oy) {

@@ -94,11 +94,12 @@ Scene randomScene(uint64_t seed, const Scene &base) {
   if (s.instrument.enabled) {
     const BackboneFrame g = bb.frame(R.u(0.2, 0.9) * bb.totalLength());
     const cv::Vec3d toward = cv::normalize(s.camera.position - g.p);
-    s.instrument.tip = g.p + R.u(0.3, 0.7) * dist * toward + R.u(-20, 20) * g.n1();
+    s.instrument.tip = g.p + R.u(0.1, 0.45) * dist * toward + R.u(-20, 20) * g.n1();
     s.instrument.direction =
         cv::normalize(cv::Vec3d(R.u(-1, 1), R.u(-1, 1), R.u(-1, 1)) + 0.5 * toward);
     s.instrument.diameter = R.u(3, 10);
-    s.instrument.albedo = R.jitter({0.45, 0.46, 0.48}, 0.1);
+    s.instrument.albedo = R.jitter({0.35, 0.36, 0.38}, 0.1);
+    s.instrument.specular = R.u(0.3, 1.2);
   }
   s.light.intensity = R.u(0.6, 1.6);
   s.light.reference_distance = dist;

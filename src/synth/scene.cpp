@@ -378,8 +378,7 @@ private:
 
 } // namespace
 
-Scene parseScene(
-const std::string &json_text, const std::string &what) {
+Scene parseScene(const std::string &json_text, const std::string &what) {
   Reader rd{what};
   cv::FileStorage fs;
   const size_t first = json_text.find_first_not_of(" \t\r\n");
@@ -484,7 +483,9 @@ const std::string &json_text, const std::string &what) {
     rd.number(t, p, "shininess", s.tissue.shininess, 1, 1000);
     rd.number(t, p, "wetness", s.tissue.wetness, 0, 1);
     rd.number(t, p, "texel_mm", s.tissue.texel_mm, 0.01, 10, "mm");
-    rd.integer(t, p, "texture_size", s.tissue.texture_size, 64, 8192);
+    rd.integer(t, p, "texture_size", s.tissue.texture_size, 64, 4096);
+    if (s.tissue.texture_size & (s.tissue.texture_size - 1))
+      rd.fail("tissue.texture_size", "must be a power of two (64 to 4096)");
   }
   if (const cv::FileNode n = root["instrument"]; !n.empty()) {
     const std::string p = "instrument";

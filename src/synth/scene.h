@@ -71,20 +71,20 @@ struct CameraSpec {
 struct TissueSpec {
   double distance = 215.0;         // from the initial camera position along its optical axis
   double curvature_radius = 260.0; // the wall curves towards the camera (concave cavity)
-  double fold_amplitude = 5.0;     // smooth folds (mm)
+  double fold_amplitude = 6.0;     // smooth folds (mm)
   double fold_wavelength = 45.0;
   cv::Vec3d albedo{0.80, 0.33, 0.30}; // linear RGB of the tissue base colour
   double color_variation = 0.35;
   double vessel_density = 1.0; // relative number of vessels
-  double specular = 0.9, shininess = 28;
+  double specular = 2.5, shininess = 150;
   double wetness = 0.5; // fraction of the surface with strong wet highlights
-  double texel_mm = 0.12;
-  int texture_size = 2048;
+  double texel_mm = 0.15;
+  int texture_size = 2048; // texels, a power of two; the texture tiles
 };
 
 struct InstrumentSpec {
   bool enabled = false;
-  cv::Vec3d tip{-25, 30, 60};           // sf_base
+  cv::Vec3d tip{-12, 14, 58};           // sf_base
   cv::Vec3d direction{-0.3, 0.9, -0.2}; // from the tip towards the shaft
   double diameter = 5.0;
   double length = 250.0;

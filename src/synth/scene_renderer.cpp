@@ -478,7 +478,6 @@ void SceneRenderer::Impl::renderBackground(double exposure, bool want_diffuse) {
   const cv::Vec3d O = camInBase.t - tQ;
   const cv::Vec3d o(O.dot(te1), O.dot(te2), O.dot(tm));
   const double invR = 1.0 / T.curvature_radius;
-  const double N = tissue.size;
   const double E0 = L.intensity * exposure * 256.0;
   const double ref2 = L.reference_distance * L.reference_distance;
   // Exact ray casting at the grid nodes.
@@ -503,7 +502,7 @@ void SceneRenderer::Impl::renderBackground(double exposure, bool want_diffuse) {
       }
       cv::Vec4f &g = grid[(size_t)j * gw + i];
       if (!(lam > 0)) {
-        g = cv::Vec4f((float)(N / 2), (float)(N / 2), 0, 0);
+        g = cv::Vec4f(8192.f, 8192.f, 0, 0);
         continue;
       }
       double hx = 0, hy = 0, x = 0, y = 0;
@@ -532,8 +531,10 @@ void SceneRenderer::Impl::renderBackground(double exposure, bool want_diffuse) {
       const double r2 = (m[0] * m[0] + m[1] * m[1]);
       const double vig = (1 - L.vignetting) + L.vignetting / ((1 + r2) * (1 + r2));
       const double E = E0 * ref2 / (dist * dist) * vig;
-      const double tu = std::clamp(x / T.texel_mm + 0.5 * N, 0.0, N - 1.002);
-      const double tv = std::clamp(y / T.texel_mm + 0.5 * N, 0.0, N - 1.002);
+      // The texture tiles: coordinates stay unwrapped (offset to be positive) between nodes and
+      // wrap per pixel.
+      const double tu = std::clamp(x / T.texel_mm + 8192.0, 0.0, 16383.0);
+      const double tv = std::clamp(y / T.texel_mm + 8192.0, 0.0, 16383.0);
       g = cv::Vec4f(
           (float)tu, (float)tv, (float)std::min(3e4, E * cosv),
           (float)std::min(3e4, E * T.specular * L.specular * std::pow(cosv, T.shininess)));
@@ -550,7 +551,7 @@ template <bool kDiffuse> void SceneRenderer::Impl::backgroundPixels() {
   std::vector<cv::Vec4f> &rowv = rowbuf;
   rowv.resize(gw);
   const uint32_t *tex = tissue.texels.data();
-  const int TN = tissue.size;
+  const int TN = tissue.size, tmask = TN - 1;
   const uint8_t *labels = gb.labels();
   const cv::Rect fg = gb.touched();
   for (int y = 0; y < ch; ++y) {
@@ -577,9 +578,11 @@ template <bool kDiffuse> void SceneRenderer::Impl::backgroundPixels() {
           continue;
         const int iu = tu >> 8, iv = tv >> 8;
         const uint32_t fxw = iu & 255, fyw = iv & 255;
-        const uint32_t *t0 = tex + (size_t)(iv >> 8) * TN + (iu >> 8);
+        const int x0 = (iu >> 8) & tmask, x1 = (x0 + 1) & tmask;
+        const uint32_t *r0 = tex + (size_t)((iv >> 8) & tmask) * TN;
+        const uint32_t *r1 = tex + (size_t)(((iv >> 8) + 1) & tmask) * TN;
         const uint32_t c =
-            lerpPacked(lerpPacked(t0[0], t0[1], fxw), lerpPacked(t0[TN], t0[TN + 1], fxw), fyw);
+            lerpPacked(lerpPacked(r0[x0], r0[x1], fxw), lerpPacked(r1[x0], r1[x1], fxw), fyw);
         const int D = std::max(0, dd >> 8), S = std::max(0, ss >> 8);
         const int B = c & 255, G = (c >> 8) & 255, Rr = (c >> 16) & 255, gl = c >> 24;
         const int sp = gl * S;
@@ -694,8 +697,7 @@ double SceneRenderer::Impl::instrumentSignedDistance(double u, double v) const {
   return g > 1e-9 ? (r - D) / g : (r - D) * 1e9;
 }
 
-bool SceneRenderer::Impl::exactHit(double u, double v, double z0, double s0,
-                                   double &s_hit) const {
+bool SceneRenderer::Impl::exactHit(double u, double v, double z0, double s0, double &s_hit) const {
   // First intersection of the pixel ray X = z m with the tube, by Newton on the depth z from
   // the mesh's depth, with the nearest backbone point refined (secant Newton) at each step.
   const cv::Vec3d m = rayDir(u, v);
@@ -841,6 +843,7 @@ void SceneRenderer::Impl::antiAlias(bool want_diffuse) {
   if (R.area() == 0)
     return;
   R = cv::Rect(R.x - 1, R.y - 1, R.width + 2, R.height + 2) & cv::Rect(0, 0, cw, ch);
+  gb.touch(R); // relabelled pixels must be cleared with the rest next frame
   uint8_t *labels = gb.labels();
   pending.clear();
   for (int y = R.y; y < R.y + R.height; ++y)

@@ -9,16 +9,28 @@ namespace sf::synth {
 
 namespace {
 
-// Smooth value noise with the given feature size (texels): random grid, bicubic upsampling.
+// Smooth periodic value noise with about the given feature size (texels): a random periodic
+// grid of n x n cells (n a power of two dividing size), bicubic upsampling. The texture tiles
+// seamlessly, so the renderer can repeat it over any wall size.
 cv::Mat1f octave(cv::RNG &rng, int size, int feature) {
-  const int n = std::max(2, size / std::max(1, feature)) + 3;
-  cv::Mat1f g(n, n);
+  int n = 2;
+  while (n * 2 <= size / std::max(1, feature) && n * 2 <= size)
+    n *= 2;
+  cv::Mat1f g(n, n), pad, big;
   rng.fill(g, cv::RNG::UNIFORM, -1.0, 1.0);
-  cv::Mat1f big;
-  const double scale = (double)size / (n - 3);
-  cv::resize(g, big, cv::Size(), scale, scale, cv::INTER_CUBIC);
-  const int off = (int)std::round(1.5 * scale);
-  return big(cv::Rect(off, off, size, size)).clone();
+  cv::copyMakeBorder(g, pad, 2, 2, 2, 2, cv::BORDER_WRAP);
+  const int scale = size / n;
+  cv::resize(pad, big, cv::Size(pad.cols * scale, pad.rows * scale), 0, 0, cv::INTER_CUBIC);
+  return big(cv::Rect(2 * scale, 2 * scale, size, size)).clone();
+}
+
+// Blur with periodic borders.
+void blurWrap(cv::Mat1f &m, double sigma) {
+  const int k = std::min(m.rows - 1, (int)std::ceil(3 * sigma) + 1);
+  cv::Mat1f pad;
+  cv::copyMakeBorder(m, pad, k, k, k, k, cv::BORDER_WRAP);
+  cv::GaussianBlur(pad, pad, cv::Size(0, 0), sigma);
+  pad(cv::Rect(k, k, m.cols, m.rows)).copyTo(m);
 }
 
 cv::Mat1f fractal(cv::RNG &rng, int size, int feature, int octaves) {
@@ -39,15 +51,25 @@ void drawVessel(cv::Mat1f &v, cv::RNG &rng, cv::Point2d p, double dir, double wi
     turn = 0.8 * turn + rng.gaussian(0.025);
     dir += turn;
     const cv::Point2d q = p + step * cv::Point2d(std::cos(dir), std::sin(dir));
-    cv::line(v, cv::Point(cvRound(p.x * 4), cvRound(p.y * 4)),
-             cv::Point(cvRound(q.x * 4), cvRound(q.y * 4)), cv::Scalar(1.0),
-             std::max(1, (int)std::round(width)), cv::LINE_AA, 2);
+    // Periodic: draw the segment again shifted by the texture size where it nears an edge.
+    const int N = v.cols, th = std::max(1, (int)std::round(width));
+    const double m = width + 4;
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        if ((dx && std::min(p.x, q.x) > m && std::max(p.x, q.x) < N - m) ||
+            (dy && std::min(p.y, q.y) > m && std::max(p.y, q.y) < N - m))
+          continue;
+        const cv::Point2d o(dx * N, dy * N);
+        cv::line(v, cv::Point(cvRound((p.x + o.x) * 4), cvRound((p.y + o.y) * 4)),
+                 cv::Point(cvRound((q.x + o.x) * 4), cvRound((q.y + o.y) * 4)), cv::Scalar(1.0), th,
+                 cv::LINE_AA, 2);
+      }
     p = q;
+    p.x -= N * std::floor(p.x / N);
+    p.y -= N * std::floor(p.y / N);
     width *= 0.996;
     if (depth < 3 && rng.uniform(0.0, 1.0) < 0.025)
       drawVessel(v, rng, p, dir + (rng.uniform(0, 2) ? 0.7 : -0.7), width * 0.65, depth + 1);
-    if (p.x < -50 || p.y < -50 || p.x > v.cols + 50 || p.y > v.rows + 50)
-      break;
   }
 }
 
@@ -72,7 +94,7 @@ TissueTexture makeTissueTexture(const TissueSpec &spec, uint64_t seed) {
     drawVessel(vessels, rng, p, rng.uniform(0.0, 2 * CV_PI), rng.uniform(0.25, 1.1) / spec.texel_mm,
                0);
   }
-  cv::GaussianBlur(vessels, vessels, cv::Size(0, 0), std::max(0.6, 0.15 / spec.texel_mm));
+  blurWrap(vessels, std::max(0.6, 0.15 / spec.texel_mm));
   cv::min(vessels, 1.0, vessels);
 
   TissueTexture out;

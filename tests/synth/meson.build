@@ -11,3 +11,9 @@ test_armsynthsrc = executable('test_armsynthsrc', 'test_armsynthsrc.cpp',
   include_directories : [config_inc],
   dependencies : sf_gst_test_deps + [gio_dep])
 test('armsynthsrc', test_armsynthsrc, env : sf_test_env, suite : 'synth', timeout : 180)
+
+if get_option('benchmarks')
+  bench_armsynth = executable('bench_armsynth', 'bench_armsynth.cpp',
+    dependencies : [sf_algos_dep])
+  benchmark('armsynth', bench_armsynth, env : sf_test_env, suite : 'synth', timeout : 600)
+endif

@@ -433,6 +433,20 @@ GST_START_TEST(test_issue_pipeline) {
 }
 GST_END_TEST;
 
+GST_START_TEST(test_loop_mode) {
+  auto v = run("armsynthsrc num-buffers=7 loop-frames=3 seed=5 ! "
+               "video/x-raw,format=UYVY,width=96,height=64 ! fakesink name=sink");
+  fail_unless_equals_int((int)v.size(), 7);
+  fail_unless(bytes_of(v[5]) == bytes_of(v[2]));
+  fail_unless(bytes_of(v[4]) != bytes_of(v[2]));
+  GstSfTruthMeta *t = gst_buffer_get_sf_truth_meta(v[5]);
+  fail_unless_equals_int((int)t->frame_number, 5);
+  fail_unless(t->mask != NULL);
+  fail_unless_equals_uint64(GST_BUFFER_PTS(v[5]), 100 * GST_MSECOND);
+  free_all(v);
+}
+GST_END_TEST;
+
 static Suite *armsynthsrc_suite(void) {
   Suite *s = suite_create("armsynthsrc");
   TCase *tc = tcase_create("general");
@@ -444,6 +458,7 @@ static Suite *armsynthsrc_suite(void) {
   tcase_add_test(tc, test_arm_out_of_view);
   tcase_add_test(tc, test_side_streams);
   tcase_add_test(tc, test_live);
+  tcase_add_test(tc, test_loop_mode);
   tcase_add_test(tc, test_issue_pipeline);
   return s;
 }
