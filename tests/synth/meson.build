@@ -17,3 +17,8 @@ if get_option('benchmarks')
     dependencies : [sf_algos_dep])
   benchmark('armsynth', bench_armsynth, env : sf_test_env, suite : 'synth', timeout : 600)
 endif
+
+if python3.found() and get_option('tools')
+  test('synth-export', python3, args : [files('test_export.py'), sf_synth_export],
+    env : sf_test_env, suite : 'synth', timeout : 120)
+endif
