@@ -850,6 +850,10 @@ void SceneRenderer::Impl::antiAlias(bool want_diffuse) {
     for (int x = R.x; x < R.x + R.width; ++x) {
       const int idx = y * cw + x;
       const uint8_t lp = labels[idx];
+      // Fast path: the same label all around (nearly every pixel).
+      if (x > 0 && y > 0 && x + 1 < cw && y + 1 < ch && labels[idx - 1] == lp &&
+          labels[idx + 1] == lp && labels[idx - cw] == lp && labels[idx + cw] == lp)
+        continue;
       double best = 1e9;
       int bq = -1;
       const int nb[4][2] = {{-1, 0}, {1, 0}, {0, -1}, {0, 1}};
@@ -1098,7 +1102,13 @@ void SceneRenderer::render(uint64_t index, double time_s, RenderedFrame &out,
       cv::remap(m.diffuse, out.diffuse, m.map1, m.map2, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
     }
   } else {
-    m.color.copyTo(out.bgr);
+    // Hand the canvas over instead of copying it (every pixel is rewritten each frame).
+    cv::Mat spare = out.bgr;
+    out.bgr = m.color;
+    if (spare.rows == m.ch && spare.cols == m.cw && spare.type() == CV_8UC3 && spare.isContinuous())
+      m.color = spare;
+    else
+      m.color.create(m.ch, m.cw);
     if (opt.diffuse)
       m.diffuse.copyTo(out.diffuse);
   }
@@ -1110,16 +1120,8 @@ void SceneRenderer::render(uint64_t index, double time_s, RenderedFrame &out,
   if (opt.labels)
     lab.copyTo(out.labels);
   out.mask.create(m.H, m.W, CV_8UC1);
-  uint64_t count = 0;
-  for (int y = 0; y < m.H; ++y) {
-    const uint8_t *l = lab.ptr<uint8_t>(y);
-    uint8_t *o = out.mask.ptr<uint8_t>(y);
-    for (int x = 0; x < m.W; ++x) {
-      const bool a = isArmLabel(l[x]);
-      o[x] = a ? 255 : 0;
-      count += a;
-    }
-  }
+  cv::inRange(lab, cv::Scalar(kLabelSleeve), cv::Scalar(kLabelInstrument - 1), out.mask);
+  const uint64_t count = (uint64_t)cv::countNonZero(out.mask);
   if (opt.noise)
     m.addNoise(out.bgr, index);
   out.truth = m.computeTruth(index, time_s, exposure, is_long, true);

@@ -2,6 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <list>
+#include <mutex>
+#include <sstream>
+#include <string>
 
 #include <opencv2/imgproc.hpp>
 
@@ -75,7 +79,32 @@ void drawVessel(cv::Mat1f &v, cv::RNG &rng, cv::Point2d p, double dir, double wi
 
 } // namespace
 
+static TissueTexture generateTissueTexture(const TissueSpec &spec, uint64_t seed);
+
 TissueTexture makeTissueTexture(const TissueSpec &spec, uint64_t seed) {
+  // Generation takes most of a second at 2048^2; elements restart and tests build the same
+  // scene many times, so the last few textures are kept (keyed by everything they depend on).
+  std::ostringstream key;
+  key.precision(17);
+  key << seed << ' ' << spec.texture_size << ' ' << spec.texel_mm << ' ' << spec.albedo << ' '
+      << spec.color_variation << ' ' << spec.vessel_density << ' ' << spec.wetness;
+  static std::mutex lock;
+  static std::list<std::pair<std::string, TissueTexture>> cache;
+  {
+    std::lock_guard<std::mutex> g(lock);
+    for (const auto &e : cache)
+      if (e.first == key.str())
+        return e.second;
+  }
+  TissueTexture t = generateTissueTexture(spec, seed);
+  std::lock_guard<std::mutex> g(lock);
+  cache.emplace_front(key.str(), t);
+  if (cache.size() > 2)
+    cache.pop_back();
+  return t;
+}
+
+static TissueTexture generateTissueTexture(const TissueSpec &spec, uint64_t seed) {
   const int N = spec.texture_size;
   cv::RNG rng(seed * 0x9E3779B97F4A7C15ull + 12345);
   // Feature sizes in mm converted to texels.

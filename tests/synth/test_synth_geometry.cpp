@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <random>
 
 #include "synth/circle_projection.h"
@@ -210,4 +211,15 @@ TEST(PoseStreams, FormatsFollowTheContract) {
   EXPECT_NE(tree.find("\"source\": \"udp://127.0.0.1:5005\""), std::string::npos);
   EXPECT_NE(tree.find("\"source\": null"), std::string::npos);
   EXPECT_NE(tree.find("\"child\": \"camera\""), std::string::npos);
+}
+
+TEST(SceneFile, TheDocumentedExampleSceneLoads) {
+  const char *src = std::getenv("SF_SOURCE_DIR");
+  if (!src)
+    GTEST_SKIP() << "SF_SOURCE_DIR not set";
+  const Scene s = loadScene(std::string(src) + "/docs/scenes/example-scene.json");
+  EXPECT_TRUE(s.instrument.enabled);
+  ASSERT_EQ(s.perturbations.size(), 1u);
+  EXPECT_DOUBLE_EQ(s.perturbations[0].amount_mm, 8);
+  EXPECT_EQ(s.arm.segments.size(), 2u);
 }
