@@ -447,6 +447,19 @@ GST_START_TEST(test_loop_mode) {
 }
 GST_END_TEST;
 
+GST_START_TEST(test_odd_sizes) {
+  for (const char *caps : {"format=UYVY,width=321,height=241", "format=RGB,width=1,height=1",
+                           "format=BGRx,width=2,height=3", "format=UYVY,width=1,height=1"}) {
+    auto v = run(std::string("armsynthsrc num-buffers=2 ! video/x-raw,") + caps +
+                 " ! fakesink name=sink");
+    fail_unless_equals_int((int)v.size(), 2);
+    GstSfTruthMeta *t = gst_buffer_get_sf_truth_meta(v[1]);
+    fail_unless(t != NULL && t->mask != NULL);
+    free_all(v);
+  }
+}
+GST_END_TEST;
+
 static Suite *armsynthsrc_suite(void) {
   Suite *s = suite_create("armsynthsrc");
   TCase *tc = tcase_create("general");
@@ -459,6 +472,7 @@ static Suite *armsynthsrc_suite(void) {
   tcase_add_test(tc, test_side_streams);
   tcase_add_test(tc, test_live);
   tcase_add_test(tc, test_loop_mode);
+  tcase_add_test(tc, test_odd_sizes);
   tcase_add_test(tc, test_issue_pipeline);
   return s;
 }
