@@ -11,3 +11,14 @@ test_armsynthsrc = executable('test_armsynthsrc', 'test_armsynthsrc.cpp',
   include_directories : [config_inc],
   dependencies : sf_gst_test_deps + [gio_dep])
 test('armsynthsrc', test_armsynthsrc, env : sf_test_env, suite : 'synth', timeout : 180)
+
+if get_option('benchmarks')
+  bench_armsynth = executable('bench_armsynth', 'bench_armsynth.cpp',
+    dependencies : [sf_algos_dep])
+  benchmark('armsynth', bench_armsynth, env : sf_test_env, suite : 'synth', timeout : 600)
+endif
+
+if python3.found() and get_option('tools')
+  test('synth-export', python3, args : [files('test_export.py'), sf_synth_export],
+    env : sf_test_env, suite : 'synth', timeout : 120)
+endif
