@@ -12,10 +12,10 @@ namespace ring {
 // largest channel, its hue lies in [hue_min, hue_max], its saturation (max-min)/max is at least
 // sat_min and its value (max) is at least val_min. Hue 120 is pure green; green being the largest
 // channel means hue in [60, 180], so the hue limits are clamped to that range.
-// A specular highlight on the band keeps the band's hue but loses saturation; pixels brighter
-// than highlight_val with at least highlight_sat saturation (and green hue, green largest) count
-// as band too, so that a highlight does not cut the band in two. White tissue highlights are
-// reddish (red is their largest channel) and stay out.
+// A specular highlight on the band loses saturation and, where green and blue clip, drifts
+// towards cyan; pixels brighter than highlight_val with at least highlight_sat saturation, green
+// largest and hue in [hue_min, 180] count as band too, so that a highlight does not cut the band
+// in two. White tissue highlights are reddish (red is their largest channel) and stay out.
 struct GreenThresholds {
   double hue_min = 75.0;        // degrees
   double hue_max = 165.0;       // degrees
@@ -37,10 +37,14 @@ struct GreenTest {
       return false;
     const int mn = r < b ? r : b;
     const int c = g - mn; // chroma
-    if (c == 0 || (c * 256 < sat_num * g && (g < hl_val || c * 256 < hl_sat_num * g)))
+    if (c == 0)
       return false;
     const int h = 60 * (b - r); // (hue - 120 deg) * chroma
-    return h >= hue_lo * c && h <= hue_hi * c;
+    if (c * 256 >= sat_num * g)
+      return h >= hue_lo * c && h <= hue_hi * c;
+    // Highlight on the band: bright, weakly saturated; clipping green and blue shifts its hue
+    // towards cyan, so the upper hue limit is 180 deg there.
+    return g >= hl_val && c * 256 >= hl_sat_num * g && h >= hue_lo * c && h <= 60 * c;
   }
 };
 

@@ -2,8 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 
 #include <opencv2/imgproc.hpp>
 
@@ -78,16 +76,8 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
   RansacParams rp = P.ransac;
   rp.limits.max_semi_axis = 0.6 * P.rules.max_size;
   rp.limits.min_semi_axis = 0.25 * P.rules.min_size;
-  if (!ransacEllipse(und_, rp, rng_, ransac_)) {
-    if (std::getenv("SF_RING_DEBUG")) {
-      std::fprintf(stderr, "ransac failed on %zu points\n", und_.size());
-      FILE *f = std::fopen("/tmp/rs/fail.txt", "w");
-      for (const auto &q : und_)
-        std::fprintf(f, "%.3f %.3f\n", q.x, q.y);
-      std::fclose(f);
-    }
+  if (!ransacEllipse(und_, rp, rng_, ransac_))
     return false;
-  }
   stats_.edges_fitted++;
   Ellipse e = ransac_.ellipse;
   // Visible arc of the inliers.
@@ -238,13 +228,8 @@ void RingDetector::poseOf(RingDetection &r) {
   const double R = 0.5 * P.ring_diameter_mm, w = P.band_width_mm;
   CirclePose sol[2][2];
   for (int k = 0; k < r.n_edges; ++k)
-    if (circlePosesFromEllipse(r.edges[k].ellipse, cam_, R, sol[k]) != 2) {
-      if (std::getenv("SF_RING_DEBUG"))
-        std::fprintf(stderr, "no circle pose for %.2f %.2f %.2f %.2f %.4f\n", r.edges[k].ellipse.cx,
-                     r.edges[k].ellipse.cy, r.edges[k].ellipse.a, r.edges[k].ellipse.b,
-                     r.edges[k].ellipse.theta);
+    if (circlePosesFromEllipse(r.edges[k].ellipse, cam_, R, sol[k]) != 2)
       return;
-    }
   BandPose bp;
   int chosen[2] = {0, 0};
   if (r.n_edges == 2 &&
@@ -289,9 +274,6 @@ void RingDetector::poseOf(RingDetection &r) {
     bandPoseFromOneEdge(sol[0], w, side, bp);
     bp.cue = AmbiguityCue::None;
   }
-  if (std::getenv("SF_RING_DEBUG"))
-    std::fprintf(stderr, "pose edges %d score %.2f margin %.2f z %.2f\n", r.n_edges,
-                 bp.consistency_deg, bp.margin_deg, bp.center[2]);
   if (!(bp.center[2] >= P.min_distance_mm && bp.center[2] <= P.max_distance_mm))
     return;
   r.has_pose = true;
@@ -429,15 +411,6 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
         ++n_work_;
     }
   mergeEdges();
-  if (std::getenv("SF_RING_DEBUG"))
-    for (size_t i = 0; i < n_work_; ++i) {
-      const EdgeFit &f = work_[i].fit;
-      std::fprintf(
-          stderr,
-          "work %zu cand %d group %d c %.2f %.2f a %.2f b %.2f rms %.3f in %.2f arc %.2f pts %zu\n",
-          i, work_[i].cand, findRoot(edge_group_, static_cast<int>(i)), f.ellipse.cx, f.ellipse.cy,
-          f.ellipse.a, f.ellipse.b, f.rms, f.inlier_ratio, f.arc_fraction, work_[i].pts.size());
-    }
   // Rings: candidates that share an edge are one band.
   std::vector<int> candGroup(cands_.size());
   for (size_t i = 0; i < cands_.size(); ++i)

@@ -64,7 +64,11 @@ bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const Edg
     }
     if (hi - lo < p.min_contrast || hi < p.min_band_level)
       return false;
-    const float level = 0.5f * (lo + hi);
+    // First pass: halfway between the darkest and greenest sample. Second pass (centred on the
+    // first crossing): halfway between the samples 2 px either side, so that a highlight's
+    // peak farther inside the band does not pull the level up.
+    const int off = std::min(mid, static_cast<int>(std::lround(2.0 / p.step)));
+    const float level = pass == 0 ? 0.5f * (lo + hi) : 0.5f * (prof[mid - off] + prof[mid + off]);
     double best = 1e9;
     for (int k = 0; k + 1 < count; ++k) {
       if (prof[k] < level && prof[k + 1] >= level) {

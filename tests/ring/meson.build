@@ -17,3 +17,8 @@ if gst_check_dep.found()
   test('ring_gst_ringdetect', gst_ringdetect_test, env : sf_test_env, suite : 'ring',
     timeout : 120, depends : [sf_plugin])
 endif
+
+bench_ringdetect = executable('bench_ringdetect', 'bench_ringdetect.cpp',
+  dependencies : [sf_algos_dep, dependency('opencv4')])
+benchmark('ring_bench_ringdetect', bench_ringdetect, env : sf_test_env, suite : 'ring',
+  timeout : 1800)

@@ -62,8 +62,10 @@ TEST(SubpixelEdges, DistortedImageUndistortedPoints) {
 }
 
 // An anti-aliased vertical step at every sub-pixel phase, smoothed like the detector does
-// (Gaussian sigma 0.8 px): the crossing is found within 0.05 px of the true edge (what is left
-// is the phase-dependent bias of bilinear sampling, which averages out along an ellipse).
+// (Gaussian sigma 0.8 px): the crossing is found within 0.07 px of the true edge. What is left
+// is the phase-dependent bias of bilinear sampling (it averages out along an ellipse); the
+// local +-2 px mid-level costs ~0.01 px here against min/max levels but removes the pull of
+// highlights inside the band on real scenes.
 TEST(SubpixelEdges, SyntheticStepAndNoContrast) {
   double worst = 0;
   for (int ph = 0; ph < 10; ++ph) {
@@ -80,7 +82,7 @@ TEST(SubpixelEdges, SyntheticStepAndNoContrast) {
     worst = std::max(worst, std::abs(out.x - edge));
   }
   std::printf("worst step error %.4f px\n", worst);
-  EXPECT_LT(worst, 0.05);
+  EXPECT_LT(worst, 0.07);
   cv::Point2d out;
   cv::Mat flat(20, 20, CV_32F, cv::Scalar(50));
   EXPECT_FALSE(refineEdgePoint(flat, {9.0, 10.5}, {1, 0}, EdgeSearchParams(), out));

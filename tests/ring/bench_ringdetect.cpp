@@ -1,0 +1,395 @@
+// ringdetect benchmark over synthetic scenes with exact ground truth (src/synth, the renderer of
+// armsynthsrc): accuracy of the 3-D ring centre and normal at 40-80 mm, edge-ellipse centre
+// error (the near half arcs of the bands on the arm; full arcs on rendered discs), detection
+// rate against the visible fraction, false rings on ring-free frames, jitter on a static scene
+// against a baseline that fits cv::fitEllipse to the raw contour, and time per 1920x1080 frame
+// on one core against a naive full-frame HSV + fitEllipse detector and OpenCV's EDCircles.
+//   meson test -C build --benchmark --suite ring   (or run build/tests/ring/bench_ringdetect)
+// Options: --quick (fewer frames).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <map>
+#include <vector>
+
+#include <opencv2/imgproc.hpp>
+#include <opencv2/ximgproc/edge_drawing.hpp>
+
+#include "ring/band_pose.h"
+#include "ring/ring_detector.h"
+#include "synth/scene_renderer.h"
+
+using namespace sf::ring;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+ImageView viewOf(const cv::Mat &bgr) {
+  ImageView v;
+  v.layout = PixelLayout::BGR;
+  v.width = bgr.cols;
+  v.height = bgr.rows;
+  v.plane[0] = bgr.data;
+  v.stride[0] = static_cast<int>(bgr.step);
+  return v;
+}
+
+double ms(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+// A scene whose camera looks at ring `aim` from `dist` mm, from a direction varied by k.
+sf::synth::Scene sceneAt(double dist, int k, int aim) {
+  sf::synth::Scene s;
+  s.seed = 1000 + k;
+  s.sensor.noise_sigma = 2.0;
+  const double a = 0.6 * k;
+  const cv::Vec3d target(0, 4, 50.0 * aim);
+  const cv::Vec3d dir = cv::normalize(
+      cv::Vec3d(-100 + 30 * std::sin(a), -45 + 40 * std::cos(a), -40 + 25 * std::sin(1.7 * a)));
+  s.camera.target = target;
+  s.camera.position = target + dist * dir;
+  s.camera.wobble_mm = 0.5;
+  // The endoscope's auto exposure: the light is scaled so that the arm is not clipped at close
+  // range (the renderer's irradiance falls with 1/d^2 from its 120 mm reference).
+  s.light.intensity = std::pow(dist / s.light.reference_distance, 2.0);
+  return s;
+}
+
+struct Match {
+  const RingDetection *d = nullptr;
+};
+
+const RingDetection *match(const std::vector<RingDetection> &det, const sf::synth::TruthRing &t) {
+  const RingDetection *best = nullptr;
+  double bd = 15.0;
+  for (const auto &d : det) {
+    const double e = cv::norm(d.image_center - t.projected_center);
+    if (e < bd) {
+      bd = e;
+      best = &d;
+    }
+  }
+  return best;
+}
+
+double rms(const std::vector<double> &v) {
+  double s = 0;
+  for (double x : v)
+    s += x * x;
+  return v.empty() ? NAN : std::sqrt(s / v.size());
+}
+
+// Baseline: cv::fitEllipse on the raw (integer, full-resolution) contour of each band edge.
+bool baselineCentre(const cv::Mat &bgr, const sf::CameraModel &cam, double D, double w,
+                    std::vector<cv::Vec3d> &centres, std::vector<cv::Point2d> &px) {
+  cv::Mat mask;
+  greenMask(viewOf(bgr), GreenThresholds(), cv::Rect(0, 0, bgr.cols, bgr.rows), 1, mask);
+  std::vector<BandCandidate> c;
+  findBandCandidates(mask, 1, {0, 0}, BandRules(), c);
+  centres.clear();
+  px.clear();
+  for (const auto &bc : c) {
+    CirclePose s[2][2];
+    int ok = 0;
+    for (int k = 0; k < 2; ++k) {
+      if (bc.edge[k].size() < 6)
+        break;
+      std::vector<cv::Point2f> p;
+      for (const auto &q : bc.edge[k])
+        p.emplace_back(static_cast<float>(q.x), static_cast<float>(q.y));
+      const cv::RotatedRect r = cv::fitEllipse(p);
+      Ellipse e;
+      e.cx = r.center.x;
+      e.cy = r.center.y;
+      e.a = 0.5 * std::max(r.size.width, r.size.height);
+      e.b = 0.5 * std::min(r.size.width, r.size.height);
+      e.theta = (r.size.width >= r.size.height ? r.angle : r.angle + 90) * CV_PI / 180;
+      if (circlePosesFromEllipse(e, cam, 0.5 * D, s[k]) == 2)
+        ++ok;
+    }
+    BandPose bp;
+    if (ok == 2 && bandPoseFromEdges(s[0], s[1], w, 60, 0, bp)) {
+      centres.push_back(bp.center);
+      px.push_back(projectUndistorted(cam, bp.center));
+    }
+  }
+  return !centres.empty();
+}
+
+} // namespace
+
+int main(int argc, char **argv) {
+  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  cv::setNumThreads(1);
+  const int W = 1920, H = 1080;
+  sf::synth::SceneRenderer ren;
+  sf::synth::RenderedFrame fr;
+  sf::synth::RenderOptions ro;
+  ro.mask = false;
+  std::vector<RingDetection> det;
+
+  // ---- A. accuracy and detection over scenes at 40..80 mm
+  std::map<int, std::vector<double>> cErr, nErr; // by 10-mm bin of the ring's distance
+  std::vector<double> cAll, nAll, eHalf;
+  int visBins[5] = {0}, visHit[5] = {0};
+  int wrongIndex = 0, numbered = 0, falseInScenes = 0;
+  double frameMsSum = 0;
+  int frames = 0;
+  const int perDist = quick ? 2 : 6;
+  for (double dist : {40.0, 50.0, 60.0, 70.0, 80.0})
+    for (int k = 0; k < perDist; ++k) {
+      sf::synth::Scene s = sceneAt(dist, k, k % 3);
+      s.instrument.enabled = (k % 3 == 2); // partial occlusion in some scenes
+      ren.configure(s, W, H);
+      RingDetector rd;
+      rd.setCamera(&ren.camera());
+      RingDetectorParams p;
+      p.ring_diameter_mm = s.arm.diameter;
+      p.band_width_mm = s.arm.ring_width;
+      rd.setParams(p);
+      for (int f = 0; f < 3; ++f) {
+        ren.render(f, 0.4 * k + 0.04 * f, fr, ro);
+        const auto t0 = Clock::now();
+        rd.detect(viewOf(fr.bgr), det);
+        frameMsSum += ms(t0, Clock::now());
+        ++frames;
+        std::vector<bool> used(det.size(), false);
+        for (const auto &t : fr.truth.rings) {
+          if (!t.in_view)
+            continue;
+          const int bin = std::min(4, static_cast<int>(t.visible_fraction * 5));
+          visBins[bin]++;
+          const RingDetection *d = match(det, t);
+          if (!d)
+            continue;
+          used[d - det.data()] = true;
+          visHit[bin]++;
+          if (t.visible_fraction < 0.4 || !d->has_pose)
+            continue;
+          const double z = cv::norm(t.center);
+          const double ce = cv::norm(d->center - t.center), ne = axisAngleDeg(d->normal, t.normal);
+          if (z >= 40 && z <= 80) {
+            cAll.push_back(ce);
+            nAll.push_back(ne);
+            cErr[static_cast<int>(z / 10) * 10].push_back(ce);
+            nErr[static_cast<int>(z / 10) * 10].push_back(ne);
+          }
+          for (int e = 0; e < d->n_edges; ++e) {
+            double best = 1e9;
+            for (int q = 0; q < 2; ++q)
+              best = std::min(best, std::hypot(d->edges[e].ellipse.cx - t.edges[q].cx,
+                                               d->edges[e].ellipse.cy - t.edges[q].cy));
+            eHalf.push_back(best);
+          }
+          if (d->index >= 0) {
+            ++numbered;
+            if (d->index != t.index)
+              ++wrongIndex;
+          }
+        }
+        for (size_t i = 0; i < det.size(); ++i)
+          if (!used[i])
+            ++falseInScenes;
+      }
+    }
+
+  // ---- B. full arcs: rendered green elliptical discs on tissue colour, edge pipeline only
+  std::vector<double> eFull;
+  {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> U(0, 1);
+    std::normal_distribution<double> N(0, 2.0);
+    for (int t = 0; t < (quick ? 10 : 40); ++t) {
+      Ellipse e;
+      e.cx = 300 + 40 * U(rng);
+      e.cy = 200 + 40 * U(rng);
+      e.a = 60 + 80 * U(rng);
+      e.b = e.a * (0.3 + 0.6 * U(rng));
+      e.theta = CV_PI * U(rng);
+      cv::Mat img(420, 640, CV_8UC3);
+      const Conic q = e.conic();
+      for (int j = 0; j < img.rows; ++j)
+        for (int i = 0; i < img.cols; ++i) {
+          int in = 0;
+          for (int sj = 0; sj < 4; ++sj)
+            for (int si = 0; si < 4; ++si) {
+              const double x = i + (si + 0.5) / 4, y = j + (sj + 0.5) / 4;
+              in += q[0] * x * x + q[1] * x * y + q[2] * y * y + q[3] * x + q[4] * y + q[5] < 0;
+            }
+          const double a = in / 16.0;
+          const cv::Vec3d bg(60, 75, 170), fg(70, 160, 45); // BGR tissue, BGR green
+          const cv::Vec3d c = a * fg + (1 - a) * bg;
+          img.at<cv::Vec3b>(j, i) = cv::Vec3b(cv::saturate_cast<uchar>(c[0] + N(rng)),
+                                              cv::saturate_cast<uchar>(c[1] + N(rng)),
+                                              cv::saturate_cast<uchar>(c[2] + N(rng)));
+        }
+      cv::Mat G, Gb;
+      greenness(viewOf(img), cv::Rect(0, 0, img.cols, img.rows), G);
+      cv::GaussianBlur(G, Gb, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+      Ellipse start = e;
+      start.cx += 0.8;
+      start.a += 0.7;
+      std::vector<cv::Point2d> pts;
+      subpixelEdgesAlongEllipse(Gb, {0, 0}, start, 0, 2 * CV_PI, nullptr, EdgeSearchParams(), pts);
+      GeometricResult g;
+      if (refineEllipseGeometric(pts, start, GeometricParams(), g))
+        eFull.push_back(std::hypot(g.ellipse.cx - e.cx, g.ellipse.cy - e.cy));
+    }
+  }
+
+  // ---- C. false rings on ring-free frames (tissue, highlights, a green-ish instrument)
+  int falseRings = 0, bgFrames = 0;
+  {
+    sf::synth::Scene s;
+    s.seed = 77;
+    s.sensor.noise_sigma = 2.0;
+    s.camera.target = cv::Vec3d(0, 200, 60); // looking away from the arm
+    s.camera.position = cv::Vec3d(-60, 160, 0);
+    s.instrument.enabled = true;
+    s.instrument.tip = cv::Vec3d(-10, 200, 55);
+    s.instrument.direction = cv::Vec3d(-0.2, 0.9, -0.3);
+    s.instrument.albedo = cv::Vec3d(0.25, 0.45, 0.28); // green-ish
+    ren.configure(s, W, H);
+    RingDetector rd;
+    rd.setCamera(&ren.camera());
+    const int n = quick ? 30 : 300;
+    for (int f = 0; f < n; ++f) {
+      ren.render(f, 0.05 * f, fr, ro);
+      rd.detect(viewOf(fr.bgr), det);
+      falseRings += static_cast<int>(det.size());
+      ++bgFrames;
+    }
+  }
+
+  // ---- D. jitter on a static scene, against cv::fitEllipse on the raw contour
+  std::vector<double> jOurs, jBase;
+  double baseMs = 0, oursMs = 0, edMs = 0;
+  int timed = 0;
+  {
+    sf::synth::Scene s = sceneAt(60, 1, 1);
+    s.animate = false;
+    s.camera.wobble_mm = 0;
+    s.camera.wobble_deg = 0;
+    ren.configure(s, W, H);
+    RingDetector rd;
+    rd.setCamera(&ren.camera());
+    RingDetectorParams p;
+    p.ring_diameter_mm = s.arm.diameter;
+    p.band_width_mm = s.arm.ring_width;
+    rd.setParams(p);
+    const int n = quick ? 8 : 30;
+    std::map<int, std::vector<cv::Vec3d>> ours, base;
+    sf::synth::FrameTruth truth;
+    auto ed = cv::ximgproc::createEdgeDrawing();
+    for (int f = 0; f < n; ++f) {
+      ren.render(f, 0.0, fr, ro);
+      truth = fr.truth;
+      auto t0 = Clock::now();
+      rd.detect(viewOf(fr.bgr), det);
+      auto t1 = Clock::now();
+      std::vector<cv::Vec3d> bc;
+      std::vector<cv::Point2d> bpx;
+      baselineCentre(fr.bgr, ren.camera(), s.arm.diameter, s.arm.ring_width, bc, bpx);
+      auto t2 = Clock::now();
+      // Naive detector timing: full-frame HSV + inRange + contours + fitEllipse on all.
+      cv::Mat hsv, m;
+      cv::cvtColor(fr.bgr, hsv, cv::COLOR_BGR2HSV);
+      cv::inRange(hsv, cv::Scalar(38, 76, 35), cv::Scalar(82, 255, 255), m);
+      std::vector<std::vector<cv::Point>> cs;
+      cv::findContours(m, cs, cv::RETR_LIST, cv::CHAIN_APPROX_NONE);
+      for (auto &c : cs)
+        if (c.size() >= 20)
+          (void)cv::fitEllipse(c);
+      auto t3 = Clock::now();
+      cv::Mat gray;
+      cv::cvtColor(fr.bgr, gray, cv::COLOR_BGR2GRAY);
+      ed->detectEdges(gray);
+      std::vector<cv::Vec6d> ells;
+      ed->detectEllipses(ells);
+      auto t4 = Clock::now();
+      oursMs += ms(t0, t1);
+      baseMs += ms(t2, t3);
+      edMs += ms(t3, t4);
+      ++timed;
+      for (const auto &t : truth.rings) {
+        if (!t.in_view || t.visible_fraction < 0.4)
+          continue;
+        if (const RingDetection *d = match(det, t))
+          if (d->has_pose)
+            ours[t.index].push_back(d->center);
+        for (size_t i = 0; i < bpx.size(); ++i)
+          if (cv::norm(bpx[i] - t.projected_center) < 15)
+            base[t.index].push_back(bc[i]);
+      }
+    }
+    auto jitter = [](const std::vector<cv::Vec3d> &v) {
+      cv::Vec3d m(0, 0, 0);
+      for (const auto &c : v)
+        m += c;
+      m *= 1.0 / v.size();
+      double s = 0;
+      for (const auto &c : v)
+        s += std::pow(cv::norm(c - m), 2);
+      return std::sqrt(s / v.size());
+    };
+    for (auto &kv : ours)
+      if (kv.second.size() >= 3)
+        jOurs.push_back(jitter(kv.second));
+    for (auto &kv : base)
+      if (kv.second.size() >= 3)
+        jBase.push_back(jitter(kv.second));
+  }
+
+  // ---- report
+  std::printf("ringdetect benchmark: synthetic scenes of src/synth (armsynthsrc's renderer), "
+              "1920x1080, sensor noise 2 DN, specular highlights, one core\n\n");
+  std::printf("| measure | value | goal |\n|---|---|---|\n");
+  std::printf("| 3-D centre error RMS, rings at 40-80 mm (n=%zu) | %.3f mm | <= 0.3 mm |\n",
+              cAll.size(), rms(cAll));
+  for (auto &kv : cErr)
+    std::printf("|   at %d-%d mm (n=%zu) | %.3f mm | |\n", kv.first, kv.first + 10,
+                kv.second.size(), rms(kv.second));
+  std::printf("| normal error RMS, 40-80 mm | %.2f deg | <= 2 deg |\n", rms(nAll));
+  for (auto &kv : nErr)
+    std::printf("|   at %d-%d mm | %.2f deg | |\n", kv.first, kv.first + 10, rms(kv.second));
+  std::printf("| edge-ellipse centre error RMS, half arcs (bands on the arm, n=%zu) | %.3f px | <= "
+              "0.3 px |\n",
+              eHalf.size(), rms(eHalf));
+  std::printf("| edge-ellipse centre error RMS, full arcs (rendered discs, n=%zu) | %.3f px | <= "
+              "0.1 px |\n",
+              eFull.size(), rms(eFull));
+  int v40 = 0, h40 = 0;
+  for (int b = 2; b < 5; ++b) {
+    v40 += visBins[b];
+    h40 += visHit[b];
+  }
+  std::printf("| detection rate, rings >= 40 %% visible | %.1f %% (%d/%d) | >= 99 %% |\n",
+              100.0 * h40 / std::max(1, v40), h40, v40);
+  for (int b = 0; b < 5; ++b)
+    std::printf("|   visible %d-%d %% | %.1f %% (%d/%d) | |\n", 20 * b, 20 * b + 20,
+                100.0 * visHit[b] / std::max(1, visBins[b]), visHit[b], visBins[b]);
+  std::printf("| wrong ring numbers (of numbered, matched rings) | %d/%d | 0 |\n", wrongIndex,
+              numbered);
+  std::printf("| unmatched detections in the arm scenes | %d in %d frames | 0 |\n", falseInScenes,
+              frames);
+  std::printf("| false rings on ring-free frames | %d in %d frames | 0 in 1000 |\n", falseRings,
+              bgFrames);
+  const double jo = rms(jOurs), jb = rms(jBase);
+  std::printf("| jitter of the 3-D centre, static scene (ours) | %.4f mm | |\n", jo);
+  std::printf("| jitter, baseline cv::fitEllipse on the raw contour | %.4f mm | |\n", jb);
+  std::printf("| jitter ratio baseline / ours | %.1fx | >= 5x |\n", jb / jo);
+  std::printf("| time per frame, ringdetect algorithm (arm scenes, mean) | %.2f ms | <= 3 ms |\n",
+              frameMsSum / std::max(1, frames));
+  std::printf("| time per frame, ringdetect (static 3-ring scene, mean) | %.2f ms | <= 3 ms |\n",
+              oursMs / std::max(1, timed));
+  std::printf("| time per frame, naive HSV + inRange + contours + fitEllipse | %.2f ms | |\n",
+              baseMs / std::max(1, timed));
+  std::printf("| time per frame, EDCircles (ximgproc::EdgeDrawing::detectEllipses) | %.2f ms | |\n",
+              edMs / std::max(1, timed));
+  std::printf("| ratio ringdetect / naive | %.2f | |\n| ratio ringdetect / EDCircles | %.2f | |\n",
+              oursMs / baseMs, oursMs / edMs);
+  return 0;
+}
