@@ -240,6 +240,22 @@ void RingDetector::poseOf(RingDetection &r) {
           axisAngleDeg(sol[k][0].normal, bp.normal) <= axisAngleDeg(sol[k][1].normal, bp.normal)
               ? 0
               : 1;
+    if (P.band_refine && edge_pts_[0] && edge_pts_[1]) {
+      const double off[2] = {bp.edge_offset[0] >= 0 ? 0.5 * w : -0.5 * w,
+                             bp.edge_offset[1] >= 0 ? 0.5 * w : -0.5 * w};
+      cv::Vec3d c = bp.center, n = bp.normal;
+      if (off[0] != off[1] && refineBandPose(edge_pts_, off, cam_, R, c, n)) {
+        bp.center = c;
+        bp.normal = n;
+        // The edges as the model sees them: better conditioned than each half-arc fit.
+        for (int k = 0; k < 2; ++k) {
+          Ellipse e;
+          if (projectCircle(cam_, c + off[k] * n, n, R, e))
+            r.edges[k].ellipse = e;
+          sol[k][chosen[k]].center = c + off[k] * n;
+        }
+      }
+    }
   } else {
     if (r.n_edges == 2) {
       // Inconsistent edges: keep the one with the longer arc.
@@ -463,6 +479,8 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
     for (int k = 0; k < r.n_edges; ++k)
       r.image_center +=
           cv::Point2d(r.edges[k].ellipse.cx, r.edges[k].ellipse.cy) * (1.0 / r.n_edges);
+    edge_pts_[0] = best[0] >= 0 ? &work_[best[0]].pts : nullptr;
+    edge_pts_[1] = best[1] >= 0 ? &work_[best[1]].pts : nullptr;
     if (have_cam_) {
       poseOf(r);
       if (!r.has_pose)

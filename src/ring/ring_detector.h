@@ -41,6 +41,9 @@ struct RingDetectorParams {
   int max_rings = 0;        // expected number of rings: keep the best N (0 = all)
   int min_edges = 2;        // 2: a ring needs both band edges (1: a lone convincing edge will do)
   bool refine_twice = true; // resample the edges along the refined ellipse once more
+  // Joint 3-D fit of both edges (shared normal, known R and w). Off: on src/synth scenes it
+  // made the 70-80 mm results worse (model mismatch not yet understood); see docs.
+  bool band_refine = false;
 };
 
 struct EdgeFit {
@@ -119,6 +122,7 @@ private:
   std::vector<EdgeWork> work_;
   size_t n_work_ = 0;
   std::vector<int> edge_group_;
+  const std::vector<cv::Point2d> *edge_pts_[2] = {nullptr, nullptr}; // of the ring in poseOf
 };
 
 const char *ambiguityCueName(AmbiguityCue c);
