@@ -245,7 +245,7 @@ void IntensityRatio::apply(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
   for (int i = 0; i < 256; ++i)
     rcp[i] = i ? (float)kRatioBins / i : 0;
   double sum = 0;
-  /* One pass: the specular estimate with the current statistics; on every second row and
+  /* One pass: the specular estimate with the current statistics; on every fourth row and second
    * column also the histograms for the next frame's statistics. */
   for (int y = 0; y < in.rows; ++y) {
     const uint8_t *p = in.ptr<uint8_t>(y);
@@ -256,7 +256,7 @@ void IntensityRatio::apply(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
     for (int x = 0; x < w; ++x)
       tabv_[x] = tab[idx_[x]];
     K.spec(tabv_.data(), mx_.data(), mn_.data(), w, cap256, spec_.ptr<uint8_t>(y));
-    if (y & 1)
+    if (y & 3)
       continue;
     int64_t rs = 0;
     for (int x = 0; x < w; x += 2) {
@@ -275,10 +275,14 @@ void IntensityRatio::apply(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
     }
     sum += rs;
   }
-  const double n_sampled = (double)((in.rows + 1) / 2) * ((w + 1) / 2);
-  if (params_.smooth_sigma > 0)
-    cv::GaussianBlur(spec_, spec_smooth_, cv::Size(), params_.smooth_sigma, params_.smooth_sigma,
-                     cv::BORDER_REPLICATE);
+  const double n_sampled = (double)((in.rows + 3) / 4) * ((w + 1) / 2);
+  if (params_.smooth_sigma > 0) {
+    /* window +-2 sigma, rounded (5x5 at sigma 1.2): the tails beyond change nothing measurable
+     * and would double the cost */
+    const int ksize = 2 * (int)std::lround(2 * params_.smooth_sigma) + 1;
+    cv::GaussianBlur(spec_, spec_smooth_, cv::Size(ksize, ksize), params_.smooth_sigma,
+                     params_.smooth_sigma, cv::BORDER_REPLICATE);
+  }
   const cv::Mat &spec = params_.smooth_sigma > 0 ? spec_smooth_ : spec_;
   if (out.type() == CV_32FC3) {
     for (int y = 0; y < in.rows; ++y) {

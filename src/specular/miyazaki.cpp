@@ -29,20 +29,18 @@ template <typename Out> void Miyazaki::run(const cv::Mat &in, cv::Mat &out, cv::
   const RowKernels &K = rowKernels();
   const int step = in.channels();
   const int ostep = out.type() == CV_32FC3 ? 3 : out.channels();
-  const bool four = step == 4 && ostep == 4;
   const float s_floor = (float)params_.min_saturation;
   /* q_d in 8.8 fixed point, widened by the noise tolerance. */
   const float qscale = (float)(1.0 + params_.tolerance) / 256.0f;
   q_.create(in.size(), CV_16UC1);
-  /* Pass 1: the ratio q = m3 / s per pixel (8.8 fixed point; 65535 = does not vote). */
-  for (int y = 0; y < in.rows; ++y) {
-    if (four)
-      K.ratio[1](in.ptr<uint8_t>(y), q_.ptr<uint16_t>(y), in.cols, s_floor);
-    else if (step == 4)
-      K.ratio[1](in.ptr<uint8_t>(y), q_.ptr<uint16_t>(y), in.cols, s_floor);
-    else
-      K.ratio[0](in.ptr<uint8_t>(y), q_.ptr<uint16_t>(y), in.cols, s_floor);
-  }
+  /* Pass 1: the ratio q = m3 / s per pixel (8.8 fixed point; 65535 = does not vote), and
+   * s and R+G+B for pass 2 (planar, so the pixels are deinterleaved only once). */
+  s16_.create(in.size(), CV_16UC1);
+  sum3_.create(in.size(), CV_16UC1);
+  dd_.resize(in.cols);
+  for (int y = 0; y < in.rows; ++y)
+    K.ratio[step == 4 ? 1 : 0](in.ptr<uint8_t>(y), q_.ptr<uint16_t>(y), s16_.ptr<uint16_t>(y),
+                               sum3_.ptr<uint16_t>(y), in.cols, s_floor);
   /* The filter in M space: local minimum of the ratio (a separable rectangle erosion). */
   const int k = 2 * params_.radius + 1;
   cv::erode(q_, qmin_, cv::getStructuringElement(cv::MORPH_RECT, {k, k}), {-1, -1}, 1,
@@ -67,11 +65,9 @@ template <typename Out> void Miyazaki::run(const cv::Mat &in, cv::Mat &out, cv::
           rm[x] = clampU8((int)(mv[2] - m3d + 0.5f));
       }
     } else {
-      uint8_t *o = out.ptr<uint8_t>(y);
-      if (four)
-        K.clamp[1](p, qd, o, rm, in.cols, qscale);
-      else
-        K.clamp[0](p, qd, o, rm, in.cols, qscale);
+      uint8_t *d = rm ? rm : dd_.data();
+      K.clamp(sum3_.ptr<uint16_t>(y), s16_.ptr<uint16_t>(y), qd, in.cols, qscale, d);
+      K.subtract[step == 4 ? 1 : 0](p, d, out.ptr<uint8_t>(y), in.cols);
     }
   }
 }

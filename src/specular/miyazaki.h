@@ -10,6 +10,9 @@
 
 #include <opencv2/core.hpp>
 
+#include <cstdint>
+#include <vector>
+
 namespace sf {
 namespace specular {
 
@@ -35,7 +38,9 @@ public:
 private:
   template <typename Out> void run(const cv::Mat &in, cv::Mat &out, cv::Mat *removed);
   Params params_;
-  cv::Mat q_, qmin_; /* ratio m3/s in 8.8 fixed point (CV_16U), and its local minimum */
+  cv::Mat q_, qmin_;   /* ratio m3/s in 8.8 fixed point (CV_16U), and its local minimum */
+  cv::Mat s16_, sum3_; /* 16 s and R+G+B per pixel (CV_16U) */
+  std::vector<uint8_t> dd_;
 };
 
 } // namespace specular

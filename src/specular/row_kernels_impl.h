@@ -122,13 +122,16 @@ inline void mSpaceHalf(const cv::v_uint16 &r, const cv::v_uint16 &g, const cv::v
 }
 #endif
 
-template <int CN> void ratioRowU8(const uint8_t *p, uint16_t *q, int w, float s_floor) {
+template <int CN>
+void ratioRowU8(const uint8_t *p, uint16_t *q, uint16_t *s16, uint16_t *sum3, int w,
+                float s_floor) {
   int x = 0;
 #if CV_SIMD
-  /* q = m3 / s * 256 = (sum / 3) * 256 / (sqrt(4 s^2) / 2) */
+  /* q = m3 / s * 256 = (sum / 3) * 256 / (sqrt(4 s^2) / 2); s16 = 16 s */
   const cv::v_float32 vscale = cv::vx_setall_f32(512.0f / 3.0f);
   const cv::v_float32 vfloor = cv::vx_setall_f32(4 * s_floor * s_floor);
   const cv::v_float32 vmaxq = cv::vx_setall_f32(65535.0f);
+  const cv::v_float32 v8 = cv::vx_setall_f32(8.0f);
   for (; x + VL <= w; x += VL, p += VL * CN) {
     cv::v_uint8 a, b, c, d;
     if constexpr (CN == 4)
@@ -139,23 +142,31 @@ template <int CN> void ratioRowU8(const uint8_t *p, uint16_t *q, int w, float s_
     cv::v_expand(a, al, ah);
     cv::v_expand(b, bl, bh);
     cv::v_expand(c, cl, ch);
+    cv::v_store(sum3 + x, al + bl + cl);
+    cv::v_store(sum3 + x + VL / 2, ah + bh + ch);
     cv::v_float32 s4[4], sm[4];
     mSpaceHalf(al, bl, cl, s4[0], s4[1], sm[0], sm[1]);
     mSpaceHalf(ah, bh, ch, s4[2], s4[3], sm[2], sm[3]);
-    cv::v_int32 qi[4];
+    cv::v_int32 qi[4], si[4];
     for (int i = 0; i < 4; ++i) {
-      cv::v_float32 v = sm[i] * vscale * cv::v_invsqrt(cv::v_max(s4[i], cv::vx_setall_f32(1e-6f)));
+      const cv::v_float32 inv = cv::v_invsqrt(cv::v_max(s4[i], cv::vx_setall_f32(1e-6f)));
+      cv::v_float32 v = sm[i] * vscale * inv;
       v = cv::v_select(s4[i] >= vfloor, cv::v_min(v, vmaxq), vmaxq);
       qi[i] = cv::v_round(v);
+      si[i] = cv::v_round(s4[i] * inv * v8); /* 16 s = 8 sqrt(4 s^2) */
     }
     cv::v_store(q + x, cv::v_pack_u(qi[0], qi[1]));
     cv::v_store(q + x + VL / 2, cv::v_pack_u(qi[2], qi[3]));
+    cv::v_store(s16 + x, cv::v_pack_u(si[0], si[1]));
+    cv::v_store(s16 + x + VL / 2, cv::v_pack_u(si[2], si[3]));
   }
 #endif
   for (; x < w; ++x, p += CN) {
     const float A = 2.0f * p[0] - p[1] - p[2], B = (float)p[1] - p[2];
     const float s4 = A * A + 3 * B * B;
-    const float sum = (float)p[0] + p[1] + p[2];
+    const int sum = p[0] + p[1] + p[2];
+    sum3[x] = (uint16_t)sum;
+    s16[x] = (uint16_t)__builtin_nearbyintf(8.0f * __builtin_sqrtf(s4));
     q[x] = s4 >= 4 * s_floor * s_floor
                ? (uint16_t)imin(65535.0f,
                                 __builtin_nearbyintf(sum * (512.0f / 3.0f) / __builtin_sqrtf(s4)))
@@ -163,68 +174,41 @@ template <int CN> void ratioRowU8(const uint8_t *p, uint16_t *q, int w, float s_
   }
 }
 
-template <int CN>
-void clampRowU8(const uint8_t *p, const uint16_t *qd, uint8_t *o, uint8_t *rm, int w,
-                float qscale) {
+/* d = max(m3 - qscale q_d s, 0) from the planar sums, 16 s and q_d; 0 where q_d = 65535. */
+void clampPlanar(const uint16_t *sum3, const uint16_t *s16, const uint16_t *qd, int w, float qscale,
+                 uint8_t *dd) {
   int x = 0;
 #if CV_SIMD
-  /* m3_d = min(m3, q_d s): d = m3 - m3_d = max(sum/3 - q_d/256 * sqrt(4 s^2)/2, 0). */
   const cv::v_float32 vthird = cv::vx_setall_f32(1.0f / 3.0f);
-  const cv::v_float32 vq = cv::vx_setall_f32(qscale * 0.5f);
+  const cv::v_float32 vq = cv::vx_setall_f32(qscale / 16.0f);
   const cv::v_float32 vzero = cv::vx_setzero_f32();
   const cv::v_uint32 vnone = cv::vx_setall_u32(65535);
-  for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
-    cv::v_uint8 a, b, c, d;
-    if constexpr (CN == 4)
-      cv::v_load_deinterleave(p, a, b, c, d);
-    else
-      cv::v_load_deinterleave(p, a, b, c);
-    cv::v_uint16 al, ah, bl, bh, cl, ch;
-    cv::v_expand(a, al, ah);
-    cv::v_expand(b, bl, bh);
-    cv::v_expand(c, cl, ch);
-    cv::v_float32 s4[4], sm[4];
-    mSpaceHalf(al, bl, cl, s4[0], s4[1], sm[0], sm[1]);
-    mSpaceHalf(ah, bh, ch, s4[2], s4[3], sm[2], sm[3]);
-    cv::v_uint32 qq[4];
-    cv::v_expand(cv::vx_load(qd + x), qq[0], qq[1]);
-    cv::v_expand(cv::vx_load(qd + x + VL / 2), qq[2], qq[3]);
+  for (; x + VL <= w; x += VL) {
     cv::v_int32 di[4];
-    for (int i = 0; i < 4; ++i) {
-      const cv::v_float32 qf = cv::v_cvt_f32(cv::v_reinterpret_as_s32(qq[i]));
-      const cv::v_float32 sq = s4[i] * cv::v_invsqrt(cv::v_max(s4[i], cv::vx_setall_f32(1e-6f)));
-      cv::v_float32 dv = cv::v_max(sm[i] * vthird - qf * vq * sq, vzero);
-      dv = cv::v_select(cv::v_reinterpret_as_f32(qq[i] == vnone), vzero, dv);
-      di[i] = cv::v_round(dv);
+    for (int h = 0; h < 2; ++h) {
+      cv::v_uint32 su[2], tu[2], qu[2];
+      cv::v_expand(cv::vx_load(sum3 + x + h * VL / 2), su[0], su[1]);
+      cv::v_expand(cv::vx_load(s16 + x + h * VL / 2), tu[0], tu[1]);
+      cv::v_expand(cv::vx_load(qd + x + h * VL / 2), qu[0], qu[1]);
+      for (int i = 0; i < 2; ++i) {
+        const cv::v_float32 m3 = cv::v_cvt_f32(cv::v_reinterpret_as_s32(su[i])) * vthird;
+        const cv::v_float32 lim = cv::v_cvt_f32(cv::v_reinterpret_as_s32(qu[i])) * vq *
+                                  cv::v_cvt_f32(cv::v_reinterpret_as_s32(tu[i]));
+        cv::v_float32 dv = cv::v_max(m3 - lim, vzero);
+        dv = cv::v_select(cv::v_reinterpret_as_f32(qu[i] == vnone), vzero, dv);
+        di[2 * h + i] = cv::v_round(dv);
+      }
     }
-    const cv::v_uint8 dd = cv::v_pack(cv::v_pack_u(di[0], di[1]), cv::v_pack_u(di[2], di[3]));
-    a = a - dd;
-    b = b - dd;
-    c = c - dd;
-    if constexpr (CN == 4)
-      cv::v_store_interleave(o, a, b, c, d);
-    else
-      cv::v_store_interleave(o, a, b, c);
-    if (rm)
-      cv::v_store(rm + x, dd);
+    cv::v_store(dd + x, cv::v_pack(cv::v_pack_u(di[0], di[1]), cv::v_pack_u(di[2], di[3])));
   }
 #endif
-  for (; x < w; ++x, p += CN, o += CN) {
-    const float A = 2.0f * p[0] - p[1] - p[2], B = (float)p[1] - p[2];
-    const float s = 0.5f * __builtin_sqrtf(A * A + 3 * B * B);
-    const float m3 = ((float)p[0] + p[1] + p[2]) * (1.0f / 3);
-    const float dv = qd[x] == 65535 ? 0.0f : imax(0.0f, m3 - qd[x] * qscale * s);
-    const int dd = imin(255, (int)__builtin_nearbyintf(dv));
-    for (int c = 0; c < 3; ++c)
-      o[c] = (uint8_t)imax(0, p[c] - dd);
-    if (CN == 4)
-      o[3] = p[3];
-    if (rm)
-      rm[x] = (uint8_t)dd;
+  for (; x < w; ++x) {
+    const float m3 = sum3[x] * (1.0f / 3);
+    const float dv = qd[x] == 65535 ? 0.0f : imax(0.0f, m3 - qd[x] * qscale * s16[x] * (1.0f / 16));
+    dd[x] = (uint8_t)imin(255, (int)__builtin_nearbyintf(dv));
   }
 }
 
-/* Per row: idx = (Imax - Imin) * 256 + (Imid - Imin), Imax and Imin (vectorised). */
 template <int CN>
 void featureRow(const uint8_t *p, int w, uint16_t *idx, uint8_t *mx, uint8_t *mn) {
   int x = 0;
@@ -287,17 +271,23 @@ void specRow(const uint16_t *t, const uint8_t *mx, const uint8_t *mn, int w, int
 template <int CN> void subtractRow(const uint8_t *p, const uint8_t *s, uint8_t *o, int w) {
   int x = 0;
 #if CV_SIMD
-  for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
-    cv::v_uint8 a, b, c, d;
-    if constexpr (CN == 4)
+  if constexpr (CN == 3) {
+    /* Broadcast s to the three bytes of each pixel once, then subtract byte-wise: one
+     * interleave instead of a deinterleave and an interleave. */
+    uint8_t rep[3 * VL];
+    for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
+      const cv::v_uint8 dd = cv::vx_load(s + x);
+      cv::v_store_interleave(rep, dd, dd, dd);
+      for (int k = 0; k < 3; ++k)
+        cv::v_store(o + k * VL, cv::vx_load(p + k * VL) - cv::vx_load(rep + k * VL));
+    }
+  } else {
+    for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
+      cv::v_uint8 a, b, c, d;
       cv::v_load_deinterleave(p, a, b, c, d);
-    else
-      cv::v_load_deinterleave(p, a, b, c);
-    const cv::v_uint8 dd = cv::vx_load(s + x);
-    if constexpr (CN == 4)
+      const cv::v_uint8 dd = cv::vx_load(s + x);
       cv::v_store_interleave(o, a - dd, b - dd, c - dd, d);
-    else
-      cv::v_store_interleave(o, a - dd, b - dd, c - dd);
+    }
   }
 #endif
   for (; x < w; ++x, p += CN, o += CN) {
@@ -314,7 +304,7 @@ extern const RowKernels kKernels;
 const RowKernels kKernels = {
     {msfRowU8<3>, msfRowU8<4>},
     {ratioRowU8<3>, ratioRowU8<4>},
-    {clampRowU8<3>, clampRowU8<4>},
+    clampPlanar,
     {featureRow<3>, featureRow<4>},
     specRow,
     {subtractRow<3>, subtractRow<4>},

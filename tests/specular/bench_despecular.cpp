@@ -6,16 +6,19 @@
 #include "specular_scenes.h"
 
 #include "specular/despecular.h"
+#include "specular/row_kernels.h"
 
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <functional>
 #include <string>
 #include <vector>
+
+#include <malloc.h>
+#include <time.h>
 
 using namespace sf::specular;
 
@@ -26,16 +29,42 @@ const double kShenCaiPublished[] = {34.9, 37.6, 36.7, 34.0};
 const double kBestPublished[] = {37.3, 39.3, 40.4, 34.5};
 const double kShenZhengReported[] = {37.3, 39.3, 38.9, 34.1};
 
-double medianMs(const std::function<void()> &fn, int runs) {
+/* CPU time of this thread (ms): the machine is shared, so wall time would mostly measure the
+ * other processes. */
+double threadMs() {
+  timespec t;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+}
+
+struct Timing {
+  double median, best;
+};
+
+Timing timeRuns(const std::function<void()> &fn, int runs) {
   std::vector<double> t;
   for (int i = 0; i < runs; ++i) {
-    const auto a = std::chrono::steady_clock::now();
+    const double a = threadMs();
     fn();
-    const auto b = std::chrono::steady_clock::now();
-    t.push_back(std::chrono::duration<double, std::milli>(b - a).count());
+    t.push_back(threadMs() - a);
   }
   std::sort(t.begin(), t.end());
-  return t[t.size() / 2];
+  return {t[t.size() / 2], t[0]};
+}
+
+/* Highlight pixels (>= 16 levels of specular added) whose output is within 8 levels of the
+ * diffuse truth on every channel. */
+double restoredFraction(const cv::Mat &out, const cv::Mat &truth, const cv::Mat &spec) {
+  int n = 0, ok = 0;
+  for (int y = 0; y < out.rows; ++y)
+    for (int x = 0; x < out.cols; ++x) {
+      if (spec.at<float>(y, x) < 16)
+        continue;
+      ++n;
+      const cv::Vec3b a = out.at<cv::Vec3b>(y, x), b = truth.at<cv::Vec3b>(y, x);
+      ok += std::abs(a[0] - b[0]) <= 8 && std::abs(a[1] - b[1]) <= 8 && std::abs(a[2] - b[2]) <= 8;
+    }
+  return n ? (double)ok / n : 0;
 }
 
 cv::Mat fast(Method m, const cv::Mat &img, bool float_out) {
@@ -57,6 +86,11 @@ cv::Mat fast(Method m, const cv::Mat &img, bool float_out) {
 
 int main(int argc, char **argv) {
   cv::setNumThreads(1);
+  /* Keep freed frame-sized blocks in the heap: otherwise every temporary of the OpenCV
+   * baseline is a fresh mmap whose first touch costs page faults (about 12 us per page on
+   * this VM), which would make the baseline look several times slower than it is. */
+  mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
+  mallopt(M_TRIM_THRESHOLD, 512 * 1024 * 1024);
   bool ok = true;
   const Method methods[] = {Method::ShenCai, Method::Miyazaki, Method::IntensityRatio};
 
@@ -136,6 +170,43 @@ int main(int argc, char **argv) {
     printf("(no image folder given: accuracy table skipped; pass ../shared/data/sihr-shen)\n\n");
   }
 
+  /* Synthetic endoscope-like scenes with exact diffuse truth (the project's armsynthsrc had
+   * not landed on main when this was written; these are the scenes of the unit tests). */
+  {
+    const cv::Mat truth = sf_test::diffuseScene(640, 480, 2.0);
+    cv::Mat spec_soft, spec_clip;
+    const cv::Mat soft = sf_test::addHighlights(truth, 120, &spec_soft);
+    const cv::Mat clip = sf_test::addHighlights(truth, 300, &spec_clip);
+    printf(
+        "Synthetic scenes 640x480 (tissue-like materials, noise std 2 levels): PSNR against the\n"
+        "diffuse truth, and the fraction of highlight pixels (>= 16 levels added) restored to\n"
+        "within 8 levels on every channel. 'clipped' has peak 300 levels: cores saturate at "
+        "255.\n\n");
+    printf("| method | inpaint | PSNR soft | restored soft | PSNR clipped | restored clipped "
+           "|\n|---|---|---|---|---|---|\n");
+    printf("| input | - | %.2f | %.3f | %.2f | %.3f |\n", sf_test::psnr01(soft, truth),
+           restoredFraction(soft, truth, spec_soft), sf_test::psnr01(clip, truth),
+           restoredFraction(clip, truth, spec_clip));
+    for (Method m : methods)
+      for (bool inpaint : {false, true}) {
+        auto go = [&](const cv::Mat &in) {
+          Despecular d;
+          Despecular::Params p;
+          p.method = m;
+          p.inpaint = inpaint;
+          d.setParams(p);
+          cv::Mat o = in.clone();
+          d.process(o);
+          return o;
+        };
+        const cv::Mat a = go(soft), b = go(clip);
+        printf("| %s | %s | %.2f | %.3f | %.2f | %.3f |\n", methodName(m), inpaint ? "on" : "off",
+               sf_test::psnr01(a, truth), restoredFraction(a, truth, spec_soft),
+               sf_test::psnr01(b, truth), restoredFraction(b, truth, spec_clip));
+      }
+    printf("\n");
+  }
+
   /* Speed: a 1920x1080 endoscope-like frame with highlights, some clipped. */
   const cv::Mat diffuse = sf_test::diffuseScene(1920, 1080, 2.0);
   const cv::Mat frame = sf_test::addHighlights(diffuse, 160);
@@ -143,11 +214,12 @@ int main(int argc, char **argv) {
   cv::cvtColor(frame, frame4, cv::COLOR_BGR2BGRA);
   const int runs = 41;
   printf(
-      "Speed per 1920x1080 frame, one core (cv::setNumThreads(1)), median of %d runs, in place;\n"
-      "statistics from the previous frame (video mode)\n\n",
-      runs);
+      "Speed per 1920x1080 frame, one core (cv::setNumThreads(1)), thread CPU time, median (best)\n"
+      "of %d frames, in place, statistics from the previous frame (video mode); row kernels: "
+      "%s\n\n",
+      runs, rowKernelsName());
   printf("| method | BGR ms | BGRx ms | BGR + inpaint ms | baseline OpenCV ms | speed-up vs "
-         "baseline | goal |\n|---|---|---|---|---|---|---|\n");
+         "baseline | goal (median) |\n|---|---|---|---|---|---|---|\n");
   double ms_sc = 0, ms_my = 0;
   for (int m = 0; m < 3; ++m) {
     auto timeIt = [&](const cv::Mat &src, bool inpaint, int alpha) {
@@ -161,17 +233,16 @@ int main(int argc, char **argv) {
       std::vector<double> t;
       for (int i = 0; i < runs; ++i) {
         src.copyTo(work);
-        const auto a = std::chrono::steady_clock::now();
+        const double a = threadMs();
         d.process(work, alpha);
-        const auto b = std::chrono::steady_clock::now();
-        t.push_back(std::chrono::duration<double, std::milli>(b - a).count());
+        t.push_back(threadMs() - a);
       }
       std::sort(t.begin(), t.end());
-      return t[t.size() / 2];
+      return Timing{t[t.size() / 2], t[0]};
     };
-    const double t3 = timeIt(frame, false, -1);
-    const double t4 = timeIt(frame4, false, 3);
-    const double ti = timeIt(frame, true, -1);
+    const Timing t3 = timeIt(frame, false, -1);
+    const Timing t4 = timeIt(frame4, false, 3);
+    const Timing ti = timeIt(frame, true, -1);
     std::function<void()> base;
     if (methods[m] == Method::ShenCai)
       base = [&] { sf_test::baselineShenCai(frame); };
@@ -179,14 +250,16 @@ int main(int argc, char **argv) {
       base = [&] { sf_test::baselineMiyazaki(frame); };
     else
       base = [&] { sf_test::baselineIntensityRatio(frame); };
-    const double tb = medianMs(base, 7);
+    const Timing tb = timeRuns(base, 7);
     const double goal = methods[m] == Method::IntensityRatio ? 4.0 : 2.0;
-    printf("| %s | %.2f | %.2f | %.2f | %.1f | %.1fx | <= %.0f ms: %s |\n", methodName(methods[m]),
-           t3, t4, ti, tb, tb / t3, goal, t3 <= goal ? "met" : "MISSED");
+    printf(
+        "| %s | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.1f (%.1f) | %.0fx | <= %.0f ms: %s |\n",
+        methodName(methods[m]), t3.median, t3.best, t4.median, t4.best, ti.median, ti.best,
+        tb.median, tb.best, tb.median / t3.median, goal, t3.median <= goal ? "met" : "MISSED");
     if (methods[m] == Method::ShenCai)
-      ms_sc = t3;
+      ms_sc = t3.median;
     if (methods[m] == Method::Miyazaki)
-      ms_my = t3;
+      ms_my = t3.median;
   }
   printf("\nmiyazaki vs shen-cai: %.2f ms vs %.2f ms, miyazaki is %.0f %% %s (design document: ~20 "
          "%% faster)\n",

@@ -18,3 +18,9 @@ test_gstdespecular = executable('test_gstdespecular', 'test_gstdespecular.cpp',
   dependencies : sf_gst_test_deps + [opencv_dep],
   install : false)
 test('gst-despecular', test_gstdespecular, suite : 'specular', env : sf_test_env, timeout : 120)
+
+# The same unit tests with the portable (non-AVX2) row kernels forced.
+sf_test_env_baseline_kernels = sf_test_env
+sf_test_env_baseline_kernels.set('SF_SPECULAR_KERNELS', 'baseline')
+test('specular-algos-baseline-kernels', test_specular_algos, suite : 'specular',
+  env : sf_test_env_baseline_kernels, timeout : 120)
