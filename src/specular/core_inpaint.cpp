@@ -14,32 +14,16 @@ constexpr int kTile = 8;
 }
 
 int CoreInpaint::findCores(const cv::Mat &in) {
-  const int step = colourPixelStep(in);
-  cores_.create(in.size(), CV_8UC1);
-  const int level = params_.clip_level;
-  int x0 = in.cols, y0 = in.rows, x1 = -1, y1 = -1, n = 0;
-  for (int y = 0; y < in.rows; ++y) {
-    const uint8_t *p = in.ptr<uint8_t>(y);
-    uint8_t *c = cores_.ptr<uint8_t>(y);
-    int rn = 0;
-    for (int x = 0; x < in.cols; ++x, p += step) {
-      const bool core = std::min({p[0], p[1], p[2]}) >= level;
-      c[x] = core ? 255 : 0;
-      if (core) {
-        x0 = std::min(x0, x);
-        x1 = std::max(x1, x);
-        ++rn;
-      }
-    }
-    if (rn) {
-      y0 = std::min(y0, y);
-      y1 = y;
-      n += rn;
-    }
-  }
-  n_cores_ = n;
-  roi_ = n ? cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1) : cv::Rect();
-  return n;
+  colourPixelStep(in);
+  /* min(R,G,B) >= level  <=>  every colour channel >= level (the 4th byte is ignored). */
+  const double l = params_.clip_level;
+  if (in.channels() == 4)
+    cv::inRange(in, cv::Scalar(l, l, l, 0), cv::Scalar(255, 255, 255, 255), cores_);
+  else
+    cv::inRange(in, cv::Scalar(l, l, l), cv::Scalar(255, 255, 255), cores_);
+  n_cores_ = cv::countNonZero(cores_);
+  roi_ = n_cores_ ? cv::boundingRect(cores_) : cv::Rect();
+  return n_cores_;
 }
 
 void CoreInpaint::fill(cv::Mat &img, const cv::Mat *removed, int clean_below) {

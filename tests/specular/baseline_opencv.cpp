@@ -47,7 +47,7 @@ cv::Mat baselineShenCai(const cv::Mat &img, double nu) {
   return f - k * b3;
 }
 
-cv::Mat baselineMiyazaki(const cv::Mat &img, int radius, double min_sat) {
+cv::Mat baselineMiyazaki(const cv::Mat &img, int radius, double min_sat, double tolerance) {
   cv::Mat f, m;
   img.convertTo(f, CV_32FC3, 1.0 / 255);
   const float s3 = std::sqrt(3.0f) / 2;
@@ -61,7 +61,7 @@ cv::Mat baselineMiyazaki(const cv::Mat &img, int radius, double min_sat) {
   q.setTo(1e9, s < min_sat);
   cv::erode(q, qd, cv::getStructuringElement(cv::MORPH_RECT, {2 * radius + 1, 2 * radius + 1}),
             {-1, -1}, 1, cv::BORDER_REPLICATE);
-  cv::Mat m3d = cv::min(mc[2], qd.mul(s));
+  cv::Mat m3d = cv::min(mc[2], (1.0 + tolerance) * qd.mul(s));
   mc[2].copyTo(m3d, qd > 1e8);
   mc[2] = m3d;
   cv::merge(mc, m);

@@ -9,7 +9,8 @@
 namespace sf_test {
 
 cv::Mat baselineShenCai(const cv::Mat &img, double nu = 0.5);
-cv::Mat baselineMiyazaki(const cv::Mat &img, int radius = 3, double min_sat = 5.0 / 255);
+cv::Mat baselineMiyazaki(const cv::Mat &img, int radius = 3, double min_sat = 5.0 / 255,
+                         double tolerance = 0.1);
 cv::Mat baselineIntensityRatio(const cv::Mat &img, int clusters = 6, double sigma = 1.2);
 
 } // namespace sf_test

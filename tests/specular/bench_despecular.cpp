@@ -141,6 +141,23 @@ int main(int argc, char **argv) {
     row(
         "baseline intensity-ratio (OpenCV)", "float",
         [&](int i) { return sf_test::baselineIntensityRatio(in[i]); }, nullptr);
+    /* Upper bound for any method that subtracts a non-negative white amount per pixel (all
+     * three here): the best such amount per pixel, chosen with the truth. */
+    row(
+        "oracle: best white subtraction per pixel (uses the truth)", "float",
+        [&](int i) {
+          cv::Mat a, g, o(in[i].size(), CV_32FC3);
+          in[i].convertTo(a, CV_32FC3, 1.0 / 255);
+          gt[i].convertTo(g, CV_32FC3, 1.0 / 255);
+          for (int y = 0; y < a.rows; ++y)
+            for (int x = 0; x < a.cols; ++x) {
+              const cv::Vec3f p = a.at<cv::Vec3f>(y, x), q = g.at<cv::Vec3f>(y, x);
+              const float sp = std::max(0.0f, ((p[0] - q[0]) + (p[1] - q[1]) + (p[2] - q[2])) / 3);
+              o.at<cv::Vec3f>(y, x) = p - cv::Vec3f(sp, sp, sp);
+            }
+          return o;
+        },
+        nullptr);
     printf("| Shen & Cai 2009, SIHR reproduction (published) | | 34.9 | 37.6 | 36.7 | 34.0 |\n");
     printf("| Shen & Zheng 2013, reported (published) | | 37.3 | 39.3 | 38.9 | 34.1 |\n");
     printf("| best published per image | | 37.3 | 39.3 | 40.4 | 34.5 |\n\n");
