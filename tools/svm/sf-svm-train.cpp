@@ -26,8 +26,9 @@ void usage(FILE *f) {
       "usage: sf-svm-train (--data DIR ... | --tube-scenes N) --out MODEL.yml [options]\n"
       "\n"
       "Training data (any combination):\n"
-      "  --data DIR            image + mask PNG pairs: DIR/images/X.png + DIR/masks/X.png,\n"
-      "                        or DIR/X.png + DIR/X_mask.png (mask: arm = white)\n"
+      "  --data DIR            image + mask PNG pairs: DIR/images/X.png (or DIR/frames/X.png,\n"
+      "                        as sf-synth-export writes) + DIR/masks/X.png, or DIR/X.png +\n"
+      "                        DIR/X_mask.png (mask: arm = white)\n"
       "  --tube-scenes N       N scenes of the built-in tube test renderer (src/svm/tube_scene)\n"
       "  --tube-size WxH       size of those scenes (default 960x540)\n"
       "  --tube-seed S         first seed of those scenes (default 1000)\n"
@@ -167,8 +168,8 @@ int main(int argc, char **argv) {
       p.width = tube_w;
       p.height = tube_h;
       p.seed = tube_seed + unsigned(k);
-      p.style = int(p.seed % 6);
-      p.arm = k % 10 != 9; // every tenth scene without arm: pure background
+      p.style = int(p.seed % 5); // styles 0..4; 5 is kept for testing
+      p.arm = k % 10 != 9;       // every tenth scene without arm: pure background
       sf::TubeScene s = sf::renderTubeScene(p);
       images.push_back({"tube-" + std::to_string(p.seed), s.image, s.mask});
       if (!quiet)
