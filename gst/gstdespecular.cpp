@@ -20,6 +20,9 @@
  * previous frame, so each frame is one pass over the pixels; the first frame after start, a
  * caps change or a method change gets exact statistics from itself.
  *
+ * Large bright achromatic regions (white instruments, a light arm sleeve) look like highlights
+ * to every method; with protect-white (default) they are left untouched.
+ *
  * Highlight cores clipped at the sensor's white level carry no colour and come out grey; with
  * inpaint=true they are filled with the diffuse colour around them.
  *
@@ -95,6 +98,7 @@ static GType gst_despecular_method_get_type(void) {
 #define DEFAULT_SMOOTH 1.2
 #define DEFAULT_RADIUS 3
 #define DEFAULT_TOLERANCE 0.1
+#define DEFAULT_PROTECT_WHITE TRUE
 
 enum {
   PROP_0,
@@ -109,6 +113,7 @@ enum {
   PROP_SMOOTH,
   PROP_RADIUS,
   PROP_TOLERANCE,
+  PROP_PROTECT_WHITE,
   PROP_HIGHLIGHT_FRACTION,
 };
 
@@ -124,6 +129,7 @@ struct Settings {
   gdouble smooth;
   gint radius;
   gdouble tolerance;
+  gboolean protect_white;
 };
 
 struct _GstDespecular {
@@ -187,6 +193,9 @@ static void gst_despecular_set_property(GObject *object, guint prop_id, const GV
   case PROP_TOLERANCE:
     s.tolerance = g_value_get_double(value);
     break;
+  case PROP_PROTECT_WHITE:
+    s.protect_white = g_value_get_boolean(value);
+    break;
   default:
     G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
     break;
@@ -232,6 +241,9 @@ static void gst_despecular_get_property(GObject *object, guint prop_id, GValue *
     break;
   case PROP_TOLERANCE:
     g_value_set_double(value, s.tolerance);
+    break;
+  case PROP_PROTECT_WHITE:
+    g_value_set_boolean(value, s.protect_white);
     break;
   case PROP_HIGHLIGHT_FRACTION:
     g_value_set_double(value, self->highlight_fraction);
@@ -292,6 +304,7 @@ static GstFlowReturn gst_despecular_transform_frame_ip(GstVideoFilter *filter,
   }
   p.inpaint = s.inpaint;
   p.mask_threshold = s.mask_threshold;
+  p.protect_white = s.protect_white;
 
   const GstVideoFormat fmt = GST_VIDEO_FRAME_FORMAT(frame);
   const int alpha =
@@ -430,6 +443,13 @@ static void gst_despecular_class_init(GstDespecularClass *klass) {
           "window minimum are left alone (absorbs sensor noise; 0 = the plain minimum filter)",
           0.0, 1.0, DEFAULT_TOLERANCE, live));
   g_object_class_install_property(
+      gobject_class, PROP_PROTECT_WHITE,
+      g_param_spec_boolean("protect-white", "Protect white objects",
+                           "Leave large bright achromatic regions (at least 0.2 % of the frame, "
+                           "e.g. a white instrument or a light arm sleeve) untouched: every method "
+                           "would otherwise explain them as specular light and turn them grey",
+                           DEFAULT_PROTECT_WHITE, live));
+  g_object_class_install_property(
       gobject_class, PROP_HIGHLIGHT_FRACTION,
       g_param_spec_double("highlight-fraction", "Highlight fraction",
                           "Fraction of the last frame's pixels in the highlight mask (0..1)", 0.0,
@@ -455,7 +475,7 @@ static void gst_despecular_init(GstDespecular *self) {
   self->settings = Settings{
       DEFAULT_METHOD,         DEFAULT_INPAINT,    DEFAULT_CLIP_LEVEL, DEFAULT_INPAINT_MARGIN,
       DEFAULT_MASK_THRESHOLD, DEFAULT_ALPHA_MASK, DEFAULT_NU,         DEFAULT_CLUSTERS,
-      DEFAULT_SMOOTH,         DEFAULT_RADIUS,     DEFAULT_TOLERANCE};
+      DEFAULT_SMOOTH,         DEFAULT_RADIUS,     DEFAULT_TOLERANCE,  DEFAULT_PROTECT_WHITE};
   self->highlight_fraction = 0;
   self->impl = new sf::specular::Despecular();
 }

@@ -59,14 +59,20 @@ FrameReport Despecular::process(cv::Mat &frame, int alpha_channel) {
   if (params_.inpaint)
     rep.core_pixels = inpaint_.findCores(frame);
   const bool want_mask = alpha_channel >= 0;
+  if (params_.protect_white)
+    rep.protected_pixels = guard_.protect(frame);
   run(frame, frame, &removed_);
   if (params_.inpaint && rep.core_pixels > 0)
     inpaint_.fill(frame, &removed_, std::clamp(params_.mask_threshold, 1, 255));
+  if (rep.protected_pixels > 0)
+    guard_.restore(frame, &removed_);
   const bool filled = params_.inpaint && rep.core_pixels > 0 && !inpaint_.holes().empty();
   /* Mask: removed >= threshold, or filled core; counted, and copied to the alpha byte. */
   cv::compare(removed_, cv::Scalar(std::clamp(params_.mask_threshold, 1, 255)), mask_, cv::CMP_GE);
   if (filled)
     cv::bitwise_or(mask_, inpaint_.holes(), mask_);
+  if (rep.protected_pixels > 0)
+    mask_.setTo(0, guard_.mask());
   const int64_t n = cv::countNonZero(mask_);
   if (want_mask) {
     const int from_to[] = {0, alpha_channel};

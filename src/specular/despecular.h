@@ -6,6 +6,7 @@
 #include "specular/intensity_ratio.h"
 #include "specular/miyazaki.h"
 #include "specular/shen_cai.h"
+#include "specular/white_objects.h"
 
 #include <opencv2/core.hpp>
 
@@ -18,6 +19,7 @@ const char *methodName(Method m);
 struct FrameReport {
   double highlight_fraction = 0; /* pixels with >= mask_threshold levels removed, or filled */
   int core_pixels = 0;           /* clipped core pixels found (inpaint on) */
+  int protected_pixels = 0;      /* pixels of white objects left alone (protect_white) */
 };
 
 class Despecular {
@@ -25,7 +27,8 @@ public:
   struct Params {
     Method method = Method::IntensityRatio;
     bool inpaint = false;
-    int mask_threshold = 8; /* levels removed for a pixel to count as highlight in the mask */
+    int mask_threshold = 8;    /* levels removed for a pixel to count as highlight in the mask */
+    bool protect_white = true; /* leave large bright achromatic regions (instruments) alone */
   };
   void setParams(const Params &p);
   const Params &params() const { return params_; }
@@ -34,6 +37,7 @@ public:
   Miyazaki &miyazaki() { return miyazaki_; }
   IntensityRatio &intensityRatio() { return ratio_; }
   CoreInpaint &inpainter() { return inpaint_; }
+  WhiteObjectGuard &whiteGuard() { return guard_; }
 
   /* Forget every method's image-wide statistics (new stream). */
   void reset();
@@ -54,6 +58,7 @@ private:
   Miyazaki miyazaki_;
   IntensityRatio ratio_;
   CoreInpaint inpaint_;
+  WhiteObjectGuard guard_;
   cv::Mat removed_, mask_;
 };
 

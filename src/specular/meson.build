@@ -4,6 +4,7 @@ sf_algo_sources += files(
   'miyazaki.cpp',
   'intensity_ratio.cpp',
   'core_inpaint.cpp',
+  'white_objects.cpp',
   'despecular.cpp',
   'row_kernels.cpp',
 )

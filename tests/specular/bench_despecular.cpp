@@ -7,6 +7,8 @@
 
 #include "specular/despecular.h"
 #include "specular/row_kernels.h"
+#include "synth/random_scene.h"
+#include "synth/scene_renderer.h"
 
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -221,6 +223,71 @@ int main(int argc, char **argv) {
                sf_test::psnr01(a, truth), restoredFraction(a, truth, spec_soft),
                sf_test::psnr01(b, truth), restoredFraction(b, truth, spec_clip));
       }
+    printf("\n");
+  }
+
+  /* armsynthsrc's renderer (src/synth): random endoscopic scenes with a noise-free,
+   * specular-free diffuse image as truth. */
+  {
+    const int n_scenes = 8, w = 960, h = 540;
+    std::vector<cv::Mat> inputs, truths;
+    for (int k = 0; k < n_scenes; ++k) {
+      sf::synth::SceneRenderer r;
+      r.configure(sf::synth::randomScene(2000 + k), w, h);
+      sf::synth::RenderedFrame f;
+      sf::synth::RenderOptions o;
+      o.diffuse = true;
+      r.render(0, 0.0, f, o);
+      inputs.push_back(f.bgr.clone());
+      truths.push_back(f.diffuse.clone());
+    }
+    /* highlight pixels: at least 16 levels above the truth on average over the channels */
+    auto highlightMask = [](const cv::Mat &in, const cv::Mat &truth) {
+      cv::Mat a, b, d;
+      in.convertTo(a, CV_32FC3);
+      truth.convertTo(b, CV_32FC3);
+      cv::transform(a - b, d, cv::Matx13f(1.0f / 3, 1.0f / 3, 1.0f / 3));
+      return cv::Mat(d);
+    };
+    double clipped = 0, hl = 0;
+    for (int k = 0; k < n_scenes; ++k) {
+      cv::Mat c;
+      cv::inRange(inputs[k], cv::Scalar(250, 250, 250), cv::Scalar(255, 255, 255), c);
+      clipped += cv::countNonZero(c) / (double)c.total() / n_scenes;
+      hl += cv::countNonZero(highlightMask(inputs[k], truths[k]) >= 16) / (double)c.total() /
+            n_scenes;
+    }
+    printf(
+        "armsynthsrc scenes (src/synth randomScene seeds 2000-%d, %dx%d, sensor noise on): PSNR\n"
+        "against the renderer's diffuse-only truth (noise-free), mean over the scenes, and the\n"
+        "fraction of highlight pixels (>= 16 levels above the truth) restored to within 8 levels\n"
+        "on every channel. Highlight pixels: %.1f %% of the image; clipped cores (min >= 250): "
+        "%.2f %%.\n\n",
+        2000 + n_scenes - 1, w, h, 100 * hl, 100 * clipped);
+    printf("| method | inpaint | PSNR | restored |\n|---|---|---|---|\n");
+    auto synthRow = [&](const char *name, const char *inp,
+                        const std::function<cv::Mat(const cv::Mat &)> &f) {
+      double ps = 0, rest = 0;
+      for (int k = 0; k < n_scenes; ++k) {
+        const cv::Mat o = f(inputs[k]);
+        ps += sf_test::psnr01(o, truths[k]) / n_scenes;
+        rest += restoredFraction(o, truths[k], highlightMask(inputs[k], truths[k])) / n_scenes;
+      }
+      printf("| %s | %s | %.2f | %.3f |\n", name, inp, ps, rest);
+    };
+    synthRow("input", "-", [](const cv::Mat &in) { return in; });
+    for (Method m : methods)
+      for (bool inpaint : {false, true})
+        synthRow(methodName(m), inpaint ? "on" : "off", [&](const cv::Mat &in) {
+          Despecular d;
+          Despecular::Params p;
+          p.method = m;
+          p.inpaint = inpaint;
+          d.setParams(p);
+          cv::Mat o = in.clone();
+          d.process(o);
+          return o;
+        });
     printf("\n");
   }
 

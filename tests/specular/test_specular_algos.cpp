@@ -14,11 +14,13 @@ namespace {
 
 const Method kMethods[] = {Method::ShenCai, Method::Miyazaki, Method::IntensityRatio};
 
-cv::Mat run(Method m, const cv::Mat &in, bool inpaint = false, int alpha = -1) {
+cv::Mat run(Method m, const cv::Mat &in, bool inpaint = false, int alpha = -1,
+            bool protect_white = true) {
   Despecular d;
   Despecular::Params p;
   p.method = m;
   p.inpaint = inpaint;
+  p.protect_white = protect_white;
   d.setParams(p);
   cv::Mat out = in.clone();
   d.process(out, alpha);
@@ -234,7 +236,9 @@ TEST(Inpaint, FillsClippedCoresWithTheSurroundingColour) {
   ASSERT_GT(probe.findCores(in), 50);
   for (Method m : kMethods) {
     SCOPED_TRACE(methodName(m));
-    const cv::Mat plain = run(m, in, false), filled = run(m, in, true);
+    /* These cores are large (up to 0.5 % of the frame each): white-object protection would
+     * keep them, so it is off here (docs/despecular.md: the two interact). */
+    const cv::Mat plain = run(m, in, false, -1, false), filled = run(m, in, true, -1, false);
     /* error against the truth inside the cores */
     double e_plain = 0, e_fill = 0;
     int n = 0;
@@ -300,4 +304,28 @@ TEST(Video, MethodSwitchUsesExactStatisticsOnTheNextFrame) {
       d.process(y);
       EXPECT_EQ(maxAbsDiff(y, run(to, b)), 0) << methodName(from) << " -> " << methodName(to);
     }
+}
+
+TEST(WhiteObjects, LargeWhiteInstrumentIsLeftAloneSmallHighlightsAreNot) {
+  const cv::Mat diffuse = sf_test::diffuseScene(321, 240, 2.0);
+  cv::Mat truth = diffuse.clone();
+  /* a white instrument shaft (8 % of the frame), diffuse and partly clipped */
+  cv::rectangle(truth, cv::Rect(150, 0, 26, 240), cv::Scalar(235, 240, 245), cv::FILLED);
+  cv::rectangle(truth, cv::Rect(158, 0, 8, 240), cv::Scalar(255, 255, 255), cv::FILLED);
+  const cv::Mat in = sf_test::addHighlights(truth, 60);
+  const cv::Rect shaft(152, 0, 22, 240);
+  for (Method m : kMethods) {
+    SCOPED_TRACE(methodName(m));
+    const cv::Mat on = run(m, in, true, -1, true), off = run(m, in, true, -1, false);
+    /* protected: the shaft keeps its input pixels exactly */
+    EXPECT_EQ(maxAbsDiff(on(shaft), in(shaft)), 0);
+    /* unprotected, the methods darken it (the failure the protection exists for) */
+    EXPECT_GT(maxAbsDiff(off(shaft), in(shaft)), 20);
+    /* the tissue highlights elsewhere are still removed (miyazaki's edge darkening outweighs
+     * its gain on these weak 60-level lobes: measured 31.0 vs 34.0 dB, so it is not held to
+     * this) */
+    if (m != Method::Miyazaki) {
+      EXPECT_GT(sf_test::psnr01(on, truth), sf_test::psnr01(in, truth) + 0.5);
+    }
+  }
 }

@@ -1,0 +1,38 @@
+/* Protection of white objects. Every highlight remover here explains a bright achromatic pixel
+ * as specular light, so a white instrument or a light arm sleeve would be turned grey. Highlights
+ * on tissue are small; a white object is a large connected region of bright, low-saturation
+ * pixels. This finds such regions on a sparse grid (every 8th row and column) and restores
+ * their pixels after the removal. */
+#pragma once
+
+#include <opencv2/core.hpp>
+
+namespace sf {
+namespace specular {
+
+class WhiteObjectGuard {
+public:
+  struct Params {
+    double min_area = 0.002;     /* fraction of the image a region must cover to be an object */
+    double max_saturation = 0.3; /* (max - min) / max at most this: achromatic */
+    int min_level = 96;          /* min(R,G,B) at least this (8-bit levels): bright */
+  };
+  void setParams(const Params &p) { params_ = p; }
+  const Params &params() const { return params_; }
+
+  /* Finds the white objects of @in (before removal) and keeps a copy of their pixels.
+   * Returns the number of protected pixels. */
+  int protect(const cv::Mat &in);
+  /* Puts the protected pixels of @frame back and clears them in @removed (CV_8UC1). */
+  void restore(cv::Mat &frame, cv::Mat *removed) const;
+  const cv::Mat &mask() const { return full_; } /* 255 = protected (valid after protect()) */
+  int protectedPixels() const { return n_; }
+
+private:
+  Params params_;
+  cv::Mat grid_, labels_, stats_, centroids_, keep_, full_, saved_;
+  int n_ = 0;
+};
+
+} // namespace specular
+} // namespace sf
