@@ -264,8 +264,8 @@ int main(int argc, char **argv) {
         "on every channel. Highlight pixels: %.1f %% of the image; clipped cores (min >= 250): "
         "%.2f %%.\n\n",
         2000 + n_scenes - 1, w, h, 100 * hl, 100 * clipped);
-    printf("| method | inpaint | PSNR | restored |\n|---|---|---|---|\n");
-    auto synthRow = [&](const char *name, const char *inp,
+    printf("| method | inpaint | protect-white | PSNR | restored |\n|---|---|---|---|---|\n");
+    auto synthRow = [&](const char *name, const char *inp, const char *prot,
                         const std::function<cv::Mat(const cv::Mat &)> &f) {
       double ps = 0, rest = 0;
       for (int k = 0; k < n_scenes; ++k) {
@@ -273,21 +273,25 @@ int main(int argc, char **argv) {
         ps += sf_test::psnr01(o, truths[k]) / n_scenes;
         rest += restoredFraction(o, truths[k], highlightMask(inputs[k], truths[k])) / n_scenes;
       }
-      printf("| %s | %s | %.2f | %.3f |\n", name, inp, ps, rest);
+      printf("| %s | %s | %s | %.2f | %.3f |\n", name, inp, prot, ps, rest);
     };
-    synthRow("input", "-", [](const cv::Mat &in) { return in; });
+    synthRow("input", "-", "-", [](const cv::Mat &in) { return in; });
     for (Method m : methods)
-      for (bool inpaint : {false, true})
-        synthRow(methodName(m), inpaint ? "on" : "off", [&](const cv::Mat &in) {
-          Despecular d;
-          Despecular::Params p;
-          p.method = m;
-          p.inpaint = inpaint;
-          d.setParams(p);
-          cv::Mat o = in.clone();
-          d.process(o);
-          return o;
-        });
+      for (int variant = 0; variant < 3; ++variant) {
+        const bool inpaint = variant == 1, protect = variant != 2;
+        synthRow(methodName(m), inpaint ? "on" : "off", protect ? "on" : "off",
+                 [&](const cv::Mat &in) {
+                   Despecular d;
+                   Despecular::Params p;
+                   p.method = m;
+                   p.inpaint = inpaint;
+                   p.protect_white = protect;
+                   d.setParams(p);
+                   cv::Mat o = in.clone();
+                   d.process(o);
+                   return o;
+                 });
+      }
     printf("\n");
   }
 
@@ -302,15 +306,17 @@ int main(int argc, char **argv) {
       "of %d frames, in place, statistics from the previous frame (video mode); row kernels: "
       "%s\n\n",
       runs, rowKernelsName());
-  printf("| method | BGR ms | BGRx ms | BGR + inpaint ms | baseline OpenCV ms | speed-up vs "
-         "baseline | goal (median) |\n|---|---|---|---|---|---|---|\n");
+  printf("| method | BGR ms | BGRx ms | BGR + inpaint ms | BGR, protect-white off ms | baseline "
+         "OpenCV "
+         "ms | speed-up vs baseline | goal (median) |\n|---|---|---|---|---|---|---|---|\n");
   double ms_sc = 0, ms_my = 0;
   for (int m = 0; m < 3; ++m) {
-    auto timeIt = [&](const cv::Mat &src, bool inpaint, int alpha) {
+    auto timeIt = [&](const cv::Mat &src, bool inpaint, int alpha, bool protect = true) {
       Despecular d;
       Despecular::Params p;
       p.method = methods[m];
       p.inpaint = inpaint;
+      p.protect_white = protect;
       d.setParams(p);
       cv::Mat work = src.clone();
       d.process(work, alpha); /* first frame: exact statistics */
@@ -327,6 +333,7 @@ int main(int argc, char **argv) {
     const Timing t3 = timeIt(frame, false, -1);
     const Timing t4 = timeIt(frame4, false, 3);
     const Timing ti = timeIt(frame, true, -1);
+    const Timing tp = timeIt(frame, false, -1, false);
     std::function<void()> base;
     if (methods[m] == Method::ShenCai)
       base = [&] { sf_test::baselineShenCai(frame); };
@@ -337,9 +344,11 @@ int main(int argc, char **argv) {
     const Timing tb = timeRuns(base, 7);
     const double goal = methods[m] == Method::IntensityRatio ? 4.0 : 2.0;
     printf(
-        "| %s | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.1f (%.1f) | %.0fx | <= %.0f ms: %s |\n",
+        "| %s | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.1f (%.1f) | %.0fx | <= "
+        "%.0f ms: %s |\n",
         methodName(methods[m]), t3.median, t3.best, t4.median, t4.best, ti.median, ti.best,
-        tb.median, tb.best, tb.median / t3.median, goal, t3.median <= goal ? "met" : "MISSED");
+        tp.median, tp.best, tb.median, tb.best, tb.median / t3.median, goal,
+        t3.median <= goal ? "met" : "MISSED");
     if (methods[m] == Method::ShenCai)
       ms_sc = t3.median;
     if (methods[m] == Method::Miyazaki)
