@@ -31,21 +31,39 @@ int WhiteObjectGuard::protect(const cv::Mat &in) {
   const double min_area = params_.min_area * (double)gw * gh;
   keep_.create(grid_.size(), CV_8UC1);
   keep_.setTo(0);
-  bool any = false;
+  rois_.clear();
   for (int i = 1; i < n; ++i)
     if (stats_.at<int>(i, cv::CC_STAT_AREA) >= std::max(4.0, min_area)) {
-      keep_.setTo(255, labels_ == i);
-      any = true;
+      const cv::Rect g(stats_.at<int>(i, cv::CC_STAT_LEFT), stats_.at<int>(i, cv::CC_STAT_TOP),
+                       stats_.at<int>(i, cv::CC_STAT_WIDTH), stats_.at<int>(i, cv::CC_STAT_HEIGHT));
+      keep_(g).setTo(255, labels_(g) == i);
+      /* full-resolution box of the region grown by the one-step margin below */
+      rois_.push_back(cv::Rect((g.x - 1) * kGrid, (g.y - 1) * kGrid, (g.width + 2) * kGrid,
+                               (g.height + 2) * kGrid) &
+                      cv::Rect(0, 0, in.cols, in.rows));
     }
-  if (!any) {
+  if (rois_.empty()) {
     full_.release();
     return 0;
   }
   /* One grid step of margin covers the object's anti-aliased border. */
   cv::dilate(keep_, keep_, cv::Mat());
-  cv::resize(keep_, full_, cv::Size(gw * kGrid, gh * kGrid), 0, 0, cv::INTER_NEAREST);
-  full_ = full_(cv::Rect(0, 0, in.cols, in.rows)).clone();
-  in.copyTo(saved_, full_);
+  full_.create(in.size(), CV_8UC1);
+  full_.setTo(0);
+  saved_.create(in.size(), in.type());
+  /* Only the regions' boxes are expanded, saved and later restored. */
+  for (const cv::Rect &r : rois_) {
+    const cv::Rect g(r.x / kGrid, r.y / kGrid, (r.x + r.width + kGrid - 1) / kGrid - r.x / kGrid,
+                     (r.y + r.height + kGrid - 1) / kGrid - r.y / kGrid);
+    cv::Mat up;
+    cv::resize(keep_(g), up, cv::Size(g.width * kGrid, g.height * kGrid), 0, 0, cv::INTER_NEAREST);
+    cv::Mat dst = full_(r);
+    cv::bitwise_or(dst, up(cv::Rect(r.x - g.x * kGrid, r.y - g.y * kGrid, r.width, r.height)), dst);
+  }
+  n_ = 0;
+  for (const cv::Rect &r : rois_) {
+    in(r).copyTo(saved_(r), full_(r));
+  }
   n_ = cv::countNonZero(full_);
   return n_;
 }
@@ -53,9 +71,12 @@ int WhiteObjectGuard::protect(const cv::Mat &in) {
 void WhiteObjectGuard::restore(cv::Mat &frame, cv::Mat *removed) const {
   if (n_ == 0 || full_.size() != frame.size())
     return;
-  saved_.copyTo(frame, full_);
-  if (removed && removed->size() == frame.size())
-    removed->setTo(0, full_);
+  for (const cv::Rect &r : rois_) {
+    cv::Mat dst = frame(r);
+    saved_(r).copyTo(dst, full_(r));
+    if (removed && removed->size() == frame.size())
+      (*removed)(r).setTo(0, full_(r));
+  }
 }
 
 } // namespace specular

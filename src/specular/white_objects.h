@@ -7,6 +7,8 @@
 
 #include <opencv2/core.hpp>
 
+#include <vector>
+
 namespace sf {
 namespace specular {
 
@@ -31,6 +33,7 @@ public:
 private:
   Params params_;
   cv::Mat grid_, labels_, stats_, centroids_, keep_, full_, saved_;
+  std::vector<cv::Rect> rois_;
   int n_ = 0;
 };
 
