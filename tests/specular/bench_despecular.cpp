@@ -6,16 +6,21 @@
 #include "specular_scenes.h"
 
 #include "specular/despecular.h"
+#include "specular/row_kernels.h"
+#include "synth/random_scene.h"
+#include "synth/scene_renderer.h"
 
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <functional>
 #include <string>
 #include <vector>
+
+#include <malloc.h>
+#include <time.h>
 
 using namespace sf::specular;
 
@@ -26,16 +31,42 @@ const double kShenCaiPublished[] = {34.9, 37.6, 36.7, 34.0};
 const double kBestPublished[] = {37.3, 39.3, 40.4, 34.5};
 const double kShenZhengReported[] = {37.3, 39.3, 38.9, 34.1};
 
-double medianMs(const std::function<void()> &fn, int runs) {
+/* CPU time of this thread (ms): the machine is shared, so wall time would mostly measure the
+ * other processes. */
+double threadMs() {
+  timespec t;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+}
+
+struct Timing {
+  double median, best;
+};
+
+Timing timeRuns(const std::function<void()> &fn, int runs) {
   std::vector<double> t;
   for (int i = 0; i < runs; ++i) {
-    const auto a = std::chrono::steady_clock::now();
+    const double a = threadMs();
     fn();
-    const auto b = std::chrono::steady_clock::now();
-    t.push_back(std::chrono::duration<double, std::milli>(b - a).count());
+    t.push_back(threadMs() - a);
   }
   std::sort(t.begin(), t.end());
-  return t[t.size() / 2];
+  return {t[t.size() / 2], t[0]};
+}
+
+/* Highlight pixels (>= 16 levels of specular added) whose output is within 8 levels of the
+ * diffuse truth on every channel. */
+double restoredFraction(const cv::Mat &out, const cv::Mat &truth, const cv::Mat &spec) {
+  int n = 0, ok = 0;
+  for (int y = 0; y < out.rows; ++y)
+    for (int x = 0; x < out.cols; ++x) {
+      if (spec.at<float>(y, x) < 16)
+        continue;
+      ++n;
+      const cv::Vec3b a = out.at<cv::Vec3b>(y, x), b = truth.at<cv::Vec3b>(y, x);
+      ok += std::abs(a[0] - b[0]) <= 8 && std::abs(a[1] - b[1]) <= 8 && std::abs(a[2] - b[2]) <= 8;
+    }
+  return n ? (double)ok / n : 0;
 }
 
 cv::Mat fast(Method m, const cv::Mat &img, bool float_out) {
@@ -57,6 +88,11 @@ cv::Mat fast(Method m, const cv::Mat &img, bool float_out) {
 
 int main(int argc, char **argv) {
   cv::setNumThreads(1);
+  /* Keep freed frame-sized blocks in the heap: otherwise every temporary of the OpenCV
+   * baseline is a fresh mmap whose first touch costs page faults (about 12 us per page on
+   * this VM), which would make the baseline look several times slower than it is. */
+  mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
+  mallopt(M_TRIM_THRESHOLD, 512 * 1024 * 1024);
   bool ok = true;
   const Method methods[] = {Method::ShenCai, Method::Miyazaki, Method::IntensityRatio};
 
@@ -107,6 +143,23 @@ int main(int argc, char **argv) {
     row(
         "baseline intensity-ratio (OpenCV)", "float",
         [&](int i) { return sf_test::baselineIntensityRatio(in[i]); }, nullptr);
+    /* Upper bound for any method that subtracts a non-negative white amount per pixel (all
+     * three here): the best such amount per pixel, chosen with the truth. */
+    row(
+        "oracle: best white subtraction per pixel (uses the truth)", "float",
+        [&](int i) {
+          cv::Mat a, g, o(in[i].size(), CV_32FC3);
+          in[i].convertTo(a, CV_32FC3, 1.0 / 255);
+          gt[i].convertTo(g, CV_32FC3, 1.0 / 255);
+          for (int y = 0; y < a.rows; ++y)
+            for (int x = 0; x < a.cols; ++x) {
+              const cv::Vec3f p = a.at<cv::Vec3f>(y, x), q = g.at<cv::Vec3f>(y, x);
+              const float sp = std::max(0.0f, ((p[0] - q[0]) + (p[1] - q[1]) + (p[2] - q[2])) / 3);
+              o.at<cv::Vec3f>(y, x) = p - cv::Vec3f(sp, sp, sp);
+            }
+          return o;
+        },
+        nullptr);
     printf("| Shen & Cai 2009, SIHR reproduction (published) | | 34.9 | 37.6 | 36.7 | 34.0 |\n");
     printf("| Shen & Zheng 2013, reported (published) | | 37.3 | 39.3 | 38.9 | 34.1 |\n");
     printf("| best published per image | | 37.3 | 39.3 | 40.4 | 34.5 |\n\n");
@@ -136,6 +189,112 @@ int main(int argc, char **argv) {
     printf("(no image folder given: accuracy table skipped; pass ../shared/data/sihr-shen)\n\n");
   }
 
+  /* Synthetic endoscope-like scenes with exact diffuse truth (the project's armsynthsrc had
+   * not landed on main when this was written; these are the scenes of the unit tests). */
+  {
+    const cv::Mat truth = sf_test::diffuseScene(640, 480, 2.0);
+    cv::Mat spec_soft, spec_clip;
+    const cv::Mat soft = sf_test::addHighlights(truth, 120, &spec_soft);
+    const cv::Mat clip = sf_test::addHighlights(truth, 300, &spec_clip);
+    printf(
+        "Synthetic scenes 640x480 (tissue-like materials, noise std 2 levels): PSNR against the\n"
+        "diffuse truth, and the fraction of highlight pixels (>= 16 levels added) restored to\n"
+        "within 8 levels on every channel. 'clipped' has peak 300 levels: cores saturate at "
+        "255.\n\n");
+    printf("| method | inpaint | PSNR soft | restored soft | PSNR clipped | restored clipped "
+           "|\n|---|---|---|---|---|---|\n");
+    printf("| input | - | %.2f | %.3f | %.2f | %.3f |\n", sf_test::psnr01(soft, truth),
+           restoredFraction(soft, truth, spec_soft), sf_test::psnr01(clip, truth),
+           restoredFraction(clip, truth, spec_clip));
+    for (Method m : methods)
+      for (bool inpaint : {false, true}) {
+        auto go = [&](const cv::Mat &in) {
+          Despecular d;
+          Despecular::Params p;
+          p.method = m;
+          p.inpaint = inpaint;
+          d.setParams(p);
+          cv::Mat o = in.clone();
+          d.process(o);
+          return o;
+        };
+        const cv::Mat a = go(soft), b = go(clip);
+        printf("| %s | %s | %.2f | %.3f | %.2f | %.3f |\n", methodName(m), inpaint ? "on" : "off",
+               sf_test::psnr01(a, truth), restoredFraction(a, truth, spec_soft),
+               sf_test::psnr01(b, truth), restoredFraction(b, truth, spec_clip));
+      }
+    printf("\n");
+  }
+
+  /* armsynthsrc's renderer (src/synth): random endoscopic scenes with a noise-free,
+   * specular-free diffuse image as truth. */
+  {
+    const int n_scenes = 8, w = 960, h = 540;
+    std::vector<cv::Mat> inputs, truths;
+    for (int k = 0; k < n_scenes; ++k) {
+      sf::synth::SceneRenderer r;
+      r.configure(sf::synth::randomScene(2000 + k), w, h);
+      sf::synth::RenderedFrame f;
+      sf::synth::RenderOptions o;
+      o.diffuse = true;
+      r.render(0, 0.0, f, o);
+      inputs.push_back(f.bgr.clone());
+      truths.push_back(f.diffuse.clone());
+    }
+    /* highlight pixels: at least 16 levels above the truth on average over the channels */
+    auto highlightMask = [](const cv::Mat &in, const cv::Mat &truth) {
+      cv::Mat a, b, d;
+      in.convertTo(a, CV_32FC3);
+      truth.convertTo(b, CV_32FC3);
+      cv::transform(a - b, d, cv::Matx13f(1.0f / 3, 1.0f / 3, 1.0f / 3));
+      return cv::Mat(d);
+    };
+    double clipped = 0, hl = 0;
+    for (int k = 0; k < n_scenes; ++k) {
+      cv::Mat c;
+      cv::inRange(inputs[k], cv::Scalar(250, 250, 250), cv::Scalar(255, 255, 255), c);
+      clipped += cv::countNonZero(c) / (double)c.total() / n_scenes;
+      hl += cv::countNonZero(highlightMask(inputs[k], truths[k]) >= 16) / (double)c.total() /
+            n_scenes;
+    }
+    printf(
+        "armsynthsrc scenes (src/synth randomScene seeds 2000-%d, %dx%d, sensor noise on): PSNR\n"
+        "against the renderer's diffuse-only truth (noise-free), mean over the scenes, and the\n"
+        "fraction of highlight pixels (>= 16 levels above the truth) restored to within 8 levels\n"
+        "on every channel. Highlight pixels: %.1f %% of the image; clipped cores (min >= 250): "
+        "%.2f %%.\n\n",
+        2000 + n_scenes - 1, w, h, 100 * hl, 100 * clipped);
+    printf("| method | inpaint | protect-white | PSNR | restored |\n|---|---|---|---|---|\n");
+    auto synthRow = [&](const char *name, const char *inp, const char *prot,
+                        const std::function<cv::Mat(const cv::Mat &)> &f) {
+      double ps = 0, rest = 0;
+      for (int k = 0; k < n_scenes; ++k) {
+        const cv::Mat o = f(inputs[k]);
+        ps += sf_test::psnr01(o, truths[k]) / n_scenes;
+        rest += restoredFraction(o, truths[k], highlightMask(inputs[k], truths[k])) / n_scenes;
+      }
+      printf("| %s | %s | %s | %.2f | %.3f |\n", name, inp, prot, ps, rest);
+    };
+    synthRow("input", "-", "-", [](const cv::Mat &in) { return in; });
+    for (Method m : methods)
+      for (int variant = 0; variant < 3; ++variant) {
+        const bool inpaint = variant == 1, protect = variant != 2;
+        synthRow(methodName(m), inpaint ? "on" : "off", protect ? "on" : "off",
+                 [&](const cv::Mat &in) {
+                   Despecular d;
+                   Despecular::Params p;
+                   p.method = m;
+                   p.inpaint = inpaint;
+                   p.protect_white = protect;
+                   d.setParams(p);
+                   cv::Mat o = in.clone();
+                   d.process(o);
+                   return o;
+                 });
+      }
+    printf("\n");
+  }
+
   /* Speed: a 1920x1080 endoscope-like frame with highlights, some clipped. */
   const cv::Mat diffuse = sf_test::diffuseScene(1920, 1080, 2.0);
   const cv::Mat frame = sf_test::addHighlights(diffuse, 160);
@@ -143,35 +302,38 @@ int main(int argc, char **argv) {
   cv::cvtColor(frame, frame4, cv::COLOR_BGR2BGRA);
   const int runs = 41;
   printf(
-      "Speed per 1920x1080 frame, one core (cv::setNumThreads(1)), median of %d runs, in place;\n"
-      "statistics from the previous frame (video mode)\n\n",
-      runs);
-  printf("| method | BGR ms | BGRx ms | BGR + inpaint ms | baseline OpenCV ms | speed-up vs "
-         "baseline | goal |\n|---|---|---|---|---|---|---|\n");
+      "Speed per 1920x1080 frame, one core (cv::setNumThreads(1)), thread CPU time, median (best)\n"
+      "of %d frames, in place, statistics from the previous frame (video mode); row kernels: "
+      "%s\n\n",
+      runs, rowKernelsName());
+  printf("| method | BGR ms | BGRx ms | BGR + inpaint ms | BGR, protect-white off ms | baseline "
+         "OpenCV "
+         "ms | speed-up vs baseline | goal (median) |\n|---|---|---|---|---|---|---|---|\n");
   double ms_sc = 0, ms_my = 0;
   for (int m = 0; m < 3; ++m) {
-    auto timeIt = [&](const cv::Mat &src, bool inpaint, int alpha) {
+    auto timeIt = [&](const cv::Mat &src, bool inpaint, int alpha, bool protect = true) {
       Despecular d;
       Despecular::Params p;
       p.method = methods[m];
       p.inpaint = inpaint;
+      p.protect_white = protect;
       d.setParams(p);
       cv::Mat work = src.clone();
       d.process(work, alpha); /* first frame: exact statistics */
       std::vector<double> t;
       for (int i = 0; i < runs; ++i) {
         src.copyTo(work);
-        const auto a = std::chrono::steady_clock::now();
+        const double a = threadMs();
         d.process(work, alpha);
-        const auto b = std::chrono::steady_clock::now();
-        t.push_back(std::chrono::duration<double, std::milli>(b - a).count());
+        t.push_back(threadMs() - a);
       }
       std::sort(t.begin(), t.end());
-      return t[t.size() / 2];
+      return Timing{t[t.size() / 2], t[0]};
     };
-    const double t3 = timeIt(frame, false, -1);
-    const double t4 = timeIt(frame4, false, 3);
-    const double ti = timeIt(frame, true, -1);
+    const Timing t3 = timeIt(frame, false, -1);
+    const Timing t4 = timeIt(frame4, false, 3);
+    const Timing ti = timeIt(frame, true, -1);
+    const Timing tp = timeIt(frame, false, -1, false);
     std::function<void()> base;
     if (methods[m] == Method::ShenCai)
       base = [&] { sf_test::baselineShenCai(frame); };
@@ -179,14 +341,18 @@ int main(int argc, char **argv) {
       base = [&] { sf_test::baselineMiyazaki(frame); };
     else
       base = [&] { sf_test::baselineIntensityRatio(frame); };
-    const double tb = medianMs(base, 7);
+    const Timing tb = timeRuns(base, 7);
     const double goal = methods[m] == Method::IntensityRatio ? 4.0 : 2.0;
-    printf("| %s | %.2f | %.2f | %.2f | %.1f | %.1fx | <= %.0f ms: %s |\n", methodName(methods[m]),
-           t3, t4, ti, tb, tb / t3, goal, t3 <= goal ? "met" : "MISSED");
+    printf(
+        "| %s | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.1f (%.1f) | %.0fx | <= "
+        "%.0f ms: %s |\n",
+        methodName(methods[m]), t3.median, t3.best, t4.median, t4.best, ti.median, ti.best,
+        tp.median, tp.best, tb.median, tb.best, tb.median / t3.median, goal,
+        t3.median <= goal ? "met" : "MISSED");
     if (methods[m] == Method::ShenCai)
-      ms_sc = t3;
+      ms_sc = t3.median;
     if (methods[m] == Method::Miyazaki)
-      ms_my = t3;
+      ms_my = t3.median;
   }
   printf("\nmiyazaki vs shen-cai: %.2f ms vs %.2f ms, miyazaki is %.0f %% %s (design document: ~20 "
          "%% faster)\n",
