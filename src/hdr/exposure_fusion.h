@@ -33,6 +33,9 @@ struct FusionParams {
   /* Long pixels fade out of the blend between these levels (max of R, G, B). */
   int clip_fade_start = 230;
   int clip_fade_end = 252;
+  /* Full-size detail weight = 0.5 + sharpness (W - 0.5), clamped: 1 uses the pyramid weight
+   * as is, larger values take fine detail more decisively from one exposure. */
+  float detail_sharpness = 2.f;
 };
 
 class ExposureFusion {
@@ -50,14 +53,14 @@ private:
   void lowResolution(const PairAnalysis &a, const FusionParams &p, bool deghost);
 
   cv::Mat weight_, wl_, ws_, gray_, lap_, plane_; /* thumbnail size */
-  cv::Mat wd_;                                    /* CV_32FC(5): W, motion, d0, d1, d2 */
-  std::vector<cv::Mat> gw_, pl_, ps_;             /* pyramids */
-  cv::Mat fixed_;                                 /* CV_16S thumbnail rows in fixed point */
+  cv::Mat wd_;                        /* CV_32FC(8): W, motion, d0..d2, long - short thumbnail */
+  std::vector<cv::Mat> gw_, pl_, ps_; /* pyramids */
+  cv::Mat fixed_;                     /* CV_16S thumbnail rows in fixed point */
   std::vector<int> xi_, xa_;
   std::vector<int16_t> hrow_[2], row_;
   int hrow_y_[2] = {-1, -1};
-  std::vector<uint8_t> row_has_motion_;
-  bool last_row_motion_ = false;
+  std::vector<uint8_t> row_has_motion_, row_is_bright_;
+  std::vector<int16_t> zeros_, planar_;
 };
 
 } // namespace hdr
