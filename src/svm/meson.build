@@ -7,6 +7,11 @@ sf_algo_sources += files(
   'arm_geometry.cpp',
   'arm_detector.cpp',
 )
+# With the project's scene renderer present: varied synthetic scenes for training/benchmarks.
+if fs.is_dir(meson.project_source_root() / 'src' / 'synth')
+  sf_algo_sources += files('synth_scenes.cpp')
+  sf_algo_deps += declare_dependency(compile_args : ['-DSF_HAVE_SYNTH=1'])
+endif
 # Where the default model lives: installed data dir, and the source tree for uninstalled runs.
 sf_svm_data_install_dir = get_option('prefix') / get_option('datadir') / 'gst-stiffflop' / 'svm'
 sf_algo_deps += declare_dependency(compile_args : [

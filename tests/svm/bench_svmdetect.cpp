@@ -18,6 +18,9 @@
 
 #include "svm/arm_detector.h"
 #include "svm/svm_training.h"
+#ifdef SF_HAVE_SYNTH
+#include "svm/synth_scenes.h"
+#endif
 #include "svm/tube_scene.h"
 
 namespace {
@@ -164,17 +167,43 @@ Result evaluate(sf::ArmDetector &det, const std::vector<sf::TubeScene> &scenes, 
   return res;
 }
 
+bool g_synth = false; // scenes of the project renderer instead of the tube test scenes
+
+// Test scenes: every second one of a held-out appearance (see the scene sources).
 std::vector<sf::TubeScene> renderScenes(int n, int w, int h, unsigned seed0) {
   std::vector<sf::TubeScene> v;
   for (int k = 0; k < n; ++k) {
+    const unsigned seed = seed0 + unsigned(k);
+#ifdef SF_HAVE_SYNTH
+    if (g_synth) {
+      v.push_back(sf::renderSynthScene(
+          seed, w, h, k % 2 == 0 ? sf::SynthVariation::kHeldOut : sf::SynthVariation::kTraining));
+      continue;
+    }
+#endif
     sf::TubeSceneParams p;
     p.width = w, p.height = h;
-    p.seed = seed0 + unsigned(k);
+    p.seed = seed;
     // Alternate the held-out style 5 (dim, dark tissue, bluish arm) with seen styles.
     p.style = k % 2 == 0 ? 5 : int(p.seed % 5);
     v.push_back(sf::renderTubeScene(p));
   }
   return v;
+}
+
+sf::LabelledImage trainingFrame(unsigned seed, int w, int h) {
+#ifdef SF_HAVE_SYNTH
+  if (g_synth) {
+    auto s = sf::renderSynthScene(seed, w, h, sf::SynthVariation::kTraining);
+    return {"train", s.image, s.mask};
+  }
+#endif
+  sf::TubeSceneParams p;
+  p.width = w, p.height = h;
+  p.seed = seed;
+  p.style = int(p.seed % 5);
+  auto s = sf::renderTubeScene(p);
+  return {"train", s.image, s.mask};
 }
 
 void printAccuracy(const char *title, const Result &r) {
@@ -213,9 +242,18 @@ int main(int argc, char **argv) {
       seed = unsigned(std::atol(argv[++i]));
     else if (a == "--train20")
       train20 = true;
-    else {
+    else if (a == "--scenes" && i + 1 < argc) {
+      const std::string v = argv[++i];
+#ifdef SF_HAVE_SYNTH
+      g_synth = v == "synth";
+#endif
+      if (v != "tube" && !g_synth) {
+        std::fprintf(stderr, "bench_svmdetect: scenes '%s' not available\n", v.c_str());
+        return 2;
+      }
+    } else {
       std::fprintf(stderr, "usage: bench_svmdetect [--model FILE] [--frames N] [--size WxH] "
-                           "[--seed S] [--train20]\n");
+                           "[--seed S] [--train20] [--scenes tube|synth]\n");
       return 2;
     }
   }
@@ -225,9 +263,10 @@ int main(int argc, char **argv) {
   }
   cv::setNumThreads(1); // the goal is per core
   sf::SvmModel model = sf::loadSvmModel(model_path);
-  std::printf("svmdetect benchmark: %d test scenes %dx%d (tube test renderer, seeds %u..%u, not "
-              "used in training), 1 thread\n",
-              frames, w, h, seed, seed + frames - 1);
+  std::printf("svmdetect benchmark: %d test scenes %dx%d (%s, seeds %u..%u, not used in "
+              "training; every second one of a held-out appearance), 1 thread\n",
+              frames, w, h, g_synth ? "project renderer src/synth" : "tube test renderer", seed,
+              seed + frames - 1);
   std::printf("model: %s\n  %s\n", model_path.c_str(), model.describe().c_str());
   sf::ArmDetector det(model, 0);
   const auto scenes = renderScenes(frames, w, h, seed);
@@ -261,21 +300,16 @@ int main(int argc, char **argv) {
   if (train20) {
     // What a user can label by hand: 20 frames, same sampling and grid.
     std::vector<sf::LabelledImage> imgs;
-    for (int k = 0; k < 20; ++k) {
-      sf::TubeSceneParams p;
-      p.width = w, p.height = h;
-      p.seed = 20000 + unsigned(k);
-      p.style = int(p.seed % 5);
-      sf::TubeScene s = sf::renderTubeScene(p);
-      imgs.push_back({"t20", s.image, s.mask});
-    }
+    for (int k = 0; k < 20; ++k)
+      imgs.push_back(trainingFrame(20000 + unsigned(k), w, h));
     sf::PatchSamples samp = sf::samplePatches(imgs, model.features, sf::PatchSampling());
     sf::SvmTrainingConfig tc;
     sf::TrainingReport rep;
     sf::SvmModel m20 = sf::trainSvmModel(samp, model.features, tc, &rep);
     sf::ArmDetector det20(m20, 0);
     const Result r20 = evaluate(det20, scenes, false);
-    std::printf("\nmodel trained on only 20 frames (%dx%d, seeds 20000..20019): %s, CV accuracy "
+    std::printf("\nmodel trained on only 20 frames (%dx%d, seeds 20000..20019, same scene source): "
+                "%s, CV accuracy "
                 "%.4f\n",
                 w, h, m20.describe().c_str(), rep.best.cv.accuracy());
     printAccuracy("accuracy, 20-frame model", r20);

@@ -16,6 +16,9 @@
 #include <vector>
 
 #include "svm/svm_training.h"
+#ifdef SF_HAVE_SYNTH
+#include "svm/synth_scenes.h"
+#endif
 #include "svm/tube_scene.h"
 
 namespace {
@@ -23,7 +26,8 @@ namespace {
 void usage(FILE *f) {
   std::fprintf(
       f,
-      "usage: sf-svm-train (--data DIR ... | --tube-scenes N) --out MODEL.yml [options]\n"
+      "usage: sf-svm-train (--data DIR ... | --tube-scenes N | --synth N) --out MODEL.yml "
+      "[options]\n"
       "\n"
       "Training data (any combination):\n"
       "  --data DIR            image + mask PNG pairs: DIR/images/X.png (or DIR/frames/X.png,\n"
@@ -32,6 +36,11 @@ void usage(FILE *f) {
       "  --tube-scenes N       N scenes of the built-in tube test renderer (src/svm/tube_scene)\n"
       "  --tube-size WxH       size of those scenes (default 960x540)\n"
       "  --tube-seed S         first seed of those scenes (default 1000)\n"
+#ifdef SF_HAVE_SYNTH
+      "  --synth N             N randomised scenes of the project's renderer (src/synth)\n"
+      "  --synth-size WxH      their size (default 1920x1080)\n"
+      "  --synth-seed S        first seed (default 1000)\n"
+#endif
       "Features and sampling:\n"
       "  --patch-size P        patch side in px (default 25)\n"
       "  --sample-step S       features use every S-th pixel (default 3)\n"
@@ -80,6 +89,11 @@ void progressBar(int done, int total, const std::string &what) {
 int main(int argc, char **argv) {
   std::vector<std::string> dirs;
   int tube_scenes = 0, tube_w = 960, tube_h = 540;
+  int synth_scenes = 0;
+#ifdef SF_HAVE_SYNTH
+  int synth_w = 1920, synth_h = 1080;
+  unsigned synth_seed = 1000;
+#endif
   unsigned tube_seed = 1000;
   std::string out, report_path;
   bool quiet = false;
@@ -103,6 +117,15 @@ int main(int argc, char **argv) {
           throw std::runtime_error("--tube-size needs WxH, at least 64x64");
       } else if (a == "--tube-seed")
         tube_seed = unsigned(std::atol(next()));
+#ifdef SF_HAVE_SYNTH
+      else if (a == "--synth")
+        synth_scenes = std::atoi(next());
+      else if (a == "--synth-size") {
+        if (std::sscanf(next(), "%dx%d", &synth_w, &synth_h) != 2 || synth_w < 64 || synth_h < 64)
+          throw std::runtime_error("--synth-size needs WxH, at least 64x64");
+      } else if (a == "--synth-seed")
+        synth_seed = unsigned(std::atol(next()));
+#endif
       else if (a == "--patch-size")
         feat.patch_size = std::atoi(next());
       else if (a == "--sample-step")
@@ -149,7 +172,7 @@ int main(int argc, char **argv) {
       } else
         throw std::runtime_error("unknown option " + a);
     }
-    if (out.empty() || (dirs.empty() && tube_scenes <= 0)) {
+    if (out.empty() || (dirs.empty() && tube_scenes <= 0 && synth_scenes <= 0)) {
       usage(stderr);
       return 2;
     }
@@ -175,6 +198,15 @@ int main(int argc, char **argv) {
       if (!quiet)
         progressBar(k + 1, tube_scenes, "rendering tube scenes");
     }
+#ifdef SF_HAVE_SYNTH
+    for (int k = 0; k < synth_scenes; ++k) {
+      sf::TubeScene s = sf::renderSynthScene(synth_seed + unsigned(k), synth_w, synth_h,
+                                             sf::SynthVariation::kTraining);
+      images.push_back({"synth-" + std::to_string(synth_seed + k), s.image, s.mask});
+      if (!quiet)
+        progressBar(k + 1, synth_scenes, "rendering synthetic scenes");
+    }
+#endif
     const sf::ProgressFn prog = quiet ? sf::ProgressFn() : sf::ProgressFn(progressBar);
     sf::PatchSamples samples = sf::samplePatches(images, feat, sampling, prog);
     sf::TrainingReport rep;
