@@ -81,12 +81,12 @@ struct Result {
 Result evaluate(sf::ArmDetector &det, const std::vector<sf::TubeScene> &scenes, bool timing) {
   Result res;
   sf::ArmGeometryConfig gc;
-  gc.diameter_mm = scenes.empty() ? 14 : scenes[0].diameter_mm;
   sf::ArmDetection d;
   cv::Mat feats;
   std::vector<float> ref;
   for (const auto &s : scenes) {
     ++res.frames;
+    gc.diameter_mm = s.diameter_mm; // the user knows the real diameter of the arm
     // The machine is shared: time each step as the best of several runs (the first run also
     // warms up the buffers), as is usual for wall-clock micro-benchmarks.
     const int reps = timing ? 5 : 1;

@@ -6,7 +6,11 @@ test('svm-algos', test_svm_algos, env : sf_test_env, suite : 'svm', timeout : 24
 if get_option('benchmarks')
   bench_svmdetect = executable('bench_svmdetect', 'bench_svmdetect.cpp',
     dependencies : [sf_algos_dep])
-  benchmark('svmdetect-bench', bench_svmdetect, args : ['--frames', '6', '--train20'],
+  sf_svm_bench_scenes = fs.is_dir(meson.project_source_root() / 'src' / 'synth') ? 'synth' : 'tube'
+  benchmark('svmdetect-bench', bench_svmdetect,
+    args : ['--frames', '10', '--train20', '--scenes', sf_svm_bench_scenes],
+    env : sf_test_env, suite : 'svm', timeout : 1200)
+  benchmark('svmdetect-bench-tube', bench_svmdetect, args : ['--frames', '10', '--scenes', 'tube'],
     env : sf_test_env, suite : 'svm', timeout : 600)
 endif
 

@@ -82,9 +82,20 @@ cv::Mat manyPatchFeatures(int n_target) {
   return all;
 }
 
-// The default model shipped in data/svm/ (the geometry tests use the real classifier).
-const sf::SvmModel &defaultModel() {
-  static const sf::SvmModel m = sf::loadSvmModel(sf::defaultSvmModelPath());
+// A model trained on tube scenes like the ones the geometry tests use (the shipped default
+// model is trained on the project renderer's scenes, a different look).
+const sf::SvmModel &tubeModel() {
+  static const sf::SvmModel m = [] {
+    sf::PatchSampling ps;
+    ps.max_per_class = 1500;
+    ps.candidates_per_image = 600;
+    auto samples = sf::samplePatches(labelled(300, 10, 960, 540), {}, ps);
+    sf::SvmTrainingConfig tc;
+    tc.c_grid = {0.1};
+    tc.gamma_grid = {1.0 / sf::kPatchFeatureCount};
+    tc.folds = 2;
+    return sf::trainSvmModel(samples, {}, tc, nullptr);
+  }();
   return m;
 }
 
@@ -392,7 +403,7 @@ GeomErrors geometryErrors(const sf::TubeScene &s, const sf::ArmDetection &d) {
 
 TEST(Geometry, StraightTubeAtKnownDistances) {
   // A straight fronto-parallel tube crossing the frame at 40, 70 and 100 mm.
-  sf::ArmDetector det(defaultModel(), 0);
+  sf::ArmDetector det(tubeModel(), 0);
   for (double z : {40.0, 70.0, 100.0}) {
     sf::TubeSceneParams p;
     p.width = 960, p.height = 540, p.seed = 77, p.rings = false;
@@ -416,7 +427,7 @@ TEST(Geometry, StraightTubeAtKnownDistances) {
 }
 
 TEST(Geometry, RandomCurvedScenes) {
-  sf::ArmDetector det(defaultModel(), 0);
+  sf::ArmDetector det(tubeModel(), 0);
   int ok = 0;
   for (unsigned seed = 900; seed < 906; ++seed) {
     auto s = scene(seed, 960, 540);
@@ -434,7 +445,7 @@ TEST(Geometry, RandomCurvedScenes) {
 }
 
 TEST(Geometry, EmptyFullAndTinyFrames) {
-  sf::ArmDetector det(defaultModel(), 0);
+  sf::ArmDetector det(tubeModel(), 0);
   sf::ArmDetection d;
   // No arm in view: correct empty result.
   sf::TubeSceneParams p;
@@ -472,7 +483,7 @@ TEST(Geometry, EmptyFullAndTinyFrames) {
 }
 
 TEST(Geometry, RingPlausibility) {
-  sf::ArmDetector det(defaultModel(), 0);
+  sf::ArmDetector det(tubeModel(), 0);
   auto s = scene(901, 960, 540);
   sf::ArmDetection d;
   det.detect(s.image, sf::PixelLayout::bgr(), s.camera, {}, d);
@@ -503,7 +514,7 @@ TEST(Geometry, RingPlausibility) {
 }
 
 TEST(Geometry, OverlappingStride) {
-  sf::ArmDetector det(defaultModel(), 12);
+  sf::ArmDetector det(tubeModel(), 12);
   auto s = scene(903, 960, 540);
   sf::ArmDetection d;
   det.detect(s.image, sf::PixelLayout::bgr(), s.camera, {}, d);
@@ -513,7 +524,7 @@ TEST(Geometry, OverlappingStride) {
   cv::Mat m = sf::armMask(d.geometry, d.grid, s.image.size());
   const double iou = double(cv::countNonZero(m & s.mask)) / cv::countNonZero(m | s.mask);
   EXPECT_GE(iou, 0.85);
-  EXPECT_THROW(sf::ArmDetector(defaultModel(), 1000), std::invalid_argument);
+  EXPECT_THROW(sf::ArmDetector(tubeModel(), 1000), std::invalid_argument);
 }
 
 // The command-line tool: an empty folder is a clear error; a small folder trains a model that

@@ -16,7 +16,11 @@
 #include <opencv2/imgproc.hpp>
 
 #include "svm/svm_model.h"
+#include "svm/svm_training.h"
 #include "svm/tube_scene.h"
+#ifdef SF_HAVE_SYNTH
+#include "svm/synth_scenes.h"
+#endif
 
 namespace fsys = std::filesystem;
 
@@ -61,11 +65,36 @@ sf::TubeScene scene(unsigned seed, int w, int h, bool arm = true) {
   return sf::renderTubeScene(p);
 }
 
+// A model file trained on tube scenes like the ones these tests render (the shipped default
+// model is trained on the project renderer's scenes, a different look).
+const std::string &tubeModelPath() {
+  static const std::string path = [] {
+    std::vector<sf::LabelledImage> imgs;
+    for (unsigned k = 0; k < 10; ++k) {
+      auto s = scene(300 + k, 960, 540);
+      imgs.push_back({"t", s.image, s.mask});
+    }
+    sf::PatchSampling ps;
+    ps.max_per_class = 1500;
+    ps.candidates_per_image = 600;
+    auto samples = sf::samplePatches(imgs, {}, ps);
+    sf::SvmTrainingConfig tc;
+    tc.c_grid = {0.1};
+    tc.gamma_grid = {1.0 / sf::kPatchFeatureCount};
+    tc.folds = 2;
+    const std::string p = tmpPath("tube-model.yml");
+    sf::saveSvmModel(sf::trainSvmModel(samples, {}, tc, nullptr), p);
+    return p;
+  }();
+  return path;
+}
+
 // Runs one buffer through svmdetect with @props (gst_util_set_object_arg strings).
 GstBuffer *runOne(const cv::Mat &img, const char *format,
                   std::vector<std::pair<const char *, std::string>> props,
                   GstBuffer *in = nullptr) {
   GstHarness *h = gst_harness_new("svmdetect");
+  g_object_set(h->element, "model", tubeModelPath().c_str(), NULL);
   for (auto &p : props)
     gst_util_set_object_arg(G_OBJECT(h->element), p.first, p.second.c_str());
   gst_harness_set_src_caps_str(h, capsFor(format, img.cols, img.rows).c_str());
@@ -176,6 +205,39 @@ TEST(SvmDetect, DetectsArmWithDistanceAndLeavesFrameUntouched) {
   EXPECT_EQ(rois, 1);
   gst_buffer_unref(out);
 }
+
+#ifdef SF_HAVE_SYNTH
+// The shipped default model (no model property) on a frame of the project renderer.
+TEST(SvmDetect, DefaultModelOnRendererScene) {
+  auto s = sf::renderSynthScene(95001, 1920, 1080, sf::SynthVariation::kTraining);
+  GstHarness *h = gst_harness_new("svmdetect");
+  g_object_set(h->element, "arm-diameter", s.diameter_mm, NULL);
+  gst_harness_set_src_caps_str(h, capsFor("BGR", s.image.cols, s.image.rows).c_str());
+  GstBuffer *out = gst_harness_push_and_pull(h, bufferFrom(s.image));
+  gchar *info = nullptr;
+  g_object_get(h->element, "model-info", &info, NULL);
+  EXPECT_NE(std::string(info).find("default-model.yml"), std::string::npos) << info;
+  EXPECT_NE(std::string(info).find("collapsed"), std::string::npos) << info;
+  g_free(info);
+  gst_harness_teardown(h);
+  GstSfDetectionMeta *meta = gst_buffer_get_sf_detection_meta(out);
+  ASSERT_TRUE(meta);
+  ASSERT_EQ(gst_sf_detection_meta_get_n_arms(meta), 1u);
+  const GstSfArm *arm = gst_sf_detection_meta_get_arm(meta, 0);
+  int ok = 0;
+  for (guint r = 0; r < arm->grid_rows; ++r)
+    for (guint c = 0; c < arm->grid_cols; ++c) {
+      const cv::Rect rc(int(arm->origin_x + c * arm->stride_x),
+                        int(arm->origin_y + r * arm->stride_y), 25, 25);
+      const bool truth = cv::countNonZero(s.mask(rc)) * 2 > rc.area();
+      ok += (arm->scores[r * arm->grid_cols + c] > 0) == truth;
+    }
+  // Loose: one frame; the benchmark measures the accuracy over many.
+  EXPECT_GE(ok, int(0.9 * arm->grid_cols * arm->grid_rows));
+  EXPECT_GT(arm->n_points, 0u);
+  gst_buffer_unref(out);
+}
+#endif
 
 TEST(SvmDetect, FormatsAgreeAndOddWidth) {
   auto s = scene(3002, 321, 240);
