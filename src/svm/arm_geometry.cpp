@@ -350,8 +350,10 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
         for (int k = 0; k < m; ++k)
           fixed[idx(k)] = a + t * (smax * double(m - k) / m);
       } else {
+        // Compared with the diameter a few samples further in (not a global median: the
+        // apparent diameter shrinks with distance along an arm pointing away).
         int k = m;
-        while (k < n - 2 && out.diameter_px[idx(k)] < 0.9 * med)
+        while (k < n - 4 && out.diameter_px[idx(k)] < 0.9 * out.diameter_px[idx(k + 3)])
           ++k;
         for (int j = 0; j < k; ++j)
           fixed[idx(j)] = line[idx(k)] + (line[idx(k)] - line[idx(k + 1)]) * (1e-3 * (k - j));
@@ -359,20 +361,14 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
     }
     line = fixed;
   }
-  // Samples in a round cap (much narrower than the arm) say nothing about the distance.
-  {
-    std::vector<double> dm;
-    for (int i = 0; i < n; ++i)
-      if (out.measured[i])
-        dm.push_back(out.diameter_px[i]);
-    if (!dm.empty()) {
-      std::nth_element(dm.begin(), dm.begin() + dm.size() / 2, dm.end());
-      const double med = dm[dm.size() / 2];
-      for (int i = 0; i < n; ++i)
-        if (out.measured[i] && out.diameter_px[i] < 0.8 * med)
-          out.measured[i] = 0;
+  // Samples in a round cap (much narrower than their neighbours further in) say nothing about
+  // the distance.
+  for (int e = 0; e < 2 && n >= 6; ++e)
+    for (int k = 0; k < 3; ++k) {
+      const int i = e == 0 ? k : n - 1 - k, ref = e == 0 ? k + 3 : n - 4 - k;
+      if (out.measured[i] && out.diameter_px[i] < 0.8 * out.diameter_px[ref])
+        out.measured[i] = 0;
     }
-  }
   out.centerline = line;
   for (int i = 0; i < n; ++i)
     out.diameter_px[i] = cv::norm(out.left[i] - out.right[i]);
