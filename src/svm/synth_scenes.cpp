@@ -1,0 +1,42 @@
+#include "svm/synth_scenes.h"
+
+#include "synth/random_scene.h"
+#include "synth/scene.h"
+#include "synth/scene_renderer.h"
+
+namespace sf {
+
+TubeScene renderSynthScene(uint64_t seed, int width, int height, SynthVariation variation) {
+  // The renderer's own randomisation (arm shape and size, sleeve and tissue, light, noise,
+  // camera, instruments), with the camera brought closer in part of the scenes so that the
+  // 40-100 mm range of the distance goal is well covered.
+  synth::Scene sc = synth::randomScene(seed);
+  const double u = synth::seededUnit(seed, 77);
+  const double f = 0.45 + 0.55 * u; // 0.45..1 x the renderer's 80..190 mm
+  const cv::Vec3d d = sc.camera.position - sc.camera.target;
+  const double dist = cv::norm(d);
+  sc.camera.position = sc.camera.target + f * d;
+  sc.tissue.distance -= (1 - f) * dist; // the tissue stays as far behind the arm
+  sc.light.reference_distance *= f;     // and the exposure as good
+  if (variation == SynthVariation::kHeldOut) {
+    // Outside everything the training scenes draw: darker exposure and a pale green-grey
+    // sleeve (not one of the renderer's four sleeve families).
+    sc.sensor.exposure *= 0.55;
+    sc.arm.sleeve_albedo = {0.62, 0.72, 0.62};
+  }
+  synth::validateScene(sc, "svm benchmark scene");
+  synth::SceneRenderer r;
+  r.configure(sc, width, height);
+  synth::RenderedFrame fr;
+  r.render(seed % 5000, 0.02 * double(seed % 5000), fr);
+  TubeScene s;
+  s.camera = fr.truth.camera;
+  s.diameter_mm = fr.truth.arm_diameter;
+  for (const auto &b : fr.truth.backbone)
+    s.backbone.emplace_back(b[0], b[1], b[2]);
+  s.image = fr.bgr.clone();
+  s.mask = fr.mask.clone();
+  return s;
+}
+
+} // namespace sf
