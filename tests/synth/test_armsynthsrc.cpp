@@ -5,6 +5,7 @@
 #endif
 
 #include <cmath>
+#include <unistd.h>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -167,7 +168,9 @@ GST_START_TEST(test_deterministic) {
 GST_END_TEST;
 
 static std::string tmp_file(const char *name, const char *contents = NULL) {
-  gchar *p = g_build_filename(g_get_tmp_dir(), name, NULL);
+  /* Unique per process: other checkouts may run these tests at the same time. */
+  const std::string unique = std::to_string((long)getpid()) + "-" + name;
+  gchar *p = g_build_filename(g_get_tmp_dir(), unique.c_str(), NULL);
   std::string s = p;
   g_free(p);
   if (contents)
