@@ -7,6 +7,7 @@
 
 #include "specular/despecular.h"
 #include "specular/row_kernels.h"
+#include "ring/ring_detector.h"
 #include "synth/random_scene.h"
 #include "synth/scene_renderer.h"
 
@@ -292,6 +293,84 @@ int main(int argc, char **argv) {
                    return o;
                  });
       }
+    printf("\n");
+  }
+
+  /* Downstream: ringdetect's detector (src/ring) on the same armsynthsrc scenes, with and
+   * without despecular in front. A truth ring counts when at least half of its facing half is
+   * visible (visible_fraction >= 0.25); it is found when a detection's centre lies within 5 px of
+   * the truth's projected centre. */
+  {
+    const int n_scenes = 8, w = 960, h = 540;
+    std::vector<cv::Mat> inputs;
+    std::vector<sf::synth::FrameTruth> fts;
+    std::vector<sf::CameraModel> cams;
+    for (int k = 0; k < n_scenes; ++k) {
+      sf::synth::SceneRenderer r;
+      r.configure(sf::synth::randomScene(2000 + k), w, h);
+      sf::synth::RenderedFrame f;
+      r.render(0, 0.0, f);
+      inputs.push_back(f.bgr.clone());
+      fts.push_back(f.truth);
+      cams.push_back(r.camera());
+    }
+    auto detectRate = [&](const std::function<void(cv::Mat &)> &pre, int *found_out,
+                          int *false_out) {
+      int truth_n = 0, found = 0, spurious = 0;
+      for (int k = 0; k < n_scenes; ++k) {
+        cv::Mat img = inputs[k].clone();
+        pre(img);
+        sf::ring::RingDetector det;
+        det.setCamera(&cams[k]);
+        sf::ring::ImageView v;
+        v.layout = sf::ring::PixelLayout::BGR;
+        v.width = img.cols;
+        v.height = img.rows;
+        v.plane[0] = img.data;
+        v.stride[0] = (int)img.step;
+        std::vector<sf::ring::RingDetection> dets;
+        det.detect(v, dets);
+        std::vector<bool> used(dets.size(), false);
+        for (const auto &tr : fts[k].rings) {
+          if (tr.visible_fraction < 0.25)
+            continue;
+          ++truth_n;
+          for (size_t d = 0; d < dets.size(); ++d)
+            if (!used[d] && cv::norm(dets[d].image_center - tr.projected_center) <= 5.0) {
+              used[d] = true;
+              ++found;
+              break;
+            }
+        }
+        for (bool u : used)
+          spurious += !u;
+      }
+      *found_out = found;
+      *false_out = spurious;
+      return truth_n;
+    };
+    printf(
+        "Downstream: ring detection (src/ring RingDetector, default parameters, with the scene's\n"
+        "camera) on the armsynthsrc scenes above: rings with visible_fraction >= 0.25 (half the "
+        "facing side) found\n"
+        "within 5 px of the true centre, and unmatched detections.\n\n");
+    printf("| before ringdetect | rings found | unmatched detections |\n|---|---|---|\n");
+    int f0 = 0, s0 = 0;
+    const int n0 = detectRate([](cv::Mat &) {}, &f0, &s0);
+    printf("| nothing | %d / %d | %d |\n", f0, n0, s0);
+    for (Method m : methods) {
+      int f1 = 0, s1 = 0;
+      const int n1 = detectRate(
+          [&](cv::Mat &img) {
+            Despecular d;
+            Despecular::Params p;
+            p.method = m;
+            d.setParams(p);
+            d.process(img);
+          },
+          &f1, &s1);
+      printf("| despecular method=%s | %d / %d | %d |\n", methodName(m), f1, n1, s1);
+    }
     printf("\n");
   }
 
