@@ -17,3 +17,9 @@ test_hdrmerge_element = executable('test_hdrmerge_element', 'test_hdrmerge_eleme
   dependencies : sf_gst_test_deps + [sf_algos_dep, sf_hdr_testlib_dep])
 test('hdrmerge-element', test_hdrmerge_element, env : sf_test_env, suite : 'hdr', timeout : 120,
   depends : [sf_plugin])
+
+gst_app_dep = dependency('gstreamer-app-1.0', version : gst_req)
+test_hdrmerge_pipeline = executable('test_hdrmerge_pipeline', 'test_hdrmerge_pipeline.cpp',
+  dependencies : sf_gst_test_deps + [gst_app_dep, sf_hdr_testlib_dep])
+test('hdrmerge-pipeline', test_hdrmerge_pipeline, env : sf_test_env, suite : 'hdr',
+  timeout : 120, depends : [sf_plugin])
