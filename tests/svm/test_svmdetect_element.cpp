@@ -379,3 +379,53 @@ TEST(SvmDetect, PipelineOverManyFrames) {
                     "videoconvert ! svmdetect n-points=10 smoothing=0 ! fakesink");
   EXPECT_EQ(e, "");
 }
+
+// The whole chain on the project's renderer: ringdetect's rings feed the arm's plausibility.
+TEST(SvmDetect, PipelineWithRingdetectGivesPlausibility) {
+  GstElement *f = gst_element_factory_make("armsynthsrc", nullptr);
+  GstElement *r = gst_element_factory_make("ringdetect", nullptr);
+  if (!f || !r) {
+    if (f)
+      gst_object_unref(f);
+    if (r)
+      gst_object_unref(r);
+    GTEST_SKIP() << "armsynthsrc or ringdetect not built";
+  }
+  gst_object_unref(f);
+  gst_object_unref(r);
+  GError *err = nullptr;
+  GstElement *p = gst_parse_launch(
+      "armsynthsrc num-buffers=3 ! videoconvert ! video/x-raw,format=BGR ! ringdetect ! "
+      "svmdetect ! fakesink name=sink signal-handoffs=true",
+      &err);
+  ASSERT_TRUE(p) << (err ? err->message : "");
+  struct Seen {
+    int arms = 0, plausible = 0;
+  } seen;
+  GstElement *sink = gst_bin_get_by_name(GST_BIN(p), "sink");
+  g_signal_connect(sink, "handoff",
+                   G_CALLBACK(+[](GstElement *, GstBuffer *b, GstPad *, gpointer d) {
+                     auto *s = static_cast<Seen *>(d);
+                     GstSfDetectionMeta *m = gst_buffer_get_sf_detection_meta(b);
+                     if (!m || gst_sf_detection_meta_get_n_arms(m) == 0)
+                       return;
+                     ++s->arms;
+                     const GstSfArm *a = gst_sf_detection_meta_get_arm(m, 0);
+                     if (gst_sf_detection_meta_get_n_rings(m) > 0 && a->plausibility > 0.5)
+                       ++s->plausible;
+                   }),
+                   &seen);
+  gst_object_unref(sink);
+  gst_element_set_state(p, GST_STATE_PLAYING);
+  GstBus *bus = gst_element_get_bus(p);
+  GstMessage *m = gst_bus_timed_pop_filtered(bus, 60 * GST_SECOND,
+                                             (GstMessageType)(GST_MESSAGE_ERROR | GST_MESSAGE_EOS));
+  ASSERT_TRUE(m);
+  EXPECT_EQ(GST_MESSAGE_TYPE(m), GST_MESSAGE_EOS);
+  gst_message_unref(m);
+  gst_object_unref(bus);
+  gst_element_set_state(p, GST_STATE_NULL);
+  gst_object_unref(p);
+  EXPECT_EQ(seen.arms, 3);
+  EXPECT_GE(seen.plausible, 2);
+}
