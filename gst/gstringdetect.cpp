@@ -18,14 +18,14 @@
  * #GstSfDetectionMeta (both edge ellipses in edge-based pixels, undistorted when the
  * calibration has distortion; residual, inlier ratio, arc fraction, confidence, pose and the
  * alternative pose) and as one #GstVideoRegionOfInterestMeta of type "ring-marker".
- * Without calibration-file the element works in pixels only: the meta's camera is marked
+ * Without calibration the element works in pixels only: the meta's camera is marked
  * invalid and no ring has a pose. A calibration made for another image size is an error.
  *
  * ## Example launch lines
  * |[
- * gst-launch-1.0 armsynthsrc num-buffers=100 ! ringdetect calibration-file=cam.yaml ! metajson
+ * gst-launch-1.0 armsynthsrc num-buffers=100 ! ringdetect calibration=cam.yaml ! metajson
  * location=rings.jsonl ! fakesink gst-launch-1.0 decklinkvideosrc ! deinterlace ! ringdetect
- * calibration-file=endo.yaml ring-diameter=15 band-width=3 ! fakesink
+ * calibration=endo.yaml ring-diameter=14 band-width=3 ! fakesink
  * ]|
  */
 #ifdef HAVE_CONFIG_H
@@ -74,7 +74,7 @@ enum {
   PROP_DEBUG_MASK_LOCATION,
 };
 
-#define DEFAULT_RING_DIAMETER 15.0
+#define DEFAULT_RING_DIAMETER 14.0 /* the STIFF-FLOP arm: bands are painted on its 14 mm tube */
 #define DEFAULT_BAND_WIDTH 3.0
 #define DEFAULT_HUE_MIN 75.0
 #define DEFAULT_HUE_MAX 165.0
@@ -354,7 +354,7 @@ static gboolean gst_ring_detect_set_caps(GstBaseTransform *trans, GstCaps *incap
     }
     have = true;
   } else {
-    GST_INFO_OBJECT(self, "no calibration-file: rings are measured in pixels only (no pose)");
+    GST_INFO_OBJECT(self, "no calibration: rings are measured in pixels only (no pose)");
   }
   g_free(calib);
   self->info = info;
@@ -502,7 +502,7 @@ static void gst_ring_detect_class_init(GstRingDetectClass *klass) {
   g_object_class_install_property(
       gobject_class, PROP_CALIBRATION_FILE,
       g_param_spec_string(
-          "calibration-file", "Calibration file",
+          "calibration", "Calibration file",
           "OpenCV (YAML/XML/JSON, as written by cv::FileStorage or cameracalibrate) or ROS "
           "camera_info calibration of the camera; its image size must match the stream. Without "
           "it rings are measured in pixels only, with no 3-D pose",

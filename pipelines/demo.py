@@ -118,7 +118,7 @@ def main():
     video = os.path.join(out, "annotated.mp4")
     desc = (
         f"{scene} ! {caps} ! videoconvert ! despecular ! svmdetect calibration={cal} ! "
-        f"ringdetect calibration-file={cal} ring-diameter=14 ! framexform config={tree} ! tee name=t "
+        f"ringdetect calibration={cal} ! framexform config={tree} ! tee name=t "
         f"t. ! queue max-size-bytes=0 max-size-time=2000000000 ! deviationsink name=dev {ctl} "
         f"location={os.path.join(out, 'deviation.jsonl')} sync=false "
         f"t. ! queue max-size-bytes=0 max-size-time=2000000000 ! "

@@ -15,7 +15,7 @@ SF_CONTROL=${SF_CONTROL:-udp://127.0.0.1:5006}
 # The analysis chain on RGB frames: specular removal, arm and ring detection, registration.
 sf_analysis() {
   printf '%s' "videoconvert ! despecular ! svmdetect calibration=$SF_CALIBRATION ! " \
-    "ringdetect calibration-file=$SF_CALIBRATION ring-diameter=14 ! framexform config=$SF_TREE"
+    "ringdetect calibration=$SF_CALIBRATION ! framexform config=$SF_TREE"
 }
 
 sf_run() {

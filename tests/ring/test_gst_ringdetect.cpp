@@ -65,7 +65,7 @@ GST_START_TEST(test_rings_with_pose) {
   const cv::Mat rgb = sftest::renderScene(p, &truth);
   const std::string calib = write_calibration(p.cam);
   GstHarness *h = gst_harness_new("ringdetect");
-  g_object_set(h->element, "calibration-file", calib.c_str(), "ring-diameter", 15.0, "band-width",
+  g_object_set(h->element, "calibration", calib.c_str(), "ring-diameter", 15.0, "band-width",
                3.0, NULL);
   gchar *caps = caps_string("RGB", W, H);
   gst_harness_set_src_caps_str(h, caps);
@@ -153,14 +153,14 @@ GST_START_TEST(test_calibration_size_mismatch_is_an_error) {
   sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 80);
   const std::string calib = write_calibration(cam);
   GstHarness *h = gst_harness_new("ringdetect");
-  g_object_set(h->element, "calibration-file", calib.c_str(), NULL);
+  g_object_set(h->element, "calibration", calib.c_str(), NULL);
   gst_harness_set_src_caps_str(h, "video/x-raw,format=RGB,width=640,height=480,framerate=30/1");
   cv::Mat black(480, 640, CV_8UC3, cv::Scalar(0, 0, 0));
   fail_unless(gst_harness_push(h, rgb_buffer(black)) != GST_FLOW_OK);
   gst_harness_teardown(h);
   /* A missing file is an error too. */
   h = gst_harness_new("ringdetect");
-  g_object_set(h->element, "calibration-file", "/nonexistent/cam.yaml", NULL);
+  g_object_set(h->element, "calibration", "/nonexistent/cam.yaml", NULL);
   gst_harness_set_src_caps_str(h, "video/x-raw,format=RGB,width=640,height=480,framerate=30/1");
   fail_unless(gst_harness_push(h, rgb_buffer(black)) != GST_FLOW_OK);
   gst_harness_teardown(h);

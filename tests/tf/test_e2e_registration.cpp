@@ -209,7 +209,7 @@ GST_START_TEST(test_with_ringdetect) {
   } acc;
   const std::string desc =
       "armsynthsrc seed=7 num-buffers=30 calibration=" + calib +
-      " ! video/x-raw,width=1280,height=720 ! ringdetect calibration-file=" + calib +
+      " ! video/x-raw,width=1280,height=720 ! ringdetect calibration=" + calib +
       " ring-diameter=14 ! framexform config=" + g_dir +
       "/tree.json max-wait=0 ! fakesink name=out";
   const std::string err = e2e::runToEos(desc, [&acc](GstElement *pipe) {
