@@ -65,8 +65,8 @@ GST_START_TEST(test_rings_with_pose) {
   const cv::Mat rgb = sftest::renderScene(p, &truth);
   const std::string calib = write_calibration(p.cam);
   GstHarness *h = gst_harness_new("ringdetect");
-  g_object_set(h->element, "calibration", calib.c_str(), "ring-diameter", 15.0, "band-width",
-               3.0, NULL);
+  g_object_set(h->element, "calibration", calib.c_str(), "ring-diameter", 15.0, "band-width", 3.0,
+               NULL);
   gchar *caps = caps_string("RGB", W, H);
   gst_harness_set_src_caps_str(h, caps);
   g_free(caps);

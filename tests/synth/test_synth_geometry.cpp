@@ -59,7 +59,7 @@ TEST(CircleProjection, ProjectedCirclePointsLieOnTheConic) {
     const cv::Vec3d n = cv::normalize(cv::Vec3d(U(rng), U(rng), U(rng)));
     const double r = 7;
     if (std::abs(n.dot(cv::normalize(c))) < 0.02)
-      continue;  // seen exactly edge-on the image degenerates to a segment
+      continue; // seen exactly edge-on the image degenerates to a segment
     const ProjectedEllipse e = projectCircle(c, n, r, cam);
     ASSERT_TRUE(e.valid);
     ++n_valid;
