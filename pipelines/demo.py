@@ -85,7 +85,7 @@ def main():
     ap.add_argument("--width", type=int, default=1920)
     ap.add_argument("--height", type=int, default=1080)
     ap.add_argument("--fps", type=int, default=25)
-    ap.add_argument("--perturbation-mm", type=float, default=6.0)
+    ap.add_argument("--perturbation-mm", type=float, default=12.0)
     ap.add_argument("--snapshot", default="", help="also write this PNG of an annotated frame")
     args = ap.parse_args()
     Gst.init(None)

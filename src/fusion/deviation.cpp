@@ -34,21 +34,104 @@ Evaluation evaluateDeviation(const std::vector<DetectedConnector> &detected,
   Evaluation e;
   std::string first_failure;
   int usable = 0;
+
+  /* The commanded connectors at t, for the association gate. */
+  struct Cmd {
+    int index;
+    CommandedConnector c;
+    bool claimed;
+  };
+  std::vector<Cmd> cmds;
   for (const DetectedConnector &d : detected) {
     if (d.index < 0 || !d.center.allFinite())
       continue;
+    bool seen = false;
+    for (const Cmd &c : cmds)
+      seen |= c.index == d.index;
+    if (!seen)
+      cmds.push_back({d.index, model.lookup(d.index, t, params), false});
+  }
+  for (int idx = 0; idx < 64; ++idx) {
+    bool seen = false;
+    for (const Cmd &c : cmds)
+      seen |= c.index == idx;
+    if (!seen && model.known(idx))
+      cmds.push_back({idx, model.lookup(idx, t, params), false});
+  }
+  double spacing = HUGE_VAL;
+  for (size_t i = 0; i < cmds.size(); ++i)
+    for (size_t j = i + 1; j < cmds.size(); ++j)
+      if (cmds[i].c.status == tf::LookupStatus::Ok && cmds[j].c.status == tf::LookupStatus::Ok)
+        spacing = std::min(spacing, (cmds[i].c.position - cmds[j].c.position).norm());
+  const double gate = std::isfinite(spacing) ? 0.5 * spacing : HUGE_VAL;
+  auto find = [&](int idx) -> Cmd * {
+    for (Cmd &c : cmds)
+      if (c.index == idx)
+        return &c;
+    return nullptr;
+  };
+
+  /* Pass 1: rings near the connector of their own index claim it. */
+  std::vector<int> assigned(detected.size(), -1);
+  for (size_t k = 0; k < detected.size(); ++k) {
+    const DetectedConnector &d = detected[k];
+    if (d.index < 0 || !d.center.allFinite())
+      continue;
+    Cmd *own = find(d.index);
+    if (own && own->c.status == tf::LookupStatus::Ok && !own->claimed &&
+        (d.center - own->c.position).norm() <= gate) {
+      own->claimed = true;
+      assigned[k] = d.index;
+    }
+  }
+  /* Pass 2: the others go to the nearest unclaimed connector within the gate, or keep theirs. */
+  for (size_t k = 0; k < detected.size(); ++k) {
+    const DetectedConnector &d = detected[k];
+    if (d.index < 0 || !d.center.allFinite() || assigned[k] >= 0)
+      continue;
+    Cmd *own = find(d.index);
+    if (!own || own->c.status != tf::LookupStatus::Ok) {
+      assigned[k] = d.index; /* unknown to the model or failed lookup: reported below */
+      continue;
+    }
+    Cmd *best = nullptr;
+    double best_d = gate;
+    for (Cmd &c : cmds) {
+      if (c.claimed || c.c.status != tf::LookupStatus::Ok)
+        continue;
+      const double dist = (d.center - c.c.position).norm();
+      if (dist <= best_d) {
+        best_d = dist;
+        best = &c;
+      }
+    }
+    if (best && best->index != d.index) {
+      best->claimed = true;
+      assigned[k] = best->index;
+      e.reidentified.emplace_back(d.index, best->index);
+    } else {
+      assigned[k] = d.index;
+    }
+  }
+
+  for (size_t k = 0; k < detected.size(); ++k) {
+    const DetectedConnector &d = detected[k];
+    if (d.index < 0 || !d.center.allFinite())
+      continue;
     ++usable;
-    const CommandedConnector c = model.lookup(d.index, t, params);
+    const int index = assigned[k];
+    const Cmd *cm = find(index);
+    const CommandedConnector c = cm ? cm->c : model.lookup(index, t, params);
     if (c.status != tf::LookupStatus::Ok) {
-      if (c.status == tf::LookupStatus::NoData && !model.known(d.index))
-        e.unmatched.push_back(d.index);
+      if (c.status == tf::LookupStatus::NoData && !model.known(index))
+        e.unmatched.push_back(index);
       else if (first_failure.empty())
-        first_failure = "control model: connector " + std::to_string(d.index) + " " +
+        first_failure = "control model: connector " + std::to_string(index) + " " +
                         tf::lookupStatusName(c.status);
       continue;
     }
     ConnectorDeviation cd;
-    cd.index = d.index;
+    cd.index = index;
     cd.detected = d.center;
     cd.commanded = c.position;
     cd.deviation_mm = (d.center - c.position).norm();
@@ -79,6 +162,9 @@ Evaluation evaluateDeviation(const std::vector<DetectedConnector> &detected,
     e.reason = first_failure;
   if (!unmatched.empty())
     e.reason += (e.reason.empty() ? "" : "; ") + unmatched;
+  for (const auto &r : e.reidentified)
+    e.reason += (e.reason.empty() ? "" : "; ") + std::string("ring ") + std::to_string(r.first) +
+                " matched to connector " + std::to_string(r.second) + " (nearer the model)";
   return e;
 }
 

@@ -42,13 +42,21 @@ struct Evaluation {
   std::string reason; /* why unknown, or notes (unmatched indices) */
   std::vector<ConnectorDeviation> connectors;
   std::vector<int> unmatched; /* detected indices without commanded data */
+  /* (detected index, connector) of rings matched to another connector than their index */
+  std::vector<std::pair<int, int>> reidentified;
   double worst_mm = -1;
   double worst_angle_deg = -1;
   int worst_index = -1;
 };
 
 /* Compares detections with the model at time t. Detections with non-finite numbers or index -1
- * are ignored. */
+ * are ignored.
+ * Association: a ring's index comes from the detector, which can number a ring wrongly when
+ * others are out of view. A ring farther than half the smallest connector spacing from the
+ * connector of its index is matched to the nearest still unclaimed connector within that gate
+ * instead (and listed in `reidentified`, noted in `reason`). A deviation smaller than half the
+ * spacing (25 mm for 50 mm segments) is measured either way; a ring near no connector keeps its
+ * index, so a large deviation is never hidden. */
 Evaluation evaluateDeviation(const std::vector<DetectedConnector> &detected,
                              const ConnectorModel &model, int64_t t_ns,
                              const tf::LookupParams &params);

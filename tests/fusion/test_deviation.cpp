@@ -147,6 +147,55 @@ TEST(Deviation, MatchesByIndexAndInterpolates) {
   EXPECT_EQ(m.rejected(), 2u);
 }
 
+TEST(Deviation, MisnumberedRingsAreMatchedToTheNearestConnector) {
+  ConnectorModel m;
+  for (int i = 0; i <= 10; ++i)
+    for (int c = 0; c < 3; ++c)
+      m.insert(c, i * 10 * MS, at(0, 0, 50.0 * c), nullptr, true);
+  sf::tf::LookupParams lp;
+  /* The detector numbered the rings 0 and 1 but they are connectors 1 and 2 (base out of view),
+   * each 1 mm off: the deviations are 1 mm, not 50. */
+  std::vector<DetectedConnector> det(2);
+  det[0].index = 0;
+  det[0].center = Vector3d(1, 0, 50);
+  det[1].index = 1;
+  det[1].center = Vector3d(0, 1, 100);
+  Evaluation e = evaluateDeviation(det, m, 50 * MS, lp);
+  ASSERT_TRUE(e.known);
+  ASSERT_EQ(e.connectors.size(), 2u);
+  EXPECT_NEAR(e.worst_mm, 1.0, 1e-9);
+  ASSERT_EQ(e.reidentified.size(), 2u);
+  EXPECT_NE(e.reason.find("ring 1 matched to connector 2"), std::string::npos) << e.reason;
+  /* A real deviation below half the spacing is measured against the ring's own connector. */
+  det[0].index = 1;
+  det[0].center = Vector3d(12, 0, 50);
+  det[1].index = 2;
+  det[1].center = Vector3d(0, 0, 100);
+  e = evaluateDeviation(det, m, 50 * MS, lp);
+  EXPECT_NEAR(e.worst_mm, 12.0, 1e-9);
+  EXPECT_EQ(e.worst_index, 1);
+  EXPECT_TRUE(e.reidentified.empty());
+  /* A ring near no connector keeps its index: the large deviation is reported, never hidden. */
+  det.resize(1);
+  det[0].index = 2;
+  det[0].center = Vector3d(40, 0, 100);
+  e = evaluateDeviation(det, m, 50 * MS, lp);
+  EXPECT_NEAR(e.worst_mm, 40.0, 1e-9);
+  EXPECT_EQ(e.worst_index, 2);
+  /* Two rings may not share a connector: the one with the right index keeps it. */
+  det.resize(2);
+  det[0].index = 1;
+  det[0].center = Vector3d(0, 0, 51);
+  det[1].index = 2;
+  det[1].center = Vector3d(0, 0, 55); /* misnumbered, near connector 1 which is taken */
+  e = evaluateDeviation(det, m, 50 * MS, lp);
+  ASSERT_EQ(e.connectors.size(), 2u);
+  EXPECT_EQ(e.connectors[0].index, 1);
+  EXPECT_NEAR(e.connectors[0].deviation_mm, 1.0, 1e-9);
+  EXPECT_EQ(e.connectors[1].index, 2);
+  EXPECT_NEAR(e.connectors[1].deviation_mm, 45.0, 1e-9);
+}
+
 TEST(Backbone, SplineThroughPointsAndAgreement) {
   /* points on a circle arc of radius 100 mm (a constant-curvature module) */
   std::vector<Vector3d> pts;
