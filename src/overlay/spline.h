@@ -1,5 +1,5 @@
-// Centripetal Catmull-Rom curves through ordered points (no overshoot, no cusps), used to draw
-// the backbone through ring centres in 2-D and 3-D.
+// Centripetal Catmull-Rom curves through ordered points (no overshoot, no cusps) for drawing the
+// backbone through ring centres in 2-D and 3-D: the same curve as fusion::sampleBackbone.
 #pragma once
 
 #include <vector>
