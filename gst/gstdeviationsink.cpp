@@ -63,6 +63,7 @@
 
 #include "common/sf-pose-source.h"
 #include "common/sf-deviation-monitor.h"
+#include "common/sf-deviation-props.h"
 
 GST_DEBUG_CATEGORY_STATIC(gst_deviation_sink_debug);
 #define GST_CAT_DEFAULT gst_deviation_sink_debug
@@ -70,18 +71,6 @@ GST_DEBUG_CATEGORY_STATIC(gst_deviation_sink_debug);
 #define GST_TYPE_DEVIATION_SINK (gst_deviation_sink_get_type())
 G_DECLARE_FINAL_TYPE(GstDeviationSink, gst_deviation_sink, GST, DEVIATION_SINK, GstBaseSink)
 
-#define DEFAULT_CONTROL NULL
-#define DEFAULT_CONTROL_STAMP "auto"
-#define DEFAULT_CONTROL_LATENCY 0
-#define DEFAULT_MODEL_FRAME "sf_base"
-#define DEFAULT_ACCEPTABLE 4.0
-#define DEFAULT_UNACCEPTABLE 8.0
-#define DEFAULT_SMOOTHING 1
-#define DEFAULT_HYSTERESIS 0.0
-#define DEFAULT_MAX_AGE (200 * GST_MSECOND)
-#define DEFAULT_MAX_GAP (500 * GST_MSECOND)
-#define DEFAULT_TOLERANCE (5 * GST_MSECOND)
-#define DEFAULT_MAX_WAIT (20 * GST_MSECOND)
 #define DEFAULT_POST_MESSAGES TRUE
 #define DEFAULT_INTERVAL 0
 #define DEFAULT_LOCATION NULL
@@ -112,13 +101,9 @@ struct _GstDeviationSink {
   GstBaseSink parent;
 
   /* properties (object lock) */
-  gchar *control;
-  gchar *control_stamp;
-  gint64 control_latency;
-  gchar *model_frame;
-  gdouble acceptable, unacceptable, hysteresis;
-  guint smoothing;
-  guint64 max_age, max_gap, tolerance, max_wait, interval;
+  sf::DeviationProps *deviation; /* control model, limits, lookup rules (shared with
+                                  * detectoverlay and modelview) */
+  guint64 interval;
   gboolean post_messages;
   gchar *location;
 
@@ -167,42 +152,6 @@ static void gst_deviation_sink_set_property(GObject *object, guint prop_id, cons
   GstDeviationSink *self = GST_DEVIATION_SINK(object);
   GST_OBJECT_LOCK(self);
   switch (prop_id) {
-  case PROP_CONTROL:
-    set_string(&self->control, value, NULL);
-    break;
-  case PROP_CONTROL_STAMP:
-    set_string(&self->control_stamp, value, DEFAULT_CONTROL_STAMP);
-    break;
-  case PROP_CONTROL_LATENCY:
-    self->control_latency = g_value_get_int64(value);
-    break;
-  case PROP_MODEL_FRAME:
-    set_string(&self->model_frame, value, DEFAULT_MODEL_FRAME);
-    break;
-  case PROP_ACCEPTABLE:
-    self->acceptable = g_value_get_double(value);
-    break;
-  case PROP_UNACCEPTABLE:
-    self->unacceptable = g_value_get_double(value);
-    break;
-  case PROP_SMOOTHING:
-    self->smoothing = g_value_get_uint(value);
-    break;
-  case PROP_HYSTERESIS:
-    self->hysteresis = g_value_get_double(value);
-    break;
-  case PROP_MAX_AGE:
-    self->max_age = g_value_get_uint64(value);
-    break;
-  case PROP_MAX_GAP:
-    self->max_gap = g_value_get_uint64(value);
-    break;
-  case PROP_TOLERANCE:
-    self->tolerance = g_value_get_uint64(value);
-    break;
-  case PROP_MAX_WAIT:
-    self->max_wait = g_value_get_uint64(value);
-    break;
   case PROP_POST_MESSAGES:
     self->post_messages = g_value_get_boolean(value);
     break;
@@ -213,7 +162,9 @@ static void gst_deviation_sink_set_property(GObject *object, guint prop_id, cons
     set_string(&self->location, value, NULL);
     break;
   default:
-    G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
+    if (prop_id < PROP_CONTROL || prop_id >= PROP_CONTROL + sf::kDeviationPropCount ||
+        !sf::setDeviationProperty(*self->deviation, prop_id - PROP_CONTROL, value))
+      G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
     break;
   }
   GST_OBJECT_UNLOCK(self);
@@ -246,42 +197,6 @@ static void gst_deviation_sink_get_property(GObject *object, guint prop_id, GVal
   }
   GST_OBJECT_LOCK(self);
   switch (prop_id) {
-  case PROP_CONTROL:
-    g_value_set_string(value, self->control);
-    break;
-  case PROP_CONTROL_STAMP:
-    g_value_set_string(value, self->control_stamp);
-    break;
-  case PROP_CONTROL_LATENCY:
-    g_value_set_int64(value, self->control_latency);
-    break;
-  case PROP_MODEL_FRAME:
-    g_value_set_string(value, self->model_frame);
-    break;
-  case PROP_ACCEPTABLE:
-    g_value_set_double(value, self->acceptable);
-    break;
-  case PROP_UNACCEPTABLE:
-    g_value_set_double(value, self->unacceptable);
-    break;
-  case PROP_SMOOTHING:
-    g_value_set_uint(value, self->smoothing);
-    break;
-  case PROP_HYSTERESIS:
-    g_value_set_double(value, self->hysteresis);
-    break;
-  case PROP_MAX_AGE:
-    g_value_set_uint64(value, self->max_age);
-    break;
-  case PROP_MAX_GAP:
-    g_value_set_uint64(value, self->max_gap);
-    break;
-  case PROP_TOLERANCE:
-    g_value_set_uint64(value, self->tolerance);
-    break;
-  case PROP_MAX_WAIT:
-    g_value_set_uint64(value, self->max_wait);
-    break;
   case PROP_POST_MESSAGES:
     g_value_set_boolean(value, self->post_messages);
     break;
@@ -298,7 +213,9 @@ static void gst_deviation_sink_get_property(GObject *object, guint prop_id, GVal
     g_value_set_string(value, gst_sf_deviation_status_to_string(impl->last_status));
     break;
   default:
-    G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
+    if (prop_id < PROP_CONTROL || prop_id >= PROP_CONTROL + sf::kDeviationPropCount ||
+        !sf::getDeviationProperty(*self->deviation, prop_id - PROP_CONTROL, value))
+      G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
     break;
   }
   GST_OBJECT_UNLOCK(self);
@@ -309,14 +226,8 @@ static gboolean gst_deviation_sink_start(GstBaseSink *sink) {
   GstDeviationSink *self = GST_DEVIATION_SINK(sink);
   Impl *impl = self->impl;
   GST_OBJECT_LOCK(self);
-  const std::string control = self->control ? self->control : "";
-  const std::string stamp = self->control_stamp;
   const std::string location = self->location ? self->location : "";
-  sf::DeviationSettings settings;
-  settings.control = control;
-  settings.stamp = stamp;
-  settings.control_latency = self->control_latency;
-  settings.model_frame = self->model_frame;
+  const sf::DeviationSettings settings = self->deviation->settings();
   GST_OBJECT_UNLOCK(self);
 
   impl->acc_active = false;
@@ -392,16 +303,8 @@ static GstFlowReturn gst_deviation_sink_render(GstBaseSink *sink, GstBuffer *buf
     gst_object_sync_values(GST_OBJECT(self), pts);
 
   GST_OBJECT_LOCK(self);
-  sf::DeviationParams params;
-  sf::fusion::WarningParams &wp = params.warning;
-  wp.acceptable_mm = self->acceptable;
-  wp.unacceptable_mm = self->unacceptable;
-  wp.hysteresis_mm = self->hysteresis;
-  wp.smoothing = (int)self->smoothing;
-  params.lookup.max_age_ns = (gint64)MIN(self->max_age, (guint64)G_MAXINT64);
-  params.lookup.max_gap_ns = (gint64)MIN(self->max_gap, (guint64)G_MAXINT64);
-  params.lookup.tolerance_ns = (gint64)MIN(self->tolerance, (guint64)G_MAXINT64);
-  params.max_wait_ns = (gint64)MIN(self->max_wait, (guint64)G_MAXINT64);
+  const sf::DeviationParams params = self->deviation->params();
+  const sf::fusion::WarningParams &wp = params.warning;
   const gboolean post = self->post_messages;
   const guint64 interval = self->interval;
   GST_OBJECT_UNLOCK(self);
@@ -633,9 +536,7 @@ static gboolean gst_deviation_sink_push_json(GstDeviationSink *self, const gchar
 
 static void gst_deviation_sink_finalize(GObject *object) {
   GstDeviationSink *self = GST_DEVIATION_SINK(object);
-  g_free(self->control);
-  g_free(self->control_stamp);
-  g_free(self->model_frame);
+  delete self->deviation;
   g_free(self->location);
   delete self->impl;
   G_OBJECT_CLASS(gst_deviation_sink_parent_class)->finalize(object);
@@ -653,88 +554,13 @@ static void gst_deviation_sink_class_init(GstDeviationSinkClass *klass) {
   const GParamFlags rw = (GParamFlags)(G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS);
   const GParamFlags ready = (GParamFlags)(rw | GST_PARAM_MUTABLE_READY);
   const GParamFlags playing = (GParamFlags)(rw | GST_PARAM_MUTABLE_PLAYING);
-  const GParamFlags live = (GParamFlags)(rw | GST_PARAM_MUTABLE_PLAYING | GST_PARAM_CONTROLLABLE);
   const GParamFlags ro = (GParamFlags)(G_PARAM_READABLE | G_PARAM_STATIC_STRINGS);
 
-  g_object_class_install_property(
+  sf::installDeviationProperties(
       gobject_class, PROP_CONTROL,
-      g_param_spec_string(
-          "control", "Control model source",
-          "Pose source of the commanded connector frames (samples named connector<i>): "
-          "igtl://HOST:PORT, udp://[ADDR:]PORT or file:///path; unset: poses are pushed with the "
-          "push-pose / push-json signals",
-          DEFAULT_CONTROL, ready));
-  g_object_class_install_property(
-      gobject_class, PROP_CONTROL_STAMP,
-      g_param_spec_string(
-          "control-stamp", "Control stamp mode",
-          "How control-model samples are stamped: auto, arrival, sender (their time is a running "
-          "time) or sender-unix (Unix time, synchronised clocks)",
-          DEFAULT_CONTROL_STAMP, ready));
-  g_object_class_install_property(
-      gobject_class, PROP_CONTROL_LATENCY,
-      g_param_spec_int64(
-          "control-latency", "Control latency",
-          "The control-model samples describe the arm this long before their stamp (ns)",
-          -10 * GST_SECOND, 10 * GST_SECOND, DEFAULT_CONTROL_LATENCY, ready));
-  g_object_class_install_property(
-      gobject_class, PROP_MODEL_FRAME,
-      g_param_spec_string(
-          "model-frame", "Model frame",
-          "Frame of the commanded connector poses; the detections must be registered into it",
-          DEFAULT_MODEL_FRAME, ready));
-  g_object_class_install_property(
-      gobject_class, PROP_ACCEPTABLE,
-      g_param_spec_double(
-          "acceptable", "Acceptable deviation",
-          "Deviation (mm) up to which the warning level is 0; effective on the next buffer", 0.0,
-          1000.0, DEFAULT_ACCEPTABLE, live));
-  g_object_class_install_property(
-      gobject_class, PROP_UNACCEPTABLE,
-      g_param_spec_double(
-          "unacceptable", "Unacceptable deviation",
-          "Deviation (mm) from which the warning level is 1 (alarm); linear in between; "
-          "effective on the next buffer",
-          0.0, 1000.0, DEFAULT_UNACCEPTABLE, live));
-  g_object_class_install_property(
-      gobject_class, PROP_SMOOTHING,
-      g_param_spec_uint(
-          "smoothing", "Smoothing",
-          "Median of the worst deviation over this many frames (1 = off; 3 ignores single-frame "
-          "outliers and reacts one frame later)",
-          1, 31, DEFAULT_SMOOTHING, playing));
-  g_object_class_install_property(
-      gobject_class, PROP_HYSTERESIS,
-      g_param_spec_double(
-          "hysteresis", "Hysteresis",
-          "A raised status (warning, alarm) is kept until the deviation is this far (mm) below "
-          "the limit that raised it",
-          0.0, 1000.0, DEFAULT_HYSTERESIS, playing));
-  g_object_class_install_property(
-      gobject_class, PROP_MAX_AGE,
-      g_param_spec_uint64(
-          "max-age", "Maximum age",
-          "A connector whose newest commanded pose is older than this at the capture time is "
-          "stale (ns)",
-          0, 60 * GST_SECOND, DEFAULT_MAX_AGE, playing));
-  g_object_class_install_property(
-      gobject_class, PROP_MAX_GAP,
-      g_param_spec_uint64(
-          "max-gap", "Maximum gap",
-          "Commanded poses further apart than this are not interpolated between (ns)", 0,
-          60 * GST_SECOND, DEFAULT_MAX_GAP, playing));
-  g_object_class_install_property(
-      gobject_class, PROP_TOLERANCE,
-      g_param_spec_uint64(
-          "tolerance", "Tolerance",
-          "How far outside the buffered commanded poses the nearest one is still used (ns)", 0,
-          GST_SECOND, DEFAULT_TOLERANCE, playing));
-  g_object_class_install_property(
-      gobject_class, PROP_MAX_WAIT,
-      g_param_spec_uint64(
-          "max-wait", "Maximum wait",
-          "Wait this long (ns) for commanded poses of the capture time that have not arrived yet",
-          0, GST_SECOND, DEFAULT_MAX_WAIT, playing));
+      "Pose source of the commanded connector frames (samples named connector<i>): "
+      "igtl://HOST:PORT, udp://[ADDR:]PORT or file:///path; unset: poses are pushed with the "
+      "push-pose / push-json signals");
   g_object_class_install_property(
       gobject_class, PROP_POST_MESSAGES,
       g_param_spec_boolean(
@@ -809,18 +635,7 @@ static void gst_deviation_sink_class_init(GstDeviationSinkClass *klass) {
 }
 
 static void gst_deviation_sink_init(GstDeviationSink *self) {
-  self->control = NULL;
-  self->control_stamp = g_strdup(DEFAULT_CONTROL_STAMP);
-  self->control_latency = DEFAULT_CONTROL_LATENCY;
-  self->model_frame = g_strdup(DEFAULT_MODEL_FRAME);
-  self->acceptable = DEFAULT_ACCEPTABLE;
-  self->unacceptable = DEFAULT_UNACCEPTABLE;
-  self->smoothing = DEFAULT_SMOOTHING;
-  self->hysteresis = DEFAULT_HYSTERESIS;
-  self->max_age = DEFAULT_MAX_AGE;
-  self->max_gap = DEFAULT_MAX_GAP;
-  self->tolerance = DEFAULT_TOLERANCE;
-  self->max_wait = DEFAULT_MAX_WAIT;
+  self->deviation = new sf::DeviationProps();
   self->post_messages = DEFAULT_POST_MESSAGES;
   self->interval = DEFAULT_INTERVAL;
   self->location = DEFAULT_LOCATION;

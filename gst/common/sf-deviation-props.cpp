@@ -42,7 +42,7 @@ DeviationParams DeviationProps::params() const {
   return p;
 }
 
-void installDeviationProperties(GObjectClass *klass, guint first) {
+void installDeviationProperties(GObjectClass *klass, guint first, const char *control_blurb) {
   const DeviationProps d;
   const GParamFlags rw = (GParamFlags)(G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS);
   const GParamFlags ready = (GParamFlags)(rw | GST_PARAM_MUTABLE_READY);
@@ -52,8 +52,10 @@ void installDeviationProperties(GObjectClass *klass, guint first) {
       klass, first + CONTROL,
       g_param_spec_string(
           "control", "Control model source",
-          "Pose source of the commanded connector frames (samples named connector<i>): "
-          "igtl://HOST:PORT, udp://[ADDR:]PORT or file:///path; unset: no control model",
+          control_blurb ? control_blurb
+                        : "Pose source of the commanded connector frames (samples named "
+                          "connector<i>): igtl://HOST:PORT, udp://[ADDR:]PORT or file:///path; "
+                          "unset: no control model",
           NULL, ready));
   g_object_class_install_property(
       klass, first + CONTROL_STAMP,

@@ -28,7 +28,9 @@ struct DeviationProps {
 constexpr guint kDeviationPropCount = 12;
 
 /* Installs the properties with ids first_id .. first_id + kDeviationPropCount - 1. */
-void installDeviationProperties(GObjectClass *klass, guint first_id);
+/* @control_blurb replaces the blurb of "control" (an element may offer other ways to get poses). */
+void installDeviationProperties(GObjectClass *klass, guint first_id,
+                                const char *control_blurb = nullptr);
 /* Handle a property id of that range (relative id = prop_id - first_id); false if not ours. */
 bool setDeviationProperty(DeviationProps &p, guint rel_id, const GValue *value);
 bool getDeviationProperty(const DeviationProps &p, guint rel_id, GValue *value);
