@@ -188,16 +188,7 @@ static void fill_frame(sf::OverlayFrame &f, const GstSfDetectionMeta *m) {
 
 static gboolean gst_detect_overlay_start(GstBaseTransform *trans) {
   GstDetectOverlay *self = GST_DETECT_OVERLAY(trans);
-  GST_OBJECT_LOCK(self);
-  const sf::DeviationSettings settings = self->deviation->settings();
-  GST_OBJECT_UNLOCK(self);
-  std::string err;
-  if (!self->monitor->start(GST_ELEMENT(self), settings, &err)) {
-    GST_ELEMENT_ERROR(self, RESOURCE, OPEN_READ,
-                      ("Cannot open the control-model source: %s", err.c_str()), (NULL));
-    return FALSE;
-  }
-  return TRUE;
+  return sf::startDeviationMonitor(GST_ELEMENT(self), *self->deviation, *self->monitor);
 }
 
 static gboolean gst_detect_overlay_stop(GstBaseTransform *trans) {

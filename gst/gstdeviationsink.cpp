@@ -227,7 +227,6 @@ static gboolean gst_deviation_sink_start(GstBaseSink *sink) {
   Impl *impl = self->impl;
   GST_OBJECT_LOCK(self);
   const std::string location = self->location ? self->location : "";
-  const sf::DeviationSettings settings = self->deviation->settings();
   GST_OBJECT_UNLOCK(self);
 
   impl->acc_active = false;
@@ -247,10 +246,11 @@ static gboolean gst_deviation_sink_start(GstBaseSink *sink) {
       return FALSE;
     }
   }
-  std::string err;
-  if (!impl->monitor.start(GST_ELEMENT(self), settings, &err)) {
-    GST_ELEMENT_ERROR(self, RESOURCE, OPEN_READ,
-                      ("Cannot open the control-model source: %s", err.c_str()), (NULL));
+  if (!sf::startDeviationMonitor(GST_ELEMENT(self), *self->deviation, impl->monitor)) {
+    if (impl->log) { /* stop() is not called after a failed start() */
+      fclose(impl->log);
+      impl->log = nullptr;
+    }
     return FALSE;
   }
   return TRUE;

@@ -307,16 +307,7 @@ static void gst_model_view_before_transform(GstBaseTransform *trans, GstBuffer *
 
 static gboolean gst_model_view_start(GstBaseTransform *trans) {
   GstModelView *self = GST_MODEL_VIEW(trans);
-  GST_OBJECT_LOCK(self);
-  const sf::DeviationSettings settings = self->deviation->settings();
-  GST_OBJECT_UNLOCK(self);
-  std::string err;
-  if (!self->monitor->start(GST_ELEMENT(self), settings, &err)) {
-    GST_ELEMENT_ERROR(self, RESOURCE, OPEN_READ,
-                      ("Cannot open the control-model source: %s", err.c_str()), (NULL));
-    return FALSE;
-  }
-  return TRUE;
+  return sf::startDeviationMonitor(GST_ELEMENT(self), *self->deviation, *self->monitor);
 }
 
 static gboolean gst_model_view_stop(GstBaseTransform *trans) {

@@ -130,6 +130,20 @@ void installDeviationProperties(GObjectClass *klass, guint first, const char *co
           0, GST_SECOND, d.max_wait, playing));
 }
 
+gboolean startDeviationMonitor(GstElement *element, const DeviationProps &props,
+                               DeviationMonitor &monitor) {
+  GST_OBJECT_LOCK(element);
+  const DeviationSettings settings = props.settings();
+  GST_OBJECT_UNLOCK(element);
+  std::string err;
+  if (!monitor.start(element, settings, &err)) {
+    GST_ELEMENT_ERROR(element, RESOURCE, OPEN_READ,
+                      ("Cannot open the control-model source: %s", err.c_str()), (NULL));
+    return FALSE;
+  }
+  return TRUE;
+}
+
 bool setDeviationProperty(DeviationProps &p, guint rel, const GValue *v) {
   switch (rel) {
   case CONTROL:

@@ -35,4 +35,9 @@ void installDeviationProperties(GObjectClass *klass, guint first_id,
 bool setDeviationProperty(DeviationProps &p, guint rel_id, const GValue *value);
 bool getDeviationProperty(const DeviationProps &p, guint rel_id, GValue *value);
 
+/* An element's start(): reads @props under @element's object lock and starts @monitor; posts a
+ * clear element error and returns FALSE when the control-model source cannot be opened. */
+gboolean startDeviationMonitor(GstElement *element, const DeviationProps &props,
+                               DeviationMonitor &monitor);
+
 } // namespace sf
