@@ -132,7 +132,7 @@ void DeviationMonitor::evaluate(const GstSfDetectionMeta *meta, const DeviationP
     ring_centres_.clear();
     for (guint i = 0; i < meta->rings->len; ++i) {
       const GstSfRing *r = &g_array_index(meta->rings, GstSfRing, i);
-      if (!r->registered || r->index < 0)
+      if (!r->registered) /* unnumbered rings (index -1) may still match a connector */
         continue;
       fusion::DetectedConnector d;
       d.index = r->index;
@@ -140,7 +140,7 @@ void DeviationMonitor::evaluate(const GstSfDetectionMeta *meta, const DeviationP
       d.normal = Eigen::Vector3d(r->normal_target[0], r->normal_target[1], r->normal_target[2]);
       d.has_normal = d.normal.allFinite() && d.normal.norm() > 0.5;
       detected_.push_back(d);
-      if (d.center.allFinite())
+      if (d.index >= 0 && d.center.allFinite())
         ring_centres_.push_back({d.index, d.center});
     }
     fusion::Evaluation ev = fusion::evaluateDeviation(detected_, model_, t, p.lookup);

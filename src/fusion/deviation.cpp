@@ -87,10 +87,10 @@ Evaluation evaluateDeviation(const std::vector<DetectedConnector> &detected,
   /* Pass 2: the others go to the nearest unclaimed connector within the gate, or keep theirs. */
   for (size_t k = 0; k < detected.size(); ++k) {
     const DetectedConnector &d = detected[k];
-    if (d.index < 0 || !d.center.allFinite() || assigned[k] >= 0)
+    if (!d.center.allFinite() || assigned[k] >= 0)
       continue;
-    Cmd *own = find(d.index);
-    if (!own || own->c.status != tf::LookupStatus::Ok) {
+    Cmd *own = d.index >= 0 ? find(d.index) : nullptr;
+    if (d.index >= 0 && (!own || own->c.status != tf::LookupStatus::Ok)) {
       assigned[k] = d.index; /* unknown to the model or failed lookup: reported below */
       continue;
     }
@@ -110,13 +110,13 @@ Evaluation evaluateDeviation(const std::vector<DetectedConnector> &detected,
       assigned[k] = best->index;
       e.reidentified.emplace_back(d.index, best->index);
     } else {
-      assigned[k] = d.index;
+      assigned[k] = d.index; /* -1 (an unnumbered ring near no connector) stays unused */
     }
   }
 
   for (size_t k = 0; k < detected.size(); ++k) {
     const DetectedConnector &d = detected[k];
-    if (d.index < 0 || !d.center.allFinite())
+    if (assigned[k] < 0 || !d.center.allFinite())
       continue;
     ++usable;
     const int index = assigned[k];
@@ -163,8 +163,10 @@ Evaluation evaluateDeviation(const std::vector<DetectedConnector> &detected,
   if (!unmatched.empty())
     e.reason += (e.reason.empty() ? "" : "; ") + unmatched;
   for (const auto &r : e.reidentified)
-    e.reason += (e.reason.empty() ? "" : "; ") + std::string("ring ") + std::to_string(r.first) +
-                " matched to connector " + std::to_string(r.second) + " (nearer the model)";
+    e.reason +=
+        (e.reason.empty() ? "" : "; ") +
+        (r.first >= 0 ? "ring " + std::to_string(r.first) : std::string("unnumbered ring")) +
+        " matched to connector " + std::to_string(r.second) + " (nearer the model)";
   return e;
 }
 

@@ -49,12 +49,12 @@ struct Evaluation {
   int worst_index = -1;
 };
 
-/* Compares detections with the model at time t. Detections with non-finite numbers or index -1
- * are ignored.
+/* Compares detections with the model at time t. Detections with non-finite numbers are ignored.
  * Association: a ring's index comes from the detector, which can number a ring wrongly when
  * others are out of view. A ring farther than half the smallest connector spacing from the
- * connector of its index is matched to the nearest still unclaimed connector within that gate
- * instead (and listed in `reidentified`, noted in `reason`). A deviation smaller than half the
+ * connector of its index, or that the detector left unnumbered (index -1), is matched to the
+ * nearest still unclaimed connector within that gate instead (listed in `reidentified` with the
+ * detector's index, -1 for unnumbered, and noted in `reason`). A deviation smaller than half the
  * spacing (25 mm for 50 mm segments) is measured either way; a ring near no connector keeps its
  * index, so a large deviation is never hidden. */
 Evaluation evaluateDeviation(const std::vector<DetectedConnector> &detected,

@@ -182,6 +182,22 @@ TEST(Deviation, MisnumberedRingsAreMatchedToTheNearestConnector) {
   e = evaluateDeviation(det, m, 50 * MS, lp);
   EXPECT_NEAR(e.worst_mm, 40.0, 1e-9);
   EXPECT_EQ(e.worst_index, 2);
+  /* An unnumbered ring is matched to the connector it is near, and ignored when near none. */
+  det.resize(2);
+  det[0].index = -1;
+  det[0].center = Vector3d(3, 0, 100);
+  det[1].index = -1;
+  det[1].center = Vector3d(0, 40, 0);
+  e = evaluateDeviation(det, m, 50 * MS, lp);
+  ASSERT_TRUE(e.known);
+  ASSERT_EQ(e.connectors.size(), 1u);
+  EXPECT_EQ(e.connectors[0].index, 2);
+  EXPECT_NEAR(e.connectors[0].deviation_mm, 3.0, 1e-9);
+  EXPECT_NE(e.reason.find("unnumbered ring matched to connector 2"), std::string::npos) << e.reason;
+  det.resize(1);
+  det[0].center = Vector3d(0, 40, 0);
+  e = evaluateDeviation(det, m, 50 * MS, lp);
+  EXPECT_FALSE(e.known);
   /* Two rings may not share a connector: the one with the right index keeps it. */
   det.resize(2);
   det[0].index = 1;
