@@ -26,3 +26,12 @@ if fs.exists(meson.project_source_root() / 'gst' / 'gstarmsynthsrc.cpp')
       dependencies : sf_gst_test_deps),
     env : sf_test_env, suite : 'fusion', timeout : 180)
 endif
+
+# The whole observer on 10,000 unperturbed frames (issue 9's false-alarm goal): about 10 minutes
+# at 1080p on an idle core pair; run it alone with
+#   meson test -C build --benchmark fusion-false-alarms -v
+if get_option('benchmarks') and python3.found() and fs.exists(
+    meson.project_source_root() / 'gst' / 'gstarmsynthsrc.cpp')
+  benchmark('fusion-false-alarms', python3, args : [files('bench_false_alarms.py')],
+    env : sf_test_env, suite : 'fusion', timeout : 3600)
+endif
