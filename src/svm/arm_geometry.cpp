@@ -126,7 +126,128 @@ bool refineEdge(const cv::Mat &img, const PixelLayout &lay, const cv::Point2d &c
   }
   // The step between samples j-1 and j lies at t_lo + j - 0.5.
   *t_edge = t_lo + bj - 0.5 + off;
+
+  // The box-mean step lies inside the silhouette when the arm's limb darkens: with the light at
+  // the endoscope tip a matte tube's brightness falls like cos(normal, view ray), i.e. to black
+  // at the silhouette, over several pixels (measured on the renderer's frames: 4-6 px inside).
+  // So look outward from the step, up to w samples, for where that fall ends: the brightness
+  // minimum (smoothed over 3 samples) when the background is brighter again after it (a
+  // valley), else the steepest descent (a darker background).
+  float br[512];
+  for (int j = 0; j < L; ++j)
+    br[j] = cols[0][j] + cols[1][j] + cols[2][j];
+  auto sm = [&](int j) { return (br[j - 1] + br[j] + br[j + 1]) * (1.f / 3.f); };
+  const int j0 = std::max(1, bj - 1), j1 = std::min(L - 2, bj + w);
+  if (j1 - j0 < 3)
+    return true;
+  int jmin = j0;
+  for (int j = j0; j <= j1; ++j)
+    if (sm(j) < sm(jmin))
+      jmin = j;
+  const float inside = float(
+      (pre[0][bj] - pre[0][bj - w] + pre[1][bj] - pre[1][bj - w] + pre[2][bj] - pre[2][bj - w]) /
+      w);
+  if (inside <= sm(jmin) + 9.f)
+    return true; // no fall towards the edge (the arm is not brighter than its limb)
+  float after = -1e9f;
+  for (int j = jmin + 1; j <= std::min(L - 2, jmin + 4); ++j)
+    after = std::max(after, sm(j));
+  if (jmin < j1 && after > sm(jmin) + 6.f) {
+    *t_edge = t_lo + jmin + 0.5; // the last dark limb sample's outer side
+    return true;
+  }
+  int jd = -1;
+  float steep = 0;
+  for (int j = std::max(1, bj - w / 2); j <= j1; ++j)
+    if (br[j - 1] - br[j + 1] > steep)
+      steep = br[j - 1] - br[j + 1], jd = j;
+  if (jd >= 0 && jd >= bj)
+    *t_edge = t_lo + jd + 0.5;
   return true;
+}
+
+// Running median (window 2h+1 over the valid entries) of v; entries deviating from it by more
+// than tol are replaced by it.
+void replaceOutliers(std::vector<double> &v, const std::vector<unsigned char> &valid, int h,
+                     double tol) {
+  std::vector<int> idx;
+  for (size_t i = 0; i < v.size(); ++i)
+    if (valid[i])
+      idx.push_back(int(i));
+  std::vector<double> med(idx.size()), win;
+  for (size_t k = 0; k < idx.size(); ++k) {
+    win.clear();
+    for (int j = -h; j <= h; ++j) {
+      const int m = int(k) + j;
+      if (m >= 0 && m < int(idx.size()))
+        win.push_back(v[idx[m]]);
+    }
+    std::nth_element(win.begin(), win.begin() + win.size() / 2, win.end());
+    med[k] = win[win.size() / 2];
+  }
+  for (size_t k = 0; k < idx.size(); ++k)
+    if (std::abs(v[idx[k]] - med[k]) > tol)
+      v[idx[k]] = med[k];
+}
+
+// Edges every half patch along the final line: the output samples alone are too coarse for the
+// outline of a bending tube, and single wrong steps (a ring band's edge, a highlight, an
+// instrument's edge) are replaced by the running median of their side. Writes the dense outline
+// and the edges, diameters and flags at the output samples (which are every m-th dense one).
+template <typename EdgesAt>
+void denseEdges(std::vector<cv::Point2d> &line, const EdgesAt &edgesAt, double P,
+                ArmGeometry &out) {
+  const int n = int(line.size());
+  line = resample(line, n);
+  double len = 0;
+  for (int i = 1; i < n; ++i)
+    len += cv::norm(line[i] - line[i - 1]);
+  const int m = std::clamp(int(std::ceil(len / (0.5 * P) / std::max(1, n - 1))), 1, 16);
+  const int nd = (n - 1) * m + 1;
+  const std::vector<cv::Point2d> ld = resample(line, nd);
+  if (int(ld.size()) != nd)
+    return;
+  std::vector<double> ext[2] = {std::vector<double>(nd), std::vector<double>(nd)};
+  std::vector<unsigned char> ok[2] = {std::vector<unsigned char>(nd),
+                                      std::vector<unsigned char>(nd)};
+  std::vector<unsigned char> refd(nd);
+  std::vector<cv::Point2d> normal(nd);
+  for (int j = 0; j < nd; ++j) {
+    const cv::Point2d d = ld[std::min(nd - 1, j + m)] - ld[std::max(0, j - m)];
+    const cv::Point2d t = d / std::max(1e-9, cv::norm(d));
+    normal[j] = cv::Point2d(-t.y, t.x);
+    double e[2];
+    bool o[2], r[2];
+    edgesAt(ld[j], normal[j], e, o, r);
+    for (int k = 0; k < 2; ++k)
+      ext[k][j] = e[k], ok[k][j] = o[k];
+    refd[j] = r[0] && r[1];
+  }
+  std::vector<double> both;
+  for (int j = 0; j < nd; ++j)
+    if (ok[0][j] && ok[1][j])
+      both.push_back(ext[0][j] + ext[1][j]);
+  if (both.size() < 3)
+    return;
+  std::nth_element(both.begin(), both.begin() + both.size() / 2, both.end());
+  const double tol = std::max(2.0, 0.06 * both[both.size() / 2]);
+  for (int k = 0; k < 2; ++k)
+    replaceOutliers(ext[k], ok[k], 3, tol);
+  out.outline_left.resize(nd);
+  out.outline_right.resize(nd);
+  for (int j = 0; j < nd; ++j) {
+    out.outline_left[j] = ld[j] + normal[j] * ext[0][j];
+    out.outline_right[j] = ld[j] - normal[j] * ext[1][j];
+  }
+  for (int i = 0; i < n; ++i) {
+    const int j = i * m;
+    out.left[i] = out.outline_left[j];
+    out.right[i] = out.outline_right[j];
+    out.measured[i] = ok[0][j] && ok[1][j];
+    out.refined[i] = refd[j];
+    out.diameter_px[i] = ext[0][j] + ext[1][j];
+    line[i] = out.measured[i] ? 0.5 * (out.left[i] + out.right[i]) : ld[j];
+  }
 }
 
 } // namespace
@@ -256,6 +377,38 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
   const int n = cfg.n_points;
   const int w = std::max(3, int(P / 3));
   const double R_mm = 0.5 * cfg.diameter_mm;
+  // Edges on both sides of @c along the normal @nn: the zero crossing of the score field, then
+  // refined on the image. ext = distance from c; ok = a crossing was found inside the image.
+  auto edgesAt = [&](const cv::Point2d &c, const cv::Point2d &nn, double ext[2], bool ok[2],
+                     bool ref[2]) {
+    for (int sgn = 0; sgn < 2; ++sgn) {
+      ext[sgn] = 0, ok[sgn] = ref[sgn] = false;
+      const cv::Point2d dir = sgn == 0 ? nn : -nn;
+      double prev = field.at(c);
+      for (double s = 0.5; s < std::max(W, H); s += 0.5) {
+        const cv::Point2d q = c + dir * s;
+        if (!inside(q, W, H)) {
+          ext[sgn] = s - 0.5;
+          break;
+        }
+        const double v = field.at(q);
+        if (v <= 0) {
+          ext[sgn] = s - 0.5 + (prev > v ? 0.5 * prev / (prev - v) : 0.0);
+          ok[sgn] = true;
+          break;
+        }
+        prev = v;
+      }
+      if (ok[sgn] && cfg.refine_edges) {
+        double te;
+        const double lo = ext[sgn] - 0.6 * P - w, hi = ext[sgn] + 0.6 * P + w;
+        if (refineEdge(image, layout, c, dir, std::max(1.0, lo), hi, w, &te)) {
+          ext[sgn] = te;
+          ref[sgn] = true;
+        }
+      }
+    }
+  };
   for (int pass = 0; pass < 2; ++pass) {
     line = resample(line, n);
     out.left.assign(n, {0, 0});
@@ -268,35 +421,10 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
       const cv::Point2d d = line[std::min(n - 1, i + 1)] - line[std::max(0, i - 1)];
       const cv::Point2d t = d / std::max(1e-9, cv::norm(d));
       const cv::Point2d nn(-t.y, t.x);
-      double ext[2] = {0, 0};
-      bool ok[2] = {false, false};
-      for (int sgn = 0; sgn < 2; ++sgn) {
-        const cv::Point2d dir = sgn == 0 ? nn : -nn;
-        double prev = field.at(line[i]);
-        for (double s = 0.5; s < std::max(W, H); s += 0.5) {
-          const cv::Point2d q = line[i] + dir * s;
-          if (!inside(q, W, H)) {
-            ext[sgn] = s - 0.5;
-            break;
-          }
-          const double v = field.at(q);
-          if (v <= 0) {
-            ext[sgn] = s - 0.5 + (prev > v ? 0.5 * prev / (prev - v) : 0.0);
-            ok[sgn] = true;
-            break;
-          }
-          prev = v;
-        }
-        if (ok[sgn] && cfg.refine_edges) {
-          double te;
-          const double lo = ext[sgn] - 0.6 * P - w, hi = ext[sgn] + 0.6 * P + w;
-          if (refineEdge(image, layout, line[i], dir, std::max(1.0, lo), hi, w, &te)) {
-            ext[sgn] = te;
-            out.refined[i] |= 1 << sgn;
-          }
-        }
-      }
-      out.refined[i] = out.refined[i] == 3;
+      double ext[2];
+      bool ok[2], ref[2];
+      edgesAt(line[i], nn, ext, ok, ref);
+      out.refined[i] = ref[0] && ref[1];
       out.left[i] = line[i] + nn * ext[0];
       out.right[i] = line[i] - nn * ext[1];
       out.diameter_px[i] = ext[0] + ext[1];
@@ -361,6 +489,8 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
     }
     line = fixed;
   }
+  if (int(out.measured.size()) == n)
+    denseEdges(line, edgesAt, P, out);
   // Samples in a round cap (much narrower than their neighbours further in) say nothing about
   // the distance.
   for (int e = 0; e < 2 && n >= 6; ++e)
@@ -462,9 +592,11 @@ cv::Mat armMask(const ArmGeometry &g, const PatchGrid &grid, cv::Size size) {
     return cv::Point(int(std::lround((p.x - 0.5) * (1 << shift))),
                      int(std::lround((p.y - 0.5) * (1 << shift))));
   };
-  for (int i = 0; i + 1 < n; ++i) {
-    std::vector<cv::Point> quad = {fix(g.left[i]), fix(g.left[i + 1]), fix(g.right[i + 1]),
-                                   fix(g.right[i])};
+  const bool dense = g.outline_left.size() >= 2 && g.outline_left.size() == g.outline_right.size();
+  const std::vector<cv::Point2d> &L = dense ? g.outline_left : g.left;
+  const std::vector<cv::Point2d> &Rt = dense ? g.outline_right : g.right;
+  for (size_t i = 0; i + 1 < L.size(); ++i) {
+    std::vector<cv::Point> quad = {fix(L[i]), fix(L[i + 1]), fix(Rt[i + 1]), fix(Rt[i])};
     cv::fillConvexPoly(m, quad, cv::Scalar(255), cv::LINE_8, shift);
   }
   for (int e : {0, n - 1}) {

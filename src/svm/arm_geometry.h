@@ -33,6 +33,9 @@ struct ArmGeometry {
   std::vector<cv::Point2d> left, right; // edge points per sample (px)
   std::vector<unsigned char> measured;  // 1 = both edges found inside the image
   std::vector<unsigned char> refined;   // 1 = edges refined on the image
+  // Dense outline (edges every half patch along the centre line; the output samples are a
+  // subset): the mask is drawn from it.
+  std::vector<cv::Point2d> outline_left, outline_right;
   bool has_3d = false;
   std::vector<cv::Point3d> centerline_3d; // mm, camera frame
   double distance_mm = 0;                 // mean depth (z) of the centre line

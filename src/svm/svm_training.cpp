@@ -12,6 +12,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "svm/patch_classifier.h"
+
 namespace sf {
 
 namespace fsys = std::filesystem;
@@ -151,6 +153,61 @@ PatchSamples samplePatches(const std::vector<LabelledImage> &images,
   pick(armFeat, kArmLabel);
   pick(bgFeat, kBackgroundLabel);
   return out;
+}
+
+MiningReport mineHardSamples(const std::vector<LabelledImage> &images, const SvmModel &model,
+                             const PatchSampling &sampling, const HardSampleMining &mining,
+                             PatchSamples &samples, const ProgressFn &progress) {
+  const int P = model.features.patch_size;
+  PatchFeatureExtractor fx(model.features);
+  PatchClassifier cls(model);
+  std::mt19937 rng(sampling.seed + 7919u * unsigned(samples.features.rows));
+  std::uniform_int_distribution<int> off(0, P - 1);
+  cv::Mat hardBg, hardArm, f, bin, integ;
+  std::vector<float> sc;
+  std::vector<cv::Point> tl;
+  for (size_t i = 0; i < images.size(); ++i) {
+    const LabelledImage &li = images[i];
+    cv::threshold(li.mask, bin, 127, 1, cv::THRESH_BINARY);
+    cv::integral(bin, integ, CV_32S);
+    // A full grid at a random offset, so mined positions differ from the detection grid's.
+    const int ox = off(rng), oy = off(rng);
+    tl.clear();
+    for (int y = oy; y + P <= li.image.rows; y += P)
+      for (int x = ox; x + P <= li.image.cols; x += P)
+        tl.push_back({x, y});
+    fx.compute(li.image, PixelLayout::bgr(), tl, f);
+    cls.scores(f, sc);
+    for (size_t k = 0; k < tl.size(); ++k) {
+      const int x = tl[k].x, y = tl[k].y;
+      const double frac = double(integ.at<int>(y + P, x + P) - integ.at<int>(y, x + P) -
+                                 integ.at<int>(y + P, x) + integ.at<int>(y, x)) /
+                          (P * P);
+      if (frac <= sampling.bg_max_fraction && sc[k] > -mining.margin)
+        hardBg.push_back(f.row(int(k)));
+      else if (frac >= sampling.arm_min_fraction && sc[k] < mining.margin)
+        hardArm.push_back(f.row(int(k)));
+    }
+    if (progress)
+      progress(int(i + 1), int(images.size()), "mining hard samples");
+  }
+  MiningReport rep;
+  rep.hard_background = hardBg.rows;
+  rep.hard_arm = hardArm.rows;
+  auto add = [&](const cv::Mat &m, int label) {
+    std::vector<int> idx(m.rows);
+    std::iota(idx.begin(), idx.end(), 0);
+    std::shuffle(idx.begin(), idx.end(), rng);
+    const int n = std::min(m.rows, mining.max_per_class);
+    for (int k = 0; k < n; ++k) {
+      samples.features.push_back(m.row(idx[k]));
+      samples.labels.push_back(label);
+    }
+    return n;
+  };
+  rep.added_background = add(hardBg, kBackgroundLabel);
+  rep.added_arm = add(hardArm, kArmLabel);
+  return rep;
 }
 
 namespace {

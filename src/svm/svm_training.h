@@ -51,6 +51,27 @@ PatchSamples samplePatches(const std::vector<LabelledImage> &images,
                            const PatchFeatureConfig &features, const PatchSampling &sampling,
                            const ProgressFn &progress = {});
 
+// Hard-sample mining: after a first model is trained, every image is classified on a full patch
+// grid (at a random offset), and the background patches it calls arm (or nearly: decision value
+// above -margin) and the arm patches it misses (below +margin) are added to the samples before
+// retraining. Rare but confusable background (instrument shafts, wet highlights) is a few per
+// cent of the random candidates at most; mining puts it into the training set.
+struct HardSampleMining {
+  int rounds = 0;           // 0 = off
+  int max_per_class = 1500; // hard samples added per round and class, at most
+  double margin = 0.5;      // decision-value margin that still counts as hard
+};
+
+struct MiningReport {
+  long hard_background = 0, hard_arm = 0; // found (before the cap) in the last round
+  long added_background = 0, added_arm = 0;
+};
+
+// Classifies the full grid of every image with @model and appends hard samples to @samples.
+MiningReport mineHardSamples(const std::vector<LabelledImage> &images, const SvmModel &model,
+                             const PatchSampling &sampling, const HardSampleMining &mining,
+                             PatchSamples &samples, const ProgressFn &progress = {});
+
 struct SvmTrainingConfig {
   int kernel = 1; // cv::ml::SVM::KernelTypes (POLY)
   double degree = 3;

@@ -1,5 +1,7 @@
 #include "svm/synth_scenes.h"
 
+#include <opencv2/core.hpp>
+
 #include "synth/random_scene.h"
 #include "synth/scene.h"
 #include "synth/scene_renderer.h"
@@ -28,7 +30,10 @@ TubeScene renderSynthScene(uint64_t seed, int width, int height, SynthVariation 
   synth::SceneRenderer r;
   r.configure(sc, width, height);
   synth::RenderedFrame fr;
-  r.render(seed % 5000, 0.02 * double(seed % 5000), fr);
+  synth::RenderOptions opt;
+  opt.labels = true;
+  opt.diffuse = true;
+  r.render(seed % 5000, 0.02 * double(seed % 5000), fr, opt);
   TubeScene s;
   s.camera = fr.truth.camera;
   s.diameter_mm = fr.truth.arm_diameter;
@@ -36,6 +41,13 @@ TubeScene renderSynthScene(uint64_t seed, int width, int height, SynthVariation 
     s.backbone.emplace_back(b[0], b[1], b[2]);
   s.image = fr.bgr.clone();
   s.mask = fr.mask.clone();
+  s.has_instrument = sc.instrument.enabled;
+  s.instrument = fr.labels == synth::kLabelInstrument;
+  cv::Mat spec;
+  cv::subtract(fr.bgr, fr.diffuse, spec); // saturates at 0
+  cv::Mat ch[3];
+  cv::split(spec, ch);
+  s.highlight = cv::max(ch[0], cv::max(ch[1], ch[2])) > 40;
   return s;
 }
 

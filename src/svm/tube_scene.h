@@ -34,6 +34,10 @@ struct TubeScene {
   std::vector<cv::Point3d> backbone; // camera frame (mm), ~1 mm spacing
   cv::Mat image;                     // 8-bit BGR
   cv::Mat mask;                      // 8-bit, 255 where a pixel centre's ray hits the tube
+  // Diagnostics only (empty when the scene source has no such truth): 255 where an occluding
+  // instrument is seen, and where a specular highlight adds more than 40 levels.
+  cv::Mat instrument, highlight;
+  bool has_instrument = false;
 };
 
 TubeScene renderTubeScene(const TubeSceneParams &p);

@@ -73,10 +73,122 @@ double distToPolyline3(const cv::Point3d &p, const std::vector<cv::Point3d> &l) 
 
 struct Result {
   Stats patch_acc, patch_acc_region, iou, dist_err_pct, frame_dist_err_pct, lateral_mm, err3d_mm;
+  Stats edge_px; // per frame: median signed outline distance to the true silhouette
   Stats t_feat, t_class, t_geom, t_total, t_opencv;
   long decisions = 0, disagreements = 0, fallbacks = 0;
   int frames = 0, frames_found = 0, frames_3d = 0;
+  std::vector<std::string> per_frame; // one table row per frame (diagnostics)
 };
+
+// Majority label of every grid patch from the true mask.
+std::vector<unsigned char> truthPatches(const sf::PatchGrid &g, const cv::Mat &mask) {
+  std::vector<unsigned char> t(g.count());
+  for (int r = 0; r < g.rows; ++r)
+    for (int c = 0; c < g.cols; ++c) {
+      const cv::Rect rc = g.rect(r, c);
+      t[r * g.cols + c] = cv::countNonZero(mask(rc)) * 2 > rc.area();
+    }
+  return t;
+}
+
+// Accuracy of one frame's result against the exact truth; adds to @res and returns a per-frame
+// diagnostic row.
+std::string measure(const sf::TubeScene &s, const sf::PatchGrid &grid,
+                    const std::vector<float> &scores, const sf::ArmGeometry &geo, Result &res) {
+  ++res.frames;
+  const std::vector<unsigned char> truth = truthPatches(grid, s.mask);
+  long ok = 0, okr = 0, n = 0, fp = 0, fn = 0, fp_instr = 0, fp_hl = 0, arm = 0;
+  for (int r = 0; r < grid.rows; ++r)
+    for (int c = 0; c < grid.cols; ++c) {
+      const int i = r * grid.cols + c;
+      const bool t = truth[i], p = scores[i] > 0;
+      ok += p == t;
+      okr += (geo.found && geo.region.at<uchar>(r, c)) == t;
+      arm += t;
+      ++n;
+      if (p && !t) {
+        ++fp;
+        const cv::Rect rc = grid.rect(r, c);
+        if (!s.instrument.empty() && cv::countNonZero(s.instrument(rc)) * 4 > rc.area())
+          ++fp_instr;
+        else if (!s.highlight.empty() && cv::countNonZero(s.highlight(rc)) * 10 > rc.area())
+          ++fp_hl;
+      }
+      fn += t && !p;
+    }
+  res.patch_acc.add(100.0 * ok / n);
+  res.patch_acc_region.add(100.0 * okr / n);
+  double iou = NAN;
+  const int truth_px = cv::countNonZero(s.mask);
+  if (truth_px > 0) {
+    cv::Mat m = sf::armMask(geo, grid, s.image.size());
+    const int inter = cv::countNonZero(m & s.mask), uni = cv::countNonZero(m | s.mask);
+    iou = uni ? double(inter) / uni : 1.0;
+    res.iou.add(iou);
+  }
+  if (geo.found)
+    ++res.frames_found;
+  Stats dist, lat, sdist;
+  double frame_dist = NAN;
+  if (geo.has_3d && !s.backbone.empty()) {
+    ++res.frames_3d;
+    std::vector<cv::Point2d> bb_px;
+    for (const auto &b : s.backbone)
+      bb_px.push_back(s.camera.project(b));
+    double zsum = 0, ztrue_sum = 0;
+    int nz = 0;
+    for (size_t i = 0; i < geo.centerline.size(); ++i) {
+      int seg = 0;
+      double t = 0;
+      const double dpx = distToPolyline2(geo.centerline[i], bb_px, &seg, &t);
+      const cv::Point3d bt = s.backbone[seg] + t * (s.backbone[seg + 1] - s.backbone[seg]);
+      // Samples beyond the backbone's ends (the tip cap) are compared with the end point.
+      res.lateral_mm.add(dpx * bt.z / s.camera.fx);
+      lat.add(dpx * bt.z / s.camera.fx);
+      res.err3d_mm.add(distToPolyline3(geo.centerline_3d[i], s.backbone));
+      if (bt.z >= 40 && bt.z <= 100 && geo.measured[i]) {
+        const double e = 100.0 * std::abs(geo.centerline_3d[i].z - bt.z) / bt.z;
+        res.dist_err_pct.add(e);
+        dist.add(e);
+        sdist.add(100.0 * (geo.centerline_3d[i].z - bt.z) / bt.z);
+      }
+      zsum += geo.centerline_3d[i].z;
+      ztrue_sum += bt.z;
+      ++nz;
+    }
+    if (nz) {
+      frame_dist = 100.0 * std::abs(zsum - ztrue_sum) / ztrue_sum;
+      res.frame_dist_err_pct.add(frame_dist);
+    }
+  }
+  // Signed distance of the outline points to the true silhouette (px, > 0 = outside the arm):
+  // a systematic edge bias shows up here before it shows in the distance.
+  Stats edge;
+  if (!geo.outline_left.empty() && truth_px > 0) {
+    cv::Mat din, dout, inv = s.mask == 0;
+    cv::distanceTransform(s.mask, din, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    cv::distanceTransform(inv, dout, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    for (const auto *ol : {&geo.outline_left, &geo.outline_right})
+      for (const auto &p : *ol) {
+        const int x = int(std::floor(p.x)), y = int(std::floor(p.y));
+        if (x < 1 || y < 1 || x >= s.mask.cols - 1 || y >= s.mask.rows - 1)
+          continue;
+        // Pixel-centre distances; the boundary lies half a pixel from the last inside pixel.
+        edge.add(s.mask.at<uchar>(y, x) ? -(din.at<float>(y, x) - 0.5)
+                                        : dout.at<float>(y, x) - 0.5);
+      }
+  }
+  res.edge_px.add(edge.pct(0.5));
+  char row[512];
+  std::snprintf(
+      row, sizeof row,
+      "| %s | %ld | %ld | %ld | %ld | %ld | %ld | %.2f | %.3f | %+.1f | %.1f (%+.1f) | %.1f | "
+      "%.2f |",
+      s.has_instrument ? "yes" : "no", arm, long(geo.region_patches), fp, fp_instr, fp_hl, fn,
+      100.0 * ok / n, iou, edge.pct(0.5), dist.mean(), sdist.mean(), frame_dist, lat.mean());
+  res.per_frame.push_back(row);
+  return row;
+}
 
 Result evaluate(sf::ArmDetector &det, const std::vector<sf::TubeScene> &scenes, bool timing) {
   Result res;
@@ -85,7 +197,6 @@ Result evaluate(sf::ArmDetector &det, const std::vector<sf::TubeScene> &scenes, 
   cv::Mat feats;
   std::vector<float> ref;
   for (const auto &s : scenes) {
-    ++res.frames;
     gc.diameter_mm = s.diameter_mm; // the user knows the real diameter of the arm
     // The machine is shared: time each step as the best of several runs (the first run also
     // warms up the buffers), as is usual for wall-clock micro-benchmarks.
@@ -119,52 +230,42 @@ Result evaluate(sf::ArmDetector &det, const std::vector<sf::TubeScene> &scenes, 
         res.disagreements += (d.scores[i] > 0) != (std::lround(lab.at<float>(i)) == sf::kArmLabel);
       }
     }
-    // Patch accuracy against the majority label of the true mask.
-    long ok = 0, okr = 0, n = 0;
-    for (int r = 0; r < d.grid.rows; ++r)
-      for (int c = 0; c < d.grid.cols; ++c) {
-        const cv::Rect rc = d.grid.rect(r, c);
-        const bool truth = cv::countNonZero(s.mask(rc)) * 2 > rc.area();
-        ok += (d.scores[r * d.grid.cols + c] > 0) == truth;
-        okr += (d.geometry.found && d.geometry.region.at<uchar>(r, c)) == truth;
-        ++n;
-      }
-    res.patch_acc.add(100.0 * ok / n);
-    res.patch_acc_region.add(100.0 * okr / n);
-    const int truth_px = cv::countNonZero(s.mask);
-    if (truth_px > 0) {
-      cv::Mat m = sf::armMask(d.geometry, d.grid, s.image.size());
-      const int inter = cv::countNonZero(m & s.mask), uni = cv::countNonZero(m | s.mask);
-      res.iou.add(uni ? double(inter) / uni : 1.0);
-    }
-    if (d.geometry.found)
-      ++res.frames_found;
-    if (!d.geometry.has_3d || s.backbone.empty())
-      continue;
-    ++res.frames_3d;
-    std::vector<cv::Point2d> bb_px;
-    for (const auto &b : s.backbone)
-      bb_px.push_back(s.camera.project(b));
-    double zsum = 0, ztrue_sum = 0;
-    int nz = 0;
-    for (size_t i = 0; i < d.geometry.centerline.size(); ++i) {
-      int seg = 0;
-      double t = 0;
-      const double dpx = distToPolyline2(d.geometry.centerline[i], bb_px, &seg, &t);
-      const cv::Point3d bt = s.backbone[seg] + t * (s.backbone[seg + 1] - s.backbone[seg]);
-      // Samples beyond the backbone's ends (the tip cap) are compared with the end point.
-      res.lateral_mm.add(dpx * bt.z / s.camera.fx);
-      res.err3d_mm.add(distToPolyline3(d.geometry.centerline_3d[i], s.backbone));
-      if (bt.z >= 40 && bt.z <= 100 && d.geometry.measured[i])
-        res.dist_err_pct.add(100.0 * std::abs(d.geometry.centerline_3d[i].z - bt.z) / bt.z);
-      zsum += d.geometry.centerline_3d[i].z;
-      ztrue_sum += bt.z;
-      ++nz;
-    }
-    if (nz)
-      res.frame_dist_err_pct.add(100.0 * std::abs(zsum - ztrue_sum) / ztrue_sum);
+    measure(s, d.grid, d.scores, d.geometry, res);
   }
   return res;
+}
+
+// The geometry alone: the true patch labels (+1 arm / -1 background by majority) as scores, so
+// the errors left are the geometry's, not the classifier's.
+Result evaluateGeometryOnTruth(const std::vector<sf::TubeScene> &scenes, int patch) {
+  Result res;
+  sf::ArmGeometryConfig gc;
+  sf::ArmGeometryEstimator est;
+  sf::ArmGeometry geo;
+  for (const auto &s : scenes) {
+    gc.diameter_mm = s.diameter_mm;
+    const sf::PatchGrid g = sf::PatchGrid::centred(s.image.cols, s.image.rows, patch, patch);
+    const std::vector<unsigned char> t = truthPatches(g, s.mask);
+    std::vector<float> scores(t.size());
+    for (size_t i = 0; i < t.size(); ++i)
+      scores[i] = t[i] ? 1.f : -1.f;
+    est.estimate(scores, g, s.image, sf::PixelLayout::bgr(), s.camera, gc, geo);
+    measure(s, g, scores, geo, res);
+  }
+  return res;
+}
+
+void printPerFrame(const char *title, const Result &r, unsigned seed0) {
+  std::printf("\nper frame, %s (FP: false arm patches, of them on an instrument / on a specular "
+              "highlight; FN: missed arm patches)\n",
+              title);
+  std::printf("| frame | seed | held out | instrument | arm patches | region | FP | FP instr. | "
+              "FP highl. | FN | patch acc. %% | IoU | edge px | dist. err. %% (signed) | frame "
+              "dist. err. %% | "
+              "lateral mm |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  for (size_t k = 0; k < r.per_frame.size(); ++k)
+    std::printf("| %zu | %u | %s %s\n", k, seed0 + unsigned(k), k % 2 == 0 ? "yes" : "no",
+                r.per_frame[k].c_str());
 }
 
 bool g_synth = false; // scenes of the project renderer instead of the tube test scenes
@@ -272,6 +373,10 @@ int main(int argc, char **argv) {
   const auto scenes = renderScenes(frames, w, h, seed);
   const Result r = evaluate(det, scenes, true);
   printAccuracy("accuracy, default model", r);
+  printPerFrame("default model", r, seed);
+  const Result rg = evaluateGeometryOnTruth(scenes, model.features.patch_size);
+  printAccuracy("geometry alone: true patch labels in, geometry out", rg);
+  printPerFrame("geometry alone", rg, seed);
   double load[3] = {0, 0, 0};
   if (FILE *f = std::fopen("/proc/loadavg", "r")) {
     if (std::fscanf(f, "%lf %lf %lf", &load[0], &load[1], &load[2]) != 3)

@@ -50,6 +50,12 @@ void usage(FILE *f) {
       "  --bg-max F            background sample if <= F is arm (default 0.4);\n"
       "                        patches in between are mixed and not used\n"
       "SVM (cv::ml::SVM, C-SVC) and cross-validation:\n"
+      "  --hard-rounds N       rounds of hard-sample mining (default 0): classify every\n"
+      "                        image's full patch grid with the model, add the background\n"
+      "                        patches it calls arm and the arm patches it misses, retrain\n"
+      "  --hard-max N          hard samples added per round and class, at most (default 1500)\n"
+      "  --hard-margin M       decision values within M of the wrong side count as hard\n"
+      "                        (default 0.5; 0 = only misclassified patches)\n"
       "  --kernel K            poly (default), linear, rbf\n"
       "  --degree D            polynomial degree (default 3)\n"
       "  --coef0 C0            polynomial coef0 (default 1)\n"
@@ -100,6 +106,7 @@ int main(int argc, char **argv) {
   sf::PatchFeatureConfig feat;
   sf::PatchSampling sampling;
   sf::SvmTrainingConfig tc;
+  sf::HardSampleMining mining;
   try {
     for (int i = 1; i < argc; ++i) {
       const std::string a = argv[i];
@@ -138,6 +145,12 @@ int main(int argc, char **argv) {
         sampling.arm_min_fraction = std::atof(next());
       else if (a == "--bg-max")
         sampling.bg_max_fraction = std::atof(next());
+      else if (a == "--hard-rounds")
+        mining.rounds = std::atoi(next());
+      else if (a == "--hard-max")
+        mining.max_per_class = std::atoi(next());
+      else if (a == "--hard-margin")
+        mining.margin = std::atof(next());
       else if (a == "--kernel") {
         const std::string k = next();
         if (k == "poly")
@@ -211,6 +224,17 @@ int main(int argc, char **argv) {
     sf::PatchSamples samples = sf::samplePatches(images, feat, sampling, prog);
     sf::TrainingReport rep;
     sf::SvmModel model = sf::trainSvmModel(samples, feat, tc, &rep, prog);
+    std::ostringstream mined;
+    for (int round = 0; round < mining.rounds; ++round) {
+      const sf::MiningReport mr =
+          sf::mineHardSamples(images, model, sampling, mining, samples, prog);
+      mined << "hard-sample mining round " << round + 1 << " (model of " << rep.samples
+            << " samples, CV accuracy " << rep.best.cv.accuracy() << ", " << rep.seconds
+            << " s): " << mr.hard_background << " background and " << mr.hard_arm
+            << " arm patches of the full grids within the margin " << mining.margin << "; added "
+            << mr.added_background << " + " << mr.added_arm << "\n";
+      model = sf::trainSvmModel(samples, feat, tc, &rep, prog);
+    }
     std::ostringstream cmd;
     for (int i = 0; i < argc; ++i)
       cmd << (i ? " " : "") << (i ? argv[i] : "sf-svm-train");
@@ -224,6 +248,7 @@ int main(int argc, char **argv) {
     txt << "patch candidates: " << samples.arm_candidates << " arm, " << samples.bg_candidates
         << " background, " << samples.mixed_discarded << " mixed (not used; arm fraction between "
         << sampling.bg_max_fraction << " and " << sampling.arm_min_fraction << ")\n";
+    txt << mined.str();
     txt << "model: " << model.describe() << "\n";
     txt << rep.text();
     std::cout << txt.str();
