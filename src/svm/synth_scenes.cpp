@@ -1,5 +1,7 @@
 #include "svm/synth_scenes.h"
 
+#include <cmath>
+
 #include <opencv2/core.hpp>
 
 #include "synth/random_scene.h"
@@ -37,8 +39,28 @@ TubeScene renderSynthScene(uint64_t seed, int width, int height, SynthVariation 
   TubeScene s;
   s.camera = fr.truth.camera;
   s.diameter_mm = fr.truth.arm_diameter;
-  for (const auto &b : fr.truth.backbone)
-    s.backbone.emplace_back(b[0], b[1], b[2]);
+  // The truth backbone runs over the bending segments; the tube also covers the straight rigid
+  // mount before them and the tip piece after them (same radius, same axis continued), which
+  // are seen and measured like the rest: extend the axis over both (1 mm steps, along the end
+  // tangents, second-order differences of the ~1 mm truth samples).
+  const auto &tb = fr.truth.backbone;
+  const size_t nb = tb.size();
+  auto pt = [](const cv::Vec3d &v) { return cv::Point3d(v[0], v[1], v[2]); };
+  if (nb >= 3) {
+    const cv::Vec3d t0 = cv::normalize(-3 * tb[0] + 4 * tb[1] - tb[2]);
+    const cv::Vec3d t1 = cv::normalize(3 * tb[nb - 1] - 4 * tb[nb - 2] + tb[nb - 3]);
+    const int nbase = int(std::ceil(sc.arm.base_extension)),
+              ntip = int(std::ceil(sc.arm.tip_extension));
+    for (int k = nbase; k >= 1; --k)
+      s.backbone.push_back(pt(tb[0] - (sc.arm.base_extension * k / nbase) * t0));
+    for (const auto &b : tb)
+      s.backbone.push_back(pt(b));
+    for (int k = 1; k <= ntip; ++k)
+      s.backbone.push_back(pt(tb[nb - 1] + (sc.arm.tip_extension * k / ntip) * t1));
+  } else {
+    for (const auto &b : tb)
+      s.backbone.push_back(pt(b));
+  }
   s.image = fr.bgr.clone();
   s.mask = fr.mask.clone();
   s.has_instrument = sc.instrument.enabled;
