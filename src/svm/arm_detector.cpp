@@ -29,7 +29,11 @@ void ArmDetector::detect(const cv::Mat &image, const PixelLayout &layout, const 
   classifier_->scores(feat_, out.scores);
   out.ms_classify = msSince(t0);
   t0 = std::chrono::steady_clock::now();
-  geometry_.estimate(out.scores, out.grid, image, layout, camera, cfg, out.geometry);
+  // Ring-band evidence per patch: a fifth of the samples green (the ring markers' colour).
+  ring_band_.resize(feat_.rows);
+  for (int i = 0; i < feat_.rows; ++i)
+    ring_band_[i] = feat_.at<float>(i, kGreenFractionFeature) >= 0.2f;
+  geometry_.estimate(out.scores, out.grid, image, layout, camera, cfg, out.geometry, &ring_band_);
   out.ms_geometry = msSince(t0);
 }
 

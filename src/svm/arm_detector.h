@@ -38,6 +38,7 @@ private:
   ArmGeometryEstimator geometry_;
   int stride_;
   cv::Mat feat_;
+  std::vector<unsigned char> ring_band_;
 };
 
 } // namespace sf

@@ -255,7 +255,7 @@ void denseEdges(std::vector<cv::Point2d> &line, const EdgesAt &edgesAt, double P
 void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const PatchGrid &grid,
                                     const cv::Mat &image, const PixelLayout &layout,
                                     const CameraModel &camera, const ArmGeometryConfig &cfg,
-                                    ArmGeometry &out) {
+                                    ArmGeometry &out, const std::vector<unsigned char> *ring_band) {
   out = ArmGeometry();
   const int R = grid.rows, C = grid.cols;
   if (grid.count() == 0 || int(scores.size()) != grid.count())
@@ -269,10 +269,20 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
   out.smoothed.assign(smooth_.begin<float>(), smooth_.end<float>());
   bin_ = smooth_ > 0;
   const int nl = cv::connectedComponentsWithStats(bin_, labels_, stats_, cents_, 8, CV_32S);
+  // The largest region, counting a region with ring-band patches ring_region_weight times.
+  ring_count_.assign(nl, 0);
+  if (ring_band && int(ring_band->size()) == R * C)
+    for (int i = 0; i < R * C; ++i)
+      if ((*ring_band)[i])
+        ++ring_count_[labels_.at<int>(i / C, i % C)];
   int best = -1, area = 0;
-  for (int l = 1; l < nl; ++l)
-    if (stats_.at<int>(l, cv::CC_STAT_AREA) > area)
-      area = stats_.at<int>(l, cv::CC_STAT_AREA), best = l;
+  double weight = 0;
+  for (int l = 1; l < nl; ++l) {
+    const int a = stats_.at<int>(l, cv::CC_STAT_AREA);
+    const double wgt = a * (ring_count_[l] > 0 ? std::max(1.0, cfg.ring_region_weight) : 1.0);
+    if (a >= cfg.min_region_patches && wgt > weight)
+      weight = wgt, area = a, best = l;
+  }
   out.region = cv::Mat::zeros(R, C, CV_8U);
   if (best < 0 || area < cfg.min_region_patches)
     return;

@@ -20,6 +20,10 @@ struct ArmGeometryConfig {
   double diameter_mm = 14;         // real arm diameter
   bool refine_edges = true;        // sub-patch edge refinement on the image
   double max_fill_fraction = 0.85; // region larger than this share of the grid: no centre line
+  // A region with ring-band patches (see estimate's @ring_band) outweighs a region up to this
+  // many times larger without: the arm carries its green ring markers, an instrument shaft or
+  // a highlight that the classifier takes for arm does not.
+  double ring_region_weight = 4;
 };
 
 struct ArmGeometry {
@@ -45,14 +49,16 @@ struct ArmGeometry {
 class ArmGeometryEstimator {
 public:
   // @image (same layout as given to the features) is used for edge refinement; @camera may be
-  // invalid (then no 3-D).
+  // invalid (then no 3-D). @ring_band (optional, grid order): 1 where a patch shows ring-band
+  // colour, used to choose between candidate regions.
   void estimate(const std::vector<float> &scores, const PatchGrid &grid, const cv::Mat &image,
                 const PixelLayout &layout, const CameraModel &camera, const ArmGeometryConfig &cfg,
-                ArmGeometry &out);
+                ArmGeometry &out, const std::vector<unsigned char> *ring_band = nullptr);
 
 private:
   cv::Mat score_, smooth_, bin_, labels_, stats_, cents_;
   std::vector<float> dist_;
+  std::vector<int> ring_count_;
 };
 
 // Full-resolution mask of the detected arm (edge polygon between the centre-line samples and

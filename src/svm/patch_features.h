@@ -13,6 +13,7 @@ namespace sf {
 // was trained with and is refused by code of another version.
 constexpr int kPatchFeatureVersion = 1;
 constexpr int kPatchFeatureCount = 30;
+constexpr int kGreenFractionFeature = 12; // index of "green_fraction" (ring-band colour)
 
 struct PatchFeatureConfig {
   int patch_size = 25; // square patches (px)

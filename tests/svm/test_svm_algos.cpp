@@ -426,6 +426,90 @@ TEST(Geometry, StraightTubeAtKnownDistances) {
   }
 }
 
+// A horizontal tube lit from the camera (matte: brightness ~ cos(normal, view) =
+// sqrt(1 - (u/r)^2), black at the silhouette) over a dark red background, given its true patch
+// labels: the measured diameter must be the true one, not the width of the bright core (the old
+// step detector sat 4-6 px inside each side on such profiles).
+TEST(Geometry, LimbDarkenedTubeEdges) {
+  const int W = 960, H = 540, P = 25;
+  for (double r : {40.0, 70.0}) {
+    for (int bg : {12, 60}) { // background darker than the lit core, and brighter than the limb
+      const double yc = 270.3;
+      cv::Mat img(H, W, CV_8UC3), mask(H, W, CV_8U);
+      cv::RNG rng(5);
+      for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+          const double u = (y + 0.5 - yc) / r; // pixel centre, edge-based
+          const bool in = std::abs(u) < 1;
+          const double c = in ? std::sqrt(1 - u * u) : 0;
+          const double n = rng.gaussian(1.5);
+          img.at<cv::Vec3b>(y, x) = in ? cv::Vec3b(cv::saturate_cast<uchar>(170 * c + n),
+                                                   cv::saturate_cast<uchar>(180 * c + n),
+                                                   cv::saturate_cast<uchar>(175 * c + n))
+                                       : cv::Vec3b(cv::saturate_cast<uchar>(bg * 0.4 + n),
+                                                   cv::saturate_cast<uchar>(bg * 0.4 + n),
+                                                   cv::saturate_cast<uchar>(bg + n));
+          mask.at<uchar>(y, x) = in ? 255 : 0;
+        }
+      const auto g = sf::PatchGrid::centred(W, H, P, P);
+      std::vector<float> sc(g.count());
+      for (int rr = 0; rr < g.rows; ++rr)
+        for (int cc = 0; cc < g.cols; ++cc) {
+          const cv::Rect rc = g.rect(rr, cc);
+          sc[rr * g.cols + cc] = cv::countNonZero(mask(rc)) * 2 > rc.area() ? 1.f : -1.f;
+        }
+      sf::ArmGeometryEstimator est;
+      sf::ArmGeometry geo;
+      est.estimate(sc, g, img, sf::PixelLayout::bgr(), sf::CameraModel(), {}, geo);
+      ASSERT_TRUE(geo.found);
+      std::vector<double> d;
+      for (size_t i = 0; i < geo.diameter_px.size(); ++i)
+        if (geo.measured[i])
+          d.push_back(geo.diameter_px[i]);
+      ASSERT_GE(d.size(), 10u);
+      std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+      // Within 3 % of the diameter (the distance goal is 5 %; the old step detector was 6-10 %
+      // too narrow here). The limb search works on whole pixels: about 1 px per side.
+      EXPECT_NEAR(d[d.size() / 2], 2 * r, 0.03 * 2 * r) << "r=" << r << " bg=" << bg;
+      cv::Mat m = sf::armMask(geo, g, img.size());
+      const double iou = double(cv::countNonZero(m & mask)) / cv::countNonZero(m | mask);
+      EXPECT_GE(iou, 0.95) << "r=" << r << " bg=" << bg;
+    }
+  }
+}
+
+// Two candidate regions: a larger one without ring-band patches (an instrument shaft) and the
+// arm with them. The arm is kept unless the other is more than ring_region_weight times larger.
+TEST(Geometry, RingBandsChooseTheArmRegion) {
+  const int W = 960, H = 540, P = 25;
+  const auto g = sf::PatchGrid::centred(W, H, P, P);
+  cv::Mat img(H, W, CV_8UC3, cv::Scalar(40, 40, 120));
+  std::vector<float> sc(g.count(), -1.f);
+  std::vector<unsigned char> ring(g.count(), 0);
+  for (int c = 2; c < 30; ++c) // arm: rows 5-7, columns 2..29, one ring column
+    for (int r = 5; r <= 7; ++r) {
+      sc[r * g.cols + c] = 1.f;
+      ring[r * g.cols + c] = c == 15;
+    }
+  for (int c = 2; c < 36; ++c) // shaft: rows 14-17, columns 2..35 (136 > 84 patches)
+    for (int r = 14; r <= 17; ++r)
+      sc[r * g.cols + c] = 1.f;
+  sf::ArmGeometryEstimator est;
+  sf::ArmGeometry geo;
+  sf::ArmGeometryConfig cfg;
+  cfg.smoothing = 0;
+  est.estimate(sc, g, img, sf::PixelLayout::bgr(), sf::CameraModel(), cfg, geo, &ring);
+  ASSERT_TRUE(geo.found);
+  EXPECT_EQ(geo.region_patches, 84);
+  EXPECT_EQ(geo.region.at<uchar>(6, 10), 1);
+  // Without ring evidence the larger region wins, as before.
+  est.estimate(sc, g, img, sf::PixelLayout::bgr(), sf::CameraModel(), cfg, geo);
+  EXPECT_EQ(geo.region_patches, 136);
+  cfg.ring_region_weight = 1;
+  est.estimate(sc, g, img, sf::PixelLayout::bgr(), sf::CameraModel(), cfg, geo, &ring);
+  EXPECT_EQ(geo.region_patches, 136);
+}
+
 TEST(Geometry, RandomCurvedScenes) {
   sf::ArmDetector det(tubeModel(), 0);
   int ok = 0;
