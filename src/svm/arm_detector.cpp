@@ -1,13 +1,17 @@
 #include "svm/arm_detector.h"
 
-#include <chrono>
+#include <ctime>
 #include <stdexcept>
 
 namespace sf {
 
 namespace {
-double msSince(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+// Thread CPU time: what this stream's thread spent, not what other processes took from the core
+// (the figures are per core, and the machines they are measured on are shared).
+double threadMs() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 } // namespace
 
@@ -22,19 +26,19 @@ ArmDetector::ArmDetector(SvmModel model, int stride)
 void ArmDetector::detect(const cv::Mat &image, const PixelLayout &layout, const CameraModel &camera,
                          const ArmGeometryConfig &cfg, ArmDetection &out) {
   out.grid = PatchGrid::centred(image.cols, image.rows, model_->features.patch_size, stride_);
-  auto t0 = std::chrono::steady_clock::now();
+  double t0 = threadMs();
   extractor_.computeGrid(image, layout, out.grid, feat_);
-  out.ms_features = msSince(t0);
-  t0 = std::chrono::steady_clock::now();
+  out.ms_features = threadMs() - t0;
+  t0 = threadMs();
   classifier_->scores(feat_, out.scores);
-  out.ms_classify = msSince(t0);
-  t0 = std::chrono::steady_clock::now();
+  out.ms_classify = threadMs() - t0;
+  t0 = threadMs();
   // Ring-band evidence per patch: a fifth of the samples green (the ring markers' colour).
   ring_band_.resize(feat_.rows);
   for (int i = 0; i < feat_.rows; ++i)
     ring_band_[i] = feat_.at<float>(i, kGreenFractionFeature) >= 0.2f;
   geometry_.estimate(out.scores, out.grid, image, layout, camera, cfg, out.geometry, &ring_band_);
-  out.ms_geometry = msSince(t0);
+  out.ms_geometry = threadMs() - t0;
 }
 
 } // namespace sf

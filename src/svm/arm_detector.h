@@ -15,7 +15,7 @@ struct ArmDetection {
   PatchGrid grid;
   std::vector<float> scores; // grid order, > 0 = arm
   ArmGeometry geometry;
-  double ms_features = 0, ms_classify = 0, ms_geometry = 0;
+  double ms_features = 0, ms_classify = 0, ms_geometry = 0; // thread CPU time
 };
 
 class ArmDetector {

@@ -32,6 +32,21 @@ bool inside(const cv::Point2d &p, int w, int h) {
   return p.x >= 0 && p.y >= 0 && p.x < w && p.y < h;
 }
 
+// Distance from p (inside the image) along the unit direction d to the image border, less a
+// hair so that the end point is still inside.
+double distanceToBorder(const cv::Point2d &p, const cv::Point2d &d, int w, int h) {
+  double t = 1e18;
+  if (d.x > 1e-12)
+    t = std::min(t, (w - p.x) / d.x);
+  if (d.x < -1e-12)
+    t = std::min(t, -p.x / d.x);
+  if (d.y > 1e-12)
+    t = std::min(t, (h - p.y) / d.y);
+  if (d.y < -1e-12)
+    t = std::min(t, -p.y / d.y);
+  return std::max(0.0, t - 1e-6);
+}
+
 std::vector<cv::Point2d> smoothPolyline(const std::vector<cv::Point2d> &p, double sigma) {
   const int n = int(p.size());
   if (n < 3 || sigma <= 0)
@@ -389,21 +404,24 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
   const double R_mm = 0.5 * cfg.diameter_mm;
   // Edges on both sides of @c along the normal @nn: the zero crossing of the score field, then
   // refined on the image. ext = distance from c; ok = a crossing was found inside the image.
+  const double step = std::max(0.5, P / 12.0);
   auto edgesAt = [&](const cv::Point2d &c, const cv::Point2d &nn, double ext[2], bool ok[2],
                      bool ref[2]) {
     for (int sgn = 0; sgn < 2; ++sgn) {
       ext[sgn] = 0, ok[sgn] = ref[sgn] = false;
       const cv::Point2d dir = sgn == 0 ? nn : -nn;
+      // The field is bilinear between patch centres: steps of P/12 with linear interpolation
+      // of the crossing lose nothing (the image refinement follows) and keep the many dense
+      // samples cheap.
+      const double tb = distanceToBorder(c, dir, W, H);
       double prev = field.at(c);
-      for (double s = 0.5; s < std::max(W, H); s += 0.5) {
-        const cv::Point2d q = c + dir * s;
-        if (!inside(q, W, H)) {
-          ext[sgn] = s - 0.5;
-          break;
-        }
-        const double v = field.at(q);
+      ext[sgn] = tb;
+      for (double s = step; s < tb + step; s += step) {
+        const double sc = std::min(s, tb);
+        const double v = field.at(c + dir * sc);
         if (v <= 0) {
-          ext[sgn] = s - 0.5 + (prev > v ? 0.5 * prev / (prev - v) : 0.0);
+          const double h = sc - (s - step);
+          ext[sgn] = s - step + (prev > v ? h * prev / (prev - v) : 0.0);
           ok[sgn] = true;
           break;
         }

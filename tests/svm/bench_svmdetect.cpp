@@ -4,7 +4,7 @@
 //
 //   bench_svmdetect [--model FILE] [--frames N] [--size WxH] [--seed S] [--train20]
 #include <algorithm>
-#include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -25,9 +25,11 @@
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double ms(Clock::time_point a, Clock::time_point b) {
-  return std::chrono::duration<double, std::milli>(b - a).count();
+// Thread CPU time (ms): the machine is shared, and wall-clock time would count other processes.
+double threadMs() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 
 struct Stats {
@@ -216,9 +218,9 @@ Result evaluate(sf::ArmDetector &det, const std::vector<sf::TubeScene> &scenes, 
       res.t_total.add(bt);
       det.features().computeGrid(s.image, sf::PixelLayout::bgr(), d.grid, feats);
       for (int rep = 0; rep < 3; ++rep) {
-        const auto t0 = Clock::now();
+        const double t0 = threadMs();
         det.classifier().scoresOpenCV(feats, ref);
-        bo = std::min(bo, ms(t0, Clock::now()));
+        bo = std::min(bo, threadMs() - t0);
       }
       res.t_opencv.add(bo);
       // Decisions against cv::ml::SVM::predict (labels) on the same patches.
@@ -383,7 +385,8 @@ int main(int argc, char **argv) {
       load[0] = -1;
     std::fclose(f);
   }
-  std::printf("\ntime per %dx%d frame (%s), 1 thread, best of 5 runs per frame (3 for predict), "
+  std::printf("\nthread CPU time per %dx%d frame (%s), 1 thread, best of 5 runs per frame (3 for "
+              "predict), "
               "load average %.2f, %ld patches per frame\n",
               w, h, det.classifier().collapsed() ? "collapsed cubic" : "OpenCV predict", load[0],
               r.decisions / std::max(1, r.frames));
