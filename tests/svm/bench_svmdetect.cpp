@@ -414,6 +414,13 @@ int main(int argc, char **argv) {
     sf::SvmTrainingConfig tc;
     sf::TrainingReport rep;
     sf::SvmModel m20 = sf::trainSvmModel(samp, model.features, tc, &rep);
+    // The same hard-sample mining round as the shipped default model (docs/svmdetect.md).
+    sf::HardSampleMining mining;
+    mining.rounds = 1, mining.max_per_class = 800, mining.margin = 0;
+    const sf::MiningReport mr = sf::mineHardSamples(imgs, m20, sf::PatchSampling(), mining, samp);
+    m20 = sf::trainSvmModel(samp, model.features, tc, &rep);
+    std::printf("\n20-frame model: hard-sample mining added %ld background + %ld arm patches\n",
+                mr.added_background, mr.added_arm);
     sf::ArmDetector det20(m20, 0);
     const Result r20 = evaluate(det20, scenes, false);
     std::printf("\nmodel trained on only 20 frames (%dx%d, seeds 20000..20019, same scene source): "
