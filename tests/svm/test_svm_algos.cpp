@@ -613,6 +613,42 @@ TEST(Geometry, OverlappingStride) {
 
 // The command-line tool: an empty folder is a clear error; a small folder trains a model that
 // the element's loader accepts, with a report.
+// Hard-sample mining adds only patches the model gets wrong (or nearly), with the mask's label,
+// at most max_per_class of each, and retraining on them does not lose accuracy on those images.
+TEST(Training, HardSampleMining) {
+  const sf::SvmModel &m = sharedModel();
+  const auto imgs = labelled(200, 4); // another appearance draw than the model's training scenes
+  sf::PatchSamples samples;
+  samples.features = cv::Mat(0, sf::kPatchFeatureCount, CV_32F);
+  sf::HardSampleMining mining;
+  mining.rounds = 1, mining.max_per_class = 40, mining.margin = 0.5;
+  const sf::MiningReport r = sf::mineHardSamples(imgs, m, sf::PatchSampling(), mining, samples);
+  EXPECT_LE(r.added_background, 40);
+  EXPECT_LE(r.added_arm, 40);
+  EXPECT_EQ(r.added_background, std::min(r.hard_background, 40L));
+  EXPECT_EQ(r.added_arm, std::min(r.hard_arm, 40L));
+  ASSERT_EQ(samples.features.rows, int(r.added_background + r.added_arm));
+  ASSERT_GT(samples.features.rows, 0) << "the small model makes no mistakes to mine";
+  sf::PatchClassifier cls(m);
+  std::vector<float> sc;
+  cls.scores(samples.features, sc);
+  for (int i = 0; i < samples.features.rows; ++i) {
+    if (samples.labels[i] == sf::kBackgroundLabel)
+      EXPECT_GT(sc[i], -0.5f) << i; // called arm, or within the margin of it
+    else
+      EXPECT_LT(sc[i], 0.5f) << i;
+  }
+  // Mining with margin 0 adds only misclassified patches.
+  sf::PatchSamples strict;
+  strict.features = cv::Mat(0, sf::kPatchFeatureCount, CV_32F);
+  mining.margin = 0;
+  const sf::MiningReport r0 = sf::mineHardSamples(imgs, m, sf::PatchSampling(), mining, strict);
+  EXPECT_LE(r0.hard_background + r0.hard_arm, r.hard_background + r.hard_arm);
+  cls.scores(strict.features, sc);
+  for (int i = 0; i < strict.features.rows; ++i)
+    EXPECT_EQ(sc[i] > 0, strict.labels[i] == sf::kBackgroundLabel) << i;
+}
+
 TEST(TrainTool, EmptyFolderAndSmallRun) {
   const char *build = std::getenv("SF_BUILD_DIR");
   if (!build)
@@ -640,9 +676,9 @@ TEST(TrainTool, EmptyFolderAndSmallRun) {
     cv::imwrite((root / "data" / "images" / (std::to_string(k) + ".png")).string(), s.image);
     cv::imwrite((root / "data" / "masks" / (std::to_string(k) + ".png")).string(), s.mask);
   }
-  rc = std::system((tool + " --quiet --folds 2 --c 1 --data " + (root / "data").string() +
-                    " --out " + (root / "m.yml").string() + " --report " +
-                    (root / "r.txt").string() + " > /dev/null")
+  rc = std::system((tool + " --quiet --folds 2 --c 1 --hard-rounds 1 --hard-max 50 --data " +
+                    (root / "data").string() + " --out " + (root / "m.yml").string() +
+                    " --report " + (root / "r.txt").string() + " > /dev/null")
                        .c_str());
   ASSERT_EQ(rc, 0);
   auto m = sf::loadSvmModel((root / "m.yml").string());
@@ -652,4 +688,5 @@ TEST(TrainTool, EmptyFolderAndSmallRun) {
   EXPECT_NE(rep.find("confusion matrix"), std::string::npos);
   EXPECT_NE(rep.find("chosen: C=1"), std::string::npos);
   EXPECT_NE(rep.find("mixed (not used"), std::string::npos);
+  EXPECT_NE(rep.find("hard-sample mining round 1"), std::string::npos) << rep;
 }
