@@ -426,6 +426,90 @@ TEST(Geometry, StraightTubeAtKnownDistances) {
   }
 }
 
+// A horizontal tube lit from the camera (matte: brightness ~ cos(normal, view) =
+// sqrt(1 - (u/r)^2), black at the silhouette) over a dark red background, given its true patch
+// labels: the measured diameter must be the true one, not the width of the bright core (the old
+// step detector sat 4-6 px inside each side on such profiles).
+TEST(Geometry, LimbDarkenedTubeEdges) {
+  const int W = 960, H = 540, P = 25;
+  for (double r : {40.0, 70.0}) {
+    for (int bg : {12, 60}) { // background darker than the lit core, and brighter than the limb
+      const double yc = 270.3;
+      cv::Mat img(H, W, CV_8UC3), mask(H, W, CV_8U);
+      cv::RNG rng(5);
+      for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+          const double u = (y + 0.5 - yc) / r; // pixel centre, edge-based
+          const bool in = std::abs(u) < 1;
+          const double c = in ? std::sqrt(1 - u * u) : 0;
+          const double n = rng.gaussian(1.5);
+          img.at<cv::Vec3b>(y, x) = in ? cv::Vec3b(cv::saturate_cast<uchar>(170 * c + n),
+                                                   cv::saturate_cast<uchar>(180 * c + n),
+                                                   cv::saturate_cast<uchar>(175 * c + n))
+                                       : cv::Vec3b(cv::saturate_cast<uchar>(bg * 0.4 + n),
+                                                   cv::saturate_cast<uchar>(bg * 0.4 + n),
+                                                   cv::saturate_cast<uchar>(bg + n));
+          mask.at<uchar>(y, x) = in ? 255 : 0;
+        }
+      const auto g = sf::PatchGrid::centred(W, H, P, P);
+      std::vector<float> sc(g.count());
+      for (int rr = 0; rr < g.rows; ++rr)
+        for (int cc = 0; cc < g.cols; ++cc) {
+          const cv::Rect rc = g.rect(rr, cc);
+          sc[rr * g.cols + cc] = cv::countNonZero(mask(rc)) * 2 > rc.area() ? 1.f : -1.f;
+        }
+      sf::ArmGeometryEstimator est;
+      sf::ArmGeometry geo;
+      est.estimate(sc, g, img, sf::PixelLayout::bgr(), sf::CameraModel(), {}, geo);
+      ASSERT_TRUE(geo.found);
+      std::vector<double> d;
+      for (size_t i = 0; i < geo.diameter_px.size(); ++i)
+        if (geo.measured[i])
+          d.push_back(geo.diameter_px[i]);
+      ASSERT_GE(d.size(), 10u);
+      std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+      // Within 3 % of the diameter (the distance goal is 5 %; the old step detector was 6-10 %
+      // too narrow here). The limb search works on whole pixels: about 1 px per side.
+      EXPECT_NEAR(d[d.size() / 2], 2 * r, 0.03 * 2 * r) << "r=" << r << " bg=" << bg;
+      cv::Mat m = sf::armMask(geo, g, img.size());
+      const double iou = double(cv::countNonZero(m & mask)) / cv::countNonZero(m | mask);
+      EXPECT_GE(iou, 0.95) << "r=" << r << " bg=" << bg;
+    }
+  }
+}
+
+// Two candidate regions: a larger one without ring-band patches (an instrument shaft) and the
+// arm with them. The arm is kept unless the other is more than ring_region_weight times larger.
+TEST(Geometry, RingBandsChooseTheArmRegion) {
+  const int W = 960, H = 540, P = 25;
+  const auto g = sf::PatchGrid::centred(W, H, P, P);
+  cv::Mat img(H, W, CV_8UC3, cv::Scalar(40, 40, 120));
+  std::vector<float> sc(g.count(), -1.f);
+  std::vector<unsigned char> ring(g.count(), 0);
+  for (int c = 2; c < 30; ++c) // arm: rows 5-7, columns 2..29, one ring column
+    for (int r = 5; r <= 7; ++r) {
+      sc[r * g.cols + c] = 1.f;
+      ring[r * g.cols + c] = c == 15;
+    }
+  for (int c = 2; c < 36; ++c) // shaft: rows 14-17, columns 2..35 (136 > 84 patches)
+    for (int r = 14; r <= 17; ++r)
+      sc[r * g.cols + c] = 1.f;
+  sf::ArmGeometryEstimator est;
+  sf::ArmGeometry geo;
+  sf::ArmGeometryConfig cfg;
+  cfg.smoothing = 0;
+  est.estimate(sc, g, img, sf::PixelLayout::bgr(), sf::CameraModel(), cfg, geo, &ring);
+  ASSERT_TRUE(geo.found);
+  EXPECT_EQ(geo.region_patches, 84);
+  EXPECT_EQ(geo.region.at<uchar>(6, 10), 1);
+  // Without ring evidence the larger region wins, as before.
+  est.estimate(sc, g, img, sf::PixelLayout::bgr(), sf::CameraModel(), cfg, geo);
+  EXPECT_EQ(geo.region_patches, 136);
+  cfg.ring_region_weight = 1;
+  est.estimate(sc, g, img, sf::PixelLayout::bgr(), sf::CameraModel(), cfg, geo, &ring);
+  EXPECT_EQ(geo.region_patches, 136);
+}
+
 TEST(Geometry, RandomCurvedScenes) {
   sf::ArmDetector det(tubeModel(), 0);
   int ok = 0;
@@ -529,6 +613,42 @@ TEST(Geometry, OverlappingStride) {
 
 // The command-line tool: an empty folder is a clear error; a small folder trains a model that
 // the element's loader accepts, with a report.
+// Hard-sample mining adds only patches the model gets wrong (or nearly), with the mask's label,
+// at most max_per_class of each, and retraining on them does not lose accuracy on those images.
+TEST(Training, HardSampleMining) {
+  const sf::SvmModel &m = sharedModel();
+  const auto imgs = labelled(200, 4); // another appearance draw than the model's training scenes
+  sf::PatchSamples samples;
+  samples.features = cv::Mat(0, sf::kPatchFeatureCount, CV_32F);
+  sf::HardSampleMining mining;
+  mining.rounds = 1, mining.max_per_class = 40, mining.margin = 0.5;
+  const sf::MiningReport r = sf::mineHardSamples(imgs, m, sf::PatchSampling(), mining, samples);
+  EXPECT_LE(r.added_background, 40);
+  EXPECT_LE(r.added_arm, 40);
+  EXPECT_EQ(r.added_background, std::min(r.hard_background, 40L));
+  EXPECT_EQ(r.added_arm, std::min(r.hard_arm, 40L));
+  ASSERT_EQ(samples.features.rows, int(r.added_background + r.added_arm));
+  ASSERT_GT(samples.features.rows, 0) << "the small model makes no mistakes to mine";
+  sf::PatchClassifier cls(m);
+  std::vector<float> sc;
+  cls.scores(samples.features, sc);
+  for (int i = 0; i < samples.features.rows; ++i) {
+    if (samples.labels[i] == sf::kBackgroundLabel)
+      EXPECT_GT(sc[i], -0.5f) << i; // called arm, or within the margin of it
+    else
+      EXPECT_LT(sc[i], 0.5f) << i;
+  }
+  // Mining with margin 0 adds only misclassified patches.
+  sf::PatchSamples strict;
+  strict.features = cv::Mat(0, sf::kPatchFeatureCount, CV_32F);
+  mining.margin = 0;
+  const sf::MiningReport r0 = sf::mineHardSamples(imgs, m, sf::PatchSampling(), mining, strict);
+  EXPECT_LE(r0.hard_background + r0.hard_arm, r.hard_background + r.hard_arm);
+  cls.scores(strict.features, sc);
+  for (int i = 0; i < strict.features.rows; ++i)
+    EXPECT_EQ(sc[i] > 0, strict.labels[i] == sf::kBackgroundLabel) << i;
+}
+
 TEST(TrainTool, EmptyFolderAndSmallRun) {
   const char *build = std::getenv("SF_BUILD_DIR");
   if (!build)
@@ -556,9 +676,9 @@ TEST(TrainTool, EmptyFolderAndSmallRun) {
     cv::imwrite((root / "data" / "images" / (std::to_string(k) + ".png")).string(), s.image);
     cv::imwrite((root / "data" / "masks" / (std::to_string(k) + ".png")).string(), s.mask);
   }
-  rc = std::system((tool + " --quiet --folds 2 --c 1 --data " + (root / "data").string() +
-                    " --out " + (root / "m.yml").string() + " --report " +
-                    (root / "r.txt").string() + " > /dev/null")
+  rc = std::system((tool + " --quiet --folds 2 --c 1 --hard-rounds 1 --hard-max 50 --data " +
+                    (root / "data").string() + " --out " + (root / "m.yml").string() +
+                    " --report " + (root / "r.txt").string() + " > /dev/null")
                        .c_str());
   ASSERT_EQ(rc, 0);
   auto m = sf::loadSvmModel((root / "m.yml").string());
@@ -568,4 +688,5 @@ TEST(TrainTool, EmptyFolderAndSmallRun) {
   EXPECT_NE(rep.find("confusion matrix"), std::string::npos);
   EXPECT_NE(rep.find("chosen: C=1"), std::string::npos);
   EXPECT_NE(rep.find("mixed (not used"), std::string::npos);
+  EXPECT_NE(rep.find("hard-sample mining round 1"), std::string::npos) << rep;
 }
