@@ -12,7 +12,7 @@ sf_algo_sources += files(
 # because only this file may be compiled with -mavx2.
 if host_machine.cpu_family() == 'x86_64' and meson.get_compiler('cpp').has_argument('-mavx2')
   sf_specular_avx2 = static_library('sf_specular_avx2', 'row_kernels_avx2.cpp',
-    cpp_args : ['-mavx2', '-mfma'],
+    cpp_args : ['-mavx2', '-mfma', '-mf16c'],
     include_directories : include_directories('..'),
     dependencies : [opencv_dep],
     pic : true)

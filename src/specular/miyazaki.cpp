@@ -14,6 +14,14 @@ namespace specular {
 namespace {
 constexpr float kSqrt3_2 = 0.86602540378f;
 constexpr float kInvSqrt3 = 0.57735026919f;
+
+/* Fixed-point units of q = m3 / s: as fine as 16 bits allow for the largest ratio a voter can
+ * have (m3 <= 255 over s >= s_floor), at most 1/1024 (the removed amount then carries at most
+ * 0.13 levels of rounding). */
+float ratioFixedPoint(double s_floor) {
+  const double qmax = 255.0 / std::max(s_floor, 1e-3);
+  return (float)std::min(1024.0, std::floor(65534.0 / qmax));
+}
 } // namespace
 
 cv::Vec3f rgbToM(const cv::Vec3f &c) {
@@ -25,50 +33,86 @@ cv::Vec3f mToRgb(const cv::Vec3f &m) {
           m[2] - m[0] / 3.0f - m[1] * kInvSqrt3};
 }
 
-template <typename Out> void Miyazaki::run(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
+void Miyazaki::runFloat(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
   const RowKernels &K = rowKernels();
   const int step = in.channels();
-  const int ostep = out.type() == CV_32FC3 ? 3 : out.channels();
   const float s_floor = (float)params_.min_saturation;
-  /* q_d in 8.8 fixed point, widened by the noise tolerance. */
-  const float qscale = (float)(1.0 + params_.tolerance) / 256.0f;
+  /* q_d in fixed point, widened by the noise tolerance. */
+  const float qfix = ratioFixedPoint(params_.min_saturation);
+  const float qscale = (float)(1.0 + params_.tolerance) / qfix;
+  /* Pass 1: the ratio q = m3 / s per pixel (fixed point; 65535 = does not vote). */
   q_.create(in.size(), CV_16UC1);
-  /* Pass 1: the ratio q = m3 / s per pixel (8.8 fixed point; 65535 = does not vote), and
-   * s and R+G+B for pass 2 (planar, so the pixels are deinterleaved only once). */
-  s16_.create(in.size(), CV_16UC1);
+  s256_.create(in.size(), CV_16UC1);
   sum3_.create(in.size(), CV_16UC1);
-  dd_.resize(in.cols);
   for (int y = 0; y < in.rows; ++y)
-    K.ratio[step == 4 ? 1 : 0](in.ptr<uint8_t>(y), q_.ptr<uint16_t>(y), s16_.ptr<uint16_t>(y),
-                               sum3_.ptr<uint16_t>(y), in.cols, s_floor);
+    K.ratio[step == 4 ? 1 : 0](in.ptr<uint8_t>(y), q_.ptr<uint16_t>(y), s256_.ptr<uint16_t>(y),
+                               sum3_.ptr<uint16_t>(y), in.cols, s_floor, qfix);
   /* The filter in M space: local minimum of the ratio (a separable rectangle erosion). */
   const int k = 2 * params_.radius + 1;
   cv::erode(q_, qmin_, cv::getStructuringElement(cv::MORPH_RECT, {k, k}), {-1, -1}, 1,
             cv::BORDER_REPLICATE);
-  /* Pass 2: m3_d = min(m3, q_d s); back to RGB. Only m3 changed, so the inverse rotation
-   * subtracts m3 - m3_d from every channel (hue and saturation are kept). */
+  /* Pass 2: m3_d = min(m3, q_d s); back to RGB (exact float rotation, unclipped). */
   for (int y = 0; y < in.rows; ++y) {
     const uint8_t *p = in.ptr<uint8_t>(y);
     const uint16_t *qd = qmin_.ptr<uint16_t>(y);
     uint8_t *rm = removed ? removed->ptr<uint8_t>(y) : nullptr;
-    if constexpr (std::is_same<Out, float>::value) {
-      float *o = out.ptr<float>(y);
-      for (int x = 0; x < in.cols; ++x, p += step, o += ostep) {
-        const cv::Vec3f mv = rgbToM(cv::Vec3f(p[0], p[1], p[2]));
-        const float s = std::sqrt(mv[0] * mv[0] + mv[1] * mv[1]);
-        /* No voter in the window (achromatic surroundings): nothing to compare with, keep. */
-        const float m3d = qd[x] == 65535 ? mv[2] : std::min(mv[2], qd[x] * qscale * s);
-        const cv::Vec3f rgb = mToRgb(cv::Vec3f(mv[0], mv[1], m3d));
-        for (int c = 0; c < 3; ++c)
-          o[c] = rgb[c] * (1.0f / 255.0f);
-        if (rm)
-          rm[x] = clampU8((int)(mv[2] - m3d + 0.5f));
-      }
-    } else {
-      uint8_t *d = rm ? rm : dd_.data();
-      K.clamp(sum3_.ptr<uint16_t>(y), s16_.ptr<uint16_t>(y), qd, in.cols, qscale, d);
-      K.subtract[step == 4 ? 1 : 0](p, d, out.ptr<uint8_t>(y), in.cols);
+    float *o = out.ptr<float>(y);
+    for (int x = 0; x < in.cols; ++x, p += step, o += 3) {
+      const cv::Vec3f mv = rgbToM(cv::Vec3f(p[0], p[1], p[2]));
+      const float s = std::sqrt(mv[0] * mv[0] + mv[1] * mv[1]);
+      /* No voter in the window (achromatic surroundings): nothing to compare with, keep. */
+      const float m3d = qd[x] == 65535 ? mv[2] : std::min(mv[2], qd[x] * qscale * s);
+      const cv::Vec3f rgb = mToRgb(cv::Vec3f(mv[0], mv[1], m3d));
+      for (int c = 0; c < 3; ++c)
+        o[c] = rgb[c] * (1.0f / 255.0f);
+      if (rm)
+        rm[x] = clampU8((int)(mv[2] - m3d + 0.5f));
     }
+  }
+}
+
+void Miyazaki::runU8(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
+  const RowKernels &K = rowKernels();
+  const int cn = in.channels() == 4 ? 1 : 0;
+  const int W = in.cols, H = in.rows, r = std::max(0, params_.radius), R = 2 * r + 1;
+  const float s_floor = (float)params_.min_saturation;
+  const float qfix = ratioFixedPoint(params_.min_saturation);
+  const float qscale = (float)(1.0 + params_.tolerance) / qfix;
+  const size_t ring = (size_t)R * W;
+  ring_hmin_.resize(ring);
+  ring_s256_.resize(ring);
+  ring_sum3_.resize(ring);
+  qpad_.resize((size_t)W + 2 * r);
+  vmin_.resize(W);
+  dd_.resize(W);
+  rows_.resize(R);
+  /* In place is safe: output row y - r is written after input row y was read, and rows are
+   * only read once (their ratios, 256 s and sums stay in the rings). */
+  for (int y = 0; y < H + r; ++y) {
+    if (y < H) {
+      const size_t slot = (size_t)(y % R) * W;
+      uint16_t *q = qpad_.data() + r;
+      K.ratio[cn](in.ptr<uint8_t>(y), q, ring_s256_.data() + slot, ring_sum3_.data() + slot, W,
+                  s_floor, qfix);
+      for (int i = 0; i < r; ++i) { /* BORDER_REPLICATE */
+        qpad_[i] = q[0];
+        q[W + i] = q[W - 1];
+      }
+      K.hmin16(qpad_.data(), ring_hmin_.data() + slot, W, R);
+    }
+    const int yo = y - r;
+    if (yo < 0)
+      continue;
+    /* Rows outside the image replicate the edge row: the minimum over the rows inside. */
+    const int y0 = std::max(0, yo - r), y1 = std::min(H - 1, yo + r);
+    int n = 0;
+    for (int yy = y0; yy <= y1; ++yy)
+      rows_[n++] = ring_hmin_.data() + (size_t)(yy % R) * W;
+    K.vmin16(rows_.data(), n, vmin_.data(), W);
+    const size_t slot = (size_t)(yo % R) * W;
+    uint8_t *d = removed ? removed->ptr<uint8_t>(yo) : dd_.data();
+    K.clamp(ring_sum3_.data() + slot, ring_s256_.data() + slot, vmin_.data(), W, qscale, d);
+    K.subtract[cn](in.ptr<uint8_t>(yo), d, out.ptr<uint8_t>(yo), W);
   }
 }
 
@@ -78,9 +122,9 @@ void Miyazaki::apply(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
   if (removed)
     removed->create(in.size(), CV_8UC1);
   if (out.type() == CV_32FC3)
-    run<float>(in, out, removed);
+    runFloat(in, out, removed);
   else
-    run<uint8_t>(in, out, removed);
+    runU8(in, out, removed);
 }
 
 } // namespace specular

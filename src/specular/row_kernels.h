@@ -13,13 +13,17 @@ struct RowKernels {
    * accumulates sum, sum of squares and max of Imin. */
   void (*msf[2])(const uint8_t *p, uint8_t *o, uint8_t *rm, int w, int tv16, int k4096,
                  int64_t &sum, int64_t &sumsq, int &max_min);
-  /* Miyazaki pass 1: q = m3 / s in 8.8 fixed point (65535 where s < s_floor), 16 s and
-   * R+G+B, planar. */
-  void (*ratio[2])(const uint8_t *p, uint16_t *q, uint16_t *s16, uint16_t *sum3, int w,
-                   float s_floor);
+  /* Miyazaki pass 1: q = m3 / s in fixed point (qfix units per unit, at most 65534; 65535
+   * where s < s_floor), 256 s and R+G+B, planar. */
+  void (*ratio[2])(const uint8_t *p, uint16_t *q, uint16_t *s256, uint16_t *sum3, int w,
+                   float s_floor, float qfix);
   /* Miyazaki pass 2: the removed amount max(m3 - qscale q_d s, 0) (0 where q_d = 65535). */
-  void (*clamp)(const uint16_t *sum3, const uint16_t *s16, const uint16_t *qd, int w, float qscale,
+  void (*clamp)(const uint16_t *sum3, const uint16_t *s256, const uint16_t *qd, int w, float qscale,
                 uint8_t *dd);
+  /* Miyazaki's window minimum, separable: o[x] = min(p[x .. x + k - 1]) (p padded by the
+   * caller), and o[x] = min over the n rows. */
+  void (*hmin16)(const uint16_t *p, uint16_t *o, int w, int k);
+  void (*vmin16)(const uint16_t *const *rows, int n, uint16_t *o, int w);
   /* Intensity ratio: (Imax - Imin) * 256 + (Imid - Imin), Imax, Imin. */
   void (*feature[2])(const uint8_t *p, int w, uint16_t *idx, uint8_t *mx, uint8_t *mn);
   /* Intensity ratio: I_s = max(min(Imax - t / 256, Imin - cap / 256), 0), rounded. */

@@ -123,15 +123,16 @@ inline void mSpaceHalf(const cv::v_uint16 &r, const cv::v_uint16 &g, const cv::v
 #endif
 
 template <int CN>
-void ratioRowU8(const uint8_t *p, uint16_t *q, uint16_t *s16, uint16_t *sum3, int w,
-                float s_floor) {
+void ratioRowU8(const uint8_t *p, uint16_t *q, uint16_t *s256, uint16_t *sum3, int w, float s_floor,
+                float qfix) {
   int x = 0;
 #if CV_SIMD
-  /* q = m3 / s * 256 = (sum / 3) * 256 / (sqrt(4 s^2) / 2); s16 = 16 s */
-  const cv::v_float32 vscale = cv::vx_setall_f32(512.0f / 3.0f);
+  /* q = m3 / s * qfix = (sum / 3) * qfix / (sqrt(4 s^2) / 2); s256 = 256 s */
+  const cv::v_float32 vscale = cv::vx_setall_f32(2.0f * qfix / 3.0f);
   const cv::v_float32 vfloor = cv::vx_setall_f32(4 * s_floor * s_floor);
-  const cv::v_float32 vmaxq = cv::vx_setall_f32(65535.0f);
-  const cv::v_float32 v8 = cv::vx_setall_f32(8.0f);
+  const cv::v_float32 vmaxq = cv::vx_setall_f32(65534.0f);
+  const cv::v_float32 vnone = cv::vx_setall_f32(65535.0f);
+  const cv::v_float32 v128 = cv::vx_setall_f32(128.0f);
   for (; x + VL <= w; x += VL, p += VL * CN) {
     cv::v_uint8 a, b, c, d;
     if constexpr (CN == 4)
@@ -151,14 +152,14 @@ void ratioRowU8(const uint8_t *p, uint16_t *q, uint16_t *s16, uint16_t *sum3, in
     for (int i = 0; i < 4; ++i) {
       const cv::v_float32 inv = cv::v_invsqrt(cv::v_max(s4[i], cv::vx_setall_f32(1e-6f)));
       cv::v_float32 v = sm[i] * vscale * inv;
-      v = cv::v_select(s4[i] >= vfloor, cv::v_min(v, vmaxq), vmaxq);
+      v = cv::v_select(s4[i] >= vfloor, cv::v_min(v, vmaxq), vnone);
       qi[i] = cv::v_round(v);
-      si[i] = cv::v_round(s4[i] * inv * v8); /* 16 s = 8 sqrt(4 s^2) */
+      si[i] = cv::v_round(s4[i] * inv * v128); /* 256 s = 128 sqrt(4 s^2) */
     }
     cv::v_store(q + x, cv::v_pack_u(qi[0], qi[1]));
     cv::v_store(q + x + VL / 2, cv::v_pack_u(qi[2], qi[3]));
-    cv::v_store(s16 + x, cv::v_pack_u(si[0], si[1]));
-    cv::v_store(s16 + x + VL / 2, cv::v_pack_u(si[2], si[3]));
+    cv::v_store(s256 + x, cv::v_pack_u(si[0], si[1]));
+    cv::v_store(s256 + x + VL / 2, cv::v_pack_u(si[2], si[3]));
   }
 #endif
   for (; x < w; ++x, p += CN) {
@@ -166,21 +167,21 @@ void ratioRowU8(const uint8_t *p, uint16_t *q, uint16_t *s16, uint16_t *sum3, in
     const float s4 = A * A + 3 * B * B;
     const int sum = p[0] + p[1] + p[2];
     sum3[x] = (uint16_t)sum;
-    s16[x] = (uint16_t)__builtin_nearbyintf(8.0f * __builtin_sqrtf(s4));
+    s256[x] = (uint16_t)__builtin_nearbyintf(128.0f * __builtin_sqrtf(s4));
     q[x] = s4 >= 4 * s_floor * s_floor
-               ? (uint16_t)imin(65535.0f,
-                                __builtin_nearbyintf(sum * (512.0f / 3.0f) / __builtin_sqrtf(s4)))
+               ? (uint16_t)imin(65534.0f, __builtin_nearbyintf(sum * (2.0f * qfix / 3.0f) /
+                                                               __builtin_sqrtf(s4)))
                : 65535;
   }
 }
 
-/* d = max(m3 - qscale q_d s, 0) from the planar sums, 16 s and q_d; 0 where q_d = 65535. */
+/* d = max(m3 - qscale q_d s, 0) from the planar sums, 256 s and q_d; 0 where q_d = 65535. */
 void clampPlanar(const uint16_t *sum3, const uint16_t *s16, const uint16_t *qd, int w, float qscale,
                  uint8_t *dd) {
   int x = 0;
 #if CV_SIMD
   const cv::v_float32 vthird = cv::vx_setall_f32(1.0f / 3.0f);
-  const cv::v_float32 vq = cv::vx_setall_f32(qscale / 16.0f);
+  const cv::v_float32 vq = cv::vx_setall_f32(qscale / 256.0f);
   const cv::v_float32 vzero = cv::vx_setzero_f32();
   const cv::v_uint32 vnone = cv::vx_setall_u32(65535);
   for (; x + VL <= w; x += VL) {
@@ -204,8 +205,47 @@ void clampPlanar(const uint16_t *sum3, const uint16_t *s16, const uint16_t *qd, 
 #endif
   for (; x < w; ++x) {
     const float m3 = sum3[x] * (1.0f / 3);
-    const float dv = qd[x] == 65535 ? 0.0f : imax(0.0f, m3 - qd[x] * qscale * s16[x] * (1.0f / 16));
+    const float dv =
+        qd[x] == 65535 ? 0.0f : imax(0.0f, m3 - qd[x] * qscale * s16[x] * (1.0f / 256));
     dd[x] = (uint8_t)imin(255, (int)__builtin_nearbyintf(dv));
+  }
+}
+
+void hminRow16(const uint16_t *p, uint16_t *o, int w, int k) {
+  int x = 0;
+#if CV_SIMD
+  constexpr int VL16 = cv::v_uint16::nlanes;
+  for (; x + VL16 <= w; x += VL16) {
+    cv::v_uint16 m = cv::vx_load(p + x);
+    for (int i = 1; i < k; ++i)
+      m = cv::v_min(m, cv::vx_load(p + x + i));
+    cv::v_store(o + x, m);
+  }
+#endif
+  for (; x < w; ++x) {
+    uint16_t m = p[x];
+    for (int i = 1; i < k; ++i)
+      m = imin(m, p[x + i]);
+    o[x] = m;
+  }
+}
+
+void vminRow16(const uint16_t *const *rows, int n, uint16_t *o, int w) {
+  int x = 0;
+#if CV_SIMD
+  constexpr int VL16 = cv::v_uint16::nlanes;
+  for (; x + VL16 <= w; x += VL16) {
+    cv::v_uint16 m = cv::vx_load(rows[0] + x);
+    for (int i = 1; i < n; ++i)
+      m = cv::v_min(m, cv::vx_load(rows[i] + x));
+    cv::v_store(o + x, m);
+  }
+#endif
+  for (; x < w; ++x) {
+    uint16_t m = rows[0][x];
+    for (int i = 1; i < n; ++i)
+      m = imin(m, rows[i][x]);
+    o[x] = m;
   }
 }
 
@@ -305,6 +345,8 @@ const RowKernels kKernels = {
     {msfRowU8<3>, msfRowU8<4>},
     {ratioRowU8<3>, ratioRowU8<4>},
     clampPlanar,
+    hminRow16,
+    vminRow16,
     {featureRow<3>, featureRow<4>},
     specRow,
     {subtractRow<3>, subtractRow<4>},

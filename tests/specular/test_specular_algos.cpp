@@ -329,3 +329,107 @@ TEST(WhiteObjects, LargeWhiteInstrumentIsLeftAloneSmallHighlightsAreNot) {
     }
   }
 }
+
+namespace {
+
+/* Miyazaki as written in docs/despecular.md, straightforwardly: a 3x3 rotation into M space per
+ * pixel (double precision), q = m3 / s, the minimum of q over the (2r+1)^2 window clipped to the
+ * image (pixels with s < floor do not vote), m3_d = min(m3, (1 + tol) q_d s), the inverse
+ * rotation, rounded to 8 bits. */
+cv::Mat miyazakiReference(const cv::Mat &in, int r, double s_floor, double tol) {
+  const double k = std::sqrt(3.0) / 2;
+  const cv::Matx33d M(1, -0.5, -0.5, 0, k, -k, 1.0 / 3, 1.0 / 3, 1.0 / 3);
+  const cv::Matx33d Minv = M.inv();
+  const int cn = in.channels();
+  cv::Mat m(in.size(), CV_64FC3), q(in.size(), CV_64F);
+  for (int y = 0; y < in.rows; ++y)
+    for (int x = 0; x < in.cols; ++x) {
+      const uint8_t *p = in.ptr<uint8_t>(y) + x * cn;
+      const cv::Vec3d v = M * cv::Vec3d(p[0], p[1], p[2]);
+      m.at<cv::Vec3d>(y, x) = v;
+      const double s = std::hypot(v[0], v[1]);
+      q.at<double>(y, x) = s >= s_floor ? v[2] / s : HUGE_VAL;
+    }
+  cv::Mat out = in.clone();
+  for (int y = 0; y < in.rows; ++y)
+    for (int x = 0; x < in.cols; ++x) {
+      double qd = HUGE_VAL;
+      for (int yy = std::max(0, y - r); yy <= std::min(in.rows - 1, y + r); ++yy)
+        for (int xx = std::max(0, x - r); xx <= std::min(in.cols - 1, x + r); ++xx)
+          qd = std::min(qd, q.at<double>(yy, xx));
+      cv::Vec3d v = m.at<cv::Vec3d>(y, x);
+      if (qd != HUGE_VAL)
+        v[2] = std::min(v[2], (1 + tol) * qd * std::hypot(v[0], v[1]));
+      const cv::Vec3d rgb = Minv * v;
+      uint8_t *o = out.ptr<uint8_t>(y) + x * cn;
+      for (int c = 0; c < 3; ++c)
+        o[c] = cv::saturate_cast<uint8_t>(rgb[c]);
+    }
+  return out;
+}
+
+} // namespace
+
+TEST(Miyazaki, StreamingPathMatchesTheStraightforwardFormulation) {
+  /* The fast path keeps q in 1/1024 and s in 1/256 levels: the removed amount carries at most
+   * 0.13 levels of fixed-point error, so after rounding to 8 bits a value may differ from the
+   * double-precision result by one level, and only where the exact amount lies within 0.13 of
+   * a rounding boundary (at most about a quarter of the pixels from which something is
+   * removed, i.e. a few percent of all values). */
+  const cv::Mat scene = sf_test::addHighlights(sf_test::diffuseScene(400, 150, 2.0), 140);
+  for (int cn : {3, 4})
+    for (int r : {0, 1, 3, 5})
+      for (double tol : {0.0, 0.1}) {
+        SCOPED_TRACE("channels " + std::to_string(cn) + " radius " + std::to_string(r) +
+                     " tolerance " + std::to_string(tol));
+        cv::Mat parent;
+        if (cn == 4)
+          cv::cvtColor(scene, parent, cv::COLOR_BGR2BGRA);
+        else
+          parent = scene.clone();
+        /* odd width, odd height, the parent's stride */
+        cv::Mat view = parent(cv::Rect(13, 7, 321, 133));
+        const cv::Mat want = miyazakiReference(view, r, 5.0, tol);
+        Miyazaki my;
+        Miyazaki::Params mp;
+        mp.radius = r;
+        mp.tolerance = tol;
+        my.setParams(mp);
+        cv::Mat removed;
+        cv::Mat out = view.clone();
+        my.apply(view, out, &removed); /* out of place */
+        my.apply(view, view, nullptr); /* in place, on the view of the parent */
+        EXPECT_EQ(maxAbsDiff(view, out), 0);
+        EXPECT_LE(maxAbsDiff(out, want), 1);
+        cv::Mat d;
+        cv::absdiff(out, want, d);
+        EXPECT_GE(cv::countNonZero(d.reshape(1) == 0), 0.97 * d.total() * cn);
+        /* the removed amount is what came off every colour channel (where nothing clipped) */
+        const cv::Mat orig = (cn == 4 ? [&] {
+          cv::Mat t;
+          cv::cvtColor(scene, t, cv::COLOR_BGR2BGRA);
+          return t;
+        }()
+                                      : scene)(cv::Rect(13, 7, 321, 133));
+        int bad = 0;
+        for (int y = 0; y < out.rows; ++y)
+          for (int x = 0; x < out.cols; ++x)
+            for (int c = 0; c < 3; ++c) {
+              const int o = out.ptr<uint8_t>(y)[x * cn + c], i = orig.ptr<uint8_t>(y)[x * cn + c];
+              if (o > 0)
+                bad += i - o != removed.at<uint8_t>(y, x);
+            }
+        EXPECT_EQ(bad, 0);
+      }
+}
+
+TEST(Miyazaki, OneRowAndOneColumnImages) {
+  const cv::Mat scene = sf_test::addHighlights(sf_test::diffuseScene(64, 48, 2.0), 140);
+  for (cv::Rect rc : {cv::Rect(3, 20, 50, 1), cv::Rect(30, 0, 1, 48), cv::Rect(10, 10, 2, 3)}) {
+    const cv::Mat in = scene(rc).clone();
+    Miyazaki my;
+    cv::Mat out = in.clone();
+    my.apply(in, out, nullptr);
+    EXPECT_LE(maxAbsDiff(out, miyazakiReference(in, 3, 5.0, 0.1)), 1) << rc;
+  }
+}
