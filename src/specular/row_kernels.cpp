@@ -12,32 +12,51 @@ namespace avx2 {
 extern const RowKernels kKernels;
 }
 #endif
+#ifdef SF_HAVE_AVX512_KERNELS
+namespace avx512 {
+extern const RowKernels kKernels;
+}
+#endif
 
 namespace {
-bool useAvx2() {
-#ifdef SF_HAVE_AVX2_KERNELS
-  /* SF_SPECULAR_KERNELS=baseline forces the portable build (for comparisons). */
+const RowKernels &pick() {
+  /* SF_SPECULAR_KERNELS=baseline or =avx2 caps the choice (for comparisons and for testing
+   * every copy on one machine). */
   const char *force = std::getenv("SF_SPECULAR_KERNELS");
-  if (force && std::strcmp(force, "baseline") == 0)
-    return false;
-  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-#else
-  return false;
+  const bool only_baseline = force && std::strcmp(force, "baseline") == 0;
+  const bool at_most_avx2 = only_baseline || (force && std::strcmp(force, "avx2") == 0);
+  (void)at_most_avx2;
+#ifdef SF_HAVE_AVX512_KERNELS
+  if (!at_most_avx2 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+      __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl") &&
+      __builtin_cpu_supports("avx512cd") && __builtin_cpu_supports("avx2") &&
+      __builtin_cpu_supports("fma"))
+    return avx512::kKernels;
 #endif
+#ifdef SF_HAVE_AVX2_KERNELS
+  if (!only_baseline && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))
+    return avx2::kKernels;
+#endif
+  return baseline::kKernels;
 }
 } // namespace
 
 const RowKernels &rowKernels() {
-#ifdef SF_HAVE_AVX2_KERNELS
-  static const RowKernels &k = useAvx2() ? avx2::kKernels : baseline::kKernels;
-#else
-  static const RowKernels &k = baseline::kKernels;
-#endif
+  static const RowKernels &k = pick();
   return k;
 }
 
 const char *rowKernelsName() {
-  return &rowKernels() == &baseline::kKernels ? "baseline" : "avx2";
+  const RowKernels *k = &rowKernels();
+#ifdef SF_HAVE_AVX512_KERNELS
+  if (k == &avx512::kKernels)
+    return "avx512";
+#endif
+#ifdef SF_HAVE_AVX2_KERNELS
+  if (k == &avx2::kKernels)
+    return "avx2";
+#endif
+  return "baseline";
 }
 
 } // namespace specular

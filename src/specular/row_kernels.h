@@ -1,6 +1,7 @@
-/* Per-row pixel kernels of the highlight removers, chosen once at run time for the CPU (AVX2
- * build on x86-64 CPUs that have it, otherwise the baseline build). Pixels are 8-bit with 3 or
- * 4 bytes each ([0] = 3-byte variant, [1] = 4-byte), colour in the first three bytes. */
+/* Per-row pixel kernels of the highlight removers, chosen once at run time for the CPU (the
+ * AVX-512 or AVX2 build on x86-64 CPUs that have it, otherwise the baseline build). Pixels are
+ * 8-bit with 3 or 4 bytes each ([0] = 3-byte variant, [1] = 4-byte), colour in the first three
+ * bytes. */
 #pragma once
 
 #include <cstdint>
@@ -34,7 +35,7 @@ struct RowKernels {
 };
 
 const RowKernels &rowKernels();
-const char *rowKernelsName(); /* "avx2" or "baseline" */
+const char *rowKernelsName(); /* "avx512", "avx2" or "baseline" */
 
 } // namespace specular
 } // namespace sf

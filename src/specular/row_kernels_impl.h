@@ -211,7 +211,67 @@ void clampPlanar(const uint16_t *sum3, const uint16_t *s16, const uint16_t *qd, 
   }
 }
 
+/* Window minima with the window length known at compile time (unrolled: the loads of one
+ * vector step are independent), and a generic loop for the rare long windows. */
+template <int K> void hminRowK(const uint16_t *p, uint16_t *o, int w) {
+  int x = 0;
+#if CV_SIMD
+  constexpr int VL16 = cv::v_uint16::nlanes;
+  for (; x + VL16 <= w; x += VL16) {
+    cv::v_uint16 m = cv::vx_load(p + x);
+    for (int i = 1; i < K; ++i)
+      m = cv::v_min(m, cv::vx_load(p + x + i));
+    cv::v_store(o + x, m);
+  }
+#endif
+  for (; x < w; ++x) {
+    uint16_t m = p[x];
+    for (int i = 1; i < K; ++i)
+      m = imin(m, p[x + i]);
+    o[x] = m;
+  }
+}
+
+template <int N> void vminRowN(const uint16_t *const *rows, uint16_t *o, int w) {
+  const uint16_t *r[N];
+  for (int i = 0; i < N; ++i)
+    r[i] = rows[i];
+  int x = 0;
+#if CV_SIMD
+  constexpr int VL16 = cv::v_uint16::nlanes;
+  for (; x + VL16 <= w; x += VL16) {
+    cv::v_uint16 m = cv::vx_load(r[0] + x);
+    for (int i = 1; i < N; ++i)
+      m = cv::v_min(m, cv::vx_load(r[i] + x));
+    cv::v_store(o + x, m);
+  }
+#endif
+  for (; x < w; ++x) {
+    uint16_t m = r[0][x];
+    for (int i = 1; i < N; ++i)
+      m = imin(m, r[i][x]);
+    o[x] = m;
+  }
+}
+
 void hminRow16(const uint16_t *p, uint16_t *o, int w, int k) {
+  switch (k) {
+  case 1:
+    return hminRowK<1>(p, o, w);
+  case 3:
+    return hminRowK<3>(p, o, w);
+  case 5:
+    return hminRowK<5>(p, o, w);
+  case 7:
+    return hminRowK<7>(p, o, w);
+  case 9:
+    return hminRowK<9>(p, o, w);
+  case 11:
+    return hminRowK<11>(p, o, w);
+  default:
+    break;
+  }
+  /* longer windows (radius above 5): the same with the length known only at run time */
   int x = 0;
 #if CV_SIMD
   constexpr int VL16 = cv::v_uint16::nlanes;
@@ -231,21 +291,36 @@ void hminRow16(const uint16_t *p, uint16_t *o, int w, int k) {
 }
 
 void vminRow16(const uint16_t *const *rows, int n, uint16_t *o, int w) {
-  int x = 0;
-#if CV_SIMD
-  constexpr int VL16 = cv::v_uint16::nlanes;
-  for (; x + VL16 <= w; x += VL16) {
-    cv::v_uint16 m = cv::vx_load(rows[0] + x);
-    for (int i = 1; i < n; ++i)
-      m = cv::v_min(m, cv::vx_load(rows[i] + x));
-    cv::v_store(o + x, m);
+  switch (n) {
+#define SF_VMIN_CASE(N)                                                                            \
+  case N:                                                                                          \
+    return vminRowN<N>(rows, o, w);
+    SF_VMIN_CASE(1)
+    SF_VMIN_CASE(2)
+    SF_VMIN_CASE(3)
+    SF_VMIN_CASE(4)
+    SF_VMIN_CASE(5)
+    SF_VMIN_CASE(6)
+    SF_VMIN_CASE(7)
+    SF_VMIN_CASE(8)
+    SF_VMIN_CASE(9)
+    SF_VMIN_CASE(10)
+    SF_VMIN_CASE(11)
+#undef SF_VMIN_CASE
+  default:
+    break;
   }
-#endif
-  for (; x < w; ++x) {
-    uint16_t m = rows[0][x];
-    for (int i = 1; i < n; ++i)
-      m = imin(m, rows[i][x]);
-    o[x] = m;
+  /* taller windows: the first 11 rows, then fold in the rest 11 at a time via o itself */
+  vminRowN<11>(rows, o, w);
+  for (int i = 11; i < n; i += 10) {
+    const uint16_t *r[11];
+    r[0] = o;
+    int m = 1;
+    for (int j = i; j < n && m < 11; ++j)
+      r[m++] = rows[j];
+    for (; m < 11; ++m)
+      r[m] = o; /* pad with o: min(o, o) = o */
+    vminRowN<11>(r, o, w);
   }
 }
 

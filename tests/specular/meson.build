@@ -19,8 +19,13 @@ test_gstdespecular = executable('test_gstdespecular', 'test_gstdespecular.cpp',
   install : false)
 test('gst-despecular', test_gstdespecular, suite : 'specular', env : sf_test_env, timeout : 120)
 
-# The same unit tests with the portable (non-AVX2) row kernels forced.
+# The same unit tests with the portable (non-AVX2) row kernels forced, and with AVX2 (not
+# AVX-512) forced, so that every copy the dispatcher may pick is tested on an AVX-512 machine.
 sf_test_env_baseline_kernels = sf_test_env
 sf_test_env_baseline_kernels.set('SF_SPECULAR_KERNELS', 'baseline')
 test('specular-algos-baseline-kernels', test_specular_algos, suite : 'specular',
   env : sf_test_env_baseline_kernels, timeout : 120)
+sf_test_env_avx2_kernels = sf_test_env
+sf_test_env_avx2_kernels.set('SF_SPECULAR_KERNELS', 'avx2')
+test('specular-algos-avx2-kernels', test_specular_algos, suite : 'specular',
+  env : sf_test_env_avx2_kernels, timeout : 120)
