@@ -1,6 +1,7 @@
 #include "specular/despecular.h"
 
 #include "specular/pixel_access.h"
+#include "specular/row_kernels.h"
 
 #include <algorithm>
 
@@ -67,14 +68,35 @@ FrameReport Despecular::process(cv::Mat &frame, int alpha_channel) {
   if (rep.protected_pixels > 0)
     guard_.restore(frame, &removed_);
   const bool filled = params_.inpaint && rep.core_pixels > 0 && !inpaint_.holes().empty();
-  /* Mask: removed >= threshold, or filled core; counted, and copied to the alpha byte. */
-  cv::compare(removed_, cv::Scalar(std::clamp(params_.mask_threshold, 1, 255)), mask_, cv::CMP_GE);
-  if (filled)
-    cv::bitwise_or(mask_, inpaint_.holes(), mask_);
-  if (rep.protected_pixels > 0)
-    mask_.setTo(0, guard_.mask());
-  const int64_t n = cv::countNonZero(mask_);
-  if (want_mask) {
+  /* Mask: removed >= threshold, or filled core, but not protected; counted (one pass over the
+   * frame; the corrections only touch the cores' and the white objects' boxes). */
+  const int thr = std::clamp(params_.mask_threshold, 1, 255);
+  const RowKernels &K = rowKernels();
+  mask_.create(frame.size(), CV_8UC1);
+  int64_t n = 0;
+  for (int y = 0; y < frame.rows; ++y)
+    n += K.mask(removed_.ptr<uint8_t>(y), thr, mask_.ptr<uint8_t>(y), frame.cols);
+  if (filled) {
+    const int g = std::max(0, inpaint_.params().margin);
+    const cv::Rect c = inpaint_.roi();
+    const cv::Rect r = cv::Rect(c.x - g, c.y - g, c.width + 2 * g, c.height + 2 * g) &
+                       cv::Rect(0, 0, frame.cols, frame.rows);
+    cv::Mat m = mask_(r);
+    n -= cv::countNonZero(m);
+    cv::bitwise_or(m, inpaint_.holes()(r), m);
+    n += cv::countNonZero(m);
+  }
+  if (rep.protected_pixels > 0) {
+    const cv::Rect u = guard_.box();
+    n -= cv::countNonZero(mask_(u));
+    guard_.clear(mask_);
+    n += cv::countNonZero(mask_(u));
+  }
+  if (want_mask && alpha_channel == 3 && frame.channels() == 4) {
+    const RowKernels &K = rowKernels();
+    for (int y = 0; y < frame.rows; ++y)
+      K.alpha(frame.ptr<uint8_t>(y), mask_.ptr<uint8_t>(y), frame.cols);
+  } else if (want_mask) {
     const int from_to[] = {0, alpha_channel};
     cv::mixChannels(&mask_, 1, &frame, 1, from_to, 1);
   }

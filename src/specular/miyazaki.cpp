@@ -111,8 +111,8 @@ void Miyazaki::runU8(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
     K.vmin16(rows_.data(), n, vmin_.data(), W);
     const size_t slot = (size_t)(yo % R) * W;
     uint8_t *d = removed ? removed->ptr<uint8_t>(yo) : dd_.data();
-    K.clamp(ring_sum3_.data() + slot, ring_s256_.data() + slot, vmin_.data(), W, qscale, d);
-    K.subtract[cn](in.ptr<uint8_t>(yo), d, out.ptr<uint8_t>(yo), W);
+    K.clampSubtract[cn](in.ptr<uint8_t>(yo), ring_sum3_.data() + slot, ring_s256_.data() + slot,
+                        vmin_.data(), W, qscale, d, out.ptr<uint8_t>(yo));
   }
 }
 

@@ -21,6 +21,13 @@ struct RowKernels {
   /* Miyazaki pass 2: the removed amount max(m3 - qscale q_d s, 0) (0 where q_d = 65535). */
   void (*clamp)(const uint16_t *sum3, const uint16_t *s256, const uint16_t *qd, int w, float qscale,
                 uint8_t *dd);
+  /* Miyazaki pass 2 fused with the subtraction: dd as clamp, o = p - dd. */
+  void (*clampSubtract[2])(const uint8_t *p, const uint16_t *sum3, const uint16_t *s256,
+                           const uint16_t *qd, int w, float qscale, uint8_t *dd, uint8_t *o);
+  /* Byte 3 of each 4-byte pixel = m[x] (the highlight mask into the alpha of RGBA/BGRA). */
+  void (*alpha)(uint8_t *p, const uint8_t *m, int w);
+  /* m = 255 where rm >= thr, else 0; returns the count of 255s. */
+  int (*mask)(const uint8_t *rm, int thr, uint8_t *m, int w);
   /* Miyazaki's window minimum, separable: o[x] = min(p[x .. x + k - 1]) (p padded by the
    * caller), and o[x] = min over the n rows. */
   void (*hmin16)(const uint16_t *p, uint16_t *o, int w, int k);

@@ -176,39 +176,129 @@ void ratioRowU8(const uint8_t *p, uint16_t *q, uint16_t *s256, uint16_t *sum3, i
 }
 
 /* d = max(m3 - qscale q_d s, 0) from the planar sums, 256 s and q_d; 0 where q_d = 65535. */
-void clampPlanar(const uint16_t *sum3, const uint16_t *s16, const uint16_t *qd, int w, float qscale,
-                 uint8_t *dd) {
-  int x = 0;
 #if CV_SIMD
+/* The removed amount of VL pixels: max(m3 - qscale q_d s, 0) rounded, 0 where q_d = 65535. */
+inline cv::v_uint8 clampBlock(const uint16_t *sum3, const uint16_t *s256, const uint16_t *qd,
+                              const cv::v_float32 &vq) {
   const cv::v_float32 vthird = cv::vx_setall_f32(1.0f / 3.0f);
-  const cv::v_float32 vq = cv::vx_setall_f32(qscale / 256.0f);
   const cv::v_float32 vzero = cv::vx_setzero_f32();
   const cv::v_uint32 vnone = cv::vx_setall_u32(65535);
-  for (; x + VL <= w; x += VL) {
-    cv::v_int32 di[4];
-    for (int h = 0; h < 2; ++h) {
-      cv::v_uint32 su[2], tu[2], qu[2];
-      cv::v_expand(cv::vx_load(sum3 + x + h * VL / 2), su[0], su[1]);
-      cv::v_expand(cv::vx_load(s16 + x + h * VL / 2), tu[0], tu[1]);
-      cv::v_expand(cv::vx_load(qd + x + h * VL / 2), qu[0], qu[1]);
-      for (int i = 0; i < 2; ++i) {
-        const cv::v_float32 m3 = cv::v_cvt_f32(cv::v_reinterpret_as_s32(su[i])) * vthird;
-        const cv::v_float32 lim = cv::v_cvt_f32(cv::v_reinterpret_as_s32(qu[i])) * vq *
-                                  cv::v_cvt_f32(cv::v_reinterpret_as_s32(tu[i]));
-        cv::v_float32 dv = cv::v_max(m3 - lim, vzero);
-        dv = cv::v_select(cv::v_reinterpret_as_f32(qu[i] == vnone), vzero, dv);
-        di[2 * h + i] = cv::v_round(dv);
-      }
+  cv::v_int32 di[4];
+  for (int h = 0; h < 2; ++h) {
+    cv::v_uint32 su[2], tu[2], qu[2];
+    cv::v_expand(cv::vx_load(sum3 + h * VL / 2), su[0], su[1]);
+    cv::v_expand(cv::vx_load(s256 + h * VL / 2), tu[0], tu[1]);
+    cv::v_expand(cv::vx_load(qd + h * VL / 2), qu[0], qu[1]);
+    for (int i = 0; i < 2; ++i) {
+      const cv::v_float32 m3 = cv::v_cvt_f32(cv::v_reinterpret_as_s32(su[i])) * vthird;
+      const cv::v_float32 lim = cv::v_cvt_f32(cv::v_reinterpret_as_s32(qu[i])) * vq *
+                                cv::v_cvt_f32(cv::v_reinterpret_as_s32(tu[i]));
+      cv::v_float32 dv = cv::v_max(m3 - lim, vzero);
+      dv = cv::v_select(cv::v_reinterpret_as_f32(qu[i] == vnone), vzero, dv);
+      di[2 * h + i] = cv::v_round(dv);
     }
-    cv::v_store(dd + x, cv::v_pack(cv::v_pack_u(di[0], di[1]), cv::v_pack_u(di[2], di[3])));
   }
+  return cv::v_pack(cv::v_pack_u(di[0], di[1]), cv::v_pack_u(di[2], di[3]));
+}
+#endif
+
+inline uint8_t clampOne(int sum3, int s256, int qd, float qscale) {
+  const float m3 = sum3 * (1.0f / 3);
+  const float dv = qd == 65535 ? 0.0f : imax(0.0f, m3 - qd * qscale * s256 * (1.0f / 256));
+  return (uint8_t)imin(255, (int)__builtin_nearbyintf(dv));
+}
+
+/* d = max(m3 - qscale q_d s, 0) from the planar sums, 256 s and q_d; 0 where q_d = 65535. */
+void clampPlanar(const uint16_t *sum3, const uint16_t *s256, const uint16_t *qd, int w,
+                 float qscale, uint8_t *dd) {
+  int x = 0;
+#if CV_SIMD
+  const cv::v_float32 vq = cv::vx_setall_f32(qscale / 256.0f);
+  for (; x + VL <= w; x += VL)
+    cv::v_store(dd + x, clampBlock(sum3 + x, s256 + x, qd + x, vq));
+#endif
+  for (; x < w; ++x)
+    dd[x] = clampOne(sum3[x], s256[x], qd[x], qscale);
+}
+
+/* The same, and o = p - d on every colour channel in one go (the fourth byte is kept). */
+template <int CN>
+void clampSubtractRow(const uint8_t *p, const uint16_t *sum3, const uint16_t *s256,
+                      const uint16_t *qd, int w, float qscale, uint8_t *dd, uint8_t *o) {
+  int x = 0;
+#if CV_SIMD
+  const cv::v_float32 vq = cv::vx_setall_f32(qscale / 256.0f);
+  uint8_t rep[CN * VL];
+  const cv::v_uint8 zero = cv::vx_setzero_u8();
+  for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
+    const cv::v_uint8 d = clampBlock(sum3 + x, s256 + x, qd + x, vq);
+    cv::v_store(dd + x, d);
+    if constexpr (CN == 4)
+      cv::v_store_interleave(rep, d, d, d, zero);
+    else
+      cv::v_store_interleave(rep, d, d, d);
+    for (int k = 0; k < CN; ++k)
+      cv::v_store(o + k * VL, cv::vx_load(p + k * VL) - cv::vx_load(rep + k * VL));
+  }
+  (void)zero;
+#endif
+  for (; x < w; ++x, p += CN, o += CN) {
+    dd[x] = clampOne(sum3[x], s256[x], qd[x], qscale);
+    for (int c = 0; c < 3; ++c)
+      o[c] = (uint8_t)imax(0, p[c] - dd[x]);
+    if (CN == 4)
+      o[3] = p[3];
+  }
+}
+
+/* m[x] = 255 where rm[x] >= thr, else 0; returns the number of 255s. */
+int maskRow(const uint8_t *rm, int thr, uint8_t *m, int w) {
+  int x = 0, n = 0;
+#if CV_SIMD
+  const cv::v_uint8 vt = cv::vx_setall_u8((uint8_t)thr);
+  const cv::v_uint8 one = cv::vx_setall_u8(1);
+  cv::v_uint8 cnt = cv::vx_setzero_u8();
+  int blocks = 0;
+  for (; x + VL <= w; x += VL) {
+    const cv::v_uint8 c = cv::vx_load(rm + x) >= vt;
+    cv::v_store(m + x, c);
+    cnt += c & one;
+    if (++blocks == 255) { /* flush before a byte lane can overflow */
+      n += (int)cv::v_reduce_sum(cnt);
+      cnt = cv::vx_setzero_u8();
+      blocks = 0;
+    }
+  }
+  n += (int)cv::v_reduce_sum(cnt);
 #endif
   for (; x < w; ++x) {
-    const float m3 = sum3[x] * (1.0f / 3);
-    const float dv =
-        qd[x] == 65535 ? 0.0f : imax(0.0f, m3 - qd[x] * qscale * s16[x] * (1.0f / 256));
-    dd[x] = (uint8_t)imin(255, (int)__builtin_nearbyintf(dv));
+    m[x] = rm[x] >= thr ? 255 : 0;
+    n += rm[x] >= thr;
   }
+  return n;
+}
+
+/* Writes m[x] into byte 3 of each 4-byte pixel (the alpha of RGBA/BGRA). */
+void alphaRow(uint8_t *p, const uint8_t *m, int w) {
+  int x = 0;
+#if CV_SIMD && defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+  /* byte 3 of a pixel is the top byte of its little-endian 32-bit word */
+  constexpr int VL32 = cv::v_uint32::nlanes;
+  const cv::v_uint32 keep = cv::vx_setall_u32(0x00FFFFFFu);
+  for (; x + VL <= w; x += VL) {
+    cv::v_uint16 lo, hi;
+    cv::v_expand(cv::vx_load(m + x), lo, hi);
+    cv::v_uint32 e[4];
+    cv::v_expand(lo, e[0], e[1]);
+    cv::v_expand(hi, e[2], e[3]);
+    for (int k = 0; k < 4; ++k) {
+      uint32_t *q = reinterpret_cast<uint32_t *>(p + 4 * (x + k * VL32));
+      cv::v_store(q, (cv::vx_load(q) & keep) | cv::v_shl<24>(e[k]));
+    }
+  }
+#endif
+  for (; x < w; ++x)
+    p[4 * x + 3] = m[x];
 }
 
 /* Window minima with the window length known at compile time (unrolled: the loads of one
@@ -386,24 +476,20 @@ void specRow(const uint16_t *t, const uint8_t *mx, const uint8_t *mn, int w, int
 template <int CN> void subtractRow(const uint8_t *p, const uint8_t *s, uint8_t *o, int w) {
   int x = 0;
 #if CV_SIMD
-  if constexpr (CN == 3) {
-    /* Broadcast s to the three bytes of each pixel once, then subtract byte-wise: one
-     * interleave instead of a deinterleave and an interleave. */
-    uint8_t rep[3 * VL];
-    for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
-      const cv::v_uint8 dd = cv::vx_load(s + x);
+  /* Broadcast s to the colour bytes of each pixel once (0 to the fourth byte), then subtract
+   * byte-wise: one interleave instead of a deinterleave and an interleave. */
+  uint8_t rep[CN * VL];
+  const cv::v_uint8 zero = cv::vx_setzero_u8();
+  for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
+    const cv::v_uint8 dd = cv::vx_load(s + x);
+    if constexpr (CN == 4)
+      cv::v_store_interleave(rep, dd, dd, dd, zero);
+    else
       cv::v_store_interleave(rep, dd, dd, dd);
-      for (int k = 0; k < 3; ++k)
-        cv::v_store(o + k * VL, cv::vx_load(p + k * VL) - cv::vx_load(rep + k * VL));
-    }
-  } else {
-    for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
-      cv::v_uint8 a, b, c, d;
-      cv::v_load_deinterleave(p, a, b, c, d);
-      const cv::v_uint8 dd = cv::vx_load(s + x);
-      cv::v_store_interleave(o, a - dd, b - dd, c - dd, d);
-    }
+    for (int k = 0; k < CN; ++k)
+      cv::v_store(o + k * VL, cv::vx_load(p + k * VL) - cv::vx_load(rep + k * VL));
   }
+  (void)zero;
 #endif
   for (; x < w; ++x, p += CN, o += CN) {
     for (int c = 0; c < 3; ++c)
@@ -420,6 +506,9 @@ const RowKernels kKernels = {
     {msfRowU8<3>, msfRowU8<4>},
     {ratioRowU8<3>, ratioRowU8<4>},
     clampPlanar,
+    {clampSubtractRow<3>, clampSubtractRow<4>},
+    alphaRow,
+    maskRow,
     hminRow16,
     vminRow16,
     {featureRow<3>, featureRow<4>},

@@ -42,14 +42,25 @@ int WhiteObjectGuard::protect(const cv::Mat &in) {
                                (g.height + 2) * kGrid) &
                       cv::Rect(0, 0, in.cols, in.rows));
     }
+  box_ = cv::Rect();
   if (rois_.empty()) {
     full_.release();
+    prev_rois_.clear();
     return 0;
   }
   /* One grid step of margin covers the object's anti-aliased border. */
   cv::dilate(keep_, keep_, cv::Mat());
-  full_.create(in.size(), CV_8UC1);
-  full_.setTo(0);
+  /* full_ is zero outside the boxes it was last set in: clear only those (not the frame). */
+  if (full_.size() != in.size() || full_.type() != CV_8UC1) {
+    full_.create(in.size(), CV_8UC1);
+    full_.setTo(0);
+  } else {
+    for (const cv::Rect &r : prev_rois_)
+      full_(r).setTo(0);
+  }
+  prev_rois_ = rois_;
+  for (const cv::Rect &r : rois_)
+    box_ |= r;
   saved_.create(in.size(), in.type());
   /* Only the regions' boxes are expanded, saved and later restored. */
   for (const cv::Rect &r : rois_) {
@@ -64,8 +75,15 @@ int WhiteObjectGuard::protect(const cv::Mat &in) {
   for (const cv::Rect &r : rois_) {
     in(r).copyTo(saved_(r), full_(r));
   }
-  n_ = cv::countNonZero(full_);
+  n_ = cv::countNonZero(full_(box_));
   return n_;
+}
+
+void WhiteObjectGuard::clear(cv::Mat &m) const {
+  if (n_ == 0 || m.size() != full_.size())
+    return;
+  for (const cv::Rect &r : rois_)
+    m(r).setTo(0, full_(r));
 }
 
 void WhiteObjectGuard::restore(cv::Mat &frame, cv::Mat *removed) const {

@@ -28,12 +28,17 @@ public:
   /* Puts the protected pixels of @frame back and clears them in @removed (CV_8UC1). */
   void restore(cv::Mat &frame, cv::Mat *removed) const;
   const cv::Mat &mask() const { return full_; } /* 255 = protected (valid after protect()) */
+  /* Bounding box of all protected pixels (empty when none). */
+  cv::Rect box() const { return box_; }
+  /* Sets @m (CV_8UC1, frame size) to 0 on the protected pixels. */
+  void clear(cv::Mat &m) const;
   int protectedPixels() const { return n_; }
 
 private:
   Params params_;
   cv::Mat grid_, labels_, stats_, centroids_, keep_, full_, saved_;
-  std::vector<cv::Rect> rois_;
+  std::vector<cv::Rect> rois_, prev_rois_; /* this frame's boxes; those still set in full_ */
+  cv::Rect box_;
   int n_ = 0;
 };
 
