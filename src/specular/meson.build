@@ -5,6 +5,7 @@ sf_algo_sources += files(
   'intensity_ratio.cpp',
   'core_inpaint.cpp',
   'white_objects.cpp',
+  'sparse_components.cpp',
   'despecular.cpp',
   'row_kernels.cpp',
 )

@@ -34,10 +34,10 @@ void ShenCai::setThreshold(double sum, double sumsq, double n, int max_min) {
 void ShenCai::regionsFromMask(const cv::Mat &h, int dilate_size) {
   regions_.create(h.size(), CV_8UC1);
   regions_.setTo(0);
-  const int n = cv::connectedComponentsWithStats(h, labels_, cc_stats_, cc_centroids_, 8, CV_32S);
+  const int n = components_.label(h);
   int best = 0, best_area = 0;
-  for (int i = 1; i < n; ++i) {
-    const int a = cc_stats_.at<int>(i, cv::CC_STAT_AREA);
+  for (int i = 1; i <= n; ++i) {
+    const int a = components_.region(i).area;
     if (a > best_area) {
       best_area = a;
       best = i;
@@ -47,12 +47,10 @@ void ShenCai::regionsFromMask(const cv::Mat &h, int dilate_size) {
     return;
   /* Work inside the region's bounding box grown by the dilation radius. */
   const int r = dilate_size / 2;
-  cv::Rect box(cc_stats_.at<int>(best, cv::CC_STAT_LEFT) - r,
-               cc_stats_.at<int>(best, cv::CC_STAT_TOP) - r,
-               cc_stats_.at<int>(best, cv::CC_STAT_WIDTH) + 2 * r,
-               cc_stats_.at<int>(best, cv::CC_STAT_HEIGHT) + 2 * r);
+  const cv::Rect b = components_.region(best).box();
+  cv::Rect box(b.x - r, b.y - r, b.width + 2 * r, b.height + 2 * r);
   box &= cv::Rect(0, 0, h.cols, h.rows);
-  cv::Mat d = (labels_(box) == best);
+  cv::Mat d = (components_.labels()(box) == best);
   cv::dilate(d, dilated_, cv::getStructuringElement(cv::MORPH_RECT, {dilate_size, dilate_size}),
              {-1, -1}, 1, cv::BORDER_CONSTANT, 0);
   cv::Mat reg = regions_(box);

@@ -3,6 +3,8 @@
  * factor k, I_d = I - k * max(Imin - T_v, 0). */
 #pragma once
 
+#include "specular/sparse_components.h"
+
 #include <opencv2/core.hpp>
 
 #include <cstdint>
@@ -61,7 +63,7 @@ private:
   double k_ = 1, raw_k_ = 1;
   cv::Mat h_;       /* highlight mask (half resolution in apply()) */
   cv::Mat regions_; /* 1 = largest highlight region D, 2 = ring S around it; 0 elsewhere */
-  cv::Mat labels_, cc_stats_, cc_centroids_;
+  SparseComponents components_;
   cv::Mat dilated_, removed_tmp_;
   bool regions_half_ = true;
 };

@@ -27,16 +27,15 @@ int WhiteObjectGuard::protect(const cv::Mat &in) {
       g[gx] = (m >= params_.min_level && (M - m) <= params_.max_saturation * M) ? 1 : 0;
     }
   }
-  const int n = cv::connectedComponentsWithStats(grid_, labels_, stats_, centroids_, 8, CV_32S);
   const double min_area = params_.min_area * (double)gw * gh;
+  const int n = components_.label(grid_);
   keep_.create(grid_.size(), CV_8UC1);
   keep_.setTo(0);
   rois_.clear();
-  for (int i = 1; i < n; ++i)
-    if (stats_.at<int>(i, cv::CC_STAT_AREA) >= std::max(4.0, min_area)) {
-      const cv::Rect g(stats_.at<int>(i, cv::CC_STAT_LEFT), stats_.at<int>(i, cv::CC_STAT_TOP),
-                       stats_.at<int>(i, cv::CC_STAT_WIDTH), stats_.at<int>(i, cv::CC_STAT_HEIGHT));
-      keep_(g).setTo(255, labels_(g) == i);
+  for (int i = 1; i <= n; ++i)
+    if (components_.region(i).area >= std::max(4.0, min_area)) {
+      const cv::Rect g = components_.region(i).box();
+      keep_(g).setTo(255, components_.labels()(g) == i);
       /* full-resolution box of the region grown by the one-step margin below */
       rois_.push_back(cv::Rect((g.x - 1) * kGrid, (g.y - 1) * kGrid, (g.width + 2) * kGrid,
                                (g.height + 2) * kGrid) &

@@ -5,6 +5,8 @@
  * their pixels after the removal. */
 #pragma once
 
+#include "specular/sparse_components.h"
+
 #include <opencv2/core.hpp>
 
 #include <vector>
@@ -36,7 +38,8 @@ public:
 
 private:
   Params params_;
-  cv::Mat grid_, labels_, stats_, centroids_, keep_, full_, saved_;
+  SparseComponents components_;
+  cv::Mat grid_, keep_, full_, saved_;
   std::vector<cv::Rect> rois_, prev_rois_; /* this frame's boxes; those still set in full_ */
   cv::Rect box_;
   int n_ = 0;

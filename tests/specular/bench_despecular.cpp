@@ -1,13 +1,16 @@
 /* despecular benchmark: accuracy on the Shen & Zheng ground-truth photographs (folder given as
- * the first argument, e.g. ../shared/data/sihr-shen) against the published figures, and speed
- * per 1920x1080 frame on one core against straightforward whole-image OpenCV versions measured
- * in the same run. Prints tables; exits non-zero if a goal is missed. */
+ * the first argument, e.g. ../shared/data/sihr-shen; the svmdetect model for the downstream arm
+ * IoU as the optional second, e.g. data/svm/default-model.yml) against the published figures, and
+ * speed per 1920x1080 frame on one core against straightforward whole-image OpenCV versions
+ * measured in the same run. Prints tables; exits non-zero if a goal is missed. */
 #include "baseline_opencv.h"
 #include "specular_scenes.h"
 
 #include "specular/despecular.h"
 #include "specular/row_kernels.h"
 #include "ring/ring_detector.h"
+#include "svm/arm_detector.h"
+#include "svm/synth_scenes.h"
 #include "synth/random_scene.h"
 #include "synth/scene_renderer.h"
 
@@ -374,6 +377,85 @@ int main(int argc, char **argv) {
     printf("\n");
   }
 
+  /* Downstream: svmdetect's arm detector (src/svm ArmDetector, the given model, non-overlapping
+   * patches as the element's default) with and without despecular in front: mask IoU against the
+   * renderer's arm mask. Two scene sets: the armsynthsrc scenes above, and svmdetect's own
+   * benchmark scenes (renderSynthScene seeds 90000.., every second one of a held-out
+   * appearance, not used in training). */
+  if (argc > 2) {
+    const int n_scenes = 8, w = 960, h = 540;
+    struct ArmScene {
+      cv::Mat image, mask;
+      sf::CameraModel camera;
+      double diameter_mm;
+    };
+    std::vector<ArmScene> sets[2];
+    for (int k = 0; k < n_scenes; ++k) {
+      sf::synth::SceneRenderer r;
+      r.configure(sf::synth::randomScene(2000 + k), w, h);
+      sf::synth::RenderedFrame f;
+      r.render(0, 0.0, f);
+      sets[0].push_back({f.bgr.clone(), f.mask.clone(), r.camera(), f.truth.arm_diameter});
+      const sf::TubeScene t = sf::renderSynthScene(90000 + k, w, h,
+                                                   k % 2 == 0 ? sf::SynthVariation::kHeldOut
+                                                              : sf::SynthVariation::kTraining);
+      sets[1].push_back({t.image.clone(), t.mask.clone(), t.camera, t.diameter_mm});
+    }
+    const sf::SvmModel model = sf::loadSvmModel(argv[2]);
+    sf::ArmDetector det(model, 0);
+    auto armIoU = [&](const std::vector<ArmScene> &set, const std::function<void(cv::Mat &)> &pre,
+                      int *found) {
+      double iou = 0;
+      int n = 0;
+      *found = 0;
+      for (const ArmScene &sc : set) {
+        if (cv::countNonZero(sc.mask) == 0)
+          continue;
+        cv::Mat img = sc.image.clone();
+        pre(img);
+        sf::ArmGeometryConfig gc;
+        gc.diameter_mm = sc.diameter_mm; /* the user knows the arm's real diameter */
+        sf::ArmDetection d;
+        det.detect(img, sf::PixelLayout::bgr(), sc.camera, gc, d);
+        const cv::Mat m = sf::armMask(d.geometry, d.grid, img.size());
+        const int inter = cv::countNonZero(m & sc.mask), uni = cv::countNonZero(m | sc.mask);
+        iou += uni ? (double)inter / uni : 1.0;
+        *found += d.geometry.found;
+        ++n;
+      }
+      return n ? iou / n : 0.0;
+    };
+    printf("Downstream: arm segmentation (src/svm ArmDetector, model %s, patch stride = patch\n"
+           "size as svmdetect's default), mean mask IoU against the renderer's arm mask over the\n"
+           "frames with the arm in view, and the frames where an arm was found.\n\n",
+           argv[2]);
+    printf("| before svmdetect | IoU, armsynthsrc scenes 2000-%d | arm found | IoU, svmdetect "
+           "test scenes 90000-%d | arm found |\n|---|---|---|---|---|\n",
+           2000 + n_scenes - 1, 90000 + n_scenes - 1);
+    auto ioRow = [&](const char *name, const std::function<void(cv::Mat &)> &pre) {
+      int f0 = 0, f1 = 0;
+      const double a = armIoU(sets[0], pre, &f0), b = armIoU(sets[1], pre, &f1);
+      printf("| %s | %.3f | %d / %d | %.3f | %d / %d |\n", name, a, f0, n_scenes, b, f1, n_scenes);
+    };
+    ioRow("nothing", [](cv::Mat &) {});
+    for (Method m : methods)
+      for (bool inpaint : {false, true}) {
+        const std::string name =
+            std::string("despecular method=") + methodName(m) + (inpaint ? " inpaint=true" : "");
+        ioRow(name.c_str(), [&](cv::Mat &img) {
+          Despecular d;
+          Despecular::Params p;
+          p.method = m;
+          p.inpaint = inpaint;
+          d.setParams(p);
+          d.process(img);
+        });
+      }
+    printf("\n");
+  } else {
+    printf("(no svmdetect model given as the second argument: arm IoU table skipped)\n\n");
+  }
+
   /* Speed: a 1920x1080 endoscope-like frame with highlights, some clipped. */
   const cv::Mat diffuse = sf_test::diffuseScene(1920, 1080, 2.0);
   const cv::Mat frame = sf_test::addHighlights(diffuse, 160);
@@ -385,9 +467,9 @@ int main(int argc, char **argv) {
       "of %d frames, in place, statistics from the previous frame (video mode); row kernels: "
       "%s\n\n",
       runs, rowKernelsName());
-  printf("| method | BGR ms | BGRx ms | BGR + inpaint ms | BGR, protect-white off ms | baseline "
-         "OpenCV "
-         "ms | speed-up vs baseline | goal (median) |\n|---|---|---|---|---|---|---|---|\n");
+  printf("| method | BGR ms | BGRx ms | BGRA, mask to alpha ms | BGR + inpaint ms | BGR, "
+         "protect-white off ms | baseline OpenCV ms | speed-up vs baseline | goal (median, BGR "
+         "and BGRx) |\n|---|---|---|---|---|---|---|---|---|\n");
   double ms_sc = 0, ms_my = 0;
   for (int m = 0; m < 3; ++m) {
     auto timeIt = [&](const cv::Mat &src, bool inpaint, int alpha, bool protect = true) {
@@ -410,7 +492,8 @@ int main(int argc, char **argv) {
       return Timing{t[t.size() / 2], t[0]};
     };
     const Timing t3 = timeIt(frame, false, -1);
-    const Timing t4 = timeIt(frame4, false, 3);
+    const Timing t4 = timeIt(frame4, false, -1);
+    const Timing ta = timeIt(frame4, false, 3);
     const Timing ti = timeIt(frame, true, -1);
     const Timing tp = timeIt(frame, false, -1, false);
     std::function<void()> base;
@@ -422,12 +505,11 @@ int main(int argc, char **argv) {
       base = [&] { sf_test::baselineIntensityRatio(frame); };
     const Timing tb = timeRuns(base, 7);
     const double goal = methods[m] == Method::IntensityRatio ? 4.0 : 2.0;
-    printf(
-        "| %s | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.1f (%.1f) | %.0fx | <= "
-        "%.0f ms: %s |\n",
-        methodName(methods[m]), t3.median, t3.best, t4.median, t4.best, ti.median, ti.best,
-        tp.median, tp.best, tb.median, tb.best, tb.median / t3.median, goal,
-        t3.median <= goal ? "met" : "MISSED");
+    printf("| %s | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.1f "
+           "(%.1f) | %.0fx | <= %.0f ms: %s |\n",
+           methodName(methods[m]), t3.median, t3.best, t4.median, t4.best, ta.median, ta.best,
+           ti.median, ti.best, tp.median, tp.best, tb.median, tb.best, tb.median / t3.median, goal,
+           std::max(t3.median, t4.median) <= goal ? "met" : "MISSED");
     if (methods[m] == Method::ShenCai)
       ms_sc = t3.median;
     if (methods[m] == Method::Miyazaki)

@@ -6,7 +6,8 @@ bench_despecular = executable('bench_despecular',
   dependencies : [sf_algos_dep],
   install : false)
 benchmark('despecular', bench_despecular,
-  args : [meson.project_source_root() / '..' / 'shared' / 'data' / 'sihr-shen'],
+  args : [meson.project_source_root() / '..' / 'shared' / 'data' / 'sihr-shen',
+    meson.project_source_root() / 'data' / 'svm' / 'default-model.yml'],
   suite : 'specular', env : sf_test_env, timeout : 600)
 
 test_specular_algos = executable('test_specular_algos', 'test_specular_algos.cpp',

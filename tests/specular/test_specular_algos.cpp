@@ -433,3 +433,47 @@ TEST(Miyazaki, OneRowAndOneColumnImages) {
     EXPECT_LE(maxAbsDiff(out, miyazakiReference(in, 3, 5.0, 0.1)), 1) << rc;
   }
 }
+
+TEST(SparseComponents, SameRegionsAsOpenCV) {
+  /* The same regions (pixels, boxes, areas) as cv::connectedComponentsWithStats; only the
+   * numbering may differ (OpenCV's block-based scan numbers in its own order). */
+  cv::RNG rng(7);
+  for (double density : {0.0, 0.01, 0.1, 0.5, 0.9, 1.0})
+    for (cv::Size sz : {cv::Size(240, 135), cv::Size(1, 1), cv::Size(1, 9), cv::Size(13, 1)}) {
+      SCOPED_TRACE("density " + std::to_string(density) + " size " + std::to_string(sz.width) +
+                   "x" + std::to_string(sz.height));
+      cv::Mat m(sz, CV_8UC1);
+      for (int y = 0; y < m.rows; ++y)
+        for (int x = 0; x < m.cols; ++x)
+          m.at<uint8_t>(y, x) = rng.uniform(0.0, 1.0) < density ? 1 : 0;
+      cv::Mat labels, stats, cents;
+      const int n = cv::connectedComponentsWithStats(m, labels, stats, cents, 8, CV_32S);
+      SparseComponents sc;
+      ASSERT_EQ(sc.label(m), n - 1);
+      std::vector<int> to_cv(n, -1), from_cv(n, -1);
+      int inconsistent = 0;
+      for (int y = 0; y < m.rows; ++y)
+        for (int x = 0; x < m.cols; ++x) {
+          const int a = sc.labels().at<int>(y, x), b = labels.at<int>(y, x);
+          if ((a == 0) != (b == 0)) {
+            ++inconsistent;
+            continue;
+          }
+          if (to_cv[a] < 0)
+            to_cv[a] = b;
+          if (from_cv[b] < 0)
+            from_cv[b] = a;
+          inconsistent += to_cv[a] != b || from_cv[b] != a;
+        }
+      EXPECT_EQ(inconsistent, 0);
+      for (int i = 1; i < n; ++i) {
+        const int j = to_cv[i];
+        ASSERT_GT(j, 0);
+        const cv::Rect want(stats.at<int>(j, cv::CC_STAT_LEFT), stats.at<int>(j, cv::CC_STAT_TOP),
+                            stats.at<int>(j, cv::CC_STAT_WIDTH),
+                            stats.at<int>(j, cv::CC_STAT_HEIGHT));
+        EXPECT_EQ(sc.region(i).box(), want);
+        EXPECT_EQ(sc.region(i).area, stats.at<int>(j, cv::CC_STAT_AREA));
+      }
+    }
+}

@@ -1,0 +1,50 @@
+#include "specular/sparse_components.h"
+
+#include <algorithm>
+
+namespace sf {
+namespace specular {
+
+int SparseComponents::label(const cv::Mat &mask) {
+  CV_Assert(mask.type() == CV_8UC1);
+  const int W = mask.cols, H = mask.rows;
+  labels_.create(mask.size(), CV_32S);
+  labels_.setTo(0);
+  regions_.clear();
+  for (int y = 0; y < H; ++y) {
+    const uint8_t *m = mask.ptr<uint8_t>(y);
+    const int *l = labels_.ptr<int>(y);
+    for (int x = 0; x < W; ++x) {
+      if (!m[x] || l[x])
+        continue;
+      const int id = (int)regions_.size() + 1;
+      Region r{x, y, x, y, 0};
+      labels_.at<int>(y, x) = id;
+      stack_.assign(1, y * W + x);
+      while (!stack_.empty()) {
+        const int p = stack_.back();
+        stack_.pop_back();
+        const int py = p / W, px = p % W;
+        r.left = std::min(r.left, px);
+        r.right = std::max(r.right, px);
+        r.top = std::min(r.top, py);
+        r.bottom = std::max(r.bottom, py);
+        ++r.area;
+        for (int ny = std::max(0, py - 1); ny <= std::min(H - 1, py + 1); ++ny) {
+          const uint8_t *mm = mask.ptr<uint8_t>(ny);
+          int *ll = labels_.ptr<int>(ny);
+          for (int nx = std::max(0, px - 1); nx <= std::min(W - 1, px + 1); ++nx)
+            if (mm[nx] && !ll[nx]) {
+              ll[nx] = id;
+              stack_.push_back(ny * W + nx);
+            }
+        }
+      }
+      regions_.push_back(r);
+    }
+  }
+  return (int)regions_.size();
+}
+
+} // namespace specular
+} // namespace sf
