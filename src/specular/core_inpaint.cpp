@@ -1,6 +1,7 @@
 #include "specular/core_inpaint.h"
 
 #include "specular/pixel_access.h"
+#include "specular/row_kernels.h"
 
 #include <opencv2/imgproc.hpp>
 
@@ -15,14 +16,22 @@ constexpr int kTile = 8;
 
 int CoreInpaint::findCores(const cv::Mat &in) {
   colourPixelStep(in);
-  /* min(R,G,B) >= level  <=>  every colour channel >= level (the 4th byte is ignored). */
-  const double l = params_.clip_level;
-  if (in.channels() == 4)
-    cv::inRange(in, cv::Scalar(l, l, l, 0), cv::Scalar(255, 255, 255, 255), cores_);
-  else
-    cv::inRange(in, cv::Scalar(l, l, l), cv::Scalar(255, 255, 255), cores_);
-  n_cores_ = cv::countNonZero(cores_);
-  roi_ = n_cores_ ? cv::boundingRect(cores_) : cv::Rect();
+  /* One pass: the core mask, its count and its bounding box. */
+  const RowKernels &K = rowKernels();
+  const int level = std::clamp(params_.clip_level, 0, 255);
+  cores_.create(in.size(), CV_8UC1);
+  n_cores_ = 0;
+  int x0 = in.cols, x1 = -1, y0 = in.rows, y1 = -1;
+  for (int y = 0; y < in.rows; ++y) {
+    const int n = K.cores[in.channels() == 4 ? 1 : 0](in.ptr<uint8_t>(y), in.cols, level,
+                                                      cores_.ptr<uint8_t>(y), &x0, &x1);
+    if (n) {
+      n_cores_ += n;
+      y0 = std::min(y0, y);
+      y1 = y;
+    }
+  }
+  roi_ = n_cores_ ? cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1) : cv::Rect();
   return n_cores_;
 }
 

@@ -28,6 +28,9 @@ struct RowKernels {
   void (*alpha)(uint8_t *p, const uint8_t *m, int w);
   /* m = 255 where rm >= thr, else 0; returns the count of 255s. */
   int (*mask)(const uint8_t *rm, int thr, uint8_t *m, int w);
+  /* Clipped cores: m = 255 where min(R,G,B) >= level; returns the count and widens [x0, x1]
+   * to the first and last core pixel of the row. */
+  int (*cores[2])(const uint8_t *p, int w, int level, uint8_t *m, int *x0, int *x1);
   /* Miyazaki's window minimum, separable: o[x] = min(p[x .. x + k - 1]) (p padded by the
    * caller), and o[x] = min over the n rows. */
   void (*hmin16)(const uint16_t *p, uint16_t *o, int w, int k);

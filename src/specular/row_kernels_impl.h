@@ -251,6 +251,43 @@ void clampSubtractRow(const uint8_t *p, const uint16_t *sum3, const uint16_t *s2
   }
 }
 
+/* Clipped cores: m[x] = 255 where min(R,G,B) >= level, else 0; returns their number and
+ * widens [*x0, *x1] to the first and last such x. */
+template <int CN> int coreRow(const uint8_t *p, int w, int level, uint8_t *m, int *x0, int *x1) {
+  int x = 0, n = 0;
+#if CV_SIMD
+  const cv::v_uint8 vl = cv::vx_setall_u8((uint8_t)level);
+  const cv::v_uint8 one = cv::vx_setall_u8(1);
+  for (; x + VL <= w; x += VL, p += VL * CN) {
+    cv::v_uint8 a, b, c, d;
+    if constexpr (CN == 4)
+      cv::v_load_deinterleave(p, a, b, c, d);
+    else
+      cv::v_load_deinterleave(p, a, b, c);
+    const cv::v_uint8 k = cv::v_min(cv::v_min(a, b), c) >= vl;
+    cv::v_store(m + x, k);
+    if (cv::v_check_any(k)) { /* rare: find the extent and count in this block */
+      n += (int)cv::v_reduce_sum(k & one);
+      for (int i = 0; i < VL; ++i)
+        if (m[x + i]) {
+          *x0 = imin(*x0, x + i);
+          *x1 = imax(*x1, x + i);
+        }
+    }
+  }
+#endif
+  for (; x < w; ++x, p += CN) {
+    const bool k = min3(p[0], p[1], p[2]) >= level;
+    m[x] = k ? 255 : 0;
+    if (k) {
+      ++n;
+      *x0 = imin(*x0, x);
+      *x1 = imax(*x1, x);
+    }
+  }
+  return n;
+}
+
 /* m[x] = 255 where rm[x] >= thr, else 0; returns the number of 255s. */
 int maskRow(const uint8_t *rm, int thr, uint8_t *m, int w) {
   int x = 0, n = 0;
@@ -509,6 +546,7 @@ const RowKernels kKernels = {
     {clampSubtractRow<3>, clampSubtractRow<4>},
     alphaRow,
     maskRow,
+    {coreRow<3>, coreRow<4>},
     hminRow16,
     vminRow16,
     {featureRow<3>, featureRow<4>},

@@ -1,5 +1,7 @@
 #include "specular/sparse_components.h"
 
+#include <opencv2/imgproc.hpp>
+
 #include <algorithm>
 
 namespace sf {
@@ -8,9 +10,21 @@ namespace specular {
 int SparseComponents::label(const cv::Mat &mask) {
   CV_Assert(mask.type() == CV_8UC1);
   const int W = mask.cols, H = mask.rows;
+  regions_.clear();
+  /* Dense masks (the full-resolution highlight mask of a still image): OpenCV's block-based
+   * labelling is faster there than a per-pixel flood fill. */
+  if ((int64_t)cv::countNonZero(mask) * 16 > (int64_t)mask.total()) {
+    const int n = cv::connectedComponentsWithStats(mask, labels_, stats_, centroids_, 8, CV_32S);
+    for (int i = 1; i < n; ++i) {
+      const int *st = stats_.ptr<int>(i);
+      regions_.push_back({st[cv::CC_STAT_LEFT], st[cv::CC_STAT_TOP],
+                          st[cv::CC_STAT_LEFT] + st[cv::CC_STAT_WIDTH] - 1,
+                          st[cv::CC_STAT_TOP] + st[cv::CC_STAT_HEIGHT] - 1, st[cv::CC_STAT_AREA]});
+    }
+    return (int)regions_.size();
+  }
   labels_.create(mask.size(), CV_32S);
   labels_.setTo(0);
-  regions_.clear();
   for (int y = 0; y < H; ++y) {
     const uint8_t *m = mask.ptr<uint8_t>(y);
     const int *l = labels_.ptr<int>(y);

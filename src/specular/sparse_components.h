@@ -4,7 +4,8 @@
  * its content (a tenth of a 1080p frame's budget); this costs one scan of the mask plus work
  * proportional to the set pixels. The regions, boxes and areas are OpenCV's (tested); labels are
  * numbered in raster order of each region's first pixel (OpenCV's block-based scan may number
- * them otherwise, which only matters for ties in the callers' "largest region"). */
+ * them otherwise, which only matters for ties in the callers' "largest region"). Masks with more
+ * than 1/16 of their pixels set go to OpenCV's labelling, which is faster there. */
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -29,7 +30,8 @@ public:
   const Region &region(int i) const { return regions_[i - 1]; }
 
 private:
-  cv::Mat labels_; /* CV_32S */
+  cv::Mat labels_;            /* CV_32S */
+  cv::Mat stats_, centroids_; /* dense masks: OpenCV's labelling */
   std::vector<Region> regions_;
   std::vector<int> stack_;
 };

@@ -477,3 +477,27 @@ TEST(SparseComponents, SameRegionsAsOpenCV) {
       }
     }
 }
+
+TEST(Inpaint, CoreMaskCountAndBoxMatchOpenCV) {
+  /* The one-pass core finder against cv::inRange and cv::boundingRect, on an odd width, with
+   * cores at the image edges, for 3 and 4 bytes per pixel. */
+  cv::Mat in = sf_test::addHighlights(sf_test::diffuseScene(333, 71, 2.0), 300);
+  in.at<cv::Vec3b>(0, 332) = cv::Vec3b(255, 255, 255);
+  in.at<cv::Vec3b>(70, 0) = cv::Vec3b(251, 252, 250);
+  for (int cn : {3, 4})
+    for (int level : {250, 200, 0}) {
+      SCOPED_TRACE("channels " + std::to_string(cn) + " level " + std::to_string(level));
+      cv::Mat img = in;
+      if (cn == 4)
+        cv::cvtColor(in, img, cv::COLOR_BGR2BGRA);
+      CoreInpaint ci;
+      CoreInpaint::Params p;
+      p.clip_level = level;
+      ci.setParams(p);
+      const int n = ci.findCores(img);
+      cv::Mat want;
+      cv::inRange(in, cv::Scalar(level, level, level), cv::Scalar(255, 255, 255), want);
+      EXPECT_EQ(n, cv::countNonZero(want));
+      EXPECT_EQ(ci.roi(), cv::boundingRect(want));
+    }
+}
