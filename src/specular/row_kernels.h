@@ -1,6 +1,7 @@
-/* Per-row pixel kernels of the highlight removers, chosen once at run time for the CPU (AVX2
- * build on x86-64 CPUs that have it, otherwise the baseline build). Pixels are 8-bit with 3 or
- * 4 bytes each ([0] = 3-byte variant, [1] = 4-byte), colour in the first three bytes. */
+/* Per-row pixel kernels of the highlight removers, chosen once at run time for the CPU (the
+ * AVX-512 or AVX2 build on x86-64 CPUs that have it, otherwise the baseline build). Pixels are
+ * 8-bit with 3 or 4 bytes each ([0] = 3-byte variant, [1] = 4-byte), colour in the first three
+ * bytes. */
 #pragma once
 
 #include <cstdint>
@@ -13,13 +14,27 @@ struct RowKernels {
    * accumulates sum, sum of squares and max of Imin. */
   void (*msf[2])(const uint8_t *p, uint8_t *o, uint8_t *rm, int w, int tv16, int k4096,
                  int64_t &sum, int64_t &sumsq, int &max_min);
-  /* Miyazaki pass 1: q = m3 / s in 8.8 fixed point (65535 where s < s_floor), 16 s and
-   * R+G+B, planar. */
-  void (*ratio[2])(const uint8_t *p, uint16_t *q, uint16_t *s16, uint16_t *sum3, int w,
-                   float s_floor);
+  /* Miyazaki pass 1: q = m3 / s in fixed point (qfix units per unit, at most 65534; 65535
+   * where s < s_floor), 256 s and R+G+B, planar. */
+  void (*ratio[2])(const uint8_t *p, uint16_t *q, uint16_t *s256, uint16_t *sum3, int w,
+                   float s_floor, float qfix);
   /* Miyazaki pass 2: the removed amount max(m3 - qscale q_d s, 0) (0 where q_d = 65535). */
-  void (*clamp)(const uint16_t *sum3, const uint16_t *s16, const uint16_t *qd, int w, float qscale,
+  void (*clamp)(const uint16_t *sum3, const uint16_t *s256, const uint16_t *qd, int w, float qscale,
                 uint8_t *dd);
+  /* Miyazaki pass 2 fused with the subtraction: dd as clamp, o = p - dd. */
+  void (*clampSubtract[2])(const uint8_t *p, const uint16_t *sum3, const uint16_t *s256,
+                           const uint16_t *qd, int w, float qscale, uint8_t *dd, uint8_t *o);
+  /* Byte 3 of each 4-byte pixel = m[x] (the highlight mask into the alpha of RGBA/BGRA). */
+  void (*alpha)(uint8_t *p, const uint8_t *m, int w);
+  /* m = 255 where rm >= thr, else 0; returns the count of 255s. */
+  int (*mask)(const uint8_t *rm, int thr, uint8_t *m, int w);
+  /* Clipped cores: m = 255 where min(R,G,B) >= level; returns the count and widens [x0, x1]
+   * to the first and last core pixel of the row. */
+  int (*cores[2])(const uint8_t *p, int w, int level, uint8_t *m, int *x0, int *x1);
+  /* Miyazaki's window minimum, separable: o[x] = min(p[x .. x + k - 1]) (p padded by the
+   * caller), and o[x] = min over the n rows. */
+  void (*hmin16)(const uint16_t *p, uint16_t *o, int w, int k);
+  void (*vmin16)(const uint16_t *const *rows, int n, uint16_t *o, int w);
   /* Intensity ratio: (Imax - Imin) * 256 + (Imid - Imin), Imax, Imin. */
   void (*feature[2])(const uint8_t *p, int w, uint16_t *idx, uint8_t *mx, uint8_t *mn);
   /* Intensity ratio: I_s = max(min(Imax - t / 256, Imin - cap / 256), 0), rounded. */
@@ -30,7 +45,7 @@ struct RowKernels {
 };
 
 const RowKernels &rowKernels();
-const char *rowKernelsName(); /* "avx2" or "baseline" */
+const char *rowKernelsName(); /* "avx512", "avx2" or "baseline" */
 
 } // namespace specular
 } // namespace sf

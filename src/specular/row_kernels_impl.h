@@ -123,15 +123,16 @@ inline void mSpaceHalf(const cv::v_uint16 &r, const cv::v_uint16 &g, const cv::v
 #endif
 
 template <int CN>
-void ratioRowU8(const uint8_t *p, uint16_t *q, uint16_t *s16, uint16_t *sum3, int w,
-                float s_floor) {
+void ratioRowU8(const uint8_t *p, uint16_t *q, uint16_t *s256, uint16_t *sum3, int w, float s_floor,
+                float qfix) {
   int x = 0;
 #if CV_SIMD
-  /* q = m3 / s * 256 = (sum / 3) * 256 / (sqrt(4 s^2) / 2); s16 = 16 s */
-  const cv::v_float32 vscale = cv::vx_setall_f32(512.0f / 3.0f);
+  /* q = m3 / s * qfix = (sum / 3) * qfix / (sqrt(4 s^2) / 2); s256 = 256 s */
+  const cv::v_float32 vscale = cv::vx_setall_f32(2.0f * qfix / 3.0f);
   const cv::v_float32 vfloor = cv::vx_setall_f32(4 * s_floor * s_floor);
-  const cv::v_float32 vmaxq = cv::vx_setall_f32(65535.0f);
-  const cv::v_float32 v8 = cv::vx_setall_f32(8.0f);
+  const cv::v_float32 vmaxq = cv::vx_setall_f32(65534.0f);
+  const cv::v_float32 vnone = cv::vx_setall_f32(65535.0f);
+  const cv::v_float32 v128 = cv::vx_setall_f32(128.0f);
   for (; x + VL <= w; x += VL, p += VL * CN) {
     cv::v_uint8 a, b, c, d;
     if constexpr (CN == 4)
@@ -151,14 +152,14 @@ void ratioRowU8(const uint8_t *p, uint16_t *q, uint16_t *s16, uint16_t *sum3, in
     for (int i = 0; i < 4; ++i) {
       const cv::v_float32 inv = cv::v_invsqrt(cv::v_max(s4[i], cv::vx_setall_f32(1e-6f)));
       cv::v_float32 v = sm[i] * vscale * inv;
-      v = cv::v_select(s4[i] >= vfloor, cv::v_min(v, vmaxq), vmaxq);
+      v = cv::v_select(s4[i] >= vfloor, cv::v_min(v, vmaxq), vnone);
       qi[i] = cv::v_round(v);
-      si[i] = cv::v_round(s4[i] * inv * v8); /* 16 s = 8 sqrt(4 s^2) */
+      si[i] = cv::v_round(s4[i] * inv * v128); /* 256 s = 128 sqrt(4 s^2) */
     }
     cv::v_store(q + x, cv::v_pack_u(qi[0], qi[1]));
     cv::v_store(q + x + VL / 2, cv::v_pack_u(qi[2], qi[3]));
-    cv::v_store(s16 + x, cv::v_pack_u(si[0], si[1]));
-    cv::v_store(s16 + x + VL / 2, cv::v_pack_u(si[2], si[3]));
+    cv::v_store(s256 + x, cv::v_pack_u(si[0], si[1]));
+    cv::v_store(s256 + x + VL / 2, cv::v_pack_u(si[2], si[3]));
   }
 #endif
   for (; x < w; ++x, p += CN) {
@@ -166,46 +167,287 @@ void ratioRowU8(const uint8_t *p, uint16_t *q, uint16_t *s16, uint16_t *sum3, in
     const float s4 = A * A + 3 * B * B;
     const int sum = p[0] + p[1] + p[2];
     sum3[x] = (uint16_t)sum;
-    s16[x] = (uint16_t)__builtin_nearbyintf(8.0f * __builtin_sqrtf(s4));
+    s256[x] = (uint16_t)__builtin_nearbyintf(128.0f * __builtin_sqrtf(s4));
     q[x] = s4 >= 4 * s_floor * s_floor
-               ? (uint16_t)imin(65535.0f,
-                                __builtin_nearbyintf(sum * (512.0f / 3.0f) / __builtin_sqrtf(s4)))
+               ? (uint16_t)imin(65534.0f, __builtin_nearbyintf(sum * (2.0f * qfix / 3.0f) /
+                                                               __builtin_sqrtf(s4)))
                : 65535;
   }
 }
 
-/* d = max(m3 - qscale q_d s, 0) from the planar sums, 16 s and q_d; 0 where q_d = 65535. */
-void clampPlanar(const uint16_t *sum3, const uint16_t *s16, const uint16_t *qd, int w, float qscale,
-                 uint8_t *dd) {
-  int x = 0;
+/* d = max(m3 - qscale q_d s, 0) from the planar sums, 256 s and q_d; 0 where q_d = 65535. */
 #if CV_SIMD
+/* The removed amount of VL pixels: max(m3 - qscale q_d s, 0) rounded, 0 where q_d = 65535. */
+inline cv::v_uint8 clampBlock(const uint16_t *sum3, const uint16_t *s256, const uint16_t *qd,
+                              const cv::v_float32 &vq) {
   const cv::v_float32 vthird = cv::vx_setall_f32(1.0f / 3.0f);
-  const cv::v_float32 vq = cv::vx_setall_f32(qscale / 16.0f);
   const cv::v_float32 vzero = cv::vx_setzero_f32();
   const cv::v_uint32 vnone = cv::vx_setall_u32(65535);
-  for (; x + VL <= w; x += VL) {
-    cv::v_int32 di[4];
-    for (int h = 0; h < 2; ++h) {
-      cv::v_uint32 su[2], tu[2], qu[2];
-      cv::v_expand(cv::vx_load(sum3 + x + h * VL / 2), su[0], su[1]);
-      cv::v_expand(cv::vx_load(s16 + x + h * VL / 2), tu[0], tu[1]);
-      cv::v_expand(cv::vx_load(qd + x + h * VL / 2), qu[0], qu[1]);
-      for (int i = 0; i < 2; ++i) {
-        const cv::v_float32 m3 = cv::v_cvt_f32(cv::v_reinterpret_as_s32(su[i])) * vthird;
-        const cv::v_float32 lim = cv::v_cvt_f32(cv::v_reinterpret_as_s32(qu[i])) * vq *
-                                  cv::v_cvt_f32(cv::v_reinterpret_as_s32(tu[i]));
-        cv::v_float32 dv = cv::v_max(m3 - lim, vzero);
-        dv = cv::v_select(cv::v_reinterpret_as_f32(qu[i] == vnone), vzero, dv);
-        di[2 * h + i] = cv::v_round(dv);
-      }
+  cv::v_int32 di[4];
+  for (int h = 0; h < 2; ++h) {
+    cv::v_uint32 su[2], tu[2], qu[2];
+    cv::v_expand(cv::vx_load(sum3 + h * VL / 2), su[0], su[1]);
+    cv::v_expand(cv::vx_load(s256 + h * VL / 2), tu[0], tu[1]);
+    cv::v_expand(cv::vx_load(qd + h * VL / 2), qu[0], qu[1]);
+    for (int i = 0; i < 2; ++i) {
+      const cv::v_float32 m3 = cv::v_cvt_f32(cv::v_reinterpret_as_s32(su[i])) * vthird;
+      const cv::v_float32 lim = cv::v_cvt_f32(cv::v_reinterpret_as_s32(qu[i])) * vq *
+                                cv::v_cvt_f32(cv::v_reinterpret_as_s32(tu[i]));
+      cv::v_float32 dv = cv::v_max(m3 - lim, vzero);
+      dv = cv::v_select(cv::v_reinterpret_as_f32(qu[i] == vnone), vzero, dv);
+      di[2 * h + i] = cv::v_round(dv);
     }
-    cv::v_store(dd + x, cv::v_pack(cv::v_pack_u(di[0], di[1]), cv::v_pack_u(di[2], di[3])));
+  }
+  return cv::v_pack(cv::v_pack_u(di[0], di[1]), cv::v_pack_u(di[2], di[3]));
+}
+#endif
+
+inline uint8_t clampOne(int sum3, int s256, int qd, float qscale) {
+  const float m3 = sum3 * (1.0f / 3);
+  const float dv = qd == 65535 ? 0.0f : imax(0.0f, m3 - qd * qscale * s256 * (1.0f / 256));
+  return (uint8_t)imin(255, (int)__builtin_nearbyintf(dv));
+}
+
+/* d = max(m3 - qscale q_d s, 0) from the planar sums, 256 s and q_d; 0 where q_d = 65535. */
+void clampPlanar(const uint16_t *sum3, const uint16_t *s256, const uint16_t *qd, int w,
+                 float qscale, uint8_t *dd) {
+  int x = 0;
+#if CV_SIMD
+  const cv::v_float32 vq = cv::vx_setall_f32(qscale / 256.0f);
+  for (; x + VL <= w; x += VL)
+    cv::v_store(dd + x, clampBlock(sum3 + x, s256 + x, qd + x, vq));
+#endif
+  for (; x < w; ++x)
+    dd[x] = clampOne(sum3[x], s256[x], qd[x], qscale);
+}
+
+/* The same, and o = p - d on every colour channel in one go (the fourth byte is kept). */
+template <int CN>
+void clampSubtractRow(const uint8_t *p, const uint16_t *sum3, const uint16_t *s256,
+                      const uint16_t *qd, int w, float qscale, uint8_t *dd, uint8_t *o) {
+  int x = 0;
+#if CV_SIMD
+  const cv::v_float32 vq = cv::vx_setall_f32(qscale / 256.0f);
+  uint8_t rep[CN * VL];
+  const cv::v_uint8 zero = cv::vx_setzero_u8();
+  for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
+    const cv::v_uint8 d = clampBlock(sum3 + x, s256 + x, qd + x, vq);
+    cv::v_store(dd + x, d);
+    if constexpr (CN == 4)
+      cv::v_store_interleave(rep, d, d, d, zero);
+    else
+      cv::v_store_interleave(rep, d, d, d);
+    for (int k = 0; k < CN; ++k)
+      cv::v_store(o + k * VL, cv::vx_load(p + k * VL) - cv::vx_load(rep + k * VL));
+  }
+  (void)zero;
+#endif
+  for (; x < w; ++x, p += CN, o += CN) {
+    dd[x] = clampOne(sum3[x], s256[x], qd[x], qscale);
+    for (int c = 0; c < 3; ++c)
+      o[c] = (uint8_t)imax(0, p[c] - dd[x]);
+    if (CN == 4)
+      o[3] = p[3];
+  }
+}
+
+/* Clipped cores: m[x] = 255 where min(R,G,B) >= level, else 0; returns their number and
+ * widens [*x0, *x1] to the first and last such x. */
+template <int CN> int coreRow(const uint8_t *p, int w, int level, uint8_t *m, int *x0, int *x1) {
+  int x = 0, n = 0;
+#if CV_SIMD
+  const cv::v_uint8 vl = cv::vx_setall_u8((uint8_t)level);
+  const cv::v_uint8 one = cv::vx_setall_u8(1);
+  for (; x + VL <= w; x += VL, p += VL * CN) {
+    cv::v_uint8 a, b, c, d;
+    if constexpr (CN == 4)
+      cv::v_load_deinterleave(p, a, b, c, d);
+    else
+      cv::v_load_deinterleave(p, a, b, c);
+    const cv::v_uint8 k = cv::v_min(cv::v_min(a, b), c) >= vl;
+    cv::v_store(m + x, k);
+    if (cv::v_check_any(k)) { /* rare: find the extent and count in this block */
+      n += (int)cv::v_reduce_sum(k & one);
+      for (int i = 0; i < VL; ++i)
+        if (m[x + i]) {
+          *x0 = imin(*x0, x + i);
+          *x1 = imax(*x1, x + i);
+        }
+    }
+  }
+#endif
+  for (; x < w; ++x, p += CN) {
+    const bool k = min3(p[0], p[1], p[2]) >= level;
+    m[x] = k ? 255 : 0;
+    if (k) {
+      ++n;
+      *x0 = imin(*x0, x);
+      *x1 = imax(*x1, x);
+    }
+  }
+  return n;
+}
+
+/* m[x] = 255 where rm[x] >= thr, else 0; returns the number of 255s. */
+int maskRow(const uint8_t *rm, int thr, uint8_t *m, int w) {
+  int x = 0, n = 0;
+#if CV_SIMD
+  const cv::v_uint8 vt = cv::vx_setall_u8((uint8_t)thr);
+  const cv::v_uint8 one = cv::vx_setall_u8(1);
+  cv::v_uint8 cnt = cv::vx_setzero_u8();
+  int blocks = 0;
+  for (; x + VL <= w; x += VL) {
+    const cv::v_uint8 c = cv::vx_load(rm + x) >= vt;
+    cv::v_store(m + x, c);
+    cnt += c & one;
+    if (++blocks == 255) { /* flush before a byte lane can overflow */
+      n += (int)cv::v_reduce_sum(cnt);
+      cnt = cv::vx_setzero_u8();
+      blocks = 0;
+    }
+  }
+  n += (int)cv::v_reduce_sum(cnt);
+#endif
+  for (; x < w; ++x) {
+    m[x] = rm[x] >= thr ? 255 : 0;
+    n += rm[x] >= thr;
+  }
+  return n;
+}
+
+/* Writes m[x] into byte 3 of each 4-byte pixel (the alpha of RGBA/BGRA). */
+void alphaRow(uint8_t *p, const uint8_t *m, int w) {
+  int x = 0;
+#if CV_SIMD && defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+  /* byte 3 of a pixel is the top byte of its little-endian 32-bit word */
+  constexpr int VL32 = cv::v_uint32::nlanes;
+  const cv::v_uint32 keep = cv::vx_setall_u32(0x00FFFFFFu);
+  for (; x + VL <= w; x += VL) {
+    cv::v_uint16 lo, hi;
+    cv::v_expand(cv::vx_load(m + x), lo, hi);
+    cv::v_uint32 e[4];
+    cv::v_expand(lo, e[0], e[1]);
+    cv::v_expand(hi, e[2], e[3]);
+    for (int k = 0; k < 4; ++k) {
+      uint32_t *q = reinterpret_cast<uint32_t *>(p + 4 * (x + k * VL32));
+      cv::v_store(q, (cv::vx_load(q) & keep) | cv::v_shl<24>(e[k]));
+    }
+  }
+#endif
+  for (; x < w; ++x)
+    p[4 * x + 3] = m[x];
+}
+
+/* Window minima with the window length known at compile time (unrolled: the loads of one
+ * vector step are independent), and a generic loop for the rare long windows. */
+template <int K> void hminRowK(const uint16_t *p, uint16_t *o, int w) {
+  int x = 0;
+#if CV_SIMD
+  constexpr int VL16 = cv::v_uint16::nlanes;
+  for (; x + VL16 <= w; x += VL16) {
+    cv::v_uint16 m = cv::vx_load(p + x);
+    for (int i = 1; i < K; ++i)
+      m = cv::v_min(m, cv::vx_load(p + x + i));
+    cv::v_store(o + x, m);
   }
 #endif
   for (; x < w; ++x) {
-    const float m3 = sum3[x] * (1.0f / 3);
-    const float dv = qd[x] == 65535 ? 0.0f : imax(0.0f, m3 - qd[x] * qscale * s16[x] * (1.0f / 16));
-    dd[x] = (uint8_t)imin(255, (int)__builtin_nearbyintf(dv));
+    uint16_t m = p[x];
+    for (int i = 1; i < K; ++i)
+      m = imin(m, p[x + i]);
+    o[x] = m;
+  }
+}
+
+template <int N> void vminRowN(const uint16_t *const *rows, uint16_t *o, int w) {
+  const uint16_t *r[N];
+  for (int i = 0; i < N; ++i)
+    r[i] = rows[i];
+  int x = 0;
+#if CV_SIMD
+  constexpr int VL16 = cv::v_uint16::nlanes;
+  for (; x + VL16 <= w; x += VL16) {
+    cv::v_uint16 m = cv::vx_load(r[0] + x);
+    for (int i = 1; i < N; ++i)
+      m = cv::v_min(m, cv::vx_load(r[i] + x));
+    cv::v_store(o + x, m);
+  }
+#endif
+  for (; x < w; ++x) {
+    uint16_t m = r[0][x];
+    for (int i = 1; i < N; ++i)
+      m = imin(m, r[i][x]);
+    o[x] = m;
+  }
+}
+
+void hminRow16(const uint16_t *p, uint16_t *o, int w, int k) {
+  switch (k) {
+  case 1:
+    return hminRowK<1>(p, o, w);
+  case 3:
+    return hminRowK<3>(p, o, w);
+  case 5:
+    return hminRowK<5>(p, o, w);
+  case 7:
+    return hminRowK<7>(p, o, w);
+  case 9:
+    return hminRowK<9>(p, o, w);
+  case 11:
+    return hminRowK<11>(p, o, w);
+  default:
+    break;
+  }
+  /* longer windows (radius above 5): the same with the length known only at run time */
+  int x = 0;
+#if CV_SIMD
+  constexpr int VL16 = cv::v_uint16::nlanes;
+  for (; x + VL16 <= w; x += VL16) {
+    cv::v_uint16 m = cv::vx_load(p + x);
+    for (int i = 1; i < k; ++i)
+      m = cv::v_min(m, cv::vx_load(p + x + i));
+    cv::v_store(o + x, m);
+  }
+#endif
+  for (; x < w; ++x) {
+    uint16_t m = p[x];
+    for (int i = 1; i < k; ++i)
+      m = imin(m, p[x + i]);
+    o[x] = m;
+  }
+}
+
+void vminRow16(const uint16_t *const *rows, int n, uint16_t *o, int w) {
+  switch (n) {
+#define SF_VMIN_CASE(N)                                                                            \
+  case N:                                                                                          \
+    return vminRowN<N>(rows, o, w);
+    SF_VMIN_CASE(1)
+    SF_VMIN_CASE(2)
+    SF_VMIN_CASE(3)
+    SF_VMIN_CASE(4)
+    SF_VMIN_CASE(5)
+    SF_VMIN_CASE(6)
+    SF_VMIN_CASE(7)
+    SF_VMIN_CASE(8)
+    SF_VMIN_CASE(9)
+    SF_VMIN_CASE(10)
+    SF_VMIN_CASE(11)
+#undef SF_VMIN_CASE
+  default:
+    break;
+  }
+  /* taller windows: the first 11 rows, then fold in the rest 11 at a time via o itself */
+  vminRowN<11>(rows, o, w);
+  for (int i = 11; i < n; i += 10) {
+    const uint16_t *r[11];
+    r[0] = o;
+    int m = 1;
+    for (int j = i; j < n && m < 11; ++j)
+      r[m++] = rows[j];
+    for (; m < 11; ++m)
+      r[m] = o; /* pad with o: min(o, o) = o */
+    vminRowN<11>(r, o, w);
   }
 }
 
@@ -271,24 +513,20 @@ void specRow(const uint16_t *t, const uint8_t *mx, const uint8_t *mn, int w, int
 template <int CN> void subtractRow(const uint8_t *p, const uint8_t *s, uint8_t *o, int w) {
   int x = 0;
 #if CV_SIMD
-  if constexpr (CN == 3) {
-    /* Broadcast s to the three bytes of each pixel once, then subtract byte-wise: one
-     * interleave instead of a deinterleave and an interleave. */
-    uint8_t rep[3 * VL];
-    for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
-      const cv::v_uint8 dd = cv::vx_load(s + x);
+  /* Broadcast s to the colour bytes of each pixel once (0 to the fourth byte), then subtract
+   * byte-wise: one interleave instead of a deinterleave and an interleave. */
+  uint8_t rep[CN * VL];
+  const cv::v_uint8 zero = cv::vx_setzero_u8();
+  for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
+    const cv::v_uint8 dd = cv::vx_load(s + x);
+    if constexpr (CN == 4)
+      cv::v_store_interleave(rep, dd, dd, dd, zero);
+    else
       cv::v_store_interleave(rep, dd, dd, dd);
-      for (int k = 0; k < 3; ++k)
-        cv::v_store(o + k * VL, cv::vx_load(p + k * VL) - cv::vx_load(rep + k * VL));
-    }
-  } else {
-    for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
-      cv::v_uint8 a, b, c, d;
-      cv::v_load_deinterleave(p, a, b, c, d);
-      const cv::v_uint8 dd = cv::vx_load(s + x);
-      cv::v_store_interleave(o, a - dd, b - dd, c - dd, d);
-    }
+    for (int k = 0; k < CN; ++k)
+      cv::v_store(o + k * VL, cv::vx_load(p + k * VL) - cv::vx_load(rep + k * VL));
   }
+  (void)zero;
 #endif
   for (; x < w; ++x, p += CN, o += CN) {
     for (int c = 0; c < 3; ++c)
@@ -305,6 +543,12 @@ const RowKernels kKernels = {
     {msfRowU8<3>, msfRowU8<4>},
     {ratioRowU8<3>, ratioRowU8<4>},
     clampPlanar,
+    {clampSubtractRow<3>, clampSubtractRow<4>},
+    alphaRow,
+    maskRow,
+    {coreRow<3>, coreRow<4>},
+    hminRow16,
+    vminRow16,
     {featureRow<3>, featureRow<4>},
     specRow,
     {subtractRow<3>, subtractRow<4>},

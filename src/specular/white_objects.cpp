@@ -27,29 +27,39 @@ int WhiteObjectGuard::protect(const cv::Mat &in) {
       g[gx] = (m >= params_.min_level && (M - m) <= params_.max_saturation * M) ? 1 : 0;
     }
   }
-  const int n = cv::connectedComponentsWithStats(grid_, labels_, stats_, centroids_, 8, CV_32S);
   const double min_area = params_.min_area * (double)gw * gh;
+  const int n = components_.label(grid_);
   keep_.create(grid_.size(), CV_8UC1);
   keep_.setTo(0);
   rois_.clear();
-  for (int i = 1; i < n; ++i)
-    if (stats_.at<int>(i, cv::CC_STAT_AREA) >= std::max(4.0, min_area)) {
-      const cv::Rect g(stats_.at<int>(i, cv::CC_STAT_LEFT), stats_.at<int>(i, cv::CC_STAT_TOP),
-                       stats_.at<int>(i, cv::CC_STAT_WIDTH), stats_.at<int>(i, cv::CC_STAT_HEIGHT));
-      keep_(g).setTo(255, labels_(g) == i);
+  for (int i = 1; i <= n; ++i)
+    if (components_.region(i).area >= std::max(4.0, min_area)) {
+      const cv::Rect g = components_.region(i).box();
+      keep_(g).setTo(255, components_.labels()(g) == i);
       /* full-resolution box of the region grown by the one-step margin below */
       rois_.push_back(cv::Rect((g.x - 1) * kGrid, (g.y - 1) * kGrid, (g.width + 2) * kGrid,
                                (g.height + 2) * kGrid) &
                       cv::Rect(0, 0, in.cols, in.rows));
     }
+  box_ = cv::Rect();
   if (rois_.empty()) {
     full_.release();
+    prev_rois_.clear();
     return 0;
   }
   /* One grid step of margin covers the object's anti-aliased border. */
   cv::dilate(keep_, keep_, cv::Mat());
-  full_.create(in.size(), CV_8UC1);
-  full_.setTo(0);
+  /* full_ is zero outside the boxes it was last set in: clear only those (not the frame). */
+  if (full_.size() != in.size() || full_.type() != CV_8UC1) {
+    full_.create(in.size(), CV_8UC1);
+    full_.setTo(0);
+  } else {
+    for (const cv::Rect &r : prev_rois_)
+      full_(r).setTo(0);
+  }
+  prev_rois_ = rois_;
+  for (const cv::Rect &r : rois_)
+    box_ |= r;
   saved_.create(in.size(), in.type());
   /* Only the regions' boxes are expanded, saved and later restored. */
   for (const cv::Rect &r : rois_) {
@@ -64,8 +74,15 @@ int WhiteObjectGuard::protect(const cv::Mat &in) {
   for (const cv::Rect &r : rois_) {
     in(r).copyTo(saved_(r), full_(r));
   }
-  n_ = cv::countNonZero(full_);
+  n_ = cv::countNonZero(full_(box_));
   return n_;
+}
+
+void WhiteObjectGuard::clear(cv::Mat &m) const {
+  if (n_ == 0 || m.size() != full_.size())
+    return;
+  for (const cv::Rect &r : rois_)
+    m(r).setTo(0, full_(r));
 }
 
 void WhiteObjectGuard::restore(cv::Mat &frame, cv::Mat *removed) const {
