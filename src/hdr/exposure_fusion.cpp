@@ -56,215 +56,6 @@ void mertensWeight(const cv::Mat &thumb, const FusionParams &p, cv::Mat &gray, c
 /* planes per thumbnail row: A, D0..2, G0..2, M */
 constexpr int kPlanes = 8;
 
-/* Fixed-point per-pixel maths of the full-size pass (the SIMD path computes exactly this):
- * A, M in 1/128 (0..128), D in quarter levels; guard from the long pixel's max channel. */
-struct GuardParams {
-  int g1;    /* level where a long pixel's weight reaches 0 */
-  int range; /* g1 - fade start */
-  int gk;    /* floor(32767 / range): (g1 - v) * gk >> 8 is the guard in 1/128 */
-};
-
-inline int guardOf(int vmax, const GuardParams &g) {
-  const int gd = std::clamp(g.g1 - vmax, 0, g.range);
-  return gd >= g.range ? 128 : (gd * g.gk) >> 8;
-}
-
-template <int NCH, int OFF>
-inline void fusePixel(const uint8_t *l, const uint8_t *s, uint8_t *o, int A, int M, const int *d,
-                      const int *G, const GuardParams &gp) {
-  const int l0 = l[OFF], l1 = l[OFF + 1], l2 = l[OFF + 2];
-  const int g = guardOf(std::max(l0, std::max(l1, l2)), gp);
-  const int gm = g + ((M * (128 - g)) >> 7);
-  const int a = (A * gm) >> 7;
-  const int lv[3] = {l0, l1, l2};
-  /* the weight taken from a clipped long pixel moves to the short one's detail: the base
-   * stays the pyramid blend, (A - a) G restores it (G = long - short thumbnail) */
-  const int ada = (A - a) << 7;
-  for (int c = 0; c < 3; ++c) {
-    const int sv = s[OFF + c];
-    const int off4 = d[c] + ((ada * (G[c] << 2)) >> 16);
-    const int v = sv + ((a * (lv[c] - sv) + 64) >> 7) + ((off4 + 2) >> 2);
-    o[OFF + c] = static_cast<uint8_t>(std::clamp(v, 0, 255));
-  }
-  if (NCH == 4)
-    o[OFF == 0 ? 3 : 0] = l[OFF == 0 ? 3 : 0];
-}
-
-#if CV_SIMD128
-/* 8 pixels (one int16 half) of the per-pixel maths, for chunks near clipping. */
-inline cv::v_int16x8 fuseChannel(const cv::v_int16x8 &a, const cv::v_int16x8 &ada,
-                                 const cv::v_int16x8 &l, const cv::v_int16x8 &s,
-                                 const cv::v_int16x8 &d, const cv::v_int16x8 &g) {
-  const cv::v_int16x8 c64 = cv::v_setall_s16(64), c2 = cv::v_setall_s16(2);
-  const cv::v_int16x8 t = cv::v_shr<7>(cv::v_mul_wrap(a, l - s) + c64);
-  const cv::v_int16x8 off4 = d + cv::v_mul_hi(ada, cv::v_shl<2>(g));
-  return s + t + cv::v_shr<2>(off4 + c2);
-}
-
-inline cv::v_int16x8 effectiveWeight(const cv::v_int16x8 &vmax, const cv::v_int16x8 &A,
-                                     const cv::v_int16x8 &M, const GuardParams &gp) {
-  const cv::v_int16x8 zero = cv::v_setzero_s16(), c128 = cv::v_setall_s16(128);
-  const cv::v_int16x8 range = cv::v_setall_s16(static_cast<short>(gp.range));
-  cv::v_int16x8 gd = cv::v_setall_s16(static_cast<short>(gp.g1)) - vmax;
-  gd = cv::v_min(cv::v_max(gd, zero), range);
-  cv::v_int16x8 g = cv::v_shr<8>(cv::v_reinterpret_as_s16(
-      cv::v_mul_wrap(cv::v_reinterpret_as_u16(gd), cv::v_setall_u16(static_cast<ushort>(gp.gk)))));
-  g = cv::v_select(gd >= range, c128, g);
-  const cv::v_int16x8 gm = g + cv::v_shr<7>(cv::v_mul_wrap(M, c128 - g));
-  return cv::v_shr<7>(cv::v_mul_wrap(A, gm));
-}
-
-/* Colour channel c (0..2) of 8 interleaved int16 pixels. */
-template <int NCH, int OFF> inline cv::v_int16x8 channelOf(const int16_t *p, int c) {
-  cv::v_uint16x8 v[4];
-  if (NCH == 3)
-    cv::v_load_deinterleave(reinterpret_cast<const ushort *>(p), v[0], v[1], v[2]);
-  else
-    cv::v_load_deinterleave(reinterpret_cast<const ushort *>(p), v[0], v[1], v[2], v[3]);
-  return cv::v_reinterpret_as_s16(v[OFF + c]);
-}
-
-/* 16 pixels near clipping: the full per-pixel maths (as fusePixel). */
-template <int NCH, int OFF>
-inline void fuseChunkSlow(const uint8_t *l, const uint8_t *s, uint8_t *o, const int16_t *AI,
-                          const int16_t *DI, const int16_t *M, const int16_t *const *G,
-                          const GuardParams &gp) {
-  cv::v_uint8x16 lc[4], sc[4];
-  if (NCH == 3) {
-    cv::v_load_deinterleave(l, lc[0], lc[1], lc[2]);
-    cv::v_load_deinterleave(s, sc[0], sc[1], sc[2]);
-  } else {
-    cv::v_load_deinterleave(l, lc[0], lc[1], lc[2], lc[3]);
-    cv::v_load_deinterleave(s, sc[0], sc[1], sc[2], sc[3]);
-  }
-  const cv::v_uint8x16 vmax8 = cv::v_max(lc[OFF], cv::v_max(lc[OFF + 1], lc[OFF + 2]));
-  cv::v_uint16x8 vm_lo, vm_hi;
-  cv::v_expand(vmax8, vm_lo, vm_hi);
-  const cv::v_int16x8 A_lo = channelOf<NCH, OFF>(AI, 0),
-                      A_hi = channelOf<NCH, OFF>(AI + 8 * NCH, 0);
-  const cv::v_int16x8 a_lo =
-      effectiveWeight(cv::v_reinterpret_as_s16(vm_lo), A_lo, cv::v_load(M), gp);
-  const cv::v_int16x8 a_hi =
-      effectiveWeight(cv::v_reinterpret_as_s16(vm_hi), A_hi, cv::v_load(M + 8), gp);
-  const cv::v_int16x8 ada_lo = cv::v_shl<7>(A_lo - a_lo), ada_hi = cv::v_shl<7>(A_hi - a_hi);
-  cv::v_uint8x16 oc[4];
-  for (int c = 0; c < 3; ++c) {
-    cv::v_uint16x8 l_lo, l_hi, s_lo, s_hi;
-    cv::v_expand(lc[OFF + c], l_lo, l_hi);
-    cv::v_expand(sc[OFF + c], s_lo, s_hi);
-    const cv::v_int16x8 r_lo =
-        fuseChannel(a_lo, ada_lo, cv::v_reinterpret_as_s16(l_lo), cv::v_reinterpret_as_s16(s_lo),
-                    channelOf<NCH, OFF>(DI, c), cv::v_load(G[c]));
-    const cv::v_int16x8 r_hi =
-        fuseChannel(a_hi, ada_hi, cv::v_reinterpret_as_s16(l_hi), cv::v_reinterpret_as_s16(s_hi),
-                    channelOf<NCH, OFF>(DI + 8 * NCH, c), cv::v_load(G[c] + 8));
-    oc[OFF + c] = cv::v_pack_u(r_lo, r_hi);
-  }
-  if (NCH == 3) {
-    cv::v_store_interleave(o, oc[0], oc[1], oc[2]);
-  } else {
-    oc[OFF == 0 ? 3 : 0] = lc[OFF == 0 ? 3 : 0];
-    cv::v_store_interleave(o, oc[0], oc[1], oc[2], oc[3]);
-  }
-}
-#endif
-
-/* One full-size row. AI, DI: A and D interleaved like the pixels (padding bytes: A = 128,
- * D = 0, which copies the long byte); M, G planar. Chunks of 16 pixels whose colour bytes are
- * all below the fade start have guard 1 everywhere, so a = A and the maths is the same for
- * every byte: it runs on the interleaved bytes directly. Other chunks go per pixel. */
-template <int NCH, int OFF>
-void fuseRow(const uint8_t *l, const uint8_t *s, uint8_t *o, int w, const int16_t *AI,
-             const int16_t *DI, const int16_t *M, const int16_t *const *G, const GuardParams &gp,
-             int fade_start) {
-  auto slow = [&](int x) {
-    const int16_t *a = AI + NCH * x + OFF, *d = DI + NCH * x + OFF;
-    const int dd[3] = {d[0], d[1], d[2]}, gg[3] = {G[0][x], G[1][x], G[2][x]};
-    fusePixel<NCH, OFF>(l + NCH * x, s + NCH * x, o + NCH * x, a[0], M[x], dd, gg, gp);
-  };
-  int x = 0;
-#if CV_SIMD128
-  uchar padmask[16];
-  for (int i = 0; i < 16; ++i)
-    padmask[i] = (NCH == 4 && (i & 3) == (OFF == 0 ? 3 : 0)) ? 0xFF : 0;
-  const cv::v_uint8x16 vpad = cv::v_load(padmask);
-  const cv::v_uint8x16 vfade = cv::v_setall_u8(static_cast<uchar>(std::clamp(fade_start, 0, 255)));
-  const cv::v_int16x8 c64 = cv::v_setall_s16(64), c2 = cv::v_setall_s16(2);
-  for (; x + 16 <= w; x += 16) {
-    const uint8_t *lp = l + NCH * x, *sp = s + NCH * x;
-    cv::v_uint8x16 lv[NCH];
-    cv::v_uint8x16 hi = cv::v_setzero_u8();
-    for (int k = 0; k < NCH; ++k) {
-      lv[k] = cv::v_load(lp + 16 * k);
-      hi = cv::v_max(hi, NCH == 4 ? cv::v_select(vpad, cv::v_setzero_u8(), lv[k]) : lv[k]);
-    }
-    if (cv::v_check_any(hi >= vfade)) {
-      const int16_t *Gx[3] = {G[0] + x, G[1] + x, G[2] + x};
-      fuseChunkSlow<NCH, OFF>(lp, sp, o + NCH * x, AI + NCH * x, DI + NCH * x, M + x, Gx, gp);
-      continue;
-    }
-    const int16_t *ap = AI + NCH * x, *dp = DI + NCH * x;
-    for (int k = 0; k < NCH; ++k) {
-      cv::v_uint16x8 l_lo, l_hi, s_lo, s_hi;
-      cv::v_expand(lv[k], l_lo, l_hi);
-      cv::v_expand(cv::v_load(sp + 16 * k), s_lo, s_hi);
-      const cv::v_int16x8 L0 = cv::v_reinterpret_as_s16(l_lo), L1 = cv::v_reinterpret_as_s16(l_hi);
-      const cv::v_int16x8 S0 = cv::v_reinterpret_as_s16(s_lo), S1 = cv::v_reinterpret_as_s16(s_hi);
-      const cv::v_int16x8 r0 =
-          S0 + cv::v_shr<7>(cv::v_mul_wrap(cv::v_load(ap + 16 * k), L0 - S0) + c64) +
-          cv::v_shr<2>(cv::v_load(dp + 16 * k) + c2);
-      const cv::v_int16x8 r1 =
-          S1 + cv::v_shr<7>(cv::v_mul_wrap(cv::v_load(ap + 16 * k + 8), L1 - S1) + c64) +
-          cv::v_shr<2>(cv::v_load(dp + 16 * k + 8) + c2);
-      cv::v_store(o + NCH * x + 16 * k, cv::v_pack_u(r0, r1));
-    }
-  }
-#endif
-  for (; x < w; ++x)
-    slow(x);
-}
-
-/* Interleaves a pixel-constant plane (A, padding 128) and the three D planes (padding 0)
- * into the pixel layout. */
-template <int NCH, int OFF>
-void interleaveRow(const int16_t *A, const int16_t *const *D, int16_t *AI, int16_t *DI, int w) {
-  const int pad = OFF == 0 ? 3 : 0;
-  int x = 0;
-#if CV_SIMD128
-  for (; x + 8 <= w; x += 8) {
-    const cv::v_uint16x8 a = cv::v_reinterpret_as_u16(cv::v_load(A + x));
-    const cv::v_uint16x8 d0 = cv::v_reinterpret_as_u16(cv::v_load(D[0] + x));
-    const cv::v_uint16x8 d1 = cv::v_reinterpret_as_u16(cv::v_load(D[1] + x));
-    const cv::v_uint16x8 d2 = cv::v_reinterpret_as_u16(cv::v_load(D[2] + x));
-    ushort *ai = reinterpret_cast<ushort *>(AI + NCH * x);
-    ushort *di = reinterpret_cast<ushort *>(DI + NCH * x);
-    if (NCH == 3) {
-      cv::v_store_interleave(ai, a, a, a);
-      cv::v_store_interleave(di, d0, d1, d2);
-    } else {
-      const cv::v_uint16x8 c128 = cv::v_setall_u16(128), z = cv::v_setzero_u16();
-      if (OFF == 0) {
-        cv::v_store_interleave(ai, a, a, a, c128);
-        cv::v_store_interleave(di, d0, d1, d2, z);
-      } else {
-        cv::v_store_interleave(ai, c128, a, a, a);
-        cv::v_store_interleave(di, z, d0, d1, d2);
-      }
-    }
-  }
-#endif
-  for (; x < w; ++x) {
-    for (int c = 0; c < 3; ++c) {
-      AI[NCH * x + OFF + c] = A[x];
-      DI[NCH * x + OFF + c] = D[c][x];
-    }
-    if (NCH == 4) {
-      AI[NCH * x + pad] = 128;
-      DI[NCH * x + pad] = 0;
-    }
-  }
-}
-
 /* One plane of a thumbnail row upsampled to full width (linear, cell centres at
  * (i + 0.5) * block - 0.5, clamped at the borders); SIMD for the usual block of 8. */
 void upsampleRow(const int16_t *src, int lw, int block, const int *xi, const int *xa, int16_t *dst,
@@ -289,20 +80,6 @@ void upsampleRow(const int16_t *src, int lw, int block, const int *xi, const int
     const int va = src[x0], vb = src[x1];
     dst[x] = static_cast<int16_t>(va + (((2 * (vb - va)) * (t << 7)) >> 16));
   }
-}
-
-/* dst = a + ((b - a) * t) >> 8 for t in 0..255, as the SIMD mul_hi computes it. */
-void lerpRow(const int16_t *a, const int16_t *b, int t, int16_t *dst, int n) {
-  int i = 0;
-#if CV_SIMD128
-  const cv::v_int16x8 vt = cv::v_setall_s16(static_cast<short>(t << 7));
-  for (; i + 8 <= n; i += 8) {
-    const cv::v_int16x8 va = cv::v_load(a + i), vb = cv::v_load(b + i);
-    cv::v_store(dst + i, va + cv::v_mul_hi(cv::v_shl<1>(vb - va), vt));
-  }
-#endif
-  for (; i < n; ++i)
-    dst[i] = static_cast<int16_t>(a[i] + (((2 * (b[i] - a[i])) * (t << 7)) >> 16));
 }
 
 } // namespace
@@ -475,6 +252,8 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
     }
   }
   const int nch = L.channels();
+  const FusionKernels &K = kernels_ ? *kernels_ : fusionKernels();
+  const int layout = nch == 3 ? 0 : (off == 0 ? 1 : 2);
   const size_t plane = static_cast<size_t>(w), il = plane * nch;
   /* per thumbnail row: AI, DI (interleaved, il each), G0..2, M (planar) */
   const size_t rowlen = 2 * il + 4 * plane;
@@ -500,12 +279,7 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
     if (nplanes < kPlanes)
       std::fill(pl + (kPlanes - 1) * plane, pl + kPlanes * plane, 0);
     const int16_t *Dp[3] = {pl + plane, pl + 2 * plane, pl + 3 * plane};
-    if (nch == 3)
-      interleaveRow<3, 0>(pl, Dp, d, d + il, w);
-    else if (off == 0)
-      interleaveRow<4, 0>(pl, Dp, d, d + il, w);
-    else
-      interleaveRow<4, 1>(pl, Dp, d, d + il, w);
+    K.interleave[layout](pl, Dp, d, d + il, w);
     std::copy(pl + 4 * plane, pl + kPlanes * plane, d + 2 * il);
     hrow_y_[k] = cy;
     return d;
@@ -532,12 +306,11 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
     const bool motion_rows = row_has_motion_[cy0] || row_has_motion_[cy1];
     const bool bright_rows = row_is_bright_[cy0] || row_is_bright_[cy1];
     const int n = static_cast<int>(plane);
-    lerpRow(h0, h1, ty, row_.data(), static_cast<int>(2 * il));
     int16_t *r = row_.data();
     if (bright_rows)
-      lerpRow(h0 + 2 * il, h1 + 2 * il, ty, r + 2 * il, 3 * n);
+      K.lerp(h0 + 2 * il, h1 + 2 * il, ty, r + 2 * il, 3 * n);
     if (motion_rows)
-      lerpRow(h0 + 2 * il + 3 * plane, h1 + 2 * il + 3 * plane, ty, r + 2 * il + 3 * plane, n);
+      K.lerp(h0 + 2 * il + 3 * plane, h1 + 2 * il + 3 * plane, ty, r + 2 * il + 3 * plane, n);
     const int16_t *zero = zeros_.data();
     const int16_t *g0 = r + 2 * il;
     const int16_t *G[3] = {bright_rows ? g0 : zero, bright_rows ? g0 + plane : zero,
@@ -546,13 +319,7 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
     const uint8_t *l = L.ptr<uint8_t>(y);
     const uint8_t *s = S.ptr<uint8_t>(y);
     uint8_t *o = O.ptr<uint8_t>(y);
-    const int fade = gp.g1 - gp.range;
-    if (nch == 3)
-      fuseRow<3, 0>(l, s, o, w, r, r + il, M, G, gp, fade);
-    else if (off == 0)
-      fuseRow<4, 0>(l, s, o, w, r, r + il, M, G, gp, fade);
-    else
-      fuseRow<4, 1>(l, s, o, w, r, r + il, M, G, gp, fade);
+    K.fuse[layout](l, s, o, w, h0, h1, h0 + il, h1 + il, ty, M, G, gp);
   }
 }
 

@@ -18,6 +18,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "hdr/fusion_kernels.h"
 #include "hdr/pair_analysis.h"
 
 namespace sf {
@@ -49,6 +50,9 @@ public:
   /* The thumbnail-resolution long weight of the last merge (CV_32F, 0..1), for tests. */
   const cv::Mat &lastWeight() const { return weight_; }
 
+  /* Row kernels to use (null: fusionKernels(), the build chosen for this CPU). */
+  void useKernels(const FusionKernels *k) { kernels_ = k; }
+
 private:
   void lowResolution(const PairAnalysis &a, const FusionParams &p, bool deghost);
 
@@ -61,6 +65,7 @@ private:
   int hrow_y_[2] = {-1, -1};
   std::vector<uint8_t> row_has_motion_, row_is_bright_;
   std::vector<int16_t> zeros_, planar_;
+  const FusionKernels *kernels_ = nullptr;
 };
 
 } // namespace hdr

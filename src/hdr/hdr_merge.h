@@ -44,6 +44,10 @@ public:
 
   const PairAnalysis &lastAnalysis() const { return analysis_; }
 
+  /* Row kernels of the fusion (null: the ones chosen for this CPU); for the test that
+   * compares the AVX2 and the portable builds. */
+  void useFusionKernels(const FusionKernels *k) { fusion_.useKernels(k); }
+
 private:
   PairAnalyzer analyzer_;
   PairAnalysis analysis_;

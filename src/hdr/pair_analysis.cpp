@@ -1,4 +1,5 @@
 #include "hdr/pair_analysis.h"
+#include "hdr/fusion_kernels.h"
 
 #include <algorithm>
 #include <cmath>
@@ -18,25 +19,6 @@ inline int luma3(const uint8_t *p) {
 
 } // namespace
 
-namespace {
-
-/* acc[i] += src[i] for n bytes, widened to 16 bits (SIMD where available). */
-void accumulateRow(const uint8_t *src, uint16_t *acc, int n) {
-  int i = 0;
-#if CV_SIMD128
-  for (; i + 16 <= n; i += 16) {
-    cv::v_uint16x8 lo, hi;
-    cv::v_expand(cv::v_load(src + i), lo, hi);
-    cv::v_store(acc + i, cv::v_load(acc + i) + lo);
-    cv::v_store(acc + i + 8, cv::v_load(acc + i + 8) + hi);
-  }
-#endif
-  for (; i < n; ++i)
-    acc[i] = static_cast<uint16_t>(acc[i] + src[i]);
-}
-
-} // namespace
-
 void blockThumbnail(const cv::Mat &img, int color_offset, int block, cv::Mat &thumb, int row_step) {
   CV_Assert(img.type() == CV_8UC3 || img.type() == CV_8UC4);
   CV_Assert(block > 0 && row_step > 0 && row_step <= block && block * 255 / row_step < 65536);
@@ -51,7 +33,7 @@ void blockThumbnail(const cv::Mat &img, int color_offset, int block, cv::Mat &th
     /* every row_step-th row of the cell (at least one) */
     int nrows = 0;
     for (int y = y0 + (y1 - y0 > row_step / 2 ? row_step / 2 : 0); y < y1; y += row_step) {
-      accumulateRow(img.ptr<uint8_t>(y), acc.data(), w * nch);
+      fusionKernels().accumulate(img.ptr<uint8_t>(y), acc.data(), w * nch);
       ++nrows;
     }
     float *out = thumb.ptr<float>(cy);

@@ -266,3 +266,61 @@ TEST(MefSsim, SanityOfTheMetric) {
   const std::vector<cv::Mat> two{tex, flat};
   EXPECT_GT(sfhdrtest::mefSsim(two, tex), sfhdrtest::mefSsim(two, flat) + 0.1);
 }
+
+/* The AVX2 build of the fusion row kernels must give exactly the portable build's output
+ * (same integer maths), on whole frames of every layout, with motion and clipping, on sizes
+ * that exercise the 32- and 16-pixel steps and the scalar tails. */
+TEST(FusionKernels, Avx2EqualsPortableBitExact) {
+  const FusionKernels *avx2 = fusionKernelsAvx2();
+  if (!avx2)
+    GTEST_SKIP() << "no AVX2 build or CPU without AVX2";
+  struct Case {
+    cv::Size size;
+    int motion;
+  };
+  for (const Case c : {Case{{640, 360}, 0}, Case{{640, 360}, 20}, Case{{321, 97}, 0},
+                       Case{{47, 33}, 8}, Case{{1, 1}, 0}}) {
+    PairSpec spec;
+    spec.size = c.size;
+    spec.motion_px = c.motion;
+    spec.ratio = 8.0;
+    const auto pair = makePair(spec);
+    for (const auto &[nch, off] : {std::pair<int, int>{3, 0}, {4, 0}, {4, 1}}) {
+      const cv::Mat l =
+          nch == 3 ? pair.long_img : sfhdrtest::toLayout(pair.long_img, 4, off, false);
+      const cv::Mat s =
+          nch == 3 ? pair.short_img : sfhdrtest::toLayout(pair.short_img, 4, off, false);
+      cv::Mat o1(l.size(), l.type()), o2(l.size(), l.type());
+      HdrMerger a, b;
+      MergeParams p;
+      p.method = Method::Fusion;
+      a.useFusionKernels(&fusionKernelsBaseline());
+      b.useFusionKernels(avx2);
+      a.merge(l, s, off, p, o1);
+      b.merge(l, s, off, p, o2);
+      EXPECT_EQ(maxAbsDiff(o1, o2), 0.0)
+          << c.size << " motion " << c.motion << " channels " << nch << " offset " << off;
+    }
+  }
+  /* the kernels one by one, on random data with odd lengths */
+  cv::RNG rng(5);
+  for (int n : {1, 15, 16, 17, 31, 32, 33, 100, 1921}) {
+    std::vector<int16_t> x(n), y(n), d1(n), d2(n);
+    for (int i = 0; i < n; ++i) {
+      x[i] = static_cast<int16_t>(rng.uniform(-2000, 2000));
+      y[i] = static_cast<int16_t>(rng.uniform(-2000, 2000));
+    }
+    for (int t : {0, 1, 77, 128, 255}) {
+      fusionKernelsBaseline().lerp(x.data(), y.data(), t, d1.data(), n);
+      avx2->lerp(x.data(), y.data(), t, d2.data(), n);
+      EXPECT_EQ(d1, d2) << n << " " << t;
+    }
+    std::vector<uint8_t> src(n);
+    for (auto &v : src)
+      v = static_cast<uint8_t>(rng.uniform(0, 256));
+    std::vector<uint16_t> a1(n, 7), a2(n, 7);
+    fusionKernelsBaseline().accumulate(src.data(), a1.data(), n);
+    avx2->accumulate(src.data(), a2.data(), n);
+    EXPECT_EQ(a1, a2) << n;
+  }
+}
