@@ -238,10 +238,10 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
       dst[cx] = static_cast<int16_t>(std::clamp(src[8 * cx], 0.f, 1.f) * 128.f + 0.5f);
       for (int c = 0; c < 3; ++c)
         dst[(1 + c) * lw + cx] = static_cast<int16_t>(
-            std::floor(std::clamp(src[8 * cx + 2 + c], -2000.f, 2000.f) * 4.f + 0.5f));
+            cvFloor(std::clamp(src[8 * cx + 2 + c], -2000.f, 2000.f) * 4.f + 0.5f));
       for (int c = 0; c < 3; ++c)
         dst[(4 + c) * lw + cx] = static_cast<int16_t>(
-            std::floor(std::clamp(src[8 * cx + 5 + c], -255.f, 255.f) * 4.f + 0.5f));
+            cvFloor(std::clamp(src[8 * cx + 5 + c], -255.f, 255.f) * 4.f + 0.5f));
       const int16_t m = static_cast<int16_t>(std::clamp(src[8 * cx + 1], 0.f, 1.f) * 128.f + 0.5f);
       dst[7 * lw + cx] = m;
       row_has_motion_[cy] |= m != 0;

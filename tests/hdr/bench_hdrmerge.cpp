@@ -5,7 +5,9 @@
 #include <algorithm>
 #include <chrono>
 #include <ctime>
+#include <cmath>
 #include <cstdio>
+#include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -15,6 +17,8 @@
 #include "exposure_pairs.h"
 #include "hdr/hdr_merge.h"
 #include "mef_ssim.h"
+#include "ring/ring_detector.h"
+#include "synth/scene_renderer.h"
 
 using sf::hdr::HdrMerger;
 using sf::hdr::MergeParams;
@@ -62,9 +66,111 @@ cv::Mat mertens(const cv::Mat &l, const cv::Mat &s) {
   return out;
 }
 
+/* Downstream effect: ring detection (src/ring RingDetector, default parameters, the scene's
+ * camera) on the long and short exposures of a high-contrast armsynthsrc scene and on both
+ * merges. The camera looks along the arm from `dist` mm at ring `aim`, the light is set so that
+ * the aimed ring is well exposed at exposure 1 (the endoscope's auto exposure), and the long
+ * frame is exposed 2.5x brighter than that (near arm and highlights clip), the short one
+ * `ratio` times darker than the long one (far rings sink into the noise). */
+void ringDetectionEffect(HdrMerger &merger, const MergeParams &hsv, const MergeParams &fusion) {
+  const int W = 1920, H = 1080;
+  const double long_exposure = 2.5, ratio = 6.0;
+  sf::synth::SceneRenderer ren;
+  sf::synth::RenderedFrame fl, fs;
+  sf::synth::RenderOptions ro;
+  ro.mask = false;
+  struct Count {
+    int found = 0, unmatched = 0, detections = 0;
+  };
+  Count cnt[4];
+  const char *names[4] = {"long exposure", "short exposure", "hsv", "fusion"};
+  int truth_rings = 0, scenes = 0;
+  double over_long = 0;
+  cv::Mat oh(H, W, CV_8UC3), of(H, W, CV_8UC3);
+  std::vector<sf::ring::RingDetection> det;
+  for (double dist : {40.0, 55.0, 70.0, 85.0})
+    for (int k = 0; k < 4; ++k) {
+      sf::synth::Scene sc;
+      sc.seed = 3000 + 10 * static_cast<int>(dist) + k;
+      sc.sensor.noise_sigma = 1.5;
+      const double a = 0.9 * k + 0.02 * dist;
+      const cv::Vec3d target(0, 4, 50.0 * (k % 3));
+      const cv::Vec3d dir =
+          cv::normalize(cv::Vec3d(-100 + 30 * std::sin(a), -45 + 40 * std::cos(a), -40));
+      sc.camera.target = target;
+      sc.camera.position = target + dist * dir;
+      sc.light.intensity = std::pow(dist / sc.light.reference_distance, 2.0);
+      ren.configure(sc, W, H);
+      ren.setExposure(long_exposure);
+      ren.render(0, 0.0, fl, ro);
+      ren.setExposure(long_exposure / ratio);
+      ren.render(0, 0.0, fs, ro);
+      over_long += sfhdrtest::overFraction(fl.bgr);
+      merger.merge(fl.bgr, fs.bgr, 0, hsv, oh);
+      merger.merge(fl.bgr, fs.bgr, 0, fusion, of);
+      const cv::Mat *inputs[4] = {&fl.bgr, &fs.bgr, &oh, &of};
+      std::vector<const sf::synth::TruthRing *> truth;
+      for (const auto &t : fl.truth.rings)
+        if (t.in_view && t.visible_fraction >= 0.25)
+          truth.push_back(&t);
+      truth_rings += static_cast<int>(truth.size());
+      ++scenes;
+      for (int i = 0; i < 4; ++i) {
+        sf::ring::RingDetector rd; /* default parameters: fresh per frame, no tracking */
+        rd.setCamera(&ren.camera());
+        sf::ring::ImageView v;
+        v.layout = sf::ring::PixelLayout::BGR;
+        v.width = W;
+        v.height = H;
+        v.plane[0] = inputs[i]->data;
+        v.stride[0] = static_cast<int>(inputs[i]->step);
+        rd.detect(v, det);
+        cnt[i].detections += static_cast<int>(det.size());
+        std::vector<bool> used(det.size(), false);
+        for (const auto *t : truth) {
+          int best = -1;
+          double bd = 15.0; /* px between the projected true centre and the detection's */
+          for (size_t j = 0; j < det.size(); ++j) {
+            const double e = cv::norm(det[j].image_center - t->projected_center);
+            if (!used[j] && e < bd) {
+              bd = e;
+              best = static_cast<int>(j);
+            }
+          }
+          if (best >= 0) {
+            used[best] = true;
+            ++cnt[i].found;
+          }
+        }
+        /* a detection near any in-view ring (also a barely visible one) is not false */
+        for (size_t j = 0; j < det.size(); ++j) {
+          if (used[j])
+            continue;
+          bool near_ring = false;
+          for (const auto &t : fl.truth.rings)
+            near_ring |= t.in_view && cv::norm(det[j].image_center - t.projected_center) < 15.0;
+          cnt[i].unmatched += !near_ring;
+        }
+      }
+    }
+  std::printf("\nring detection downstream (src/ring RingDetector, default parameters, scene "
+              "camera) on %d high-contrast armsynthsrc scenes, %dx%d: long exposure %.1f x "
+              "auto exposure (%.1f %% of pixels clipped), short = long / %.0f; true rings: in "
+              "view with >= 25 %% of the band visible; found = a detection within 15 px of the "
+              "projected true centre; unmatched = detections near no ring in view\n\n",
+              scenes, W, H, long_exposure, 100 * over_long / scenes, ratio);
+  std::printf("| input | rings found / true rings | rate | unmatched detections | all "
+              "detections |\n|---|---|---|---|---|\n");
+  for (int i = 0; i < 4; ++i)
+    std::printf("| %s | %d / %d | %.0f %% | %d | %d |\n", names[i], cnt[i].found, truth_rings,
+                truth_rings ? 100.0 * cnt[i].found / truth_rings : 0.0, cnt[i].unmatched,
+                cnt[i].detections);
+}
+
 } // namespace
 
-int main() {
+int main(int argc, char **argv) {
+  const bool ring_only = argc > 1 && std::string(argv[1]) == "--ring-only";
   cv::setNumThreads(1);
   sfhdrtest::PairSpec spec;
   spec.size = cv::Size(1920, 1080);
@@ -79,6 +185,10 @@ int main() {
   hsv_ng.deghost = false;
   fusion_ng = fusion;
   fusion_ng.deghost = false;
+  if (ring_only) { /* --ring-only: just the downstream table */
+    ringDetectionEffect(merger, hsv, fusion);
+    return 0;
+  }
   cv::Mat out(big.long_img.size(), big.long_img.type());
   cv::Mat bgrx_l = sfhdrtest::toLayout(big.long_img, 4, 0, false);
   cv::Mat bgrx_s = sfhdrtest::toLayout(big.short_img, 4, 0, false);
@@ -178,5 +288,7 @@ int main() {
   crow("hsv", acc_h);
   crow("fusion", acc_f);
   crow("MergeMertens", acc_m);
+
+  ringDetectionEffect(merger, hsv, fusion);
   return 0;
 }
