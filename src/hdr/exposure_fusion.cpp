@@ -13,7 +13,7 @@ namespace {
 
 /* Mertens weight of one thumbnail (values 0..255), written to `wgt` (CV_32F). */
 void mertensWeight(const cv::Mat &thumb, const FusionParams &p, cv::Mat &gray, cv::Mat &lap,
-                   cv::Mat &wgt) {
+                   cv::Mat &expo, cv::Mat &wgt) {
   const int lw = thumb.cols, lh = thumb.rows;
   gray.create(thumb.size(), CV_32F);
   wgt.create(thumb.size(), CV_32F);
@@ -25,12 +25,26 @@ void mertensWeight(const cv::Mat &thumb, const FusionParams &p, cv::Mat &gray, c
   }
   cv::Laplacian(gray, lap, CV_32F, 1, 1.0, 0.0, cv::BORDER_REFLECT101);
   const float inv2s2 = 1.f / (2.f * p.exposedness_sigma * p.exposedness_sigma);
+  /* well-exposedness: the exponent for every cell, then one vectorised cv::exp */
+  expo.create(thumb.size(), CV_32F);
+  for (int y = 0; y < lh; ++y) {
+    const float *t = thumb.ptr<float>(y);
+    float *e = expo.ptr<float>(y);
+    for (int x = 0; x < lw; ++x) {
+      const float r = t[3 * x] * (1.f / 255.f), gg = t[3 * x + 1] * (1.f / 255.f),
+                  b = t[3 * x + 2] * (1.f / 255.f);
+      e[x] =
+          -((r - 0.5f) * (r - 0.5f) + (gg - 0.5f) * (gg - 0.5f) + (b - 0.5f) * (b - 0.5f)) * inv2s2;
+    }
+  }
+  cv::exp(expo, expo);
   const bool unit =
       p.contrast_weight == 1.f && p.saturation_weight == 1.f && p.exposedness_weight == 1.f;
   for (int y = 0; y < lh; ++y) {
     const float *t = thumb.ptr<float>(y);
     const float *g = gray.ptr<float>(y);
     const float *lp = lap.ptr<float>(y);
+    const float *ex = expo.ptr<float>(y);
     float *w = wgt.ptr<float>(y);
     for (int x = 0; x < lw; ++x) {
       const float r = t[3 * x] * (1.f / 255.f), gg = t[3 * x + 1] * (1.f / 255.f),
@@ -38,9 +52,7 @@ void mertensWeight(const cv::Mat &thumb, const FusionParams &p, cv::Mat &gray, c
       const float m = g[x];
       const float sat =
           std::sqrt(((r - m) * (r - m) + (gg - m) * (gg - m) + (b - m) * (b - m)) / 3.f);
-      const float e = std::exp(
-          -((r - 0.5f) * (r - 0.5f) + (gg - 0.5f) * (gg - 0.5f) + (b - 0.5f) * (b - 0.5f)) *
-          inv2s2);
+      const float e = ex[x];
       const float c = std::fabs(lp[x]);
       float v;
       if (unit)
@@ -86,8 +98,8 @@ void upsampleRow(const int16_t *src, int lw, int block, const int *xi, const int
 
 void ExposureFusion::lowResolution(const PairAnalysis &a, const FusionParams &p, bool deghost) {
   const cv::Size low = a.low;
-  mertensWeight(a.long_thumb, p, gray_, lap_, wl_);
-  mertensWeight(a.short_thumb, p, gray_, lap_, ws_);
+  mertensWeight(a.long_thumb, p, gray_, lap_, expo_, wl_);
+  mertensWeight(a.short_thumb, p, gray_, lap_, expo_, ws_);
   weight_.create(low, CV_32F);
   cv::Mat msoft;
   if (deghost && !a.motion.empty()) {
@@ -272,15 +284,24 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
     const int k = (hrow_y_[0] == cy - 1) ? 1 : 0;
     int16_t *d = hrow_[k].data();
     int16_t *pl = planar_.data();
-    const int nplanes = row_has_motion_[cy] ? kPlanes : kPlanes - 1;
-    for (int c = 0; c < nplanes; ++c)
-      upsampleRow(fixed_.ptr<int16_t>(cy) + c * lw, lw, B, xi_.data(), xa_.data(), pl + c * plane,
-                  w);
-    if (nplanes < kPlanes)
-      std::fill(pl + (kPlanes - 1) * plane, pl + kPlanes * plane, 0);
+    const int16_t *src = fixed_.ptr<int16_t>(cy);
+    /* A, D0..2 to planar rows, interleaved below; G0..2 and M straight to the row cache.
+     * G is only read between rows of which one is bright, so it is skipped elsewhere; M of
+     * a row without motion is zero. */
+    for (int c = 0; c < 4; ++c)
+      upsampleRow(src + c * lw, lw, B, xi_.data(), xa_.data(), pl + c * plane, w);
+    int16_t *gm = d + 2 * il;
+    const bool g_used = row_is_bright_[cy] || (cy > 0 && row_is_bright_[cy - 1]) ||
+                        (cy + 1 < lh && row_is_bright_[cy + 1]);
+    if (g_used)
+      for (int c = 4; c < 7; ++c)
+        upsampleRow(src + c * lw, lw, B, xi_.data(), xa_.data(), gm + (c - 4) * plane, w);
+    if (row_has_motion_[cy])
+      upsampleRow(src + 7 * lw, lw, B, xi_.data(), xa_.data(), gm + 3 * plane, w);
+    else
+      std::fill(gm + 3 * plane, gm + 4 * plane, 0);
     const int16_t *Dp[3] = {pl + plane, pl + 2 * plane, pl + 3 * plane};
     K.interleave[layout](pl, Dp, d, d + il, w);
-    std::copy(pl + 4 * plane, pl + kPlanes * plane, d + 2 * il);
     hrow_y_[k] = cy;
     return d;
   };

@@ -56,7 +56,7 @@ public:
 private:
   void lowResolution(const PairAnalysis &a, const FusionParams &p, bool deghost);
 
-  cv::Mat weight_, wl_, ws_, gray_, lap_, plane_; /* thumbnail size */
+  cv::Mat weight_, wl_, ws_, gray_, lap_, expo_, plane_; /* thumbnail size */
   cv::Mat wd_;                        /* CV_32FC(8): W, motion, d0..d2, long - short thumbnail */
   std::vector<cv::Mat> gw_, pl_, ps_; /* pyramids */
   cv::Mat fixed_;                     /* CV_16S thumbnail rows in fixed point */
