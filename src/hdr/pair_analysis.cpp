@@ -37,25 +37,7 @@ void blockThumbnail(const cv::Mat &img, int color_offset, int block, cv::Mat &th
       ++nrows;
     }
     float *out = thumb.ptr<float>(cy);
-    int cx = 0;
-#if CV_SIMD128
-    /* whole 8-pixel cells: one cell's column sums are one de-interleaving load */
-    if (block == 8) {
-      const float inv = 1.f / static_cast<float>(8 * nrows);
-      for (; (cx + 1) * 8 <= w; ++cx) {
-        const ushort *q = reinterpret_cast<const ushort *>(&acc[static_cast<size_t>(cx) * 8 * nch]);
-        cv::v_uint16x8 v[4];
-        if (nch == 3)
-          cv::v_load_deinterleave(q, v[0], v[1], v[2]);
-        else
-          cv::v_load_deinterleave(q, v[0], v[1], v[2], v[3]);
-        out[3 * cx] = cv::v_reduce_sum(v[color_offset]) * inv;
-        out[3 * cx + 1] = cv::v_reduce_sum(v[color_offset + 1]) * inv;
-        out[3 * cx + 2] = cv::v_reduce_sum(v[color_offset + 2]) * inv;
-      }
-    }
-#endif
-    for (; cx < lw; ++cx) {
+    for (int cx = 0; cx < lw; ++cx) {
       const int x0 = cx * block, x1 = std::min(w, x0 + block);
       uint32_t a = 0, b = 0, c = 0;
       for (int x = x0; x < x1; ++x) {
@@ -91,73 +73,6 @@ double meanLuma(const cv::Mat &img, int color_offset, int step) {
   }
   return static_cast<double>(sum) / (3.0 * n);
 }
-
-namespace {
-
-#if CV_SIMD128
-/* The motion samples of one row for 8x8 cells (every second pixel), 16 pixels (two cells) a
- * step; the same integer maths as the scalar loop: luma = sum / 3 as (sum * 43691) >> 17
- * (exact for sums up to 765), the IMF looked up per sample. Returns the cells done. */
-int motionRow8(const uint8_t *rl, const uint8_t *rs, int nch, int off, int w,
-               const int16_t *imf_of_sum, int clip, uint32_t *cn, uint32_t *cp, uint32_t *cc,
-               uint32_t *cb, uint32_t *cm) {
-  alignas(16) uint16_t ssum[16];
-  alignas(16) int16_t pv[16] = {};
-  const cv::v_uint16x8 even(0xFFFF, 0, 0xFFFF, 0, 0xFFFF, 0, 0xFFFF, 0);
-  const cv::v_uint16x8 vclip = cv::v_setall_u16(static_cast<ushort>(clip));
-  const cv::v_int16x8 vbad = cv::v_setall_s16(static_cast<short>(clip - 40));
-  const cv::v_uint16x8 third = cv::v_setall_u16(43691), one = cv::v_setall_u16(1);
-  int x = 0;
-  for (; x + 16 <= w; x += 16) {
-    cv::v_uint8x16 l[4], s[4];
-    if (nch == 3) {
-      cv::v_load_deinterleave(rl + 3 * x, l[0], l[1], l[2]);
-      cv::v_load_deinterleave(rs + 3 * x, s[0], s[1], s[2]);
-    } else {
-      cv::v_load_deinterleave(rl + 4 * x, l[0], l[1], l[2], l[3]);
-      cv::v_load_deinterleave(rs + 4 * x, s[0], s[1], s[2], s[3]);
-    }
-    const cv::v_uint8x16 vmax = cv::v_max(l[off], cv::v_max(l[off + 1], l[off + 2]));
-    cv::v_uint16x8 m[2], ls[2], ss[2], t0, t1;
-    cv::v_expand(vmax, m[0], m[1]);
-    cv::v_expand(l[off], ls[0], ls[1]);
-    cv::v_expand(l[off + 1], t0, t1);
-    ls[0] += t0;
-    ls[1] += t1;
-    cv::v_expand(l[off + 2], t0, t1);
-    ls[0] += t0;
-    ls[1] += t1;
-    cv::v_expand(s[off], ss[0], ss[1]);
-    cv::v_expand(s[off + 1], t0, t1);
-    ss[0] += t0;
-    ss[1] += t1;
-    cv::v_expand(s[off + 2], t0, t1);
-    ss[0] += t0;
-    ss[1] += t1;
-    cv::v_store(ssum, ss[0]);
-    cv::v_store(ssum + 8, ss[1]);
-    for (int i = 0; i < 16; i += 2)
-      pv[i] = imf_of_sum[ssum[i]];
-    for (int h = 0; h < 2; ++h) {
-      const int cx = (x >> 3) + h;
-      const cv::v_int16x8 p = cv::v_load(pv + 8 * h);
-      const cv::v_int16x8 lum = cv::v_reinterpret_as_s16(cv::v_mul_hi(ls[h], third) >> 1);
-      const cv::v_uint16x8 clipped = (m[h] >= vclip) & even;
-      const cv::v_uint16x8 unclipped = even & ~clipped;
-      const cv::v_uint16x8 bad = clipped & cv::v_reinterpret_as_u16(p < vbad);
-      const cv::v_uint16x8 dev = cv::v_absdiff(lum, p) & unclipped;
-      cn[cx] += 4;
-      cp[cx] += static_cast<uint32_t>(cv::v_reduce_sum(cv::v_reinterpret_as_s16(even) & p));
-      cc[cx] += cv::v_reduce_sum(clipped & one);
-      cb[cx] += cv::v_reduce_sum(bad & one);
-      cm[cx] += cv::v_reduce_sum(dev);
-    }
-  }
-  return x >> 3;
-}
-#endif
-
-} // namespace
 
 void PairAnalyzer::analyze(const cv::Mat &long_img, const cv::Mat &short_img, int color_offset,
                            const PairAnalysisParams &params, bool with_motion, PairAnalysis &out,
@@ -290,45 +205,35 @@ void PairAnalyzer::analyze(const cv::Mat &long_img, const cv::Mat &short_img, in
   cell_bad_.assign(ncell, 0);
   cell_mad_.assign(ncell, 0);
   cell_pred_.assign(ncell, 0);
-  /* predicted long luma from the short pixel's channel sum: IMF(sum / 3) in one lookup */
-  int16_t imf_of_sum[766];
-  for (int v = 0; v < 766; ++v)
-    imf_of_sum[v] = static_cast<int16_t>(std::lround(out.imf[v / 3]));
+  int16_t imf16[256];
+  for (int v = 0; v < 256; ++v)
+    imf16[v] = static_cast<int16_t>(std::lround(out.imf[v]));
   /* every second column of every fourth row: 8 samples per 8x8 cell */
   const int mstep = (block >= 4) ? 2 : 1, ystep = (block >= 8) ? 4 : mstep;
   const int clip = params.clip_level;
+  int shift = 0;
+  while ((1 << shift) < block)
+    ++shift;
+  const bool pow2 = (1 << shift) == block;
   for (int y = (ystep > 1 && h > 2) ? 1 : 0; y < h; y += ystep) {
     const uint8_t *rl = long_img.ptr<uint8_t>(y) + color_offset;
     const uint8_t *rs = short_img.ptr<uint8_t>(y) + color_offset;
     const size_t base = static_cast<size_t>(y / block) * lw;
     uint32_t *cn = &cell_n_[base], *cc = &cell_clip_[base], *cb = &cell_bad_[base];
     uint32_t *cm = &cell_mad_[base], *cp = &cell_pred_[base];
-    int cx0 = 0;
-#if CV_SIMD128
-    if (block == 8)
-      cx0 = motionRow8(long_img.ptr<uint8_t>(y), short_img.ptr<uint8_t>(y), nch, color_offset, w,
-                       imf_of_sum, clip, cn, cp, cc, cb, cm);
-#endif
-    /* the remaining cells, with local sums (block is a multiple of mstep) */
-    for (int cx = cx0; cx < lw; ++cx) {
-      const int x1 = std::min(w, (cx + 1) * block);
-      uint32_t n = 0, pred = 0, nclip = 0, bad = 0, mad = 0;
-      for (int x = cx * block; x < x1; x += mstep) {
-        const uint8_t *pl = rl + x * nch, *ps = rs + x * nch;
-        const int vmax = std::max(pl[0], std::max(pl[1], pl[2]));
-        const int l = (pl[0] + pl[1] + pl[2]) / 3, p = imf_of_sum[ps[0] + ps[1] + ps[2]];
-        const uint32_t clipped = vmax >= clip;
-        ++n;
-        pred += p;
-        nclip += clipped;
-        bad += clipped & static_cast<uint32_t>(p < clip - 40);
-        mad += clipped ? 0u : static_cast<uint32_t>(std::abs(l - p));
+    for (int x = 0; x < w; x += mstep) {
+      const int cx = pow2 ? (x >> shift) : x / block;
+      const uint8_t *pl = rl + x * nch, *ps = rs + x * nch;
+      const int vmax = std::max(pl[0], std::max(pl[1], pl[2]));
+      const int l = luma3(pl), p = imf16[luma3(ps)];
+      cn[cx]++;
+      cp[cx] += p;
+      if (vmax >= clip) {
+        cc[cx]++;
+        cb[cx] += p < clip - 40;
+      } else {
+        cm[cx] += static_cast<uint32_t>(std::abs(l - p));
       }
-      cn[cx] += n;
-      cp[cx] += pred;
-      cc[cx] += nclip;
-      cb[cx] += bad;
-      cm[cx] += mad;
     }
   }
   out.long_clip.create(out.low, CV_32F);
