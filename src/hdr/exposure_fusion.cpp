@@ -13,7 +13,7 @@ namespace {
 
 /* Mertens weight of one thumbnail (values 0..255), written to `wgt` (CV_32F). */
 void mertensWeight(const cv::Mat &thumb, const FusionParams &p, cv::Mat &gray, cv::Mat &lap,
-                   cv::Mat &wgt) {
+                   cv::Mat &expo, cv::Mat &wgt) {
   const int lw = thumb.cols, lh = thumb.rows;
   gray.create(thumb.size(), CV_32F);
   wgt.create(thumb.size(), CV_32F);
@@ -25,12 +25,26 @@ void mertensWeight(const cv::Mat &thumb, const FusionParams &p, cv::Mat &gray, c
   }
   cv::Laplacian(gray, lap, CV_32F, 1, 1.0, 0.0, cv::BORDER_REFLECT101);
   const float inv2s2 = 1.f / (2.f * p.exposedness_sigma * p.exposedness_sigma);
+  /* well-exposedness: the exponent for every cell, then one vectorised cv::exp */
+  expo.create(thumb.size(), CV_32F);
+  for (int y = 0; y < lh; ++y) {
+    const float *t = thumb.ptr<float>(y);
+    float *e = expo.ptr<float>(y);
+    for (int x = 0; x < lw; ++x) {
+      const float r = t[3 * x] * (1.f / 255.f), gg = t[3 * x + 1] * (1.f / 255.f),
+                  b = t[3 * x + 2] * (1.f / 255.f);
+      e[x] =
+          -((r - 0.5f) * (r - 0.5f) + (gg - 0.5f) * (gg - 0.5f) + (b - 0.5f) * (b - 0.5f)) * inv2s2;
+    }
+  }
+  cv::exp(expo, expo);
   const bool unit =
       p.contrast_weight == 1.f && p.saturation_weight == 1.f && p.exposedness_weight == 1.f;
   for (int y = 0; y < lh; ++y) {
     const float *t = thumb.ptr<float>(y);
     const float *g = gray.ptr<float>(y);
     const float *lp = lap.ptr<float>(y);
+    const float *ex = expo.ptr<float>(y);
     float *w = wgt.ptr<float>(y);
     for (int x = 0; x < lw; ++x) {
       const float r = t[3 * x] * (1.f / 255.f), gg = t[3 * x + 1] * (1.f / 255.f),
@@ -38,9 +52,7 @@ void mertensWeight(const cv::Mat &thumb, const FusionParams &p, cv::Mat &gray, c
       const float m = g[x];
       const float sat =
           std::sqrt(((r - m) * (r - m) + (gg - m) * (gg - m) + (b - m) * (b - m)) / 3.f);
-      const float e = std::exp(
-          -((r - 0.5f) * (r - 0.5f) + (gg - 0.5f) * (gg - 0.5f) + (b - 0.5f) * (b - 0.5f)) *
-          inv2s2);
+      const float e = ex[x];
       const float c = std::fabs(lp[x]);
       float v;
       if (unit)
@@ -55,215 +67,6 @@ void mertensWeight(const cv::Mat &thumb, const FusionParams &p, cv::Mat &gray, c
 
 /* planes per thumbnail row: A, D0..2, G0..2, M */
 constexpr int kPlanes = 8;
-
-/* Fixed-point per-pixel maths of the full-size pass (the SIMD path computes exactly this):
- * A, M in 1/128 (0..128), D in quarter levels; guard from the long pixel's max channel. */
-struct GuardParams {
-  int g1;    /* level where a long pixel's weight reaches 0 */
-  int range; /* g1 - fade start */
-  int gk;    /* floor(32767 / range): (g1 - v) * gk >> 8 is the guard in 1/128 */
-};
-
-inline int guardOf(int vmax, const GuardParams &g) {
-  const int gd = std::clamp(g.g1 - vmax, 0, g.range);
-  return gd >= g.range ? 128 : (gd * g.gk) >> 8;
-}
-
-template <int NCH, int OFF>
-inline void fusePixel(const uint8_t *l, const uint8_t *s, uint8_t *o, int A, int M, const int *d,
-                      const int *G, const GuardParams &gp) {
-  const int l0 = l[OFF], l1 = l[OFF + 1], l2 = l[OFF + 2];
-  const int g = guardOf(std::max(l0, std::max(l1, l2)), gp);
-  const int gm = g + ((M * (128 - g)) >> 7);
-  const int a = (A * gm) >> 7;
-  const int lv[3] = {l0, l1, l2};
-  /* the weight taken from a clipped long pixel moves to the short one's detail: the base
-   * stays the pyramid blend, (A - a) G restores it (G = long - short thumbnail) */
-  const int ada = (A - a) << 7;
-  for (int c = 0; c < 3; ++c) {
-    const int sv = s[OFF + c];
-    const int off4 = d[c] + ((ada * (G[c] << 2)) >> 16);
-    const int v = sv + ((a * (lv[c] - sv) + 64) >> 7) + ((off4 + 2) >> 2);
-    o[OFF + c] = static_cast<uint8_t>(std::clamp(v, 0, 255));
-  }
-  if (NCH == 4)
-    o[OFF == 0 ? 3 : 0] = l[OFF == 0 ? 3 : 0];
-}
-
-#if CV_SIMD128
-/* 8 pixels (one int16 half) of the per-pixel maths, for chunks near clipping. */
-inline cv::v_int16x8 fuseChannel(const cv::v_int16x8 &a, const cv::v_int16x8 &ada,
-                                 const cv::v_int16x8 &l, const cv::v_int16x8 &s,
-                                 const cv::v_int16x8 &d, const cv::v_int16x8 &g) {
-  const cv::v_int16x8 c64 = cv::v_setall_s16(64), c2 = cv::v_setall_s16(2);
-  const cv::v_int16x8 t = cv::v_shr<7>(cv::v_mul_wrap(a, l - s) + c64);
-  const cv::v_int16x8 off4 = d + cv::v_mul_hi(ada, cv::v_shl<2>(g));
-  return s + t + cv::v_shr<2>(off4 + c2);
-}
-
-inline cv::v_int16x8 effectiveWeight(const cv::v_int16x8 &vmax, const cv::v_int16x8 &A,
-                                     const cv::v_int16x8 &M, const GuardParams &gp) {
-  const cv::v_int16x8 zero = cv::v_setzero_s16(), c128 = cv::v_setall_s16(128);
-  const cv::v_int16x8 range = cv::v_setall_s16(static_cast<short>(gp.range));
-  cv::v_int16x8 gd = cv::v_setall_s16(static_cast<short>(gp.g1)) - vmax;
-  gd = cv::v_min(cv::v_max(gd, zero), range);
-  cv::v_int16x8 g = cv::v_shr<8>(cv::v_reinterpret_as_s16(
-      cv::v_mul_wrap(cv::v_reinterpret_as_u16(gd), cv::v_setall_u16(static_cast<ushort>(gp.gk)))));
-  g = cv::v_select(gd >= range, c128, g);
-  const cv::v_int16x8 gm = g + cv::v_shr<7>(cv::v_mul_wrap(M, c128 - g));
-  return cv::v_shr<7>(cv::v_mul_wrap(A, gm));
-}
-
-/* Colour channel c (0..2) of 8 interleaved int16 pixels. */
-template <int NCH, int OFF> inline cv::v_int16x8 channelOf(const int16_t *p, int c) {
-  cv::v_uint16x8 v[4];
-  if (NCH == 3)
-    cv::v_load_deinterleave(reinterpret_cast<const ushort *>(p), v[0], v[1], v[2]);
-  else
-    cv::v_load_deinterleave(reinterpret_cast<const ushort *>(p), v[0], v[1], v[2], v[3]);
-  return cv::v_reinterpret_as_s16(v[OFF + c]);
-}
-
-/* 16 pixels near clipping: the full per-pixel maths (as fusePixel). */
-template <int NCH, int OFF>
-inline void fuseChunkSlow(const uint8_t *l, const uint8_t *s, uint8_t *o, const int16_t *AI,
-                          const int16_t *DI, const int16_t *M, const int16_t *const *G,
-                          const GuardParams &gp) {
-  cv::v_uint8x16 lc[4], sc[4];
-  if (NCH == 3) {
-    cv::v_load_deinterleave(l, lc[0], lc[1], lc[2]);
-    cv::v_load_deinterleave(s, sc[0], sc[1], sc[2]);
-  } else {
-    cv::v_load_deinterleave(l, lc[0], lc[1], lc[2], lc[3]);
-    cv::v_load_deinterleave(s, sc[0], sc[1], sc[2], sc[3]);
-  }
-  const cv::v_uint8x16 vmax8 = cv::v_max(lc[OFF], cv::v_max(lc[OFF + 1], lc[OFF + 2]));
-  cv::v_uint16x8 vm_lo, vm_hi;
-  cv::v_expand(vmax8, vm_lo, vm_hi);
-  const cv::v_int16x8 A_lo = channelOf<NCH, OFF>(AI, 0),
-                      A_hi = channelOf<NCH, OFF>(AI + 8 * NCH, 0);
-  const cv::v_int16x8 a_lo =
-      effectiveWeight(cv::v_reinterpret_as_s16(vm_lo), A_lo, cv::v_load(M), gp);
-  const cv::v_int16x8 a_hi =
-      effectiveWeight(cv::v_reinterpret_as_s16(vm_hi), A_hi, cv::v_load(M + 8), gp);
-  const cv::v_int16x8 ada_lo = cv::v_shl<7>(A_lo - a_lo), ada_hi = cv::v_shl<7>(A_hi - a_hi);
-  cv::v_uint8x16 oc[4];
-  for (int c = 0; c < 3; ++c) {
-    cv::v_uint16x8 l_lo, l_hi, s_lo, s_hi;
-    cv::v_expand(lc[OFF + c], l_lo, l_hi);
-    cv::v_expand(sc[OFF + c], s_lo, s_hi);
-    const cv::v_int16x8 r_lo =
-        fuseChannel(a_lo, ada_lo, cv::v_reinterpret_as_s16(l_lo), cv::v_reinterpret_as_s16(s_lo),
-                    channelOf<NCH, OFF>(DI, c), cv::v_load(G[c]));
-    const cv::v_int16x8 r_hi =
-        fuseChannel(a_hi, ada_hi, cv::v_reinterpret_as_s16(l_hi), cv::v_reinterpret_as_s16(s_hi),
-                    channelOf<NCH, OFF>(DI + 8 * NCH, c), cv::v_load(G[c] + 8));
-    oc[OFF + c] = cv::v_pack_u(r_lo, r_hi);
-  }
-  if (NCH == 3) {
-    cv::v_store_interleave(o, oc[0], oc[1], oc[2]);
-  } else {
-    oc[OFF == 0 ? 3 : 0] = lc[OFF == 0 ? 3 : 0];
-    cv::v_store_interleave(o, oc[0], oc[1], oc[2], oc[3]);
-  }
-}
-#endif
-
-/* One full-size row. AI, DI: A and D interleaved like the pixels (padding bytes: A = 128,
- * D = 0, which copies the long byte); M, G planar. Chunks of 16 pixels whose colour bytes are
- * all below the fade start have guard 1 everywhere, so a = A and the maths is the same for
- * every byte: it runs on the interleaved bytes directly. Other chunks go per pixel. */
-template <int NCH, int OFF>
-void fuseRow(const uint8_t *l, const uint8_t *s, uint8_t *o, int w, const int16_t *AI,
-             const int16_t *DI, const int16_t *M, const int16_t *const *G, const GuardParams &gp,
-             int fade_start) {
-  auto slow = [&](int x) {
-    const int16_t *a = AI + NCH * x + OFF, *d = DI + NCH * x + OFF;
-    const int dd[3] = {d[0], d[1], d[2]}, gg[3] = {G[0][x], G[1][x], G[2][x]};
-    fusePixel<NCH, OFF>(l + NCH * x, s + NCH * x, o + NCH * x, a[0], M[x], dd, gg, gp);
-  };
-  int x = 0;
-#if CV_SIMD128
-  uchar padmask[16];
-  for (int i = 0; i < 16; ++i)
-    padmask[i] = (NCH == 4 && (i & 3) == (OFF == 0 ? 3 : 0)) ? 0xFF : 0;
-  const cv::v_uint8x16 vpad = cv::v_load(padmask);
-  const cv::v_uint8x16 vfade = cv::v_setall_u8(static_cast<uchar>(std::clamp(fade_start, 0, 255)));
-  const cv::v_int16x8 c64 = cv::v_setall_s16(64), c2 = cv::v_setall_s16(2);
-  for (; x + 16 <= w; x += 16) {
-    const uint8_t *lp = l + NCH * x, *sp = s + NCH * x;
-    cv::v_uint8x16 lv[NCH];
-    cv::v_uint8x16 hi = cv::v_setzero_u8();
-    for (int k = 0; k < NCH; ++k) {
-      lv[k] = cv::v_load(lp + 16 * k);
-      hi = cv::v_max(hi, NCH == 4 ? cv::v_select(vpad, cv::v_setzero_u8(), lv[k]) : lv[k]);
-    }
-    if (cv::v_check_any(hi >= vfade)) {
-      const int16_t *Gx[3] = {G[0] + x, G[1] + x, G[2] + x};
-      fuseChunkSlow<NCH, OFF>(lp, sp, o + NCH * x, AI + NCH * x, DI + NCH * x, M + x, Gx, gp);
-      continue;
-    }
-    const int16_t *ap = AI + NCH * x, *dp = DI + NCH * x;
-    for (int k = 0; k < NCH; ++k) {
-      cv::v_uint16x8 l_lo, l_hi, s_lo, s_hi;
-      cv::v_expand(lv[k], l_lo, l_hi);
-      cv::v_expand(cv::v_load(sp + 16 * k), s_lo, s_hi);
-      const cv::v_int16x8 L0 = cv::v_reinterpret_as_s16(l_lo), L1 = cv::v_reinterpret_as_s16(l_hi);
-      const cv::v_int16x8 S0 = cv::v_reinterpret_as_s16(s_lo), S1 = cv::v_reinterpret_as_s16(s_hi);
-      const cv::v_int16x8 r0 =
-          S0 + cv::v_shr<7>(cv::v_mul_wrap(cv::v_load(ap + 16 * k), L0 - S0) + c64) +
-          cv::v_shr<2>(cv::v_load(dp + 16 * k) + c2);
-      const cv::v_int16x8 r1 =
-          S1 + cv::v_shr<7>(cv::v_mul_wrap(cv::v_load(ap + 16 * k + 8), L1 - S1) + c64) +
-          cv::v_shr<2>(cv::v_load(dp + 16 * k + 8) + c2);
-      cv::v_store(o + NCH * x + 16 * k, cv::v_pack_u(r0, r1));
-    }
-  }
-#endif
-  for (; x < w; ++x)
-    slow(x);
-}
-
-/* Interleaves a pixel-constant plane (A, padding 128) and the three D planes (padding 0)
- * into the pixel layout. */
-template <int NCH, int OFF>
-void interleaveRow(const int16_t *A, const int16_t *const *D, int16_t *AI, int16_t *DI, int w) {
-  const int pad = OFF == 0 ? 3 : 0;
-  int x = 0;
-#if CV_SIMD128
-  for (; x + 8 <= w; x += 8) {
-    const cv::v_uint16x8 a = cv::v_reinterpret_as_u16(cv::v_load(A + x));
-    const cv::v_uint16x8 d0 = cv::v_reinterpret_as_u16(cv::v_load(D[0] + x));
-    const cv::v_uint16x8 d1 = cv::v_reinterpret_as_u16(cv::v_load(D[1] + x));
-    const cv::v_uint16x8 d2 = cv::v_reinterpret_as_u16(cv::v_load(D[2] + x));
-    ushort *ai = reinterpret_cast<ushort *>(AI + NCH * x);
-    ushort *di = reinterpret_cast<ushort *>(DI + NCH * x);
-    if (NCH == 3) {
-      cv::v_store_interleave(ai, a, a, a);
-      cv::v_store_interleave(di, d0, d1, d2);
-    } else {
-      const cv::v_uint16x8 c128 = cv::v_setall_u16(128), z = cv::v_setzero_u16();
-      if (OFF == 0) {
-        cv::v_store_interleave(ai, a, a, a, c128);
-        cv::v_store_interleave(di, d0, d1, d2, z);
-      } else {
-        cv::v_store_interleave(ai, c128, a, a, a);
-        cv::v_store_interleave(di, z, d0, d1, d2);
-      }
-    }
-  }
-#endif
-  for (; x < w; ++x) {
-    for (int c = 0; c < 3; ++c) {
-      AI[NCH * x + OFF + c] = A[x];
-      DI[NCH * x + OFF + c] = D[c][x];
-    }
-    if (NCH == 4) {
-      AI[NCH * x + pad] = 128;
-      DI[NCH * x + pad] = 0;
-    }
-  }
-}
 
 /* One plane of a thumbnail row upsampled to full width (linear, cell centres at
  * (i + 0.5) * block - 0.5, clamped at the borders); SIMD for the usual block of 8. */
@@ -291,26 +94,12 @@ void upsampleRow(const int16_t *src, int lw, int block, const int *xi, const int
   }
 }
 
-/* dst = a + ((b - a) * t) >> 8 for t in 0..255, as the SIMD mul_hi computes it. */
-void lerpRow(const int16_t *a, const int16_t *b, int t, int16_t *dst, int n) {
-  int i = 0;
-#if CV_SIMD128
-  const cv::v_int16x8 vt = cv::v_setall_s16(static_cast<short>(t << 7));
-  for (; i + 8 <= n; i += 8) {
-    const cv::v_int16x8 va = cv::v_load(a + i), vb = cv::v_load(b + i);
-    cv::v_store(dst + i, va + cv::v_mul_hi(cv::v_shl<1>(vb - va), vt));
-  }
-#endif
-  for (; i < n; ++i)
-    dst[i] = static_cast<int16_t>(a[i] + (((2 * (b[i] - a[i])) * (t << 7)) >> 16));
-}
-
 } // namespace
 
 void ExposureFusion::lowResolution(const PairAnalysis &a, const FusionParams &p, bool deghost) {
   const cv::Size low = a.low;
-  mertensWeight(a.long_thumb, p, gray_, lap_, wl_);
-  mertensWeight(a.short_thumb, p, gray_, lap_, ws_);
+  mertensWeight(a.long_thumb, p, gray_, lap_, expo_, wl_);
+  mertensWeight(a.short_thumb, p, gray_, lap_, expo_, ws_);
   weight_.create(low, CV_32F);
   cv::Mat msoft;
   if (deghost && !a.motion.empty()) {
@@ -461,10 +250,10 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
       dst[cx] = static_cast<int16_t>(std::clamp(src[8 * cx], 0.f, 1.f) * 128.f + 0.5f);
       for (int c = 0; c < 3; ++c)
         dst[(1 + c) * lw + cx] = static_cast<int16_t>(
-            std::floor(std::clamp(src[8 * cx + 2 + c], -2000.f, 2000.f) * 4.f + 0.5f));
+            cvFloor(std::clamp(src[8 * cx + 2 + c], -2000.f, 2000.f) * 4.f + 0.5f));
       for (int c = 0; c < 3; ++c)
         dst[(4 + c) * lw + cx] = static_cast<int16_t>(
-            std::floor(std::clamp(src[8 * cx + 5 + c], -255.f, 255.f) * 4.f + 0.5f));
+            cvFloor(std::clamp(src[8 * cx + 5 + c], -255.f, 255.f) * 4.f + 0.5f));
       const int16_t m = static_cast<int16_t>(std::clamp(src[8 * cx + 1], 0.f, 1.f) * 128.f + 0.5f);
       dst[7 * lw + cx] = m;
       row_has_motion_[cy] |= m != 0;
@@ -475,6 +264,8 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
     }
   }
   const int nch = L.channels();
+  const FusionKernels &K = kernels_ ? *kernels_ : fusionKernels();
+  const int layout = nch == 3 ? 0 : (off == 0 ? 1 : 2);
   const size_t plane = static_cast<size_t>(w), il = plane * nch;
   /* per thumbnail row: AI, DI (interleaved, il each), G0..2, M (planar) */
   const size_t rowlen = 2 * il + 4 * plane;
@@ -493,20 +284,24 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
     const int k = (hrow_y_[0] == cy - 1) ? 1 : 0;
     int16_t *d = hrow_[k].data();
     int16_t *pl = planar_.data();
-    const int nplanes = row_has_motion_[cy] ? kPlanes : kPlanes - 1;
-    for (int c = 0; c < nplanes; ++c)
-      upsampleRow(fixed_.ptr<int16_t>(cy) + c * lw, lw, B, xi_.data(), xa_.data(), pl + c * plane,
-                  w);
-    if (nplanes < kPlanes)
-      std::fill(pl + (kPlanes - 1) * plane, pl + kPlanes * plane, 0);
-    const int16_t *Dp[3] = {pl + plane, pl + 2 * plane, pl + 3 * plane};
-    if (nch == 3)
-      interleaveRow<3, 0>(pl, Dp, d, d + il, w);
-    else if (off == 0)
-      interleaveRow<4, 0>(pl, Dp, d, d + il, w);
+    const int16_t *src = fixed_.ptr<int16_t>(cy);
+    /* A, D0..2 to planar rows, interleaved below; G0..2 and M straight to the row cache.
+     * G is only read between rows of which one is bright, so it is skipped elsewhere; M of
+     * a row without motion is zero. */
+    for (int c = 0; c < 4; ++c)
+      upsampleRow(src + c * lw, lw, B, xi_.data(), xa_.data(), pl + c * plane, w);
+    int16_t *gm = d + 2 * il;
+    const bool g_used = row_is_bright_[cy] || (cy > 0 && row_is_bright_[cy - 1]) ||
+                        (cy + 1 < lh && row_is_bright_[cy + 1]);
+    if (g_used)
+      for (int c = 4; c < 7; ++c)
+        upsampleRow(src + c * lw, lw, B, xi_.data(), xa_.data(), gm + (c - 4) * plane, w);
+    if (row_has_motion_[cy])
+      upsampleRow(src + 7 * lw, lw, B, xi_.data(), xa_.data(), gm + 3 * plane, w);
     else
-      interleaveRow<4, 1>(pl, Dp, d, d + il, w);
-    std::copy(pl + 4 * plane, pl + kPlanes * plane, d + 2 * il);
+      std::fill(gm + 3 * plane, gm + 4 * plane, 0);
+    const int16_t *Dp[3] = {pl + plane, pl + 2 * plane, pl + 3 * plane};
+    K.interleave[layout](pl, Dp, d, d + il, w);
     hrow_y_[k] = cy;
     return d;
   };
@@ -532,12 +327,11 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
     const bool motion_rows = row_has_motion_[cy0] || row_has_motion_[cy1];
     const bool bright_rows = row_is_bright_[cy0] || row_is_bright_[cy1];
     const int n = static_cast<int>(plane);
-    lerpRow(h0, h1, ty, row_.data(), static_cast<int>(2 * il));
     int16_t *r = row_.data();
     if (bright_rows)
-      lerpRow(h0 + 2 * il, h1 + 2 * il, ty, r + 2 * il, 3 * n);
+      K.lerp(h0 + 2 * il, h1 + 2 * il, ty, r + 2 * il, 3 * n);
     if (motion_rows)
-      lerpRow(h0 + 2 * il + 3 * plane, h1 + 2 * il + 3 * plane, ty, r + 2 * il + 3 * plane, n);
+      K.lerp(h0 + 2 * il + 3 * plane, h1 + 2 * il + 3 * plane, ty, r + 2 * il + 3 * plane, n);
     const int16_t *zero = zeros_.data();
     const int16_t *g0 = r + 2 * il;
     const int16_t *G[3] = {bright_rows ? g0 : zero, bright_rows ? g0 + plane : zero,
@@ -546,13 +340,7 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
     const uint8_t *l = L.ptr<uint8_t>(y);
     const uint8_t *s = S.ptr<uint8_t>(y);
     uint8_t *o = O.ptr<uint8_t>(y);
-    const int fade = gp.g1 - gp.range;
-    if (nch == 3)
-      fuseRow<3, 0>(l, s, o, w, r, r + il, M, G, gp, fade);
-    else if (off == 0)
-      fuseRow<4, 0>(l, s, o, w, r, r + il, M, G, gp, fade);
-    else
-      fuseRow<4, 1>(l, s, o, w, r, r + il, M, G, gp, fade);
+    K.fuse[layout](l, s, o, w, h0, h1, h0 + il, h1 + il, ty, M, G, gp);
   }
 }
 
