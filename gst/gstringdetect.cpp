@@ -85,7 +85,7 @@ enum {
 #define DEFAULT_RANSAC_ITERATIONS 64
 #define DEFAULT_SAMPLE_FRACTION 0.10
 #define DEFAULT_MAX_RESIDUAL 0.6
-#define DEFAULT_EXPECTED_RINGS 0
+#define DEFAULT_EXPECTED_RINGS 3
 #define DEFAULT_MIN_EDGES 2
 #define DEFAULT_BASE_SIDE sf::ring::BaseSide::Auto
 
@@ -569,8 +569,10 @@ static void gst_ring_detect_class_init(GstRingDetectClass *klass) {
       gobject_class, PROP_EXPECTED_RINGS,
       g_param_spec_int(
           "expected-rings", "Expected rings",
-          "Number of ring markers on the arm: at most this many (the most confident) are "
-          "reported and numbered 0..N-1; 0 = no limit",
+          "Number of ring markers on the arm (3 on the two-segment arm): at most this many (the "
+          "most confident) are reported and numbered 0..N-1 from the base; rings whose place on "
+          "the arm the view does not pin down stay unnumbered (-1). 0 = unknown: no limit, and "
+          "rings are numbered only when the base end of the arm is seen",
           0, 64, DEFAULT_EXPECTED_RINGS, RW_PLAYING));
   g_object_class_install_property(
       gobject_class, PROP_MIN_EDGES,

@@ -38,7 +38,9 @@ struct RingDetectorParams {
   double min_margin_deg = 2.0;  // two-edge decision needs this margin over the runner-up
   double min_distance_mm = 5.0; // plausible ring distances from the camera
   double max_distance_mm = 1000.0;
-  int max_rings = 0;        // expected number of rings: keep the best N (0 = all)
+  // Expected number of rings (3 on the two-segment arm): keep the best N, number them 0..N-1
+  // (0 = unknown: no limit, numbers only when the base end of the chain is seen).
+  int max_rings = 3;
   int min_edges = 2;        // 2: a ring needs both band edges (1: a lone convincing edge will do)
   bool refine_twice = true; // resample the edges along the refined ellipse once more
   // Joint 3-D fit of both edges (shared normal, known R and w). Off: on src/synth scenes it

@@ -32,6 +32,52 @@ double borderDistanceAlong(const cv::Point2d &p, cv::Point2d d, int w, int h) {
   return std::max(0.0, t);
 }
 
+// Which end of the chain is the base (the base_side rule).
+bool baseIsChainFront(const std::vector<IdentityItem> &items, const std::vector<int> &order,
+                      bool use3d, const IdentityParams &p) {
+  const int n = static_cast<int>(order.size());
+  const IdentityItem &f = items[order.front()], &l = items[order.back()];
+  switch (p.base_side) {
+  case BaseSide::Auto: {
+    if (p.width <= 0 || n < 2)
+      return true;
+    const IdentityItem &f2 = items[order[1]], &l2 = items[order[n - 2]];
+    return borderDistanceAlong(f.px, f.px - f2.px, p.width, p.height) <=
+           borderDistanceAlong(l.px, l.px - l2.px, p.width, p.height);
+  }
+  case BaseSide::Left:
+    return f.px.x <= l.px.x;
+  case BaseSide::Right:
+    return f.px.x >= l.px.x;
+  case BaseSide::Top:
+    return f.px.y <= l.px.y;
+  case BaseSide::Bottom:
+    return f.px.y >= l.px.y;
+  case BaseSide::Near:
+    return use3d ? f.center[2] <= l.center[2] : f.size_px >= l.size_px;
+  case BaseSide::Far:
+    return use3d ? f.center[2] >= l.center[2] : f.size_px <= l.size_px;
+  }
+  return true;
+}
+
+// The chain ends at chain position pos (0 or n-1): a further ring, one step of the chain beyond
+// pos, would lie well inside the image, yet nothing was detected there. Needs two rings (the
+// step); the margin allows for foreshortening and bending.
+bool chainEndsAt(const std::vector<IdentityItem> &items, const std::vector<int> &order,
+                 const std::vector<int> &stepTo, int pos, const IdentityParams &p) {
+  const int n = static_cast<int>(order.size());
+  if (n < 2 || p.width <= 0 || p.height <= 0)
+    return false;
+  const int nb = pos == 0 ? 1 : n - 2;
+  const int missing = stepTo[pos == 0 ? 1 : n - 1];
+  const IdentityItem &e = items[order[pos]];
+  const cv::Point2d step = (e.px - items[order[nb]].px) * (1.0 / std::max(1, missing));
+  const cv::Point2d q = e.px + step;
+  const double m = std::max(0.35 * std::hypot(step.x, step.y), e.size_px);
+  return q.x >= m && q.y >= m && q.x <= p.width - m && q.y <= p.height - m;
+}
+
 } // namespace
 
 std::vector<int> chainOrder(const std::vector<IdentityItem> &items) {
@@ -79,6 +125,7 @@ std::vector<int> chainOrder(const std::vector<IdentityItem> &items) {
 
 void RingIdentity::reset() {
   tracks_.clear();
+  spacing3d_ = 0;
   next_id_ = 1;
 }
 
@@ -126,8 +173,15 @@ void RingIdentity::assign(std::vector<IdentityItem> &items, const IdentityParams
   std::vector<Pair> pairs;
   for (int i = 0; i < n; ++i)
     for (size_t t = 0; t < tracks_.size(); ++t) {
-      const double d = cv::norm(items[i].px - tracks_[t].px);
-      const double gate = std::max(p.gate_px, 0.5 * items[i].size_px);
+      // Constant-velocity prediction for a track seen in the last frame; the gate stays below
+      // half the track's distance to its neighbouring ring, so that a ring cannot take over
+      // the track of a lost neighbour.
+      const Track &tr = tracks_[t];
+      const cv::Point2d pred = tr.missed == 1 ? tr.px + tr.vel : tr.px;
+      const double d = cv::norm(items[i].px - pred);
+      const double gate = std::min(std::max(p.gate_px, 0.5 * items[i].size_px) *
+                                       std::min(tr.missed, 4), // unseen tracks drift
+                                   0.45 * tr.neighbour_px);
       if (d < gate)
         pairs.push_back({d, i, static_cast<int>(t)});
     }
@@ -140,13 +194,17 @@ void RingIdentity::assign(std::vector<IdentityItem> &items, const IdentityParams
 
   // 2. Number along the chain. Steps between consecutive chain items count the missing rings.
   std::vector<int> stepTo(n, 1); // stepTo[k]: index increment from chain item k-1 to k
-  if (n >= 3) {
+  if (n >= 2) {
     std::vector<double> gaps;
     for (int k = 1; k < n; ++k)
       gaps.push_back(dist(items[order[k - 1]], items[order[k]], use3d));
-    std::vector<double> sorted(gaps);
-    std::sort(sorted.begin(), sorted.end());
-    const double med = sorted.front(); // the usual spacing: the shortest step
+    // The usual spacing: the 3-D spacing of neighbouring numbered rings seen before, else the
+    // shortest step of a chain of three or more.
+    double med = 0;
+    if (use3d && spacing3d_ > 0)
+      med = spacing3d_;
+    else if (n >= 3)
+      med = *std::min_element(gaps.begin(), gaps.end());
     for (int k = 1; k < n; ++k)
       if (med > 0 && gaps[k - 1] > 1.6 * med)
         stepTo[k] = std::max(1, static_cast<int>(std::lround(gaps[k - 1] / med)));
@@ -156,16 +214,46 @@ void RingIdentity::assign(std::vector<IdentityItem> &items, const IdentityParams
     offset[k] = offset[k - 1] + stepTo[k];
 
   int dir = 0, anchorPos = -1, anchorIdx = -1;
-  std::vector<std::pair<int, int>> matched; // (chain pos, index)
+  std::vector<bool> conflict(n, false);     // a track's number the chain contradicts
+  std::vector<std::pair<int, int>> matched; // (chain pos, index) of tracks that have a number
   for (int k = 0; k < n; ++k)
-    if (trackOf[order[k]] >= 0)
+    if (trackOf[order[k]] >= 0 && tracks_[trackOf[order[k]]].index >= 0)
       matched.push_back({k, tracks_[trackOf[order[k]]].index});
   if (matched.size() >= 2) {
-    const auto &a = matched.front(), &b = matched.back();
-    if (b.second != a.second)
-      dir = b.second > a.second ? 1 : -1;
-  }
-  if (!matched.empty()) {
+    // The tracks' numbers must agree with the chain (order and counted gaps). Take the anchor
+    // and direction most of them agree with; the others lose their number for this frame.
+    // A reading is index(k) = base + d * offset[k]; each matched track proposes one per d.
+    int bestAgree = 0, bestDir = 0, bestA = -1;
+    bool tie = false;
+    for (size_t a = 0; a < matched.size(); ++a)
+      for (int d : {1, -1}) {
+        const int base = matched[a].second - d * offset[matched[a].first];
+        int agree = 0;
+        for (const auto &m : matched)
+          agree += m.second == base + d * offset[m.first];
+        if (agree > bestAgree) {
+          bestAgree = agree;
+          bestDir = d;
+          bestA = static_cast<int>(a);
+          tie = false;
+        } else if (agree == bestAgree &&
+                   (d != bestDir ||
+                    base != matched[bestA].second - bestDir * offset[matched[bestA].first])) {
+          tie = true; // a different reading explains as many tracks
+        }
+      }
+    if (bestAgree >= 2 && !tie) {
+      dir = bestDir;
+      anchorPos = matched[bestA].first;
+      anchorIdx = matched[bestA].second;
+      for (const auto &m : matched)
+        if (m.second != anchorIdx + dir * (offset[m.first] - offset[anchorPos]))
+          conflict[order[m.first]] = true;
+    } else {
+      for (const auto &m : matched)
+        conflict[order[m.first]] = true; // no consistent reading of the tracks
+    }
+  } else if (!matched.empty()) {
     anchorPos = matched.front().first;
     anchorIdx = matched.front().second;
   }
@@ -177,7 +265,7 @@ void RingIdentity::assign(std::vector<IdentityItem> &items, const IdentityParams
         const int k = anchorPos + s;
         if (k < 0 || k >= n || trackOf[order[k]] >= 0)
           continue;
-        if (t.index == anchorIdx + 1 || t.index == anchorIdx - 1) {
+        if (t.index >= 0 && (t.index == anchorIdx + 1 || t.index == anchorIdx - 1)) {
           const double d = cv::norm(items[order[k]].px - t.px);
           if (d < best) {
             best = d;
@@ -187,51 +275,39 @@ void RingIdentity::assign(std::vector<IdentityItem> &items, const IdentityParams
       }
   }
   if (dir == 0) {
-    // Base rule: which end of the chain is the base?
-    const IdentityItem &f = items[order.front()], &l = items[order.back()];
-    bool frontIsBase = true;
-    switch (p.base_side) {
-    case BaseSide::Auto:
-      if (p.width <= 0 || n < 2) {
-        frontIsBase = true;
-      } else {
-        const IdentityItem &f2 = items[order[1]], &l2 = items[order[n - 2]];
-        frontIsBase = borderDistanceAlong(f.px, f.px - f2.px, p.width, p.height) <=
-                      borderDistanceAlong(l.px, l.px - l2.px, p.width, p.height);
-      }
-      break;
-    case BaseSide::Left:
-      frontIsBase = f.px.x <= l.px.x;
-      break;
-    case BaseSide::Right:
-      frontIsBase = f.px.x >= l.px.x;
-      break;
-    case BaseSide::Top:
-      frontIsBase = f.px.y <= l.px.y;
-      break;
-    case BaseSide::Bottom:
-      frontIsBase = f.px.y >= l.px.y;
-      break;
-    case BaseSide::Near:
-      frontIsBase = use3d ? f.center[2] <= l.center[2] : f.size_px >= l.size_px;
-      break;
-    case BaseSide::Far:
-      frontIsBase = use3d ? f.center[2] >= l.center[2] : f.size_px <= l.size_px;
-      break;
-    }
+    const bool frontIsBase = baseIsChainFront(items, order, use3d, p);
     dir = frontIsBase ? 1 : -1;
     if (anchorPos < 0) {
-      anchorPos = frontIsBase ? 0 : n - 1;
-      anchorIdx = 0;
+      // No numbered track: the chain's place on the arm must be pinned by the geometry.
+      const int span = offset[n - 1] + 1;
+      const int basePos = frontIsBase ? 0 : n - 1, tipPos = frontIsBase ? n - 1 : 0;
+      const bool baseEnd = chainEndsAt(items, order, stepTo, basePos, p);
+      const bool tipEnd = p.expected > 0 && chainEndsAt(items, order, stepTo, tipPos, p);
+      if (p.expected > 0 && span == p.expected) {
+        anchorPos = basePos; // every expected ring is in view
+        anchorIdx = 0;
+      } else if (p.expected > 0 && span > p.expected) {
+        // More rings than the arm has: something in the chain is not a ring of the arm.
+      } else if (baseEnd && !tipEnd) {
+        anchorPos = basePos;
+        anchorIdx = 0;
+      } else if (tipEnd && !baseEnd) {
+        anchorPos = tipPos;
+        anchorIdx = p.expected - 1;
+      }
+      // Else (neither end seen, or both seen with rings missing in between): ambiguous.
     }
   }
   for (int k = 0; k < n; ++k) {
     IdentityItem &it = items[order[k]];
-    if (trackOf[order[k]] >= 0) {
+    if (conflict[order[k]])
+      it.index = -1;
+    else if (trackOf[order[k]] >= 0 && tracks_[trackOf[order[k]]].index >= 0)
       it.index = tracks_[trackOf[order[k]]].index;
-    } else {
+    else if (anchorPos >= 0)
       it.index = anchorIdx + dir * (offset[k] - offset[anchorPos]);
-    }
+    else
+      it.index = -1;
   }
   // Duplicates or negative numbers mean the geometry does not allow a safe number.
   for (int i = 0; i < n; ++i) {
@@ -240,10 +316,12 @@ void RingIdentity::assign(std::vector<IdentityItem> &items, const IdentityParams
       continue;
     }
     for (int j = 0; j < i; ++j)
-      if (items[j].index == items[i].index) {
-        if (trackOf[i] < 0)
+      if (items[j].index >= 0 && items[j].index == items[i].index) {
+        const bool ti = trackOf[i] >= 0 && tracks_[trackOf[i]].index >= 0;
+        const bool tj = trackOf[j] >= 0 && tracks_[trackOf[j]].index >= 0;
+        if (!ti)
           items[i].index = -1;
-        else if (trackOf[j] < 0)
+        if (!tj)
           items[j].index = -1;
       }
   }
@@ -270,11 +348,28 @@ void RingIdentity::assign(std::vector<IdentityItem> &items, const IdentityParams
       trackUsed.push_back(true);
       t = static_cast<int>(tracks_.size()) - 1;
     }
-    tracks_[t].index = it.index;
-    tracks_[t].px = it.px;
+    double sep = std::numeric_limits<double>::infinity();
+    for (int j = 0; j < n; ++j)
+      if (j != i)
+        sep = std::min(sep, cv::norm(items[j].px - it.px));
+    Track &tr = tracks_[t];
+    tr.vel = tr.missed == 1 ? it.px - tr.px : cv::Point2d(0, 0);
+    if (n > 1)
+      tr.neighbour_px = sep;
+    tr.index = it.index;
+    tr.px = it.px;
     tracks_[t].missed = 0;
     it.track_id = tracks_[t].id;
   }
+  // 4. The 3-D spacing of neighbouring rings (numbers one apart), for counting missing rings.
+  if (use3d)
+    for (int k = 1; k < n; ++k) {
+      const IdentityItem &a = items[order[k - 1]], &b = items[order[k]];
+      if (a.index >= 0 && b.index >= 0 && std::abs(a.index - b.index) == 1) {
+        const double d = cv::norm(a.center - b.center);
+        spacing3d_ = spacing3d_ > 0 ? 0.8 * spacing3d_ + 0.2 * d : d;
+      }
+    }
   tracks_.erase(std::remove_if(tracks_.begin(), tracks_.end(),
                                [&](const Track &t) { return t.missed > p.max_missed; }),
                 tracks_.end());

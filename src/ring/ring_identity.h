@@ -49,11 +49,14 @@ private:
     unsigned id;
     int index;
     cv::Point2d px;
+    cv::Point2d vel{0, 0};      // image motion per frame
+    double neighbour_px = 1e18; // image distance to the nearest other ring when last seen
     bool has_normal = false;
     cv::Vec3d normal;
     int missed = 0;
   };
   std::vector<Track> tracks_;
+  double spacing3d_ = 0; // mm between neighbouring rings, learnt from numbered frames
   unsigned next_id_ = 1;
 };
 

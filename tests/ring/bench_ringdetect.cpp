@@ -7,10 +7,10 @@
 //   meson test -C build --benchmark --suite ring   (or run build/tests/ring/bench_ringdetect)
 // Options: --quick (fewer frames).
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <map>
 #include <vector>
 
@@ -22,7 +22,6 @@
 #include "synth/scene_renderer.h"
 
 using namespace sf::ring;
-using Clock = std::chrono::steady_clock;
 
 namespace {
 
@@ -36,9 +35,44 @@ ImageView viewOf(const cv::Mat &bgr) {
   return v;
 }
 
-double ms(Clock::time_point a, Clock::time_point b) {
-  return std::chrono::duration<double, std::milli>(b - a).count();
+// Thread CPU time (ms): the machine is shared, so wall-clock time would count other processes.
+double cpuMs() {
+  timespec t;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
 }
+
+struct Times {
+  std::vector<double> v;
+  void add(double ms) { v.push_back(ms); }
+  double best() const { return v.empty() ? NAN : *std::min_element(v.begin(), v.end()); }
+  double median() const {
+    if (v.empty())
+      return NAN;
+    std::vector<double> s(v);
+    std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());
+    return s[s.size() / 2];
+  }
+  double mean() const {
+    double m = 0;
+    for (double x : v)
+      m += x;
+    return v.empty() ? NAN : m / v.size();
+  }
+};
+
+// Ring numbering against the truth: numbered and right, numbered and wrong, left unnumbered.
+struct Numbering {
+  int right = 0, wrong = 0, unnumbered = 0;
+  void add(const RingDetection &d, int truth) {
+    if (d.index < 0)
+      ++unnumbered;
+    else if (d.index == truth)
+      ++right;
+    else
+      ++wrong;
+  }
+};
 
 // A scene whose camera looks at ring `aim` from `dist` mm, from a direction varied by k.
 sf::synth::Scene sceneAt(double dist, int k, int aim) {
@@ -122,7 +156,11 @@ bool baselineCentre(const cv::Mat &bgr, const sf::CameraModel &cam, double D, do
 } // namespace
 
 int main(int argc, char **argv) {
-  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  bool quick = false, cases = false;
+  for (int i = 1; i < argc; ++i) {
+    quick = quick || std::strcmp(argv[i], "--quick") == 0;
+    cases = cases || std::strcmp(argv[i], "--cases") == 0;
+  }
   cv::setNumThreads(1);
   const int W = 1920, H = 1080;
   sf::synth::SceneRenderer ren;
@@ -135,8 +173,9 @@ int main(int argc, char **argv) {
   std::map<int, std::vector<double>> cErr, nErr; // by 10-mm bin of the ring's distance
   std::vector<double> cAll, nAll, eHalf;
   int visBins[5] = {0}, visHit[5] = {0};
-  int wrongIndex = 0, numbered = 0, falseInScenes = 0;
-  double frameMsSum = 0;
+  Numbering numA;
+  int falseInScenes = 0;
+  Times tArm;
   int frames = 0;
   const int perDist = quick ? 2 : 6;
   for (double dist : {40.0, 50.0, 60.0, 70.0, 80.0})
@@ -152,9 +191,9 @@ int main(int argc, char **argv) {
       rd.setParams(p);
       for (int f = 0; f < 3; ++f) {
         ren.render(f, 0.4 * k + 0.04 * f, fr, ro);
-        const auto t0 = Clock::now();
+        const double t0 = cpuMs();
         rd.detect(viewOf(fr.bgr), det);
-        frameMsSum += ms(t0, Clock::now());
+        tArm.add(cpuMs() - t0);
         ++frames;
         std::vector<bool> used(det.size(), false);
         for (const auto &t : fr.truth.rings) {
@@ -167,6 +206,7 @@ int main(int argc, char **argv) {
             continue;
           used[d - det.data()] = true;
           visHit[bin]++;
+          numA.add(*d, t.index);
           if (t.visible_fraction < 0.4 || !d->has_pose)
             continue;
           const double z = cv::norm(t.center);
@@ -184,15 +224,20 @@ int main(int argc, char **argv) {
                                                d->edges[e].ellipse.cy - t.edges[q].cy));
             eHalf.push_back(best);
           }
-          if (d->index >= 0) {
-            ++numbered;
-            if (d->index != t.index)
-              ++wrongIndex;
-          }
         }
         for (size_t i = 0; i < det.size(); ++i)
           if (!used[i])
             ++falseInScenes;
+        if (cases) {
+          std::printf("case d=%.0f k=%d f=%d:", dist, k, f);
+          for (const auto &t : fr.truth.rings) {
+            const RingDetection *d = t.in_view ? match(det, t) : nullptr;
+            std::printf(" [truth %d vis %.2f px (%.0f,%.0f) -> %s%d]", t.index, t.visible_fraction,
+                        t.projected_center.x, t.projected_center.y, d ? "" : "missed ",
+                        d ? d->index : -9);
+          }
+          std::printf("\n");
+        }
       }
     }
 
@@ -266,8 +311,7 @@ int main(int argc, char **argv) {
 
   // ---- D. jitter on a static scene, against cv::fitEllipse on the raw contour
   std::vector<double> jOurs, jBase;
-  double baseMs = 0, oursMs = 0, edMs = 0;
-  int timed = 0;
+  Times tOurs, tBase, tEd;
   {
     sf::synth::Scene s = sceneAt(60, 1, 1);
     s.animate = false;
@@ -280,20 +324,20 @@ int main(int argc, char **argv) {
     p.ring_diameter_mm = s.arm.diameter;
     p.band_width_mm = s.arm.ring_width;
     rd.setParams(p);
-    const int n = quick ? 8 : 30;
+    const int n = quick ? 8 : 40;
     std::map<int, std::vector<cv::Vec3d>> ours, base;
     sf::synth::FrameTruth truth;
     auto ed = cv::ximgproc::createEdgeDrawing();
     for (int f = 0; f < n; ++f) {
       ren.render(f, 0.0, fr, ro);
       truth = fr.truth;
-      auto t0 = Clock::now();
+      const double t0 = cpuMs();
       rd.detect(viewOf(fr.bgr), det);
-      auto t1 = Clock::now();
+      const double t1 = cpuMs();
       std::vector<cv::Vec3d> bc;
       std::vector<cv::Point2d> bpx;
       baselineCentre(fr.bgr, ren.camera(), s.arm.diameter, s.arm.ring_width, bc, bpx);
-      auto t2 = Clock::now();
+      const double t2 = cpuMs();
       // Naive detector timing: full-frame HSV + inRange + contours + fitEllipse on all.
       cv::Mat hsv, m;
       cv::cvtColor(fr.bgr, hsv, cv::COLOR_BGR2HSV);
@@ -303,17 +347,16 @@ int main(int argc, char **argv) {
       for (auto &c : cs)
         if (c.size() >= 20)
           (void)cv::fitEllipse(c);
-      auto t3 = Clock::now();
+      const double t3 = cpuMs();
       cv::Mat gray;
       cv::cvtColor(fr.bgr, gray, cv::COLOR_BGR2GRAY);
       ed->detectEdges(gray);
       std::vector<cv::Vec6d> ells;
       ed->detectEllipses(ells);
-      auto t4 = Clock::now();
-      oursMs += ms(t0, t1);
-      baseMs += ms(t2, t3);
-      edMs += ms(t3, t4);
-      ++timed;
+      const double t4 = cpuMs();
+      tOurs.add(t1 - t0);
+      tBase.add(t3 - t2);
+      tEd.add(t4 - t3);
       for (const auto &t : truth.rings) {
         if (!t.in_view || t.visible_fraction < 0.4)
           continue;
@@ -341,6 +384,52 @@ int main(int argc, char **argv) {
     for (auto &kv : base)
       if (kv.second.size() >= 3)
         jBase.push_back(jitter(kv.second));
+  }
+
+  // ---- E. ring numbers over rendered sequences (one detector each, as in the element): the
+  // default armsynthsrc scene (whole arm in view, moving), and a close camera (60-70 mm) that
+  // sweeps along the arm so that rings leave the view and come back.
+  Numbering numSeq[2];
+  int seqFrames[2] = {0, 0};
+  for (int q = 0; q < 2; ++q) {
+    sf::synth::Scene s;
+    if (q == 1) {
+      s = sceneAt(65, 2, 1);
+      s.camera.wobble_mm = 45; // sweeps from ring 0 to ring 2 and back
+      s.camera.wobble_period_s = 6;
+    }
+    s.seed = 500 + q;
+    s.sensor.noise_sigma = 2.0;
+    ren.configure(s, W, H);
+    RingDetector rd;
+    rd.setCamera(&ren.camera());
+    RingDetectorParams p;
+    p.ring_diameter_mm = s.arm.diameter;
+    p.band_width_mm = s.arm.ring_width;
+    rd.setParams(p);
+    const int n = quick ? 25 : 150;
+    for (int f = 0; f < n; ++f) {
+      ren.render(f, 0.04 * f * (quick ? 6 : 1), fr, ro);
+      rd.detect(viewOf(fr.bgr), det);
+      ++seqFrames[q];
+      if (cases) {
+        std::printf("seq %d frame %d:", q, f);
+        for (const auto &d : det)
+          std::printf(" det(%.0f,%.0f)#%d/t%u", d.image_center.x, d.image_center.y, d.index,
+                      d.track_id);
+        for (const auto &t : fr.truth.rings)
+          std::printf(" truth%d(%.0f,%.0f)%s", t.index, t.projected_center.x,
+                      t.projected_center.y, t.in_view ? "" : "-out");
+        std::printf("\n");
+      }
+      for (const auto &t : fr.truth.rings)
+        if (t.in_view)
+          if (const RingDetection *d = match(det, t)) {
+            numSeq[q].add(*d, t.index);
+            if (cases && d->index >= 0 && d->index != t.index)
+              std::printf("seq %d frame %d: ring %d numbered %d\n", q, f, t.index, d->index);
+          }
+    }
   }
 
   // ---- report
@@ -371,8 +460,17 @@ int main(int argc, char **argv) {
   for (int b = 0; b < 5; ++b)
     std::printf("|   visible %d-%d %% | %.1f %% (%d/%d) | |\n", 20 * b, 20 * b + 20,
                 100.0 * visHit[b] / std::max(1, visBins[b]), visHit[b], visBins[b]);
-  std::printf("| wrong ring numbers (of numbered, matched rings) | %d/%d | 0 |\n", wrongIndex,
-              numbered);
+  std::printf("| wrong ring numbers, single scenes (of numbered, matched rings) | %d/%d | 0 |\n",
+              numA.wrong, numA.wrong + numA.right);
+  std::printf("|   matched rings left unnumbered (one ring in view, nothing pins it) | %d/%d | |\n",
+              numA.unnumbered, numA.unnumbered + numA.wrong + numA.right);
+  const char *seqName[2] = {"default scene, whole arm in view", "close camera sweeping the arm"};
+  for (int q = 0; q < 2; ++q) {
+    std::printf("| wrong ring numbers, sequence: %s (%d frames) | %d/%d | 0 |\n", seqName[q],
+                seqFrames[q], numSeq[q].wrong, numSeq[q].wrong + numSeq[q].right);
+    std::printf("|   matched rings left unnumbered | %d/%d | |\n", numSeq[q].unnumbered,
+                numSeq[q].unnumbered + numSeq[q].wrong + numSeq[q].right);
+  }
   std::printf("| unmatched detections in the arm scenes | %d in %d frames | 0 |\n", falseInScenes,
               frames);
   std::printf("| false rings on ring-free frames | %d in %d frames | 0 in 1000 |\n", falseRings,
@@ -381,15 +479,19 @@ int main(int argc, char **argv) {
   std::printf("| jitter of the 3-D centre, static scene (ours) | %.4f mm | |\n", jo);
   std::printf("| jitter, baseline cv::fitEllipse on the raw contour | %.4f mm | |\n", jb);
   std::printf("| jitter ratio baseline / ours | %.1fx | >= 5x |\n", jb / jo);
-  std::printf("| time per frame, ringdetect algorithm (arm scenes, mean) | %.2f ms | <= 3 ms |\n",
-              frameMsSum / std::max(1, frames));
-  std::printf("| time per frame, ringdetect (static 3-ring scene, mean) | %.2f ms | <= 3 ms |\n",
-              oursMs / std::max(1, timed));
-  std::printf("| time per frame, naive HSV + inRange + contours + fitEllipse | %.2f ms | |\n",
-              baseMs / std::max(1, timed));
-  std::printf("| time per frame, EDCircles (ximgproc::EdgeDrawing::detectEllipses) | %.2f ms | |\n",
-              edMs / std::max(1, timed));
-  std::printf("| ratio ringdetect / naive | %.2f | |\n| ratio ringdetect / EDCircles | %.2f | |\n",
-              oursMs / baseMs, oursMs / edMs);
+  std::printf("\nTime per 1920x1080 frame, thread CPU time of one core (ms), same run:\n\n");
+  std::printf(
+      "| detector | frames | best | median | mean | median / naive |\n|---|---|---|---|---|---|\n");
+  auto row = [&](const char *name, const Times &t) {
+    std::printf("| %s | %zu | %.2f | %.2f | %.2f | %.2f |\n", name, t.v.size(), t.best(),
+                t.median(), t.mean(), t.median() / tBase.median());
+  };
+  row("ringdetect, arm scenes (1-3 rings, 40-80 mm)", tArm);
+  row("ringdetect, static 3-ring scene", tOurs);
+  row("naive HSV + inRange + contours + fitEllipse", tBase);
+  row("EDCircles (ximgproc::EdgeDrawing::detectEllipses)", tEd);
+  std::printf("\nGoal: <= 3 ms per frame on one core (median, static 3-ring scene: %.2f ms; "
+              "ratio ringdetect / EDCircles %.2f).\n",
+              tOurs.median(), tOurs.median() / tEd.median());
   return 0;
 }

@@ -28,6 +28,7 @@ TEST(RingIdentity, NumbersFromTheBaseAndKeepsThemOverFrames) {
   IdentityParams p;
   p.width = 1920;
   p.height = 1080;
+  p.expected = 3;
   // Arm enters from the left border: base ring nearest to it.
   double x = 0;
   auto v = items({{400, 500}, {100, 520}, {700, 470}});
@@ -57,8 +58,9 @@ TEST(RingIdentity, NumbersFromTheBaseAndKeepsThemOverFrames) {
   v = items({{100 + x, 520}, {400 + x, 500}, {700 + x, 470}});
   id.assign(v, p);
   EXPECT_EQ(indexAt(v, 100 + x), 0);
-  // Middle ring lost while the arm jumps: the gap in spacing keeps the numbers.
+  // Middle ring lost while the arm jumps: the gap in spacing keeps the numbers (a 4-ring arm).
   id.reset();
+  p.expected = 4;
   v = items({{100, 520}, {700, 470}, {1000, 460}});
   id.assign(v, p);
   EXPECT_EQ(indexAt(v, 100), 0);
@@ -85,4 +87,100 @@ TEST(RingIdentity, BaseSideAndExpectedCount) {
   std::vector<IdentityItem> none;
   id.assign(none, p);
   EXPECT_TRUE(none.empty());
+}
+
+namespace {
+// Three rings 50 mm apart along a line that starts at the left border of a 1920x1080 view,
+// with 3-D centres (pinhole, f = 1000 px, 200 mm away), moving by (dx, dy) px per frame.
+std::vector<IdentityItem> arm3d(double x0, double y0, const std::vector<int> &visible) {
+  std::vector<IdentityItem> v;
+  for (int r : visible) {
+    IdentityItem it;
+    it.px = {x0 + 250.0 * r, y0 - 20.0 * r};
+    it.has3d = true;
+    it.center = cv::Vec3d((it.px.x - 960) * 0.2, (it.px.y - 540) * 0.2, 200);
+    it.size_px = 80;
+    v.push_back(it);
+  }
+  return v;
+}
+int truthOf(const IdentityItem &it, double x0) {
+  return static_cast<int>(std::lround((it.px.x - x0) / 250.0));
+}
+} // namespace
+
+// A rendered-like sequence: the arm moves; rings are lost and found again, the middle one for a
+// while (its neighbours keep their numbers, the gap is counted from the learnt 3-D spacing), the
+// base one while the tip ring moves towards its old place (no takeover). Never a wrong number.
+TEST(RingIdentity, SequenceWithLostRingsNeverMisnumbers) {
+  RingIdentity id;
+  IdentityParams p;
+  p.width = 1920;
+  p.height = 1080;
+  p.expected = 3;
+  int wrong = 0, numbered = 0, unnumbered = 0;
+  auto check = [&](const std::vector<IdentityItem> &v, double x0) {
+    for (const auto &it : v) {
+      if (it.index < 0)
+        ++unnumbered;
+      else if (++numbered, it.index != truthOf(it, x0))
+        ++wrong;
+    }
+  };
+  double x0 = 150, y0 = 600;
+  for (int f = 0; f < 120; ++f) {
+    x0 = 150 + 300 * std::sin(f * 0.05);
+    y0 = 600 + 100 * std::cos(f * 0.07);
+    std::vector<int> vis = {0, 1, 2};
+    if (f >= 20 && f < 35)
+      vis = {0, 2}; // middle ring missed
+    if (f >= 50 && f < 60)
+      vis = {1, 2}; // base ring missed
+    if (f >= 80 && f < 82)
+      vis = {2}; // only the tip ring
+    if (f == 90)
+      vis = {}; // nothing at all
+    auto v = arm3d(x0, y0, vis);
+    id.assign(v, p);
+    check(v, x0);
+    if (f < 20 || (f >= 35 && f < 50)) {
+      for (const auto &it : v)
+        EXPECT_EQ(it.index, truthOf(it, x0)) << "frame " << f;
+    }
+  }
+  EXPECT_EQ(wrong, 0);
+  EXPECT_GT(numbered, 300); // all but a few frames are numbered
+  std::printf("sequence: %d numbered (0 wrong expected: %d), %d unnumbered\n", numbered, wrong,
+              unnumbered);
+}
+
+// Without history, a single ring (or a partial chain whose ends are not seen) has no safe number.
+TEST(RingIdentity, AmbiguousViewsStayUnnumbered) {
+  IdentityParams p;
+  p.width = 1920;
+  p.height = 1080;
+  p.expected = 3;
+  {
+    RingIdentity id;
+    auto v = arm3d(900, 500, {1});
+    id.assign(v, p);
+    EXPECT_EQ(v[0].index, -1);
+  }
+  {
+    // Two rings, the chain leaving the image on both sides: could be 0-1 or 1-2.
+    RingIdentity id;
+    auto v = items({{80, 500}, {1840, 520}});
+    id.assign(v, p);
+    EXPECT_EQ(v[0].index, -1);
+    EXPECT_EQ(v[1].index, -1);
+  }
+  {
+    // Two rings, the tip end's continuation in view and empty: the tip end is ring 2.
+    RingIdentity id;
+    auto v = items({{100, 500}, {400, 500}});
+    p.base_side = BaseSide::Left;
+    id.assign(v, p);
+    EXPECT_EQ(indexAt(v, 100), 1);
+    EXPECT_EQ(indexAt(v, 400), 2);
+  }
 }
