@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <emmintrin.h> // SSE2: part of the x86-64 baseline, so no runtime dispatch is needed
+
 namespace sf {
 namespace ring {
 
@@ -58,16 +60,79 @@ RgbOrder rgbOrder(PixelLayout l) {
   }
 }
 
+// The GreenTest on n pixels given as planes (r, g, b), 16 at a time in 16-bit lanes; out[i] is
+// 255 or 0, bit-identical to the scalar test (tested on every 8-bit colour). Every product fits
+// 16 bits: c * 256 and sat_num * g are <= 65280 (compared unsigned), 60 * (b - r) and
+// hue * c are within +-15300 (signed).
+void greenRun(const GreenTest &t, const std::uint8_t *r, const std::uint8_t *g,
+              const std::uint8_t *b, int n, std::uint8_t *out) {
+  int i = 0;
+  const __m128i z = _mm_setzero_si128();
+  const __m128i vmin = _mm_set1_epi16(static_cast<short>(t.val_min));
+  const __m128i hlv = _mm_set1_epi16(static_cast<short>(t.hl_val));
+  const __m128i satn = _mm_set1_epi16(static_cast<short>(t.sat_num));
+  const __m128i hlsn = _mm_set1_epi16(static_cast<short>(t.hl_sat_num));
+  const __m128i hlo = _mm_set1_epi16(static_cast<short>(t.hue_lo));
+  const __m128i hhi = _mm_set1_epi16(static_cast<short>(t.hue_hi));
+  const __m128i k60 = _mm_set1_epi16(60);
+  auto half = [&](__m128i R, __m128i G, __m128i B) {
+    // a >= b for unsigned 16-bit: b -sat a == 0.
+    auto geu = [&](__m128i a, __m128i bb) { return _mm_cmpeq_epi16(_mm_subs_epu16(bb, a), z); };
+    const __m128i bad = _mm_or_si128(_mm_or_si128(_mm_cmplt_epi16(G, R), _mm_cmplt_epi16(G, B)),
+                                     _mm_cmplt_epi16(G, vmin));
+    const __m128i mn = _mm_min_epi16(R, B);
+    const __m128i c = _mm_sub_epi16(G, mn);
+    const __m128i h = _mm_mullo_epi16(k60, _mm_sub_epi16(B, R));
+    const __m128i c256 = _mm_slli_epi16(c, 8);
+    const __m128i sat = geu(c256, _mm_mullo_epi16(satn, G));
+    const __m128i loOk = _mm_xor_si128(_mm_cmplt_epi16(h, _mm_mullo_epi16(hlo, c)),
+                                       _mm_cmpeq_epi16(z, z)); // h >= lo * c
+    const __m128i hiOk = _mm_xor_si128(_mm_cmpgt_epi16(h, _mm_mullo_epi16(hhi, c)),
+                                       _mm_cmpeq_epi16(z, z)); // h <= hi * c
+    const __m128i hl60 = _mm_xor_si128(_mm_cmpgt_epi16(h, _mm_mullo_epi16(k60, c)),
+                                       _mm_cmpeq_epi16(z, z)); // h <= 60 * c
+    const __m128i hl =
+        _mm_and_si128(_mm_and_si128(_mm_xor_si128(_mm_cmplt_epi16(G, hlv), _mm_cmpeq_epi16(z, z)),
+                                    geu(c256, _mm_mullo_epi16(hlsn, G))),
+                      hl60);
+    const __m128i pass =
+        _mm_and_si128(loOk, _mm_or_si128(_mm_and_si128(sat, hiOk), _mm_andnot_si128(sat, hl)));
+    // c == 0 fails (then h == 0 and the hue limits could pass).
+    return _mm_andnot_si128(_mm_or_si128(bad, _mm_cmpeq_epi16(c, z)), pass);
+  };
+  for (; i + 16 <= n; i += 16) {
+    const __m128i R = _mm_loadu_si128(reinterpret_cast<const __m128i *>(r + i));
+    const __m128i G = _mm_loadu_si128(reinterpret_cast<const __m128i *>(g + i));
+    const __m128i B = _mm_loadu_si128(reinterpret_cast<const __m128i *>(b + i));
+    const __m128i lo =
+        half(_mm_unpacklo_epi8(R, z), _mm_unpacklo_epi8(G, z), _mm_unpacklo_epi8(B, z));
+    const __m128i hi =
+        half(_mm_unpackhi_epi8(R, z), _mm_unpackhi_epi8(G, z), _mm_unpackhi_epi8(B, z));
+    _mm_storeu_si128(reinterpret_cast<__m128i *>(out + i), _mm_packs_epi16(lo, hi));
+  }
+  for (; i < n; ++i)
+    out[i] = t(r[i], g[i], b[i]) ? 255 : 0;
+}
+
 template <int BPP, int R, int G, int B>
 void maskRgb(const ImageView &img, const GreenTest &test, const cv::Rect &roi, int step,
              cv::Mat &mask) {
+  // Sampled pixels are copied into planes in chunks (on the stack), then tested 16 at a time.
+  constexpr int kChunk = 256;
+  alignas(16) std::uint8_t pr[kChunk], pg[kChunk], pb[kChunk];
   for (int j = 0; j < mask.rows; ++j) {
     const std::uint8_t *row =
         img.plane[0] + static_cast<size_t>(roi.y + j * step) * img.stride[0] + roi.x * BPP;
     std::uint8_t *out = mask.ptr<std::uint8_t>(j);
-    for (int i = 0; i < mask.cols; ++i) {
-      const std::uint8_t *p = row + i * step * BPP;
-      out[i] = test(p[R], p[G], p[B]) ? 255 : 0;
+    for (int i0 = 0; i0 < mask.cols; i0 += kChunk) {
+      const int m = std::min(kChunk, mask.cols - i0);
+      const std::uint8_t *p = row + static_cast<size_t>(i0) * step * BPP;
+      for (int i = 0; i < m; ++i, p += step * BPP) {
+        pr[i] = p[R];
+        pg[i] = p[G];
+        pb[i] = p[B];
+      }
+      greenRun(test, pr, pg, pb, m, out + i0);
     }
   }
 }

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include <opencv2/imgproc.hpp>
 
 #include "ring/green_mask.h"
@@ -173,4 +175,38 @@ TEST(GreenMask, OddWidthPaddedStrideAndTinyFrames) {
   cv::Mat g;
   greenness(viewOf(one, PixelLayout::RGB), cv::Rect(0, 0, 1, 1), g);
   EXPECT_FLOAT_EQ(g.at<float>(0, 0), 2 * 175 - 40 - 75);
+}
+
+// The 16-lane SSE2 mask kernel agrees with the scalar test on every 8-bit colour, for the
+// default thresholds, the extremes and random ones (an image of all 2^24 colours, width
+// 4096 + 5 so that the row tails take the scalar path too).
+TEST(GreenMask, SimdKernelMatchesScalarTestOnEveryColour) {
+  cv::Mat img(4096, 4101, CV_8UC3, cv::Scalar(0, 0, 0));
+  for (int j = 0; j < 4096; ++j)
+    for (int i = 0; i < 4096; ++i) {
+      const int c = j * 4096 + i;
+      img.at<cv::Vec3b>(j, i) = cv::Vec3b(c & 255, (c >> 8) & 255, c >> 16); // BGR
+    }
+  for (int i = 4096; i < 4101; ++i)
+    for (int j = 0; j < 4096; ++j)
+      img.at<cv::Vec3b>(j, i) = img.at<cv::Vec3b>((j * 7) % 4096, (i * 131 + j) % 4096);
+  std::vector<GreenThresholds> ts(4);
+  ts[1] = GreenThresholds{60.0, 180.0, 0.0, 0.0, 255.0, 0.0};
+  ts[2] = GreenThresholds{100.0, 130.0, 0.9, 200.0, 0.0, 1.0};
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> U(0, 1);
+  ts[3] = GreenThresholds{60 + 60 * U(rng), 120 + 60 * U(rng),  U(rng),
+                          255 * U(rng),     150 + 105 * U(rng), 0.3 * U(rng)};
+  cv::Mat mask;
+  for (const auto &t : ts) {
+    greenMask(viewOf(img, PixelLayout::BGR), t, cv::Rect(0, 0, img.cols, img.rows), 1, mask);
+    const GreenTest test(t);
+    int bad = 0;
+    for (int j = 0; j < img.rows; ++j)
+      for (int i = 0; i < img.cols; ++i) {
+        const cv::Vec3b p = img.at<cv::Vec3b>(j, i);
+        bad += (mask.at<std::uint8_t>(j, i) != 0) != test(p[2], p[1], p[0]);
+      }
+    EXPECT_EQ(bad, 0) << "hue " << t.hue_min << "-" << t.hue_max << " sat " << t.sat_min;
+  }
 }
