@@ -111,8 +111,12 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
   for (int pass = 0; pass < passes; ++pass) {
     sub_.clear();
     inside = 0;
-    subpixelEdgesAlongEllipse(green_blur_, bb.tl(), e, phi0, phi1, cam, P.edges, sub_, nullptr,
-                              &inside);
+    // Speed: the first of two passes only places the ellipse for the second, so it samples
+    // the arc more sparsely (the final fit uses every point).
+    EdgeSearchParams ep = P.edges;
+    if (pass + 1 < passes)
+      ep.spacing = std::max(ep.spacing, P.first_pass_spacing);
+    subpixelEdgesAlongEllipse(green_blur_, bb.tl(), e, phi0, phi1, cam, ep, sub_, nullptr, &inside);
     if (sub_.size() < 8 || !refineEllipseGeometric(sub_, e, gp, geo_))
       return false;
     e = geo_.ellipse;

@@ -43,6 +43,7 @@ struct RingDetectorParams {
   int max_rings = 3;
   int min_edges = 2;        // 2: a ring needs both band edges (1: a lone convincing edge will do)
   bool refine_twice = true; // resample the edges along the refined ellipse once more
+  double first_pass_spacing = 3.0; // px of arc between edge points in the first of two passes
   // Joint 3-D fit of both edges (shared normal, known R and w). Off: on src/synth scenes it
   // made the 70-80 mm results worse (model mismatch not yet understood); see docs.
   bool band_refine = false;

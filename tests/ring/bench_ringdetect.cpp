@@ -390,6 +390,7 @@ int main(int argc, char **argv) {
   // default armsynthsrc scene (whole arm in view, moving), and a close camera (60-70 mm) that
   // sweeps along the arm so that rings leave the view and come back.
   Numbering numSeq[2];
+  Times tSeq3; // the default scene: three rings in view
   int seqFrames[2] = {0, 0};
   for (int q = 0; q < 2; ++q) {
     sf::synth::Scene s;
@@ -410,7 +411,14 @@ int main(int argc, char **argv) {
     const int n = quick ? 25 : 150;
     for (int f = 0; f < n; ++f) {
       ren.render(f, 0.04 * f * (quick ? 6 : 1), fr, ro);
+      const double t0 = cpuMs();
       rd.detect(viewOf(fr.bgr), det);
+      const double t1 = cpuMs();
+      int inView = 0;
+      for (const auto &t : fr.truth.rings)
+        inView += t.in_view && t.visible_fraction >= 0.4;
+      if (q == 0 && inView == 3)
+        tSeq3.add(t1 - t0);
       ++seqFrames[q];
       if (cases) {
         std::printf("seq %d frame %d:", q, f);
@@ -418,8 +426,8 @@ int main(int argc, char **argv) {
           std::printf(" det(%.0f,%.0f)#%d/t%u", d.image_center.x, d.image_center.y, d.index,
                       d.track_id);
         for (const auto &t : fr.truth.rings)
-          std::printf(" truth%d(%.0f,%.0f)%s", t.index, t.projected_center.x,
-                      t.projected_center.y, t.in_view ? "" : "-out");
+          std::printf(" truth%d(%.0f,%.0f)%s", t.index, t.projected_center.x, t.projected_center.y,
+                      t.in_view ? "" : "-out");
         std::printf("\n");
       }
       for (const auto &t : fr.truth.rings)
@@ -487,11 +495,12 @@ int main(int argc, char **argv) {
                 t.median(), t.mean(), t.median() / tBase.median());
   };
   row("ringdetect, arm scenes (1-3 rings, 40-80 mm)", tArm);
-  row("ringdetect, static 3-ring scene", tOurs);
+  row("ringdetect, default scene, 3 rings in view (moving)", tSeq3);
+  row("ringdetect, static scene at 60 mm (1 ring, jitter scene)", tOurs);
   row("naive HSV + inRange + contours + fitEllipse", tBase);
   row("EDCircles (ximgproc::EdgeDrawing::detectEllipses)", tEd);
-  std::printf("\nGoal: <= 3 ms per frame on one core (median, static 3-ring scene: %.2f ms; "
-              "ratio ringdetect / EDCircles %.2f).\n",
-              tOurs.median(), tOurs.median() / tEd.median());
+  std::printf("\nGoal: <= 3 ms per frame with 3 rings on one core (median, default scene: %.2f "
+              "ms; ratio ringdetect / naive %.2f, ringdetect / EDCircles %.2f).\n",
+              tSeq3.median(), tSeq3.median() / tBase.median(), tSeq3.median() / tEd.median());
   return 0;
 }
