@@ -320,6 +320,8 @@ void RingDetector::resolveAndNumber(std::vector<RingDetection> &rings, int width
   IdentityParams ip = params_.identity;
   ip.width = width;
   ip.height = height;
+  ip.green = &mask_;
+  ip.green_step = std::max(1, params_.coarse_step);
   if (params_.max_rings > 0)
     ip.expected = params_.max_rings;
   identity_.assign(items_, ip);

@@ -61,21 +61,39 @@ bool baseIsChainFront(const std::vector<IdentityItem> &items, const std::vector<
   return true;
 }
 
-// The chain ends at chain position pos (0 or n-1): a further ring, one step of the chain beyond
-// pos, would lie well inside the image, yet nothing was detected there. Needs two rings (the
-// step); the margin allows for foreshortening and bending.
-bool chainEndsAt(const std::vector<IdentityItem> &items, const std::vector<int> &order,
-                 const std::vector<int> &stepTo, int pos, const IdentityParams &p) {
+// What lies one step of the chain beyond chain position pos (0 or n-1): Open (outside the
+// image, too close to the border, or unknown), Empty (well inside the image, no ring detected
+// and no green: the arm ends here) or Green (well inside, not detected, but green: a ring the
+// detector missed). Needs two rings (the step); margins allow for foreshortening and bending.
+enum class ChainEnd { Open, Empty, Green };
+
+ChainEnd chainEndAt(const std::vector<IdentityItem> &items, const std::vector<int> &order,
+                    const std::vector<int> &stepTo, int pos, const IdentityParams &p) {
   const int n = static_cast<int>(order.size());
   if (n < 2 || p.width <= 0 || p.height <= 0)
-    return false;
+    return ChainEnd::Open;
   const int nb = pos == 0 ? 1 : n - 2;
   const int missing = stepTo[pos == 0 ? 1 : n - 1];
   const IdentityItem &e = items[order[pos]];
   const cv::Point2d step = (e.px - items[order[nb]].px) * (1.0 / std::max(1, missing));
   const cv::Point2d q = e.px + step;
-  const double m = std::max(0.35 * std::hypot(step.x, step.y), e.size_px);
-  return q.x >= m && q.y >= m && q.x <= p.width - m && q.y <= p.height - m;
+  const double len = std::hypot(step.x, step.y);
+  const double m = std::max(0.35 * len, e.size_px);
+  if (!(q.x >= m && q.y >= m && q.x <= p.width - m && q.y <= p.height - m))
+    return ChainEnd::Open;
+  if (!p.green || p.green->empty())
+    return ChainEnd::Empty;
+  // The window around the next ring's place must not reach the end ring's own band.
+  const double r = 0.4 * len;
+  if (len - r * std::sqrt(2.0) < 0.6 * e.size_px)
+    return ChainEnd::Open;
+  const double s = std::max(1, p.green_step);
+  const cv::Rect win(
+      cv::Point(static_cast<int>((q.x - r) / s), static_cast<int>((q.y - r) / s)),
+      cv::Point(static_cast<int>((q.x + r) / s) + 1, static_cast<int>((q.y + r) / s) + 1));
+  const cv::Rect roi = win & cv::Rect(0, 0, p.green->cols, p.green->rows);
+  return roi.area() > 0 && cv::countNonZero((*p.green)(roi)) > 0 ? ChainEnd::Green
+                                                                 : ChainEnd::Empty;
 }
 
 } // namespace
@@ -281,19 +299,22 @@ void RingIdentity::assign(std::vector<IdentityItem> &items, const IdentityParams
       // No numbered track: the chain's place on the arm must be pinned by the geometry.
       const int span = offset[n - 1] + 1;
       const int basePos = frontIsBase ? 0 : n - 1, tipPos = frontIsBase ? n - 1 : 0;
-      const bool baseEnd = chainEndsAt(items, order, stepTo, basePos, p);
-      const bool tipEnd = p.expected > 0 && chainEndsAt(items, order, stepTo, tipPos, p);
-      if (p.expected > 0 && span == p.expected) {
-        anchorPos = basePos; // every expected ring is in view
-        anchorIdx = 0;
-      } else if (p.expected > 0 && span > p.expected) {
-        // More rings than the arm has: something in the chain is not a ring of the arm.
-      } else if (baseEnd && !tipEnd) {
+      const ChainEnd baseEnd = chainEndAt(items, order, stepTo, basePos, p);
+      const ChainEnd tipEnd = chainEndAt(items, order, stepTo, tipPos, p);
+      // Rings the detector missed just beyond the ends count into the span.
+      const int extraBase = baseEnd == ChainEnd::Green, extraTip = tipEnd == ChainEnd::Green;
+      const int known = span + extraBase + extraTip;
+      if (p.expected > 0 && known > p.expected) {
+        // More rings than the arm has: something is not a ring of the arm.
+      } else if (p.expected > 0 && known == p.expected) {
+        anchorPos = basePos; // every ring accounted for
+        anchorIdx = extraBase;
+      } else if (baseEnd == ChainEnd::Empty && tipEnd != ChainEnd::Empty) {
         anchorPos = basePos;
         anchorIdx = 0;
-      } else if (tipEnd && !baseEnd) {
+      } else if (p.expected > 0 && tipEnd == ChainEnd::Empty && baseEnd != ChainEnd::Empty) {
         anchorPos = tipPos;
-        anchorIdx = p.expected - 1;
+        anchorIdx = p.expected - 1; // the tip end is the last ring
       }
       // Else (neither end seen, or both seen with rings missing in between): ambiguous.
     }

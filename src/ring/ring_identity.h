@@ -22,6 +22,10 @@ struct IdentityParams {
   double gate_px = 60.0;               // max image distance to match a track
   int expected = 0;                    // > 0: indices >= expected are left unnumbered (-1)
   int width = 0, height = 0;           // frame size, for the border rule
+  // Optional green mask (mask pixel (i, j) = frame pixel (i*step, j*step)): a chain end whose
+  // continuation shows green is not taken as the end of the arm (a ring there was not detected).
+  const cv::Mat *green = nullptr;
+  int green_step = 1;
 };
 
 struct IdentityItem {

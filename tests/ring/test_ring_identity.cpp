@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <opencv2/imgproc.hpp>
+
 #include "ring/ring_identity.h"
 
 using namespace sf::ring;
@@ -182,5 +184,37 @@ TEST(RingIdentity, AmbiguousViewsStayUnnumbered) {
     id.assign(v, p);
     EXPECT_EQ(indexAt(v, 100), 1);
     EXPECT_EQ(indexAt(v, 400), 2);
+  }
+}
+
+// The demo's case: rings 0 and 1 detected, ring 2 in view but missed by the detector, ring 0's
+// base side outside the image. Green where ring 2 should be accounts for it: 0 and 1, not 1 and
+// 2. Without the green (the arm ends there), the tip end is the last ring: 1 and 2.
+TEST(RingIdentity, UndetectedGreenRingBeyondTheTipCounts) {
+  IdentityParams p;
+  p.width = 1280;
+  p.height = 720;
+  p.expected = 3;
+  p.base_side = BaseSide::Bottom;
+  cv::Mat mask(360, 640, CV_8UC1, cv::Scalar(0)); // half resolution
+  p.green = &mask;
+  p.green_step = 2;
+  auto v = items({{479, 621}, {732, 385}});
+  for (auto &it : v)
+    it.size_px = 60;
+  {
+    RingIdentity id;
+    auto w = v;
+    id.assign(w, p);
+    EXPECT_EQ(indexAt(w, 479), 1);
+    EXPECT_EQ(indexAt(w, 732), 2);
+  }
+  cv::ellipse(mask, cv::Point(985 / 2, 150 / 2), cv::Size(20, 8), 30, 0, 360, 255, -1);
+  {
+    RingIdentity id;
+    auto w = v;
+    id.assign(w, p);
+    EXPECT_EQ(indexAt(w, 479), 0);
+    EXPECT_EQ(indexAt(w, 732), 1);
   }
 }
