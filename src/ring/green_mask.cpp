@@ -270,6 +270,58 @@ void greenMask(const ImageView &img, const GreenThresholds &t, const cv::Rect &r
   }
 }
 
+void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, int tile_px,
+                    cv::Mat &mask, cv::Mat &coarse, std::vector<std::uint8_t> &tiles) {
+  step = std::max(1, step);
+  const cv::Rect full(0, 0, std::max(0, img.width), std::max(0, img.height));
+  const int cols = (full.width + step - 1) / step, rows = (full.height + step - 1) / step;
+  mask.create(rows, cols, CV_8UC1);
+  if (rows == 0 || cols == 0 || !img.valid())
+    return;
+  mask.setTo(0);
+  const int cstep = 2 * step;
+  const int T = std::max(cstep, tile_px / cstep * cstep); // tiles align with both grids
+  greenMask(img, t, full, cstep, coarse);
+  const int tw = (full.width + T - 1) / T, th = (full.height + T - 1) / T;
+  tiles.assign(static_cast<size_t>(tw) * th, 0);
+  const int per = T / cstep; // coarse samples per tile side
+  for (int j = 0; j < coarse.rows; ++j) {
+    const std::uint8_t *c = coarse.ptr<std::uint8_t>(j);
+    std::uint8_t *trow = &tiles[static_cast<size_t>(j / per) * tw];
+    for (int i = 0; i < coarse.cols; ++i)
+      if (c[i])
+        trow[i / per] = 1;
+  }
+  // Tiles to compute: marked ones and their 8 neighbours, as runs along each tile row.
+  for (int ty = 0; ty < th; ++ty) {
+    int tx = 0;
+    while (tx < tw) {
+      auto need = [&](int x) {
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int yy = ty + dy, xx = x + dx;
+            if (yy >= 0 && yy < th && xx >= 0 && xx < tw &&
+                tiles[static_cast<size_t>(yy) * tw + xx])
+              return true;
+          }
+        return false;
+      };
+      if (!need(tx)) {
+        ++tx;
+        continue;
+      }
+      const int x0 = tx;
+      while (tx < tw && need(tx))
+        ++tx;
+      const cv::Rect run = cv::Rect(x0 * T, ty * T, (tx - x0) * T, T) & full;
+      const cv::Rect mroi(run.x / step, run.y / step, (run.width + step - 1) / step,
+                          (run.height + step - 1) / step);
+      cv::Mat sub = mask(mroi & cv::Rect(0, 0, cols, rows));
+      greenMask(img, t, run, step, sub); // same size: writes into mask in place
+    }
+  }
+}
+
 void greenness(const ImageView &img, const cv::Rect &roi_in, cv::Mat &out) {
   const cv::Rect roi = roi_in & cv::Rect(0, 0, img.width, img.height);
   out.create(std::max(0, roi.height), std::max(0, roi.width), CV_32FC1);

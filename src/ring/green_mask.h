@@ -1,6 +1,9 @@
 // Step 1 of ringdetect: which pixels are marker green, and how green (for sub-pixel edges).
 #pragma once
 
+#include <cstdint>
+#include <vector>
+
 #include <opencv2/core.hpp>
 
 #include "ring/image_view.h"
@@ -53,6 +56,16 @@ struct GreenTest {
 // only when its size changes.
 void greenMask(const ImageView &img, const GreenThresholds &t, const cv::Rect &roi, int step,
                cv::Mat &mask);
+
+// The same mask as greenMask over the whole frame, computed coarse to fine: a pass at
+// 1/(2*step) resolution marks the tile_px x tile_px tiles that hold any green sample; the
+// 1/step mask is then computed only in those tiles and their 8 neighbours (the rest is 0).
+// Identical to greenMask unless a green region lies more than one tile away from every
+// coarse sample that is green (a band thinner than 2*step px running between the coarse
+// samples for a whole tile); on the rendered scenes of the tests and benchmark it is identical.
+// coarse and tiles are scratch, reused across frames.
+void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, int tile_px,
+                    cv::Mat &mask, cv::Mat &coarse, std::vector<std::uint8_t> &tiles);
 
 // "Greenness" 2G - R - B (float, full resolution) over roi: linear in the pixel colour, so an
 // anti-aliased edge crosses the mid-level between band and background exactly at the edge. For

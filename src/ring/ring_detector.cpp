@@ -416,7 +416,8 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
     return;
   const RingDetectorParams &P = params_;
   const int step = std::max(1, P.coarse_step);
-  greenMask(img, P.colour, cv::Rect(0, 0, img.width, img.height), step, mask_);
+  // Coarse to fine: the mask at 1/step only in tiles near green (speed; same mask).
+  greenMaskTiled(img, P.colour, step, 64, mask_, mask_coarse_, mask_tiles_);
   findBandCandidates(mask_, step, cv::Point(0, 0), P.rules, cands_, &stats_.rejects);
   stats_.candidates = static_cast<int>(cands_.size());
   // Fit every edge of every candidate, then pool the edges of bands cut into pieces.

@@ -43,7 +43,9 @@ struct RingDetectorParams {
   int max_rings = 3;
   int min_edges = 2;        // 2: a ring needs both band edges (1: a lone convincing edge will do)
   bool refine_twice = true; // resample the edges along the refined ellipse once more
-  double first_pass_spacing = 3.0; // px of arc between edge points in the first of two passes
+  // px of arc between edge points in the first of two passes. 3 is 25 % faster but, on the
+  // benchmark, flips one grazing 70-80 mm ring's fit (normal RMS there 1.4 -> 3.4 deg): off.
+  double first_pass_spacing = 1.0;
   // Joint 3-D fit of both edges (shared normal, known R and w). Off: on src/synth scenes it
   // made the 70-80 mm results worse (model mismatch not yet understood); see docs.
   bool band_refine = false;
@@ -115,7 +117,8 @@ private:
   RingIdentity identity_;
   DetectorStats stats_;
   // scratch
-  cv::Mat mask_, green_, green_blur_;
+  cv::Mat mask_, green_, green_blur_, mask_coarse_;
+  std::vector<std::uint8_t> mask_tiles_;
   std::vector<BandCandidate> cands_;
   std::vector<cv::Point2d> und_, sub_;
   std::vector<double> phases_;

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <map>
@@ -157,9 +158,12 @@ bool baselineCentre(const cv::Mat &bgr, const sf::CameraModel &cam, double D, do
 
 int main(int argc, char **argv) {
   bool quick = false, cases = false;
+  double firstPassSpacing = RingDetectorParams().first_pass_spacing;
   for (int i = 1; i < argc; ++i) {
     quick = quick || std::strcmp(argv[i], "--quick") == 0;
     cases = cases || std::strcmp(argv[i], "--cases") == 0;
+    if (std::strcmp(argv[i], "--first-pass-spacing") == 0 && i + 1 < argc)
+      firstPassSpacing = std::atof(argv[++i]);
   }
   cv::setNumThreads(1);
   const int W = 1920, H = 1080;
@@ -186,6 +190,7 @@ int main(int argc, char **argv) {
       RingDetector rd;
       rd.setCamera(&ren.camera());
       RingDetectorParams p;
+      p.first_pass_spacing = firstPassSpacing;
       p.ring_diameter_mm = s.arm.diameter;
       p.band_width_mm = s.arm.ring_width;
       rd.setParams(p);
@@ -321,6 +326,7 @@ int main(int argc, char **argv) {
     RingDetector rd;
     rd.setCamera(&ren.camera());
     RingDetectorParams p;
+    p.first_pass_spacing = firstPassSpacing;
     p.ring_diameter_mm = s.arm.diameter;
     p.band_width_mm = s.arm.ring_width;
     rd.setParams(p);
@@ -405,6 +411,7 @@ int main(int argc, char **argv) {
     RingDetector rd;
     rd.setCamera(&ren.camera());
     RingDetectorParams p;
+    p.first_pass_spacing = firstPassSpacing;
     p.ring_diameter_mm = s.arm.diameter;
     p.band_width_mm = s.arm.ring_width;
     rd.setParams(p);

@@ -210,3 +210,34 @@ TEST(GreenMask, SimdKernelMatchesScalarTestOnEveryColour) {
     EXPECT_EQ(bad, 0) << "hue " << t.hue_min << "-" << t.hue_max << " sat " << t.sat_min;
   }
 }
+
+// Coarse-to-fine mask == full mask, on a rendered arm scene (bands, highlights, tissue) and on
+// odd sizes; a 4 x 4 px green speck in the last corner is still found (a region at least 2*step
+// px across always holds a coarse sample; specks smaller than that may be missed, and the band
+// rules drop them anyway: min-area 60 px^2).
+TEST(GreenMask, TiledMaskEqualsFullMask) {
+  std::vector<sftest::RingTruth> truth;
+  const cv::Mat rgb = sftest::renderScene(smallScene(), &truth);
+  cv::Mat full, tiled, coarse;
+  std::vector<std::uint8_t> tiles;
+  for (int step : {1, 2}) {
+    greenMask(viewOf(rgb, PixelLayout::RGB), GreenThresholds{}, cv::Rect(0, 0, rgb.cols, rgb.rows),
+              step, full);
+    greenMaskTiled(viewOf(rgb, PixelLayout::RGB), GreenThresholds{}, step, 64, tiled, coarse,
+                   tiles);
+    ASSERT_EQ(full.size(), tiled.size());
+    EXPECT_GT(cv::countNonZero(full), 100);
+    EXPECT_EQ(cv::countNonZero(full != tiled), 0) << "step " << step;
+  }
+  for (cv::Size sz : {cv::Size(321, 243), cv::Size(1, 1), cv::Size(2, 7)}) {
+    cv::Mat img(sz, CV_8UC3, cv::Scalar(178, 78, 66));
+    img(cv::Rect(std::max(0, sz.width - 4), std::max(0, sz.height - 4), std::min(4, sz.width),
+                 std::min(4, sz.height)))
+        .setTo(cv::Scalar(40, 175, 75));
+    greenMask(viewOf(img, PixelLayout::RGB), GreenThresholds{}, cv::Rect(0, 0, sz.width, sz.height),
+              2, full);
+    greenMaskTiled(viewOf(img, PixelLayout::RGB), GreenThresholds{}, 2, 64, tiled, coarse, tiles);
+    ASSERT_EQ(full.size(), tiled.size());
+    EXPECT_EQ(cv::countNonZero(full != tiled), 0) << sz;
+  }
+}
