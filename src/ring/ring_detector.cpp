@@ -111,8 +111,12 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
   for (int pass = 0; pass < passes; ++pass) {
     sub_.clear();
     inside = 0;
-    subpixelEdgesAlongEllipse(green_blur_, bb.tl(), e, phi0, phi1, cam, P.edges, sub_, nullptr,
-                              &inside);
+    // Speed: the first of two passes only places the ellipse for the second, so it samples
+    // the arc more sparsely (the final fit uses every point).
+    EdgeSearchParams ep = P.edges;
+    if (pass + 1 < passes)
+      ep.spacing = std::max(ep.spacing, P.first_pass_spacing);
+    subpixelEdgesAlongEllipse(green_blur_, bb.tl(), e, phi0, phi1, cam, ep, sub_, nullptr, &inside);
     if (sub_.size() < 8 || !refineEllipseGeometric(sub_, e, gp, geo_))
       return false;
     e = geo_.ellipse;
@@ -316,6 +320,8 @@ void RingDetector::resolveAndNumber(std::vector<RingDetection> &rings, int width
   IdentityParams ip = params_.identity;
   ip.width = width;
   ip.height = height;
+  ip.green = &mask_;
+  ip.green_step = std::max(1, params_.coarse_step);
   if (params_.max_rings > 0)
     ip.expected = params_.max_rings;
   identity_.assign(items_, ip);
@@ -410,7 +416,8 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
     return;
   const RingDetectorParams &P = params_;
   const int step = std::max(1, P.coarse_step);
-  greenMask(img, P.colour, cv::Rect(0, 0, img.width, img.height), step, mask_);
+  // Coarse to fine: the mask at 1/step only in tiles near green (speed; same mask).
+  greenMaskTiled(img, P.colour, step, 64, mask_, mask_coarse_, mask_tiles_);
   findBandCandidates(mask_, step, cv::Point(0, 0), P.rules, cands_, &stats_.rejects);
   stats_.candidates = static_cast<int>(cands_.size());
   // Fit every edge of every candidate, then pool the edges of bands cut into pieces.

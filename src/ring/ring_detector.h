@@ -38,9 +38,14 @@ struct RingDetectorParams {
   double min_margin_deg = 2.0;  // two-edge decision needs this margin over the runner-up
   double min_distance_mm = 5.0; // plausible ring distances from the camera
   double max_distance_mm = 1000.0;
-  int max_rings = 0;        // expected number of rings: keep the best N (0 = all)
+  // Expected number of rings (3 on the two-segment arm): keep the best N, number them 0..N-1
+  // (0 = unknown: no limit, numbers only when the base end of the chain is seen).
+  int max_rings = 3;
   int min_edges = 2;        // 2: a ring needs both band edges (1: a lone convincing edge will do)
   bool refine_twice = true; // resample the edges along the refined ellipse once more
+  // px of arc between edge points in the first of two passes. 3 is 25 % faster but, on the
+  // benchmark, flips one grazing 70-80 mm ring's fit (normal RMS there 1.4 -> 3.4 deg): off.
+  double first_pass_spacing = 1.0;
   // Joint 3-D fit of both edges (shared normal, known R and w). Off: on src/synth scenes it
   // made the 70-80 mm results worse (model mismatch not yet understood); see docs.
   bool band_refine = false;
@@ -112,7 +117,8 @@ private:
   RingIdentity identity_;
   DetectorStats stats_;
   // scratch
-  cv::Mat mask_, green_, green_blur_;
+  cv::Mat mask_, green_, green_blur_, mask_coarse_;
+  std::vector<std::uint8_t> mask_tiles_;
   std::vector<BandCandidate> cands_;
   std::vector<cv::Point2d> und_, sub_;
   std::vector<double> phases_;
