@@ -47,19 +47,3 @@ void chooseByChord(BandPose &p, const cv::Vec3d &chord);
 
 } // namespace ring
 } // namespace sf
-
-namespace sf {
-namespace ring {
-
-// Joint refinement of a band's pose from the sub-pixel points of both edges: the edges are the
-// circles centre + offset_k * normal (radius R) whose projections must pass through the points
-// (Sampson distance, Levenberg-Marquardt over centre and normal, 5 degrees of freedom). Half
-// arcs fitted one by one are ill-conditioned (sub-0.05 px systematic point errors move an edge
-// ellipse by 0.5 px); the shared normal, known radius and known spacing condition the fit.
-// Returns false (pose unchanged) when it does not converge to a lower cost.
-bool refineBandPose(const std::vector<cv::Point2d> *pts[2], const double offset[2],
-                    const CameraModel &cam, double radius, cv::Vec3d &center, cv::Vec3d &normal,
-                    double *rms_px = nullptr);
-
-} // namespace ring
-} // namespace sf

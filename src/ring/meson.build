@@ -5,6 +5,7 @@ sf_algo_sources += files(
   'ellipse_fit.cpp',
   'green_mask.cpp',
   'band_pose.cpp',
+  'band_fit.cpp',
   'ring_identity.cpp',
   'ring_detector.cpp',
   'subpixel_edges.cpp',

@@ -223,6 +223,64 @@ void RingDetector::mergeEdges() {
         work_[i].pts.clear();
 }
 
+// Joint band fit from both ambiguity branches; the better-fitting branch wins when it is
+// clearly better, and the reported edges become the projections of the fitted edge circles.
+void RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][2],
+                              const int chosen[2]) {
+  const RingDetectorParams &P = params_;
+  const double R = 0.5 * P.ring_diameter_mm, w = P.band_width_mm;
+  BandFitResult fit[2];
+  bool ok[2] = {false, false};
+  for (int b = 0; b < 2; ++b) {
+    BandModel m;
+    m.center = b == 0 ? bp.center : bp.alt_center;
+    m.normal = b == 0 ? bp.normal : bp.alt_normal;
+    int side[2];
+    for (int k = 0; k < 2; ++k) {
+      const CirclePose &s = sol[k][b == 0 ? chosen[k] : 1 - chosen[k]];
+      side[k] = (s.center - m.center).dot(m.normal) >= 0 ? 1 : -1;
+    }
+    if (side[0] == side[1])
+      continue;
+    ok[b] = fitter_.fit(edge_pts_, side, cam_, R, w, m, P.band_fit, fit[b]);
+    // A fit that wandered far from its closed-form start found another minimum: keep the start.
+    if (ok[b] && (cv::norm(fit[b].model.center - m.center) > 0.05 * cv::norm(m.center) + 1.0 ||
+                  axisAngleDeg(fit[b].model.normal, m.normal) > 15.0))
+      ok[b] = false;
+  }
+  int use = 0;
+  if (ok[1] && (!ok[0] || fit[1].cost < 0.5 * fit[0].cost))
+    use = 1;
+  if (!ok[use])
+    return;
+  // The swap keeps the cue: at these residuals (a few hundredths of a px) a lower cost is not a
+  // decision of its own (marking it BandEdges overrode the previous-frame and neighbour cues and
+  // gave wrong branches in the demo scene at 110-170 mm).
+  if (use == 1) {
+    std::swap(bp.center, bp.alt_center);
+    std::swap(bp.normal, bp.alt_normal);
+  }
+  const BandFitResult &f = fit[use];
+  const cv::Vec3d n0 = bp.normal;
+  bp.center = f.model.center;
+  bp.normal = f.model.normal.dot(n0) >= 0 ? f.model.normal : -f.model.normal;
+  if (ok[1 - use]) {
+    const BandFitResult &g = fit[1 - use];
+    bp.alt_center = g.model.center;
+    bp.alt_normal = g.model.normal.dot(bp.alt_normal) >= 0 ? g.model.normal : -g.model.normal;
+  }
+  for (int k = 0; k < 2; ++k) {
+    r.edges[k].ellipse = f.edges[k];
+    const int side = (sol[k][use == 0 ? chosen[k] : 1 - chosen[k]].center - f.model.center)
+                                 .dot(f.model.normal) >= 0
+                         ? 1
+                         : -1;
+    cv::Vec3d c, n;
+    bandEdgeCircle(f.model, w, side, c, n);
+    sol[k][0].center = sol[k][1].center = c;
+  }
+}
+
 void RingDetector::poseOf(RingDetection &r) {
   const RingDetectorParams &P = params_;
   const double R = 0.5 * P.ring_diameter_mm, w = P.band_width_mm;
@@ -240,22 +298,8 @@ void RingDetector::poseOf(RingDetection &r) {
           axisAngleDeg(sol[k][0].normal, bp.normal) <= axisAngleDeg(sol[k][1].normal, bp.normal)
               ? 0
               : 1;
-    if (P.band_refine && edge_pts_[0] && edge_pts_[1]) {
-      const double off[2] = {bp.edge_offset[0] >= 0 ? 0.5 * w : -0.5 * w,
-                             bp.edge_offset[1] >= 0 ? 0.5 * w : -0.5 * w};
-      cv::Vec3d c = bp.center, n = bp.normal;
-      if (off[0] != off[1] && refineBandPose(edge_pts_, off, cam_, R, c, n)) {
-        bp.center = c;
-        bp.normal = n;
-        // The edges as the model sees them: better conditioned than each half-arc fit.
-        for (int k = 0; k < 2; ++k) {
-          Ellipse e;
-          if (projectCircle(cam_, c + off[k] * n, n, R, e))
-            r.edges[k].ellipse = e;
-          sol[k][chosen[k]].center = c + off[k] * n;
-        }
-      }
-    }
+    if (P.band_refine && edge_pts_[0] && edge_pts_[1])
+      refineBand(r, bp, sol, chosen);
   } else {
     if (r.n_edges == 2) {
       // Inconsistent edges: keep the one with the longer arc.

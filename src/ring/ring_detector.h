@@ -11,6 +11,7 @@
 
 #include "common/camera_model.h"
 #include "ring/band_contours.h"
+#include "ring/band_fit.h"
 #include "ring/band_pose.h"
 #include "ring/ellipse_fit.h"
 #include "ring/green_mask.h"
@@ -22,7 +23,13 @@ namespace sf {
 namespace ring {
 
 struct RingDetectorParams {
-  GreenThresholds colour;
+  // Value threshold 15 (not GreenThresholds' 35): far rings under the endoscope's point light are
+  // dark (G ~ 20-35 DN at 90-170 mm when exposed for 40-60 mm) yet clearly green at 2 DN noise.
+  GreenThresholds colour = [] {
+    GreenThresholds t;
+    t.val_min = 15.0;
+    return t;
+  }();
   BandRules rules;
   RansacParams ransac;
   GeometricParams geometric;
@@ -41,9 +48,10 @@ struct RingDetectorParams {
   int max_rings = 0;        // expected number of rings: keep the best N (0 = all)
   int min_edges = 2;        // 2: a ring needs both band edges (1: a lone convincing edge will do)
   bool refine_twice = true; // resample the edges along the refined ellipse once more
-  // Joint 3-D fit of both edges (shared normal, known R and w). Off: on src/synth scenes it
-  // made the 70-80 mm results worse (model mismatch not yet understood); see docs.
-  bool band_refine = false;
+  // Joint 3-D fit of the band (band_fit.h): both edges as projections of one band model
+  // (centre, normal, half-bend; known R and w), started from both ambiguity branches.
+  bool band_refine = true;
+  BandFitParams band_fit;
 };
 
 struct EdgeFit {
@@ -103,6 +111,7 @@ private:
   void mergeEdges();
   bool refitMerged(EdgeWork &w);
   void poseOf(RingDetection &r);
+  void refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][2], const int chosen[2]);
   void resolveAndNumber(std::vector<RingDetection> &rings, int width, int height);
 
   RingDetectorParams params_;
@@ -110,6 +119,7 @@ private:
   bool have_cam_ = false;
   std::mt19937 rng_;
   RingIdentity identity_;
+  BandFitter fitter_;
   DetectorStats stats_;
   // scratch
   cv::Mat mask_, green_, green_blur_;

@@ -20,8 +20,8 @@ struct EdgeSearchParams {
   double half_window = 3.0;     // px searched on each side of the predicted point
   double step = 0.25;           // px between profile samples
   double spacing = 1.0;         // px of arc between edge points
-  double min_contrast = 40.0;   // greenness units (2G-R-B) between band and background
-  double min_band_level = 60.0; // the band side must be this green (rejects the arm's silhouette)
+  double min_contrast = 15.0;   // greenness units (2G-R-B) between band and background
+  double min_band_level = 20.0; // the band side must be this green (rejects the arm's silhouette)
 };
 
 // Bilinear sample of a CV_32F image at continuous, edge-based coordinates (x, y) relative to

@@ -10,10 +10,12 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <map>
 #include <vector>
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/ximgproc/edge_drawing.hpp>
 
@@ -121,8 +123,130 @@ bool baselineCentre(const cv::Mat &bgr, const sf::CameraModel &cam, double D, do
 
 } // namespace
 
+// Why a ring was missed (RING_BENCH_DIAG=1): which stage lost it. Stages are re-run with the
+// public units on the same frame: band candidates near the ring's truth edges, then the
+// detector with relaxed acceptance (one edge enough, any band consistency).
+static void diagnoseMiss(const sf::synth::RenderedFrame &fr, const sf::synth::TruthRing &t,
+                         const RingDetector &rd, const RingDetectorParams &p, double dist, int k,
+                         int f) {
+  const DetectorStats &st = rd.stats();
+  std::vector<BandCandidate> cands;
+  cv::Mat mask;
+  greenMask(viewOf(fr.bgr), p.colour, cv::Rect(0, 0, fr.bgr.cols, fr.bgr.rows), p.coarse_step,
+            mask);
+  BandRejects rej;
+  findBandCandidates(mask, p.coarse_step, {0, 0}, p.rules, cands, &rej);
+  // Candidate edges lying on a truth edge conic (median algebraic distance, ~px).
+  int near = 0;
+  for (const auto &c : cands)
+    for (int e = 0; e < 2; ++e) {
+      if (c.edge[e].size() < 6)
+        continue;
+      std::vector<double> dd;
+      for (const auto &q : c.edge[e]) {
+        double best = 1e9;
+        for (int te = 0; te < 2; ++te) {
+          const auto &pe = t.edges[te];
+          Ellipse el;
+          el.cx = pe.cx;
+          el.cy = pe.cy;
+          el.a = pe.a;
+          el.b = pe.b;
+          el.theta = pe.angle_deg * CV_PI / 180;
+          best = std::min(best, std::abs(orthogonalDistance(el, q)));
+        }
+        dd.push_back(best);
+      }
+      std::nth_element(dd.begin(), dd.begin() + dd.size() / 2, dd.end());
+      if (dd[dd.size() / 2] < 2.5)
+        ++near;
+    }
+  RingDetector relaxed;
+  relaxed.setCamera(&fr.truth.camera);
+  RingDetectorParams rp = p;
+  rp.min_edges = 1;
+  rp.max_band_score = 1e9;
+  rp.max_residual_px = 3;
+  rp.min_inlier_ratio = 0.2;
+  rp.min_arc_fraction = 0.02;
+  relaxed.setParams(rp);
+  std::vector<RingDetection> det;
+  relaxed.detect(viewOf(fr.bgr), det);
+  const RingDetection *d = match(det, t);
+  std::printf("MISS dist=%.0f scene=%d frame=%d ring=%d z=%.1f vis=%.2f b/a=%.3f,%.3f "
+              "a=%.0f px | cands=%d (rejects area %d size %d elong %d thick %d) edges near "
+              "truth=%d | fitted=%d accepted=%d rings=%d | relaxed: %s",
+              dist, k, f, t.index, cv::norm(t.center), t.visible_fraction,
+              t.edges[0].b / t.edges[0].a, t.edges[1].b / t.edges[1].a, t.edges[0].a, st.candidates,
+              rej.area, rej.size, rej.elongation, rej.thickness, near, st.edges_fitted,
+              st.edges_accepted, st.rings, d ? "found" : "missed");
+  if (const char *dir = std::getenv("RING_BENCH_DUMP")) {
+    char name[512];
+    std::snprintf(name, sizeof name, "%s/miss_d%.0f_s%d_f%d_r%d.png", dir, dist, k, f, t.index);
+    cv::Mat crop = fr.bgr.clone();
+    cv::ellipse(crop, cv::Point2d(t.edges[0].cx - 0.5, t.edges[0].cy - 0.5),
+                cv::Size2d(t.edges[0].a, t.edges[0].b), t.edges[0].angle_deg, 0, 360,
+                cv::Scalar(255, 0, 255), 1);
+    cv::imwrite(name, crop);
+    cv::imwrite(std::string(name) + ".mask.png", mask);
+  }
+  if (d)
+    std::printf(" (edges %d rms %.2f inl %.2f arc %.2f err %.2f mm)", d->n_edges, d->residual_px,
+                d->inlier_ratio, d->arc_fraction,
+                d->has_pose ? cv::norm(d->center - t.center) : -1.0);
+  std::printf("\n");
+}
+
 int main(int argc, char **argv) {
   const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  const bool diag = std::getenv("RING_BENCH_DIAG") != nullptr;
+  if (std::getenv("RING_BENCH_DEMO")) {
+    sf::synth::Scene s;
+    sf::synth::Perturbation pert;
+    pert.start_s = 0.96;
+    pert.end_s = 1.68;
+    pert.amount_mm = 12;
+    s.perturbations.push_back(pert);
+    sf::synth::SceneRenderer ren;
+    sf::synth::RenderedFrame fr;
+    sf::synth::RenderOptions ro;
+    ro.mask = false;
+    ren.configure(s, 1280, 720);
+    RingDetector rd;
+    rd.setCamera(&ren.camera());
+    RingDetectorParams p;
+    p.ring_diameter_mm = s.arm.diameter;
+    p.band_width_mm = s.arm.ring_width;
+    p.band_refine = std::getenv("RING_BENCH_NOFIT") == nullptr;
+    if (const char *v = std::getenv("RING_VAL_MIN"))
+      p.colour.val_min = std::atof(v);
+    if (const char *v = std::getenv("RING_BAND_LEVEL"))
+      p.edges.min_band_level = std::atof(v);
+    if (const char *v = std::getenv("RING_CONTRAST"))
+      p.edges.min_contrast = std::atof(v);
+    rd.setParams(p);
+    std::vector<RingDetection> det;
+    for (int f = 0; f < 60; ++f) {
+      ren.render(f, f / 25.0, fr, ro);
+      std::fprintf(stderr, "frame %d", f);
+      for (const auto &c : fr.truth.connectors)
+        std::fprintf(stderr, " conn %d dev %.2f", c.index, cv::norm(c.actual - c.commanded));
+      std::fprintf(stderr, "\n");
+      rd.detect(viewOf(fr.bgr), det);
+      for (const auto &t : fr.truth.rings) {
+        const RingDetection *d = match(det, t);
+        if (!d || !d->has_pose)
+          continue;
+        std::fprintf(
+            stderr,
+            "f %d ring %d idx %d z %.1f b/a %.3f err %.3f mm alt %.3f mm nerr %.2f cue %s\n", f,
+            t.index, d->index, cv::norm(t.center), t.edges[0].b / t.edges[0].a,
+            cv::norm(d->center - t.center), cv::norm(d->alt_center - t.center),
+            axisAngleDeg(d->normal, t.normal), ambiguityCueName(d->cue));
+      }
+    }
+    return 0;
+  }
   cv::setNumThreads(1);
   const int W = 1920, H = 1080;
   sf::synth::SceneRenderer ren;
@@ -163,8 +287,11 @@ int main(int argc, char **argv) {
           const int bin = std::min(4, static_cast<int>(t.visible_fraction * 5));
           visBins[bin]++;
           const RingDetection *d = match(det, t);
-          if (!d)
+          if (!d) {
+            if (diag && t.visible_fraction >= 0.4)
+              diagnoseMiss(fr, t, rd, p, dist, k, f);
             continue;
+          }
           used[d - det.data()] = true;
           visHit[bin]++;
           if (t.visible_fraction < 0.4 || !d->has_pose)
@@ -183,6 +310,11 @@ int main(int argc, char **argv) {
               best = std::min(best, std::hypot(d->edges[e].ellipse.cx - t.edges[q].cx,
                                                d->edges[e].ellipse.cy - t.edges[q].cy));
             eHalf.push_back(best);
+            if (diag && best > 0.5)
+              std::printf("EDGE dist=%.0f scene=%d frame=%d ring=%d z=%.1f b/a=%.3f a=%.0f "
+                          "err=%.2f px centre err %.3f mm cue %s\n",
+                          dist, k, f, t.index, z, t.edges[0].b / t.edges[0].a, t.edges[0].a, best,
+                          ce, ambiguityCueName(d->cue));
           }
           if (d->index >= 0) {
             ++numbered;

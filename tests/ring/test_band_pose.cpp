@@ -53,24 +53,3 @@ TEST(BandPose, PriorAndChordChooseTheCloserSolution) {
   EXPECT_EQ(bp.normal, cv::Vec3d(0, 0, 1));
   EXPECT_EQ(bp.cue, AmbiguityCue::Neighbours);
 }
-
-// The joint band refinement converges to the true pose from a start 0.5 mm / 1 deg off.
-TEST(BandPose, JointRefinementOnExactEdges) {
-  const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
-  const cv::Vec3d c(3, 1, 80), n = cv::normalize(cv::Vec3d(0.3, 0.9, 0.3));
-  const double R = 7, off[2] = {-1.5, 1.5};
-  std::vector<cv::Point2d> p[2];
-  for (int k = 0; k < 2; ++k) {
-    Ellipse e;
-    ASSERT_TRUE(projectCircle(cam, c + off[k] * n, n, R, e));
-    for (int i = 0; i < 200; ++i)
-      p[k].push_back(e.point(CV_PI * i / 199));
-  }
-  const std::vector<cv::Point2d> *pp[2] = {&p[0], &p[1]};
-  cv::Vec3d c2 = c + cv::Vec3d(0.2, -0.1, 0.5), n2 = cv::normalize(n + cv::Vec3d(0.02, 0, 0));
-  double rms = 1;
-  ASSERT_TRUE(refineBandPose(pp, off, cam, R, c2, n2, &rms));
-  EXPECT_LT(cv::norm(c2 - c), 1e-4);
-  EXPECT_LT(axisAngleDeg(n2, n), 1e-3);
-  EXPECT_LT(rms, 1e-4);
-}

@@ -1,0 +1,418 @@
+#include "ring/band_fit.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Dense>
+
+#include "ring/circle_pose.h"
+
+namespace sf {
+namespace ring {
+
+void bandEdgeCircle(const BandModel &m, double w, int side, cv::Vec3d &c, cv::Vec3d &n) {
+  // Constant curvature kappa = 2 theta / w through the band, bending towards d: at arc length
+  // t = side w/2 the tangent has turned by side theta and the point has left the straight line
+  // by (1 - cos theta) / kappa towards d.
+  const double th = cv::norm(m.half_bend);
+  const double hw = 0.5 * w;
+  double sinc, cosc; // sin(th)/th, (1-cos th)/th
+  if (th < 1e-6) {
+    sinc = 1.0 - th * th / 6;
+    cosc = 0.5 * th;
+  } else {
+    sinc = std::sin(th) / th;
+    cosc = (1.0 - std::cos(th)) / th;
+  }
+  const cv::Vec3d d = th < 1e-12 ? cv::Vec3d(0, 0, 0) : m.half_bend * (1.0 / th);
+  n = std::cos(th) * m.normal + (side * std::sin(th)) * d;
+  c = m.center + (side * hw * sinc) * m.normal + (hw * cosc) * d;
+}
+
+namespace {
+
+struct EdgeGeom {
+  cv::Vec3d c, a, b, n; // centre, radius-scaled in-plane basis (a = R u, b = R v), normal
+};
+
+// Orthonormal in-plane basis from a fixed reference vector, so that a point's phase keeps its
+// meaning while the normal moves.
+EdgeGeom edgeGeom(const BandModel &m, double w, int side, double R, const cv::Vec3d &ref) {
+  EdgeGeom g;
+  cv::Vec3d n;
+  bandEdgeCircle(m, w, side, g.c, n);
+  cv::Vec3d u = ref - ref.dot(n) * n;
+  u = cv::normalize(u);
+  const cv::Vec3d v = n.cross(u);
+  g.a = R * u;
+  g.b = R * v;
+  g.n = n;
+  return g;
+}
+
+struct Cam {
+  double fx, fy, ox, oy;
+};
+
+// Image point and its derivative wrt the phase. Returns false behind the camera.
+// The phase is kept as its unit vector (cs, sn): no trigonometry in the inner loops.
+inline bool imagePoint(const Cam &k, const EdgeGeom &g, double cs, double sn, double &x, double &y,
+                       double *dx = nullptr, double *dy = nullptr) {
+  const double X0 = g.c[0] + cs * g.a[0] + sn * g.b[0];
+  const double X1 = g.c[1] + cs * g.a[1] + sn * g.b[1];
+  const double X2 = g.c[2] + cs * g.a[2] + sn * g.b[2];
+  if (!(X2 > 1e-6))
+    return false;
+  const double iz = 1.0 / X2;
+  x = k.fx * X0 * iz + k.ox;
+  y = k.fy * X1 * iz + k.oy;
+  if (dx) {
+    const double D0 = -sn * g.a[0] + cs * g.b[0], D1 = -sn * g.a[1] + cs * g.b[1],
+                 D2 = -sn * g.a[2] + cs * g.b[2];
+    *dx = k.fx * (D0 - X0 * iz * D2) * iz;
+    *dy = k.fy * (D1 - X1 * iz * D2) * iz;
+  }
+  return true;
+}
+
+// Phase of the circle point seen through pixel (px, py): the pixel ray meets the circle's plane
+// there. Unlike the nearest image point it cannot land on the other half of a thin ellipse.
+// Returns false for a ray (nearly) in the plane.
+inline bool planePhase(const Cam &k, const EdgeGeom &g, double px, double py, double &cs,
+                       double &sn) {
+  const cv::Vec3d ray((px - k.ox) / k.fx, (py - k.oy) / k.fy, 1.0);
+  const double den = ray.dot(g.n);
+  if (!(std::abs(den) > 1e-3 * cv::norm(ray)))
+    return false;
+  const cv::Vec3d X = (g.c.dot(g.n) / den) * ray - g.c;
+  const double u = X.dot(g.a), v = X.dot(g.b), l = std::hypot(u, v);
+  if (!(l > 1e-12))
+    return false;
+  cs = u / l;
+  sn = v / l;
+  return true;
+}
+
+// Foot point of (px, py) on the projected circle, starting from psi (Gauss-Newton in the phase).
+// Returns the signed distance (cross product with the tangent).
+inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py, double &cs,
+                           double &sn, int steps) {
+  double x = 0, y = 0, dx = 0, dy = 0;
+  if (!imagePoint(k, g, cs, sn, x, y, &dx, &dy))
+    return 1e9;
+  double d2 = (px - x) * (px - x) + (py - y) * (py - y);
+  for (int s = 0; s < steps; ++s) {
+    const double t2 = dx * dx + dy * dy;
+    if (!(t2 > 1e-18))
+      return 1e9;
+    // Gauss-Newton in the phase, halved while it does not get closer (near the tips of a thin
+    // ellipse the full step overshoots). The rotation by ~dpsi is renormalised, so the point
+    // stays exactly on the circle.
+    double dpsi = std::max(-0.3, std::min(0.3, ((px - x) * dx + (py - y) * dy) / t2));
+    if (dpsi * dpsi * t2 < 1e-14) // moves the foot by < 1e-7 px
+      break;
+    bool moved = false;
+    for (int h = 0; h < 5 && !moved; ++h, dpsi *= 0.5) {
+      double c2 = cs - sn * dpsi, s2 = sn + cs * dpsi;
+      const double l = 1.0 / std::sqrt(c2 * c2 + s2 * s2);
+      c2 *= l;
+      s2 *= l;
+      double x2, y2, dx2, dy2;
+      if (!imagePoint(k, g, c2, s2, x2, y2, &dx2, &dy2))
+        continue;
+      const double e2 = (px - x2) * (px - x2) + (py - y2) * (py - y2);
+      if (e2 <= d2) {
+        cs = c2, sn = s2;
+        x = x2, y = y2, dx = dx2, dy = dy2, d2 = e2;
+        moved = true;
+      }
+    }
+    if (!moved)
+      break;
+  }
+  // Signed by the side of the curve; the magnitude is the distance to the (foot) point, an upper
+  // bound of the orthogonal distance when the phase has not fully converged.
+  const double cr = (px - x) * dy - (py - y) * dx;
+  return cr >= 0 ? std::sqrt(d2) : -std::sqrt(d2);
+}
+
+// New model from the current one and a step (centre 3, normal 2, half-bend 2).
+BandModel applyStep(const BandModel &m, const double *d, int np) {
+  const cv::Vec3d n = m.normal;
+  cv::Vec3d u = std::abs(n[0]) < 0.9 ? n.cross(cv::Vec3d(1, 0, 0)) : n.cross(cv::Vec3d(0, 1, 0));
+  u = cv::normalize(u);
+  const cv::Vec3d t = n.cross(u);
+  BandModel o;
+  o.center = m.center + cv::Vec3d(d[0], d[1], d[2]);
+  o.normal = cv::normalize(n + d[3] * u + d[4] * t);
+  cv::Vec3d v = m.half_bend;
+  if (np == 7)
+    v += d[5] * u + d[6] * t;
+  o.half_bend = v - v.dot(o.normal) * o.normal;
+  return o;
+}
+
+double medianOf(std::vector<double> &v, size_t n) {
+  if (n == 0)
+    return 0;
+  const size_t h = n / 2;
+  std::nth_element(v.begin(), v.begin() + h, v.begin() + n);
+  return v[h];
+}
+
+} // namespace
+
+bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
+                     const CameraModel &cam, double R, double w, const BandModel &init,
+                     const BandFitParams &P, BandFitResult &out) {
+  out = BandFitResult();
+  if (!cam.valid || !(R > 0) || !(w > 0) || !(cv::norm(init.normal) > 0))
+    return false;
+  const Cam K{cam.fx, cam.fy, cam.cx + 0.5, cam.cy + 0.5};
+  BandModel m = init;
+  m.normal = cv::normalize(m.normal);
+  m.half_bend -= m.half_bend.dot(m.normal) * m.normal;
+  bool have[2] = {false, false};
+  for (int k = 0; k < 2; ++k)
+    have[k] = pts[k] && pts[k]->size() >= 6 && (side[k] == 1 || side[k] == -1);
+  const bool two = have[0] && have[1];
+  if (!have[0] && !have[1])
+    return false;
+  if (two && side[0] == side[1])
+    return false;
+  const int np = two && P.bend_prior_rad > 0 ? 7 : 5;
+  if (np == 5)
+    m.half_bend = cv::Vec3d(0, 0, 0);
+  const cv::Vec3d ref = std::abs(m.normal[0]) < 0.9 ? cv::Vec3d(1, 0, 0) : cv::Vec3d(0, 1, 0);
+
+  // Points and their starting phases: nearest of 180 samples of the projected circle.
+  pts_.clear();
+  double samp[2][180][2], cosT[180], sinT[180];
+  for (int j = 0; j < 180; ++j) {
+    cosT[j] = std::cos(2 * CV_PI * j / 180);
+    sinT[j] = std::sin(2 * CV_PI * j / 180);
+  }
+  bool sok[2][180];
+  for (int k = 0; k < 2; ++k) {
+    if (!have[k])
+      continue;
+    const EdgeGeom g = edgeGeom(m, w, side[k], R, ref);
+    for (int j = 0; j < 180; ++j)
+      sok[k][j] = imagePoint(K, g, cosT[j], sinT[j], samp[k][j][0], samp[k][j][1]);
+    // Evenly thinned to at most max_points_per_edge: neighbouring edge points are correlated
+    // (smoothing, 1 px spacing), so more add cost but little information.
+    const size_t m_k = pts[k]->size();
+    const size_t use = std::min(m_k, static_cast<size_t>(std::max(8, P.max_points_per_edge)));
+    for (size_t ii = 0; ii < use; ++ii) {
+      const cv::Point2d &p = (*pts[k])[(ii * m_k) / use];
+      double best = 1e300;
+      int bj = -1;
+      for (int j = 0; j < 180; ++j) {
+        if (!sok[k][j])
+          continue;
+        const double d = (p.x - samp[k][j][0]) * (p.x - samp[k][j][0]) +
+                         (p.y - samp[k][j][1]) * (p.y - samp[k][j][1]);
+        if (d < best) {
+          best = d;
+          bj = j;
+        }
+      }
+      if (bj < 0)
+        return false;
+      pts_.push_back({p.x, p.y, 1.0, cosT[bj], sinT[bj], k});
+    }
+  }
+  const int n = static_cast<int>(pts_.size());
+  res_.resize(n);
+  scratch_.resize(2 * static_cast<size_t>(n));
+  jac_.resize(static_cast<size_t>(n) * np);
+
+  // Residuals of all points for model mm (phases updated in place by `steps` GN steps).
+  auto residuals = [&](const BandModel &mm, int steps, std::vector<double> &r,
+                       bool reseed = false) {
+    EdgeGeom g[2];
+    for (int k = 0; k < 2; ++k)
+      if (have[k])
+        g[k] = edgeGeom(mm, w, side[k], R, ref);
+    bool ok = true;
+    for (int i = 0; i < n; ++i) {
+      Pt &q = pts_[i];
+      r[i] = footResidual(K, g[q.edge], q.x, q.y, q.cs, q.sn, steps);
+      double c2, s2;
+      if (reseed && planePhase(K, g[q.edge], q.x, q.y, c2, s2)) {
+        const double r2 = footResidual(K, g[q.edge], q.x, q.y, c2, s2, steps);
+        if (std::abs(r2) < std::abs(r[i])) {
+          r[i] = r2;
+          q.cs = c2;
+          q.sn = s2;
+        }
+      }
+      if (std::abs(r[i]) > 1e8)
+        ok = false;
+    }
+    return ok;
+  };
+  auto priorCost = [&](const BandModel &mm, double sigma) {
+    if (np != 7)
+      return 0.0;
+    const double s = sigma / P.bend_prior_rad;
+    return P.bend_prior_weight * s * s * mm.half_bend.dot(mm.half_bend);
+  };
+  if (!residuals(m, 6, res_, true))
+    return false;
+
+  double lambda = 1e-3, sigma = 1.0;
+  int it = 0;
+  for (; it < P.iterations; ++it) {
+    // Phases from the plane again, so that none stays on a stale branch.
+    if (it > 0 && !residuals(m, 3, res_, true))
+      return false;
+    // Robust scale and Tukey weights for this iteration.
+    for (int i = 0; i < n; ++i)
+      scratch_[i] = std::abs(res_[i]);
+    sigma = std::max(P.min_sigma_px, 1.4826 * medianOf(scratch_, n));
+    const double cut = P.tukey_c * sigma;
+    double cost = 0;
+    for (int i = 0; i < n; ++i) {
+      const double u = res_[i] / cut;
+      pts_[i].w = std::abs(u) < 1 ? (1 - u * u) * (1 - u * u) : 0.0;
+      cost += pts_[i].w * res_[i] * res_[i];
+    }
+    cost += priorCost(m, sigma);
+    // Jacobian by forward differences of the image point at fixed phase, projected on the
+    // curve normal (at the foot point the phase derivative drops out).
+    const double h[7] = {1e-5, 1e-5, 1e-5, 1e-7, 1e-7, 1e-7, 1e-7};
+    EdgeGeom g0[2];
+    for (int k = 0; k < 2; ++k)
+      if (have[k])
+        g0[k] = edgeGeom(m, w, side[k], R, ref);
+    for (int j = 0; j < np; ++j) {
+      double d[7] = {0, 0, 0, 0, 0, 0, 0};
+      d[j] = h[j];
+      const BandModel mj = applyStep(m, d, np);
+      EdgeGeom gj[2];
+      for (int k = 0; k < 2; ++k)
+        if (have[k])
+          gj[k] = edgeGeom(mj, w, side[k], R, ref);
+      for (int i = 0; i < n; ++i) {
+        const Pt &q = pts_[i];
+        const EdgeGeom &a = g0[q.edge], &b = gj[q.edge];
+        const cv::Vec3d X0 = a.c + q.cs * a.a + q.sn * a.b, X1 = b.c + q.cs * b.a + q.sn * b.b;
+        const cv::Vec3d D = -q.sn * a.a + q.cs * a.b;
+        if (!(X0[2] > 1e-6) || !(X1[2] > 1e-6))
+          return false;
+        const double iz0 = 1.0 / X0[2], iz1 = 1.0 / X1[2];
+        const double dx = K.fx * (D[0] - X0[0] * iz0 * D[2]) * iz0;
+        const double dy = K.fy * (D[1] - X0[1] * iz0 * D[2]) * iz0;
+        const double ddx = K.fx * (X1[0] * iz1 - X0[0] * iz0),
+                     ddy = K.fy * (X1[1] * iz1 - X0[1] * iz0);
+        const double tl = std::max(1e-12, std::sqrt(dx * dx + dy * dy));
+        // r = ((p - x) x t) / |t| at the foot point: dr = -(dx_param x t) / |t|
+        jac_[static_cast<size_t>(i) * np + j] = -(ddx * dy - ddy * dx) / (tl * h[j]);
+      }
+    }
+    Eigen::Matrix<double, 7, 7> A = Eigen::Matrix<double, 7, 7>::Zero();
+    Eigen::Matrix<double, 7, 1> gvec = Eigen::Matrix<double, 7, 1>::Zero();
+    for (int i = 0; i < n; ++i) {
+      const double wi = pts_[i].w;
+      if (wi <= 0)
+        continue;
+      const double *J = &jac_[static_cast<size_t>(i) * np];
+      for (int a = 0; a < np; ++a) {
+        gvec(a) += wi * J[a] * res_[i];
+        for (int b = a; b < np; ++b)
+          A(a, b) += wi * J[a] * J[b];
+      }
+    }
+    for (int a = 0; a < np; ++a)
+      for (int b = 0; b < a; ++b)
+        A(a, b) = A(b, a);
+    if (np == 7) {
+      // Prior on the half-bend, in the step's tangent basis (its gradient is exact: the
+      // half-bend components are linear in the step to first order).
+      const cv::Vec3d nn = m.normal;
+      cv::Vec3d u =
+          std::abs(nn[0]) < 0.9 ? nn.cross(cv::Vec3d(1, 0, 0)) : nn.cross(cv::Vec3d(0, 1, 0));
+      u = cv::normalize(u);
+      const cv::Vec3d t = nn.cross(u);
+      const double s = sigma / P.bend_prior_rad, pw = P.bend_prior_weight * s * s;
+      A(5, 5) += pw;
+      A(6, 6) += pw;
+      gvec(5) += pw * m.half_bend.dot(u);
+      gvec(6) += pw * m.half_bend.dot(t);
+    }
+    bool improved = false, converged = false;
+    for (int tries = 0; tries < 8 && !improved; ++tries) {
+      Eigen::Matrix<double, 7, 7> Ad = A;
+      for (int k = 0; k < np; ++k)
+        Ad(k, k) += lambda * std::max(A(k, k), 1e-9);
+      for (int k = np; k < 7; ++k)
+        Ad(k, k) = 1.0; // fixed half-bend: zero step
+      const Eigen::Matrix<double, 7, 1> d = -Ad.ldlt().solve(gvec);
+      if (!d.allFinite()) {
+        lambda *= 10;
+        continue;
+      }
+      const BandModel m2 = applyStep(m, d.data(), np);
+      for (int i = 0; i < n; ++i)
+        scratch_[2 * i] = pts_[i].cs, scratch_[2 * i + 1] = pts_[i].sn;
+      if (m2.center[2] > 1e-3 && residuals(m2, 3, res_)) {
+        double c2 = 0;
+        for (int i = 0; i < n; ++i)
+          c2 += pts_[i].w * res_[i] * res_[i];
+        c2 += priorCost(m2, sigma);
+        if (c2 <= cost) {
+          m = m2;
+          lambda = std::max(1e-9, 0.3 * lambda);
+          improved = true;
+          // Converged: the step is far below the accuracy goals or the cost stalls.
+          converged =
+              (d.head<3>().norm() < 1e-5 && d.tail<4>().norm() < 1e-7) || c2 > (1 - 1e-6) * cost;
+          break;
+        }
+      }
+      for (int i = 0; i < n; ++i)
+        pts_[i].cs = scratch_[2 * i], pts_[i].sn = scratch_[2 * i + 1];
+      residuals(m, 0, res_);
+      lambda *= 10;
+    }
+    if (!improved || converged) {
+      ++it;
+      break;
+    }
+  }
+  // Final phases, residuals and statistics.
+  if (!residuals(m, 3, res_))
+    return false;
+  double ss = 0;
+  int inl = 0;
+  for (int i = 0; i < n; ++i)
+    if (std::abs(res_[i]) < P.inlier_px) {
+      ss += res_[i] * res_[i];
+      ++inl;
+    }
+  if (inl < 6)
+    return false;
+  out.model = m;
+  out.rms_px = std::sqrt(ss / inl);
+  out.inlier_ratio = static_cast<double>(inl) / n;
+  out.iterations = it;
+  double cost = 0;
+  for (int i = 0; i < n; ++i) {
+    const double u = res_[i] / (P.tukey_c * sigma);
+    cost += std::abs(u) < 1 ? res_[i] * res_[i] : P.tukey_c * P.tukey_c * sigma * sigma;
+  }
+  out.cost = cost;
+  for (int k = 0; k < 2; ++k) {
+    cv::Vec3d c, nk;
+    const int sk = side[k] == 1 || side[k] == -1 ? side[k] : (k == 0 ? -1 : 1);
+    bandEdgeCircle(m, w, sk, c, nk);
+    if (!projectCircle(cam, c, nk, R, out.edges[k]))
+      return false;
+  }
+  out.ok = true;
+  return true;
+}
+
+} // namespace ring
+} // namespace sf

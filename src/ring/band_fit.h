@@ -1,0 +1,77 @@
+// Step 6c of ringdetect: one model for the whole band, fitted to the sub-pixel points of both
+// visible edges. Fitting two free 5-parameter ellipses to half arcs is ill-conditioned (point
+// errors of a few hundredths of a pixel move a half-arc ellipse by pixels); the band has far
+// fewer degrees of freedom: a centre (3), a normal (2) and, because the arm is soft and bends
+// through the band, a half-bend vector (2, perpendicular to the normal, in radians: the edge
+// normals are the mid normal turned by -/+ that vector, as on a constant-curvature piece of
+// backbone). Diameter and band width are known. The fit minimises the orthogonal image
+// distance of the points to the projected edge circles (one phase per point on its circle,
+// eliminated per iteration), Levenberg-Marquardt with Tukey weights; the half-bend has a weak
+// zero-mean prior so that a straight band stays straight when the data cannot tell.
+#pragma once
+
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "common/camera_model.h"
+#include "ring/ellipse.h"
+
+namespace sf {
+namespace ring {
+
+struct BandModel {
+  cv::Vec3d center{0, 0, 0};    // band mid-plane circle centre (mm, camera frame)
+  cv::Vec3d normal{0, 0, 1};    // unit, mid-plane normal
+  cv::Vec3d half_bend{0, 0, 0}; // perpendicular to normal (rad): edge normals are normal -/+ it
+};
+
+// Edge circle of the model at signed arc position side * band_width / 2 (side -1 or +1) along
+// the normal: centre and unit normal (constant-curvature backbone through the band).
+void bandEdgeCircle(const BandModel &m, double band_width, int side, cv::Vec3d &center,
+                    cv::Vec3d &normal);
+
+struct BandFitParams {
+  int iterations = 20;
+  double min_sigma_px = 0.05;     // floor of the robust scale (px)
+  double tukey_c = 4.685;         // Tukey biweight constant, in robust sigmas
+  int max_points_per_edge = 200;  // edges with more points are evenly thinned
+  double inlier_px = 1.0;         // orthogonal distance of an inlier (px), for rms / ratio
+  double bend_prior_rad = 0.05;   // 1-sigma of the half-bend prior (0: bend fixed at zero)
+  double bend_prior_weight = 4.0; // prior counted as this many points
+};
+
+struct BandFitResult {
+  bool ok = false;
+  BandModel model;
+  double rms_px = 0;       // RMS orthogonal distance of the inliers
+  double inlier_ratio = 0; // of all points (weight > 0 at the end)
+  double cost = 0;         // robust cost at the end (for comparing starts)
+  int iterations = 0;
+  Ellipse edges[2]; // projections of the fitted edge circles (undistorted px)
+};
+
+// Holds the per-point scratch, so a fit allocates nothing once sizes are stable.
+class BandFitter {
+public:
+  // pts[k]: undistorted edge-based pixels of the edge at side[k] (-1: -w/2, +1: +w/2 along the
+  // normal); either may be null or empty (one-edge fit: the half-bend is then held at zero).
+  // init: start (e.g. from the closed-form circle poses). Returns false when the fit fails
+  // (degenerate geometry, too few points, no convergence).
+  bool fit(const std::vector<cv::Point2d> *pts[2], const int side[2], const CameraModel &cam,
+           double radius, double band_width, const BandModel &init, const BandFitParams &p,
+           BandFitResult &out);
+
+private:
+  struct Pt {
+    double x, y, w;
+    double cs, sn; // the point's phase on its edge circle, as a unit vector
+    int edge;
+  };
+  std::vector<Pt> pts_;
+  std::vector<double> res_, scratch_;
+  std::vector<double> jac_; // 7 per point
+};
+
+} // namespace ring
+} // namespace sf

@@ -1,0 +1,198 @@
+// The joint band fit against exact ground truth: edge points generated on the front-facing
+// halves of the two edge circles of a (straight or bent) band on a cylinder, as the arm shows
+// them. Tolerances: exact data must be fitted exactly; noisy data within the goals
+// (3-D centre <= 0.3 mm RMS, normal <= 2 deg RMS, half-arc edge-ellipse centre <= 0.3 px RMS).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "ring/band_fit.h"
+#include "ring/circle_pose.h"
+
+using namespace sf::ring;
+
+namespace {
+
+const double kR = 7.0, kW = 3.0;
+
+// Points on the front-facing half of each edge circle (cylinder surface facing the camera).
+void bandPoints(const sf::CameraModel &cam, const BandModel &m, std::vector<cv::Point2d> pts[2],
+                double sigma, std::mt19937 &rng, double outlier_frac = 0) {
+  std::normal_distribution<double> N(0, 1);
+  std::uniform_real_distribution<double> U(0, 1);
+  for (int k = 0; k < 2; ++k) {
+    pts[k].clear();
+    cv::Vec3d c, n;
+    bandEdgeCircle(m, kW, k == 0 ? -1 : 1, c, n);
+    cv::Vec3d u = cv::normalize(n.cross(cv::Vec3d(0.3, 1, 0.2)));
+    const cv::Vec3d v = n.cross(u);
+    for (int i = 0; i < 720; ++i) {
+      const double a = 2 * CV_PI * i / 720;
+      const cv::Vec3d radial = std::cos(a) * u + std::sin(a) * v;
+      const cv::Vec3d X = c + kR * radial;
+      if (radial.dot(X) >= 0)
+        continue; // back half: hidden by the arm
+      cv::Point2d p = projectUndistorted(cam, X);
+      // Noise along the image normal of the curve (the edge locator's error direction).
+      const cv::Point2d p2 =
+          projectUndistorted(cam, c + kR * (std::cos(a + 1e-4) * u + std::sin(a + 1e-4) * v));
+      cv::Point2d t = p2 - p;
+      t *= 1.0 / std::hypot(t.x, t.y);
+      double d = sigma * N(rng);
+      if (U(rng) < outlier_frac)
+        d += (U(rng) < 0.5 ? -1 : 1) * (2 + 3 * U(rng));
+      p += d * cv::Point2d(-t.y, t.x);
+      pts[k].push_back(p);
+    }
+  }
+}
+
+BandModel randomBand(std::mt19937 &rng, double zmin, double zmax, double bend) {
+  std::uniform_real_distribution<double> U(-1, 1), Z(zmin, zmax);
+  BandModel m;
+  m.center = cv::Vec3d(15 * U(rng), 9 * U(rng), Z(rng));
+  // View angles between 20 and 85 deg (grazing views included: b/a down to ~0.1).
+  for (;;) {
+    m.normal = cv::normalize(cv::Vec3d(U(rng), U(rng), 0.6 * U(rng)));
+    const double view = axisAngleDeg(m.normal, cv::normalize(m.center));
+    if (view > 20 && view < 85)
+      break;
+  }
+  cv::Vec3d d = cv::normalize(cv::Vec3d(U(rng), U(rng), U(rng)).cross(m.normal));
+  m.half_bend = bend * d;
+  return m;
+}
+
+BandModel perturbed(const BandModel &m, std::mt19937 &rng, double dc, double dn_rad) {
+  std::normal_distribution<double> N(0, 1);
+  BandModel o = m;
+  o.center += dc * cv::Vec3d(N(rng), N(rng), N(rng));
+  o.normal = cv::normalize(m.normal + dn_rad * cv::Vec3d(N(rng), N(rng), N(rng)));
+  o.half_bend = cv::Vec3d(0, 0, 0);
+  return o;
+}
+
+double centreErr(const Ellipse &a, const Ellipse &b) {
+  return std::hypot(a.cx - b.cx, a.cy - b.cy);
+}
+
+} // namespace
+
+TEST(BandFit, EdgeCircleOfABentBandLiesOnTheArc) {
+  BandModel m;
+  m.center = cv::Vec3d(1, 2, 50);
+  m.normal = cv::Vec3d(0, 0, 1);
+  m.half_bend = cv::Vec3d(0.1, 0, 0); // kappa = 2 * 0.1 / 3 per mm, bending towards +x
+  cv::Vec3d c, n;
+  bandEdgeCircle(m, kW, 1, c, n);
+  const double kappa = 2 * 0.1 / kW, t = 0.5 * kW;
+  EXPECT_NEAR(c[0], 1 + (1 - std::cos(kappa * t)) / kappa, 1e-12);
+  EXPECT_NEAR(c[2], 50 + std::sin(kappa * t) / kappa, 1e-12);
+  EXPECT_NEAR(n[0], std::sin(0.1), 1e-12);
+  bandEdgeCircle(m, kW, -1, c, n);
+  EXPECT_NEAR(c[0], 1 + (1 - std::cos(kappa * t)) / kappa, 1e-12); // same side of the chord
+  EXPECT_NEAR(c[2], 50 - std::sin(kappa * t) / kappa, 1e-12);
+  EXPECT_NEAR(n[0], -std::sin(0.1), 1e-12);
+}
+
+// Exact half arcs, straight and bent bands, 40-80 mm, from a start 0.5 mm / 2 deg off.
+TEST(BandFit, ExactHalfArcsAreFittedExactly) {
+  const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
+  std::mt19937 rng(11);
+  BandFitter fitter;
+  BandFitParams p;
+  int n = 0;
+  for (int t = 0; t < 60; ++t) {
+    const BandModel truth = randomBand(rng, 40, 80, t % 2 ? 0.03 : 0.0);
+    std::vector<cv::Point2d> pts[2];
+    bandPoints(cam, truth, pts, 0, rng);
+    if (pts[0].size() < 50 || pts[1].size() < 50)
+      continue;
+    const std::vector<cv::Point2d> *pp[2] = {&pts[0], &pts[1]};
+    const int side[2] = {-1, 1};
+    BandFitResult r;
+    ASSERT_TRUE(fitter.fit(pp, side, cam, kR, kW, perturbed(truth, rng, 0.3, 0.035), p, r))
+        << "trial " << t;
+    ++n;
+    EXPECT_LT(cv::norm(r.model.center - truth.center), 2e-3) << "trial " << t;
+    EXPECT_LT(axisAngleDeg(r.model.normal, truth.normal), 0.02) << "trial " << t;
+    EXPECT_LT(r.rms_px, 1e-3);
+    for (int k = 0; k < 2; ++k) {
+      cv::Vec3d c, nk;
+      bandEdgeCircle(truth, kW, k == 0 ? -1 : 1, c, nk);
+      Ellipse e;
+      ASSERT_TRUE(projectCircle(cam, c, nk, kR, e));
+      EXPECT_LT(centreErr(r.edges[k], e), 0.01) << "trial " << t;
+    }
+  }
+  EXPECT_GT(n, 40);
+}
+
+// Edge-point noise of 0.1 px (what the sub-pixel locator gives at 2 DN) and 5 % outliers on
+// half arcs at 70-80 mm, the hardest range: within the goals.
+TEST(BandFit, NoisyHalfArcsAt70To80mmMeetTheGoals) {
+  const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
+  std::mt19937 rng(5);
+  BandFitter fitter;
+  BandFitParams p;
+  double sc = 0, sn = 0, se = 0;
+  int n = 0, ne = 0;
+  for (int t = 0; t < 80; ++t) {
+    const BandModel truth = randomBand(rng, 70, 80, 0.025 * (t % 3));
+    std::vector<cv::Point2d> pts[2];
+    bandPoints(cam, truth, pts, 0.1, rng, 0.05);
+    if (pts[0].size() < 50 || pts[1].size() < 50)
+      continue;
+    const std::vector<cv::Point2d> *pp[2] = {&pts[0], &pts[1]};
+    const int side[2] = {-1, 1};
+    BandFitResult r;
+    ASSERT_TRUE(fitter.fit(pp, side, cam, kR, kW, perturbed(truth, rng, 0.3, 0.035), p, r));
+    ++n;
+    sc += std::pow(cv::norm(r.model.center - truth.center), 2);
+    sn += std::pow(axisAngleDeg(r.model.normal, truth.normal), 2);
+    for (int k = 0; k < 2; ++k) {
+      cv::Vec3d c, nk;
+      bandEdgeCircle(truth, kW, k == 0 ? -1 : 1, c, nk);
+      Ellipse e;
+      ASSERT_TRUE(projectCircle(cam, c, nk, kR, e));
+      se += std::pow(centreErr(r.edges[k], e), 2);
+      ++ne;
+    }
+    EXPECT_GT(r.inlier_ratio, 0.85);
+  }
+  ASSERT_GT(n, 50);
+  EXPECT_LT(std::sqrt(sc / n), 0.3);
+  EXPECT_LT(std::sqrt(sn / n), 2.0);
+  EXPECT_LT(std::sqrt(se / ne), 0.3);
+}
+
+// One edge only: the fit still runs (5 parameters, no bend); bad input is refused.
+TEST(BandFit, OneEdgeAndBadInput) {
+  const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
+  std::mt19937 rng(3);
+  BandModel truth = randomBand(rng, 50, 60, 0);
+  std::vector<cv::Point2d> pts[2];
+  bandPoints(cam, truth, pts, 0, rng);
+  BandFitter fitter;
+  BandFitParams p;
+  BandFitResult r;
+  const int side[2] = {-1, 1};
+  const std::vector<cv::Point2d> *one[2] = {&pts[0], nullptr};
+  ASSERT_TRUE(fitter.fit(one, side, cam, kR, kW, perturbed(truth, rng, 0.1, 0.01), p, r));
+  EXPECT_LT(r.rms_px, 1e-3);
+  EXPECT_LT(cv::norm(r.model.half_bend), 1e-12);
+  const std::vector<cv::Point2d> *none[2] = {nullptr, nullptr};
+  EXPECT_FALSE(fitter.fit(none, side, cam, kR, kW, truth, p, r));
+  const std::vector<cv::Point2d> *both[2] = {&pts[0], &pts[1]};
+  const int same[2] = {1, 1};
+  EXPECT_FALSE(fitter.fit(both, same, cam, kR, kW, truth, p, r));
+  sf::CameraModel bad;
+  EXPECT_FALSE(fitter.fit(both, side, bad, kR, kW, truth, p, r));
+  std::vector<cv::Point2d> few(pts[0].begin(), pts[0].begin() + 3);
+  const std::vector<cv::Point2d> *fewp[2] = {&few, nullptr};
+  EXPECT_FALSE(fitter.fit(fewp, side, cam, kR, kW, truth, p, r));
+  std::vector<cv::Point2d> nanp(20, cv::Point2d(NAN, NAN));
+  const std::vector<cv::Point2d> *nanpp[2] = {&nanp, &pts[1]};
+  EXPECT_FALSE(fitter.fit(nanpp, side, cam, kR, kW, truth, p, r));
+}
