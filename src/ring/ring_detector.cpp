@@ -225,8 +225,8 @@ void RingDetector::mergeEdges() {
 
 // Joint band fit from both ambiguity branches; the better-fitting branch wins when it is
 // clearly better, and the reported edges become the projections of the fitted edge circles.
-void RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][2],
-                              const int chosen[2]) {
+bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][2],
+                              const int chosen[2], double *rms, double *inliers) {
   const RingDetectorParams &P = params_;
   const double R = 0.5 * P.ring_diameter_mm, w = P.band_width_mm;
   BandFitResult fit[2];
@@ -252,7 +252,7 @@ void RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
   if (ok[1] && (!ok[0] || fit[1].cost < 0.5 * fit[0].cost))
     use = 1;
   if (!ok[use])
-    return;
+    return false;
   // The swap keeps the cue: at these residuals (a few hundredths of a px) a lower cost is not a
   // decision of its own (marking it BandEdges overrode the previous-frame and neighbour cues and
   // gave wrong branches in the demo scene at 110-170 mm).
@@ -279,6 +279,11 @@ void RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     bandEdgeCircle(f.model, w, side, c, n);
     sol[k][0].center = sol[k][1].center = c;
   }
+  if (rms)
+    *rms = f.rms_px;
+  if (inliers)
+    *inliers = f.inlier_ratio;
+  return true;
 }
 
 void RingDetector::poseOf(RingDetection &r) {
@@ -290,17 +295,35 @@ void RingDetector::poseOf(RingDetection &r) {
       return;
   BandPose bp;
   int chosen[2] = {0, 0};
-  if (r.n_edges == 2 &&
-      bandPoseFromEdges(sol[0], sol[1], w, P.max_band_score, P.min_margin_deg, bp)) {
+  auto chooseCombination = [&]() {
     // Which combination was chosen: the edge circles closest to the chosen normal.
     for (int k = 0; k < 2; ++k)
       chosen[k] =
           axisAngleDeg(sol[k][0].normal, bp.normal) <= axisAngleDeg(sol[k][1].normal, bp.normal)
               ? 0
               : 1;
-    if (P.band_refine && edge_pts_[0] && edge_pts_[1])
+  };
+  const bool canFit = P.band_refine && edge_pts_[0] && edge_pts_[1];
+  bool consistent = false;
+  if (r.n_edges == 2 &&
+      bandPoseFromEdges(sol[0], sol[1], w, P.max_band_score, P.min_margin_deg, bp)) {
+    chooseCombination();
+    if (canFit)
       refineBand(r, bp, sol, chosen);
-  } else {
+    consistent = true;
+  } else if (r.n_edges == 2 && canFit && bandPoseFromEdges(sol[0], sol[1], w, 1e9, 1e9, bp)) {
+    // The closed-form edge poses disagree (near-frontal rings: the normal of a near-circle is
+    // ill-defined; grazing views): the joint fit decides, and must explain both edges twice as
+    // tightly as an edge fit is accepted (a loose limit let wrong side-on poses through).
+    chooseCombination();
+    double rms = 1e9, inl = 0;
+    if (refineBand(r, bp, sol, chosen, &rms, &inl) && rms <= 0.5 * P.max_residual_px &&
+        inl >= std::max(0.9, P.min_inlier_ratio)) {
+      bp.cue = AmbiguityCue::None;
+      consistent = true;
+    }
+  }
+  if (!consistent) {
     if (r.n_edges == 2) {
       // Inconsistent edges: keep the one with the longer arc.
       const int keep = r.edges[0].arc_fraction * r.edges[0].inlier_ratio >=

@@ -111,7 +111,8 @@ private:
   void mergeEdges();
   bool refitMerged(EdgeWork &w);
   void poseOf(RingDetection &r);
-  void refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][2], const int chosen[2]);
+  bool refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][2], const int chosen[2],
+                  double *rms = nullptr, double *inliers = nullptr);
   void resolveAndNumber(std::vector<RingDetection> &rings, int width, int height);
 
   RingDetectorParams params_;

@@ -372,27 +372,58 @@ int main(int argc, char **argv) {
     }
   }
 
-  // ---- C. false rings on ring-free frames (tissue, highlights, a green-ish instrument)
+  // ---- C. false rings on ring-free frames (tissue, highlights, a green-ish instrument): four
+  // views away from the arm, each with a differently coloured, swaying green-ish instrument at
+  // its own distance and exposure, 250 frames each (quick: 10 each).
   int falseRings = 0, bgFrames = 0;
+  double bgDetectMs = 0;
   {
-    sf::synth::Scene s;
-    s.seed = 77;
-    s.sensor.noise_sigma = 2.0;
-    s.camera.target = cv::Vec3d(0, 200, 60); // looking away from the arm
-    s.camera.position = cv::Vec3d(-60, 160, 0);
-    s.instrument.enabled = true;
-    s.instrument.tip = cv::Vec3d(-10, 200, 55);
-    s.instrument.direction = cv::Vec3d(-0.2, 0.9, -0.3);
-    s.instrument.albedo = cv::Vec3d(0.25, 0.45, 0.28); // green-ish
-    ren.configure(s, W, H);
-    RingDetector rd;
-    rd.setCamera(&ren.camera());
-    const int n = quick ? 30 : 300;
-    for (int f = 0; f < n; ++f) {
-      ren.render(f, 0.05 * f, fr, ro);
-      rd.detect(viewOf(fr.bgr), det);
-      falseRings += static_cast<int>(det.size());
-      ++bgFrames;
+    struct View {
+      cv::Vec3d target, position, tip, dir, albedo;
+      double light;
+    };
+    const View views[4] = {
+        {{0, 200, 60}, {-60, 160, 0}, {-10, 200, 55}, {-0.2, 0.9, -0.3}, {0.25, 0.45, 0.28}, 1.0},
+        {{40, 180, 90}, {10, 120, 40}, {30, 175, 80}, {0.5, 0.6, -0.4}, {0.20, 0.50, 0.35}, 0.5},
+        {{-60, 220, 20},
+         {-120, 200, -30},
+         {-70, 215, 15},
+         {0.1, -0.8, -0.5},
+         {0.30, 0.42, 0.20},
+         2.0},
+        {{20, 260, 120}, {0, 190, 60}, {15, 250, 110}, {-0.7, 0.2, -0.6}, {0.18, 0.40, 0.30}, 0.3}};
+    const int per = quick ? 10 : 250;
+    for (int v = 0; v < 4; ++v) {
+      sf::synth::Scene s;
+      s.seed = 77 + v;
+      s.sensor.noise_sigma = 2.0;
+      s.camera.target = views[v].target; // looking away from the arm
+      s.camera.position = views[v].position;
+      s.instrument.enabled = true;
+      s.instrument.tip = views[v].tip;
+      s.instrument.direction = views[v].dir;
+      s.instrument.albedo = views[v].albedo; // green-ish
+      s.light.intensity = views[v].light;
+      ren.configure(s, W, H);
+      RingDetector rd;
+      rd.setCamera(&ren.camera());
+      for (int f = 0; f < per; ++f) {
+        ren.render(f, 0.05 * f, fr, ro);
+        const auto t0 = Clock::now();
+        rd.detect(viewOf(fr.bgr), det);
+        bgDetectMs += ms(t0, Clock::now());
+        if (f == 0 && std::getenv("RING_BENCH_DUMP"))
+          cv::imwrite(std::string(std::getenv("RING_BENCH_DUMP")) + "/bg" + std::to_string(v) +
+                          ".png",
+                      fr.bgr);
+        bool armVisible = false;
+        for (const auto &t : fr.truth.rings)
+          armVisible = armVisible || t.in_view;
+        if (armVisible)
+          continue; // not a ring-free frame
+        falseRings += static_cast<int>(det.size());
+        ++bgFrames;
+      }
     }
   }
 
@@ -509,6 +540,8 @@ int main(int argc, char **argv) {
               frames);
   std::printf("| false rings on ring-free frames | %d in %d frames | 0 in 1000 |\n", falseRings,
               bgFrames);
+  std::printf("| time per ring-free frame, ringdetect (mean) | %.2f ms | |\n",
+              bgDetectMs / std::max(1, bgFrames));
   const double jo = rms(jOurs), jb = rms(jBase);
   std::printf("| jitter of the 3-D centre, static scene (ours) | %.4f mm | |\n", jo);
   std::printf("| jitter, baseline cv::fitEllipse on the raw contour | %.4f mm | |\n", jb);
