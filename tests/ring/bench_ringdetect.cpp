@@ -5,7 +5,12 @@
 // against a baseline that fits cv::fitEllipse to the raw contour, and time per 1920x1080 frame
 // on one core against a naive full-frame HSV + fitEllipse detector and OpenCV's EDCircles.
 //   meson test -C build --benchmark --suite ring   (or run build/tests/ring/bench_ringdetect)
-// Options: --quick (fewer frames).
+// Options: --quick (fewer frames). Diagnostics (environment): RING_BENCH_DIAG=1 prints a MISS
+// line per missed ring (the stage that lost it) and an EDGE line per half-arc edge off by
+// > 0.5 px; RING_BENCH_DUMP=dir writes those frames, their masks and the ring-free views;
+// RING_BENCH_DEMO=1 instead runs the demo's scene (1280x720, 12 mm perturbation) and prints each
+// ring's error (RING_BENCH_NOFIT=1: without the joint band fit; RING_VAL_MIN, RING_BAND_LEVEL,
+// RING_CONTRAST override the thresholds).
 #include <algorithm>
 #include <chrono>
 #include <cmath>

@@ -105,8 +105,9 @@ TEST(RingDetector, AccuracyAt40And60mm) {
 
 // KNOWN FAILURE (reported in docs/ringdetect.md): at 80 mm the base ring, seen almost side-on
 // (edge ellipses with b/a ~ 0.15, ~120 px long), loses its second edge to a wrong fit on some
-// frames, so a ring is missed and a neighbour's ambiguity is resolved wrongly. Run with
-// --gtest_also_run_disabled_tests.
+// frames, so a ring is missed and a neighbour's ambiguity is resolved wrongly. With the joint
+// band fit it still fails (12 Dec 2026: centre RMS 6.6 mm, normal 2.55 deg, edge 9.9 px over 6
+// rings; not yet diagnosed). Run with --gtest_also_run_disabled_tests.
 TEST(RingDetector, DISABLED_AccuracyAt80mm) {
   accuracyAt({80.0});
 }
