@@ -10,7 +10,9 @@
 // > 0.5 px; RING_BENCH_DUMP=dir writes those frames, their masks and the ring-free views;
 // RING_BENCH_DEMO=1 instead runs the demo's scene (1280x720, 12 mm perturbation) and prints each
 // ring's error (RING_BENCH_NOFIT=1: without the joint band fit; RING_VAL_MIN, RING_BAND_LEVEL,
-// RING_CONTRAST override the thresholds).
+// RING_CONTRAST override the thresholds); RING_BENCH_PLAIN=1 renders the arm scenes without
+// specular light, noise, motion and wobble; with DIAG, EDGEX lines give each half-arc edge's
+// size and centre error along its axes, DISC lines the size error on the rendered discs.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -271,7 +273,14 @@ int main(int argc, char **argv) {
   for (double dist : {40.0, 50.0, 60.0, 70.0, 80.0})
     for (int k = 0; k < perDist; ++k) {
       sf::synth::Scene s = sceneAt(dist, k, k % 3);
-      s.instrument.enabled = (k % 3 == 2); // partial occlusion in some scenes
+      s.instrument.enabled = (k % 3 == 2);   // partial occlusion in some scenes
+      if (std::getenv("RING_BENCH_PLAIN")) { // diagnosis: no specular light, no noise, no blur
+        s.light.specular = 0;
+        s.sensor.noise_sigma = 0;
+        s.sensor.motion_blur = 1; // one sub-frame: off
+        s.animate = false;
+        s.camera.wobble_mm = 0;
+      }
       ren.configure(s, W, H);
       RingDetector rd;
       rd.setCamera(&ren.camera());
@@ -311,9 +320,24 @@ int main(int argc, char **argv) {
           }
           for (int e = 0; e < d->n_edges; ++e) {
             double best = 1e9;
-            for (int q = 0; q < 2; ++q)
-              best = std::min(best, std::hypot(d->edges[e].ellipse.cx - t.edges[q].cx,
-                                               d->edges[e].ellipse.cy - t.edges[q].cy));
+            int bq = 0;
+            for (int q = 0; q < 2; ++q) {
+              const double eq = std::hypot(d->edges[e].ellipse.cx - t.edges[q].cx,
+                                           d->edges[e].ellipse.cy - t.edges[q].cy);
+              if (eq < best) {
+                best = eq;
+                bq = q;
+              }
+            }
+            if (diag && best > 0.3) {
+              const Ellipse &me = d->edges[e].ellipse;
+              const auto &te = t.edges[bq];
+              const double th = te.angle_deg * CV_PI / 180;
+              const double dx = me.cx - te.cx, dy = me.cy - te.cy;
+              std::printf("EDGEX e%d->t%d da %.2f db %.2f d_major %.2f d_minor %.2f z %.1f\n", e,
+                          bq, me.a - te.a, me.b - te.b, dx * std::cos(th) + dy * std::sin(th),
+                          -dx * std::sin(th) + dy * std::cos(th), z);
+            }
             eHalf.push_back(best);
             if (diag && best > 0.5)
               std::printf("EDGE dist=%.0f scene=%d frame=%d ring=%d z=%.1f b/a=%.3f a=%.0f "
@@ -372,8 +396,11 @@ int main(int argc, char **argv) {
       std::vector<cv::Point2d> pts;
       subpixelEdgesAlongEllipse(Gb, {0, 0}, start, 0, 2 * CV_PI, nullptr, EdgeSearchParams(), pts);
       GeometricResult g;
-      if (refineEllipseGeometric(pts, start, GeometricParams(), g))
+      if (refineEllipseGeometric(pts, start, GeometricParams(), g)) {
         eFull.push_back(std::hypot(g.ellipse.cx - e.cx, g.ellipse.cy - e.cy));
+        if (diag)
+          std::printf("DISC da %.3f db %.3f\n", g.ellipse.a - e.a, g.ellipse.b - e.b);
+      }
     }
   }
 
