@@ -5,7 +5,14 @@
 // against a baseline that fits cv::fitEllipse to the raw contour, and time per 1920x1080 frame
 // on one core against a naive full-frame HSV + fitEllipse detector and OpenCV's EDCircles.
 //   meson test -C build --benchmark --suite ring   (or run build/tests/ring/bench_ringdetect)
-// Options: --quick (fewer frames).
+// Options: --quick (fewer frames). Diagnostics (environment): RING_BENCH_DIAG=1 prints a MISS
+// line per missed ring (the stage that lost it) and an EDGE line per half-arc edge off by
+// > 0.5 px; RING_BENCH_DUMP=dir writes those frames, their masks and the ring-free views;
+// RING_BENCH_DEMO=1 instead runs the demo's scene (1280x720, 12 mm perturbation) and prints each
+// ring's error (RING_BENCH_NOFIT=1: without the joint band fit; RING_VAL_MIN, RING_BAND_LEVEL,
+// RING_CONTRAST override the thresholds); RING_BENCH_PLAIN=1 renders the arm scenes without
+// specular light, noise, motion and wobble; with DIAG, EDGEX lines give each half-arc edge's
+// size and centre error along its axes, DISC lines the size error on the rendered discs.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -15,6 +22,7 @@
 #include <map>
 #include <vector>
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/ximgproc/edge_drawing.hpp>
 
@@ -156,6 +164,80 @@ bool baselineCentre(const cv::Mat &bgr, const sf::CameraModel &cam, double D, do
 
 } // namespace
 
+// Why a ring was missed (RING_BENCH_DIAG=1): which stage lost it. Stages are re-run with the
+// public units on the same frame: band candidates near the ring's truth edges, then the
+// detector with relaxed acceptance (one edge enough, any band consistency).
+static void diagnoseMiss(const sf::synth::RenderedFrame &fr, const sf::synth::TruthRing &t,
+                         const RingDetector &rd, const RingDetectorParams &p, double dist, int k,
+                         int f) {
+  const DetectorStats &st = rd.stats();
+  std::vector<BandCandidate> cands;
+  cv::Mat mask;
+  greenMask(viewOf(fr.bgr), p.colour, cv::Rect(0, 0, fr.bgr.cols, fr.bgr.rows), p.coarse_step,
+            mask);
+  BandRejects rej;
+  findBandCandidates(mask, p.coarse_step, {0, 0}, p.rules, cands, &rej);
+  // Candidate edges lying on a truth edge conic (median algebraic distance, ~px).
+  int near = 0;
+  for (const auto &c : cands)
+    for (int e = 0; e < 2; ++e) {
+      if (c.edge[e].size() < 6)
+        continue;
+      std::vector<double> dd;
+      for (const auto &q : c.edge[e]) {
+        double best = 1e9;
+        for (int te = 0; te < 2; ++te) {
+          const auto &pe = t.edges[te];
+          Ellipse el;
+          el.cx = pe.cx;
+          el.cy = pe.cy;
+          el.a = pe.a;
+          el.b = pe.b;
+          el.theta = pe.angle_deg * CV_PI / 180;
+          best = std::min(best, std::abs(orthogonalDistance(el, q)));
+        }
+        dd.push_back(best);
+      }
+      std::nth_element(dd.begin(), dd.begin() + dd.size() / 2, dd.end());
+      if (dd[dd.size() / 2] < 2.5)
+        ++near;
+    }
+  RingDetector relaxed;
+  relaxed.setCamera(&fr.truth.camera);
+  RingDetectorParams rp = p;
+  rp.min_edges = 1;
+  rp.max_band_score = 1e9;
+  rp.max_residual_px = 3;
+  rp.min_inlier_ratio = 0.2;
+  rp.min_arc_fraction = 0.02;
+  relaxed.setParams(rp);
+  std::vector<RingDetection> det;
+  relaxed.detect(viewOf(fr.bgr), det);
+  const RingDetection *d = match(det, t);
+  std::printf("MISS dist=%.0f scene=%d frame=%d ring=%d z=%.1f vis=%.2f b/a=%.3f,%.3f "
+              "a=%.0f px | cands=%d (rejects area %d size %d elong %d thick %d) edges near "
+              "truth=%d | fitted=%d accepted=%d rings=%d | relaxed: %s",
+              dist, k, f, t.index, cv::norm(t.center), t.visible_fraction,
+              t.edges[0].b / t.edges[0].a, t.edges[1].b / t.edges[1].a, t.edges[0].a, st.candidates,
+              rej.area, rej.size, rej.elongation, rej.thickness, near, st.edges_fitted,
+              st.edges_accepted, st.rings, d ? "found" : "missed");
+  if (const char *dir = std::getenv("RING_BENCH_DUMP")) {
+    char name[512];
+    std::snprintf(name, sizeof name, "%s/miss_d%.0f_s%d_f%d_r%d.png", dir, dist, k, f, t.index);
+    cv::Mat crop = fr.bgr.clone();
+    cv::ellipse(crop, cv::Point2d(t.edges[0].cx - 0.5, t.edges[0].cy - 0.5),
+                cv::Size2d(t.edges[0].a, t.edges[0].b), t.edges[0].angle_deg, 0, 360,
+                cv::Scalar(255, 0, 255), 1);
+    cv::imwrite(name, crop);
+    cv::imwrite(std::string(name) + ".mask.png", mask);
+  }
+  if (d)
+    std::printf(" (edges %d rms %.2f inl %.2f arc %.2f err %.2f mm)", d->n_edges, d->residual_px,
+                d->inlier_ratio, d->arc_fraction,
+                d->has_pose ? cv::norm(d->center - t.center) : -1.0);
+  std::printf("\n");
+}
+
 int main(int argc, char **argv) {
   bool quick = false, cases = false;
   double firstPassSpacing = RingDetectorParams().first_pass_spacing;
@@ -164,6 +246,54 @@ int main(int argc, char **argv) {
     cases = cases || std::strcmp(argv[i], "--cases") == 0;
     if (std::strcmp(argv[i], "--first-pass-spacing") == 0 && i + 1 < argc)
       firstPassSpacing = std::atof(argv[++i]);
+  }
+  const bool diag = std::getenv("RING_BENCH_DIAG") != nullptr;
+  if (std::getenv("RING_BENCH_DEMO")) {
+    sf::synth::Scene s;
+    sf::synth::Perturbation pert;
+    pert.start_s = 0.96;
+    pert.end_s = 1.68;
+    pert.amount_mm = 12;
+    s.perturbations.push_back(pert);
+    sf::synth::SceneRenderer ren;
+    sf::synth::RenderedFrame fr;
+    sf::synth::RenderOptions ro;
+    ro.mask = false;
+    ren.configure(s, 1280, 720);
+    RingDetector rd;
+    rd.setCamera(&ren.camera());
+    RingDetectorParams p;
+    p.ring_diameter_mm = s.arm.diameter;
+    p.band_width_mm = s.arm.ring_width;
+    p.band_refine = std::getenv("RING_BENCH_NOFIT") == nullptr;
+    if (const char *v = std::getenv("RING_VAL_MIN"))
+      p.colour.val_min = std::atof(v);
+    if (const char *v = std::getenv("RING_BAND_LEVEL"))
+      p.edges.min_band_level = std::atof(v);
+    if (const char *v = std::getenv("RING_CONTRAST"))
+      p.edges.min_contrast = std::atof(v);
+    rd.setParams(p);
+    std::vector<RingDetection> det;
+    for (int f = 0; f < 60; ++f) {
+      ren.render(f, f / 25.0, fr, ro);
+      std::fprintf(stderr, "frame %d", f);
+      for (const auto &c : fr.truth.connectors)
+        std::fprintf(stderr, " conn %d dev %.2f", c.index, cv::norm(c.actual - c.commanded));
+      std::fprintf(stderr, "\n");
+      rd.detect(viewOf(fr.bgr), det);
+      for (const auto &t : fr.truth.rings) {
+        const RingDetection *d = match(det, t);
+        if (!d || !d->has_pose)
+          continue;
+        std::fprintf(
+            stderr,
+            "f %d ring %d idx %d z %.1f b/a %.3f err %.3f mm alt %.3f mm nerr %.2f cue %s\n", f,
+            t.index, d->index, cv::norm(t.center), t.edges[0].b / t.edges[0].a,
+            cv::norm(d->center - t.center), cv::norm(d->alt_center - t.center),
+            axisAngleDeg(d->normal, t.normal), ambiguityCueName(d->cue));
+      }
+    }
+    return 0;
   }
   cv::setNumThreads(1);
   const int W = 1920, H = 1080;
@@ -185,7 +315,14 @@ int main(int argc, char **argv) {
   for (double dist : {40.0, 50.0, 60.0, 70.0, 80.0})
     for (int k = 0; k < perDist; ++k) {
       sf::synth::Scene s = sceneAt(dist, k, k % 3);
-      s.instrument.enabled = (k % 3 == 2); // partial occlusion in some scenes
+      s.instrument.enabled = (k % 3 == 2);   // partial occlusion in some scenes
+      if (std::getenv("RING_BENCH_PLAIN")) { // diagnosis: no specular light, no noise, no blur
+        s.light.specular = 0;
+        s.sensor.noise_sigma = 0;
+        s.sensor.motion_blur = 1; // one sub-frame: off
+        s.animate = false;
+        s.camera.wobble_mm = 0;
+      }
       ren.configure(s, W, H);
       RingDetector rd;
       rd.setCamera(&ren.camera());
@@ -207,8 +344,11 @@ int main(int argc, char **argv) {
           const int bin = std::min(4, static_cast<int>(t.visible_fraction * 5));
           visBins[bin]++;
           const RingDetection *d = match(det, t);
-          if (!d)
+          if (!d) {
+            if (diag && t.visible_fraction >= 0.4)
+              diagnoseMiss(fr, t, rd, p, dist, k, f);
             continue;
+          }
           used[d - det.data()] = true;
           visHit[bin]++;
           numA.add(*d, t.index);
@@ -224,10 +364,30 @@ int main(int argc, char **argv) {
           }
           for (int e = 0; e < d->n_edges; ++e) {
             double best = 1e9;
-            for (int q = 0; q < 2; ++q)
-              best = std::min(best, std::hypot(d->edges[e].ellipse.cx - t.edges[q].cx,
-                                               d->edges[e].ellipse.cy - t.edges[q].cy));
+            int bq = 0;
+            for (int q = 0; q < 2; ++q) {
+              const double eq = std::hypot(d->edges[e].ellipse.cx - t.edges[q].cx,
+                                           d->edges[e].ellipse.cy - t.edges[q].cy);
+              if (eq < best) {
+                best = eq;
+                bq = q;
+              }
+            }
+            if (diag && best > 0.3) {
+              const Ellipse &me = d->edges[e].ellipse;
+              const auto &te = t.edges[bq];
+              const double th = te.angle_deg * CV_PI / 180;
+              const double dx = me.cx - te.cx, dy = me.cy - te.cy;
+              std::printf("EDGEX e%d->t%d da %.2f db %.2f d_major %.2f d_minor %.2f z %.1f\n", e,
+                          bq, me.a - te.a, me.b - te.b, dx * std::cos(th) + dy * std::sin(th),
+                          -dx * std::sin(th) + dy * std::cos(th), z);
+            }
             eHalf.push_back(best);
+            if (diag && best > 0.5)
+              std::printf("EDGE dist=%.0f scene=%d frame=%d ring=%d z=%.1f b/a=%.3f a=%.0f "
+                          "err=%.2f px centre err %.3f mm cue %s\n",
+                          dist, k, f, t.index, z, t.edges[0].b / t.edges[0].a, t.edges[0].a, best,
+                          ce, ambiguityCueName(d->cue));
           }
         }
         for (size_t i = 0; i < det.size(); ++i)
@@ -285,32 +445,66 @@ int main(int argc, char **argv) {
       std::vector<cv::Point2d> pts;
       subpixelEdgesAlongEllipse(Gb, {0, 0}, start, 0, 2 * CV_PI, nullptr, EdgeSearchParams(), pts);
       GeometricResult g;
-      if (refineEllipseGeometric(pts, start, GeometricParams(), g))
+      if (refineEllipseGeometric(pts, start, GeometricParams(), g)) {
         eFull.push_back(std::hypot(g.ellipse.cx - e.cx, g.ellipse.cy - e.cy));
+        if (diag)
+          std::printf("DISC da %.3f db %.3f\n", g.ellipse.a - e.a, g.ellipse.b - e.b);
+      }
     }
   }
 
-  // ---- C. false rings on ring-free frames (tissue, highlights, a green-ish instrument)
+  // ---- C. false rings on ring-free frames (tissue, highlights, a green-ish instrument): four
+  // views away from the arm, each with a differently coloured, swaying green-ish instrument at
+  // its own distance and exposure, 250 frames each (quick: 10 each).
   int falseRings = 0, bgFrames = 0;
+  double bgDetectMs = 0;
   {
-    sf::synth::Scene s;
-    s.seed = 77;
-    s.sensor.noise_sigma = 2.0;
-    s.camera.target = cv::Vec3d(0, 200, 60); // looking away from the arm
-    s.camera.position = cv::Vec3d(-60, 160, 0);
-    s.instrument.enabled = true;
-    s.instrument.tip = cv::Vec3d(-10, 200, 55);
-    s.instrument.direction = cv::Vec3d(-0.2, 0.9, -0.3);
-    s.instrument.albedo = cv::Vec3d(0.25, 0.45, 0.28); // green-ish
-    ren.configure(s, W, H);
-    RingDetector rd;
-    rd.setCamera(&ren.camera());
-    const int n = quick ? 30 : 300;
-    for (int f = 0; f < n; ++f) {
-      ren.render(f, 0.05 * f, fr, ro);
-      rd.detect(viewOf(fr.bgr), det);
-      falseRings += static_cast<int>(det.size());
-      ++bgFrames;
+    struct View {
+      cv::Vec3d target, position, tip, dir, albedo;
+      double light;
+    };
+    const View views[4] = {
+        {{0, 200, 60}, {-60, 160, 0}, {-10, 200, 55}, {-0.2, 0.9, -0.3}, {0.25, 0.45, 0.28}, 1.0},
+        {{40, 180, 90}, {10, 120, 40}, {30, 175, 80}, {0.5, 0.6, -0.4}, {0.20, 0.50, 0.35}, 0.5},
+        {{-60, 220, 20},
+         {-120, 200, -30},
+         {-70, 215, 15},
+         {0.1, -0.8, -0.5},
+         {0.30, 0.42, 0.20},
+         2.0},
+        {{20, 260, 120}, {0, 190, 60}, {15, 250, 110}, {-0.7, 0.2, -0.6}, {0.18, 0.40, 0.30}, 0.3}};
+    const int per = quick ? 10 : 250;
+    for (int v = 0; v < 4; ++v) {
+      sf::synth::Scene s;
+      s.seed = 77 + v;
+      s.sensor.noise_sigma = 2.0;
+      s.camera.target = views[v].target; // looking away from the arm
+      s.camera.position = views[v].position;
+      s.instrument.enabled = true;
+      s.instrument.tip = views[v].tip;
+      s.instrument.direction = views[v].dir;
+      s.instrument.albedo = views[v].albedo; // green-ish
+      s.light.intensity = views[v].light;
+      ren.configure(s, W, H);
+      RingDetector rd;
+      rd.setCamera(&ren.camera());
+      for (int f = 0; f < per; ++f) {
+        ren.render(f, 0.05 * f, fr, ro);
+        const double t0 = cpuMs();
+        rd.detect(viewOf(fr.bgr), det);
+        bgDetectMs += cpuMs() - t0;
+        if (f == 0 && std::getenv("RING_BENCH_DUMP"))
+          cv::imwrite(std::string(std::getenv("RING_BENCH_DUMP")) + "/bg" + std::to_string(v) +
+                          ".png",
+                      fr.bgr);
+        bool armVisible = false;
+        for (const auto &t : fr.truth.rings)
+          armVisible = armVisible || t.in_view;
+        if (armVisible)
+          continue; // not a ring-free frame
+        falseRings += static_cast<int>(det.size());
+        ++bgFrames;
+      }
     }
   }
 
@@ -490,6 +684,8 @@ int main(int argc, char **argv) {
               frames);
   std::printf("| false rings on ring-free frames | %d in %d frames | 0 in 1000 |\n", falseRings,
               bgFrames);
+  std::printf("| time per ring-free frame, ringdetect (mean) | %.2f ms | |\n",
+              bgDetectMs / std::max(1, bgFrames));
   const double jo = rms(jOurs), jb = rms(jBase);
   std::printf("| jitter of the 3-D centre, static scene (ours) | %.4f mm | |\n", jo);
   std::printf("| jitter, baseline cv::fitEllipse on the raw contour | %.4f mm | |\n", jb);
