@@ -40,6 +40,7 @@
 #include <cmath>
 #include <cstring>
 #include <exception>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -50,6 +51,7 @@
 
 #include "armsynthsrc-truth.h"
 #include "common/sf-element-util.h"
+#include "common/sf-igtl-server.h"
 #include "synth/pixel_formats.h"
 #include "synth/pose_streams.h"
 #include "synth/scene.h"
@@ -111,6 +113,10 @@ enum {
   PROP_CONTROL_UDP,
   PROP_TREE_LOCATION,
   PROP_LOOP_FRAMES,
+  PROP_TRACKER_IGTL_PORT,
+  PROP_CONTROL_IGTL_PORT,
+  PROP_TRACKER_IGTL_BOUND_PORT,
+  PROP_CONTROL_IGTL_BOUND_PORT,
   PROP_LAST
 };
 
@@ -134,6 +140,7 @@ enum {
 #define DEFAULT_TRUTH_DIFFUSE FALSE
 #define DEFAULT_IS_LIVE FALSE
 #define DEFAULT_LOOP_FRAMES 0
+#define DEFAULT_IGTL_PORT 0
 
 struct UdpTarget {
   GSocket *socket = nullptr;
@@ -159,6 +166,12 @@ struct SynthImpl {
   cv::Mat converted_diffuse;
   sf::synth::PoseFileWriter tracker_file, control_file;
   UdpTarget tracker_udp, control_udp;
+#if HAVE_IGTL
+  /* control_igtl is null when it shares the tracker's port (one server, both streams) */
+  std::unique_ptr<sf::IgtlPoseServer> tracker_igtl, control_igtl;
+  std::vector<sf::IgtlTransform> igtl_batch;
+  bool igtl_shared = false; /* control samples go through tracker_igtl */
+#endif
   GstBufferPool *mask_pool = nullptr;
   GstVideoInfo mask_info;
   bool configured = false;
@@ -188,6 +201,8 @@ struct _GstArmSynthSrc {
   gboolean is_live;
   guint loop_frames;
   gchar *tracker_location, *control_location, *tracker_udp, *control_udp, *tree_location;
+  gint tracker_igtl_port, control_igtl_port;             /* 0 off, -1 any free port */
+  gint tracker_igtl_bound_port, control_igtl_bound_port; /* -1 when not serving */
   guint64 explicitly_set; /* bit per PROP_ id: overrides the scene file */
 
   /* streaming state */
@@ -299,6 +314,12 @@ static void gst_arm_synth_src_set_property(GObject *object, guint prop_id, const
     g_free(self->control_udp);
     self->control_udp = g_value_dup_string(value);
     break;
+  case PROP_TRACKER_IGTL_PORT:
+    self->tracker_igtl_port = g_value_get_int(value);
+    break;
+  case PROP_CONTROL_IGTL_PORT:
+    self->control_igtl_port = g_value_get_int(value);
+    break;
   case PROP_LOOP_FRAMES:
     self->loop_frames = g_value_get_uint(value);
     break;
@@ -396,6 +417,18 @@ static void gst_arm_synth_src_get_property(GObject *object, guint prop_id, GValu
     break;
   case PROP_CONTROL_UDP:
     g_value_set_string(value, self->control_udp);
+    break;
+  case PROP_TRACKER_IGTL_PORT:
+    g_value_set_int(value, self->tracker_igtl_port);
+    break;
+  case PROP_CONTROL_IGTL_PORT:
+    g_value_set_int(value, self->control_igtl_port);
+    break;
+  case PROP_TRACKER_IGTL_BOUND_PORT:
+    g_value_set_int(value, self->tracker_igtl_bound_port);
+    break;
+  case PROP_CONTROL_IGTL_BOUND_PORT:
+    g_value_set_int(value, self->control_igtl_bound_port);
     break;
   case PROP_LOOP_FRAMES:
     g_value_set_uint(value, self->loop_frames);
@@ -506,6 +539,62 @@ static void send_udp(GstArmSynthSrc *self, UdpTarget *t, const std::string &payl
   }
 }
 
+#if HAVE_IGTL
+/* OpenIGTLink stamps are Unix times: map the frame's running time through the pipeline clock
+ * now and the real-time clock now, so that a client stamping "sender-unix" recovers the running
+ * time (docs/pose-streams.md). Without a clock the samples are stamped "now". */
+static double unix_time_of(GstArmSynthSrc *self, double running_time_s) {
+  const double now_unix = g_get_real_time() * 1e-6;
+  GstClock *clock = gst_element_get_clock(GST_ELEMENT(self));
+  if (!clock)
+    return now_unix;
+  const GstClockTime now = gst_clock_get_time(clock);
+  const GstClockTime base = gst_element_get_base_time(GST_ELEMENT(self));
+  gst_object_unref(clock);
+  if (!GST_CLOCK_TIME_IS_VALID(now) || !GST_CLOCK_TIME_IS_VALID(base))
+    return now_unix;
+  return now_unix + running_time_s - ((double)now - (double)base) / GST_SECOND;
+}
+
+static void to_igtl(const std::vector<sf::synth::PoseSample> &in, double unix_time,
+                    std::vector<sf::IgtlTransform> *out) {
+  for (const sf::synth::PoseSample &p : in) {
+    /* TRANSFORM has no validity flag: an invalid pose is left out, as a tracker drops a tool
+     * it cannot see (the consumer sees a gap). */
+    if (!p.valid)
+      continue;
+    out->emplace_back();
+    sf::IgtlTransform &t = out->back();
+    t.device = p.name;
+    const cv::Matx44d m = p.pose.matrix();
+    for (int i = 0; i < 16; ++i)
+      t.matrix[i] = m.val[i];
+    t.unix_time = unix_time;
+  }
+}
+
+static void send_igtl(GstArmSynthSrc *self, SynthImpl *impl,
+                      const std::vector<sf::synth::PoseSample> &tracker,
+                      const std::vector<sf::synth::PoseSample> &control, double rt) {
+  const double unix_time = unix_time_of(self, rt);
+  std::vector<sf::IgtlTransform> &b = impl->igtl_batch;
+  b.clear();
+  if (impl->tracker_igtl) {
+    to_igtl(tracker, unix_time, &b);
+    if (impl->igtl_shared)
+      to_igtl(control, unix_time, &b); /* one server for both streams */
+    if (const guint d = impl->tracker_igtl->send(b))
+      GST_DEBUG_OBJECT(self, "OpenIGTLink tracker: frame dropped for %u slow client(s)", d);
+  }
+  if (impl->control_igtl) {
+    b.clear();
+    to_igtl(control, unix_time, &b);
+    if (const guint d = impl->control_igtl->send(b))
+      GST_DEBUG_OBJECT(self, "OpenIGTLink control: frame dropped for %u slow client(s)", d);
+  }
+}
+#endif
+
 static gboolean gst_arm_synth_src_start(GstBaseSrc *src) {
   GstArmSynthSrc *self = GST_ARM_SYNTH_SRC(src);
   SynthImpl *impl = new SynthImpl();
@@ -521,6 +610,8 @@ static gboolean gst_arm_synth_src_start(GstBaseSrc *src) {
   gchar *tracker_udp = g_strdup(self->tracker_udp);
   gchar *control_udp = g_strdup(self->control_udp);
   gchar *tree_loc = g_strdup(self->tree_location);
+  const gint tracker_igtl_port = self->tracker_igtl_port;
+  const gint control_igtl_port = self->control_igtl_port;
   GST_OBJECT_UNLOCK(self);
 
   gboolean ok = err.empty();
@@ -542,6 +633,44 @@ static gboolean gst_arm_synth_src_start(GstBaseSrc *src) {
                       ("Invalid UDP side-stream address: %s", err.c_str()), (NULL));
     ok = FALSE;
   }
+#if HAVE_IGTL
+  /* OpenIGTLink servers: -1 asks the system for a free port; the same port for both streams
+   * means one server sending both (as one tracking server would). */
+  gint tracker_bound = -1, control_bound = -1;
+  auto serve = [&](gint port, const char *what, std::unique_ptr<sf::IgtlPoseServer> *out) {
+    *out = std::make_unique<sf::IgtlPoseServer>();
+    if ((*out)->start(port < 0 ? 0 : port, &err))
+      return true;
+    GST_ELEMENT_ERROR(
+        self, RESOURCE, OPEN_READ_WRITE,
+        ("Could not start the OpenIGTLink %s server: %s", what, err.c_str()),
+        ("%s-igtl-port=%d; choose another port, or -1 for any free port", what, port));
+    out->reset();
+    return false;
+  };
+  if (ok && tracker_igtl_port != 0) {
+    ok = serve(tracker_igtl_port, "tracker", &impl->tracker_igtl);
+    if (ok)
+      tracker_bound = impl->tracker_igtl->port();
+  }
+  if (ok && control_igtl_port != 0) {
+    if (control_igtl_port > 0 && control_igtl_port == tracker_igtl_port) {
+      control_bound = tracker_bound;
+      impl->igtl_shared = true;
+    } else {
+      ok = serve(control_igtl_port, "control", &impl->control_igtl);
+      if (ok)
+        control_bound = impl->control_igtl->port();
+    }
+  }
+  GST_OBJECT_LOCK(self);
+  self->tracker_igtl_bound_port = ok ? tracker_bound : -1;
+  self->control_igtl_bound_port = ok ? control_bound : -1;
+  GST_OBJECT_UNLOCK(self);
+#else
+  if (tracker_igtl_port != 0 || control_igtl_port != 0)
+    GST_WARNING_OBJECT(self, "built without OpenIGTLink: *-igtl-port ignored");
+#endif
   if (ok && tree_loc && *tree_loc) {
     /* The tracker stream drives both moving links; name the file when there is one. */
     std::string source;
@@ -590,8 +719,15 @@ static gboolean gst_arm_synth_src_stop(GstBaseSrc *src) {
   GST_OBJECT_LOCK(self);
   SynthImpl *impl = self->impl;
   self->impl = NULL;
+  self->tracker_igtl_bound_port = -1;
+  self->control_igtl_bound_port = -1;
   GST_OBJECT_UNLOCK(self);
   if (impl) {
+#if HAVE_IGTL
+    /* joins the accept threads and closes every client */
+    impl->tracker_igtl.reset();
+    impl->control_igtl.reset();
+#endif
     impl->tracker_file.close();
     impl->control_file.close();
     impl->tracker_udp.close();
@@ -890,6 +1026,10 @@ static GstFlowReturn gst_arm_synth_src_fill(GstPushSrc *psrc, GstBuffer *buffer)
   }
   send_udp(self, &impl->tracker_udp, sf::synth::poseSamplesJson(tracker));
   send_udp(self, &impl->control_udp, sf::synth::poseSamplesJson(control));
+#if HAVE_IGTL
+  if (impl->tracker_igtl || impl->control_igtl)
+    send_igtl(self, impl, tracker, control, rt);
+#endif
   return GST_FLOW_OK;
 }
 
@@ -1061,6 +1201,35 @@ static void gst_arm_synth_src_class_init(GstArmSynthSrcClass *klass) {
           "Send the commanded connector poses of every frame as one JSON datagram to "
           "udp://HOST:PORT",
           NULL, RW_READY));
+#if HAVE_IGTL
+  g_object_class_install_property(
+      gobject_class, PROP_TRACKER_IGTL_PORT,
+      g_param_spec_int("tracker-igtl-port", "Tracker OpenIGTLink port",
+                       "Serve the tracker samples as OpenIGTLink TRANSFORM messages (device "
+                       "names endoscope_locator and base_locator, Unix time stamps) on this TCP "
+                       "port of 127.0.0.1, to any number of clients. 0 = off, -1 = any free "
+                       "port (read tracker-igtl-bound-port)",
+                       -1, 65535, DEFAULT_IGTL_PORT, RW_READY));
+  g_object_class_install_property(
+      gobject_class, PROP_CONTROL_IGTL_PORT,
+      g_param_spec_int("control-igtl-port", "Control OpenIGTLink port",
+                       "Serve the commanded connector poses as OpenIGTLink TRANSFORM messages "
+                       "(device names connector<i>) on this TCP port of 127.0.0.1. 0 = off, "
+                       "-1 = any free port; the tracker's port serves both streams on one server",
+                       -1, 65535, DEFAULT_IGTL_PORT, RW_READY));
+  g_object_class_install_property(
+      gobject_class, PROP_TRACKER_IGTL_BOUND_PORT,
+      g_param_spec_int("tracker-igtl-bound-port", "Tracker OpenIGTLink bound port",
+                       "The port the tracker OpenIGTLink server listens on while the element "
+                       "runs (useful with tracker-igtl-port=-1); -1 when not serving",
+                       -1, 65535, -1, (GParamFlags)(G_PARAM_READABLE | G_PARAM_STATIC_STRINGS)));
+  g_object_class_install_property(
+      gobject_class, PROP_CONTROL_IGTL_BOUND_PORT,
+      g_param_spec_int("control-igtl-bound-port", "Control OpenIGTLink bound port",
+                       "The port the control OpenIGTLink server listens on while the element "
+                       "runs; -1 when not serving",
+                       -1, 65535, -1, (GParamFlags)(G_PARAM_READABLE | G_PARAM_STATIC_STRINGS)));
+#endif
   g_object_class_install_property(
       gobject_class, PROP_LOOP_FRAMES,
       g_param_spec_uint("loop-frames", "Loop frames",
@@ -1115,6 +1284,10 @@ static void gst_arm_synth_src_init(GstArmSynthSrc *self) {
   self->truth_diffuse = DEFAULT_TRUTH_DIFFUSE;
   self->is_live = DEFAULT_IS_LIVE;
   self->loop_frames = DEFAULT_LOOP_FRAMES;
+  self->tracker_igtl_port = DEFAULT_IGTL_PORT;
+  self->control_igtl_port = DEFAULT_IGTL_PORT;
+  self->tracker_igtl_bound_port = -1;
+  self->control_igtl_bound_port = -1;
   self->explicitly_set = 0;
   self->live_offset = GST_CLOCK_TIME_NONE;
   self->clock_id = NULL;

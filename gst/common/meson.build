@@ -1,6 +1,7 @@
 # Helpers shared by several elements (no element registers here).
 sf_plugin_sources += files(
   'sf-element-util.cpp',
+  'sf-igtl-server.cpp', # empty without OpenIGTLink
 )
 # Pose sources and the transformation-tree configuration (framexform, deviationsink, tools).
 sf_pose_glue_sources = files(
