@@ -683,7 +683,15 @@ static gboolean gst_arm_synth_src_start(GstBaseSrc *src) {
     } else if (tracker_udp && *tracker_udp) {
       source = tracker_udp;
     }
-    const std::string json = sf::synth::treeConfigJson(impl->scene, source, source);
+    std::string stamp;
+#if HAVE_IGTL
+    if (source.empty() && impl->tracker_igtl) {
+      /* Unix time stamps that map back to the frames' running times (see unix_time_of()) */
+      source = "igtl://127.0.0.1:" + std::to_string(impl->tracker_igtl->port());
+      stamp = "sender-unix";
+    }
+#endif
+    const std::string json = sf::synth::treeConfigJson(impl->scene, source, source, stamp);
     GError *e = NULL;
     if (!g_file_set_contents(tree_loc, json.c_str(), (gssize)json.size(), &e)) {
       GST_ELEMENT_ERROR(self, RESOURCE, OPEN_WRITE,

@@ -235,7 +235,7 @@ void PoseSource::countMalformed(const std::string &why) {
 }
 
 void PoseSource::deliver(const std::vector<tf::PoseSample> &samples, GstClockTime arrival,
-                         StampMode auto_mode) {
+                         StampMode auto_mode, double arrival_unix) {
   const StampMode mode = opts_.stamp == StampMode::Auto ? auto_mode : opts_.stamp;
   for (const tf::PoseSample &s : samples) {
     gint64 stamp;
@@ -249,7 +249,7 @@ void PoseSource::deliver(const std::vector<tf::PoseSample> &samples, GstClockTim
           stats_.no_clock++;
           continue;
         }
-        const double now_unix = g_get_real_time() * 1e-6;
+        const double now_unix = arrival_unix >= 0 ? arrival_unix : g_get_real_time() * 1e-6;
         stamp = (gint64)arrival - (gint64)std::llround((now_unix - s.time_s) * 1e9);
       }
       stamp += opts_.clock_offset_ns;
@@ -620,7 +620,9 @@ private:
       header->InitPack();
       if (!readAll(in, header->GetPackPointer(), header->GetPackSize(), &why))
         return why;
+      /* both clocks at once: a pause between them would shift every sender-unix stamp */
       const GstClockTime arrival = clock_ ? clock_() : GST_CLOCK_TIME_NONE;
+      const double arrival_unix = g_get_real_time() * 1e-6;
       header->Unpack();
       const guint64 body = header->GetBodySizeToRead();
       if (body > kMaxBodyBytes) {
@@ -708,7 +710,7 @@ private:
                        "\" failed to unpack (CRC or size)");
         continue;
       }
-      deliver(samples, arrival, StampMode::Arrival);
+      deliver(samples, arrival, StampMode::Arrival, arrival_unix);
     }
     return "stopped";
   }

@@ -77,9 +77,10 @@ public:
 
 protected:
   PoseSource(const std::string &uri, const SourceOptions &o) : uri_(uri), opts_(o) {}
-  /* Stamps and delivers parsed samples; arrival = running time at reception. */
+  /* Stamps and delivers parsed samples; arrival = running time at reception, arrival_unix =
+   * the real-time clock (s) read together with it (< 0: read now, for sender-unix). */
   void deliver(const std::vector<tf::PoseSample> &samples, GstClockTime arrival,
-               StampMode auto_mode);
+               StampMode auto_mode, double arrival_unix = -1);
   void countMalformed(const std::string &why);
 
   std::string uri_;

@@ -87,9 +87,14 @@ std::string poseSampleCsv(const PoseSample &s) {
          fmt("%.12f", q[3]) + "," + (s.valid ? "true" : "false");
 }
 
-std::string treeConfigJson(const Scene &scene, const std::string &endo, const std::string &base) {
+std::string treeConfigJson(const Scene &scene, const std::string &endo, const std::string &base,
+                           const std::string &stamp) {
   const TrackingSpec &k = scene.tracking;
-  auto src = [](const std::string &s) { return s.empty() ? std::string("null") : "\"" + s + "\""; };
+  auto src = [&](const std::string &s) {
+    if (s.empty())
+      return std::string("null");
+    return "\"" + s + "\"" + (stamp.empty() ? std::string() : ", \"stamp\": \"" + stamp + "\"");
+  };
   auto st = [&](const char *parent, const char *child, const RigidTransform &T) {
     return std::string("    {\"parent\": \"") + parent + "\", \"child\": \"" + child +
            "\", \"position\": " + vec3(T.t) + ", \"quaternion\": " + quat(T) + "}";

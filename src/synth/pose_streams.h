@@ -36,9 +36,11 @@ const char *poseCsvHeader(); // without newline
 std::string poseSampleCsv(const PoseSample &s);
 
 // The tree configuration (static hand-eye and base transforms of the scene, and which source
-// drives each moving link). Empty source strings are written as null.
+// drives each moving link). Empty source strings are written as null; a non-empty stamp is
+// written as the sources' "stamp" mode (e.g. "sender-unix" for OpenIGTLink).
 std::string treeConfigJson(const Scene &scene, const std::string &endoscope_source,
-                           const std::string &base_source);
+                           const std::string &base_source,
+                           const std::string &stamp = std::string());
 
 // Appends samples to a file: CSV when the name ends in ".csv", JSON Lines otherwise.
 class PoseFileWriter {

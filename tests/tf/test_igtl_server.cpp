@@ -13,7 +13,9 @@
 #include <gio/gio.h>
 #include <gst/check/gstcheck.h>
 
+#include <array>
 #include <atomic>
+#include <functional>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -170,6 +172,141 @@ GST_START_TEST(test_same_as_file) {
 }
 GST_END_TEST;
 
+/* ---- framexform reading igtl:// against the file side stream ---- */
+
+/* Per frame (in stream order): ring index -> registered centre in sf_base, and the status. */
+struct Registered {
+  std::vector<std::map<int, std::array<double, 3>>> rings;
+  std::vector<GstSfRegistrationStatus> status;
+  double max_truth_err = 0; /* registered vs truth (mm) */
+};
+
+GstPadProbeReturn collectRegistered(GstPad *, GstPadProbeInfo *info, gpointer data) {
+  Registered *r = (Registered *)data;
+  GstBuffer *buf = GST_PAD_PROBE_INFO_BUFFER(info);
+  GstSfDetectionMeta *m = gst_buffer_get_sf_detection_meta(buf);
+  GstSfTruthMeta *t = gst_buffer_get_sf_truth_meta(buf);
+  r->rings.emplace_back();
+  r->status.push_back(m ? m->registration.status : GST_SF_REGISTRATION_NO_POSE);
+  if (!m || !t || m->registration.status != GST_SF_REGISTRATION_OK)
+    return GST_PAD_PROBE_OK;
+  for (guint i = 0; i < m->rings->len; ++i) {
+    const GstSfRing *g = &g_array_index(m->rings, GstSfRing, i);
+    r->rings.back()[g->index] = {g->center_target[0], g->center_target[1], g->center_target[2]};
+    double truth[3];
+    e2e::truthToBase(t, g->center, truth);
+    double e = 0;
+    for (int k = 0; k < 3; ++k)
+      e += std::pow(truth[k] - g->center_target[k], 2);
+    r->max_truth_err = std::max(r->max_truth_err, std::sqrt(e));
+  }
+  return GST_PAD_PROBE_OK;
+}
+
+const char *kScene = "seed=7 num-buffers=100 noise=0 ! video/x-raw,width=160,height=120 ! "
+                     "identity name=conv ! framexform name=fx ";
+
+/* Builds the pipeline, lets prepare() configure it (the source may already be started), runs
+ * it to EOS and collects the registered rings. */
+Registered runRegistration(const std::string &src_props,
+                           const std::function<void(GstElement *)> &prepare) {
+  Registered r;
+  GstElement *pipe = launch("armsynthsrc name=src " + src_props + " " + kScene +
+                            " ! fakesink name=out sync=false");
+  GstElement *conv = gst_bin_get_by_name(GST_BIN(pipe), "conv");
+  GstElement *out = gst_bin_get_by_name(GST_BIN(pipe), "out");
+  GstPad *cp = gst_element_get_static_pad(conv, "src");
+  GstPad *op = gst_element_get_static_pad(out, "sink");
+  gst_pad_add_probe(cp, GST_PAD_PROBE_TYPE_BUFFER, e2e::truthToDetections, NULL, NULL);
+  gst_pad_add_probe(op, GST_PAD_PROBE_TYPE_BUFFER, collectRegistered, &r, NULL);
+  gst_object_unref(cp);
+  gst_object_unref(op);
+  gst_object_unref(conv);
+  gst_object_unref(out);
+  prepare(pipe);
+  fail_unless(gst_element_set_state(pipe, GST_STATE_PLAYING) != GST_STATE_CHANGE_FAILURE);
+  const std::string end = waitEos(pipe, 30 * GST_SECOND);
+  fail_unless(end.empty(), "%s", end.c_str());
+  gst_element_set_state(pipe, GST_STATE_NULL);
+  gst_object_unref(pipe);
+  return r;
+}
+
+void setConfig(GstElement *pipe, const std::string &path) {
+  GstElement *fx = gst_bin_get_by_name(GST_BIN(pipe), "fx");
+  g_object_set(fx, "config", path.c_str(), NULL);
+  gst_object_unref(fx);
+}
+
+/* The same scene registered from the recorded file and from the live OpenIGTLink server (the
+ * tree configuration armsynthsrc writes names igtl://127.0.0.1:PORT with stamp sender-unix):
+ * ring centres in sf_base must agree to 0.01 mm (float32 TRANSFORM matrices: ~1e-4 mm; the
+ * Unix time mapping: well under 1 ms at the scene's tracker speeds), frame by frame. */
+GST_START_TEST(test_framexform_igtl_equals_file) {
+  const std::string dir = e2e::tmpDir("igtl-fx");
+  /* reference: record the tracker file, then replay it */
+  const std::string rec = e2e::runToEos("armsynthsrc seed=7 num-buffers=100 noise=0 "
+                                        "tracker-location=" +
+                                        dir + "/tracker.jsonl tree-location=" + dir +
+                                        "/tree.json ! video/x-raw,width=160,height=120 ! "
+                                        "fakesink");
+  fail_unless(rec.empty(), "%s", rec.c_str());
+  const Registered file =
+      runRegistration("", [&](GstElement *pipe) { setConfig(pipe, dir + "/tree.json"); });
+  /* OpenIGTLink: live, so that the poses are served as the frames are made */
+  const Registered igtl = runRegistration(
+      "is-live=true tracker-igtl-port=-1 tree-location=" + dir + "/igtl-tree.json",
+      [&](GstElement *pipe) {
+        /* start the source first: its server's port goes into the tree it writes; the
+         * pipeline is READY first so that going to PLAYING does not restart the source */
+        fail_unless(gst_element_set_state(pipe, GST_STATE_READY) == GST_STATE_CHANGE_SUCCESS);
+        GstElement *src = gst_bin_get_by_name(GST_BIN(pipe), "src");
+        fail_unless(gst_element_set_state(src, GST_STATE_PAUSED) != GST_STATE_CHANGE_FAILURE);
+        gint port = -1;
+        g_object_get(src, "tracker-igtl-bound-port", &port, NULL);
+        gst_object_unref(src);
+        fail_unless(port > 0);
+        const std::string tree = e2e::readFile(dir + "/igtl-tree.json");
+        fail_unless(tree.find("igtl://127.0.0.1:" + std::to_string(port)) != std::string::npos,
+                    "%s", tree.c_str());
+        fail_unless(tree.find("sender-unix") != std::string::npos);
+        setConfig(pipe, dir + "/igtl-tree.json");
+        GstElement *fx = gst_bin_get_by_name(GST_BIN(pipe), "fx");
+        g_object_set(fx, "max-wait", (guint64)(200 * GST_MSECOND), NULL);
+        gst_object_unref(fx);
+      });
+  fail_unless_equals_int((int)file.status.size(), 100);
+  fail_unless_equals_int((int)igtl.status.size(), 100);
+  int ok_file = 0, ok_igtl = 0, both = 0, rings = 0;
+  double max_diff = 0;
+  for (size_t f = 0; f < 100; ++f) {
+    ok_file += file.status[f] == GST_SF_REGISTRATION_OK;
+    ok_igtl += igtl.status[f] == GST_SF_REGISTRATION_OK;
+    if (file.status[f] != GST_SF_REGISTRATION_OK || igtl.status[f] != GST_SF_REGISTRATION_OK)
+      continue;
+    both++;
+    fail_unless_equals_int((int)file.rings[f].size(), (int)igtl.rings[f].size());
+    for (const auto &kv : file.rings[f]) {
+      fail_unless(igtl.rings[f].count(kv.first));
+      const auto &a = kv.second, &b = igtl.rings[f].at(kv.first);
+      max_diff = std::max(max_diff, std::sqrt(std::pow(a[0] - b[0], 2) + std::pow(a[1] - b[1], 2) +
+                                              std::pow(a[2] - b[2], 2)));
+      rings++;
+    }
+  }
+  g_print("framexform, file vs OpenIGTLink tracker: %d/100 vs %d/100 frames registered, %d in "
+          "both (%d ring centres), max ring centre difference %.6f mm; vs truth: file %.6f mm, "
+          "OpenIGTLink %.6f mm\n",
+          ok_file, ok_igtl, both, rings, max_diff, file.max_truth_err, igtl.max_truth_err);
+  fail_unless_equals_int(ok_file, 100);
+  /* the first frame may come before the client's first pose */
+  fail_unless(ok_igtl >= 98, "%d", ok_igtl);
+  fail_unless(rings > 100);
+  fail_unless(max_diff < 0.01, "%f mm", max_diff);
+  fail_unless(igtl.max_truth_err < 0.5, "%f mm", igtl.max_truth_err);
+}
+GST_END_TEST;
+
 /* A port somebody else listens on: a clear element error at start, no crash. */
 GST_START_TEST(test_port_in_use) {
   GError *e = NULL;
@@ -202,6 +339,7 @@ static Suite *igtl_suite(void) {
   tcase_set_timeout(tc, 60);
   suite_add_tcase(s, tc);
   tcase_add_test(tc, test_same_as_file);
+  tcase_add_test(tc, test_framexform_igtl_equals_file);
   tcase_add_test(tc, test_port_in_use);
   return s;
 }
