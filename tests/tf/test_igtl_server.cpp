@@ -178,7 +178,12 @@ GST_END_TEST;
 struct Registered {
   std::vector<std::map<int, std::array<double, 3>>> rings;
   std::vector<GstSfRegistrationStatus> status;
-  double max_truth_err = 0; /* registered vs truth (mm) */
+  double max_truth_err = 0;               /* registered vs truth (mm) */
+  std::vector<GstSfDeviation> deviations; /* deviationsink's messages, in order */
+  ~Registered() {
+    for (auto &d : deviations)
+      gst_sf_deviation_clear(&d);
+  }
 };
 
 GstPadProbeReturn collectRegistered(GstPad *, GstPadProbeInfo *info, gpointer data) {
@@ -203,16 +208,18 @@ GstPadProbeReturn collectRegistered(GstPad *, GstPadProbeInfo *info, gpointer da
   return GST_PAD_PROBE_OK;
 }
 
-const char *kScene = "seed=7 num-buffers=100 noise=0 ! video/x-raw,width=160,height=120 ! "
+const char *kScene = "seed=7 num-buffers=100 noise=0 perturbation-mm=5 perturbation-start=0.6 "
+                     "perturbation-end=1.4 ! video/x-raw,width=160,height=120 ! "
                      "identity name=conv ! framexform name=fx ";
 
 /* Builds the pipeline, lets prepare() configure it (the source may already be started), runs
  * it to EOS and collects the registered rings. */
-Registered runRegistration(const std::string &src_props,
-                           const std::function<void(GstElement *)> &prepare) {
-  Registered r;
+void runRegistration(Registered &r, const std::string &src_props, const std::string &sink_props,
+                     const std::function<void(GstElement *)> &prepare) {
   GstElement *pipe = launch("armsynthsrc name=src " + src_props + " " + kScene +
-                            " ! fakesink name=out sync=false");
+                            " ! deviationsink name=out sync=false acceptable=2 "
+                            "unacceptable=4 " +
+                            sink_props);
   GstElement *conv = gst_bin_get_by_name(GST_BIN(pipe), "conv");
   GstElement *out = gst_bin_get_by_name(GST_BIN(pipe), "out");
   GstPad *cp = gst_element_get_static_pad(conv, "src");
@@ -225,11 +232,27 @@ Registered runRegistration(const std::string &src_props,
   gst_object_unref(out);
   prepare(pipe);
   fail_unless(gst_element_set_state(pipe, GST_STATE_PLAYING) != GST_STATE_CHANGE_FAILURE);
-  const std::string end = waitEos(pipe, 30 * GST_SECOND);
-  fail_unless(end.empty(), "%s", end.c_str());
+  GstBus *bus = gst_element_get_bus(pipe);
+  while (true) {
+    GstMessage *msg = gst_bus_timed_pop(bus, 30 * GST_SECOND);
+    fail_unless(msg != NULL, "pipeline hung");
+    const GstMessageType t = GST_MESSAGE_TYPE(msg);
+    GstSfDeviation d;
+    gst_sf_deviation_init(&d);
+    if (t == GST_MESSAGE_ELEMENT && gst_sf_deviation_message_parse(msg, &d))
+      r.deviations.push_back(d);
+    if (t == GST_MESSAGE_ERROR) {
+      GError *e = NULL;
+      gst_message_parse_error(msg, &e, NULL);
+      fail("pipeline error: %s", e->message);
+    }
+    gst_message_unref(msg);
+    if (t == GST_MESSAGE_EOS)
+      break;
+  }
+  gst_object_unref(bus);
   gst_element_set_state(pipe, GST_STATE_NULL);
   gst_object_unref(pipe);
-  return r;
 }
 
 void setConfig(GstElement *pipe, const std::string &path) {
@@ -245,27 +268,38 @@ void setConfig(GstElement *pipe, const std::string &path) {
 GST_START_TEST(test_framexform_igtl_equals_file) {
   const std::string dir = e2e::tmpDir("igtl-fx");
   /* reference: record the tracker file, then replay it */
-  const std::string rec = e2e::runToEos("armsynthsrc seed=7 num-buffers=100 noise=0 "
-                                        "tracker-location=" +
-                                        dir + "/tracker.jsonl tree-location=" + dir +
-                                        "/tree.json ! video/x-raw,width=160,height=120 ! "
-                                        "fakesink");
+  const std::string rec = e2e::runToEos(
+      "armsynthsrc seed=7 num-buffers=100 noise=0 perturbation-mm=5 perturbation-start=0.6 "
+      "perturbation-end=1.4 tracker-location=" +
+      dir + "/tracker.jsonl control-location=" + dir + "/control.jsonl tree-location=" + dir +
+      "/tree.json ! video/x-raw,width=160,height=120 ! fakesink");
   fail_unless(rec.empty(), "%s", rec.c_str());
-  const Registered file =
-      runRegistration("", [&](GstElement *pipe) { setConfig(pipe, dir + "/tree.json"); });
+  Registered file, igtl;
+  runRegistration(file, "", "control=file://" + dir + "/control.jsonl",
+                  [&](GstElement *pipe) { setConfig(pipe, dir + "/tree.json"); });
   /* OpenIGTLink: live, so that the poses are served as the frames are made */
-  const Registered igtl = runRegistration(
-      "is-live=true tracker-igtl-port=-1 tree-location=" + dir + "/igtl-tree.json",
-      [&](GstElement *pipe) {
+  runRegistration(
+      igtl,
+      "is-live=true tracker-igtl-port=-1 control-igtl-port=-1 tree-location=" + dir +
+          "/igtl-tree.json",
+      "control-stamp=sender-unix max-wait=200000000", [&](GstElement *pipe) {
         /* start the source first: its server's port goes into the tree it writes; the
          * pipeline is READY first so that going to PLAYING does not restart the source */
         fail_unless(gst_element_set_state(pipe, GST_STATE_READY) == GST_STATE_CHANGE_SUCCESS);
         GstElement *src = gst_bin_get_by_name(GST_BIN(pipe), "src");
         fail_unless(gst_element_set_state(src, GST_STATE_PAUSED) != GST_STATE_CHANGE_FAILURE);
         gint port = -1;
-        g_object_get(src, "tracker-igtl-bound-port", &port, NULL);
+        gint cport = -1;
+        g_object_get(src, "tracker-igtl-bound-port", &port, "control-igtl-bound-port", &cport,
+                     NULL);
         gst_object_unref(src);
-        fail_unless(port > 0);
+        fail_unless(port > 0 && cport > 0);
+        GstElement *dev = gst_bin_get_by_name(GST_BIN(pipe), "out");
+        /* a base sink starts at NULL -> READY: restart it with its source */
+        gst_element_set_state(dev, GST_STATE_NULL);
+        g_object_set(dev, "control", ("igtl://127.0.0.1:" + std::to_string(cport)).c_str(), NULL);
+        fail_unless(gst_element_set_state(dev, GST_STATE_READY) == GST_STATE_CHANGE_SUCCESS);
+        gst_object_unref(dev);
         const std::string tree = e2e::readFile(dir + "/igtl-tree.json");
         fail_unless(tree.find("igtl://127.0.0.1:" + std::to_string(port)) != std::string::npos,
                     "%s", tree.c_str());
@@ -304,6 +338,33 @@ GST_START_TEST(test_framexform_igtl_equals_file) {
   fail_unless(rings > 100);
   fail_unless(max_diff < 0.01, "%f mm", max_diff);
   fail_unless(igtl.max_truth_err < 0.5, "%f mm", igtl.max_truth_err);
+
+  /* deviationsink: the control model over OpenIGTLink gives the same decisions */
+  fail_unless_equals_int((int)file.deviations.size(), 100);
+  fail_unless_equals_int((int)igtl.deviations.size(), 100);
+  int same_status = 0, compared = 0, alarms = 0;
+  double max_dev_diff = 0;
+  for (size_t f = 0; f < 100; ++f) {
+    const GstSfDeviation &a = file.deviations[f], &b = igtl.deviations[f];
+    if (a.status == GST_SF_DEVIATION_UNKNOWN || b.status == GST_SF_DEVIATION_UNKNOWN)
+      continue;
+    compared++;
+    same_status += a.status == b.status;
+    alarms += a.status == GST_SF_DEVIATION_ALARM;
+    max_dev_diff = std::max(max_dev_diff, std::abs(a.max_deviation_mm - b.max_deviation_mm));
+  }
+  g_print("deviationsink frame 50: file %s (%s), OpenIGTLink %s (%s)\n",
+          gst_sf_deviation_status_to_string(file.deviations[50].status),
+          file.deviations[50].reason ? file.deviations[50].reason : "",
+          gst_sf_deviation_status_to_string(igtl.deviations[50].status),
+          igtl.deviations[50].reason ? igtl.deviations[50].reason : "");
+  g_print("deviationsink, file vs OpenIGTLink control model: %d frames compared, same status "
+          "in %d (%d alarms), max deviation difference %.6f mm\n",
+          compared, same_status, alarms, max_dev_diff);
+  fail_unless(compared >= 98, "%d", compared);
+  fail_unless(alarms > 10, "%d", alarms); /* the scripted force is seen */
+  fail_unless_equals_int(same_status, compared);
+  fail_unless(max_dev_diff < 0.01, "%f mm", max_dev_diff);
 }
 GST_END_TEST;
 
