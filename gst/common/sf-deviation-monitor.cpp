@@ -144,11 +144,13 @@ void DeviationMonitor::evaluate(const GstSfDetectionMeta *meta, const DeviationP
         ring_centres_.push_back({d.index, d.center});
     }
     fusion::Evaluation ev = fusion::evaluateDeviation(detected_, model_, t, p.lookup);
-    /* live control streams: wait (bounded) for samples that have not arrived yet */
-    if (!ev.known && p.max_wait_ns > 0 && ev.reason.find("in the future") != std::string::npos) {
+    /* live control streams: wait (bounded) for samples that have not arrived yet, also when
+     * only some connectors are in (a frame's connectors arrive one message at a time over
+     * OpenIGTLink; comparing the ones that are in would under-report the deviation) */
+    if (p.max_wait_ns > 0 && ev.reason.find("in the future") != std::string::npos) {
       const auto deadline =
           std::chrono::steady_clock::now() + std::chrono::nanoseconds(p.max_wait_ns);
-      while (!ev.known && std::chrono::steady_clock::now() < deadline &&
+      while (std::chrono::steady_clock::now() < deadline &&
              ev.reason.find("in the future") != std::string::npos) {
         std::this_thread::sleep_for(std::chrono::microseconds(500));
         ev = fusion::evaluateDeviation(detected_, model_, t, p.lookup);

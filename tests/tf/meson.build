@@ -36,7 +36,8 @@ endif
 
 # armsynthsrc's OpenIGTLink servers read by the igtl:// pose source and framexform.
 if igtl_dep.found() and fs.exists(meson.project_source_root() / 'gst' / 'gstarmsynthsrc.cpp')
-  test('tf-igtl-server', executable('test_igtl_server', ['test_igtl_server.cpp'] + sf_pose_glue_sources,
+  test('tf-igtl-server', executable('test_igtl_server', ['test_igtl_server.cpp', '../../gst/common/sf-igtl-server.cpp'] +
+      sf_pose_glue_sources,
       include_directories : [config_inc, include_directories('../../gst/common')],
       dependencies : sf_gst_test_deps + [sf_algos_dep, json_glib_dep, gio_dep, sf_igtl_dep]),
     env : sf_test_env, suite : 'tf', timeout : 90)

@@ -22,7 +22,12 @@
 #include <mutex>
 #include <thread>
 
+#include "sf-igtl-server.h"
 #include "sf-pose-source.h"
+
+#include <igtlMessageHeader.h>
+#include <igtlTransformMessage.h>
+#include <sys/socket.h>
 
 namespace {
 
@@ -350,6 +355,11 @@ GST_START_TEST(test_framexform_igtl_equals_file) {
       continue;
     compared++;
     same_status += a.status == b.status;
+    if (a.status != b.status)
+      g_print("frame %zu: file %s %.4f mm, OpenIGTLink %s %.4f mm (%s)\n", f,
+              gst_sf_deviation_status_to_string(a.status), a.max_deviation_mm,
+              gst_sf_deviation_status_to_string(b.status), b.max_deviation_mm,
+              b.reason ? b.reason : "");
     alarms += a.status == GST_SF_DEVIATION_ALARM;
     max_dev_diff = std::max(max_dev_diff, std::abs(a.max_deviation_mm - b.max_deviation_mm));
   }
@@ -365,6 +375,97 @@ GST_START_TEST(test_framexform_igtl_equals_file) {
   fail_unless(alarms > 10, "%d", alarms); /* the scripted force is seen */
   fail_unless_equals_int(same_status, compared);
   fail_unless(max_dev_diff < 0.01, "%f mm", max_dev_diff);
+}
+GST_END_TEST;
+
+/* The server alone: a client that does not read fills its socket; sends must not block (the
+ * batches for it are dropped whole), and when it reads again every message it gets must unpack
+ * (CRC) in step: no batch is ever cut. */
+static bool recvAll(GSocket *s, void *buf, gsize n) {
+  gsize got = 0;
+  while (got < n) {
+    const gssize r = g_socket_receive(s, (gchar *)buf + got, n - got, NULL, NULL);
+    if (r <= 0)
+      return false;
+    got += (gsize)r;
+  }
+  return true;
+}
+
+GST_START_TEST(test_slow_client_never_blocks) {
+  sf::IgtlPoseServer server;
+  std::string err;
+  fail_unless(server.start(0, &err), "%s", err.c_str());
+  GSocket *c =
+      g_socket_new(G_SOCKET_FAMILY_IPV4, G_SOCKET_TYPE_STREAM, G_SOCKET_PROTOCOL_TCP, NULL);
+  g_socket_set_option(c, SOL_SOCKET, SO_RCVBUF, 4096, NULL);
+  GInetAddress *lo = g_inet_address_new_loopback(G_SOCKET_FAMILY_IPV4);
+  GSocketAddress *sa = g_inet_socket_address_new(lo, (guint16)server.port());
+  fail_unless(g_socket_connect(c, sa, NULL, NULL));
+  for (int i = 0; i < 200 && server.stats().clients == 0; ++i)
+    g_usleep(5000);
+  fail_unless_equals_int(server.stats().clients, 1);
+  std::vector<sf::IgtlTransform> batch(20);
+  for (size_t i = 0; i < batch.size(); ++i) {
+    batch[i].device = "connector" + std::to_string(i);
+    for (int k = 0; k < 16; ++k)
+      batch[i].matrix[k] = k % 5 == 0 ? 1.0 : 0.0;
+    batch[i].matrix[3] = (double)i;
+    batch[i].unix_time = 1.0e9 + i;
+  }
+  /* phase 1: nobody reads (about 10 MB offered) */
+  double max_ms = 0;
+  for (int f = 0; f < 5000; ++f) {
+    const auto t0 = std::chrono::steady_clock::now();
+    server.send(batch);
+    max_ms = std::max(
+        max_ms,
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  const sf::IgtlServerStats st1 = server.stats();
+  /* phase 2: the client reads and checks every message while frames keep coming */
+  std::atomic<int> ok{0}, bad{0};
+  std::thread reader([&] {
+    while (true) {
+      igtl::MessageHeader::Pointer h = igtl::MessageHeader::New();
+      h->InitPack();
+      if (!recvAll(c, h->GetPackPointer(), h->GetPackSize()))
+        return;
+      h->Unpack();
+      igtl::TransformMessage::Pointer m = igtl::TransformMessage::New();
+      m->SetMessageHeader(h);
+      m->AllocatePack();
+      if (std::string(h->GetDeviceType()) != "TRANSFORM" ||
+          !recvAll(c, m->GetPackBodyPointer(), m->GetPackBodySize())) {
+        bad++;
+        return;
+      }
+      if (m->Unpack(1) & igtl::MessageHeader::UNPACK_BODY)
+        ok++;
+      else
+        bad++;
+    }
+  });
+  for (int f = 0; f < 300; ++f) {
+    server.send(batch);
+    g_usleep(2000);
+  }
+  const sf::IgtlServerStats st2 = server.stats();
+  server.stop(); /* closes the client: the reader sees the end */
+  reader.join();
+  g_print("slow client: phase 1 %" G_GUINT64_FORMAT " batches sent, %" G_GUINT64_FORMAT
+          " dropped, longest send %.3f ms; after it reads: %d messages in step, %d bad, "
+          "%" G_GUINT64_FORMAT " dropped in all\n",
+          st1.frames_sent, st1.frames_dropped, max_ms, ok.load(), bad.load(), st2.frames_dropped);
+  fail_unless(st1.frames_dropped > 0);
+  fail_unless_equals_int(bad.load(), 0);
+  /* everything queued before the close: the batches sent, minus at most the one cut by stop() */
+  fail_unless(ok.load() >= 20 * ((int)st2.frames_sent - 1), "%d of %d", ok.load(),
+              20 * (int)st2.frames_sent);
+  fail_unless(max_ms < 100, "%f ms", max_ms); /* a blocking send would never return */
+  g_object_unref(sa);
+  g_object_unref(lo);
+  g_object_unref(c);
 }
 GST_END_TEST;
 
@@ -401,6 +502,7 @@ static Suite *igtl_suite(void) {
   suite_add_tcase(s, tc);
   tcase_add_test(tc, test_same_as_file);
   tcase_add_test(tc, test_framexform_igtl_equals_file);
+  tcase_add_test(tc, test_slow_client_never_blocks);
   tcase_add_test(tc, test_port_in_use);
   return s;
 }
