@@ -14,7 +14,9 @@
 #include <gst/check/gstcheck.h>
 
 #include <array>
+#include <algorithm>
 #include <atomic>
+#include <ctime>
 #include <functional>
 #include <chrono>
 #include <cmath>
@@ -363,11 +365,6 @@ GST_START_TEST(test_framexform_igtl_equals_file) {
     alarms += a.status == GST_SF_DEVIATION_ALARM;
     max_dev_diff = std::max(max_dev_diff, std::abs(a.max_deviation_mm - b.max_deviation_mm));
   }
-  g_print("deviationsink frame 50: file %s (%s), OpenIGTLink %s (%s)\n",
-          gst_sf_deviation_status_to_string(file.deviations[50].status),
-          file.deviations[50].reason ? file.deviations[50].reason : "",
-          gst_sf_deviation_status_to_string(igtl.deviations[50].status),
-          igtl.deviations[50].reason ? igtl.deviations[50].reason : "");
   g_print("deviationsink, file vs OpenIGTLink control model: %d frames compared, same status "
           "in %d (%d alarms), max deviation difference %.6f mm\n",
           compared, same_status, alarms, max_dev_diff);
@@ -415,14 +412,20 @@ GST_START_TEST(test_slow_client_never_blocks) {
   }
   /* phase 1: nobody reads (about 10 MB offered) */
   double max_ms = 0;
+  std::vector<double> cpu_us;
   for (int f = 0; f < 5000; ++f) {
     const auto t0 = std::chrono::steady_clock::now();
+    timespec c0, c1;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c0);
     server.send(batch);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c1);
+    cpu_us.push_back((c1.tv_sec - c0.tv_sec) * 1e6 + (c1.tv_nsec - c0.tv_nsec) * 1e-3);
     max_ms = std::max(
         max_ms,
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   const sf::IgtlServerStats st1 = server.stats();
+  std::sort(cpu_us.begin(), cpu_us.end());
   /* phase 2: the client reads and checks every message while frames keep coming */
   std::atomic<int> ok{0}, bad{0};
   std::thread reader([&] {
@@ -454,9 +457,11 @@ GST_START_TEST(test_slow_client_never_blocks) {
   server.stop(); /* closes the client: the reader sees the end */
   reader.join();
   g_print("slow client: phase 1 %" G_GUINT64_FORMAT " batches sent, %" G_GUINT64_FORMAT
-          " dropped, longest send %.3f ms; after it reads: %d messages in step, %d bad, "
+          " dropped, longest send %.3f ms wall; thread CPU per send of 20 transforms: best "
+          "%.1f us, median %.1f us, max %.1f us; after it reads: %d messages in step, %d bad, "
           "%" G_GUINT64_FORMAT " dropped in all\n",
-          st1.frames_sent, st1.frames_dropped, max_ms, ok.load(), bad.load(), st2.frames_dropped);
+          st1.frames_sent, st1.frames_dropped, max_ms, cpu_us.front(), cpu_us[cpu_us.size() / 2],
+          cpu_us.back(), ok.load(), bad.load(), st2.frames_dropped);
   fail_unless(st1.frames_dropped > 0);
   fail_unless_equals_int(bad.load(), 0);
   /* everything queued before the close: the batches sent, minus at most the one cut by stop() */
@@ -466,6 +471,53 @@ GST_START_TEST(test_slow_client_never_blocks) {
   g_object_unref(sa);
   g_object_unref(lo);
   g_object_unref(c);
+}
+GST_END_TEST;
+
+/* The same port for both streams: one server, one client gets the locators and the connectors.
+ * The port is found free by binding port 0 and closing it (a tiny window for a collision). */
+GST_START_TEST(test_one_port_both_streams) {
+  GSocket *probe =
+      g_socket_new(G_SOCKET_FAMILY_IPV4, G_SOCKET_TYPE_STREAM, G_SOCKET_PROTOCOL_TCP, NULL);
+  GInetAddress *lo = g_inet_address_new_loopback(G_SOCKET_FAMILY_IPV4);
+  GSocketAddress *sa = g_inet_socket_address_new(lo, 0);
+  fail_unless(g_socket_bind(probe, sa, TRUE, NULL));
+  GSocketAddress *local = g_socket_get_local_address(probe, NULL);
+  const int port = g_inet_socket_address_get_port(G_INET_SOCKET_ADDRESS(local));
+  g_object_unref(local);
+  g_object_unref(sa);
+  g_object_unref(lo);
+  g_object_unref(probe);
+  GstElement *pipe = launch("armsynthsrc name=src is-live=true num-buffers=40 tracker-igtl-port=" +
+                            std::to_string(port) + " control-igtl-port=" + std::to_string(port) +
+                            " ! video/x-raw,width=160,height=120 ! fakesink sync=false");
+  fail_unless(gst_element_set_state(pipe, GST_STATE_PLAYING) != GST_STATE_CHANGE_FAILURE);
+  gst_element_get_state(pipe, NULL, NULL, 5 * GST_SECOND);
+  fail_unless_equals_int(boundPort(pipe, "tracker-igtl-bound-port"), port);
+  fail_unless_equals_int(boundPort(pipe, "control-igtl-bound-port"), port);
+  sf::SourceOptions o;
+  o.stamp = sf::StampMode::SenderUnix;
+  std::string err;
+  auto client = sf::PoseSource::create("igtl://127.0.0.1:" + std::to_string(port), o, &err);
+  Received rx;
+  fail_unless(client->start(
+      [&rx](const sf::tf::PoseSample &s, gint64 stamp) {
+        std::lock_guard<std::mutex> lk(rx.mu);
+        rx.samples.push_back({s, stamp});
+      },
+      sf::elementRunningTimeClock(pipe), &err));
+  const std::string end = waitEos(pipe, 20 * GST_SECOND);
+  fail_unless(end.empty(), "%s", end.c_str());
+  client->stop();
+  gst_element_set_state(pipe, GST_STATE_NULL);
+  gst_object_unref(pipe);
+  int locators = 0, connectors = 0;
+  for (const auto &rs : rx.samples) {
+    locators += rs.first.name == "endoscope_locator" || rs.first.name == "base_locator";
+    connectors += g_str_has_prefix(rs.first.name.c_str(), "connector");
+  }
+  g_print("one port for both streams: %d locator and %d connector samples\n", locators, connectors);
+  fail_unless(locators > 20 && connectors > 20, "%d %d", locators, connectors);
 }
 GST_END_TEST;
 
@@ -503,6 +555,7 @@ static Suite *igtl_suite(void) {
   tcase_add_test(tc, test_same_as_file);
   tcase_add_test(tc, test_framexform_igtl_equals_file);
   tcase_add_test(tc, test_slow_client_never_blocks);
+  tcase_add_test(tc, test_one_port_both_streams);
   tcase_add_test(tc, test_port_in_use);
   return s;
 }
