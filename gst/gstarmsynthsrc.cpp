@@ -18,7 +18,9 @@
  * Side streams (docs/pose-streams.md): the tracker poses (endoscope_locator and base_locator in
  * "tracker") and the commanded connector poses ("connector<i>" in "sf_base"), stamped with the
  * running time of their frame, go to files (JSON Lines, or CSV when the name ends in .csv) and
- * to UDP datagrams; the tree configuration (static transforms) is written to #tree-location.
+ * to UDP datagrams, and, in builds with OpenIGTLink, as TRANSFORM messages from servers on
+ * 127.0.0.1 (#tracker-igtl-port, #control-igtl-port: Unix time stamps, read them with
+ * stamp sender-unix); the tree configuration (static transforms) is written to #tree-location.
  *
  * Scene description: docs/synthetic-scenes.md. Properties that are set explicitly override the
  * scene file.
@@ -31,6 +33,11 @@
  * tracker-udp=udp://127.0.0.1:5005 control-udp=udp://127.0.0.1:5006 tree-location=tree.json !
  * fakesink gst-launch-1.0 armsynthsrc exposure-mode=alternate exposure-ratio=4 !
  * video/x-raw,format=UYVY ! fakesink
+ * ]|
+ * OpenIGTLink (a tracker and a controller server, the tree names igtl://127.0.0.1:18944):
+ * |[
+ * gst-launch-1.0 armsynthsrc is-live=true tracker-igtl-port=18944 control-igtl-port=18945
+ * tree-location=tree.json ! fakesink
  * ]|
  */
 #ifdef HAVE_CONFIG_H
