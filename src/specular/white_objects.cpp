@@ -24,18 +24,35 @@ int WhiteObjectGuard::protect(const cv::Mat &in) {
     for (int gx = 0; gx < gw; ++gx) {
       const uint8_t *p = row + std::min(in.cols - 1, gx * kGrid + kGrid / 2) * step;
       const int m = std::min({p[0], p[1], p[2]}), M = std::max({p[0], p[1], p[2]});
-      g[gx] = (m >= params_.min_level && (M - m) <= params_.max_saturation * M) ? 1 : 0;
+      /* 2 = seed (bright, achromatic), 1 = may be grown into, 0 = neither */
+      g[gx] = (m >= params_.min_level && (M - m) <= params_.max_saturation * M)
+                  ? 2
+                  : ((m >= params_.grow_level && (M - m) <= params_.grow_saturation * M) ? 1 : 0);
     }
   }
   const double min_area = params_.min_area * (double)gw * gh;
-  const int n = components_.label(grid_);
+  /* Regions are joined across gaps of up to 2 * bridge grid steps (the arm's coloured rings,
+   * which cut the sleeve into segments, some of them in shade with no bright seed). */
+  const int b = std::max(0, params_.bridge);
+  if (b > 0)
+    cv::dilate(grid_, bridged_, cv::getStructuringElement(cv::MORPH_RECT, {2 * b + 1, 2 * b + 1}));
+  const int n = components_.label(b > 0 ? bridged_ : grid_);
+  /* seeds per region */
+  seeds_.assign(n + 1, 0);
+  for (int gy = 0; gy < gh; ++gy) {
+    const uint8_t *g = grid_.ptr<uint8_t>(gy);
+    const int *l = components_.labels().ptr<int>(gy);
+    for (int gx = 0; gx < gw; ++gx)
+      if (g[gx] == 2)
+        seeds_[l[gx]]++;
+  }
   keep_.create(grid_.size(), CV_8UC1);
   keep_.setTo(0);
   rois_.clear();
   for (int i = 1; i <= n; ++i)
-    if (components_.region(i).area >= std::max(4.0, min_area)) {
+    if (seeds_[i] >= std::max(4.0, min_area)) {
       const cv::Rect g = components_.region(i).box();
-      keep_(g).setTo(255, components_.labels()(g) == i);
+      keep_(g).setTo(255, (components_.labels()(g) == i) & (grid_(g) > 0));
       /* full-resolution box of the region grown by the one-step margin below */
       rois_.push_back(cv::Rect((g.x - 1) * kGrid, (g.y - 1) * kGrid, (g.width + 2) * kGrid,
                                (g.height + 2) * kGrid) &

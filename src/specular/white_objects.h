@@ -2,7 +2,13 @@
  * as specular light, so a white instrument or a light arm sleeve would be turned grey. Highlights
  * on tissue are small; a white object is a large connected region of bright, low-saturation
  * pixels. This finds such regions on a sparse grid (every 8th row and column) and restores
- * their pixels after the removal. */
+ * their pixels after the removal.
+ * A lit object is bright only on the side facing the light: its shaded side and the dark
+ * threads of a braided sleeve are grey, not bright, and break the bright samples into
+ * fragments. So regions are grown with hysteresis: bright achromatic samples seed them, and they
+ * take in every connected achromatic sample of at least grow_level; a region counts when its
+ * seeds (not its grown area) reach min_area. A tissue highlight's surround is saturated, so its
+ * region stays the compact core. */
 #pragma once
 
 #include "specular/sparse_components.h"
@@ -17,9 +23,12 @@ namespace specular {
 class WhiteObjectGuard {
 public:
   struct Params {
-    double min_area = 0.002;     /* fraction of the image a region must cover to be an object */
-    double max_saturation = 0.3; /* (max - min) / max at most this: achromatic */
-    int min_level = 96;          /* min(R,G,B) at least this (8-bit levels): bright */
+    double min_area = 0.002;      /* fraction of the image a region must cover to be an object */
+    double max_saturation = 0.3;  /* (max - min) / max at most this: achromatic */
+    int min_level = 96;           /* min(R,G,B) at least this (8-bit levels): bright */
+    int grow_level = 16;          /* grown samples: min(R,G,B) at least this (levels) */
+    double grow_saturation = 0.3; /* grown samples: (max - min) / max at most this */
+    int bridge = 2; /* regions closer than 2 * bridge grid steps (8 px each) are one */
   };
   void setParams(const Params &p) { params_ = p; }
   const Params &params() const { return params_; }
@@ -39,7 +48,8 @@ public:
 private:
   Params params_;
   SparseComponents components_;
-  cv::Mat grid_, keep_, full_, saved_;
+  cv::Mat grid_, bridged_, keep_, full_, saved_;
+  std::vector<int> seeds_;                 /* seed samples per region */
   std::vector<cv::Rect> rois_, prev_rois_; /* this frame's boxes; those still set in full_ */
   cv::Rect box_;
   int n_ = 0;

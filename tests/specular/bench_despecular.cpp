@@ -234,7 +234,7 @@ int main(int argc, char **argv) {
    * specular-free diffuse image as truth. */
   {
     const int n_scenes = 8, w = 960, h = 540;
-    std::vector<cv::Mat> inputs, truths;
+    std::vector<cv::Mat> inputs, truths, arm_masks;
     for (int k = 0; k < n_scenes; ++k) {
       sf::synth::SceneRenderer r;
       r.configure(sf::synth::randomScene(2000 + k), w, h);
@@ -244,6 +244,7 @@ int main(int argc, char **argv) {
       r.render(0, 0.0, f, o);
       inputs.push_back(f.bgr.clone());
       truths.push_back(f.diffuse.clone());
+      arm_masks.push_back(f.mask.clone());
     }
     /* highlight pixels: at least 16 levels above the truth on average over the channels */
     auto highlightMask = [](const cv::Mat &in, const cv::Mat &truth) {
@@ -268,16 +269,42 @@ int main(int argc, char **argv) {
         "on every channel. Highlight pixels: %.1f %% of the image; clipped cores (min >= 250): "
         "%.2f %%.\n\n",
         2000 + n_scenes - 1, w, h, 100 * hl, 100 * clipped);
-    printf("| method | inpaint | protect-white | PSNR | restored |\n|---|---|---|---|---|\n");
+    printf(
+        "Arm pixels (the renderer's arm mask, pooled over the scenes): PSNR against the diffuse\n"
+        "truth on them only, and 'arm changed' = mean absolute change of the output against\n"
+        "the input on them (levels, mean over channels); 'non-arm changed' the same "
+        "elsewhere.\n\n");
+    printf("| method | inpaint | protect-white | PSNR | restored | PSNR arm pixels | arm changed "
+           "(levels) | non-arm changed (levels) |\n|---|---|---|---|---|---|---|---|\n");
     auto synthRow = [&](const char *name, const char *inp, const char *prot,
                         const std::function<cv::Mat(const cv::Mat &)> &f) {
-      double ps = 0, rest = 0;
+      double ps = 0, rest = 0, arm_se = 0, arm_n = 0, arm_ch = 0, rest_ch = 0, rest_n = 0;
       for (int k = 0; k < n_scenes; ++k) {
         const cv::Mat o = f(inputs[k]);
         ps += sf_test::psnr01(o, truths[k]) / n_scenes;
         rest += restoredFraction(o, truths[k], highlightMask(inputs[k], truths[k])) / n_scenes;
+        cv::Mat d, e;
+        cv::absdiff(o, truths[k], e);
+        cv::absdiff(o, inputs[k], d);
+        const cv::Mat &m = arm_masks[k];
+        const double na = cv::countNonZero(m);
+        e.convertTo(e, CV_64FC3, 1.0 / 255);
+        cv::Mat e2 = e.mul(e);
+        const cv::Scalar se = cv::sum(e2.setTo(0, m == 0));
+        arm_se += se[0] + se[1] + se[2];
+        arm_n += 3 * na;
+        const cv::Scalar da = cv::sum(d.setTo(0, m == 0));
+        arm_ch += da[0] + da[1] + da[2];
+        cv::absdiff(o, inputs[k], d);
+        const cv::Scalar dn = cv::sum(d.setTo(0, m));
+        rest_ch += dn[0] + dn[1] + dn[2];
+        rest_n += 3 * ((double)m.total() - na);
       }
-      printf("| %s | %s | %s | %.2f | %.3f |\n", name, inp, prot, ps, rest);
+      arm_ch = arm_n > 0 ? arm_ch / arm_n : 0;
+      rest_ch = rest_n > 0 ? rest_ch / rest_n : 0;
+      const double arm_psnr = arm_se > 0 ? 10 * std::log10(arm_n / arm_se) : 99.0;
+      printf("| %s | %s | %s | %.2f | %.3f | %.2f | %.2f | %.2f |\n", name, inp, prot, ps, rest,
+             arm_psnr, arm_ch, rest_ch);
     };
     synthRow("input", "-", "-", [](const cv::Mat &in) { return in; });
     for (Method m : methods)

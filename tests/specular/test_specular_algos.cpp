@@ -501,3 +501,95 @@ TEST(Inpaint, CoreMaskCountAndBoxMatchOpenCV) {
       EXPECT_EQ(ci.roi(), cv::boundingRect(want));
     }
 }
+
+namespace {
+
+/* A matte white braided tube lying across tissue, lit from above: bright on top, grey at the
+ * bottom, cut by a saturated green ring, the part beyond the ring farther from the light (no
+ * pixel of it is bright enough to seed a white region by itself). A specular stripe runs
+ * along the lit top. @tube gets the tube's pixels, @spec the specular levels added. */
+cv::Mat whiteTubeScene(cv::Mat *truth, cv::Mat *tube, cv::Mat *spec) {
+  const int w = 640, h = 360;
+  const cv::Mat tissue = sf_test::diffuseScene(w, h, 0.0, 7);
+  *truth = tissue.clone();
+  *tube = cv::Mat::zeros(h, w, CV_8UC1);
+  *spec = cv::Mat::zeros(h, w, CV_32FC1);
+  const double cy = 180, r = 40;
+  const cv::Vec3d albedo(0.76, 0.79, 0.80); /* BGR of a white sleeve */
+  for (int y = 0; y < h; ++y)
+    for (int x = 40; x < 600; ++x) {
+      const double v = (y - cy) / r;
+      if (std::fabs(v) >= 1)
+        continue;
+      tube->at<uint8_t>(y, x) = 255;
+      const double nz = std::sqrt(1 - v * v);
+      /* light from above and in front; the far part (x > 330) gets 45 % of it */
+      const double lit = std::max(0.0, 0.55 * nz - 0.45 * v) * (x > 330 ? 0.45 : 1.0);
+      const double braid = 1.0 + 0.15 * std::sin(x * 0.9) * std::sin(y * 0.9);
+      cv::Vec3b &p = truth->at<cv::Vec3b>(y, x);
+      if (x >= 310 && x < 330) {
+        p = cv::Vec3b(cv::saturate_cast<uint8_t>(40 * lit + 10),
+                      cv::saturate_cast<uint8_t>(200 * lit + 20),
+                      cv::saturate_cast<uint8_t>(50 * lit + 10));
+        continue;
+      }
+      for (int c = 0; c < 3; ++c)
+        p[c] = cv::saturate_cast<uint8_t>(255 * albedo[c] * (0.12 + lit) * braid);
+      /* a compact lobe along the lit top of the near part only */
+      if (x < 310) {
+        const double s = 120 * std::exp(-std::pow((v + 0.45) / 0.12, 2));
+        spec->at<float>(y, x) = (float)s;
+      }
+    }
+  cv::Mat in(truth->size(), CV_8UC3);
+  cv::RNG rng(11);
+  cv::Mat noise(truth->size(), CV_32FC3);
+  rng.fill(noise, cv::RNG::NORMAL, 0, 2.0);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c)
+        in.at<cv::Vec3b>(y, x)[c] = cv::saturate_cast<uint8_t>(
+            truth->at<cv::Vec3b>(y, x)[c] + spec->at<float>(y, x) + noise.at<cv::Vec3f>(y, x)[c]);
+  /* highlights on the tissue too, outside the tube */
+  cv::Mat tissue_spec;
+  const cv::Mat with = sf_test::addHighlights(in, 120, &tissue_spec);
+  with.copyTo(in, *tube == 0);
+  cv::Mat add = tissue_spec.clone();
+  add.setTo(0, *tube);
+  *spec += add;
+  return in;
+}
+
+} // namespace
+
+TEST(WhiteObjects, MatteWhiteTubeWithHighlightKeepsItsDiffusePart) {
+  cv::Mat truth, tube, spec;
+  const cv::Mat in = whiteTubeScene(&truth, &tube, &spec);
+  /* the tube's diffuse part: tube pixels with (almost) no specular light added */
+  const cv::Mat diffuse_part = tube & (spec < 1.0f);
+  ASSERT_GT(cv::countNonZero(diffuse_part), 30000);
+  for (Method m : kMethods) {
+    SCOPED_TRACE(methodName(m));
+    const cv::Mat on = run(m, in, false, -1, true), off = run(m, in, false, -1, false);
+    cv::Mat d_on, d_off;
+    cv::absdiff(on, in, d_on);
+    cv::absdiff(off, in, d_off);
+    const cv::Scalar ch_on = cv::mean(d_on, diffuse_part), ch_off = cv::mean(d_off, diffuse_part);
+    /* unprotected, the sleeve is darkened (the failure) ... */
+    EXPECT_GT((ch_off[0] + ch_off[1] + ch_off[2]) / 3, 8.0);
+    /* ... protected, its diffuse part keeps its input pixels, including the shaded far part
+     * beyond the ring, which has no bright pixel of its own */
+    EXPECT_LT((ch_on[0] + ch_on[1] + ch_on[2]) / 3, 0.25);
+    const cv::Mat far_part = diffuse_part.clone();
+    far_part.colRange(0, 340).setTo(0);
+    EXPECT_EQ(maxAbsDiff(on.clone().setTo(0, far_part == 0), in.clone().setTo(0, far_part == 0)),
+              0);
+  }
+  /* and the highlights on the tissue are still removed (the default method) */
+  const cv::Mat on = run(Method::IntensityRatio, in, false, -1, true);
+  cv::Mat t_on = on.clone(), t_in = in.clone(), t_truth = truth.clone();
+  t_on.setTo(0, tube);
+  t_in.setTo(0, tube);
+  t_truth.setTo(0, tube);
+  EXPECT_GT(sf_test::psnr01(t_on, t_truth), sf_test::psnr01(t_in, t_truth) + 0.5);
+}
