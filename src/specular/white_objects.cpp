@@ -18,17 +18,35 @@ int WhiteObjectGuard::protect(const cv::Mat &in) {
   n_ = 0;
   const int gw = (in.cols + kGrid - 1) / kGrid, gh = (in.rows + kGrid - 1) / kGrid;
   grid_.create(gh, gw, CV_8UC1);
+  gmin_.create(gh, gw, CV_8UC1);
+  int64_t min_sum = 0;
   for (int gy = 0; gy < gh; ++gy) {
     const uint8_t *row = in.ptr<uint8_t>(std::min(in.rows - 1, gy * kGrid + kGrid / 2));
     uint8_t *g = grid_.ptr<uint8_t>(gy);
+    uint8_t *gm = gmin_.ptr<uint8_t>(gy);
     for (int gx = 0; gx < gw; ++gx) {
       const uint8_t *p = row + std::min(in.cols - 1, gx * kGrid + kGrid / 2) * step;
       const int m = std::min({p[0], p[1], p[2]}), M = std::max({p[0], p[1], p[2]});
-      /* 2 = seed (bright, achromatic), 1 = may be grown into, 0 = neither */
-      g[gx] = (m >= params_.min_level && (M - m) <= params_.max_saturation * M)
-                  ? 2
-                  : ((m >= params_.grow_level && (M - m) <= params_.grow_saturation * M) ? 1 : 0);
+      gm[gx] = (uint8_t)m;
+      min_sum += m;
+      /* bit 0: may be grown into; bit 1: achromatic enough to seed */
+      g[gx] =
+          (uint8_t)(((m >= params_.grow_level && (M - m) <= params_.grow_saturation * M) ? 1 : 0) |
+                    (((M - m) <= params_.max_saturation * M) ? 2 : 0));
     }
+  }
+  /* "Bright" is relative to the exposure: a dim frame's white sleeve is far below min_level.
+   * Seeds need min_level, or relative_level times the frame's mean min(R,G,B) when that is
+   * lower, but never less than half of min_level (in the dark, everything is achromatic). */
+  const double mean_min = (double)min_sum / std::max(1, gw * gh);
+  seed_level_ = (int)std::lround(std::clamp(params_.relative_level * mean_min,
+                                            0.5 * params_.min_level, (double)params_.min_level));
+  for (int gy = 0; gy < gh; ++gy) {
+    uint8_t *g = grid_.ptr<uint8_t>(gy);
+    const uint8_t *gm = gmin_.ptr<uint8_t>(gy);
+    /* 2 = seed (bright, achromatic), 1 = may be grown into, 0 = neither */
+    for (int gx = 0; gx < gw; ++gx)
+      g[gx] = ((g[gx] & 2) && gm[gx] >= seed_level_) ? 2 : (g[gx] & 1);
   }
   const double min_area = params_.min_area * (double)gw * gh;
   /* Regions are joined across gaps of up to 2 * bridge grid steps (the arm's coloured rings,

@@ -26,6 +26,7 @@ public:
     double min_area = 0.002;      /* fraction of the image a region must cover to be an object */
     double max_saturation = 0.3;  /* (max - min) / max at most this: achromatic */
     int min_level = 96;           /* min(R,G,B) at least this (8-bit levels): bright */
+    double relative_level = 2.5;  /* ... or this times the frame's mean min(R,G,B), if lower */
     int grow_level = 16;          /* grown samples: min(R,G,B) at least this (levels) */
     double grow_saturation = 0.3; /* grown samples: (max - min) / max at most this */
     int bridge = 2; /* regions closer than 2 * bridge grid steps (8 px each) are one */
@@ -44,15 +45,17 @@ public:
   /* Sets @m (CV_8UC1, frame size) to 0 on the protected pixels. */
   void clear(cv::Mat &m) const;
   int protectedPixels() const { return n_; }
+  int seedLevel() const { return seed_level_; } /* of the last protect() */
 
 private:
   Params params_;
   SparseComponents components_;
-  cv::Mat grid_, bridged_, keep_, full_, saved_;
+  cv::Mat grid_, gmin_, bridged_, keep_, full_, saved_;
   std::vector<int> seeds_;                 /* seed samples per region */
   std::vector<cv::Rect> rois_, prev_rois_; /* this frame's boxes; those still set in full_ */
   cv::Rect box_;
   int n_ = 0;
+  int seed_level_ = 0;
 };
 
 } // namespace specular

@@ -431,8 +431,8 @@ int main(int argc, char **argv) {
     const sf::SvmModel model = sf::loadSvmModel(argv[2]);
     sf::ArmDetector det(model, 0);
     auto armIoU = [&](const std::vector<ArmScene> &set, const std::function<void(cv::Mat &)> &pre,
-                      int *found) {
-      double iou = 0;
+                      int *found, double *arm_changed) {
+      double iou = 0, ch = 0, ch_n = 0;
       int n = 0;
       *found = 0;
       for (const ArmScene &sc : set) {
@@ -440,6 +440,11 @@ int main(int argc, char **argv) {
           continue;
         cv::Mat img = sc.image.clone();
         pre(img);
+        cv::Mat diff;
+        cv::absdiff(img, sc.image, diff);
+        const cv::Scalar s = cv::sum(diff.setTo(0, sc.mask == 0));
+        ch += s[0] + s[1] + s[2];
+        ch_n += 3.0 * cv::countNonZero(sc.mask);
         sf::ArmGeometryConfig gc;
         gc.diameter_mm = sc.diameter_mm; /* the user knows the arm's real diameter */
         sf::ArmDetection d;
@@ -450,19 +455,24 @@ int main(int argc, char **argv) {
         *found += d.geometry.found;
         ++n;
       }
+      *arm_changed = ch_n > 0 ? ch / ch_n : 0;
       return n ? iou / n : 0.0;
     };
     printf("Downstream: arm segmentation (src/svm ArmDetector, model %s, patch stride = patch\n"
            "size as svmdetect's default), mean mask IoU against the renderer's arm mask over the\n"
-           "frames with the arm in view, and the frames where an arm was found.\n\n",
+           "frames with the arm in view, the frames where an arm was found, and the mean absolute\n"
+           "change despecular made on the true arm pixels (levels, mean over channels).\n\n",
            argv[2]);
-    printf("| before svmdetect | IoU, armsynthsrc scenes 2000-%d | arm found | IoU, svmdetect "
-           "test scenes 90000-%d | arm found |\n|---|---|---|---|---|\n",
+    printf("| before svmdetect | IoU, armsynthsrc scenes 2000-%d | arm found | arm changed | IoU, "
+           "svmdetect test scenes 90000-%d | arm found | arm changed |\n|---|---|---|---|---|---|"
+           "---|\n",
            2000 + n_scenes - 1, 90000 + n_scenes - 1);
     auto ioRow = [&](const char *name, const std::function<void(cv::Mat &)> &pre) {
       int f0 = 0, f1 = 0;
-      const double a = armIoU(sets[0], pre, &f0), b = armIoU(sets[1], pre, &f1);
-      printf("| %s | %.3f | %d / %d | %.3f | %d / %d |\n", name, a, f0, n_scenes, b, f1, n_scenes);
+      double c0 = 0, c1 = 0;
+      const double a = armIoU(sets[0], pre, &f0, &c0), b = armIoU(sets[1], pre, &f1, &c1);
+      printf("| %s | %.3f | %d / %d | %.2f | %.3f | %d / %d | %.2f |\n", name, a, f0, n_scenes, c0,
+             b, f1, n_scenes, c1);
     };
     ioRow("nothing", [](cv::Mat &) {});
     for (Method m : methods)
