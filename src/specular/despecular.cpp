@@ -86,12 +86,8 @@ FrameReport Despecular::process(cv::Mat &frame, int alpha_channel) {
     cv::bitwise_or(m, inpaint_.holes()(r), m);
     n += cv::countNonZero(m);
   }
-  if (rep.protected_pixels > 0) {
-    const cv::Rect u = guard_.box();
-    n -= cv::countNonZero(mask_(u));
-    guard_.clear(mask_);
-    n += cv::countNonZero(mask_(u));
-  }
+  if (rep.protected_pixels > 0)
+    n -= guard_.clear(mask_);
   if (want_mask && alpha_channel == 3 && frame.channels() == 4) {
     const RowKernels &K = rowKernels();
     for (int y = 0; y < frame.rows; ++y)

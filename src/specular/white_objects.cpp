@@ -66,68 +66,67 @@ int WhiteObjectGuard::protect(const cv::Mat &in) {
   }
   keep_.create(grid_.size(), CV_8UC1);
   keep_.setTo(0);
-  rois_.clear();
+  bool any = false;
   for (int i = 1; i <= n; ++i)
     if (seeds_[i] >= std::max(4.0, min_area)) {
       const cv::Rect g = components_.region(i).box();
       keep_(g).setTo(255, (components_.labels()(g) == i) & (grid_(g) > 0));
-      /* full-resolution box of the region grown by the one-step margin below */
-      rois_.push_back(cv::Rect((g.x - 1) * kGrid, (g.y - 1) * kGrid, (g.width + 2) * kGrid,
-                               (g.height + 2) * kGrid) &
-                      cv::Rect(0, 0, in.cols, in.rows));
+      any = true;
     }
   box_ = cv::Rect();
-  if (rois_.empty()) {
-    full_.release();
-    prev_rois_.clear();
+  runs_.clear();
+  size_ = in.size();
+  if (!any)
     return 0;
-  }
   /* One grid step of margin covers the object's anti-aliased border. */
   cv::dilate(keep_, keep_, cv::Mat());
-  /* full_ is zero outside the boxes it was last set in: clear only those (not the frame). */
-  if (full_.size() != in.size() || full_.type() != CV_8UC1) {
-    full_.create(in.size(), CV_8UC1);
-    full_.setTo(0);
-  } else {
-    for (const cv::Rect &r : prev_rois_)
-      full_(r).setTo(0);
+  /* The protected pixels as runs of grid cells along each grid row (8-pixel-high rectangles):
+   * a diagonal arm's bounding box is most of the frame, its runs are little more than the arm,
+   * and every pixel of a run is protected, so saving and restoring are plain copies. */
+  const cv::Rect frame(0, 0, in.cols, in.rows);
+  for (int gy = 0; gy < gh; ++gy) {
+    const uint8_t *k = keep_.ptr<uint8_t>(gy);
+    for (int gx = 0; gx < gw;) {
+      if (!k[gx]) {
+        ++gx;
+        continue;
+      }
+      const int start = gx;
+      while (gx < gw && k[gx])
+        ++gx;
+      const cv::Rect r = cv::Rect(start * kGrid, gy * kGrid, (gx - start) * kGrid, kGrid) & frame;
+      runs_.push_back(r);
+      box_ |= r;
+      n_ += r.area();
+    }
   }
-  prev_rois_ = rois_;
-  for (const cv::Rect &r : rois_)
-    box_ |= r;
   saved_.create(in.size(), in.type());
-  /* Only the regions' boxes are expanded, saved and later restored. */
-  for (const cv::Rect &r : rois_) {
-    const cv::Rect g(r.x / kGrid, r.y / kGrid, (r.x + r.width + kGrid - 1) / kGrid - r.x / kGrid,
-                     (r.y + r.height + kGrid - 1) / kGrid - r.y / kGrid);
-    cv::Mat up;
-    cv::resize(keep_(g), up, cv::Size(g.width * kGrid, g.height * kGrid), 0, 0, cv::INTER_NEAREST);
-    cv::Mat dst = full_(r);
-    cv::bitwise_or(dst, up(cv::Rect(r.x - g.x * kGrid, r.y - g.y * kGrid, r.width, r.height)), dst);
-  }
-  n_ = 0;
-  for (const cv::Rect &r : rois_) {
-    in(r).copyTo(saved_(r), full_(r));
-  }
-  n_ = cv::countNonZero(full_(box_));
+  for (const cv::Rect &r : runs_)
+    in(r).copyTo(saved_(r));
   return n_;
 }
 
-void WhiteObjectGuard::clear(cv::Mat &m) const {
-  if (n_ == 0 || m.size() != full_.size())
-    return;
-  for (const cv::Rect &r : rois_)
-    m(r).setTo(0, full_(r));
+int WhiteObjectGuard::clear(cv::Mat &m) const {
+  if (n_ == 0 || m.size() != size_)
+    return 0;
+  int cleared = 0;
+  for (const cv::Rect &r : runs_) {
+    cv::Mat d = m(r);
+    cleared += cv::countNonZero(d);
+    d.setTo(0);
+  }
+  return cleared;
 }
 
 void WhiteObjectGuard::restore(cv::Mat &frame, cv::Mat *removed) const {
-  if (n_ == 0 || full_.size() != frame.size())
+  if (n_ == 0 || frame.size() != size_ || frame.type() != saved_.type())
     return;
-  for (const cv::Rect &r : rois_) {
+  const bool rm = removed && removed->size() == frame.size();
+  for (const cv::Rect &r : runs_) {
     cv::Mat dst = frame(r);
-    saved_(r).copyTo(dst, full_(r));
-    if (removed && removed->size() == frame.size())
-      (*removed)(r).setTo(0, full_(r));
+    saved_(r).copyTo(dst);
+    if (rm)
+      (*removed)(r).setTo(0);
   }
 }
 

@@ -39,20 +39,21 @@ public:
   int protect(const cv::Mat &in);
   /* Puts the protected pixels of @frame back and clears them in @removed (CV_8UC1). */
   void restore(cv::Mat &frame, cv::Mat *removed) const;
-  const cv::Mat &mask() const { return full_; } /* 255 = protected (valid after protect()) */
   /* Bounding box of all protected pixels (empty when none). */
   cv::Rect box() const { return box_; }
-  /* Sets @m (CV_8UC1, frame size) to 0 on the protected pixels. */
-  void clear(cv::Mat &m) const;
+  /* Sets @m (CV_8UC1, frame size) to 0 on the protected pixels; returns how many of them were
+   * non-zero. */
+  int clear(cv::Mat &m) const;
   int protectedPixels() const { return n_; }
   int seedLevel() const { return seed_level_; } /* of the last protect() */
 
 private:
   Params params_;
   SparseComponents components_;
-  cv::Mat grid_, gmin_, bridged_, keep_, full_, saved_;
-  std::vector<int> seeds_;                 /* seed samples per region */
-  std::vector<cv::Rect> rois_, prev_rois_; /* this frame's boxes; those still set in full_ */
+  cv::Mat grid_, gmin_, bridged_, keep_, saved_;
+  std::vector<int> seeds_;     /* seed samples per region */
+  std::vector<cv::Rect> runs_; /* protected pixels: 8-row runs of grid cells */
+  cv::Size size_;              /* of the frame given to protect() */
   cv::Rect box_;
   int n_ = 0;
   int seed_level_ = 0;

@@ -498,6 +498,15 @@ int main(int argc, char **argv) {
   const cv::Mat frame = sf_test::addHighlights(diffuse, 160);
   cv::Mat frame4;
   cv::cvtColor(frame, frame4, cv::COLOR_BGR2BGRA);
+  /* and the demo's scene (armsynthsrc seed=1) at 1080p: a large white arm under protection */
+  cv::Mat arm_frame;
+  {
+    sf::synth::SceneRenderer r;
+    r.configure(sf::synth::randomScene(1), 1920, 1080);
+    sf::synth::RenderedFrame f;
+    r.render(0, 0.0, f);
+    arm_frame = f.bgr.clone();
+  }
   const int runs = 41;
   printf(
       "Speed per 1920x1080 frame, one core (cv::setNumThreads(1)), thread CPU time, median (best)\n"
@@ -505,8 +514,8 @@ int main(int argc, char **argv) {
       "%s\n\n",
       runs, rowKernelsName());
   printf("| method | BGR ms | BGRx ms | BGRA, mask to alpha ms | BGR + inpaint ms | BGR, "
-         "protect-white off ms | baseline OpenCV ms | speed-up vs baseline | goal (median, BGR "
-         "and BGRx) |\n|---|---|---|---|---|---|---|---|---|\n");
+         "protect-white off ms | BGR, armsynthsrc seed 1 ms | baseline OpenCV ms | speed-up vs "
+         "baseline | goal (median, BGR and BGRx) |\n|---|---|---|---|---|---|---|---|---|---|\n");
   double ms_sc = 0, ms_my = 0;
   for (int m = 0; m < 3; ++m) {
     auto timeIt = [&](const cv::Mat &src, bool inpaint, int alpha, bool protect = true) {
@@ -533,6 +542,7 @@ int main(int argc, char **argv) {
     const Timing ta = timeIt(frame4, false, 3);
     const Timing ti = timeIt(frame, true, -1);
     const Timing tp = timeIt(frame, false, -1, false);
+    const Timing tarm = timeIt(arm_frame, false, -1);
     std::function<void()> base;
     if (methods[m] == Method::ShenCai)
       base = [&] { sf_test::baselineShenCai(frame); };
@@ -542,11 +552,12 @@ int main(int argc, char **argv) {
       base = [&] { sf_test::baselineIntensityRatio(frame); };
     const Timing tb = timeRuns(base, 7);
     const double goal = methods[m] == Method::IntensityRatio ? 4.0 : 2.0;
-    printf("| %s | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.1f "
-           "(%.1f) | %.0fx | <= %.0f ms: %s |\n",
+    printf("| %s | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f "
+           "(%.2f) | %.1f (%.1f) | %.0fx | <= %.0f ms: %s |\n",
            methodName(methods[m]), t3.median, t3.best, t4.median, t4.best, ta.median, ta.best,
-           ti.median, ti.best, tp.median, tp.best, tb.median, tb.best, tb.median / t3.median, goal,
-           std::max(t3.median, t4.median) <= goal ? "met" : "MISSED");
+           ti.median, ti.best, tp.median, tp.best, tarm.median, tarm.best, tb.median, tb.best,
+           tb.median / t3.median, goal,
+           std::max({t3.median, t4.median, tarm.median}) <= goal ? "met" : "MISSED");
     if (methods[m] == Method::ShenCai)
       ms_sc = t3.median;
     if (methods[m] == Method::Miyazaki)
