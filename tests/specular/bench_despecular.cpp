@@ -513,9 +513,11 @@ int main(int argc, char **argv) {
       "of %d frames, in place, statistics from the previous frame (video mode); row kernels: "
       "%s\n\n",
       runs, rowKernelsName());
-  printf("| method | BGR ms | BGRx ms | BGRA, mask to alpha ms | BGR + inpaint ms | BGR, "
-         "protect-white off ms | BGR, armsynthsrc seed 1 ms | baseline OpenCV ms | speed-up vs "
-         "baseline | goal (median, BGR and BGRx) |\n|---|---|---|---|---|---|---|---|---|---|\n");
+  printf(
+      "| method | BGR ms | BGRx ms | BGRA, mask to alpha ms | BGR + inpaint ms | BGR, "
+      "protect-white off ms | BGR, armsynthsrc seed 1 ms | same, protect-white off ms | baseline "
+      "OpenCV ms | speed-up vs baseline | goal (median, BGR and BGRx) "
+      "|\n|---|---|---|---|---|---|---|---|---|---|---|\n");
   double ms_sc = 0, ms_my = 0;
   for (int m = 0; m < 3; ++m) {
     auto timeIt = [&](const cv::Mat &src, bool inpaint, int alpha, bool protect = true) {
@@ -543,6 +545,7 @@ int main(int argc, char **argv) {
     const Timing ti = timeIt(frame, true, -1);
     const Timing tp = timeIt(frame, false, -1, false);
     const Timing tarm = timeIt(arm_frame, false, -1);
+    const Timing tarm_off = timeIt(arm_frame, false, -1, false);
     std::function<void()> base;
     if (methods[m] == Method::ShenCai)
       base = [&] { sf_test::baselineShenCai(frame); };
@@ -553,10 +556,10 @@ int main(int argc, char **argv) {
     const Timing tb = timeRuns(base, 7);
     const double goal = methods[m] == Method::IntensityRatio ? 4.0 : 2.0;
     printf("| %s | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f "
-           "(%.2f) | %.1f (%.1f) | %.0fx | <= %.0f ms: %s |\n",
+           "(%.2f) | %.2f (%.2f) | %.1f (%.1f) | %.0fx | <= %.0f ms: %s |\n",
            methodName(methods[m]), t3.median, t3.best, t4.median, t4.best, ta.median, ta.best,
-           ti.median, ti.best, tp.median, tp.best, tarm.median, tarm.best, tb.median, tb.best,
-           tb.median / t3.median, goal,
+           ti.median, ti.best, tp.median, tp.best, tarm.median, tarm.best, tarm_off.median,
+           tarm_off.best, tb.median, tb.best, tb.median / t3.median, goal,
            std::max({t3.median, t4.median, tarm.median}) <= goal ? "met" : "MISSED");
     if (methods[m] == Method::ShenCai)
       ms_sc = t3.median;
