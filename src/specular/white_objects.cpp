@@ -18,81 +18,115 @@ int WhiteObjectGuard::protect(const cv::Mat &in) {
   n_ = 0;
   const int gw = (in.cols + kGrid - 1) / kGrid, gh = (in.rows + kGrid - 1) / kGrid;
   grid_.create(gh, gw, CV_8UC1);
+  gmin_.create(gh, gw, CV_8UC1);
+  int64_t min_sum = 0;
   for (int gy = 0; gy < gh; ++gy) {
     const uint8_t *row = in.ptr<uint8_t>(std::min(in.rows - 1, gy * kGrid + kGrid / 2));
     uint8_t *g = grid_.ptr<uint8_t>(gy);
+    uint8_t *gm = gmin_.ptr<uint8_t>(gy);
     for (int gx = 0; gx < gw; ++gx) {
       const uint8_t *p = row + std::min(in.cols - 1, gx * kGrid + kGrid / 2) * step;
       const int m = std::min({p[0], p[1], p[2]}), M = std::max({p[0], p[1], p[2]});
-      g[gx] = (m >= params_.min_level && (M - m) <= params_.max_saturation * M) ? 1 : 0;
+      gm[gx] = (uint8_t)m;
+      min_sum += m;
+      /* bit 0: may be grown into; bit 1: achromatic enough to seed */
+      g[gx] =
+          (uint8_t)(((m >= params_.grow_level && (M - m) <= params_.grow_saturation * M) ? 1 : 0) |
+                    (((M - m) <= params_.max_saturation * M) ? 2 : 0));
     }
+  }
+  /* "Bright" is relative to the exposure: a dim frame's white sleeve is far below min_level.
+   * Seeds need min_level, or relative_level times the frame's mean min(R,G,B) when that is
+   * lower, but never less than half of min_level (in the dark, everything is achromatic). */
+  const double mean_min = (double)min_sum / std::max(1, gw * gh);
+  seed_level_ = (int)std::lround(std::clamp(params_.relative_level * mean_min,
+                                            0.5 * params_.min_level, (double)params_.min_level));
+  for (int gy = 0; gy < gh; ++gy) {
+    uint8_t *g = grid_.ptr<uint8_t>(gy);
+    const uint8_t *gm = gmin_.ptr<uint8_t>(gy);
+    /* 2 = seed (bright, achromatic), 1 = may be grown into, 0 = neither */
+    for (int gx = 0; gx < gw; ++gx)
+      g[gx] = ((g[gx] & 2) && gm[gx] >= seed_level_) ? 2 : (g[gx] & 1);
   }
   const double min_area = params_.min_area * (double)gw * gh;
-  const int n = components_.label(grid_);
+  /* Regions are joined across gaps of up to 2 * bridge grid steps (the arm's coloured rings,
+   * which cut the sleeve into segments, some of them in shade with no bright seed). */
+  const int b = std::max(0, params_.bridge);
+  if (b > 0)
+    cv::dilate(grid_, bridged_, cv::getStructuringElement(cv::MORPH_RECT, {2 * b + 1, 2 * b + 1}));
+  const int n = components_.label(b > 0 ? bridged_ : grid_);
+  /* seeds per region */
+  seeds_.assign(n + 1, 0);
+  for (int gy = 0; gy < gh; ++gy) {
+    const uint8_t *g = grid_.ptr<uint8_t>(gy);
+    const int *l = components_.labels().ptr<int>(gy);
+    for (int gx = 0; gx < gw; ++gx)
+      if (g[gx] == 2)
+        seeds_[l[gx]]++;
+  }
   keep_.create(grid_.size(), CV_8UC1);
   keep_.setTo(0);
-  rois_.clear();
+  bool any = false;
   for (int i = 1; i <= n; ++i)
-    if (components_.region(i).area >= std::max(4.0, min_area)) {
+    if (seeds_[i] >= std::max(4.0, min_area)) {
       const cv::Rect g = components_.region(i).box();
-      keep_(g).setTo(255, components_.labels()(g) == i);
-      /* full-resolution box of the region grown by the one-step margin below */
-      rois_.push_back(cv::Rect((g.x - 1) * kGrid, (g.y - 1) * kGrid, (g.width + 2) * kGrid,
-                               (g.height + 2) * kGrid) &
-                      cv::Rect(0, 0, in.cols, in.rows));
+      keep_(g).setTo(255, (components_.labels()(g) == i) & (grid_(g) > 0));
+      any = true;
     }
   box_ = cv::Rect();
-  if (rois_.empty()) {
-    full_.release();
-    prev_rois_.clear();
+  runs_.clear();
+  size_ = in.size();
+  if (!any)
     return 0;
-  }
   /* One grid step of margin covers the object's anti-aliased border. */
   cv::dilate(keep_, keep_, cv::Mat());
-  /* full_ is zero outside the boxes it was last set in: clear only those (not the frame). */
-  if (full_.size() != in.size() || full_.type() != CV_8UC1) {
-    full_.create(in.size(), CV_8UC1);
-    full_.setTo(0);
-  } else {
-    for (const cv::Rect &r : prev_rois_)
-      full_(r).setTo(0);
+  /* The protected pixels as runs of grid cells along each grid row (8-pixel-high rectangles):
+   * a diagonal arm's bounding box is most of the frame, its runs are little more than the arm,
+   * and every pixel of a run is protected, so saving and restoring are plain copies. */
+  const cv::Rect frame(0, 0, in.cols, in.rows);
+  for (int gy = 0; gy < gh; ++gy) {
+    const uint8_t *k = keep_.ptr<uint8_t>(gy);
+    for (int gx = 0; gx < gw;) {
+      if (!k[gx]) {
+        ++gx;
+        continue;
+      }
+      const int start = gx;
+      while (gx < gw && k[gx])
+        ++gx;
+      const cv::Rect r = cv::Rect(start * kGrid, gy * kGrid, (gx - start) * kGrid, kGrid) & frame;
+      runs_.push_back(r);
+      box_ |= r;
+      n_ += r.area();
+    }
   }
-  prev_rois_ = rois_;
-  for (const cv::Rect &r : rois_)
-    box_ |= r;
   saved_.create(in.size(), in.type());
-  /* Only the regions' boxes are expanded, saved and later restored. */
-  for (const cv::Rect &r : rois_) {
-    const cv::Rect g(r.x / kGrid, r.y / kGrid, (r.x + r.width + kGrid - 1) / kGrid - r.x / kGrid,
-                     (r.y + r.height + kGrid - 1) / kGrid - r.y / kGrid);
-    cv::Mat up;
-    cv::resize(keep_(g), up, cv::Size(g.width * kGrid, g.height * kGrid), 0, 0, cv::INTER_NEAREST);
-    cv::Mat dst = full_(r);
-    cv::bitwise_or(dst, up(cv::Rect(r.x - g.x * kGrid, r.y - g.y * kGrid, r.width, r.height)), dst);
-  }
-  n_ = 0;
-  for (const cv::Rect &r : rois_) {
-    in(r).copyTo(saved_(r), full_(r));
-  }
-  n_ = cv::countNonZero(full_(box_));
+  for (const cv::Rect &r : runs_)
+    in(r).copyTo(saved_(r));
   return n_;
 }
 
-void WhiteObjectGuard::clear(cv::Mat &m) const {
-  if (n_ == 0 || m.size() != full_.size())
-    return;
-  for (const cv::Rect &r : rois_)
-    m(r).setTo(0, full_(r));
+int WhiteObjectGuard::clear(cv::Mat &m) const {
+  if (n_ == 0 || m.size() != size_)
+    return 0;
+  int cleared = 0;
+  for (const cv::Rect &r : runs_) {
+    cv::Mat d = m(r);
+    cleared += cv::countNonZero(d);
+    d.setTo(0);
+  }
+  return cleared;
 }
 
 void WhiteObjectGuard::restore(cv::Mat &frame, cv::Mat *removed) const {
-  if (n_ == 0 || full_.size() != frame.size())
+  if (n_ == 0 || frame.size() != size_ || frame.type() != saved_.type())
     return;
-  for (const cv::Rect &r : rois_) {
+  const bool rm = removed && removed->size() == frame.size();
+  for (const cv::Rect &r : runs_) {
     cv::Mat dst = frame(r);
-    saved_(r).copyTo(dst, full_(r));
-    if (removed && removed->size() == frame.size())
-      (*removed)(r).setTo(0, full_(r));
+    saved_(r).copyTo(dst);
+    if (rm)
+      (*removed)(r).setTo(0);
   }
 }
 

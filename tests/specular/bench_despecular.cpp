@@ -234,7 +234,7 @@ int main(int argc, char **argv) {
    * specular-free diffuse image as truth. */
   {
     const int n_scenes = 8, w = 960, h = 540;
-    std::vector<cv::Mat> inputs, truths;
+    std::vector<cv::Mat> inputs, truths, arm_masks;
     for (int k = 0; k < n_scenes; ++k) {
       sf::synth::SceneRenderer r;
       r.configure(sf::synth::randomScene(2000 + k), w, h);
@@ -244,6 +244,7 @@ int main(int argc, char **argv) {
       r.render(0, 0.0, f, o);
       inputs.push_back(f.bgr.clone());
       truths.push_back(f.diffuse.clone());
+      arm_masks.push_back(f.mask.clone());
     }
     /* highlight pixels: at least 16 levels above the truth on average over the channels */
     auto highlightMask = [](const cv::Mat &in, const cv::Mat &truth) {
@@ -268,16 +269,42 @@ int main(int argc, char **argv) {
         "on every channel. Highlight pixels: %.1f %% of the image; clipped cores (min >= 250): "
         "%.2f %%.\n\n",
         2000 + n_scenes - 1, w, h, 100 * hl, 100 * clipped);
-    printf("| method | inpaint | protect-white | PSNR | restored |\n|---|---|---|---|---|\n");
+    printf(
+        "Arm pixels (the renderer's arm mask, pooled over the scenes): PSNR against the diffuse\n"
+        "truth on them only, and 'arm changed' = mean absolute change of the output against\n"
+        "the input on them (levels, mean over channels); 'non-arm changed' the same "
+        "elsewhere.\n\n");
+    printf("| method | inpaint | protect-white | PSNR | restored | PSNR arm pixels | arm changed "
+           "(levels) | non-arm changed (levels) |\n|---|---|---|---|---|---|---|---|\n");
     auto synthRow = [&](const char *name, const char *inp, const char *prot,
                         const std::function<cv::Mat(const cv::Mat &)> &f) {
-      double ps = 0, rest = 0;
+      double ps = 0, rest = 0, arm_se = 0, arm_n = 0, arm_ch = 0, rest_ch = 0, rest_n = 0;
       for (int k = 0; k < n_scenes; ++k) {
         const cv::Mat o = f(inputs[k]);
         ps += sf_test::psnr01(o, truths[k]) / n_scenes;
         rest += restoredFraction(o, truths[k], highlightMask(inputs[k], truths[k])) / n_scenes;
+        cv::Mat d, e;
+        cv::absdiff(o, truths[k], e);
+        cv::absdiff(o, inputs[k], d);
+        const cv::Mat &m = arm_masks[k];
+        const double na = cv::countNonZero(m);
+        e.convertTo(e, CV_64FC3, 1.0 / 255);
+        cv::Mat e2 = e.mul(e);
+        const cv::Scalar se = cv::sum(e2.setTo(0, m == 0));
+        arm_se += se[0] + se[1] + se[2];
+        arm_n += 3 * na;
+        const cv::Scalar da = cv::sum(d.setTo(0, m == 0));
+        arm_ch += da[0] + da[1] + da[2];
+        cv::absdiff(o, inputs[k], d);
+        const cv::Scalar dn = cv::sum(d.setTo(0, m));
+        rest_ch += dn[0] + dn[1] + dn[2];
+        rest_n += 3 * ((double)m.total() - na);
       }
-      printf("| %s | %s | %s | %.2f | %.3f |\n", name, inp, prot, ps, rest);
+      arm_ch = arm_n > 0 ? arm_ch / arm_n : 0;
+      rest_ch = rest_n > 0 ? rest_ch / rest_n : 0;
+      const double arm_psnr = arm_se > 0 ? 10 * std::log10(arm_n / arm_se) : 99.0;
+      printf("| %s | %s | %s | %.2f | %.3f | %.2f | %.2f | %.2f |\n", name, inp, prot, ps, rest,
+             arm_psnr, arm_ch, rest_ch);
     };
     synthRow("input", "-", "-", [](const cv::Mat &in) { return in; });
     for (Method m : methods)
@@ -404,8 +431,8 @@ int main(int argc, char **argv) {
     const sf::SvmModel model = sf::loadSvmModel(argv[2]);
     sf::ArmDetector det(model, 0);
     auto armIoU = [&](const std::vector<ArmScene> &set, const std::function<void(cv::Mat &)> &pre,
-                      int *found) {
-      double iou = 0;
+                      int *found, double *arm_changed) {
+      double iou = 0, ch = 0, ch_n = 0;
       int n = 0;
       *found = 0;
       for (const ArmScene &sc : set) {
@@ -413,6 +440,11 @@ int main(int argc, char **argv) {
           continue;
         cv::Mat img = sc.image.clone();
         pre(img);
+        cv::Mat diff;
+        cv::absdiff(img, sc.image, diff);
+        const cv::Scalar s = cv::sum(diff.setTo(0, sc.mask == 0));
+        ch += s[0] + s[1] + s[2];
+        ch_n += 3.0 * cv::countNonZero(sc.mask);
         sf::ArmGeometryConfig gc;
         gc.diameter_mm = sc.diameter_mm; /* the user knows the arm's real diameter */
         sf::ArmDetection d;
@@ -423,19 +455,24 @@ int main(int argc, char **argv) {
         *found += d.geometry.found;
         ++n;
       }
+      *arm_changed = ch_n > 0 ? ch / ch_n : 0;
       return n ? iou / n : 0.0;
     };
     printf("Downstream: arm segmentation (src/svm ArmDetector, model %s, patch stride = patch\n"
            "size as svmdetect's default), mean mask IoU against the renderer's arm mask over the\n"
-           "frames with the arm in view, and the frames where an arm was found.\n\n",
+           "frames with the arm in view, the frames where an arm was found, and the mean absolute\n"
+           "change despecular made on the true arm pixels (levels, mean over channels).\n\n",
            argv[2]);
-    printf("| before svmdetect | IoU, armsynthsrc scenes 2000-%d | arm found | IoU, svmdetect "
-           "test scenes 90000-%d | arm found |\n|---|---|---|---|---|\n",
+    printf("| before svmdetect | IoU, armsynthsrc scenes 2000-%d | arm found | arm changed | IoU, "
+           "svmdetect test scenes 90000-%d | arm found | arm changed |\n|---|---|---|---|---|---|"
+           "---|\n",
            2000 + n_scenes - 1, 90000 + n_scenes - 1);
     auto ioRow = [&](const char *name, const std::function<void(cv::Mat &)> &pre) {
       int f0 = 0, f1 = 0;
-      const double a = armIoU(sets[0], pre, &f0), b = armIoU(sets[1], pre, &f1);
-      printf("| %s | %.3f | %d / %d | %.3f | %d / %d |\n", name, a, f0, n_scenes, b, f1, n_scenes);
+      double c0 = 0, c1 = 0;
+      const double a = armIoU(sets[0], pre, &f0, &c0), b = armIoU(sets[1], pre, &f1, &c1);
+      printf("| %s | %.3f | %d / %d | %.2f | %.3f | %d / %d | %.2f |\n", name, a, f0, n_scenes, c0,
+             b, f1, n_scenes, c1);
     };
     ioRow("nothing", [](cv::Mat &) {});
     for (Method m : methods)
@@ -461,15 +498,26 @@ int main(int argc, char **argv) {
   const cv::Mat frame = sf_test::addHighlights(diffuse, 160);
   cv::Mat frame4;
   cv::cvtColor(frame, frame4, cv::COLOR_BGR2BGRA);
+  /* and the demo's scene (armsynthsrc seed=1) at 1080p: a large white arm under protection */
+  cv::Mat arm_frame;
+  {
+    sf::synth::SceneRenderer r;
+    r.configure(sf::synth::randomScene(1), 1920, 1080);
+    sf::synth::RenderedFrame f;
+    r.render(0, 0.0, f);
+    arm_frame = f.bgr.clone();
+  }
   const int runs = 41;
   printf(
       "Speed per 1920x1080 frame, one core (cv::setNumThreads(1)), thread CPU time, median (best)\n"
       "of %d frames, in place, statistics from the previous frame (video mode); row kernels: "
       "%s\n\n",
       runs, rowKernelsName());
-  printf("| method | BGR ms | BGRx ms | BGRA, mask to alpha ms | BGR + inpaint ms | BGR, "
-         "protect-white off ms | baseline OpenCV ms | speed-up vs baseline | goal (median, BGR "
-         "and BGRx) |\n|---|---|---|---|---|---|---|---|---|\n");
+  printf(
+      "| method | BGR ms | BGRx ms | BGRA, mask to alpha ms | BGR + inpaint ms | BGR, "
+      "protect-white off ms | BGR, armsynthsrc seed 1 ms | same, protect-white off ms | baseline "
+      "OpenCV ms | speed-up vs baseline | goal (median, BGR and BGRx) "
+      "|\n|---|---|---|---|---|---|---|---|---|---|---|\n");
   double ms_sc = 0, ms_my = 0;
   for (int m = 0; m < 3; ++m) {
     auto timeIt = [&](const cv::Mat &src, bool inpaint, int alpha, bool protect = true) {
@@ -496,6 +544,8 @@ int main(int argc, char **argv) {
     const Timing ta = timeIt(frame4, false, 3);
     const Timing ti = timeIt(frame, true, -1);
     const Timing tp = timeIt(frame, false, -1, false);
+    const Timing tarm = timeIt(arm_frame, false, -1);
+    const Timing tarm_off = timeIt(arm_frame, false, -1, false);
     std::function<void()> base;
     if (methods[m] == Method::ShenCai)
       base = [&] { sf_test::baselineShenCai(frame); };
@@ -505,11 +555,12 @@ int main(int argc, char **argv) {
       base = [&] { sf_test::baselineIntensityRatio(frame); };
     const Timing tb = timeRuns(base, 7);
     const double goal = methods[m] == Method::IntensityRatio ? 4.0 : 2.0;
-    printf("| %s | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.1f "
-           "(%.1f) | %.0fx | <= %.0f ms: %s |\n",
+    printf("| %s | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f (%.2f) | %.2f "
+           "(%.2f) | %.2f (%.2f) | %.1f (%.1f) | %.0fx | <= %.0f ms: %s |\n",
            methodName(methods[m]), t3.median, t3.best, t4.median, t4.best, ta.median, ta.best,
-           ti.median, ti.best, tp.median, tp.best, tb.median, tb.best, tb.median / t3.median, goal,
-           std::max(t3.median, t4.median) <= goal ? "met" : "MISSED");
+           ti.median, ti.best, tp.median, tp.best, tarm.median, tarm.best, tarm_off.median,
+           tarm_off.best, tb.median, tb.best, tb.median / t3.median, goal,
+           std::max({t3.median, t4.median, tarm.median}) <= goal ? "met" : "MISSED");
     if (methods[m] == Method::ShenCai)
       ms_sc = t3.median;
     if (methods[m] == Method::Miyazaki)
