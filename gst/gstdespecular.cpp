@@ -445,9 +445,11 @@ static void gst_despecular_class_init(GstDespecularClass *klass) {
   g_object_class_install_property(
       gobject_class, PROP_PROTECT_WHITE,
       g_param_spec_boolean("protect-white", "Protect white objects",
-                           "Leave large bright achromatic regions (at least 0.2 % of the frame, "
-                           "e.g. a white instrument or a light arm sleeve) untouched: every method "
-                           "would otherwise explain them as specular light and turn them grey",
+                           "Leave white objects untouched (a white instrument, the arm's light "
+                           "sleeve with its shaded side, across its green rings): achromatic "
+                           "regions grown from bright seeds covering at least 0.2 % of the frame; "
+                           "every method would otherwise explain them as specular light and turn "
+                           "them grey",
                            DEFAULT_PROTECT_WHITE, live));
   g_object_class_install_property(
       gobject_class, PROP_HIGHLIGHT_FRACTION,
