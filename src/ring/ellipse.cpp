@@ -124,11 +124,12 @@ double orthogonalDistance(const Ellipse &e, const cv::Point2d &p, double *phase)
       const double z0 = y0 / a, z1 = y1 / b, g = z0 * z0 + z1 * z1 - 1;
       if (g != 0) {
         const double r0 = (a / b) * (a / b), n0 = r0 * z0;
-        double s0 = z1 - 1, s1 = g < 0 ? 0 : std::hypot(n0, z1) - 1, sm = 0;
-        for (int it = 0; it < 160; ++it) {
-          sm = 0.5 * (s0 + s1);
-          if (sm == s0 || sm == s1)
-            break;
+        double s0 = z1 - 1, s1 = g < 0 ? 0 : std::hypot(n0, z1) - 1, sm = s0;
+        // Newton inside the bracket: G is convex and decreasing on (-1, inf), so Newton from
+        // the left end (G >= 0) climbs monotonically onto the root, quadratically near it
+        // (~6 steps instead of ~60 bisections; this runs for every edge point). A step that
+        // leaves the bracket (rounding) falls back to bisection.
+        for (int it = 0; it < 100; ++it) {
           const double q0 = n0 / (sm + r0), q1 = z1 / (sm + 1);
           const double gg = q0 * q0 + q1 * q1 - 1;
           if (gg > 0)
@@ -137,6 +138,13 @@ double orthogonalDistance(const Ellipse &e, const cv::Point2d &p, double *phase)
             s1 = sm;
           else
             break;
+          const double dg = -2 * (q0 * q0 / (sm + r0) + q1 * q1 / (sm + 1));
+          double sn = dg < 0 ? sm - gg / dg : 0.5 * (s0 + s1);
+          if (!(sn > s0 && sn < s1))
+            sn = 0.5 * (s0 + s1);
+          if (std::abs(sn - sm) <= 1e-15 * (1 + std::abs(sm)) || sn == s0 || sn == s1)
+            break;
+          sm = sn;
         }
         x0 = r0 * y0 / (sm + r0);
         x1 = y1 / (sm + 1);

@@ -188,101 +188,158 @@ double arcCoverage(const std::vector<double> &phases, const std::vector<std::uin
   return covered / 360.0;
 }
 
+namespace {
+
+// Scratch of refineEllipseGeometric, reused across calls of a thread (the detector calls it
+// per edge and pass; fresh vectors were a measurable part of its time).
+struct GeometricScratch {
+  std::vector<double> phi, phiNew, cs, sn, csNew, snNew, w, res, tmp, Vi, gphi,
+      Wi; // Wi: 5 per point
+};
+
+// Symmetric 5x5 rank-1 update S += f * a a^T (upper triangle only).
+inline void addOuter(Eigen::Matrix<double, 5, 5> &S, const double *a, double f) {
+  for (int r = 0; r < 5; ++r) {
+    const double fr = f * a[r];
+    for (int c = r; c < 5; ++c)
+      S(r, c) += fr * a[c];
+  }
+}
+
+} // namespace
+
 bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &init,
                             const GeometricParams &p, GeometricResult &out) {
-  out = GeometricResult();
+  out.ok = false;
+  out.rms = out.inlier_ratio = out.arc_fraction = 0;
+  out.iterations = 0;
   const int n = static_cast<int>(pts.size());
   if (n < 6 || !init.valid())
     return false;
-  std::vector<double> phi(n), w(n, 1.0), res(n);
-  for (int i = 0; i < n; ++i)
+  thread_local GeometricScratch G;
+  G.phi.resize(n);
+  G.phiNew.resize(n);
+  G.cs.resize(n);
+  G.sn.resize(n);
+  G.csNew.resize(n);
+  G.snNew.resize(n);
+  G.w.assign(n, 1.0);
+  G.res.resize(n);
+  G.Vi.resize(n);
+  G.gphi.resize(n);
+  G.Wi.resize(5 * static_cast<size_t>(n));
+  double *phi = G.phi.data(), *cs = G.cs.data(), *sn = G.sn.data(), *w = G.w.data();
+  for (int i = 0; i < n; ++i) {
     orthogonalDistance(init, pts[i], &phi[i]);
+    cs[i] = std::cos(phi[i]);
+    sn[i] = std::sin(phi[i]);
+  }
   // Parameters (cx, cy, a, b, theta).
   Eigen::Matrix<double, 5, 1> x;
   x << init.cx, init.cy, init.a, init.b, init.theta;
-  auto cost = [&](const Eigen::Matrix<double, 5, 1> &q, const std::vector<double> &ph,
-                  std::vector<double> *r) {
+  // Weighted cost at the current parameters and phases (cached unit vectors).
+  auto costAt = [&](const Eigen::Matrix<double, 5, 1> &q, const double *cs, const double *sn,
+                    double *r) {
     const double c = std::cos(q(4)), s = std::sin(q(4));
     double sum = 0;
     for (int i = 0; i < n; ++i) {
-      const double u = q(2) * std::cos(ph[i]), v = q(3) * std::sin(ph[i]);
+      const double u = q(2) * cs[i], v = q(3) * sn[i];
       const double ex = pts[i].x - (q(0) + c * u - s * v), ey = pts[i].y - (q(1) + s * u + c * v);
       const double d2 = ex * ex + ey * ey;
       if (r)
-        (*r)[i] = std::sqrt(d2);
+        r[i] = std::sqrt(d2);
       sum += w[i] * d2;
     }
     return sum;
   };
   double lambda = 1e-3;
-  std::vector<double> Vi(n), gphi(n), phiNew(n);
-  std::vector<Eigen::Matrix<double, 5, 1>> Wi(n);
-  cost(x, phi, &res);
+  costAt(x, cs, sn, G.res.data());
   for (int it = 0; it < p.iterations; ++it) {
     // Robust weights from the current residuals (Tukey biweight on a MAD scale).
-    std::vector<double> tmp(res);
-    std::nth_element(tmp.begin(), tmp.begin() + n / 2, tmp.end());
-    const double sigma = std::max(p.min_sigma, 1.4826 * tmp[n / 2]);
+    G.tmp.assign(G.res.begin(), G.res.end());
+    std::nth_element(G.tmp.begin(), G.tmp.begin() + n / 2, G.tmp.end());
+    const double sigma = std::max(p.min_sigma, 1.4826 * G.tmp[n / 2]);
     const double cut = p.tukey_c * sigma;
     for (int i = 0; i < n; ++i) {
-      const double u = res[i] / cut;
+      const double u = G.res[i] / cut;
       w[i] = u < 1 ? (1 - u * u) * (1 - u * u) : 0.0;
     }
-    const double c0 = cost(x, phi, nullptr);
+    const double c0 = costAt(x, cs, sn, nullptr);
     const double c = std::cos(x(4)), s = std::sin(x(4));
     Eigen::Matrix<double, 5, 5> U = Eigen::Matrix<double, 5, 5>::Zero();
     Eigen::Matrix<double, 5, 1> gp = Eigen::Matrix<double, 5, 1>::Zero();
     for (int i = 0; i < n; ++i) {
-      const double cp = std::cos(phi[i]), sp = std::sin(phi[i]);
+      const double cp = cs[i], sp = sn[i];
       const double u = x(2) * cp, v = x(3) * sp;
       const double ex = pts[i].x - (x(0) + c * u - s * v), ey = pts[i].y - (x(1) + s * u + c * v);
-      // d model / d params (2 x 5) and d model / d phi (2 x 1).
-      Eigen::Matrix<double, 2, 5> A;
-      A << 1, 0, c * cp, -s * sp, -s * u - c * v, //
-          0, 1, s * cp, c * sp, c * u - s * v;
-      const Eigen::Vector2d B(c * (-x(2) * sp) - s * (x(3) * cp),
-                              s * (-x(2) * sp) + c * (x(3) * cp));
-      const Eigen::Vector2d e(ex, ey);
+      // d model / d params: rows ax (x) and ay (y); d model / d phi: (bx, by).
+      const double ax[5] = {1, 0, c * cp, -s * sp, -s * u - c * v};
+      const double ay[5] = {0, 1, s * cp, c * sp, c * u - s * v};
+      const double bx = -c * x(2) * sp - s * x(3) * cp, by = -s * x(2) * sp + c * x(3) * cp;
       const double wi = std::max(w[i], 1e-6); // keep every phase well-posed
-      U.noalias() += wi * A.transpose() * A;
-      gp.noalias() += wi * A.transpose() * e;
-      Wi[i] = wi * A.transpose() * B;
-      Vi[i] = wi * B.squaredNorm();
-      gphi[i] = wi * B.dot(e);
+      addOuter(U, ax, wi);
+      addOuter(U, ay, wi);
+      double *Wi = &G.Wi[5 * static_cast<size_t>(i)];
+      for (int k = 0; k < 5; ++k) {
+        gp(k) += wi * (ax[k] * ex + ay[k] * ey);
+        Wi[k] = wi * (ax[k] * bx + ay[k] * by);
+      }
+      G.Vi[i] = wi * (bx * bx + by * by);
+      G.gphi[i] = wi * (bx * ex + by * ey);
     }
-    bool improved = false;
+    bool improved = false, converged = false;
     for (int tries = 0; tries < 6 && !improved; ++tries) {
       Eigen::Matrix<double, 5, 5> S = U;
       Eigen::Matrix<double, 5, 1> rhs = gp;
       for (int k = 0; k < 5; ++k)
         S(k, k) += lambda * std::max(U(k, k), 1e-9);
       for (int i = 0; i < n; ++i) {
-        const double v = Vi[i] * (1 + lambda) + 1e-12;
-        S.noalias() -= Wi[i] * Wi[i].transpose() / v;
-        rhs.noalias() -= Wi[i] * (gphi[i] / v);
+        const double iv = 1.0 / (G.Vi[i] * (1 + lambda) + 1e-12);
+        const double *Wi = &G.Wi[5 * static_cast<size_t>(i)];
+        addOuter(S, Wi, -iv);
+        for (int k = 0; k < 5; ++k)
+          rhs(k) -= Wi[k] * (G.gphi[i] * iv);
       }
+      for (int r = 0; r < 5; ++r)
+        for (int k = 0; k < r; ++k)
+          S(r, k) = S(k, r);
       const Eigen::Matrix<double, 5, 1> dx = S.ldlt().solve(rhs);
       if (!dx.allFinite()) {
         lambda *= 10;
         continue;
       }
-      for (int i = 0; i < n; ++i)
-        phiNew[i] = phi[i] + (gphi[i] - Wi[i].dot(dx)) / (Vi[i] * (1 + lambda) + 1e-12);
+      // Trial phases and their unit vectors.
+      for (int i = 0; i < n; ++i) {
+        const double *Wi = &G.Wi[5 * static_cast<size_t>(i)];
+        double wd = 0;
+        for (int k = 0; k < 5; ++k)
+          wd += Wi[k] * dx(k);
+        G.phiNew[i] = phi[i] + (G.gphi[i] - wd) / (G.Vi[i] * (1 + lambda) + 1e-12);
+        G.csNew[i] = std::cos(G.phiNew[i]);
+        G.snNew[i] = std::sin(G.phiNew[i]);
+      }
       const Eigen::Matrix<double, 5, 1> xn = x + dx;
-      if (xn(2) > 0 && xn(3) > 0 && cost(xn, phiNew, nullptr) <= c0) {
+      if (xn(2) > 0 && xn(3) > 0 && costAt(xn, G.csNew.data(), G.snNew.data(), nullptr) <= c0) {
         x = xn;
-        phi.swap(phiNew);
+        G.phi.swap(G.phiNew);
+        G.cs.swap(G.csNew);
+        G.sn.swap(G.snNew);
+        phi = G.phi.data();
+        cs = G.cs.data();
+        sn = G.sn.data();
         lambda = std::max(1e-7, lambda * 0.3);
         improved = true;
         out.iterations = it + 1;
-        if (dx.head<4>().cwiseAbs().maxCoeff() < 1e-6)
-          it = p.iterations; // converged
+        // Converged when the step moves the ellipse by < 1e-5 px (far below the 0.1 px goal
+        // of full arcs; the second pass starts at the optimum and stops after one step).
+        converged = dx.head<4>().cwiseAbs().maxCoeff() < 1e-5 &&
+                    std::abs(dx(4)) * std::max(x(2), x(3)) < 1e-5;
       } else {
         lambda *= 10;
       }
     }
-    cost(x, phi, &res);
-    if (!improved)
+    costAt(x, cs, sn, G.res.data());
+    if (!improved || converged)
       break;
   }
   Ellipse e;
@@ -297,7 +354,8 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
   out.ellipse = e;
   out.residual.resize(n);
   out.phase.resize(n);
-  std::vector<std::uint8_t> use(n, 0);
+  thread_local std::vector<std::uint8_t> use;
+  use.assign(n, 0);
   int ni = 0;
   double ss = 0;
   for (int i = 0; i < n; ++i) {

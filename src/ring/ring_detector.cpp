@@ -235,7 +235,9 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
   const double R = 0.5 * P.ring_diameter_mm, w = P.band_width_mm;
   BandFitResult fit[2];
   bool ok[2] = {false, false};
-  for (int b = 0; b < 2; ++b) {
+  const bool alt =
+      !(bp.cue == AmbiguityCue::BandEdges && bp.margin_deg >= P.alt_fit_max_margin_deg);
+  for (int b = 0; b < (alt ? 2 : 1); ++b) {
     BandModel m;
     m.center = b == 0 ? bp.center : bp.alt_center;
     m.normal = b == 0 ? bp.normal : bp.alt_normal;

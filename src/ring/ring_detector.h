@@ -56,6 +56,9 @@ struct RingDetectorParams {
   // Joint 3-D fit of the band (band_fit.h): both edges as projections of one band model
   // (centre, normal, half-bend; known R and w), started from both ambiguity branches.
   bool band_refine = true;
+  // Speed: the joint fit also starts from the other ambiguity branch only when the closed-form
+  // margin of the chosen one is below this (deg): on the benchmark it won only below 14 deg.
+  double alt_fit_max_margin_deg = 20.0;
   BandFitParams band_fit;
 };
 
