@@ -493,16 +493,7 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
           continue;
         const cv::Point2d a = line[idx(m)], b = line[idx(std::min(n - 1, m + 2))];
         const cv::Point2d t = (a - b) / std::max(1e-9, cv::norm(a - b));
-        // Distance along t from a to the image border.
-        double smax = 1e18;
-        if (t.x > 1e-9)
-          smax = std::min(smax, (W - a.x) / t.x);
-        if (t.x < -1e-9)
-          smax = std::min(smax, -a.x / t.x);
-        if (t.y > 1e-9)
-          smax = std::min(smax, (H - a.y) / t.y);
-        if (t.y < -1e-9)
-          smax = std::min(smax, -a.y / t.y);
+        const double smax = distanceToBorder(a, t, W, H); // along t from a to the border
         for (int k = 0; k < m; ++k)
           fixed[idx(k)] = a + t * (smax * double(m - k) / m);
       } else {
