@@ -13,6 +13,7 @@
 // RING_CONTRAST override the thresholds); RING_BENCH_PLAIN=1 renders the arm scenes without
 // specular light, noise, motion and wobble; with DIAG, EDGEX lines give each half-arc edge's
 // size and centre error along its axes, DISC lines the size error on the rendered discs.
+#include "ring_scene.h"
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -34,14 +35,8 @@ using namespace sf::ring;
 
 namespace {
 
-ImageView viewOf(const cv::Mat &bgr) {
-  ImageView v;
-  v.layout = PixelLayout::BGR;
-  v.width = bgr.cols;
-  v.height = bgr.rows;
-  v.plane[0] = bgr.data;
-  v.stride[0] = static_cast<int>(bgr.step);
-  return v;
+ImageView viewOf(const cv::Mat &m) {
+  return sftest::packedView(m, PixelLayout::BGR);
 }
 
 // Thread CPU time (ms): the machine is shared, so wall-clock time would count other processes.

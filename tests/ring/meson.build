@@ -19,6 +19,6 @@ if gst_check_dep.found()
 endif
 
 bench_ringdetect = executable('bench_ringdetect', 'bench_ringdetect.cpp',
-  dependencies : [sf_algos_dep, dependency('opencv4')])
+  dependencies : [ring_scene_dep, dependency('opencv4')])
 benchmark('ring_bench_ringdetect', bench_ringdetect, env : sf_test_env, suite : 'ring',
   timeout : 1800)

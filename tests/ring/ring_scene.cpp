@@ -386,4 +386,14 @@ std::vector<std::uint8_t> toNv12(const cv::Mat &rgb, int &ys, int &cs) {
   return to420(rgb, ys, cs, true);
 }
 
+sf::ring::ImageView packedView(const cv::Mat &m, sf::ring::PixelLayout layout) {
+  sf::ring::ImageView v;
+  v.layout = layout;
+  v.width = m.cols;
+  v.height = m.rows;
+  v.plane[0] = m.data;
+  v.stride[0] = static_cast<int>(m.step);
+  return v;
+}
+
 } // namespace sftest

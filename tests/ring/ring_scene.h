@@ -13,6 +13,7 @@
 
 #include "common/camera_model.h"
 #include "ring/ellipse.h"
+#include "ring/image_view.h"
 
 namespace sftest {
 
@@ -64,5 +65,8 @@ std::vector<SceneRing> armRings(const cv::Vec3d &base_center, const cv::Vec3d &d
 std::vector<std::uint8_t> toUyvy(const cv::Mat &rgb, int stride);
 std::vector<std::uint8_t> toI420(const cv::Mat &rgb, int &ystride, int &cstride);
 std::vector<std::uint8_t> toNv12(const cv::Mat &rgb, int &ystride, int &cstride);
+
+// A view of a packed 3- or 4-byte cv::Mat (no copy) in the given layout.
+sf::ring::ImageView packedView(const cv::Mat &m, sf::ring::PixelLayout layout);
 
 } // namespace sftest

@@ -12,13 +12,7 @@ using namespace sf::ring;
 namespace {
 
 ImageView viewOf(const cv::Mat &m, PixelLayout l) {
-  ImageView v;
-  v.layout = l;
-  v.width = m.cols;
-  v.height = m.rows;
-  v.plane[0] = m.data;
-  v.stride[0] = static_cast<int>(m.step);
-  return v;
+  return sftest::packedView(m, l);
 }
 
 sftest::SceneParams smallScene() {

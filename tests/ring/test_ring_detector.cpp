@@ -14,13 +14,7 @@ using namespace sf::ring;
 namespace {
 
 ImageView viewOf(const cv::Mat &m) {
-  ImageView v;
-  v.layout = PixelLayout::RGB;
-  v.width = m.cols;
-  v.height = m.rows;
-  v.plane[0] = m.data;
-  v.stride[0] = static_cast<int>(m.step);
-  return v;
+  return sftest::packedView(m, PixelLayout::RGB);
 }
 
 sftest::SceneParams armScene(double z, std::uint32_t seed, const sf::CameraModel &cam) {
