@@ -179,16 +179,7 @@ GST_END_TEST;
 GST_START_TEST(test_tracker_stopped) {
   record();
   /* tracker samples of the first 60 frames only */
-  std::ifstream f(g_dir + "/tracker.jsonl");
-  std::string line;
-  std::vector<double> times;
-  while (std::getline(f, line)) {
-    const size_t p = line.find("\"time\":");
-    if (p != std::string::npos)
-      times.push_back(g_ascii_strtod(line.c_str() + p + 7, NULL));
-  }
-  std::sort(times.begin(), times.end());
-  times.erase(std::unique(times.begin(), times.end()), times.end());
+  const std::vector<double> times = e2e::sampleTimes(g_dir + "/tracker.jsonl");
   const double stop = times[59];
   e2e::rewritePoseFile(g_dir + "/tracker.jsonl", g_dir + "/tracker-stop.jsonl", 0.0, stop + 1e-9);
   e2e::writeFile(g_dir + "/tree-stop.json", e2e::replaceAll(e2e::readFile(g_dir + "/tree.json"),

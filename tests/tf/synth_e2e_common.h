@@ -5,6 +5,7 @@
  * element reads the truth meta. */
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <functional>
@@ -144,6 +145,21 @@ inline std::string replaceAll(std::string s, const std::string &a, const std::st
   for (size_t p = s.find(a); p != std::string::npos; p = s.find(a, p + b.size()))
     s.replace(p, a.size(), b);
   return s;
+}
+
+/* The distinct sample times (s) of a side-stream JSON Lines file, sorted. */
+inline std::vector<double> sampleTimes(const std::string &path) {
+  std::ifstream f(path);
+  std::string line;
+  std::vector<double> times;
+  while (std::getline(f, line)) {
+    const size_t p = line.find("\"time\":");
+    if (p != std::string::npos)
+      times.push_back(g_ascii_strtod(line.c_str() + p + 7, NULL));
+  }
+  std::sort(times.begin(), times.end());
+  times.erase(std::unique(times.begin(), times.end()), times.end());
+  return times;
 }
 
 } // namespace e2e
