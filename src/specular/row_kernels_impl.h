@@ -339,21 +339,23 @@ void alphaRow(uint8_t *p, const uint8_t *m, int w) {
 }
 
 /* Window minima with the window length known at compile time (unrolled: the loads of one
- * vector step are independent), and a generic loop for the rare long windows. */
-template <int K> void hminRowK(const uint16_t *p, uint16_t *o, int w) {
+ * vector step are independent); K = 0 takes the length kr at run time, for the rare long
+ * windows. */
+template <int K> void hminRowK(const uint16_t *p, uint16_t *o, int w, int kr = K) {
+  const int k = K > 0 ? K : kr;
   int x = 0;
 #if CV_SIMD
   constexpr int VL16 = cv::v_uint16::nlanes;
   for (; x + VL16 <= w; x += VL16) {
     cv::v_uint16 m = cv::vx_load(p + x);
-    for (int i = 1; i < K; ++i)
+    for (int i = 1; i < k; ++i)
       m = cv::v_min(m, cv::vx_load(p + x + i));
     cv::v_store(o + x, m);
   }
 #endif
   for (; x < w; ++x) {
     uint16_t m = p[x];
-    for (int i = 1; i < K; ++i)
+    for (int i = 1; i < k; ++i)
       m = imin(m, p[x + i]);
     o[x] = m;
   }
@@ -398,23 +400,7 @@ void hminRow16(const uint16_t *p, uint16_t *o, int w, int k) {
   default:
     break;
   }
-  /* longer windows (radius above 5): the same with the length known only at run time */
-  int x = 0;
-#if CV_SIMD
-  constexpr int VL16 = cv::v_uint16::nlanes;
-  for (; x + VL16 <= w; x += VL16) {
-    cv::v_uint16 m = cv::vx_load(p + x);
-    for (int i = 1; i < k; ++i)
-      m = cv::v_min(m, cv::vx_load(p + x + i));
-    cv::v_store(o + x, m);
-  }
-#endif
-  for (; x < w; ++x) {
-    uint16_t m = p[x];
-    for (int i = 1; i < k; ++i)
-      m = imin(m, p[x + i]);
-    o[x] = m;
-  }
+  hminRowK<0>(p, o, w, k); /* longer windows (radius above 5) */
 }
 
 void vminRow16(const uint16_t *const *rows, int n, uint16_t *o, int w) {

@@ -378,7 +378,7 @@ TEST(Miyazaki, StreamingPathMatchesTheStraightforwardFormulation) {
    * removed, i.e. a few percent of all values). */
   const cv::Mat scene = sf_test::addHighlights(sf_test::diffuseScene(400, 150, 2.0), 140);
   for (int cn : {3, 4})
-    for (int r : {0, 1, 3, 5})
+    for (int r : {0, 1, 3, 5, 7}) /* 7: the run-time window length */
       for (double tol : {0.0, 0.1}) {
         SCOPED_TRACE("channels " + std::to_string(cn) + " radius " + std::to_string(r) +
                      " tolerance " + std::to_string(tol));
