@@ -100,6 +100,15 @@ struct Match {
   const RingDetection *d = nullptr;
 };
 
+// The detector's defaults for a scene's arm (ring diameter and band width).
+RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing) {
+  RingDetectorParams p;
+  p.first_pass_spacing = firstPassSpacing;
+  p.ring_diameter_mm = s.arm.diameter;
+  p.band_width_mm = s.arm.ring_width;
+  return p;
+}
+
 const RingDetection *match(const std::vector<RingDetection> &det, const sf::synth::TruthRing &t) {
   const RingDetection *best = nullptr;
   double bd = 15.0;
@@ -321,10 +330,7 @@ int main(int argc, char **argv) {
       ren.configure(s, W, H);
       RingDetector rd;
       rd.setCamera(&ren.camera());
-      RingDetectorParams p;
-      p.first_pass_spacing = firstPassSpacing;
-      p.ring_diameter_mm = s.arm.diameter;
-      p.band_width_mm = s.arm.ring_width;
+      const RingDetectorParams p = paramsFor(s, firstPassSpacing);
       rd.setParams(p);
       for (int f = 0; f < 3; ++f) {
         ren.render(f, 0.4 * k + 0.04 * f, fr, ro);
@@ -514,10 +520,7 @@ int main(int argc, char **argv) {
     ren.configure(s, W, H);
     RingDetector rd;
     rd.setCamera(&ren.camera());
-    RingDetectorParams p;
-    p.first_pass_spacing = firstPassSpacing;
-    p.ring_diameter_mm = s.arm.diameter;
-    p.band_width_mm = s.arm.ring_width;
+    const RingDetectorParams p = paramsFor(s, firstPassSpacing);
     rd.setParams(p);
     const int n = quick ? 8 : 40;
     std::map<int, std::vector<cv::Vec3d>> ours, base;
@@ -599,10 +602,7 @@ int main(int argc, char **argv) {
     ren.configure(s, W, H);
     RingDetector rd;
     rd.setCamera(&ren.camera());
-    RingDetectorParams p;
-    p.first_pass_spacing = firstPassSpacing;
-    p.ring_diameter_mm = s.arm.diameter;
-    p.band_width_mm = s.arm.ring_width;
+    const RingDetectorParams p = paramsFor(s, firstPassSpacing);
     rd.setParams(p);
     const int n = quick ? 25 : 150;
     for (int f = 0; f < n; ++f) {
