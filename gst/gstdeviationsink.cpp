@@ -12,8 +12,8 @@
  * named `connector<i>` in #GstDeviationSink:model-frame) are interpolated at the frame's capture
  * time (the registration stamp) and matched to the registered rings by index. Per connector the
  * position deviation (mm) and the angle between ring normal and commanded backbone tangent
- * (degrees) are computed; the worst deviation, optionally smoothed (median over
- * #GstDeviationSink:smoothing frames), is mapped to the level
+ * (degrees) are computed; the worst deviation (optionally smoothed: the largest of the
+ * connectors' medians over #GstDeviationSink:smoothing frames) is mapped to the level
  *
  *   level = clamp ((d - acceptable) / (unacceptable - acceptable), 0, 1)
  *

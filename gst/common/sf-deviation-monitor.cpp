@@ -188,7 +188,7 @@ void DeviationMonitor::evaluate(const GstSfDetectionMeta *meta, const DeviationP
         out->commanded.emplace_back(idx, c.position);
     }
   }
-  out->decision = state_.update(out->known, out->evaluation.worst_mm, p.warning);
+  out->decision = state_.update(out->known, out->evaluation.connectors, p.warning);
 }
 
 } // namespace sf

@@ -93,8 +93,8 @@ void installDeviationProperties(GObjectClass *klass, guint first, const char *co
       klass, first + SMOOTHING,
       g_param_spec_uint(
           "smoothing", "Smoothing",
-          "Median of the worst deviation over this many frames (1 = off; 3 ignores single-frame "
-          "outliers and reacts one frame later)",
+          "Median of each connector's deviation over this many frames, then the worst of them "
+          "(1 = off; 3 ignores single-frame outliers and reacts one frame later)",
           1, 31, d.smoothing, playing));
   g_object_class_install_property(
       klass, first + HYSTERESIS,

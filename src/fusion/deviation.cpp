@@ -171,29 +171,72 @@ Evaluation evaluateDeviation(const std::vector<DetectedConnector> &detected,
 }
 
 void WarningState::reset() {
-  window_.clear();
+  history_.clear();
   status_ = WarningStatus::Unknown;
 }
 
 Decision WarningState::update(bool known, double worst, const WarningParams &p) {
+  single_.resize(1);
+  single_[0].index = 0;
+  single_[0].deviation_mm = worst;
+  return update(known && std::isfinite(worst) && worst >= 0, single_, p);
+}
+
+Decision WarningState::update(bool known, const std::vector<ConnectorDeviation> &connectors,
+                              const WarningParams &p) {
   Decision d;
   const WarningStatus prev = status_;
-  if (!known || !std::isfinite(worst) || worst < 0) {
-    window_.clear();
+  bool any = false;
+  for (const ConnectorDeviation &c : connectors)
+    any |= std::isfinite(c.deviation_mm) && c.deviation_mm >= 0;
+  if (!known || !any) {
+    history_.clear();
     status_ = WarningStatus::Unknown;
   } else {
     const size_t n = (size_t)std::max(1, p.smoothing);
-    window_.push_back(worst);
-    while (window_.size() > n)
-      window_.pop_front();
-    scratch_.assign(window_.begin(), window_.end());
-    const size_t mid = scratch_.size() / 2;
-    std::nth_element(scratch_.begin(), scratch_.begin() + mid, scratch_.end());
-    double med = scratch_[mid];
-    if (scratch_.size() % 2 == 0) {
-      const double lo = *std::max_element(scratch_.begin(), scratch_.begin() + mid);
-      med = 0.5 * (med + lo);
+    /* every connector's window gets one entry per frame (NaN where it was not measured), so
+     * "the last N frames" means the same frames for all of them */
+    for (History &h : history_)
+      h.window.push_back(NAN);
+    for (const ConnectorDeviation &c : connectors) {
+      if (!std::isfinite(c.deviation_mm) || c.deviation_mm < 0)
+        continue;
+      History *h = nullptr;
+      for (History &x : history_)
+        if (x.index == c.index)
+          h = &x;
+      if (!h) {
+        history_.push_back({c.index, std::deque<double>(1, NAN)});
+        h = &history_.back();
+      }
+      /* two entries for one index in a frame: the larger counts */
+      double &slot = h->window.back();
+      slot = std::isnan(slot) ? c.deviation_mm : std::max(slot, c.deviation_mm);
     }
+    double worst = -1;
+    for (size_t i = 0; i < history_.size();) {
+      History &h = history_[i];
+      while (h.window.size() > n)
+        h.window.pop_front();
+      scratch_.clear();
+      for (double v : h.window)
+        if (!std::isnan(v))
+          scratch_.push_back(v);
+      if (scratch_.empty()) { /* not seen for N frames: forget it */
+        history_.erase(history_.begin() + (std::ptrdiff_t)i);
+        continue;
+      }
+      const size_t mid = scratch_.size() / 2;
+      std::nth_element(scratch_.begin(), scratch_.begin() + mid, scratch_.end());
+      double med = scratch_[mid];
+      if (scratch_.size() % 2 == 0) {
+        const double lo = *std::max_element(scratch_.begin(), scratch_.begin() + mid);
+        med = 0.5 * (med + lo);
+      }
+      worst = std::max(worst, med);
+      ++i;
+    }
+    const double med = worst;
     d.smoothed_mm = med;
     d.level = warningLevel(med, p.acceptable_mm, p.unacceptable_mm);
     const double h = std::max(0.0, p.hysteresis_mm);

@@ -8,8 +8,12 @@
  *         = 1                      for d >= unacceptable
  * (a step at `unacceptable` when unacceptable <= acceptable). Status: alarm at level 1, warning
  * above 0, ok at 0; unknown (level -1, never 0) when there is nothing to compare.
- * Smoothing: the median of the worst deviation over the last N frames (N = 1: off). A single
- * outlier frame is ignored with N >= 3, and a step is seen (N - 1) / 2 frames late.
+ * Smoothing: per connector, the median of its deviation over the last N frames in which it was
+ * measured (frames where it was not seen are skipped, never counted as 0; N = 1: off); the
+ * smoothed worst is the largest of these medians. A single outlier frame of a connector is
+ * ignored with N >= 3, also when different connectors have their outliers in neighbouring
+ * frames (a median of the per-frame worst would add them up), and a step is seen (N - 1) / 2
+ * frames late.
  * Hysteresis (mm): a raised status is kept until the smoothed deviation falls `hysteresis`
  * below the limit that raised it. */
 #pragma once
@@ -34,7 +38,7 @@ struct ConnectorDeviation {
   int index = -1;
   double deviation_mm = 0;
   double angle_deg = -1; /* -1: one side has no orientation */
-  Eigen::Vector3d detected, commanded;
+  Eigen::Vector3d detected = Eigen::Vector3d::Zero(), commanded = Eigen::Vector3d::Zero();
 };
 
 struct Evaluation {
@@ -83,13 +87,21 @@ struct Decision {
 class WarningState {
 public:
   /* known = false: status unknown, level -1, smoothing history dropped. */
+  Decision update(bool known, const std::vector<ConnectorDeviation> &connectors,
+                  const WarningParams &p);
+  /* One series (a single connector), e.g. for tests and callers that have only the worst. */
   Decision update(bool known, double worst_mm, const WarningParams &p);
   void reset();
   WarningStatus status() const { return status_; }
 
 private:
-  std::deque<double> window_;
+  struct History {
+    int index;
+    std::deque<double> window; /* NaN: not measured in that frame */
+  };
+  std::vector<History> history_;
   std::vector<double> scratch_;
+  std::vector<ConnectorDeviation> single_;
   WarningStatus status_ = WarningStatus::Unknown;
 };
 

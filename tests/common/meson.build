@@ -21,8 +21,9 @@ test('frame-mapping',
     dependencies : sf_gst_test_deps + [sf_algos_dep, gtest_dep]),
   env : sf_test_env, suite : 'common', timeout : 60)
 
-# docs/elements/*.md must match what gst-inspect-1.0 prints for the built elements.
-if python3.found()
+# docs/elements/*.md must match what gst-inspect-1.0 prints for the built elements. The pages
+# describe the full build: without OpenIGTLink some properties do not exist, so no check there.
+if python3.found() and igtl_dep.found()
   test('element-docs-current', python3,
     args : [meson.project_source_root() / 'scripts' / 'gen-element-docs.py', '--check',
       meson.project_build_root()],

@@ -83,6 +83,67 @@ TEST(WarningState, StepSmoothingHysteresis) {
   EXPECT_EQ(d[2].status, WarningStatus::Ok);
 }
 
+/* Per-connector smoothing: frames of (index, deviation) pairs. */
+static std::vector<Decision> runFrames(const std::vector<std::vector<std::pair<int, double>>> &fr,
+                                       const WarningParams &p) {
+  WarningState s;
+  std::vector<Decision> out;
+  for (const auto &f : fr) {
+    std::vector<ConnectorDeviation> c;
+    for (const auto &x : f) {
+      ConnectorDeviation cd;
+      cd.index = x.first;
+      cd.deviation_mm = x.second;
+      c.push_back(cd);
+    }
+    out.push_back(s.update(!c.empty(), c, p));
+  }
+  return out;
+}
+
+TEST(WarningState, SmoothingIsPerConnector) {
+  WarningParams p;
+  p.acceptable_mm = 2;
+  p.unacceptable_mm = 4;
+  p.smoothing = 3;
+  /* one outlier frame on connector 0, the next frame one on connector 2: the median of the
+   * per-frame worst (0.5, 6, 7, 0.5) would alarm; each connector on its own has one outlier */
+  std::vector<std::vector<std::pair<int, double>>> fr;
+  for (int k = 0; k < 12; ++k)
+    fr.push_back({{0, 0.5}, {1, 0.4}, {2, 0.6}});
+  fr[5][0].second = 6;
+  fr[6][2].second = 7;
+  auto d = runFrames(fr, p);
+  for (size_t k = 0; k < d.size(); ++k) {
+    EXPECT_NE(d[k].status, WarningStatus::Alarm) << "frame " << k;
+    EXPECT_LE(d[k].smoothed_mm, 0.6 + 1e-12) << "frame " << k;
+  }
+  /* a real step on one connector is still seen one frame late */
+  for (int k = 8; k < 12; ++k)
+    fr[k][1].second = 5;
+  d = runFrames(fr, p);
+  EXPECT_EQ(d[8].status, WarningStatus::Ok);
+  EXPECT_EQ(d[9].status, WarningStatus::Alarm);
+  EXPECT_DOUBLE_EQ(d[9].smoothed_mm, 5.0);
+  /* frames where a connector is not seen are skipped, not taken as 0: a connector at 5 mm seen
+   * in every other frame keeps the alarm */
+  fr.clear();
+  for (int k = 0; k < 10; ++k) {
+    fr.push_back({{0, 0.5}});
+    if (k % 2 == 0)
+      fr.back().push_back({2, 5.0});
+  }
+  d = runFrames(fr, p);
+  for (size_t k = 2; k < d.size(); ++k)
+    EXPECT_EQ(d[k].status, WarningStatus::Alarm) << "frame " << k;
+  /* a connector unseen for N frames is forgotten */
+  fr = {{{0, 0.5}, {2, 9}}, {{0, 0.5}, {2, 9}}, {{0, 0.5}}, {{0, 0.5}}, {{0, 0.5}}, {{0, 0.5}}};
+  d = runFrames(fr, p);
+  EXPECT_EQ(d[1].status, WarningStatus::Alarm);
+  EXPECT_EQ(d[3].status, WarningStatus::Alarm); /* frames 1-3: 2 seen in frame 1, 9 mm */
+  EXPECT_EQ(d[4].status, WarningStatus::Ok); /* frames 2-4: 2 not seen */
+}
+
 static sf::tf::Pose at(double x, double y, double z) {
   sf::tf::Pose p;
   p.t = Vector3d(x, y, z);
