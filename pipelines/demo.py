@@ -39,9 +39,12 @@ def write_calibration(path, w, h, hfov_deg=70.0):
         out.write("   data: [ 0., 0., 0., 0., 0. ]\n")
 
 
-def run(desc, on_message=None, progress_total=0, progress_sink=None):
-    """Runs a pipeline description to EOS; returns an error string or None."""
+def run(desc, on_message=None, progress_total=0, progress_sink=None, setup=None):
+    """Runs a pipeline description to EOS; returns an error string or None. setup(pipeline), if
+    given, is called before the pipeline starts (e.g. to add pad probes)."""
     pipe = Gst.parse_launch(desc)
+    if setup:
+        setup(pipe)
     bus = pipe.get_bus()
     counter = {"n": 0}
     if progress_sink:

@@ -9,6 +9,12 @@ alarm is a false alarm, since the arm follows the commanded shape exactly. Print
 statuses, alarm episodes, the false-alarm rate and the distribution of the worst deviation, and
 exits with 1 if the smoothed sink raised an alarm (the goal: none in 10,000 frames).
 
+To say where the alarms come from, a probe after framexform compares every detected ring with
+the renderer's truth (through the StiffFlop typelib, camera frame): centre and normal error per
+ring index, and whether the other solution of the circle-pose ambiguity (alt_center) was the
+right one. Each alarm frame is then attributed to the detector error of the connector that
+raised it.
+
 The side streams do not depend on the image size (checked: identical files at 1920x1080 and
 160x90), so the first pass renders them at 64x36 to save time.
 
@@ -28,6 +34,12 @@ import gi
 gi.require_version("Gst", "1.0")
 from gi.repository import Gst  # noqa: E402
 
+try:
+    gi.require_version("StiffFlop", "1.0")
+    from gi.repository import StiffFlop  # noqa: E402
+except (ValueError, ImportError):
+    StiffFlop = None
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "..", "pipelines"))
 import demo  # noqa: E402  (write_calibration, run)
@@ -38,6 +50,50 @@ def percentile(sorted_vals, p):
         return float("nan")
     k = min(len(sorted_vals) - 1, max(0, int(math.ceil(p / 100.0 * len(sorted_vals))) - 1))
     return sorted_vals[k]
+
+
+def _norm(v):
+    return math.sqrt(sum(x * x for x in v))
+
+
+def _sub(a, b):
+    return [x - y for x, y in zip(a, b)]
+
+
+def ring_errors(frame_json):
+    """Per detected ring of one frame: (index, centre error mm, normal error deg, alt centre
+    error mm) against the nearest true ring (camera frame), or [] without truth."""
+    fr = json.loads(frame_json)
+    det = (fr.get("detections") or {}).get("rings") or []
+    truth = (fr.get("truth") or {}).get("rings") or []
+    out = []
+    for r in det:
+        c = r.get("center")
+        if not c or any(x is None for x in c) or not truth:
+            continue
+        t = min(truth, key=lambda t: _norm(_sub(c, t["center"])))
+        err = _norm(_sub(c, t["center"]))
+        n, tn = r.get("normal") or [0, 0, 1], t["normal"]
+        dot = abs(sum(a * b for a, b in zip(n, tn))) / max(1e-12, _norm(n) * _norm(tn))
+        ang = math.degrees(math.acos(min(1.0, dot)))
+        alt = r.get("alt_center")
+        alt_err = _norm(_sub(alt, t["center"])) if alt and None not in alt else float("nan")
+        out.append((r["index"], t["index"], err, ang, alt_err))
+    return out
+
+
+def cause_of(errs, connector):
+    """Names the detector error behind an alarm on `connector` (3 mm: clearly wrong), from the
+    ring errors of the frames the decision was made on."""
+    cand = [e for e in errs if e[1] == connector] or errs
+    if not cand:
+        return "no ring compared"
+    e = max(cand, key=lambda e: e[2])
+    if e[2] < 3.0:
+        return "no detector error > 3 mm (association or registration)"
+    if e[3] > 20.0 and e[4] < 0.5 * e[2]:
+        return f"ring {e[1]}: wrong ambiguity branch"
+    return f"ring {e[1]}: centre off by > 3 mm, right branch"
 
 
 def analyse(path, fps):
@@ -51,12 +107,15 @@ def analyse(path, fps):
     first_alarm = None
     devs = []
     conn_devs = []
+    alarm_connectors = {}
     for i, r in enumerate(rows):
         st = r["status"]
         counts[st] = counts.get(st, 0) + 1
         if st == "unknown":
             reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
         if st == "alarm":
+            if r.get("connectors"):
+                alarm_connectors[i] = max(r["connectors"], key=lambda c: c["deviation_mm"])["index"]
             run_len += 1
             longest = max(longest, run_len)
             if prev != "alarm":
@@ -77,7 +136,7 @@ def analyse(path, fps):
     return {
         "frames": len(rows), "counts": counts, "reasons": reasons, "episodes": episodes,
         "longest": longest, "first_alarm": first_alarm, "devs": devs, "conn": conn_devs,
-        "hours": len(rows) / fps / 3600.0,
+        "hours": len(rows) / fps / 3600.0, "alarm_connectors": alarm_connectors,
     }
 
 
@@ -118,13 +177,27 @@ def main():
     q = "queue max-size-buffers=4"
     desc = (f"{scene} calibration={cal} ! video/x-raw,width={w},height={h},framerate={fps}/1 ! "
             f"despecular ! svmdetect calibration={cal} ! ringdetect calibration={cal} ! "
-            f"framexform config={tree} ! tee name=t "
+            f"framexform name=fx config={tree} ! tee name=t "
             f"t. ! {q} ! deviationsink name=dev control=file://{control} {limits} smoothing=1 "
             f"location={logs[1]} sync=false "
             f"t. ! {q} ! deviationsink control=file://{control} {limits} smoothing=3 "
             f"location={logs[3]} sync=false")
+    ring_log = []  # per frame: ring_errors()
+
+    def setup(pipe):
+        if StiffFlop is None:
+            return
+        pad = pipe.get_by_name("fx").get_static_pad("src")
+
+        def probe(_pad, info):
+            ring_log.append(ring_errors(StiffFlop.buffer_to_json(info.get_buffer(), len(ring_log),
+                                                                 Gst.CLOCK_TIME_NONE)))
+            return Gst.PadProbeReturn.OK
+        pad.add_probe(Gst.PadProbeType.BUFFER, probe)
+
     t1 = time.monotonic()
-    err = demo.run(desc, progress_total=n if sys.stderr.isatty() else 0, progress_sink="dev")
+    err = demo.run(desc, progress_total=n if sys.stderr.isatty() else 0, progress_sink="dev",
+                   setup=setup)
     if err:
         print(f"error (analysis): {err}", file=sys.stderr)
         return 2
@@ -154,6 +227,35 @@ def main():
         print("\nunknown decisions by reason (smoothing 1):")
         for k, v in sorted(res[1]["reasons"].items(), key=lambda kv: -kv[1]):
             print(f"  {v:6d}  {k}")
+    if ring_log:
+        print("\nring detections against the renderer's truth (camera frame):")
+        print("| ring | detections | centre error median (mm) | 99 % | > 3 mm | "
+              "> 3 mm on the wrong ambiguity branch |")
+        print("|---|---|---|---|---|---|")
+        by_ring = {}
+        for errs in ring_log:
+            for e in errs:
+                by_ring.setdefault(e[1], []).append(e)
+        for k in sorted(by_ring):
+            es = by_ring[k]
+            ce = sorted(e[2] for e in es)
+            big = [e for e in es if e[2] > 3.0]
+            wrong = [e for e in big if e[3] > 20.0 and e[4] < 0.5 * e[2]]
+            print(f"| {k} | {len(es)} | {percentile(ce, 50):.2f} | {percentile(ce, 99):.2f} | "
+                  f"{len(big)} | {len(wrong)} |")
+        for s_ in (1, 3):
+            causes = {}
+            for i, c in res[s_]["alarm_connectors"].items():
+                # the smoothed alarm comes from the last s_ frames: the worst of them names it
+                window = [e for f in ring_log[max(0, i - s_ + 1):i + 1] for e in f]
+                why = cause_of(window, c) if i < len(ring_log) else "no ring log"
+                causes[why] = causes.get(why, 0) + 1
+            if causes:
+                print(f"\nalarm frames by cause (smoothing {s_}):")
+                for k, v in sorted(causes.items(), key=lambda kv: -kv[1]):
+                    print(f"  {v:6d}  {k}")
+    elif StiffFlop is None:
+        print("\n(no StiffFlop typelib: detector errors not attributed)")
     if res[1]["first_alarm"] is not None:
         print(f"\nfirst alarm (smoothing 1) at frame {res[1]['first_alarm']}")
     ok = res[3]["counts"].get("alarm", 0) == 0
