@@ -597,6 +597,13 @@ TEST(TreeConfig, ExamplesInPipelinesLoad) {
     ASSERT_TRUE(loadTreeConfig(path, &cfg, &err)) << err;
     TreeInputs in;
     std::vector<std::string> w;
+#if !HAVE_IGTL
+    if (std::string(name) == "tree-live.json") { /* its tracker is an igtl:// source */
+      EXPECT_FALSE(in.open(cfg, 10 * GST_SECOND, &w, &err));
+      EXPECT_NE(err.find("no OpenIGTLink support"), std::string::npos) << err;
+      continue;
+    }
+#endif
     EXPECT_TRUE(in.open(cfg, 10 * GST_SECOND, &w, &err)) << err;
     EXPECT_TRUE(w.empty());
     tf::TreeLookup fail;
