@@ -42,11 +42,11 @@ void Miyazaki::runFloat(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
   const float qscale = (float)(1.0 + params_.tolerance) / qfix;
   /* Pass 1: the ratio q = m3 / s per pixel (fixed point; 65535 = does not vote). */
   q_.create(in.size(), CV_16UC1);
-  s256_.create(in.size(), CV_16UC1);
-  sum3_.create(in.size(), CV_16UC1);
+  m3row_.resize(in.cols);
+  ncsrow_.resize(in.cols);
   for (int y = 0; y < in.rows; ++y)
-    K.ratio[step == 4 ? 1 : 0](in.ptr<uint8_t>(y), q_.ptr<uint16_t>(y), s256_.ptr<uint16_t>(y),
-                               sum3_.ptr<uint16_t>(y), in.cols, s_floor, qfix);
+    K.ratio[step == 4 ? 1 : 0](in.ptr<uint8_t>(y), q_.ptr<uint16_t>(y), m3row_.data(),
+                               ncsrow_.data(), in.cols, s_floor, qfix, 0.0f);
   /* The filter in M space: local minimum of the ratio (a separable rectangle erosion). */
   const int k = 2 * params_.radius + 1;
   cv::erode(q_, qmin_, cv::getStructuringElement(cv::MORPH_RECT, {k, k}), {-1, -1}, 1,
@@ -80,20 +80,20 @@ void Miyazaki::runU8(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
   const float qscale = (float)(1.0 + params_.tolerance) / qfix;
   const size_t ring = (size_t)R * W;
   ring_hmin_.resize(ring);
-  ring_s256_.resize(ring);
-  ring_sum3_.resize(ring);
+  ring_m3_.resize(ring);
+  ring_ncs_.resize(ring);
   qpad_.resize((size_t)W + 2 * r);
   vmin_.resize(W);
   dd_.resize(W);
   rows_.resize(R);
   /* In place is safe: output row y - r is written after input row y was read, and rows are
-   * only read once (their ratios, 256 s and sums stay in the rings). */
+   * only read once (their ratios, m3 and s stay in the rings). */
   for (int y = 0; y < H + r; ++y) {
     if (y < H) {
       const size_t slot = (size_t)(y % R) * W;
       uint16_t *q = qpad_.data() + r;
-      K.ratio[cn](in.ptr<uint8_t>(y), q, ring_s256_.data() + slot, ring_sum3_.data() + slot, W,
-                  s_floor, qfix);
+      K.ratio[cn](in.ptr<uint8_t>(y), q, ring_m3_.data() + slot, ring_ncs_.data() + slot, W,
+                  s_floor, qfix, qscale);
       for (int i = 0; i < r; ++i) { /* BORDER_REPLICATE */
         qpad_[i] = q[0];
         q[W + i] = q[W - 1];
@@ -111,8 +111,8 @@ void Miyazaki::runU8(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
     K.vmin16(rows_.data(), n, vmin_.data(), W);
     const size_t slot = (size_t)(yo % R) * W;
     uint8_t *d = removed ? removed->ptr<uint8_t>(yo) : dd_.data();
-    K.clampSubtract[cn](in.ptr<uint8_t>(yo), ring_sum3_.data() + slot, ring_s256_.data() + slot,
-                        vmin_.data(), W, qscale, d, out.ptr<uint8_t>(yo));
+    K.clampSubtract[cn](in.ptr<uint8_t>(yo), ring_m3_.data() + slot, ring_ncs_.data() + slot,
+                        vmin_.data(), W, d, out.ptr<uint8_t>(yo));
   }
 }
 

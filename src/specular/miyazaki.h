@@ -39,16 +39,18 @@ private:
   /* Reference path (float output): whole-image passes and cv::erode. */
   void runFloat(const cv::Mat &in, cv::Mat &out, cv::Mat *removed);
   /* Video path (8-bit output): one streaming pass over the rows; the window minimum is
-   * separable, so only the last 2 radius + 1 rows of ratios, 256 s and R+G+B are kept (ring
+   * separable, so only the last 2 radius + 1 rows of ratios, m3 and s are kept (ring
    * buffers that stay in cache) and each output row is finished as soon as its window is
    * complete. Same integer results as the reference passes with BORDER_REPLICATE. */
   void runU8(const cv::Mat &in, cv::Mat &out, cv::Mat *removed);
   Params params_;
-  cv::Mat q_, qmin_;    /* float path: ratio m3/s in 8.8 fixed point (CV_16U), local minimum */
-  cv::Mat s256_, sum3_; /* float path: 256 s and R+G+B per pixel (CV_16U) */
-  /* 8-bit path ring buffers, (2 radius + 1) rows each: horizontal minimum of q, 256 s, R+G+B;
-   * one padded row of q, the vertical minimum, and the removed amount. */
-  std::vector<uint16_t> ring_hmin_, ring_s256_, ring_sum3_, qpad_, vmin_;
+  cv::Mat q_, qmin_; /* float path: ratio m3/s in 8.8 fixed point (CV_16U), local minimum */
+  std::vector<float> m3row_, ncsrow_; /* float path: the ratio kernel's unused float outputs */
+  /* 8-bit path ring buffers, (2 radius + 1) rows each: horizontal minimum of q (fixed point),
+   * m3 and -(1 + tolerance) q_d-scale s (floats, so the clamp is one multiply-add); one padded
+   * row of q, the vertical minimum, and the removed amount. */
+  std::vector<uint16_t> ring_hmin_, qpad_, vmin_;
+  std::vector<float> ring_m3_, ring_ncs_;
   std::vector<const uint16_t *> rows_;
   std::vector<uint8_t> dd_;
 };

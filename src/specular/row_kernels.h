@@ -15,15 +15,14 @@ struct RowKernels {
   void (*msf[2])(const uint8_t *p, uint8_t *o, uint8_t *rm, int w, int tv16, int k4096,
                  int64_t &sum, int64_t &sumsq, int &max_min);
   /* Miyazaki pass 1: q = m3 / s in fixed point (qfix units per unit, at most 65534; 65535
-   * where s < s_floor), 256 s and R+G+B, planar. */
-  void (*ratio[2])(const uint8_t *p, uint16_t *q, uint16_t *s256, uint16_t *sum3, int w,
-                   float s_floor, float qfix);
-  /* Miyazaki pass 2: the removed amount max(m3 - qscale q_d s, 0) (0 where q_d = 65535). */
-  void (*clamp)(const uint16_t *sum3, const uint16_t *s256, const uint16_t *qd, int w, float qscale,
-                uint8_t *dd);
+   * where s < s_floor), and as floats m3 = (R+G+B) / 3 and ncs = -qscale s, planar. */
+  void (*ratio[2])(const uint8_t *p, uint16_t *q, float *m3, float *ncs, int w, float s_floor,
+                   float qfix, float qscale);
+  /* Miyazaki pass 2: the removed amount max(m3 + q_d ncs, 0), rounded (0 where q_d = 65535). */
+  void (*clamp)(const float *m3, const float *ncs, const uint16_t *qd, int w, uint8_t *dd);
   /* Miyazaki pass 2 fused with the subtraction: dd as clamp, o = p - dd. */
-  void (*clampSubtract[2])(const uint8_t *p, const uint16_t *sum3, const uint16_t *s256,
-                           const uint16_t *qd, int w, float qscale, uint8_t *dd, uint8_t *o);
+  void (*clampSubtract[2])(const uint8_t *p, const float *m3, const float *ncs, const uint16_t *qd,
+                           int w, uint8_t *dd, uint8_t *o);
   /* Byte 3 of each 4-byte pixel = m[x] (the highlight mask into the alpha of RGBA/BGRA). */
   void (*alpha)(uint8_t *p, const uint8_t *m, int w);
   /* m = 255 where rm >= thr, else 0; returns the count of 255s. */

@@ -123,16 +123,19 @@ inline void mSpaceHalf(const cv::v_uint16 &r, const cv::v_uint16 &g, const cv::v
 #endif
 
 template <int CN>
-void ratioRowU8(const uint8_t *p, uint16_t *q, uint16_t *s256, uint16_t *sum3, int w, float s_floor,
-                float qfix) {
+void ratioRowU8(const uint8_t *p, uint16_t *q, float *m3, float *ncs, int w, float s_floor,
+                float qfix, float qscale) {
   int x = 0;
 #if CV_SIMD
-  /* q = m3 / s * qfix = (sum / 3) * qfix / (sqrt(4 s^2) / 2); s256 = 256 s */
+  /* q = m3 / s * qfix = (sum / 3) * qfix / (sqrt(4 s^2) / 2); -qscale s = -qscale / 2 sqrt(4 s^2)
+   */
+  constexpr int VL4 = cv::v_float32::nlanes;
   const cv::v_float32 vscale = cv::vx_setall_f32(2.0f * qfix / 3.0f);
   const cv::v_float32 vfloor = cv::vx_setall_f32(4 * s_floor * s_floor);
   const cv::v_float32 vmaxq = cv::vx_setall_f32(65534.0f);
   const cv::v_float32 vnone = cv::vx_setall_f32(65535.0f);
-  const cv::v_float32 v128 = cv::vx_setall_f32(128.0f);
+  const cv::v_float32 vthird = cv::vx_setall_f32(1.0f / 3.0f);
+  const cv::v_float32 vncs = cv::vx_setall_f32(-0.5f * qscale);
   for (; x + VL <= w; x += VL, p += VL * CN) {
     cv::v_uint8 a, b, c, d;
     if constexpr (CN == 4)
@@ -143,31 +146,28 @@ void ratioRowU8(const uint8_t *p, uint16_t *q, uint16_t *s256, uint16_t *sum3, i
     cv::v_expand(a, al, ah);
     cv::v_expand(b, bl, bh);
     cv::v_expand(c, cl, ch);
-    cv::v_store(sum3 + x, al + bl + cl);
-    cv::v_store(sum3 + x + VL / 2, ah + bh + ch);
     cv::v_float32 s4[4], sm[4];
     mSpaceHalf(al, bl, cl, s4[0], s4[1], sm[0], sm[1]);
     mSpaceHalf(ah, bh, ch, s4[2], s4[3], sm[2], sm[3]);
-    cv::v_int32 qi[4], si[4];
+    cv::v_int32 qi[4];
     for (int i = 0; i < 4; ++i) {
       const cv::v_float32 inv = cv::v_invsqrt(cv::v_max(s4[i], cv::vx_setall_f32(1e-6f)));
       cv::v_float32 v = sm[i] * vscale * inv;
       v = cv::v_select(s4[i] >= vfloor, cv::v_min(v, vmaxq), vnone);
       qi[i] = cv::v_round(v);
-      si[i] = cv::v_round(s4[i] * inv * v128); /* 256 s = 128 sqrt(4 s^2) */
+      cv::v_store(m3 + x + i * VL4, sm[i] * vthird);
+      cv::v_store(ncs + x + i * VL4, s4[i] * inv * vncs);
     }
     cv::v_store(q + x, cv::v_pack_u(qi[0], qi[1]));
     cv::v_store(q + x + VL / 2, cv::v_pack_u(qi[2], qi[3]));
-    cv::v_store(s256 + x, cv::v_pack_u(si[0], si[1]));
-    cv::v_store(s256 + x + VL / 2, cv::v_pack_u(si[2], si[3]));
   }
 #endif
   for (; x < w; ++x, p += CN) {
     const float A = 2.0f * p[0] - p[1] - p[2], B = (float)p[1] - p[2];
     const float s4 = A * A + 3 * B * B;
     const int sum = p[0] + p[1] + p[2];
-    sum3[x] = (uint16_t)sum;
-    s256[x] = (uint16_t)__builtin_nearbyintf(128.0f * __builtin_sqrtf(s4));
+    m3[x] = sum * (1.0f / 3.0f);
+    ncs[x] = -0.5f * qscale * __builtin_sqrtf(s4);
     q[x] = s4 >= 4 * s_floor * s_floor
                ? (uint16_t)imin(65534.0f, __builtin_nearbyintf(sum * (2.0f * qfix / 3.0f) /
                                                                __builtin_sqrtf(s4)))
@@ -175,63 +175,58 @@ void ratioRowU8(const uint8_t *p, uint16_t *q, uint16_t *s256, uint16_t *sum3, i
   }
 }
 
-/* d = max(m3 - qscale q_d s, 0) from the planar sums, 256 s and q_d; 0 where q_d = 65535. */
 #if CV_SIMD
-/* The removed amount of VL pixels: max(m3 - qscale q_d s, 0) rounded, 0 where q_d = 65535. */
-inline cv::v_uint8 clampBlock(const uint16_t *sum3, const uint16_t *s256, const uint16_t *qd,
-                              const cv::v_float32 &vq) {
-  const cv::v_float32 vthird = cv::vx_setall_f32(1.0f / 3.0f);
+/* The removed amount of VL pixels: max(m3 - qscale q_d s, 0) rounded (one multiply-add per
+ * pixel from the float planes), 0 where q_d = 65535 (no voter in the window). */
+inline cv::v_uint8 clampBlock(const float *m3, const float *ncs, const uint16_t *qd) {
+  constexpr int VL4 = cv::v_float32::nlanes;
   const cv::v_float32 vzero = cv::vx_setzero_f32();
-  const cv::v_uint32 vnone = cv::vx_setall_u32(65535);
+  const cv::v_uint16 vnone = cv::vx_setall_u16(65535);
   cv::v_int32 di[4];
+  cv::v_uint16 voter[2];
   for (int h = 0; h < 2; ++h) {
-    cv::v_uint32 su[2], tu[2], qu[2];
-    cv::v_expand(cv::vx_load(sum3 + h * VL / 2), su[0], su[1]);
-    cv::v_expand(cv::vx_load(s256 + h * VL / 2), tu[0], tu[1]);
-    cv::v_expand(cv::vx_load(qd + h * VL / 2), qu[0], qu[1]);
+    const cv::v_uint16 q16 = cv::vx_load(qd + h * VL / 2);
+    voter[h] = q16 != vnone;
+    cv::v_uint32 qu[2];
+    cv::v_expand(q16, qu[0], qu[1]);
     for (int i = 0; i < 2; ++i) {
-      const cv::v_float32 m3 = cv::v_cvt_f32(cv::v_reinterpret_as_s32(su[i])) * vthird;
-      const cv::v_float32 lim = cv::v_cvt_f32(cv::v_reinterpret_as_s32(qu[i])) * vq *
-                                cv::v_cvt_f32(cv::v_reinterpret_as_s32(tu[i]));
-      cv::v_float32 dv = cv::v_max(m3 - lim, vzero);
-      dv = cv::v_select(cv::v_reinterpret_as_f32(qu[i] == vnone), vzero, dv);
-      di[2 * h + i] = cv::v_round(dv);
+      const int k = 2 * h + i;
+      const cv::v_float32 qf = cv::v_cvt_f32(cv::v_reinterpret_as_s32(qu[i]));
+      const cv::v_float32 dv = cv::v_fma(qf, cv::vx_load(ncs + k * VL4), cv::vx_load(m3 + k * VL4));
+      di[k] = cv::v_round(cv::v_max(dv, vzero));
     }
   }
-  return cv::v_pack(cv::v_pack_u(di[0], di[1]), cv::v_pack_u(di[2], di[3]));
+  return cv::v_pack(cv::v_pack_u(di[0], di[1]), cv::v_pack_u(di[2], di[3])) &
+         cv::v_pack(voter[0], voter[1]);
 }
 #endif
 
-inline uint8_t clampOne(int sum3, int s256, int qd, float qscale) {
-  const float m3 = sum3 * (1.0f / 3);
-  const float dv = qd == 65535 ? 0.0f : imax(0.0f, m3 - qd * qscale * s256 * (1.0f / 256));
+inline uint8_t clampOne(float m3, float ncs, int qd) {
+  const float dv = qd == 65535 ? 0.0f : imax(0.0f, m3 + (float)qd * ncs);
   return (uint8_t)imin(255, (int)__builtin_nearbyintf(dv));
 }
 
-/* d = max(m3 - qscale q_d s, 0) from the planar sums, 256 s and q_d; 0 where q_d = 65535. */
-void clampPlanar(const uint16_t *sum3, const uint16_t *s256, const uint16_t *qd, int w,
-                 float qscale, uint8_t *dd) {
+/* d = max(m3 - qscale q_d s, 0) from the planes; 0 where q_d = 65535. */
+void clampPlanar(const float *m3, const float *ncs, const uint16_t *qd, int w, uint8_t *dd) {
   int x = 0;
 #if CV_SIMD
-  const cv::v_float32 vq = cv::vx_setall_f32(qscale / 256.0f);
   for (; x + VL <= w; x += VL)
-    cv::v_store(dd + x, clampBlock(sum3 + x, s256 + x, qd + x, vq));
+    cv::v_store(dd + x, clampBlock(m3 + x, ncs + x, qd + x));
 #endif
   for (; x < w; ++x)
-    dd[x] = clampOne(sum3[x], s256[x], qd[x], qscale);
+    dd[x] = clampOne(m3[x], ncs[x], qd[x]);
 }
 
 /* The same, and o = p - d on every colour channel in one go (the fourth byte is kept). */
 template <int CN>
-void clampSubtractRow(const uint8_t *p, const uint16_t *sum3, const uint16_t *s256,
-                      const uint16_t *qd, int w, float qscale, uint8_t *dd, uint8_t *o) {
+void clampSubtractRow(const uint8_t *p, const float *m3, const float *ncs, const uint16_t *qd,
+                      int w, uint8_t *dd, uint8_t *o) {
   int x = 0;
 #if CV_SIMD
-  const cv::v_float32 vq = cv::vx_setall_f32(qscale / 256.0f);
   uint8_t rep[CN * VL];
   const cv::v_uint8 zero = cv::vx_setzero_u8();
   for (; x + VL <= w; x += VL, p += VL * CN, o += VL * CN) {
-    const cv::v_uint8 d = clampBlock(sum3 + x, s256 + x, qd + x, vq);
+    const cv::v_uint8 d = clampBlock(m3 + x, ncs + x, qd + x);
     cv::v_store(dd + x, d);
     if constexpr (CN == 4)
       cv::v_store_interleave(rep, d, d, d, zero);
@@ -243,7 +238,7 @@ void clampSubtractRow(const uint8_t *p, const uint16_t *sum3, const uint16_t *s2
   (void)zero;
 #endif
   for (; x < w; ++x, p += CN, o += CN) {
-    dd[x] = clampOne(sum3[x], s256[x], qd[x], qscale);
+    dd[x] = clampOne(m3[x], ncs[x], qd[x]);
     for (int c = 0; c < 3; ++c)
       o[c] = (uint8_t)imax(0, p[c] - dd[x]);
     if (CN == 4)

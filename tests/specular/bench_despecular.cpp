@@ -2,7 +2,8 @@
  * the first argument, e.g. ../shared/data/sihr-shen; the svmdetect model for the downstream arm
  * IoU as the optional second, e.g. data/svm/default-model.yml) against the published figures, and
  * speed per 1920x1080 frame on one core against straightforward whole-image OpenCV versions
- * measured in the same run. Prints tables; exits non-zero if a goal is missed. */
+ * measured in the same run. Prints tables; exits non-zero if a goal is missed. --only=sihr or
+ * --only=speed runs just that part. */
 #include "baseline_opencv.h"
 #include "specular_scenes.h"
 
@@ -90,8 +91,23 @@ cv::Mat fast(Method m, const cv::Mat &img, bool float_out) {
 
 } // namespace
 
-int main(int argc, char **argv) {
+int main(int argc_all, char **argv_all) {
   cv::setNumThreads(1);
+  /* --only=sihr / --only=speed runs one part (positional arguments as before) */
+  std::string only;
+  std::vector<char *> args;
+  for (int i = 0; i < argc_all; ++i) {
+    const std::string a = argv_all[i];
+    if (a.rfind("--only=", 0) == 0)
+      only = a.substr(7);
+    else
+      args.push_back(argv_all[i]);
+  }
+  const int argc = (int)args.size();
+  char **argv = args.data();
+  const bool run_sihr = only.empty() || only == "sihr";
+  const bool run_scenes = only.empty();
+  const bool run_speed = only.empty() || only == "speed";
   /* Keep freed frame-sized blocks in the heap: otherwise every temporary of the OpenCV
    * baseline is a fresh mmap whose first touch costs page faults (about 12 us per page on
    * this VM), which would make the baseline look several times slower than it is. */
@@ -100,7 +116,7 @@ int main(int argc, char **argv) {
   bool ok = true;
   const Method methods[] = {Method::ShenCai, Method::Miyazaki, Method::IntensityRatio};
 
-  if (argc > 1) {
+  if (argc > 1 && run_sihr) {
     const std::string dir = argv[1];
     std::vector<cv::Mat> in, gt;
     for (const char *n : kImages) {
@@ -195,7 +211,7 @@ int main(int argc, char **argv) {
 
   /* Synthetic endoscope-like scenes with exact diffuse truth (the project's armsynthsrc had
    * not landed on main when this was written; these are the scenes of the unit tests). */
-  {
+  if (run_scenes) {
     const cv::Mat truth = sf_test::diffuseScene(640, 480, 2.0);
     cv::Mat spec_soft, spec_clip;
     const cv::Mat soft = sf_test::addHighlights(truth, 120, &spec_soft);
@@ -232,7 +248,7 @@ int main(int argc, char **argv) {
 
   /* armsynthsrc's renderer (src/synth): random endoscopic scenes with a noise-free,
    * specular-free diffuse image as truth. */
-  {
+  if (run_scenes) {
     const int n_scenes = 8, w = 960, h = 540;
     std::vector<cv::Mat> inputs, truths, arm_masks;
     for (int k = 0; k < n_scenes; ++k) {
@@ -330,7 +346,7 @@ int main(int argc, char **argv) {
    * without despecular in front. A truth ring counts when at least half of its facing half is
    * visible (visible_fraction >= 0.25); it is found when a detection's centre lies within 5 px of
    * the truth's projected centre. */
-  {
+  if (run_scenes) {
     const int n_scenes = 8, w = 960, h = 540;
     std::vector<cv::Mat> inputs;
     std::vector<sf::synth::FrameTruth> fts;
@@ -409,7 +425,7 @@ int main(int argc, char **argv) {
    * renderer's arm mask. Two scene sets: the armsynthsrc scenes above, and svmdetect's own
    * benchmark scenes (renderSynthScene seeds 90000.., every second one of a held-out
    * appearance, not used in training). */
-  if (argc > 2) {
+  if (argc > 2 && run_scenes) {
     const int n_scenes = 8, w = 960, h = 540;
     struct ArmScene {
       cv::Mat image, mask;
@@ -493,6 +509,8 @@ int main(int argc, char **argv) {
     printf("(no svmdetect model given as the second argument: arm IoU table skipped)\n\n");
   }
 
+  if (!run_speed)
+    return ok ? 0 : 1;
   /* Speed: a 1920x1080 endoscope-like frame with highlights, some clipped. */
   const cv::Mat diffuse = sf_test::diffuseScene(1920, 1080, 2.0);
   const cv::Mat frame = sf_test::addHighlights(diffuse, 160);
