@@ -18,6 +18,9 @@ constexpr float kInvSqrt3 = 0.57735026919f;
 /* Fixed-point units of q = m3 / s: as fine as 16 bits allow for the largest ratio a voter can
  * have (m3 <= 255 over s >= s_floor), at most 1/1024 (the removed amount then carries at most
  * 0.13 levels of rounding). */
+/* Tallest shared window of the pair kernel (RowKernels::vmin2): radius up to 6. */
+constexpr int kMaxPairRows = 12;
+
 float ratioFixedPoint(double s_floor) {
   const double qmax = 255.0 / std::max(s_floor, 1e-3);
   return (float)std::min(1024.0, std::floor(65534.0 / qmax));
@@ -78,19 +81,31 @@ void Miyazaki::runU8(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
   const float s_floor = (float)params_.min_saturation;
   const float qfix = ratioFixedPoint(params_.min_saturation);
   const float qscale = (float)(1.0 + params_.tolerance) / qfix;
-  const size_t ring = (size_t)R * W;
+  /* Output rows are finished in pairs (their windows share 2 radius rows, so the vertical
+   * minimum of both costs 2 radius + 2 row loads instead of twice 2 radius + 1): the rings hold
+   * 2 radius + 2 rows. */
+  const int S = R + 1;
+  const size_t ring = (size_t)S * W;
   ring_hmin_.resize(ring);
   ring_m3_.resize(ring);
   ring_ncs_.resize(ring);
   qpad_.resize((size_t)W + 2 * r);
-  vmin_.resize(W);
+  vmin_.resize(2 * (size_t)W);
   dd_.resize(W);
   rows_.resize(R);
-  /* In place is safe: output row y - r is written after input row y was read, and rows are
-   * only read once (their ratios, m3 and s stay in the rings). */
+  const bool pairs = r >= 1 && 2 * r <= kMaxPairRows;
+  auto hminRow = [&](int yy) { return ring_hmin_.data() + (size_t)(yy % S) * W; };
+  auto finish = [&](int yo, const uint16_t *qd) {
+    const size_t slot = (size_t)(yo % S) * W;
+    uint8_t *d = removed ? removed->ptr<uint8_t>(yo) : dd_.data();
+    K.clampSubtract[cn](in.ptr<uint8_t>(yo), ring_m3_.data() + slot, ring_ncs_.data() + slot, qd, W,
+                        d, out.ptr<uint8_t>(yo));
+  };
+  /* In place is safe: output row yo is written after input row yo + r (+ 1) was read, and rows
+   * are only read once (their ratios, m3 and s stay in the rings). */
   for (int y = 0; y < H + r; ++y) {
     if (y < H) {
-      const size_t slot = (size_t)(y % R) * W;
+      const size_t slot = (size_t)(y % S) * W;
       uint16_t *q = qpad_.data() + r;
       K.ratio[cn](in.ptr<uint8_t>(y), q, ring_m3_.data() + slot, ring_ncs_.data() + slot, W,
                   s_floor, qfix, qscale);
@@ -104,15 +119,28 @@ void Miyazaki::runU8(const cv::Mat &in, cv::Mat &out, cv::Mat *removed) {
     if (yo < 0)
       continue;
     /* Rows outside the image replicate the edge row: the minimum over the rows inside. */
-    const int y0 = std::max(0, yo - r), y1 = std::min(H - 1, yo + r);
-    int n = 0;
-    for (int yy = y0; yy <= y1; ++yy)
-      rows_[n++] = ring_hmin_.data() + (size_t)(yy % R) * W;
-    K.vmin16(rows_.data(), n, vmin_.data(), W);
-    const size_t slot = (size_t)(yo % R) * W;
-    uint8_t *d = removed ? removed->ptr<uint8_t>(yo) : dd_.data();
-    K.clampSubtract[cn](in.ptr<uint8_t>(yo), ring_m3_.data() + slot, ring_ncs_.data() + slot,
-                        vmin_.data(), W, d, out.ptr<uint8_t>(yo));
+    if (pairs && (yo & 1)) {
+      /* the pair (yo - 1, yo): common rows [yo - r, yo - 1 + r], plus one row above / below */
+      const int a = yo - 1;
+      const int c0 = std::max(0, a + 1 - r), c1 = std::min(H - 1, a + r);
+      int n = 0;
+      for (int yy = c0; yy <= c1; ++yy)
+        rows_[n++] = hminRow(yy);
+      const uint16_t *top = a - r >= 0 ? hminRow(a - r) : rows_[0];
+      const uint16_t *bottom = yo + r <= H - 1 ? hminRow(yo + r) : rows_[0];
+      K.vmin2(rows_.data(), n, top, bottom, vmin_.data(), vmin_.data() + W, W);
+      finish(a, vmin_.data());
+      finish(yo, vmin_.data() + W);
+    } else if (!pairs || yo == H - 1) {
+      /* single rows: no window to share, a window too tall for the pair kernel, or the last
+       * row of an odd height (an even row otherwise waits for its partner) */
+      const int y0 = std::max(0, yo - r), y1 = std::min(H - 1, yo + r);
+      int n = 0;
+      for (int yy = y0; yy <= y1; ++yy)
+        rows_[n++] = hminRow(yy);
+      K.vmin16(rows_.data(), n, vmin_.data(), W);
+      finish(yo, vmin_.data());
+    }
   }
 }
 

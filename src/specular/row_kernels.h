@@ -34,6 +34,10 @@ struct RowKernels {
    * caller), and o[x] = min over the n rows. */
   void (*hmin16)(const uint16_t *p, uint16_t *o, int w, int k);
   void (*vmin16)(const uint16_t *const *rows, int n, uint16_t *o, int w);
+  /* Two vertically adjacent windows at once: c = min over the n shared rows (1 <= n <= 12),
+   * o0 = min(c, top), o1 = min(c, bottom). */
+  void (*vmin2)(const uint16_t *const *rows, int n, const uint16_t *top, const uint16_t *bottom,
+                uint16_t *o0, uint16_t *o1, int w);
   /* Intensity ratio: (Imax - Imin) * 256 + (Imid - Imin), Imax, Imin. */
   void (*feature[2])(const uint8_t *p, int w, uint16_t *idx, uint8_t *mx, uint8_t *mn);
   /* Intensity ratio: I_s = max(min(Imax - t / 256, Imin - cap / 256), 0), rounded. */

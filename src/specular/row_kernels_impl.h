@@ -122,6 +122,20 @@ inline void mSpaceHalf(const cv::v_uint16 &r, const cv::v_uint16 &g, const cv::v
 }
 #endif
 
+#if CV_SIMD
+/* 1 / sqrt(x): the AVX-512 estimate (relative error below 2^-14) is used as is: q and s each
+ * carry at most 6e-5 of relative error, i.e. under 0.02 levels in q_d s (<= 255); elsewhere
+ * OpenCV's estimate with one Newton step (the 12-bit SSE/AVX estimate alone would be 0.1 levels).
+ */
+inline cv::v_float32 invSqrt(const cv::v_float32 &x) {
+#if CV_AVX_512F
+  return cv::v_float32(_mm512_rsqrt14_ps(x.val));
+#else
+  return cv::v_invsqrt(x);
+#endif
+}
+#endif
+
 template <int CN>
 void ratioRowU8(const uint8_t *p, uint16_t *q, float *m3, float *ncs, int w, float s_floor,
                 float qfix, float qscale) {
@@ -151,7 +165,7 @@ void ratioRowU8(const uint8_t *p, uint16_t *q, float *m3, float *ncs, int w, flo
     mSpaceHalf(ah, bh, ch, s4[2], s4[3], sm[2], sm[3]);
     cv::v_int32 qi[4];
     for (int i = 0; i < 4; ++i) {
-      const cv::v_float32 inv = cv::v_invsqrt(cv::v_max(s4[i], cv::vx_setall_f32(1e-6f)));
+      const cv::v_float32 inv = invSqrt(cv::v_max(s4[i], cv::vx_setall_f32(1e-6f)));
       cv::v_float32 v = sm[i] * vscale * inv;
       v = cv::v_select(s4[i] >= vfloor, cv::v_min(v, vmaxq), vnone);
       qi[i] = cv::v_round(v);
@@ -432,6 +446,56 @@ void vminRow16(const uint16_t *const *rows, int n, uint16_t *o, int w) {
   }
 }
 
+template <int N>
+void vmin2RowN(const uint16_t *const *rows, const uint16_t *top, const uint16_t *bottom,
+               uint16_t *o0, uint16_t *o1, int w) {
+  const uint16_t *r[N];
+  for (int i = 0; i < N; ++i)
+    r[i] = rows[i];
+  int x = 0;
+#if CV_SIMD
+  constexpr int VL16 = cv::v_uint16::nlanes;
+  for (; x + VL16 <= w; x += VL16) {
+    cv::v_uint16 m = cv::vx_load(r[0] + x);
+    for (int i = 1; i < N; ++i)
+      m = cv::v_min(m, cv::vx_load(r[i] + x));
+    cv::v_store(o0 + x, cv::v_min(m, cv::vx_load(top + x)));
+    cv::v_store(o1 + x, cv::v_min(m, cv::vx_load(bottom + x)));
+  }
+#endif
+  for (; x < w; ++x) {
+    uint16_t m = r[0][x];
+    for (int i = 1; i < N; ++i)
+      m = imin(m, r[i][x]);
+    o0[x] = imin(m, top[x]);
+    o1[x] = imin(m, bottom[x]);
+  }
+}
+
+void vmin2Row16(const uint16_t *const *rows, int n, const uint16_t *top, const uint16_t *bottom,
+                uint16_t *o0, uint16_t *o1, int w) {
+  switch (n) {
+#define SF_VMIN2_CASE(N)                                                                           \
+  case N:                                                                                          \
+    return vmin2RowN<N>(rows, top, bottom, o0, o1, w);
+    SF_VMIN2_CASE(1)
+    SF_VMIN2_CASE(2)
+    SF_VMIN2_CASE(3)
+    SF_VMIN2_CASE(4)
+    SF_VMIN2_CASE(5)
+    SF_VMIN2_CASE(6)
+    SF_VMIN2_CASE(7)
+    SF_VMIN2_CASE(8)
+    SF_VMIN2_CASE(9)
+    SF_VMIN2_CASE(10)
+    SF_VMIN2_CASE(11)
+    SF_VMIN2_CASE(12)
+#undef SF_VMIN2_CASE
+  default:
+    break;
+  }
+}
+
 template <int CN>
 void featureRow(const uint8_t *p, int w, uint16_t *idx, uint8_t *mx, uint8_t *mn) {
   int x = 0;
@@ -530,6 +594,7 @@ const RowKernels kKernels = {
     {coreRow<3>, coreRow<4>},
     hminRow16,
     vminRow16,
+    vmin2Row16,
     {featureRow<3>, featureRow<4>},
     specRow,
     {subtractRow<3>, subtractRow<4>},
