@@ -357,6 +357,7 @@ template <int K> void hminRowK(const uint16_t *p, uint16_t *o, int w, int kr = K
   constexpr int VL16 = cv::v_uint16::nlanes;
   for (; x + VL16 <= w; x += VL16) {
     cv::v_uint16 m = cv::vx_load(p + x);
+#pragma GCC unroll 16 /* -O2 keeps the constant-length loop otherwise (4 instructions a step) */
     for (int i = 1; i < k; ++i)
       m = cv::v_min(m, cv::vx_load(p + x + i));
     cv::v_store(o + x, m);
@@ -379,6 +380,7 @@ template <int N> void vminRowN(const uint16_t *const *rows, uint16_t *o, int w) 
   constexpr int VL16 = cv::v_uint16::nlanes;
   for (; x + VL16 <= w; x += VL16) {
     cv::v_uint16 m = cv::vx_load(r[0] + x);
+#pragma GCC unroll 16
     for (int i = 1; i < N; ++i)
       m = cv::v_min(m, cv::vx_load(r[i] + x));
     cv::v_store(o + x, m);
@@ -457,6 +459,7 @@ void vmin2RowN(const uint16_t *const *rows, const uint16_t *top, const uint16_t 
   constexpr int VL16 = cv::v_uint16::nlanes;
   for (; x + VL16 <= w; x += VL16) {
     cv::v_uint16 m = cv::vx_load(r[0] + x);
+#pragma GCC unroll 16
     for (int i = 1; i < N; ++i)
       m = cv::v_min(m, cv::vx_load(r[i] + x));
     cv::v_store(o0 + x, cv::v_min(m, cv::vx_load(top + x)));
