@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <cmath>
 
 namespace sf {
 namespace specular {
@@ -19,20 +20,34 @@ int WhiteObjectGuard::protect(const cv::Mat &in) {
   const int gw = (in.cols + kGrid - 1) / kGrid, gh = (in.rows + kGrid - 1) / kGrid;
   grid_.create(gh, gw, CV_8UC1);
   gmin_.create(gh, gw, CV_8UC1);
+  /* (M - m) <= f M with integer M - m is (M - m) <= floor(f M): one table per fraction, so the
+   * sample loop has no floating point */
+  uint8_t grow_lim[256], seed_lim[256];
+  for (int M = 0; M < 256; ++M) {
+    grow_lim[M] = (uint8_t)std::clamp(std::floor(params_.grow_saturation * M + 1e-9), 0.0, 255.0);
+    seed_lim[M] = (uint8_t)std::clamp(std::floor(params_.max_saturation * M + 1e-9), 0.0, 255.0);
+  }
+  const int grow_level = params_.grow_level;
   int64_t min_sum = 0;
   for (int gy = 0; gy < gh; ++gy) {
     const uint8_t *row = in.ptr<uint8_t>(std::min(in.rows - 1, gy * kGrid + kGrid / 2));
     uint8_t *g = grid_.ptr<uint8_t>(gy);
     uint8_t *gm = gmin_.ptr<uint8_t>(gy);
+    /* __builtin_prefetch of the next sample row: the rows are 8 apart, beyond the reach of
+     * the hardware prefetcher's stream */
+    if (gy + 1 < gh) {
+      const uint8_t *next = in.ptr<uint8_t>(std::min(in.rows - 1, (gy + 1) * kGrid + kGrid / 2));
+      for (int off = 0; off < in.cols * step; off += 64)
+        __builtin_prefetch(next + off);
+    }
     for (int gx = 0; gx < gw; ++gx) {
       const uint8_t *p = row + std::min(in.cols - 1, gx * kGrid + kGrid / 2) * step;
       const int m = std::min({p[0], p[1], p[2]}), M = std::max({p[0], p[1], p[2]});
       gm[gx] = (uint8_t)m;
       min_sum += m;
       /* bit 0: may be grown into; bit 1: achromatic enough to seed */
-      g[gx] =
-          (uint8_t)(((m >= params_.grow_level && (M - m) <= params_.grow_saturation * M) ? 1 : 0) |
-                    (((M - m) <= params_.max_saturation * M) ? 2 : 0));
+      g[gx] = (uint8_t)(((m >= grow_level && M - m <= grow_lim[M]) ? 1 : 0) |
+                        ((M - m <= seed_lim[M]) ? 2 : 0));
     }
   }
   /* "Bright" is relative to the exposure: a dim frame's white sleeve is far below min_level.
