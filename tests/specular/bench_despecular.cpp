@@ -180,6 +180,41 @@ int main(int argc_all, char **argv_all) {
           return o;
         },
         nullptr);
+    /* Upper bound for the intensity-ratio family however its per-pixel diffuse ratio is
+     * estimated (clustering, propagation from neighbours, ...): the model with the truth's own
+     * ratio Q = Gmax / (Gmax - Gmin) at every pixel, the default's cap Imin - mean(Imin); and
+     * the same leaving alone the pixels with less than 3 levels of estimate (a dead zone). */
+    for (int dead : {0, 3}) {
+      const std::string name =
+          std::string("oracle: intensity-ratio model with the truth's ratio per pixel") +
+          (dead ? ", estimates under 3 levels dropped" : "");
+      row(
+          name.c_str(), "float",
+          [&](int i) {
+            double mu = 0;
+            for (int y = 0; y < in[i].rows; ++y)
+              for (int x = 0; x < in[i].cols; ++x) {
+                const cv::Vec3b p = in[i].at<cv::Vec3b>(y, x);
+                mu += std::min({p[0], p[1], p[2]});
+              }
+            mu /= (double)in[i].total();
+            cv::Mat o(in[i].size(), CV_32FC3);
+            for (int y = 0; y < in[i].rows; ++y)
+              for (int x = 0; x < in[i].cols; ++x) {
+                const cv::Vec3b p = in[i].at<cv::Vec3b>(y, x), g = gt[i].at<cv::Vec3b>(y, x);
+                const int pm = std::min({p[0], p[1], p[2]}), pM = std::max({p[0], p[1], p[2]});
+                const int gm = std::min({g[0], g[1], g[2]}), gM = std::max({g[0], g[1], g[2]});
+                const double q = (double)gM / std::max(1, gM - gm);
+                double is = std::min(std::max(pM - q * (pM - pm), 0.0), std::max(pm - mu, 0.0));
+                if (is < dead)
+                  is = 0;
+                for (int c = 0; c < 3; ++c)
+                  o.at<cv::Vec3f>(y, x)[c] = (float)((p[c] - is) / 255.0);
+              }
+            return o;
+          },
+          nullptr);
+    }
     printf("| Shen & Cai 2009, SIHR reproduction (published) | | 34.9 | 37.6 | 36.7 | 34.0 |\n");
     printf("| Shen & Zheng 2013, reported (published) | | 37.3 | 39.3 | 38.9 | 34.1 |\n");
     printf("| best published per image | | 37.3 | 39.3 | 40.4 | 34.5 |\n\n");
