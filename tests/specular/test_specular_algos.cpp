@@ -371,11 +371,13 @@ cv::Mat miyazakiReference(const cv::Mat &in, int r, double s_floor, double tol) 
 } // namespace
 
 TEST(Miyazaki, StreamingPathMatchesTheStraightforwardFormulation) {
-  /* The fast path keeps q in 1/1024 and s in 1/256 levels: the removed amount carries at most
-   * 0.13 levels of fixed-point error, so after rounding to 8 bits a value may differ from the
-   * double-precision result by one level, and only where the exact amount lies within 0.13 of
-   * a rounding boundary (at most about a quarter of the pixels from which something is
-   * removed, i.e. a few percent of all values). */
+  /* The fast path keeps q in 1/1024 (the window minimum runs on 16-bit values) and s as a float
+   * from a reciprocal-square-root estimate (relative error below 6e-5 with AVX-512): the removed
+   * amount carries at most 0.13 + 0.02 levels of error, so after rounding to 8 bits a value may
+   * differ from the double-precision result by one level, and only where the exact amount lies
+   * that close to a rounding boundary (a few percent of all values). Radius 7 takes the
+   * single-row vertical minimum, the others the two-row one; the odd height (133) ends on an
+   * unpaired row. */
   const cv::Mat scene = sf_test::addHighlights(sf_test::diffuseScene(400, 150, 2.0), 140);
   for (int cn : {3, 4})
     for (int r : {0, 1, 3, 5, 7}) /* 7: the run-time window length */
