@@ -46,10 +46,10 @@ private:
   Params params_;
   cv::Mat q_, qmin_; /* float path: ratio m3/s in 8.8 fixed point (CV_16U), local minimum */
   std::vector<float> m3row_, ncsrow_; /* float path: the ratio kernel's unused float outputs */
-  /* 8-bit path ring buffers, (2 radius + 1) rows each: horizontal minimum of q (fixed point),
-   * m3 and -(1 + tolerance) s / (fixed-point unit of q) (floats: the clamp m3 + q_d (that) is
-   * one multiply-add); one padded
-   * row of q, the vertical minimum, and the removed amount. */
+  /* 8-bit path ring buffers, 2 radius + 2 rows each (output rows are finished in pairs):
+   * horizontal minimum of q (fixed point), m3 and -(1 + tolerance) s / (q's fixed-point unit),
+   * floats so that the clamp m3 + q_d (that) is one multiply-add; one padded row of q, the
+   * vertical minima of a pair of rows, and the removed amount. */
   std::vector<uint16_t> ring_hmin_, qpad_, vmin_;
   std::vector<float> ring_m3_, ring_ncs_;
   std::vector<const uint16_t *> rows_;
