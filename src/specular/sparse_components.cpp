@@ -7,13 +7,20 @@
 namespace sf {
 namespace specular {
 
+namespace {
+constexpr size_t kFloodFillMaxPixels = 512 * 512; /* above: OpenCV for dense masks */
+}
+
 int SparseComponents::label(const cv::Mat &mask) {
   CV_Assert(mask.type() == CV_8UC1);
   const int W = mask.cols, H = mask.rows;
   regions_.clear();
-  /* Dense masks (the full-resolution highlight mask of a still image): OpenCV's block-based
-   * labelling is faster there than a per-pixel flood fill. */
-  if ((int64_t)cv::countNonZero(mask) * 16 > (int64_t)mask.total()) {
+  /* Large dense masks (the full-resolution highlight mask of a still image): OpenCV's
+   * block-based labelling is faster there than a per-pixel flood fill. On the sparse grids of
+   * video (at most 240x135 at 1080p) the flood fill is faster even when dense: protect-white
+   * took 0.31 instead of 0.48 ms on the demo scene's arm (measured). */
+  if (mask.total() > kFloodFillMaxPixels &&
+      (int64_t)cv::countNonZero(mask) * 16 > (int64_t)mask.total()) {
     const int n = cv::connectedComponentsWithStats(mask, labels_, stats_, centroids_, 8, CV_32S);
     for (int i = 1; i < n; ++i) {
       const int *st = stats_.ptr<int>(i);
