@@ -1,5 +1,7 @@
 #include "svm/arm_geometry.h"
 
+#include "svm/arm_branches.h"
+
 #include <algorithm>
 #include <cmath>
 #include <queue>
@@ -182,9 +184,9 @@ bool refineEdge(const cv::Mat &img, const PixelLayout &lay, const cv::Point2d &c
 }
 
 // Running median (window 2h+1 over the valid entries) of v; entries deviating from it by more
-// than tol are replaced by it.
+// than tol (@outward_only: exceeding it by more than tol) are replaced by it.
 void replaceOutliers(std::vector<double> &v, const std::vector<unsigned char> &valid, int h,
-                     double tol) {
+                     double tol, bool outward_only = false) {
   std::vector<int> idx;
   for (size_t i = 0; i < v.size(); ++i)
     if (valid[i])
@@ -201,7 +203,7 @@ void replaceOutliers(std::vector<double> &v, const std::vector<unsigned char> &v
     med[k] = win[win.size() / 2];
   }
   for (size_t k = 0; k < idx.size(); ++k)
-    if (std::abs(v[idx[k]] - med[k]) > tol)
+    if ((outward_only ? v[idx[k]] - med[k] : std::abs(v[idx[k]] - med[k])) > tol)
       v[idx[k]] = med[k];
 }
 
@@ -248,6 +250,15 @@ void denseEdges(std::vector<cv::Point2d> &line, const EdgesAt &edgesAt, double P
   const double tol = std::max(2.0, 0.06 * both[both.size() / 2]);
   for (int k = 0; k < 2; ++k)
     replaceOutliers(ext[k], ok[k], 3, tol);
+  // Width-profile jump: where an instrument branch joins the arm, one side's edge runs out into
+  // the branch over the branch's whole width, longer than the window above. The arm's diameter
+  // varies slowly, so an edge farther out than the median of that side over about three
+  // diameters (by more than a quarter diameter) is replaced by that median. Only outward: a
+  // narrower stretch is an occluder or the cap, not a branch.
+  const double dmed = both[both.size() / 2];
+  const int hl = std::max(3, int(std::ceil(1.5 * dmed / (0.5 * P))));
+  for (int k = 0; k < 2; ++k)
+    replaceOutliers(ext[k], ok[k], hl, 0.25 * dmed, /*outward_only=*/true);
   out.outline_left.resize(nd);
   out.outline_right.resize(nd);
   for (int j = 0; j < nd; ++j) {
@@ -303,6 +314,25 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
     return;
   out.region = labels_ == best;
   out.region /= 255;
+  if (cfg.split_branches) {
+    // An instrument shaft touching the arm makes the region a Y/T/X: keep the arm's tube, and
+    // let the removed branch count as background for the edges (negated smoothed score, so the
+    // zero crossing lies at the cell boundary).
+    out.region.copyTo(full_region_);
+    // Twice: a wide shaft inflates the first diameter estimate, which can hide a short branch.
+    ArmBranchResult br = splitter_.split(out.region, ring_band, ArmBranchConfig());
+    if (br.removed_cells > 0) {
+      const int first = br.removed_cells;
+      br = splitter_.split(out.region, ring_band, ArmBranchConfig());
+      br.removed_cells += first;
+    }
+    if (br.removed_cells > 0) {
+      for (int i = 0; i < R * C; ++i)
+        if (full_region_.data[i] && !out.region.data[i])
+          smooth_.ptr<float>()[i] = -std::abs(smooth_.ptr<float>()[i]);
+      area = cv::countNonZero(out.region);
+    }
+  }
   out.found = true;
   out.region_patches = area;
   double conf = 0;

@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 
 #include "common/camera_model.h"
+#include "svm/arm_branches.h"
 #include "svm/patch_features.h"
 
 namespace sf {
@@ -24,6 +25,9 @@ struct ArmGeometryConfig {
   // many times larger without: the arm carries its green ring markers, an instrument shaft or
   // a highlight that the classifier takes for arm does not.
   double ring_region_weight = 4;
+  // Split instrument branches off the kept region (src/svm/arm_branches.h): the pair of region
+  // ends whose path crosses the most ring bands is the arm.
+  bool split_branches = true;
 };
 
 struct ArmGeometry {
@@ -56,7 +60,8 @@ public:
                 ArmGeometry &out, const std::vector<unsigned char> *ring_band = nullptr);
 
 private:
-  cv::Mat score_, smooth_, bin_, labels_, stats_, cents_;
+  cv::Mat score_, smooth_, bin_, labels_, stats_, cents_, full_region_;
+  ArmBranchSplitter splitter_;
   std::vector<float> dist_;
   std::vector<int> ring_count_;
 };

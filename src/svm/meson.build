@@ -4,6 +4,7 @@ sf_algo_sources += files(
   'patch_classifier.cpp',
   'svm_training.cpp',
   'tube_scene.cpp',
+  'arm_branches.cpp',
   'arm_geometry.cpp',
   'arm_detector.cpp',
 )

@@ -3,6 +3,7 @@
 // cv::ml::SVM::predict on the same patches, measured in the same run.
 //
 //   bench_svmdetect [--model FILE] [--frames N] [--size WxH] [--seed S] [--train20]
+//                   [--scenes tube|synth] [--dump DIR]
 #include <algorithm>
 #include <ctime>
 #include <cmath>
@@ -14,6 +15,7 @@
 #include <vector>
 
 #include <opencv2/core/utility.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "svm/arm_detector.h"
@@ -192,6 +194,34 @@ std::string measure(const sf::TubeScene &s, const sf::PatchGrid &grid,
   return row;
 }
 
+std::string g_dump; // --dump DIR: one overlay PNG per frame (diagnostics)
+
+// Overlay: true silhouette (green contour), patches scored arm (red dots), kept region (red
+// squares), outline (yellow) and centre line (cyan).
+void dumpFrame(const std::string &name, const sf::TubeScene &s, const sf::PatchGrid &g,
+               const std::vector<float> &scores, const sf::ArmGeometry &geo) {
+  cv::Mat o = s.image.clone();
+  std::vector<std::vector<cv::Point>> cont;
+  cv::findContours(s.mask.clone(), cont, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  cv::drawContours(o, cont, -1, {0, 255, 0}, 2);
+  for (int r = 0; r < g.rows; ++r)
+    for (int c = 0; c < g.cols; ++c) {
+      const cv::Rect rc = g.rect(r, c);
+      if (scores[r * g.cols + c] > 0)
+        cv::circle(o, (rc.tl() + rc.br()) / 2, 3, {0, 0, 255}, -1);
+      if (geo.found && geo.region.at<uchar>(r, c))
+        cv::rectangle(o, rc, {0, 0, 200}, 1);
+    }
+  for (size_t i = 0; i + 1 < geo.outline_left.size(); ++i) {
+    cv::line(o, geo.outline_left[i], geo.outline_left[i + 1], {0, 255, 255}, 1);
+    cv::line(o, geo.outline_right[i], geo.outline_right[i + 1], {0, 255, 255}, 1);
+  }
+  for (size_t i = 0; i + 1 < geo.centerline.size(); ++i)
+    cv::line(o, geo.centerline[i], geo.centerline[i + 1], {255, 255, 0}, 2);
+  cv::resize(o, o, o.size() / 2, 0, 0, cv::INTER_AREA);
+  cv::imwrite(g_dump + "/" + name + ".png", o);
+}
+
 Result evaluate(sf::ArmDetector &det, const std::vector<sf::TubeScene> &scenes, bool timing) {
   Result res;
   sf::ArmGeometryConfig gc;
@@ -232,6 +262,8 @@ Result evaluate(sf::ArmDetector &det, const std::vector<sf::TubeScene> &scenes, 
         res.disagreements += (d.scores[i] > 0) != (std::lround(lab.at<float>(i)) == sf::kArmLabel);
       }
     }
+    if (!g_dump.empty() && timing)
+      dumpFrame("frame" + std::to_string(res.frames), s, d.grid, d.scores, d.geometry);
     measure(s, d.grid, d.scores, d.geometry, res);
   }
   return res;
@@ -343,6 +375,8 @@ int main(int argc, char **argv) {
       std::sscanf(argv[++i], "%dx%d", &w, &h);
     else if (a == "--seed" && i + 1 < argc)
       seed = unsigned(std::atol(argv[++i]));
+    else if (a == "--dump" && i + 1 < argc)
+      g_dump = argv[++i];
     else if (a == "--train20")
       train20 = true;
     else if (a == "--scenes" && i + 1 < argc) {
@@ -356,7 +390,7 @@ int main(int argc, char **argv) {
       }
     } else {
       std::fprintf(stderr, "usage: bench_svmdetect [--model FILE] [--frames N] [--size WxH] "
-                           "[--seed S] [--train20] [--scenes tube|synth]\n");
+                           "[--seed S] [--train20] [--scenes tube|synth] [--dump DIR]\n");
       return 2;
     }
   }
