@@ -180,4 +180,65 @@ ArmBranchResult ArmBranchSplitter::split(cv::Mat &region,
   return res;
 }
 
+int occluderCells(const cv::Mat &full_region, const cv::Mat &region, const cv::Mat &colour,
+                  double diameter_cells, double min_separation, cv::Mat &occluded) {
+  const int R = region.rows, C = region.cols, N = R * C;
+  occluded.create(R, C, CV_8U);
+  occluded.setTo(0);
+  if (colour.rows != N || colour.cols < 3 || colour.type() != CV_32F)
+    return 0;
+  std::vector<int> removed;
+  cv::Vec3d mb(0, 0, 0);
+  for (int i = 0; i < N; ++i)
+    if (full_region.data[i] && !region.data[i]) {
+      removed.push_back(i);
+      const float *f = colour.ptr<float>(i);
+      mb += cv::Vec3d(f[0], f[1], f[2]);
+    }
+  if (removed.empty())
+    return 0;
+  mb *= 1.0 / removed.size();
+  std::vector<float> d;
+  cellGeodesic(full_region, removed, d);
+  cv::Vec3d ma(0, 0, 0);
+  int na = 0;
+  for (int i = 0; i < N; ++i)
+    if (region.data[i] && d[i] > diameter_cells) {
+      const float *f = colour.ptr<float>(i);
+      ma += cv::Vec3d(f[0], f[1], f[2]);
+      ++na;
+    }
+  if (na == 0 || cv::norm(ma * (1.0 / na) - mb) < min_separation)
+    return 0;
+  ma *= 1.0 / na;
+  auto shaftLike = [&](int i) {
+    const float *f = colour.ptr<float>(i);
+    const cv::Vec3d c(f[0], f[1], f[2]);
+    return region.data[i] && cv::norm(c - mb) < cv::norm(c - ma);
+  };
+  // Grow from the branch into the kept region through shaft-like cells.
+  std::vector<int> stack;
+  for (int v : removed)
+    stack.push_back(v);
+  int n = 0;
+  while (!stack.empty()) {
+    const int v = stack.back();
+    stack.pop_back();
+    const int vr = v / C, vc = v % C;
+    for (int dr = -1; dr <= 1; ++dr)
+      for (int dc = -1; dc <= 1; ++dc) {
+        const int rr = vr + dr, cc = vc + dc;
+        if (rr < 0 || cc < 0 || rr >= R || cc >= C)
+          continue;
+        const int u = rr * C + cc;
+        if (!occluded.data[u] && shaftLike(u)) {
+          occluded.data[u] = 1;
+          ++n;
+          stack.push_back(u);
+        }
+      }
+  }
+  return n;
+}
+
 } // namespace sf

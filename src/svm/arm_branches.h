@@ -35,6 +35,15 @@ struct ArmBranchResult {
 void cellGeodesic(const cv::Mat &mask, const std::vector<int> &sources, std::vector<float> &dist,
                   std::vector<int> *parent = nullptr);
 
+// Cells of the kept arm region that continue a removed branch (an instrument crossing or
+// touching the arm): kept cells whose mean colour (@colour: one row per grid cell, CIE Lab
+// means in columns 0..2) is nearer the removed branch's mean than the arm's (the kept cells more
+// than @diameter_cells from the branch), connected to the branch through such cells. Nothing
+// when the two means are closer than @min_separation (colour cannot tell them apart). Writes
+// @occluded (CV_8U 0/1) and returns its cell count.
+int occluderCells(const cv::Mat &full_region, const cv::Mat &region, const cv::Mat &colour,
+                  double diameter_cells, double min_separation, cv::Mat &occluded);
+
 class ArmBranchSplitter {
 public:
   // @region (CV_8U 0/1, one 8-connected region) is trimmed in place. @ring_band (grid order,

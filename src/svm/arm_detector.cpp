@@ -37,7 +37,8 @@ void ArmDetector::detect(const cv::Mat &image, const PixelLayout &layout, const 
   ring_band_.resize(feat_.rows);
   for (int i = 0; i < feat_.rows; ++i)
     ring_band_[i] = feat_.at<float>(i, kGreenFractionFeature) >= 0.2f;
-  geometry_.estimate(out.scores, out.grid, image, layout, camera, cfg, out.geometry, &ring_band_);
+  geometry_.estimate(out.scores, out.grid, image, layout, camera, cfg, out.geometry, &ring_band_,
+                     &feat_);
   out.ms_geometry = threadMs() - t0;
 }
 

@@ -211,9 +211,9 @@ void replaceOutliers(std::vector<double> &v, const std::vector<unsigned char> &v
 // outline of a bending tube, and single wrong steps (a ring band's edge, a highlight, an
 // instrument's edge) are replaced by the running median of their side. Writes the dense outline
 // and the edges, diameters and flags at the output samples (which are every m-th dense one).
-template <typename EdgesAt>
-void denseEdges(std::vector<cv::Point2d> &line, const EdgesAt &edgesAt, double P,
-                ArmGeometry &out) {
+template <typename EdgesAt, typename OccludedAt>
+void denseEdges(std::vector<cv::Point2d> &line, const EdgesAt &edgesAt,
+                const OccludedAt &occludedAt, double P, ArmGeometry &out) {
   const int n = int(line.size());
   line = resample(line, n);
   double len = 0;
@@ -259,6 +259,22 @@ void denseEdges(std::vector<cv::Point2d> &line, const EdgesAt &edgesAt, double P
   const int hl = std::max(3, int(std::ceil(1.5 * dmed / (0.5 * P))));
   for (int k = 0; k < 2; ++k)
     replaceOutliers(ext[k], ok[k], hl, 0.25 * dmed, /*outward_only=*/true);
+  // Behind an occluder: the edges bridged linearly between the nearest seen ones (the arm's
+  // diameter varies slowly); those samples stay unmeasured.
+  for (int k = 0; k < 2; ++k)
+    for (int j = 0; j < nd; ++j) {
+      if (ok[k][j] || !occludedAt(ld[j]))
+        continue;
+      int j0 = j - 1, j1 = j + 1;
+      while (j0 >= 0 && !ok[k][j0])
+        --j0;
+      while (j1 < nd && !ok[k][j1])
+        ++j1;
+      if (j0 >= 0 && j1 < nd)
+        ext[k][j] = ext[k][j0] + (ext[k][j1] - ext[k][j0]) * double(j - j0) / (j1 - j0);
+      else if (j0 >= 0 || j1 < nd)
+        ext[k][j] = ext[k][j0 >= 0 ? j0 : j1];
+    }
   out.outline_left.resize(nd);
   out.outline_right.resize(nd);
   for (int j = 0; j < nd; ++j) {
@@ -281,8 +297,10 @@ void denseEdges(std::vector<cv::Point2d> &line, const EdgesAt &edgesAt, double P
 void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const PatchGrid &grid,
                                     const cv::Mat &image, const PixelLayout &layout,
                                     const CameraModel &camera, const ArmGeometryConfig &cfg,
-                                    ArmGeometry &out, const std::vector<unsigned char> *ring_band) {
+                                    ArmGeometry &out, const std::vector<unsigned char> *ring_band,
+                                    const cv::Mat *colour) {
   out = ArmGeometry();
+  int occluded_cells = 0;
   const int R = grid.rows, C = grid.cols;
   if (grid.count() == 0 || int(scores.size()) != grid.count())
     return;
@@ -326,6 +344,14 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
       br = splitter_.split(out.region, ring_band, ArmBranchConfig());
       br.removed_cells += first;
     }
+    // Where the removed branch continues into the kept region (an instrument crossing the arm,
+    // or its tip lying on it) the cells look like the branch, not like the arm: they are not
+    // seen arm, and the centre line and edges bridge them.
+    // Only for a real branch (at least half a diameter squared of cells): a small bump
+    // removed off a wide arm says nothing about an occluder's colour.
+    if (colour && br.removed_cells >= std::max(4.0, 0.5 * br.diameter_cells * br.diameter_cells))
+      occluded_cells = occluderCells(full_region_, out.region, *colour, br.diameter_cells,
+                                     kMinOccluderSeparation, out.occluded);
     if (br.removed_cells > 0) {
       for (int i = 0; i < R * C; ++i)
         if (full_region_.data[i] && !out.region.data[i])
@@ -391,7 +417,7 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
   std::vector<cv::Point2d> sum(nslices, {0, 0});
   std::vector<int> cnt(nslices, 0);
   for (int i = 0; i < R * C; ++i) {
-    if (dist_[i] > 1e29f)
+    if (dist_[i] > 1e29f || (occluded_cells && out.occluded.data[i]))
       continue;
     const int k = std::min(nslices - 1, int(dist_[i]));
     const cv::Rect rc = grid.rect(i / C, i % C);
@@ -404,9 +430,23 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
       raw.push_back(sum[k] / cnt[k]);
   if (raw.size() < 2)
     return;
+  if (occluded_cells)
+    for (int i = 0; i < R * C; ++i)
+      if (out.occluded.data[i])
+        smooth_.ptr<float>()[i] = -std::abs(smooth_.ptr<float>()[i]);
   const ScoreField field{&smooth_, &grid};
   const int W = image.cols, H = image.rows;
   const double P = grid.patch_size;
+  // Is the point on an occluder's cell (nearest cell centre)?
+  auto occludedAt = [&](const cv::Point2d &p) {
+    if (!occluded_cells)
+      return false;
+    const int c = std::clamp(
+        int(std::lround((p.x - grid.origin_x - 0.5 * grid.patch_size) / grid.stride)), 0, C - 1);
+    const int r = std::clamp(
+        int(std::lround((p.y - grid.origin_y - 0.5 * grid.patch_size) / grid.stride)), 0, R - 1);
+    return out.occluded.data[r * C + c] != 0;
+  };
 
   std::vector<cv::Point2d> line = resample(smoothPolyline(raw, 1.5), std::max(cfg.n_points, 8));
   // Extend both ends along their tangents to where the arm ends (score field) or leaves the
@@ -439,6 +479,8 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
                      bool ref[2]) {
     for (int sgn = 0; sgn < 2; ++sgn) {
       ext[sgn] = 0, ok[sgn] = ref[sgn] = false;
+      if (occludedAt(c))
+        continue; // hidden by an occluder: bridged from the neighbours (denseEdges)
       const cv::Point2d dir = sgn == 0 ? nn : -nn;
       // The field is bilinear between patch centres: steps of P/12 with linear interpolation
       // of the crossing lose nothing (the image refinement follows) and keep the many dense
@@ -532,14 +574,39 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
         int k = m;
         while (k < n - 4 && out.diameter_px[idx(k)] < 0.9 * out.diameter_px[idx(k + 3)])
           ++k;
-        for (int j = 0; j < k; ++j)
-          fixed[idx(j)] = line[idx(k)] + (line[idx(k)] - line[idx(k + 1)]) * (1e-3 * (k - j));
+        // But never more than one radius from the region's tip: the round cap ends a radius
+        // beyond the backbone. Where the classifier loses the edges of a dark end, the
+        // diameters shrink towards it for several samples and the rule above alone cut the
+        // line (and the mask) far short of the tip.
+        const double rcap = 0.5 * out.diameter_px[idx(k)];
+        double s = 0;
+        int j = 0;
+        while (j < k && s + cv::norm(line[idx(j + 1)] - line[idx(j)]) < rcap)
+          s += cv::norm(line[idx(j + 1)] - line[idx(j)]), ++j;
+        if (j < k) {
+          // The end point lies on segment j -> j+1; samples 0..j collapse onto it.
+          const cv::Point2d seg = line[idx(j + 1)] - line[idx(j)];
+          const cv::Point2d pend =
+              line[idx(j)] + seg * ((rcap - s) / std::max(1e-9, cv::norm(seg)));
+          for (int jj = 0; jj <= j; ++jj)
+            fixed[idx(jj)] = pend - seg * (1e-3 * (j + 1 - jj));
+        } else {
+          for (int jj = 0; jj < k; ++jj)
+            fixed[idx(jj)] = line[idx(k)] + (line[idx(k)] - line[idx(k + 1)]) * (1e-3 * (k - jj));
+        }
       }
     }
     line = fixed;
   }
   if (int(out.measured.size()) == n)
-    denseEdges(line, edgesAt, P, out);
+    denseEdges(line, edgesAt, occludedAt, P, out);
+  if (occluded_cells) {
+    // The occluder's cells are not seen arm.
+    for (int i = 0; i < R * C; ++i)
+      if (out.occluded.data[i])
+        out.region.data[i] = 0;
+    out.region_patches = cv::countNonZero(out.region);
+  }
   // Samples in a round cap (much narrower than their neighbours further in) say nothing about
   // the distance.
   for (int e = 0; e < 2 && n >= 6; ++e)
@@ -653,6 +720,17 @@ cv::Mat armMask(const ArmGeometry &g, const PatchGrid &grid, cv::Size size) {
     cv::circle(m, fix(g.centerline[e]), int(std::lround(r * (1 << shift))), cv::Scalar(255), -1,
                cv::LINE_8, shift);
   }
+  // An occluder in front of the arm: its cells (the stride-sized block around each cell
+  // centre) are not arm.
+  if (!g.occluded.empty() && g.occluded.rows == grid.rows && g.occluded.cols == grid.cols)
+    for (int r = 0; r < grid.rows; ++r)
+      for (int c = 0; c < grid.cols; ++c)
+        if (g.occluded.at<uchar>(r, c)) {
+          const int off = (grid.patch_size - grid.stride) / 2;
+          const cv::Rect blk(grid.origin_x + c * grid.stride + off,
+                             grid.origin_y + r * grid.stride + off, grid.stride, grid.stride);
+          m(blk & cv::Rect(0, 0, size.width, size.height)).setTo(0);
+        }
   return m;
 }
 

@@ -14,6 +14,10 @@
 
 namespace sf {
 
+// Lab-mean distance (features' 0..1 scale) below which an instrument branch and the arm are
+// taken to be indistinguishable in colour (then no occluder cells are marked).
+constexpr double kMinOccluderSeparation = 0.1;
+
 struct ArmGeometryConfig {
   int n_points = 24;               // centre-line samples
   double smoothing = 0.8;          // Gaussian sigma of the score smoothing (patches, 0 = off)
@@ -33,6 +37,7 @@ struct ArmGeometryConfig {
 struct ArmGeometry {
   bool found = false;          // a region large enough was found
   cv::Mat region;              // CV_8U grid (rows x cols), 1 = arm region kept
+  cv::Mat occluded;            // CV_8U grid or empty: 1 = cells where an occluder covers the arm
   std::vector<float> smoothed; // smoothed scores (grid order)
   int region_patches = 0;
   // Centre line (may be empty when the region fills the frame)
@@ -54,10 +59,13 @@ class ArmGeometryEstimator {
 public:
   // @image (same layout as given to the features) is used for edge refinement; @camera may be
   // invalid (then no 3-D). @ring_band (optional, grid order): 1 where a patch shows ring-band
-  // colour, used to choose between candidate regions.
+  // colour, used to choose between candidate regions and branches. @colour (optional, one row
+  // per patch, CIE Lab means in columns 0..2, e.g. the patch features): finds where a removed
+  // instrument branch continues over the arm (ArmGeometry::occluded).
   void estimate(const std::vector<float> &scores, const PatchGrid &grid, const cv::Mat &image,
                 const PixelLayout &layout, const CameraModel &camera, const ArmGeometryConfig &cfg,
-                ArmGeometry &out, const std::vector<unsigned char> *ring_band = nullptr);
+                ArmGeometry &out, const std::vector<unsigned char> *ring_band = nullptr,
+                const cv::Mat *colour = nullptr);
 
 private:
   cv::Mat score_, smooth_, bin_, labels_, stats_, cents_, full_region_;
