@@ -13,6 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "svm/arm_branches.h"
 #include "svm/arm_detector.h"
 #include "svm/svm_training.h"
 #include "svm/tube_scene.h"
@@ -508,6 +509,147 @@ TEST(Geometry, RingBandsChooseTheArmRegion) {
   cfg.ring_region_weight = 1;
   est.estimate(sc, g, img, sf::PixelLayout::bgr(), sf::CameraModel(), cfg, geo, &ring);
   EXPECT_EQ(geo.region_patches, 136);
+}
+
+// Region-level splitting: a T (a shaft touching the arm from the side) and an X (a shaft
+// crossing it), on a 40 x 24 cell grid. The arm: rows 8-13, all columns, ring bands in columns
+// 6, 30 and (for the X) 12; the shaft: columns 18-21.
+namespace {
+struct CellScene {
+  cv::Mat region, arm, shaft;
+  std::vector<unsigned char> ring;
+};
+CellScene cellScene(bool crossing, bool rings) {
+  const int R = 24, C = 40;
+  CellScene s;
+  s.region = cv::Mat::zeros(R, C, CV_8U);
+  s.arm = cv::Mat::zeros(R, C, CV_8U);
+  s.shaft = cv::Mat::zeros(R, C, CV_8U);
+  s.ring.assign(R * C, 0);
+  for (int r = 8; r <= 13; ++r)
+    for (int c = 0; c < C; ++c) {
+      s.arm.at<uchar>(r, c) = 1;
+      s.ring[r * C + c] = rings && (c == 6 || c == 30 || (crossing && c == 12));
+    }
+  for (int r = 0; r < (crossing ? R : 8); ++r)
+    for (int c = 18; c <= 21; ++c)
+      s.shaft.at<uchar>(r, c) = 1;
+  s.region = s.arm | s.shaft;
+  if (crossing) // the shaft is in front: the arm's crossing cells are shaft
+    s.arm.setTo(0, s.shaft);
+  return s;
+}
+} // namespace
+
+TEST(ArmBranches, ShaftTouchingTheArmIsSplitOff) {
+  CellScene s = cellScene(false, true);
+  sf::ArmBranchSplitter sp;
+  cv::Mat reg = s.region.clone();
+  const sf::ArmBranchResult r = sp.split(reg, &s.ring);
+  EXPECT_EQ(r.ends, 3);
+  EXPECT_EQ(r.rings_crossed, 2);
+  EXPECT_NEAR(r.diameter_cells, 6, 1.5);
+  // Every arm cell kept; the shaft removed beyond half a diameter of detour (3 cells) from the
+  // arm, i.e. rows 0..5 at least.
+  EXPECT_EQ(cv::countNonZero(reg & s.arm), cv::countNonZero(s.arm));
+  EXPECT_EQ(cv::countNonZero(reg(cv::Rect(18, 0, 4, 6))), 0);
+  EXPECT_GT(r.removed_cells, 20);
+  // Without ring evidence the longest path (the arm, 40 cells against 8 + 20) is kept too.
+  reg = s.region.clone();
+  sp.split(reg, nullptr);
+  EXPECT_EQ(cv::countNonZero(reg & s.arm), cv::countNonZero(s.arm));
+  EXPECT_EQ(cv::countNonZero(reg(cv::Rect(18, 0, 4, 6))), 0);
+}
+
+TEST(ArmBranches, PlainTubesAreUntouched) {
+  // A thick arc (a bending tube) and a straight tube leaving two borders: no branch.
+  cv::Mat arc = cv::Mat::zeros(24, 40, CV_8U);
+  cv::ellipse(arc, {20, 30}, {18, 18}, 0, 180, 360, cv::Scalar(1), 5);
+  cv::Mat reg = arc.clone();
+  sf::ArmBranchSplitter sp;
+  sf::ArmBranchResult r = sp.split(reg, nullptr);
+  EXPECT_EQ(r.removed_cells, 0);
+  EXPECT_EQ(cv::countNonZero(reg != arc), 0);
+  cv::Mat bar = cv::Mat::zeros(24, 40, CV_8U);
+  bar(cv::Rect(0, 5, 40, 9)).setTo(1);
+  reg = bar.clone();
+  r = sp.split(reg, nullptr);
+  EXPECT_EQ(r.ends, 2);
+  EXPECT_EQ(cv::countNonZero(reg != bar), 0);
+}
+
+TEST(ArmBranches, CrossingShaftIsRemovedAndItsCrossingMarkedOccluded) {
+  CellScene s = cellScene(true, true);
+  sf::ArmBranchSplitter sp;
+  cv::Mat reg = s.region.clone();
+  const sf::ArmBranchResult r = sp.split(reg, &s.ring);
+  EXPECT_EQ(r.ends, 4);
+  EXPECT_EQ(r.rings_crossed, 3);
+  // Lab means per cell: a dark pink arm, a bright shaft.
+  cv::Mat colour(24 * 40, 3, CV_32F);
+  for (int i = 0; i < 24 * 40; ++i) {
+    const bool shaft = s.shaft.data[i];
+    colour.at<float>(i, 0) = shaft ? 0.95f : 0.3f;
+    colour.at<float>(i, 1) = shaft ? 0.0f : 0.1f;
+    colour.at<float>(i, 2) = shaft ? 0.1f : 0.02f;
+  }
+  cv::Mat occ;
+  const int n = sf::occluderCells(s.region, reg, colour, r.diameter_cells, 0.1, occ);
+  // Exactly the shaft cells left in the region: the crossing and the stubs next to it.
+  EXPECT_EQ(n, cv::countNonZero(reg & s.shaft));
+  EXPECT_EQ(cv::countNonZero(occ & s.arm), 0);
+  EXPECT_EQ(cv::countNonZero(occ(cv::Rect(18, 8, 4, 6))), 24);
+  // Same colour: nothing can be told apart, nothing is marked.
+  colour.setTo(0.5f);
+  EXPECT_EQ(sf::occluderCells(s.region, reg, colour, r.diameter_cells, 0.1, occ), 0);
+}
+
+// The whole geometry on an image of the X: the centre line runs straight through the crossing,
+// the mask leaves the shaft out, and no sample behind the shaft counts as measured.
+TEST(Geometry, ArmCrossedByAShaftIsBridged) {
+  const int P = 25, W = 40 * P, H = 24 * P;
+  const auto g = sf::PatchGrid::centred(W, H, P, P);
+  ASSERT_EQ(g.cols, 40);
+  ASSERT_EQ(g.rows, 24);
+  CellScene s = cellScene(true, true);
+  cv::Mat img(H, W, CV_8UC3, cv::Scalar(30, 30, 60));
+  cv::Mat truth = cv::Mat::zeros(H, W, CV_8U);
+  img(cv::Rect(0, 8 * P, W, 6 * P)).setTo(cv::Scalar(90, 80, 160));
+  truth(cv::Rect(0, 8 * P, W, 6 * P)).setTo(255);
+  img(cv::Rect(18 * P, 0, 4 * P, H)).setTo(cv::Scalar(245, 250, 250));
+  truth(cv::Rect(18 * P, 0, 4 * P, H)).setTo(0);
+  std::vector<float> sc(g.count());
+  cv::Mat colour(g.count(), 3, CV_32F);
+  for (int i = 0; i < g.count(); ++i) {
+    sc[i] = s.region.data[i] ? 1.f : -1.f;
+    const bool shaft = s.shaft.data[i];
+    colour.at<float>(i, 0) = shaft ? 0.97f : 0.4f;
+    colour.at<float>(i, 1) = shaft ? 0.0f : 0.12f;
+    colour.at<float>(i, 2) = shaft ? 0.0f : 0.05f;
+  }
+  sf::ArmGeometryEstimator est;
+  sf::ArmGeometry geo;
+  sf::ArmGeometryConfig cfg;
+  est.estimate(sc, g, img, sf::PixelLayout::bgr(), sf::CameraModel(), cfg, geo, &s.ring, &colour);
+  ASSERT_TRUE(geo.found);
+  ASSERT_FALSE(geo.centerline.empty());
+  EXPECT_EQ(geo.region_patches, 2 * 18 * 6);
+  // The axis is y = 275; the two end samples, continued to the image border along the end
+  // tangent, are not checked (they are off by up to 26 px here with or without the shaft).
+  for (size_t i = 1; i + 1 < geo.centerline.size(); ++i) {
+    EXPECT_NEAR(geo.centerline[i].y, 11 * P, 0.1 * 6 * P) << i << " x " << geo.centerline[i].x;
+    const double x = geo.centerline[i].x;
+    if (x > 18 * P + 2 && x < 22 * P - 2) {
+      EXPECT_FALSE(geo.measured[i]) << i;
+    }
+  }
+  cv::Mat m = sf::armMask(geo, g, img.size());
+  const double iou = double(cv::countNonZero(m & truth)) / cv::countNonZero(m | truth);
+  EXPECT_GE(iou, 0.9);
+  // Without the colour the shaft's crossing stays in the mask (what the split alone does).
+  est.estimate(sc, g, img, sf::PixelLayout::bgr(), sf::CameraModel(), cfg, geo, &s.ring);
+  cv::Mat m2 = sf::armMask(geo, g, img.size());
+  EXPECT_GT(cv::countNonZero(m2), cv::countNonZero(m));
 }
 
 TEST(Geometry, RandomCurvedScenes) {
