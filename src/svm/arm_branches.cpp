@@ -2,28 +2,49 @@
 
 #include <algorithm>
 #include <cmath>
-#include <queue>
+#include <functional>
 
 #include <opencv2/imgproc.hpp>
 
 namespace sf {
 
 void cellGeodesic(const cv::Mat &mask, const std::vector<int> &sources, std::vector<float> &dist,
-                  std::vector<int> *parent) {
+                  std::vector<int> *parent, std::vector<std::pair<float, int>> *heap, bool keep) {
   const int R = mask.rows, C = mask.cols;
-  dist.assign(size_t(R) * C, 1e30f);
-  if (parent)
-    parent->assign(size_t(R) * C, -1);
+  if (!keep || dist.size() != size_t(R) * C) {
+    dist.assign(size_t(R) * C, 1e30f);
+    if (parent)
+      parent->assign(size_t(R) * C, -1);
+  }
   using Item = std::pair<float, int>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> q;
+  std::vector<Item> local;
+  std::vector<Item> &h = heap ? *heap : local; // a caller's buffer: no allocation per call
+  h.clear();
+  const auto cmp = std::greater<Item>();
+  struct Queue {
+    std::vector<Item> &h;
+    const std::greater<Item> &cmp;
+    bool empty() const { return h.empty(); }
+    void push(const Item &it) {
+      h.push_back(it);
+      std::push_heap(h.begin(), h.end(), cmp);
+    }
+    Item popTop() {
+      std::pop_heap(h.begin(), h.end(), cmp);
+      const Item it = h.back();
+      h.pop_back();
+      return it;
+    }
+  } q{h, cmp};
   for (int s : sources)
     if (s >= 0 && s < R * C && mask.data[s]) {
       dist[s] = 0;
+      if (parent)
+        (*parent)[s] = -1;
       q.push({0.f, s});
     }
   while (!q.empty()) {
-    const auto [dv, v] = q.top();
-    q.pop();
+    const auto [dv, v] = q.popTop();
     if (dv > dist[v])
       continue;
     const int vr = v / C, vc = v % C;
@@ -86,14 +107,14 @@ ArmBranchResult ArmBranchSplitter::split(cv::Mat &region,
   // Ends: the two ends of the longest geodesic path, then repeatedly the cell farthest from the
   // tree of paths found so far, while it is a branch (far enough) and not a bump.
   std::vector<int> ends;
-  cellGeodesic(region, {first}, tree_dist_);
+  cellGeodesic(region, {first}, tree_dist_, nullptr, &heap_);
   int a = first;
   for (int i = 0; i < N; ++i)
     if (tree_dist_[i] < 1e29f && tree_dist_[i] > tree_dist_[a])
       a = i;
   end_dist_.resize(cfg.max_ends);
   end_parent_.resize(cfg.max_ends);
-  cellGeodesic(region, {a}, end_dist_[0], &end_parent_[0]);
+  cellGeodesic(region, {a}, end_dist_[0], &end_parent_[0], &heap_);
   int b = a;
   for (int i = 0; i < N; ++i)
     if (end_dist_[0][i] < 1e29f && end_dist_[0][i] > end_dist_[0][b])
@@ -101,12 +122,15 @@ ArmBranchResult ArmBranchSplitter::split(cv::Mat &region,
   if (b == a)
     return res;
   ends = {a, b};
-  std::vector<int> tree;
+  std::vector<int> &tree = tree_;
+  tree.clear();
   for (int v = b; v >= 0; v = end_parent_[0][v])
     tree.push_back(v);
   const double min_branch = std::max(3.0, cfg.min_branch_diameters * D);
+  bool grow = false; // after the first run, only the new branch's cells are added as sources
   while (int(ends.size()) < cfg.max_ends) {
-    cellGeodesic(region, tree, tree_dist_, &parent_);
+    cellGeodesic(region, tree, tree_dist_, &parent_, &heap_, grow);
+    grow = true;
     int e = -1;
     for (int i = 0; i < N; ++i)
       if (tree_dist_[i] < 1e29f && (e < 0 || tree_dist_[i] > tree_dist_[e]))
@@ -114,8 +138,10 @@ ArmBranchResult ArmBranchSplitter::split(cv::Mat &region,
     if (e < 0 || tree_dist_[e] < min_branch)
       break;
     ends.push_back(e);
+    std::vector<int> path;
     for (int v = e; v >= 0 && tree_dist_[v] > 0; v = parent_[v])
-      tree.push_back(v);
+      path.push_back(v);
+    tree.swap(path); // the distances to the old tree are kept; the new sources are the branch
   }
   res.ends = int(ends.size());
   res.end_a = a, res.end_b = b;
@@ -123,7 +149,7 @@ ArmBranchResult ArmBranchSplitter::split(cv::Mat &region,
     return res; // a plain tube
 
   for (size_t k = 1; k < ends.size(); ++k)
-    cellGeodesic(region, {ends[k]}, end_dist_[k], &end_parent_[k]);
+    cellGeodesic(region, {ends[k]}, end_dist_[k], &end_parent_[k], &heap_);
 
   const int *lab = ring_labels_.ptr<int>();
   int best_i = 0, best_j = 1, best_rings = -1;
@@ -171,9 +197,10 @@ ArmBranchResult ArmBranchSplitter::split(cv::Mat &region,
       ++res.removed_cells;
     }
   // What stays connected to the arm's path.
-  cellGeodesic(region, {res.end_a}, tree_dist_);
+  cv::connectedComponents(region, cut_labels_, 8, CV_32S);
+  const int *kl = cut_labels_.ptr<int>();
   for (int i = 0; i < N; ++i)
-    if (region.data[i] && tree_dist_[i] > 1e29f) {
+    if (region.data[i] && kl[i] != kl[res.end_a]) {
       region.data[i] = 0;
       ++res.removed_cells;
     }

@@ -5,6 +5,7 @@
 // (ties: the longer path) is the arm, and the branches off that path are removed.
 #pragma once
 
+#include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -32,8 +33,11 @@ struct ArmBranchResult {
 // Cell-level geodesic distances (Dijkstra, 8-neighbours, diagonal sqrt 2) inside @mask
 // (CV_8U rows x cols, nonzero = inside) from the @sources; unreachable cells get 1e30.
 // @parent (optional): each cell's predecessor on its shortest path (-1 at sources).
+// @heap (optional): scratch for the queue, reused between calls. @keep: @dist (and @parent)
+// already hold distances to other sources; only improve them (adding sources to a set).
 void cellGeodesic(const cv::Mat &mask, const std::vector<int> &sources, std::vector<float> &dist,
-                  std::vector<int> *parent = nullptr);
+                  std::vector<int> *parent = nullptr,
+                  std::vector<std::pair<float, int>> *heap = nullptr, bool keep = false);
 
 // Cells of the kept arm region that continue a removed branch (an instrument crossing or
 // touching the arm): kept cells whose mean colour (@colour: one row per grid cell, CIE Lab
@@ -55,7 +59,8 @@ private:
   std::vector<float> tree_dist_;
   std::vector<std::vector<float>> end_dist_;
   std::vector<std::vector<int>> end_parent_;
-  std::vector<int> parent_, stamp_;
+  std::vector<int> parent_, stamp_, tree_;
+  std::vector<std::pair<float, int>> heap_;
   cv::Mat dt_, padded_, ring_, ring_labels_, cut_, cut_labels_;
 };
 

@@ -184,25 +184,30 @@ bool refineEdge(const cv::Mat &img, const PixelLayout &lay, const cv::Point2d &c
 }
 
 // Running median (window 2h+1 over the valid entries) of v; entries deviating from it by more
-// than tol (@outward_only: exceeding it by more than tol) are replaced by it.
+// than tol (@outward_only: exceeding it by more than tol) are replaced by it. For long windows
+// the median is taken at every (h/4)-th entry and held in between: it varies slowly there, and
+// the window-length cost per entry stays bounded.
 void replaceOutliers(std::vector<double> &v, const std::vector<unsigned char> &valid, int h,
                      double tol, bool outward_only = false) {
   std::vector<int> idx;
   for (size_t i = 0; i < v.size(); ++i)
     if (valid[i])
       idx.push_back(int(i));
-  std::vector<double> med(idx.size()), win;
-  for (size_t k = 0; k < idx.size(); ++k) {
-    win.clear();
-    for (int j = -h; j <= h; ++j) {
-      const int m = int(k) + j;
-      if (m >= 0 && m < int(idx.size()))
-        win.push_back(v[idx[m]]);
+  const int K = int(idx.size()), q = std::max(1, h / 4);
+  std::vector<double> med(K), win;
+  for (int k = 0; k < K; ++k) {
+    const int kc = std::min(K - 1, (k / q) * q + q / 2); // window centre for this entry
+    if (q > 1 && k > 0 && kc == std::min(K - 1, ((k - 1) / q) * q + q / 2)) {
+      med[k] = med[k - 1];
+      continue;
     }
+    win.clear();
+    for (int m = std::max(0, kc - h); m <= std::min(K - 1, kc + h); ++m)
+      win.push_back(v[idx[m]]);
     std::nth_element(win.begin(), win.begin() + win.size() / 2, win.end());
     med[k] = win[win.size() / 2];
   }
-  for (size_t k = 0; k < idx.size(); ++k)
+  for (int k = 0; k < K; ++k)
     if ((outward_only ? v[idx[k]] - med[k] : std::abs(v[idx[k]] - med[k])) > tol)
       v[idx[k]] = med[k];
 }
@@ -374,30 +379,7 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
   // Geodesic distances inside the region (Dijkstra on the cells, 8-neighbours): the farthest
   // cell from anywhere is one end, distances from it order the cells along the tube.
   auto geodesic = [&](int start, std::vector<float> &d) {
-    d.assign(R * C, 1e30f);
-    using Item = std::pair<float, int>;
-    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> q;
-    d[start] = 0;
-    q.push({0.f, start});
-    while (!q.empty()) {
-      auto [dv, v] = q.top();
-      q.pop();
-      if (dv > d[v])
-        continue;
-      const int vr = v / C, vc = v % C;
-      for (int dr = -1; dr <= 1; ++dr)
-        for (int dc = -1; dc <= 1; ++dc) {
-          const int nr = vr + dr, nc = vc + dc;
-          if ((!dr && !dc) || nr < 0 || nc < 0 || nr >= R || nc >= C ||
-              !out.region.at<uchar>(nr, nc))
-            continue;
-          const float nd = dv + ((dr && dc) ? 1.41421356f : 1.f);
-          if (nd < d[nr * C + nc]) {
-            d[nr * C + nc] = nd;
-            q.push({nd, nr * C + nc});
-          }
-        }
-    }
+    cellGeodesic(out.region, {start}, d, nullptr, &heap_);
   };
   int start = -1;
   for (int i = 0; i < R * C && start < 0; ++i)

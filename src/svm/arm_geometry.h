@@ -70,6 +70,7 @@ public:
 private:
   cv::Mat score_, smooth_, bin_, labels_, stats_, cents_, full_region_;
   ArmBranchSplitter splitter_;
+  std::vector<std::pair<float, int>> heap_; // geodesic queue, reused
   std::vector<float> dist_;
   std::vector<int> ring_count_;
 };
