@@ -8,9 +8,11 @@
  * texture (gradient, LBP) features and classified arm/background by a support vector machine
  * (by default a degree-3 polynomial kernel, evaluated exactly through its collapse into one
  * cubic polynomial). The arm region is then made spatially consistent (score smoothing, largest
- * connected region), its centre line is traced, the diameter is measured perpendicular to it on
- * the image edges, and with a camera calibration the distance follows from the known real
- * diameter, giving the 3-D centre line in the camera frame.
+ * connected region, a region with ring bands preferred); an instrument shaft that touches or
+ * crosses the arm is split off as a branch without ring bands, and where it lies over the arm
+ * the arm is bridged under it. Its centre line is traced, the diameter is measured
+ * perpendicular to it on the image edges, and with a camera calibration the distance follows
+ * from the known real diameter, giving the 3-D centre line in the camera frame.
  *
  * Results go into the gst-stiffflop detection meta (one #GstSfArm entry with the per-patch
  * scores, centre line, diameters, 3-D centre line and distance) and a
