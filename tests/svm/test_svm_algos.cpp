@@ -511,6 +511,43 @@ TEST(Geometry, RingBandsChooseTheArmRegion) {
   EXPECT_EQ(geo.region_patches, 136);
 }
 
+// A tube ending inside the image (round cap at x = 700) whose last 150 px the classifier only
+// half finds (its dark end: the region narrows to the middle rows). The line must end where the
+// backbone ends, a radius before the tip, so the mask reaches the tip; the diameter rule alone
+// cut it where the narrowing starts.
+TEST(Geometry, NarrowingDarkEndIsNotCutShort) {
+  const int W = 1000, H = 550, P = 25;
+  const double yc = 275, r = 75, tip = 700;
+  cv::Mat img(H, W, CV_8UC3, cv::Scalar(20, 20, 50)), mask = cv::Mat::zeros(H, W, CV_8U);
+  cv::rectangle(mask, cv::Point(0, int(yc - r)), cv::Point(int(tip - r), int(yc + r) - 1),
+                cv::Scalar(255), -1);
+  cv::circle(mask, cv::Point(int(tip - r), int(yc)), int(r), cv::Scalar(255), -1);
+  img.setTo(cv::Scalar(150, 160, 170), mask);
+  const auto g = sf::PatchGrid::centred(W, H, P, P);
+  std::vector<float> sc(g.count());
+  for (int rr = 0; rr < g.rows; ++rr)
+    for (int cc = 0; cc < g.cols; ++cc) {
+      const cv::Rect rc = g.rect(rr, cc);
+      bool arm = cv::countNonZero(mask(rc)) * 2 > rc.area();
+      // Beyond x = 550 only the cells within 1.5 cells of the axis are found.
+      if (rc.x >= 550 && std::abs(rc.y + 0.5 * P - yc) > 1.5 * P)
+        arm = false;
+      sc[rr * g.cols + cc] = arm ? 1.f : -1.f;
+    }
+  sf::ArmGeometryEstimator est;
+  sf::ArmGeometry geo;
+  est.estimate(sc, g, img, sf::PixelLayout::bgr(), sf::CameraModel(), {}, geo);
+  ASSERT_TRUE(geo.found);
+  ASSERT_GE(geo.centerline.size(), 2u);
+  const double xe = std::max(geo.centerline.front().x, geo.centerline.back().x);
+  // The backbone ends a radius before the tip (x = 625): within a quarter radius of it (the
+  // diameter rule alone ended the line at x = 574 here).
+  EXPECT_NEAR(xe, tip - r, 0.25 * r) << "line end at x = " << xe;
+  cv::Mat m = sf::armMask(geo, g, img.size());
+  const double iou = double(cv::countNonZero(m & mask)) / cv::countNonZero(m | mask);
+  EXPECT_GE(iou, 0.85);
+}
+
 // Region-level splitting: a T (a shaft touching the arm from the side) and an X (a shaft
 // crossing it), on a 40 x 24 cell grid. The arm: rows 8-13, all columns, ring bands in columns
 // 6, 30 and (for the X) 12; the shaft: columns 18-21.
