@@ -1,5 +1,7 @@
 #include "svm/arm_geometry.h"
 
+#include "svm/arm_branches.h"
+
 #include <algorithm>
 #include <cmath>
 #include <queue>
@@ -182,26 +184,31 @@ bool refineEdge(const cv::Mat &img, const PixelLayout &lay, const cv::Point2d &c
 }
 
 // Running median (window 2h+1 over the valid entries) of v; entries deviating from it by more
-// than tol are replaced by it.
+// than tol (@outward_only: exceeding it by more than tol) are replaced by it. For long windows
+// the median is taken at every (h/4)-th entry and held in between: it varies slowly there, and
+// the window-length cost per entry stays bounded.
 void replaceOutliers(std::vector<double> &v, const std::vector<unsigned char> &valid, int h,
-                     double tol) {
+                     double tol, bool outward_only = false) {
   std::vector<int> idx;
   for (size_t i = 0; i < v.size(); ++i)
     if (valid[i])
       idx.push_back(int(i));
-  std::vector<double> med(idx.size()), win;
-  for (size_t k = 0; k < idx.size(); ++k) {
-    win.clear();
-    for (int j = -h; j <= h; ++j) {
-      const int m = int(k) + j;
-      if (m >= 0 && m < int(idx.size()))
-        win.push_back(v[idx[m]]);
+  const int K = int(idx.size()), q = std::max(1, h / 4);
+  std::vector<double> med(K), win;
+  for (int k = 0; k < K; ++k) {
+    const int kc = std::min(K - 1, (k / q) * q + q / 2); // window centre for this entry
+    if (q > 1 && k > 0 && kc == std::min(K - 1, ((k - 1) / q) * q + q / 2)) {
+      med[k] = med[k - 1];
+      continue;
     }
+    win.clear();
+    for (int m = std::max(0, kc - h); m <= std::min(K - 1, kc + h); ++m)
+      win.push_back(v[idx[m]]);
     std::nth_element(win.begin(), win.begin() + win.size() / 2, win.end());
     med[k] = win[win.size() / 2];
   }
-  for (size_t k = 0; k < idx.size(); ++k)
-    if (std::abs(v[idx[k]] - med[k]) > tol)
+  for (int k = 0; k < K; ++k)
+    if ((outward_only ? v[idx[k]] - med[k] : std::abs(v[idx[k]] - med[k])) > tol)
       v[idx[k]] = med[k];
 }
 
@@ -209,9 +216,9 @@ void replaceOutliers(std::vector<double> &v, const std::vector<unsigned char> &v
 // outline of a bending tube, and single wrong steps (a ring band's edge, a highlight, an
 // instrument's edge) are replaced by the running median of their side. Writes the dense outline
 // and the edges, diameters and flags at the output samples (which are every m-th dense one).
-template <typename EdgesAt>
-void denseEdges(std::vector<cv::Point2d> &line, const EdgesAt &edgesAt, double P,
-                ArmGeometry &out) {
+template <typename EdgesAt, typename OccludedAt>
+void denseEdges(std::vector<cv::Point2d> &line, const EdgesAt &edgesAt,
+                const OccludedAt &occludedAt, double P, ArmGeometry &out) {
   const int n = int(line.size());
   line = resample(line, n);
   double len = 0;
@@ -248,6 +255,31 @@ void denseEdges(std::vector<cv::Point2d> &line, const EdgesAt &edgesAt, double P
   const double tol = std::max(2.0, 0.06 * both[both.size() / 2]);
   for (int k = 0; k < 2; ++k)
     replaceOutliers(ext[k], ok[k], 3, tol);
+  // Width-profile jump: where an instrument branch joins the arm, one side's edge runs out into
+  // the branch over the branch's whole width, longer than the window above. The arm's diameter
+  // varies slowly, so an edge farther out than the median of that side over about three
+  // diameters (by more than a quarter diameter) is replaced by that median. Only outward: a
+  // narrower stretch is an occluder or the cap, not a branch.
+  const double dmed = both[both.size() / 2];
+  const int hl = std::max(3, int(std::ceil(1.5 * dmed / (0.5 * P))));
+  for (int k = 0; k < 2; ++k)
+    replaceOutliers(ext[k], ok[k], hl, 0.25 * dmed, /*outward_only=*/true);
+  // Behind an occluder: the edges bridged linearly between the nearest seen ones (the arm's
+  // diameter varies slowly); those samples stay unmeasured.
+  for (int k = 0; k < 2; ++k)
+    for (int j = 0; j < nd; ++j) {
+      if (ok[k][j] || !occludedAt(ld[j]))
+        continue;
+      int j0 = j - 1, j1 = j + 1;
+      while (j0 >= 0 && !ok[k][j0])
+        --j0;
+      while (j1 < nd && !ok[k][j1])
+        ++j1;
+      if (j0 >= 0 && j1 < nd)
+        ext[k][j] = ext[k][j0] + (ext[k][j1] - ext[k][j0]) * double(j - j0) / (j1 - j0);
+      else if (j0 >= 0 || j1 < nd)
+        ext[k][j] = ext[k][j0 >= 0 ? j0 : j1];
+    }
   out.outline_left.resize(nd);
   out.outline_right.resize(nd);
   for (int j = 0; j < nd; ++j) {
@@ -270,8 +302,10 @@ void denseEdges(std::vector<cv::Point2d> &line, const EdgesAt &edgesAt, double P
 void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const PatchGrid &grid,
                                     const cv::Mat &image, const PixelLayout &layout,
                                     const CameraModel &camera, const ArmGeometryConfig &cfg,
-                                    ArmGeometry &out, const std::vector<unsigned char> *ring_band) {
+                                    ArmGeometry &out, const std::vector<unsigned char> *ring_band,
+                                    const cv::Mat *colour) {
   out = ArmGeometry();
+  int occluded_cells = 0;
   const int R = grid.rows, C = grid.cols;
   if (grid.count() == 0 || int(scores.size()) != grid.count())
     return;
@@ -303,6 +337,33 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
     return;
   out.region = labels_ == best;
   out.region /= 255;
+  if (cfg.split_branches) {
+    // An instrument shaft touching the arm makes the region a Y/T/X: keep the arm's tube, and
+    // let the removed branch count as background for the edges (negated smoothed score, so the
+    // zero crossing lies at the cell boundary).
+    out.region.copyTo(full_region_);
+    // Twice: a wide shaft inflates the first diameter estimate, which can hide a short branch.
+    ArmBranchResult br = splitter_.split(out.region, ring_band, ArmBranchConfig());
+    if (br.removed_cells > 0) {
+      const int first = br.removed_cells;
+      br = splitter_.split(out.region, ring_band, ArmBranchConfig());
+      br.removed_cells += first;
+    }
+    // Where the removed branch continues into the kept region (an instrument crossing the arm,
+    // or its tip lying on it) the cells look like the branch, not like the arm: they are not
+    // seen arm, and the centre line and edges bridge them.
+    // Only for a real branch (at least half a diameter squared of cells): a small bump
+    // removed off a wide arm says nothing about an occluder's colour.
+    if (colour && br.removed_cells >= std::max(4.0, 0.5 * br.diameter_cells * br.diameter_cells))
+      occluded_cells = occluderCells(full_region_, out.region, *colour, br.diameter_cells,
+                                     kMinOccluderSeparation, out.occluded);
+    if (br.removed_cells > 0) {
+      for (int i = 0; i < R * C; ++i)
+        if (full_region_.data[i] && !out.region.data[i])
+          smooth_.ptr<float>()[i] = -std::abs(smooth_.ptr<float>()[i]);
+      area = cv::countNonZero(out.region);
+    }
+  }
   out.found = true;
   out.region_patches = area;
   double conf = 0;
@@ -318,30 +379,7 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
   // Geodesic distances inside the region (Dijkstra on the cells, 8-neighbours): the farthest
   // cell from anywhere is one end, distances from it order the cells along the tube.
   auto geodesic = [&](int start, std::vector<float> &d) {
-    d.assign(R * C, 1e30f);
-    using Item = std::pair<float, int>;
-    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> q;
-    d[start] = 0;
-    q.push({0.f, start});
-    while (!q.empty()) {
-      auto [dv, v] = q.top();
-      q.pop();
-      if (dv > d[v])
-        continue;
-      const int vr = v / C, vc = v % C;
-      for (int dr = -1; dr <= 1; ++dr)
-        for (int dc = -1; dc <= 1; ++dc) {
-          const int nr = vr + dr, nc = vc + dc;
-          if ((!dr && !dc) || nr < 0 || nc < 0 || nr >= R || nc >= C ||
-              !out.region.at<uchar>(nr, nc))
-            continue;
-          const float nd = dv + ((dr && dc) ? 1.41421356f : 1.f);
-          if (nd < d[nr * C + nc]) {
-            d[nr * C + nc] = nd;
-            q.push({nd, nr * C + nc});
-          }
-        }
-    }
+    cellGeodesic(out.region, {start}, d, nullptr, &heap_);
   };
   int start = -1;
   for (int i = 0; i < R * C && start < 0; ++i)
@@ -361,7 +399,7 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
   std::vector<cv::Point2d> sum(nslices, {0, 0});
   std::vector<int> cnt(nslices, 0);
   for (int i = 0; i < R * C; ++i) {
-    if (dist_[i] > 1e29f)
+    if (dist_[i] > 1e29f || (occluded_cells && out.occluded.data[i]))
       continue;
     const int k = std::min(nslices - 1, int(dist_[i]));
     const cv::Rect rc = grid.rect(i / C, i % C);
@@ -374,9 +412,23 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
       raw.push_back(sum[k] / cnt[k]);
   if (raw.size() < 2)
     return;
+  if (occluded_cells)
+    for (int i = 0; i < R * C; ++i)
+      if (out.occluded.data[i])
+        smooth_.ptr<float>()[i] = -std::abs(smooth_.ptr<float>()[i]);
   const ScoreField field{&smooth_, &grid};
   const int W = image.cols, H = image.rows;
   const double P = grid.patch_size;
+  // Is the point on an occluder's cell (nearest cell centre)?
+  auto occludedAt = [&](const cv::Point2d &p) {
+    if (!occluded_cells)
+      return false;
+    const int c = std::clamp(
+        int(std::lround((p.x - grid.origin_x - 0.5 * grid.patch_size) / grid.stride)), 0, C - 1);
+    const int r = std::clamp(
+        int(std::lround((p.y - grid.origin_y - 0.5 * grid.patch_size) / grid.stride)), 0, R - 1);
+    return out.occluded.data[r * C + c] != 0;
+  };
 
   std::vector<cv::Point2d> line = resample(smoothPolyline(raw, 1.5), std::max(cfg.n_points, 8));
   // Extend both ends along their tangents to where the arm ends (score field) or leaves the
@@ -409,6 +461,8 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
                      bool ref[2]) {
     for (int sgn = 0; sgn < 2; ++sgn) {
       ext[sgn] = 0, ok[sgn] = ref[sgn] = false;
+      if (occludedAt(c))
+        continue; // hidden by an occluder: bridged from the neighbours (denseEdges)
       const cv::Point2d dir = sgn == 0 ? nn : -nn;
       // The field is bilinear between patch centres: steps of P/12 with linear interpolation
       // of the crossing lose nothing (the image refinement follows) and keep the many dense
@@ -502,14 +556,39 @@ void ArmGeometryEstimator::estimate(const std::vector<float> &scores, const Patc
         int k = m;
         while (k < n - 4 && out.diameter_px[idx(k)] < 0.9 * out.diameter_px[idx(k + 3)])
           ++k;
-        for (int j = 0; j < k; ++j)
-          fixed[idx(j)] = line[idx(k)] + (line[idx(k)] - line[idx(k + 1)]) * (1e-3 * (k - j));
+        // But never more than one radius from the region's tip: the round cap ends a radius
+        // beyond the backbone. Where the classifier loses the edges of a dark end, the
+        // diameters shrink towards it for several samples and the rule above alone cut the
+        // line (and the mask) far short of the tip.
+        const double rcap = 0.5 * out.diameter_px[idx(k)];
+        double s = 0;
+        int j = 0;
+        while (j < k && s + cv::norm(line[idx(j + 1)] - line[idx(j)]) < rcap)
+          s += cv::norm(line[idx(j + 1)] - line[idx(j)]), ++j;
+        if (j < k) {
+          // The end point lies on segment j -> j+1; samples 0..j collapse onto it.
+          const cv::Point2d seg = line[idx(j + 1)] - line[idx(j)];
+          const cv::Point2d pend =
+              line[idx(j)] + seg * ((rcap - s) / std::max(1e-9, cv::norm(seg)));
+          for (int jj = 0; jj <= j; ++jj)
+            fixed[idx(jj)] = pend - seg * (1e-3 * (j + 1 - jj));
+        } else {
+          for (int jj = 0; jj < k; ++jj)
+            fixed[idx(jj)] = line[idx(k)] + (line[idx(k)] - line[idx(k + 1)]) * (1e-3 * (k - jj));
+        }
       }
     }
     line = fixed;
   }
   if (int(out.measured.size()) == n)
-    denseEdges(line, edgesAt, P, out);
+    denseEdges(line, edgesAt, occludedAt, P, out);
+  if (occluded_cells) {
+    // The occluder's cells are not seen arm.
+    for (int i = 0; i < R * C; ++i)
+      if (out.occluded.data[i])
+        out.region.data[i] = 0;
+    out.region_patches = cv::countNonZero(out.region);
+  }
   // Samples in a round cap (much narrower than their neighbours further in) say nothing about
   // the distance.
   for (int e = 0; e < 2 && n >= 6; ++e)
@@ -623,6 +702,17 @@ cv::Mat armMask(const ArmGeometry &g, const PatchGrid &grid, cv::Size size) {
     cv::circle(m, fix(g.centerline[e]), int(std::lround(r * (1 << shift))), cv::Scalar(255), -1,
                cv::LINE_8, shift);
   }
+  // An occluder in front of the arm: its cells (the stride-sized block around each cell
+  // centre) are not arm.
+  if (!g.occluded.empty() && g.occluded.rows == grid.rows && g.occluded.cols == grid.cols)
+    for (int r = 0; r < grid.rows; ++r)
+      for (int c = 0; c < grid.cols; ++c)
+        if (g.occluded.at<uchar>(r, c)) {
+          const int off = (grid.patch_size - grid.stride) / 2;
+          const cv::Rect blk(grid.origin_x + c * grid.stride + off,
+                             grid.origin_y + r * grid.stride + off, grid.stride, grid.stride);
+          m(blk & cv::Rect(0, 0, size.width, size.height)).setTo(0);
+        }
   return m;
 }
 

@@ -9,9 +9,14 @@
 #include <opencv2/core.hpp>
 
 #include "common/camera_model.h"
+#include "svm/arm_branches.h"
 #include "svm/patch_features.h"
 
 namespace sf {
+
+// Lab-mean distance (features' 0..1 scale) below which an instrument branch and the arm are
+// taken to be indistinguishable in colour (then no occluder cells are marked).
+constexpr double kMinOccluderSeparation = 0.1;
 
 struct ArmGeometryConfig {
   int n_points = 24;               // centre-line samples
@@ -24,11 +29,15 @@ struct ArmGeometryConfig {
   // many times larger without: the arm carries its green ring markers, an instrument shaft or
   // a highlight that the classifier takes for arm does not.
   double ring_region_weight = 4;
+  // Split instrument branches off the kept region (src/svm/arm_branches.h): the pair of region
+  // ends whose path crosses the most ring bands is the arm.
+  bool split_branches = true;
 };
 
 struct ArmGeometry {
   bool found = false;          // a region large enough was found
   cv::Mat region;              // CV_8U grid (rows x cols), 1 = arm region kept
+  cv::Mat occluded;            // CV_8U grid or empty: 1 = cells where an occluder covers the arm
   std::vector<float> smoothed; // smoothed scores (grid order)
   int region_patches = 0;
   // Centre line (may be empty when the region fills the frame)
@@ -50,13 +59,18 @@ class ArmGeometryEstimator {
 public:
   // @image (same layout as given to the features) is used for edge refinement; @camera may be
   // invalid (then no 3-D). @ring_band (optional, grid order): 1 where a patch shows ring-band
-  // colour, used to choose between candidate regions.
+  // colour, used to choose between candidate regions and branches. @colour (optional, one row
+  // per patch, CIE Lab means in columns 0..2, e.g. the patch features): finds where a removed
+  // instrument branch continues over the arm (ArmGeometry::occluded).
   void estimate(const std::vector<float> &scores, const PatchGrid &grid, const cv::Mat &image,
                 const PixelLayout &layout, const CameraModel &camera, const ArmGeometryConfig &cfg,
-                ArmGeometry &out, const std::vector<unsigned char> *ring_band = nullptr);
+                ArmGeometry &out, const std::vector<unsigned char> *ring_band = nullptr,
+                const cv::Mat *colour = nullptr);
 
 private:
-  cv::Mat score_, smooth_, bin_, labels_, stats_, cents_;
+  cv::Mat score_, smooth_, bin_, labels_, stats_, cents_, full_region_;
+  ArmBranchSplitter splitter_;
+  std::vector<std::pair<float, int>> heap_; // geodesic queue, reused
   std::vector<float> dist_;
   std::vector<int> ring_count_;
 };
