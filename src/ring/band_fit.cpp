@@ -261,67 +261,111 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
   if (!residuals(m, 6, res_, true))
     return false;
 
-  double lambda = 1e-3, sigma = 1.0;
+  // Why the scale is frozen: re-estimating the Tukey scale from the residuals every iteration
+  // (and comparing costs with that iteration's fixed weights) made the fit an endless slow
+  // annealing: the scale shrank ~10 % per iteration, and at the 0.05 px floor, with many points
+  // in Tukey's redescending zone, IRLS steps contract by only ~0.95, so 1 in 4 fits stopped at
+  // the iteration cap still creeping 4-6 um per step. Now the scale follows the residuals only
+  // while it shrinks by > 10 %; then it is frozen and the fit is Levenberg-Marquardt on the
+  // Tukey cost itself (accepted only when that cost drops), with the Newton weights rho''
+  // instead of the IRLS weights: quadratic convergence near the minimum, same fixed point.
+  double lambda = 1e-3, sigma = 1e30;
+  bool frozen = false;
   int it = 0;
+  EdgeGeom g0[2], gp[2], gm[2];
+  auto tukeyCost = [&](const std::vector<double> &r, const BandModel &mm, double cut) {
+    const double c6 = cut * cut / 6;
+    double c = 0;
+    for (int i = 0; i < n; ++i) {
+      const double u = r[i] / cut;
+      if (std::abs(u) < 1) {
+        const double v = 1 - u * u;
+        c += c6 * (1 - v * v * v);
+      } else {
+        c += c6;
+      }
+    }
+    return c + 0.5 * priorCost(mm, sigma);
+  };
   for (; it < P.iterations; ++it) {
     // Phases from the plane again, so that none stays on a stale branch.
     if (it > 0 && !residuals(m, 3, res_, true))
       return false;
-    // Robust scale and Tukey weights for this iteration.
-    for (int i = 0; i < n; ++i)
-      scratch_[i] = std::abs(res_[i]);
-    sigma = std::max(P.min_sigma_px, 1.4826 * medianOf(scratch_, n));
+    if (!frozen) {
+      for (int i = 0; i < n; ++i)
+        scratch_[i] = std::abs(res_[i]);
+      const double s2 = std::max(P.min_sigma_px, 1.4826 * medianOf(scratch_, n));
+      frozen = s2 > 0.9 * sigma || s2 <= P.min_sigma_px;
+      sigma = std::min(sigma, s2);
+    }
     const double cut = P.tukey_c * sigma;
-    double cost = 0;
+    // Gradient weights w = psi(r)/r; curvature weights rho''(r) once the scale is frozen.
     for (int i = 0; i < n; ++i) {
       const double u = res_[i] / cut;
-      pts_[i].w = std::abs(u) < 1 ? (1 - u * u) * (1 - u * u) : 0.0;
-      cost += pts_[i].w * res_[i] * res_[i];
+      if (std::abs(u) < 1) {
+        const double v = 1 - u * u;
+        pts_[i].w = v * v;
+        scratch_[i] = frozen ? v * (1 - 5 * u * u) : v * v;
+      } else {
+        pts_[i].w = 0;
+        scratch_[i] = 0;
+      }
     }
-    cost += priorCost(m, sigma);
-    // Jacobian by forward differences of the image point at fixed phase, projected on the
-    // curve normal (at the foot point the phase derivative drops out).
-    const double h[7] = {1e-5, 1e-5, 1e-5, 1e-7, 1e-7, 1e-7, 1e-7};
-    EdgeGeom g0[2];
+    const double cost = tukeyCost(res_, m, cut);
+    // Jacobian: the derivative of the image point at fixed phase, projected on the curve normal
+    // (at the foot point the phase derivative drops out). The 3-D point X = c + cs a + sn b is
+    // linear in the edge's centre and scaled basis, so only those are differentiated (central
+    // differences, per edge, not per point); the projection is differentiated analytically.
     for (int k = 0; k < 2; ++k)
       if (have[k])
         g0[k] = edgeGeom(m, w, side[k], R, ref);
+    cv::Vec3d dC[2][7], dA[2][7], dB[2][7];
     for (int j = 0; j < np; ++j) {
+      const double h = j < 3 ? 1e-4 : 1e-6;
       double d[7] = {0, 0, 0, 0, 0, 0, 0};
-      d[j] = h[j];
-      const BandModel mj = applyStep(m, d, np);
-      EdgeGeom gj[2];
+      d[j] = h;
+      const BandModel mp = applyStep(m, d, np);
+      d[j] = -h;
+      const BandModel mm = applyStep(m, d, np);
       for (int k = 0; k < 2; ++k)
-        if (have[k])
-          gj[k] = edgeGeom(mj, w, side[k], R, ref);
-      for (int i = 0; i < n; ++i) {
-        const Pt &q = pts_[i];
-        const EdgeGeom &a = g0[q.edge], &b = gj[q.edge];
-        const cv::Vec3d X0 = a.c + q.cs * a.a + q.sn * a.b, X1 = b.c + q.cs * b.a + q.sn * b.b;
-        const cv::Vec3d D = -q.sn * a.a + q.cs * a.b;
-        if (!(X0[2] > 1e-6) || !(X1[2] > 1e-6))
-          return false;
-        const double iz0 = 1.0 / X0[2], iz1 = 1.0 / X1[2];
-        const double dx = K.fx * (D[0] - X0[0] * iz0 * D[2]) * iz0;
-        const double dy = K.fy * (D[1] - X0[1] * iz0 * D[2]) * iz0;
-        const double ddx = K.fx * (X1[0] * iz1 - X0[0] * iz0),
-                     ddy = K.fy * (X1[1] * iz1 - X0[1] * iz0);
-        const double tl = std::max(1e-12, std::sqrt(dx * dx + dy * dy));
-        // r = ((p - x) x t) / |t| at the foot point: dr = -(dx_param x t) / |t|
-        jac_[static_cast<size_t>(i) * np + j] = -(ddx * dy - ddy * dx) / (tl * h[j]);
+        if (have[k]) {
+          gp[k] = edgeGeom(mp, w, side[k], R, ref);
+          gm[k] = edgeGeom(mm, w, side[k], R, ref);
+          const double s = 0.5 / h;
+          dC[k][j] = (gp[k].c - gm[k].c) * s;
+          dA[k][j] = (gp[k].a - gm[k].a) * s;
+          dB[k][j] = (gp[k].b - gm[k].b) * s;
+        }
+    }
+    for (int i = 0; i < n; ++i) {
+      const Pt &q = pts_[i];
+      const EdgeGeom &a = g0[q.edge];
+      const cv::Vec3d X = a.c + q.cs * a.a + q.sn * a.b;
+      const cv::Vec3d D = -q.sn * a.a + q.cs * a.b;
+      if (!(X[2] > 1e-6))
+        return false;
+      const double iz = 1.0 / X[2], x = X[0] * iz, y = X[1] * iz;
+      const double dx = K.fx * (D[0] - x * D[2]) * iz, dy = K.fy * (D[1] - y * D[2]) * iz;
+      const double tl = std::max(1e-12, std::sqrt(dx * dx + dy * dy));
+      // r = ((p - x) x t) / |t| at the foot point: dr = -(dx_param x t) / |t|
+      const double sx = -K.fx * iz * dy / tl, sy = K.fy * iz * dx / tl;
+      double *J = &jac_[static_cast<size_t>(i) * np];
+      for (int j = 0; j < np; ++j) {
+        const cv::Vec3d dX = dC[q.edge][j] + q.cs * dA[q.edge][j] + q.sn * dB[q.edge][j];
+        J[j] = sx * (dX[0] - x * dX[2]) + sy * (dX[1] - y * dX[2]);
       }
     }
     Eigen::Matrix<double, 7, 7> A = Eigen::Matrix<double, 7, 7>::Zero();
     Eigen::Matrix<double, 7, 1> gvec = Eigen::Matrix<double, 7, 1>::Zero();
     for (int i = 0; i < n; ++i) {
-      const double wi = pts_[i].w;
+      const double wi = pts_[i].w, hi = scratch_[i];
       if (wi <= 0)
         continue;
       const double *J = &jac_[static_cast<size_t>(i) * np];
       for (int a = 0; a < np; ++a) {
         gvec(a) += wi * J[a] * res_[i];
         for (int b = a; b < np; ++b)
-          A(a, b) += wi * J[a] * J[b];
+          A(a, b) += hi * J[a] * J[b];
       }
     }
     for (int a = 0; a < np; ++a)
@@ -341,45 +385,57 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       gvec(5) += pw * m.half_bend.dot(u);
       gvec(6) += pw * m.half_bend.dot(t);
     }
+    // Marquardt scaling by the diagonal of the Gauss-Newton matrix (positive even where the
+    // Newton weights are negative).
+    double diag[7];
+    for (int k = 0; k < np; ++k) {
+      double dg = 0;
+      for (int i = 0; i < n; ++i)
+        if (pts_[i].w > 0)
+          dg += pts_[i].w * jac_[static_cast<size_t>(i) * np + k] *
+                jac_[static_cast<size_t>(i) * np + k];
+      diag[k] = std::max(dg, 1e-9);
+    }
     bool improved = false, converged = false;
-    for (int tries = 0; tries < 8 && !improved; ++tries) {
+    for (int tries = 0; tries < 10 && !improved; ++tries) {
       Eigen::Matrix<double, 7, 7> Ad = A;
       for (int k = 0; k < np; ++k)
-        Ad(k, k) += lambda * std::max(A(k, k), 1e-9);
+        Ad(k, k) += lambda * diag[k];
       for (int k = np; k < 7; ++k)
         Ad(k, k) = 1.0; // fixed half-bend: zero step
-      const Eigen::Matrix<double, 7, 1> d = -Ad.ldlt().solve(gvec);
-      if (!d.allFinite()) {
-        lambda *= 10;
+      const Eigen::LDLT<Eigen::Matrix<double, 7, 7>> ldlt(Ad);
+      const Eigen::Matrix<double, 7, 1> d = -ldlt.solve(gvec);
+      if (!ldlt.isPositive() || !d.allFinite()) {
+        lambda = std::max(lambda * 10, 1e-6);
         continue;
       }
       const BandModel m2 = applyStep(m, d.data(), np);
       for (int i = 0; i < n; ++i)
         scratch_[2 * i] = pts_[i].cs, scratch_[2 * i + 1] = pts_[i].sn;
       if (m2.center[2] > 1e-3 && residuals(m2, 3, res_)) {
-        double c2 = 0;
-        for (int i = 0; i < n; ++i)
-          c2 += pts_[i].w * res_[i] * res_[i];
-        c2 += priorCost(m2, sigma);
+        const double c2 = tukeyCost(res_, m2, cut);
         if (c2 <= cost) {
           m = m2;
           lambda = std::max(1e-9, 0.3 * lambda);
           improved = true;
-          // Converged: the step is far below the accuracy goals or the cost stalls.
-          converged =
-              (d.head<3>().norm() < 1e-5 && d.tail<4>().norm() < 1e-7) || c2 > (1 - 1e-6) * cost;
+          // Converged (scale frozen): the step is far below the accuracy goals (0.1 um,
+          // 1e-6 rad) or the cost stalls.
+          converged = frozen && ((d.head<3>().norm() < 1e-4 && d.tail<4>().norm() < 1e-6) ||
+                                 c2 > (1 - 1e-9) * cost);
           break;
         }
       }
       for (int i = 0; i < n; ++i)
         pts_[i].cs = scratch_[2 * i], pts_[i].sn = scratch_[2 * i + 1];
       residuals(m, 0, res_);
-      lambda *= 10;
+      lambda = std::max(lambda * 10, 1e-6);
     }
-    if (!improved || converged) {
+    if ((!improved && frozen) || converged) {
       ++it;
       break;
     }
+    if (!improved)
+      frozen = true; // no descent at this scale: settle at it
   }
   // Final phases, residuals and statistics.
   if (!residuals(m, 3, res_))
