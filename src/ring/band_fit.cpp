@@ -272,6 +272,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
   double lambda = 1e-3, sigma = 1e30;
   bool frozen = false;
   int it = 0;
+  bool reseed = true;
   EdgeGeom g0[2], gp[2], gm[2];
   auto tukeyCost = [&](const std::vector<double> &r, const BandModel &mm, double cut) {
     const double c6 = cut * cut / 6;
@@ -288,8 +289,8 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     return c + 0.5 * priorCost(mm, sigma);
   };
   for (; it < P.iterations; ++it) {
-    // Phases from the plane again, so that none stays on a stale branch.
-    if (it > 0 && !residuals(m, 3, res_, true))
+    // Phases from the plane again (after a large step), so that none stays on a stale branch.
+    if (it > 0 && !residuals(m, 3, res_, reseed))
       return false;
     if (!frozen) {
       for (int i = 0; i < n; ++i)
@@ -418,6 +419,9 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
           m = m2;
           lambda = std::max(1e-9, 0.3 * lambda);
           improved = true;
+          // Re-seeding the phases from the plane costs a second foot-point search per point;
+          // after a step of < 1 um and < 1e-4 rad no point can have changed branch.
+          reseed = d.head<3>().norm() > 1e-3 || d.tail<4>().norm() > 1e-4;
           // Converged (scale frozen): the step is far below the accuracy goals (0.1 um,
           // 1e-6 rad) or the cost stalls.
           converged = frozen && ((d.head<3>().norm() < 1e-4 && d.tail<4>().norm() < 1e-6) ||

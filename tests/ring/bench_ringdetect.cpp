@@ -5,7 +5,8 @@
 // against a baseline that fits cv::fitEllipse to the raw contour, and time per 1920x1080 frame
 // on one core against a naive full-frame HSV + fitEllipse detector and OpenCV's EDCircles.
 //   meson test -C build --benchmark --suite ring   (or run build/tests/ring/bench_ringdetect)
-// Options: --quick (fewer frames). Diagnostics (environment): RING_BENCH_DIAG=1 prints a MISS
+// Options: --quick (fewer frames); --profile N: only detect() on N frames of the default scene
+// (rendered first), for callgrind. Diagnostics (environment): RING_BENCH_DIAG=1 prints a MISS
 // line per missed ring (the stage that lost it) and an EDGE line per half-arc edge off by
 // > 0.5 px; RING_BENCH_DUMP=dir writes those frames, their masks and the ring-free views;
 // RING_BENCH_DEMO=1 instead runs the demo's scene (1280x720, 12 mm perturbation) and prints each
@@ -245,11 +246,44 @@ static void diagnoseMiss(const sf::synth::RenderedFrame &fr, const sf::synth::Tr
 int main(int argc, char **argv) {
   bool quick = false, cases = false;
   double firstPassSpacing = RingDetectorParams().first_pass_spacing;
+  int profileFrames = 0;
   for (int i = 1; i < argc; ++i) {
     quick = quick || std::strcmp(argv[i], "--quick") == 0;
     cases = cases || std::strcmp(argv[i], "--cases") == 0;
     if (std::strcmp(argv[i], "--first-pass-spacing") == 0 && i + 1 < argc)
       firstPassSpacing = std::atof(argv[++i]);
+    if (std::strcmp(argv[i], "--profile") == 0 && i + 1 < argc)
+      profileFrames = std::atoi(argv[++i]);
+  }
+  if (profileFrames > 0) {
+    // Profiling (e.g. valgrind --tool=callgrind --toggle-collect='*RingDetector::detect*'):
+    // only detect() on frames of the default scene, rendered beforehand.
+    sf::synth::Scene s;
+    s.seed = 500;
+    s.sensor.noise_sigma = 2.0;
+    sf::synth::SceneRenderer ren;
+    sf::synth::RenderedFrame fr;
+    sf::synth::RenderOptions ro;
+    ro.mask = false;
+    ren.configure(s, 1920, 1080);
+    std::vector<cv::Mat> frames;
+    for (int f = 0; f < profileFrames; ++f) {
+      ren.render(f, 0.04 * f * 6, fr, ro);
+      frames.push_back(fr.bgr.clone());
+    }
+    RingDetector rd;
+    rd.setCamera(&ren.camera());
+    rd.setParams(paramsFor(s, firstPassSpacing));
+    std::vector<RingDetection> det;
+    size_t rings = 0;
+    const double t0 = cpuMs();
+    for (const cv::Mat &m : frames) {
+      rd.detect(viewOf(m), det);
+      rings += det.size();
+    }
+    std::printf("profile: %d frames, %zu rings, %.2f ms per frame\n", profileFrames, rings,
+                (cpuMs() - t0) / profileFrames);
+    return 0;
   }
   const bool diag = std::getenv("RING_BENCH_DIAG") != nullptr;
   if (std::getenv("RING_BENCH_DEMO")) {
