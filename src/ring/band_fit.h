@@ -6,8 +6,9 @@
 // normals are the mid normal turned by -/+ that vector, as on a constant-curvature piece of
 // backbone). Diameter and band width are known. The fit minimises the orthogonal image
 // distance of the points to the projected edge circles (one phase per point on its circle,
-// eliminated per iteration), Levenberg-Marquardt with Tukey weights; the half-bend has a weak
-// zero-mean prior so that a straight band stays straight when the data cannot tell.
+// eliminated per iteration), Levenberg-Marquardt on the Tukey cost (robust scale frozen once it
+// stops shrinking, Newton weights: it converges); the half-bend has a weak zero-mean prior so
+// that a straight band stays straight when the data cannot tell.
 #pragma once
 
 #include <vector>
