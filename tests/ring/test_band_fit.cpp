@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "ring/band_fit.h"
@@ -195,4 +196,43 @@ TEST(BandFit, OneEdgeAndBadInput) {
   std::vector<cv::Point2d> nanp(20, cv::Point2d(NAN, NAN));
   const std::vector<cv::Point2d> *nanpp[2] = {&nanp, &pts[1]};
   EXPECT_FALSE(fitter.fit(nanpp, side, cam, kR, kW, truth, p, r));
+}
+
+// The fit converges to the optimum of its cost: with 0.1 px noise and 5 % outliers it stops
+// before the iteration cap, and two starts 0.3 mm / 2 deg off end at the same model whenever
+// they end in the same basin (inlier RMS within 10 %; at grazing views a start can end in a
+// false minimum with several times the residual, which the detector's start guard and branch
+// choice deal with). The old IRLS with a fresh MAD scale every iteration stopped at the cap on
+// 1 in 4 real bands still moving 4-6 um per iteration, so its result depended on the start.
+TEST(BandFit, ConvergesToTheSameOptimumFromDifferentStarts) {
+  const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
+  std::mt19937 rng(9);
+  BandFitter fitter;
+  BandFitParams p;
+  int n = 0, same = 0, its = 0;
+  for (int t = 0; t < 40; ++t) {
+    const BandModel truth = randomBand(rng, 40, 80, 0.025 * (t % 3));
+    std::vector<cv::Point2d> pts[2];
+    bandPoints(cam, truth, pts, 0.1, rng, 0.05);
+    if (pts[0].size() < 50 || pts[1].size() < 50)
+      continue;
+    const std::vector<cv::Point2d> *pp[2] = {&pts[0], &pts[1]};
+    const int side[2] = {-1, 1};
+    BandFitResult a, b;
+    ASSERT_TRUE(fitter.fit(pp, side, cam, kR, kW, perturbed(truth, rng, 0.3, 0.035), p, a));
+    ASSERT_TRUE(fitter.fit(pp, side, cam, kR, kW, perturbed(truth, rng, 0.3, 0.035), p, b));
+    ++n;
+    its += a.iterations + b.iterations;
+    EXPECT_LT(a.iterations, p.iterations) << "trial " << t;
+    EXPECT_LT(b.iterations, p.iterations) << "trial " << t;
+    if (std::abs(a.rms_px - b.rms_px) > 0.1 * std::min(a.rms_px, b.rms_px))
+      continue; // different basins
+    ++same;
+    EXPECT_LT(cv::norm(a.model.center - b.model.center), 1e-3) << "trial " << t; // 1 um
+    EXPECT_LT(axisAngleDeg(a.model.normal, b.model.normal), 1e-3) << "trial " << t;
+  }
+  ASSERT_GT(n, 25);
+  EXPECT_GE(same, 0.9 * n);
+  std::printf("mean iterations %.1f over %d fits; %d of %d pairs in one basin\n", its / (2.0 * n),
+              2 * n, same, n);
 }
