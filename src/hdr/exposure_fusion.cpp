@@ -94,6 +94,25 @@ void upsampleRow(const int16_t *src, int lw, int block, const int *xi, const int
   }
 }
 
+/* dst = floor(clamp(src, lo, hi) * scale + 0.5) (n values; the same float operations in the
+ * SIMD and scalar parts, so the result does not depend on n). */
+void toFixed(const float *src, int n, float lo, float hi, float scale, int16_t *dst) {
+  int i = 0;
+#if CV_SIMD128
+  const cv::v_float32x4 vlo = cv::v_setall_f32(lo), vhi = cv::v_setall_f32(hi),
+                        vs = cv::v_setall_f32(scale), half = cv::v_setall_f32(0.5f);
+  for (; i + 8 <= n; i += 8) {
+    const cv::v_int32x4 a =
+        cv::v_floor(cv::v_min(cv::v_max(cv::v_load(src + i), vlo), vhi) * vs + half);
+    const cv::v_int32x4 b =
+        cv::v_floor(cv::v_min(cv::v_max(cv::v_load(src + i + 4), vlo), vhi) * vs + half);
+    cv::v_store(dst + i, cv::v_pack(a, b));
+  }
+#endif
+  for (; i < n; ++i)
+    dst[i] = static_cast<int16_t>(cvFloor(std::clamp(src[i], lo, hi) * scale + 0.5f));
+}
+
 } // namespace
 
 void ExposureFusion::lowResolution(const PairAnalysis &a, const FusionParams &p, bool deghost) {
@@ -129,18 +148,19 @@ void ExposureFusion::lowResolution(const PairAnalysis &a, const FusionParams &p,
   int levels = 0;
   for (int s = std::min(low.width, low.height); s >= 8 && levels < 6; s /= 2)
     ++levels;
-  wd_.create(low, CV_32FC(8));
+  const int lw = low.width;
+  wd_.create(low.height, kPlanes * lw, CV_32F);
   if (levels < 2) {
     for (int y = 0; y < low.height; ++y) {
       const float *w = weight_.ptr<float>(y);
       float *o = wd_.ptr<float>(y);
       const float *m = msoft.empty() ? nullptr : msoft.ptr<float>(y);
-      for (int x = 0; x < low.width; ++x) {
-        o[8 * x] = w[x];
-        o[8 * x + 1] = m ? m[x] : 0.f;
+      for (int x = 0; x < lw; ++x) {
+        o[x] = w[x];
+        o[7 * lw + x] = m ? m[x] : 0.f;
         for (int c = 0; c < 3; ++c) {
-          o[8 * x + 2 + c] = 0.f;
-          o[8 * x + 5 + c] =
+          o[(1 + c) * lw + x] = 0.f;
+          o[(4 + c) * lw + x] =
               a.long_thumb.ptr<float>(y)[3 * x + c] - a.short_thumb.ptr<float>(y)[3 * x + c];
         }
       }
@@ -189,17 +209,17 @@ void ExposureFusion::lowResolution(const PairAnalysis &a, const FusionParams &p,
     const float *l = a.long_thumb.ptr<float>(y), *s = a.short_thumb.ptr<float>(y);
     const float *m = msoft.empty() ? nullptr : msoft.ptr<float>(y);
     float *o = wd_.ptr<float>(y);
-    for (int x = 0; x < low.width; ++x) {
+    for (int x = 0; x < lw; ++x) {
       const float fade = m ? 1.f - m[x] : 1.f;
       /* fine detail from mostly one exposure (a sharper weight keeps its contrast); d keeps
        * the low frequencies those of the pyramid blend */
       const float wd = std::clamp(0.5f + p.detail_sharpness * (w[x] - 0.5f), 0.f, 1.f);
-      o[8 * x] = wd;
-      o[8 * x + 1] = m ? m[x] : 0.f;
+      o[x] = wd;
+      o[7 * lw + x] = m ? m[x] : 0.f;
       for (int c = 0; c < 3; ++c) {
         const float plain = s[3 * x + c] + wd * (l[3 * x + c] - s[3 * x + c]);
-        o[8 * x + 2 + c] = fade * (f[3 * x + c] - plain);
-        o[8 * x + 5 + c] = l[3 * x + c] - s[3 * x + c];
+        o[(1 + c) * lw + x] = fade * (f[3 * x + c] - plain);
+        o[(4 + c) * lw + x] = l[3 * x + c] - s[3 * x + c];
       }
     }
   }
@@ -246,22 +266,21 @@ void ExposureFusion::merge(const cv::Mat &L, const cv::Mat &S, int off, const Pa
   for (int cy = 0; cy < lh; ++cy) {
     const float *src = wd_.ptr<float>(cy);
     int16_t *dst = fixed_.ptr<int16_t>(cy);
-    for (int cx = 0; cx < lw; ++cx) {
-      dst[cx] = static_cast<int16_t>(std::clamp(src[8 * cx], 0.f, 1.f) * 128.f + 0.5f);
-      for (int c = 0; c < 3; ++c)
-        dst[(1 + c) * lw + cx] = static_cast<int16_t>(
-            cvFloor(std::clamp(src[8 * cx + 2 + c], -2000.f, 2000.f) * 4.f + 0.5f));
-      for (int c = 0; c < 3; ++c)
-        dst[(4 + c) * lw + cx] = static_cast<int16_t>(
-            cvFloor(std::clamp(src[8 * cx + 5 + c], -255.f, 255.f) * 4.f + 0.5f));
-      const int16_t m = static_cast<int16_t>(std::clamp(src[8 * cx + 1], 0.f, 1.f) * 128.f + 0.5f);
-      dst[7 * lw + cx] = m;
-      row_has_motion_[cy] |= m != 0;
-      /* cells that may hold clipped long pixels (their mean hides a few) */
-      const float *lt = a.long_thumb.ptr<float>(cy) + 3 * cx;
-      row_is_bright_[cy] |=
-          std::max(lt[0], std::max(lt[1], lt[2])) >= 128.f || a.long_clip.at<float>(cy, cx) > 0.f;
-    }
+    /* A and M in 1/128 of [0, 1], D and G in quarter levels */
+    static const float kLo[kPlanes] = {0.f, -2000.f, -2000.f, -2000.f, -255.f, -255.f, -255.f, 0.f};
+    static const float kHi[kPlanes] = {1.f, 2000.f, 2000.f, 2000.f, 255.f, 255.f, 255.f, 1.f};
+    static const float kScale[kPlanes] = {128.f, 4.f, 4.f, 4.f, 4.f, 4.f, 4.f, 128.f};
+    for (int k = 0; k < kPlanes; ++k)
+      toFixed(src + k * lw, lw, kLo[k], kHi[k], kScale[k], dst + k * lw);
+    const int16_t *m = dst + 7 * lw;
+    for (int cx = 0; cx < lw && !row_has_motion_[cy]; ++cx)
+      row_has_motion_[cy] = m[cx] != 0;
+    /* cells that may hold clipped long pixels (their mean hides a few) */
+    const float *lt = a.long_thumb.ptr<float>(cy);
+    const float *clip = a.long_clip.ptr<float>(cy);
+    for (int cx = 0; cx < lw && !row_is_bright_[cy]; ++cx)
+      row_is_bright_[cy] =
+          std::max(lt[3 * cx], std::max(lt[3 * cx + 1], lt[3 * cx + 2])) >= 128.f || clip[cx] > 0.f;
   }
   const int nch = L.channels();
   const FusionKernels &K = kernels_ ? *kernels_ : fusionKernels();

@@ -57,7 +57,8 @@ private:
   void lowResolution(const PairAnalysis &a, const FusionParams &p, bool deghost);
 
   cv::Mat weight_, wl_, ws_, gray_, lap_, expo_, plane_; /* thumbnail size */
-  cv::Mat wd_;                        /* CV_32FC(8): W, motion, d0..d2, long - short thumbnail */
+  cv::Mat
+      wd_; /* CV_32F, per thumbnail row 8 planes of lw: W, d0..2, long - short thumbnail, motion */
   std::vector<cv::Mat> gw_, pl_, ps_; /* pyramids */
   cv::Mat fixed_;                     /* CV_16S thumbnail rows in fixed point */
   std::vector<int> xi_, xa_;

@@ -17,6 +17,53 @@ inline int luma3(const uint8_t *p) {
   return (p[0] + p[1] + p[2]) / 3;
 }
 
+/* Channel means of the first `ncells` full 8-pixel cells of an accumulated row (16-bit sums
+ * of at most 8 rows, so a cell's sum stays below 2^15), 4 floats stored per cell (the 4th is
+ * overwritten by the next cell, so the caller leaves the last cell of the row to the scalar
+ * loop). Returns the number of cells done. Same values as the scalar loop: integer sums,
+ * converted exactly and multiplied by the same `inv`. */
+int cellSums8(const uint16_t *acc, int nch, int color_offset, int ncells, float inv, float *out) {
+  int cx = 0;
+#if CV_SIMD128
+  const cv::v_float32x4 vinv = cv::v_setall_f32(inv);
+  if (nch == 3) {
+    /* lane i of vector k holds colour (8k + i) % 3: 0/1 masks pick one colour per dot product */
+    alignas(16) static const short mask[3][3][8] = {
+        {{1, 0, 0, 1, 0, 0, 1, 0}, {0, 1, 0, 0, 1, 0, 0, 1}, {0, 0, 1, 0, 0, 1, 0, 0}},
+        {{0, 1, 0, 0, 1, 0, 0, 1}, {0, 0, 1, 0, 0, 1, 0, 0}, {1, 0, 0, 1, 0, 0, 1, 0}},
+        {{0, 0, 1, 0, 0, 1, 0, 0}, {1, 0, 0, 1, 0, 0, 1, 0}, {0, 1, 0, 0, 1, 0, 0, 1}}};
+    cv::v_int16x8 m[3][3];
+    for (int c = 0; c < 3; ++c)
+      for (int k = 0; k < 3; ++k)
+        m[c][k] = cv::v_load(mask[c][k]);
+    for (; cx < ncells; ++cx) {
+      const short *q = reinterpret_cast<const short *>(acc + 24 * cx);
+      const cv::v_int16x8 v0 = cv::v_load(q), v1 = cv::v_load(q + 8), v2 = cv::v_load(q + 16);
+      cv::v_float32x4 f[3];
+      for (int c = 0; c < 3; ++c)
+        f[c] = cv::v_cvt_f32(
+            cv::v_dotprod(v0, m[c][0], cv::v_dotprod(v1, m[c][1], cv::v_dotprod(v2, m[c][2]))));
+      cv::v_store(out + 3 * cx, cv::v_reduce_sum4(f[0], f[1], f[2], f[2]) * vinv);
+    }
+  } else {
+    for (; cx < ncells; ++cx) {
+      const ushort *q = acc + 32 * cx;
+      const cv::v_uint16x8 s =
+          cv::v_load(q) + cv::v_load(q + 8) + cv::v_load(q + 16) + cv::v_load(q + 24);
+      cv::v_uint32x4 lo, hi;
+      cv::v_expand(s, lo, hi);
+      cv::v_float32x4 r = cv::v_cvt_f32(cv::v_reinterpret_as_s32(lo + hi)) * vinv;
+      if (color_offset == 1)
+        r = cv::v_rotate_right<1>(r);
+      cv::v_store(out + 3 * cx, r);
+    }
+  }
+#else
+  (void)acc, (void)nch, (void)color_offset, (void)ncells, (void)inv, (void)out;
+#endif
+  return cx;
+}
+
 } // namespace
 
 void blockThumbnail(const cv::Mat &img, int color_offset, int block, cv::Mat &thumb, int row_step) {
@@ -37,7 +84,11 @@ void blockThumbnail(const cv::Mat &img, int color_offset, int block, cv::Mat &th
       ++nrows;
     }
     float *out = thumb.ptr<float>(cy);
-    for (int cx = 0; cx < lw; ++cx) {
+    int cx = 0;
+    if (block == 8)
+      cx = cellSums8(acc.data(), nch, color_offset, std::min(lw - 1, w / 8),
+                     1.f / static_cast<float>(8 * nrows), out);
+    for (; cx < lw; ++cx) {
       const int x0 = cx * block, x1 = std::min(w, x0 + block);
       uint32_t a = 0, b = 0, c = 0;
       for (int x = x0; x < x1; ++x) {
@@ -221,7 +272,29 @@ void PairAnalyzer::analyze(const cv::Mat &long_img, const cv::Mat &short_img, in
     const size_t base = static_cast<size_t>(y / block) * lw;
     uint32_t *cn = &cell_n_[base], *cc = &cell_clip_[base], *cb = &cell_bad_[base];
     uint32_t *cm = &cell_mad_[base], *cp = &cell_pred_[base];
-    for (int x = 0; x < w; x += mstep) {
+    int x = 0;
+    if (block == 8 && mstep == 2) {
+      /* whole cells: four samples each, summed in registers (same sums as the loop below) */
+      for (int cx = 0; x + 8 <= w; ++cx, x += 8) {
+        uint32_t np = 0, nc = 0, nb = 0, mad = 0;
+        for (int k = 0; k < 4; ++k) {
+          const uint8_t *pl = rl + (x + 2 * k) * nch, *ps = rs + (x + 2 * k) * nch;
+          const int vmax = std::max(pl[0], std::max(pl[1], pl[2]));
+          const int l = luma3(pl), p = imf16[luma3(ps)];
+          const bool clipped = vmax >= clip;
+          np += p;
+          nc += clipped;
+          nb += clipped & (p < clip - 40);
+          mad += clipped ? 0u : static_cast<uint32_t>(std::abs(l - p));
+        }
+        cn[cx] += 4;
+        cp[cx] += np;
+        cc[cx] += nc;
+        cb[cx] += nb;
+        cm[cx] += mad;
+      }
+    }
+    for (; x < w; x += mstep) {
       const int cx = pow2 ? (x >> shift) : x / block;
       const uint8_t *pl = rl + x * nch, *ps = rs + x * nch;
       const int vmax = std::max(pl[0], std::max(pl[1], pl[2]));
