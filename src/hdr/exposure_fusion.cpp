@@ -120,18 +120,20 @@ void ExposureFusion::lowResolution(const PairAnalysis &a, const FusionParams &p,
   mertensWeight(a.long_thumb, p, gray_, lap_, expo_, wl_);
   mertensWeight(a.short_thumb, p, gray_, lap_, expo_, ws_);
   weight_.create(low, CV_32F);
-  cv::Mat msoft;
-  if (deghost && !a.motion.empty()) {
+  /* all temporaries are members: a 240x135 float plane is above malloc's mmap threshold, so
+   * fresh ones would be page-faulted in on every frame */
+  const bool motion = deghost && !a.motion.empty();
+  cv::Mat &msoft = msoft_;
+  if (motion) {
     a.motion.convertTo(msoft, CV_32F, 1.0 / 255.0);
     cv::blur(msoft, msoft, cv::Size(3, 3), cv::Point(-1, -1), cv::BORDER_REPLICATE);
-    cv::Mat hard;
-    a.motion.convertTo(hard, CV_32F, 1.0 / 255.0);
-    cv::max(msoft, hard, msoft);
+    a.motion.convertTo(hard_, CV_32F, 1.0 / 255.0);
+    cv::max(msoft, hard_, msoft);
   }
   for (int y = 0; y < low.height; ++y) {
     const float *wl = wl_.ptr<float>(y), *ws = ws_.ptr<float>(y);
     const float *clip = a.long_clip.ptr<float>(y);
-    const float *m = msoft.empty() ? nullptr : msoft.ptr<float>(y);
+    const float *m = motion ? msoft.ptr<float>(y) : nullptr;
     float *w = weight_.ptr<float>(y);
     for (int x = 0; x < low.width; ++x) {
       /* partly clipped cells: their mean hides the clipped pixels, so discount them */
@@ -154,7 +156,7 @@ void ExposureFusion::lowResolution(const PairAnalysis &a, const FusionParams &p,
     for (int y = 0; y < low.height; ++y) {
       const float *w = weight_.ptr<float>(y);
       float *o = wd_.ptr<float>(y);
-      const float *m = msoft.empty() ? nullptr : msoft.ptr<float>(y);
+      const float *m = motion ? msoft.ptr<float>(y) : nullptr;
       for (int x = 0; x < lw; ++x) {
         o[x] = w[x];
         o[7 * lw + x] = m ? m[x] : 0.f;
@@ -178,16 +180,18 @@ void ExposureFusion::lowResolution(const PairAnalysis &a, const FusionParams &p,
     cv::pyrDown(pl_[i - 1], pl_[i]);
     cv::pyrDown(ps_[i - 1], ps_[i]);
   }
-  cv::Mat up;
+  up_.resize(levels);
+  band_.resize(levels);
+  fused_.resize(levels);
   for (int i = 0; i < levels - 1; ++i) { /* Gaussian -> Laplacian levels */
-    cv::pyrUp(pl_[i + 1], up, pl_[i].size());
-    pl_[i] -= up;
-    cv::pyrUp(ps_[i + 1], up, ps_[i].size());
-    ps_[i] -= up;
+    cv::pyrUp(pl_[i + 1], up_[i], pl_[i].size());
+    pl_[i] -= up_[i];
+    cv::pyrUp(ps_[i + 1], up_[i], ps_[i].size());
+    ps_[i] -= up_[i];
   }
-  cv::Mat fused;
   for (int i = levels - 1; i >= 0; --i) {
-    cv::Mat band(pl_[i].size(), CV_32FC3);
+    cv::Mat &band = band_[i];
+    band.create(pl_[i].size(), CV_32FC3);
     for (int y = 0; y < band.rows; ++y) {
       const float *w = gw_[i].ptr<float>(y);
       const float *l = pl_[i].ptr<float>(y), *s = ps_[i].ptr<float>(y);
@@ -196,18 +200,19 @@ void ExposureFusion::lowResolution(const PairAnalysis &a, const FusionParams &p,
         for (int c = 0; c < 3; ++c)
           b[3 * x + c] = s[3 * x + c] + w[x] * (l[3 * x + c] - s[3 * x + c]);
     }
-    if (fused.empty()) {
-      fused = band;
+    if (i == levels - 1) {
+      fused_[i] = band;
     } else {
-      cv::pyrUp(fused, up, band.size());
-      fused = up + band;
+      cv::pyrUp(fused_[i + 1], up_[i], band.size());
+      cv::add(up_[i], band, fused_[i]);
     }
   }
+  const cv::Mat &fused = fused_[0];
   for (int y = 0; y < low.height; ++y) {
     const float *w = weight_.ptr<float>(y);
     const float *f = fused.ptr<float>(y);
     const float *l = a.long_thumb.ptr<float>(y), *s = a.short_thumb.ptr<float>(y);
-    const float *m = msoft.empty() ? nullptr : msoft.ptr<float>(y);
+    const float *m = motion ? msoft.ptr<float>(y) : nullptr;
     float *o = wd_.ptr<float>(y);
     for (int x = 0; x < lw; ++x) {
       const float fade = m ? 1.f - m[x] : 1.f;

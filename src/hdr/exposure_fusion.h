@@ -59,7 +59,9 @@ private:
   cv::Mat weight_, wl_, ws_, gray_, lap_, expo_, plane_; /* thumbnail size */
   cv::Mat
       wd_; /* CV_32F, per thumbnail row 8 planes of lw: W, d0..2, long - short thumbnail, motion */
+  cv::Mat msoft_, hard_;              /* soft and hard motion weight, thumbnail size */
   std::vector<cv::Mat> gw_, pl_, ps_; /* pyramids */
+  std::vector<cv::Mat> up_, band_, fused_; /* per pyramid level: upsampled, blended, collapsed */
   cv::Mat fixed_;                     /* CV_16S thumbnail rows in fixed point */
   std::vector<int> xi_, xa_;
   std::vector<int16_t> hrow_[2], row_;
