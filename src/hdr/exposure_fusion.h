@@ -59,10 +59,10 @@ private:
   cv::Mat weight_, wl_, ws_, gray_, lap_, expo_, plane_; /* thumbnail size */
   cv::Mat
       wd_; /* CV_32F, per thumbnail row 8 planes of lw: W, d0..2, long - short thumbnail, motion */
-  cv::Mat msoft_, hard_;              /* soft and hard motion weight, thumbnail size */
-  std::vector<cv::Mat> gw_, pl_, ps_; /* pyramids */
+  cv::Mat msoft_, hard_;                   /* soft and hard motion weight, thumbnail size */
+  std::vector<cv::Mat> gw_, pl_, ps_;      /* pyramids */
   std::vector<cv::Mat> up_, band_, fused_; /* per pyramid level: upsampled, blended, collapsed */
-  cv::Mat fixed_;                     /* CV_16S thumbnail rows in fixed point */
+  cv::Mat fixed_;                          /* CV_16S thumbnail rows in fixed point */
   std::vector<int> xi_, xa_;
   std::vector<int16_t> hrow_[2], row_;
   int hrow_y_[2] = {-1, -1};

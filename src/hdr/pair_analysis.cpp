@@ -150,13 +150,17 @@ void PairAnalyzer::analyze(const cv::Mat &long_img, const cv::Mat &short_img, in
   const int step = (w * h > 64 * 64) ? 4 : 1;
   const int imf_ystep = (w * h > 512 * 512) ? 8 : step; /* ~65k samples at 1080p */
   std::fill(joint_.begin(), joint_.end(), 0u);
+  if (luma_of_sum_[765] == 0) /* luma3 by the sum of the colour bytes, without a division */
+    for (int v = 0; v < 766; ++v)
+      luma_of_sum_[v] = static_cast<uint8_t>(v / 3);
   double sum_l = 0, sum_s = 0, all_l = 0, all_s = 0;
   uint64_t all_n = 0;
   for (int y = imf_ystep / 2; y < h; y += imf_ystep) {
     const uint8_t *rl = long_img.ptr<uint8_t>(y) + color_offset;
     const uint8_t *rs = short_img.ptr<uint8_t>(y) + color_offset;
     for (int x = step / 2; x < w; x += step) {
-      const int l = luma3(rl + x * nch), s = luma3(rs + x * nch);
+      const uint8_t *pl = rl + x * nch, *ps = rs + x * nch;
+      const int l = luma_of_sum_[pl[0] + pl[1] + pl[2]], s = luma_of_sum_[ps[0] + ps[1] + ps[2]];
       joint_[(s >> 2) * 64 + (l >> 2)]++;
       all_l += l;
       all_s += s;
@@ -259,6 +263,9 @@ void PairAnalyzer::analyze(const cv::Mat &long_img, const cv::Mat &short_img, in
   int16_t imf16[256];
   for (int v = 0; v < 256; ++v)
     imf16[v] = static_cast<int16_t>(std::lround(out.imf[v]));
+  /* indexed by the sum of the three colour bytes: luma3 and IMF(luma3) without a division */
+  for (int v = 0; v < 766; ++v)
+    imf_of_sum_[v] = imf16[v / 3];
   /* every second column of every fourth row: 8 samples per 8x8 cell */
   const int mstep = (block >= 4) ? 2 : 1, ystep = (block >= 8) ? 4 : mstep;
   const int clip = params.clip_level;
@@ -279,8 +286,9 @@ void PairAnalyzer::analyze(const cv::Mat &long_img, const cv::Mat &short_img, in
         uint32_t np = 0, nc = 0, nb = 0, mad = 0;
         for (int k = 0; k < 4; ++k) {
           const uint8_t *pl = rl + (x + 2 * k) * nch, *ps = rs + (x + 2 * k) * nch;
-          const int vmax = std::max(pl[0], std::max(pl[1], pl[2]));
-          const int l = luma3(pl), p = imf16[luma3(ps)];
+          const int l0 = pl[0], l1 = pl[1], l2 = pl[2];
+          const int vmax = std::max(l0, std::max(l1, l2));
+          const int l = luma_of_sum_[l0 + l1 + l2], p = imf_of_sum_[ps[0] + ps[1] + ps[2]];
           const bool clipped = vmax >= clip;
           np += p;
           nc += clipped;

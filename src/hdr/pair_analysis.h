@@ -67,6 +67,8 @@ public:
 private:
   std::array<uint32_t, 64 * 64> joint_{};
   std::vector<uint32_t> cell_n_, cell_clip_, cell_bad_, cell_mad_, cell_pred_;
+  std::array<uint8_t, 766> luma_of_sum_{}; /* (b + g + r) / 3 */
+  std::array<int16_t, 766> imf_of_sum_{};  /* rounded IMF of (b + g + r) / 3 */
 };
 
 } // namespace hdr
