@@ -324,3 +324,55 @@ TEST(FusionKernels, Avx2EqualsPortableBitExact) {
     EXPECT_EQ(a1, a2) << n;
   }
 }
+
+/* blockThumbnail (SIMD cell sums for 8-pixel cells, scalar for partial cells) against a plain
+ * per-cell mean of the same rows, for every layout and widths with and without a partial last
+ * cell; also the motion pass's per-cell clip fractions against a direct count. */
+TEST(PairAnalysis, ThumbnailAndClipFractionsMatchDirectSums) {
+  cv::RNG rng(11);
+  for (const cv::Size sz : {cv::Size(64, 16), cv::Size(321, 37), cv::Size(9, 8), cv::Size(7, 5)}) {
+    cv::Mat bgr(sz, CV_8UC3);
+    rng.fill(bgr, cv::RNG::UNIFORM, 0, 256);
+    for (const auto &[nch, off] : {std::pair<int, int>{3, 0}, {4, 0}, {4, 1}}) {
+      const cv::Mat img = nch == 3 ? bgr : sfhdrtest::toLayout(bgr, 4, off, false);
+      for (int row_step : {1, 2}) {
+        cv::Mat thumb;
+        blockThumbnail(img, off, 8, thumb, row_step);
+        ASSERT_EQ(thumb.size(), cv::Size((sz.width + 7) / 8, (sz.height + 7) / 8));
+        for (int cy = 0; cy < thumb.rows; ++cy)
+          for (int cx = 0; cx < thumb.cols; ++cx) {
+            const int y0 = 8 * cy, y1 = std::min(sz.height, y0 + 8);
+            const int x0 = 8 * cx, x1 = std::min(sz.width, x0 + 8);
+            double sum[3] = {0, 0, 0};
+            int n = 0;
+            for (int y = y0 + (y1 - y0 > row_step / 2 ? row_step / 2 : 0); y < y1; y += row_step)
+              for (int x = x0; x < x1; ++x, ++n)
+                for (int c = 0; c < 3; ++c)
+                  sum[c] += img.ptr<uint8_t>(y)[nch * x + off + c];
+            for (int c = 0; c < 3; ++c)
+              EXPECT_NEAR(thumb.ptr<float>(cy)[3 * cx + c], sum[c] / n, 1e-3)
+                  << sz << " nch " << nch << " off " << off << " step " << row_step << " cell "
+                  << cx << "," << cy << " c " << c;
+          }
+      }
+    }
+  }
+  /* clip fractions: every second pixel of rows 1, 5, 9, ...; half the cells clipped */
+  cv::Mat l(48, 100, CV_8UC3, cv::Scalar::all(100)), s(48, 100, CV_8UC3, cv::Scalar::all(20));
+  for (int y = 0; y < l.rows; ++y)
+    for (int x = 0; x < l.cols; ++x)
+      if (((x / 8) + (y / 8)) % 2 == 0 && x % 4 == 0)
+        l.at<cv::Vec3b>(y, x)[1] = 255;
+  PairAnalyzer an;
+  PairAnalysis a;
+  an.analyze(l, s, 0, PairAnalysisParams{}, true, a);
+  for (int cy = 0; cy < a.low.height; ++cy)
+    for (int cx = 0; cx < a.low.width; ++cx) {
+      int n = 0, clipped = 0;
+      for (int y = 8 * cy + 1; y < std::min(l.rows, 8 * cy + 8); y += 4)
+        for (int x = 8 * cx; x < std::min(l.cols, 8 * cx + 8); x += 2, ++n)
+          clipped += l.at<cv::Vec3b>(y, x)[1] >= 250;
+      EXPECT_FLOAT_EQ(a.long_clip.at<float>(cy, cx), static_cast<float>(clipped) / n)
+          << cx << "," << cy;
+    }
+}
