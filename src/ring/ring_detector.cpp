@@ -267,6 +267,8 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     std::swap(bp.normal, bp.alt_normal);
   }
   const BandFitResult &f = fit[use];
+  r.branch_cost = f.cost;
+  r.alt_branch_cost = ok[1 - use] ? fit[1 - use].cost : -1;
   const cv::Vec3d n0 = bp.normal;
   bp.center = f.model.center;
   bp.normal = f.model.normal.dot(n0) >= 0 ? f.model.normal : -f.model.normal;
@@ -371,6 +373,7 @@ void RingDetector::poseOf(RingDetection &r) {
   r.alt_center = bp.alt_center;
   r.alt_normal = bp.alt_normal;
   r.cue = bp.cue;
+  r.branch_margin_deg = bp.cue == AmbiguityCue::BandEdges ? bp.margin_deg : 0;
   for (int k = 0; k < r.n_edges; ++k)
     r.edges[k].circle_center = sol[k][chosen[k]].center;
   r.image_center = projectUndistorted(cam_, r.center);
@@ -416,12 +419,59 @@ void RingDetector::resolveAndNumber(std::vector<RingDetection> &rings, int width
     r.cue = cue;
     return swapped;
   };
+  const RingDetectorParams &P = params_;
+  auto swapBranch = [&](RingDetection &r, AmbiguityCue cue) {
+    apply(r, r.alt_normal, cue);
+    std::swap(r.branch_cost, r.alt_branch_cost);
+  };
+  const double logOverwhelming = std::log(std::max(1.0, P.overwhelming_cost_ratio));
   for (auto &r : rings) {
     cv::Vec3d prev;
-    if (r.has_pose && r.cue == AmbiguityCue::None && identity_.previousNormal(r.track_id, prev))
+    if (!r.has_pose || !identity_.previousNormal(r.track_id, prev))
+      continue;
+    if (r.cue == AmbiguityCue::None) {
       apply(r, prev, AmbiguityCue::PreviousFrame);
+    } else {
+      // Decided in this frame alone: keep the track's branch unless overwhelmed (see params).
+      const double jump = axisAngleDeg(r.normal, prev);
+      const bool overwhelming =
+          (r.alt_branch_cost < 0 && r.branch_margin_deg >= P.alt_fit_max_margin_deg) ||
+          (r.alt_branch_cost > 0 && r.alt_branch_cost > P.overwhelming_cost_ratio * r.branch_cost);
+      if (jump > P.max_normal_jump_deg && axisAngleDeg(r.alt_normal, prev) < jump && !overwhelming)
+        swapBranch(r, AmbiguityCue::PreviousFrame);
+    }
+    // Evidence over frames from the band-fit costs of both branches.
+    if (r.branch_cost > 0 && r.alt_branch_cost > 0) {
+      const double e = P.branch_evidence_decay * identity_.branchEvidence(r.track_id) +
+                       std::log(r.branch_cost / r.alt_branch_cost);
+      if (e > logOverwhelming) {
+        swapBranch(r, AmbiguityCue::PreviousFrame);
+        identity_.setBranchEvidence(r.track_id, 0);
+      } else {
+        identity_.setBranchEvidence(r.track_id, e);
+      }
+    }
   }
   const int n = static_cast<int>(rings.size());
+  for (int k = 0; k < n; ++k) {
+    RingDetection &r = rings[byChain[k]];
+    cv::Vec3d prev;
+    if (!r.has_pose || r.cue != AmbiguityCue::BandEdges ||
+        identity_.previousNormal(r.track_id, prev))
+      continue;
+    for (int s : {-1, 1}) {
+      const int j = k + s;
+      if (j < 0 || j >= n || !rings[byChain[j]].has_pose)
+        continue;
+      const cv::Vec3d chord = rings[byChain[j]].center - r.center;
+      const double a = axisAngleDeg(r.normal, chord), b = axisAngleDeg(r.alt_normal, chord);
+      if (a > P.max_chord_angle_deg && b < a - 20 &&
+          !(r.branch_cost > 0 && r.alt_branch_cost > P.overwhelming_cost_ratio * r.branch_cost)) {
+        swapBranch(r, AmbiguityCue::Neighbours);
+        break;
+      }
+    }
+  }
   for (int k = 0; k < n; ++k) {
     RingDetection &r = rings[byChain[k]];
     if (!r.has_pose || r.cue != AmbiguityCue::None)

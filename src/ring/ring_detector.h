@@ -60,6 +60,22 @@ struct RingDetectorParams {
   // margin of the chosen one is below this (deg): on the benchmark it won only below 14 deg.
   double alt_fit_max_margin_deg = 20.0;
   BandFitParams band_fit;
+  // Temporal ambiguity: a tracked ring keeps the branch of its previous normal when the chosen
+  // one turned by more than max_normal_jump_deg since the last frame (implausible on a smooth
+  // motion) and the other branch is closer to it, unless the evidence against it is
+  // overwhelming: its band fit costs overwhelming_cost_ratio x the chosen one, or the closed-form
+  // edge margin was so large (>= alt_fit_max_margin_deg) that the other branch was not fitted.
+  double max_normal_jump_deg = 20.0;
+  double overwhelming_cost_ratio = 4.0;
+  // With both band-fit costs, the track accumulates log(cost of its branch / cost of the other)
+  // over frames (x branch_evidence_decay per frame) and changes branch when the sum exceeds
+  // log(overwhelming_cost_ratio): a cost ratio of 0.6-0.9 is no decision in one frame (the
+  // grazing base ring), but it is when it persists.
+  double branch_evidence_decay = 0.9;
+  // Chord plausibility (no history): a normal more than max_chord_angle_deg from the chord to
+  // the neighbouring ring, whose other branch is 20 deg closer to it, takes the other branch
+  // (the arm's segments bend by less than twice this between neighbouring rings).
+  double max_chord_angle_deg = 50.0;
 };
 
 struct EdgeFit {
@@ -84,6 +100,9 @@ struct RingDetection {
   cv::Vec3d center, normal, alt_center, alt_normal;
   AmbiguityCue cue = AmbiguityCue::None;
   cv::Point2d image_center; // projection of the 3-D centre (with pose), else mean ellipse centre
+  // Joint band-fit cost of the chosen and the other ambiguity branch (-1: not fitted), and the
+  // closed-form two-edge margin (deg, 0 when the edges did not decide).
+  double branch_cost = -1, alt_branch_cost = -1, branch_margin_deg = 0;
 };
 
 struct DetectorStats {

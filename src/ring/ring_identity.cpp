@@ -164,6 +164,19 @@ void RingIdentity::setNormal(unsigned id, const cv::Vec3d &n) {
     }
 }
 
+double RingIdentity::branchEvidence(unsigned id) const {
+  for (const auto &t : tracks_)
+    if (t.id == id)
+      return t.branch_evidence;
+  return 0;
+}
+
+void RingIdentity::setBranchEvidence(unsigned id, double e) {
+  for (auto &t : tracks_)
+    if (t.id == id)
+      t.branch_evidence = e;
+}
+
 void RingIdentity::assign(std::vector<IdentityItem> &items, const IdentityParams &p) {
   const int n = static_cast<int>(items.size());
   for (auto &t : tracks_)

@@ -47,6 +47,10 @@ public:
   // Normal of the track with this index in the previous frame (false if none).
   bool previousNormal(unsigned track_id, cv::Vec3d &n) const;
   void setNormal(unsigned track_id, const cv::Vec3d &n);
+  // Accumulated evidence (sum of log cost ratios, decaying) against the track's ambiguity
+  // branch; 0 for an unknown track.
+  double branchEvidence(unsigned track_id) const;
+  void setBranchEvidence(unsigned track_id, double e);
 
 private:
   struct Track {
@@ -58,6 +62,7 @@ private:
     bool has_normal = false;
     cv::Vec3d normal;
     int missed = 0;
+    double branch_evidence = 0;
   };
   std::vector<Track> tracks_;
   double spacing3d_ = 0; // mm between neighbouring rings, learnt from numbered frames

@@ -34,8 +34,43 @@ void undistortEdgePixels(const CameraModel &cam, std::vector<cv::Point2d> &pts) 
     pts[i] = und[i] + cv::Point2d(0.5, 0.5);
 }
 
+namespace {
+
+// Least-squares line through prof[k0..k1] (sample k at (k - mid) * step px), read at t px.
+double lineAt(const float *prof, int k0, int k1, int mid, double step, double t) {
+  double s0 = 0, s1 = 0, s2 = 0, sv = 0, stv = 0;
+  for (int k = k0; k <= k1; ++k) {
+    const double x = (k - mid) * step;
+    s0 += 1;
+    s1 += x;
+    s2 += x * x;
+    sv += prof[k];
+    stv += x * prof[k];
+  }
+  const double det = s0 * s2 - s1 * s1;
+  if (!(std::abs(det) > 1e-12))
+    return sv / std::max(1.0, s0);
+  const double slope = (s0 * stv - s1 * sv) / det;
+  return (sv - slope * s1) / s0 + slope * t;
+}
+
+// Nearest crossing of `level` (rising, k -> k + 1) to the centre, in px; 1e9 when none.
+double nearestCrossing(const float *prof, int count, int mid, double step, double level) {
+  double best = 1e9;
+  for (int k = 0; k + 1 < count; ++k) {
+    if (prof[k] < level && prof[k + 1] >= level) {
+      const double t = (k - mid + (level - prof[k]) / (prof[k + 1] - prof[k])) * step;
+      if (std::abs(t) < std::abs(best))
+        best = t;
+    }
+  }
+  return best;
+}
+
+} // namespace
+
 bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const EdgeSearchParams &p,
-                     cv::Point2d &out) {
+                     cv::Point2d &out, double *slope_shift, cv::Point2d *out_dir) {
   // Prefer the local gradient direction; keep the predicted one when the gradient is weak or
   // points the other way (e.g. inside a highlight).
   const double gx = sampleBilinear(G, q.x + 1, q.y) - sampleBilinear(G, q.x - 1, q.y);
@@ -65,26 +100,51 @@ bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const Edg
     if (hi - lo < p.min_contrast || hi < p.min_band_level)
       return false;
     // First pass: halfway between the darkest and greenest sample. Second pass (centred on the
-    // first crossing): halfway between the samples 2 px either side, so that a highlight's
-    // peak farther inside the band does not pull the level up.
+    // first crossing): the levels of the two plateaus next to the crossing (not the extremes,
+    // so that a highlight's peak farther inside the band does not pull the level up).
+    double best, shift = 0;
     const int off = std::min(mid, static_cast<int>(std::lround(2.0 / p.step)));
-    const float level = pass == 0 ? 0.5f * (lo + hi) : 0.5f * (prof[mid - off] + prof[mid + off]);
-    double best = 1e9;
-    for (int k = 0; k + 1 < count; ++k) {
-      if (prof[k] < level && prof[k + 1] >= level) {
-        const double t = (k - mid + (level - prof[k]) / (prof[k + 1] - prof[k])) * p.step;
-        if (std::abs(t) < std::abs(best))
-          best = t;
+    const int k_in = std::min(mid, static_cast<int>(std::lround(p.plateau_from / p.step)));
+    const int k_out = std::min(mid, static_cast<int>(std::lround(p.plateau_to / p.step)));
+    if (pass == 0) {
+      best = nearestCrossing(prof, count, mid, p.step, 0.5 * (lo + hi));
+    } else {
+      best = nearestCrossing(prof, count, mid, p.step, 0.5 * (prof[mid - off] + prof[mid + off]));
+      if (p.sloped_plateaus && k_out - k_in >= 2 && std::abs(best) < 1e8) {
+        // A blurred step between two sloped plateaus L(t) (t < 0) and H(t) (t > 0) crosses
+        // (L(-2m) + H(2m)) / 2 at the edge, m = E[u | u > 0] of the blur kernel: exact to
+        // first order in the slopes, where flat levels read 2 px away are off by (1 - m) x
+        // the slope difference. (sigma / sqrt(2 pi) for a Gaussian gives 2m ~ 0.7 px; the
+        // bilinear samples of the detector's sigma 0.8 measure 0.5 px, test_subpixel_edges.)
+        double t = best;
+        for (int it = 0; it < 2 && std::abs(t) < 1e8; ++it) {
+          const double level =
+              0.5 * (lineAt(prof, mid - k_out, mid - k_in, mid, p.step, t - p.level_offset) +
+                     lineAt(prof, mid + k_in, mid + k_out, mid, p.step, t + p.level_offset));
+          t = nearestCrossing(prof, count, mid, p.step, level);
+        }
+        if (std::abs(t) <= p.half_window - p.step)
+          shift = t - best;
       }
     }
     if (std::abs(best) > p.half_window - p.step)
       return false;
     c += best * dir;
     moved += best;
+    if (pass == 1) {
+      // The caller may smooth the shifts along the edge (the slopes are noisy per point, the
+      // shading varies slowly along it); otherwise apply it here.
+      if (slope_shift)
+        *slope_shift = shift;
+      else
+        c += shift * dir;
+    }
   }
   if (std::abs(moved) > p.half_window)
     return false;
   out = c;
+  if (out_dir)
+    *out_dir = dir;
   return true;
 }
 
@@ -103,6 +163,11 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
   std::vector<cv::Point2d> found;
   std::vector<double> phs;
   found.reserve(n);
+  // Scratch of the slope shifts (per thread: the detector may run in several elements).
+  thread_local std::vector<double> shifts, smooth;
+  thread_local std::vector<cv::Point2d> dirs;
+  shifts.clear();
+  dirs.clear();
   for (int i = 0; i < n; ++i) {
     const double phi = phi0 + (phi1 - phi0) * (i + 0.5) / n;
     cv::Point2d pu = e.point(phi), nu = e.normal(phi);
@@ -126,13 +191,31 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
     const double gx = sampleBilinear(G, local.x + dir.x, local.y + dir.y) -
                       sampleBilinear(G, local.x - dir.x, local.y - dir.y);
     const cv::Point2d d = gx >= 0 ? dir : -dir;
-    if (!refineEdgePoint(G, local, d, p, r))
+    double shift = 0;
+    cv::Point2d rd;
+    if (!refineEdgePoint(G, local, d, p, r, &shift, &rd))
       continue;
     found.emplace_back(r.x + origin.x, r.y + origin.y);
+    shifts.push_back(shift);
+    dirs.push_back(rd);
     if (inside_votes && gx < 0)
       ++*inside_votes;
     phs.push_back(phi);
   }
+  // The plateau-slope shifts, averaged over +-shift_smoothing neighbours along the edge.
+  const int ns = static_cast<int>(found.size()), hw = std::max(0, p.shift_smoothing);
+  smooth.assign(ns, 0.0);
+  double run = 0;
+  int lo = 0, hi = -1;
+  for (int i = 0; i < ns; ++i) {
+    while (hi < std::min(ns - 1, i + hw))
+      run += shifts[++hi];
+    while (lo < i - hw)
+      run -= shifts[lo++];
+    smooth[i] = run / (hi - lo + 1);
+  }
+  for (int i = 0; i < ns; ++i)
+    found[i] += smooth[i] * dirs[i];
   if (distort)
     undistortEdgePixels(*cam, found);
   for (size_t i = 0; i < found.size(); ++i) {

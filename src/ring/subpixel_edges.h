@@ -22,6 +22,20 @@ struct EdgeSearchParams {
   double spacing = 1.0;         // px of arc between edge points
   double min_contrast = 15.0;   // greenness units (2G-R-B) between band and background
   double min_band_level = 20.0; // the band side must be this green (rejects the arm's silhouette)
+  // Second pass: each side's level is a straight line fitted to the profile from plateau_from to
+  // plateau_to px off the crossing, read at level_offset px from it (see refineEdgePoint).
+  // Shading makes the plateaus sloped where the edge runs across the cylinder (the ends of a
+  // band's half arc, near the arm's silhouette); levels read 2 px away put the crossing up to
+  // 0.2 px towards the background there, and the half-arc ellipses came out ~0.45 px small.
+  // false: the flat levels 2 px either side (the former rule).
+  bool sloped_plateaus = true;
+  double plateau_from = 2.0;
+  double plateau_to = 3.0;
+  double level_offset = 0.5;
+  // Along an ellipse the per-point shifts of the plateau-line rule are averaged over this many
+  // neighbours either side (~1 px of arc apart): the slopes are noisy per point (2 DN sensor
+  // noise), the shading varies slowly along the edge.
+  int shift_smoothing = 0;
 };
 
 // Bilinear sample of a CV_32F image at continuous, edge-based coordinates (x, y) relative to
@@ -45,9 +59,12 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
 void undistortEdgePixels(const CameraModel &cam, std::vector<cv::Point2d> &pts);
 
 // Moves one point along direction dir (unit, pointing from the background into the band) to the
-// mid-level crossing. Returns false when no crossing with enough contrast is found.
+// mid-level crossing. Returns false when no crossing with enough contrast is found. With
+// slope_shift, out_local is the crossing of the flat levels and *slope_shift the move (px, along
+// *out_dir) that the plateau-line rule adds, for the caller to smooth; else it is applied.
 bool refineEdgePoint(const cv::Mat &G, cv::Point2d p_local, cv::Point2d dir,
-                     const EdgeSearchParams &p, cv::Point2d &out_local);
+                     const EdgeSearchParams &p, cv::Point2d &out_local,
+                     double *slope_shift = nullptr, cv::Point2d *out_dir = nullptr);
 
 } // namespace ring
 } // namespace sf

@@ -106,6 +106,12 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
   p.first_pass_spacing = firstPassSpacing;
   p.ring_diameter_mm = s.arm.diameter;
   p.band_width_mm = s.arm.ring_width;
+  // Diagnosis of the sub-pixel edge levels: RING_FLAT_LEVELS=1 is the former flat 2-px rule,
+  // RING_LEVEL_OFFSET the px at which the plateau lines are read.
+  if (std::getenv("RING_FLAT_LEVELS"))
+    p.edges.sloped_plateaus = false;
+  if (const char *v = std::getenv("RING_LEVEL_OFFSET"))
+    p.edges.level_offset = std::atof(v);
   return p;
 }
 
