@@ -434,9 +434,10 @@ void RingDetector::resolveAndNumber(std::vector<RingDetection> &rings, int width
     } else {
       // Decided in this frame alone: keep the track's branch unless overwhelmed (see params).
       const double jump = axisAngleDeg(r.normal, prev);
-      const bool overwhelming =
-          (r.alt_branch_cost < 0 && r.branch_margin_deg >= P.alt_fit_max_margin_deg) ||
-          (r.alt_branch_cost > 0 && r.alt_branch_cost > P.overwhelming_cost_ratio * r.branch_cost);
+      // (The closed-form margin is not evidence enough: the near-frontal tip ring at 170-179 mm
+      // of the default scene has 20-30 deg of margin for the wrong branch.)
+      const bool overwhelming = r.branch_cost > 0 && r.alt_branch_cost > 0 &&
+                                r.alt_branch_cost > P.overwhelming_cost_ratio * r.branch_cost;
       if (jump > P.max_normal_jump_deg && axisAngleDeg(r.alt_normal, prev) < jump && !overwhelming)
         swapBranch(r, AmbiguityCue::PreviousFrame);
     }
@@ -455,9 +456,7 @@ void RingDetector::resolveAndNumber(std::vector<RingDetection> &rings, int width
   const int n = static_cast<int>(rings.size());
   for (int k = 0; k < n; ++k) {
     RingDetection &r = rings[byChain[k]];
-    cv::Vec3d prev;
-    if (!r.has_pose || r.cue != AmbiguityCue::BandEdges ||
-        identity_.previousNormal(r.track_id, prev))
+    if (!r.has_pose || r.cue == AmbiguityCue::None)
       continue;
     for (int s : {-1, 1}) {
       const int j = k + s;

@@ -63,8 +63,7 @@ struct RingDetectorParams {
   // Temporal ambiguity: a tracked ring keeps the branch of its previous normal when the chosen
   // one turned by more than max_normal_jump_deg since the last frame (implausible on a smooth
   // motion) and the other branch is closer to it, unless the evidence against it is
-  // overwhelming: its band fit costs overwhelming_cost_ratio x the chosen one, or the closed-form
-  // edge margin was so large (>= alt_fit_max_margin_deg) that the other branch was not fitted.
+  // overwhelming: its band fit costs overwhelming_cost_ratio x the chosen one.
   double max_normal_jump_deg = 20.0;
   double overwhelming_cost_ratio = 4.0;
   // With both band-fit costs, the track accumulates log(cost of its branch / cost of the other)
@@ -72,9 +71,9 @@ struct RingDetectorParams {
   // log(overwhelming_cost_ratio): a cost ratio of 0.6-0.9 is no decision in one frame (the
   // grazing base ring), but it is when it persists.
   double branch_evidence_decay = 0.9;
-  // Chord plausibility (no history): a normal more than max_chord_angle_deg from the chord to
-  // the neighbouring ring, whose other branch is 20 deg closer to it, takes the other branch
-  // (the arm's segments bend by less than twice this between neighbouring rings).
+  // Chord plausibility (also over a track's branch): a normal more than max_chord_angle_deg from
+  // the chord to the neighbouring ring, whose other branch is 20 deg closer to it, takes the other
+  // branch (the arm's segments bend by less than twice this between neighbouring rings).
   double max_chord_angle_deg = 50.0;
 };
 

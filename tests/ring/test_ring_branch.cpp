@@ -1,0 +1,89 @@
+// The temporal choice of the circle-pose ambiguity branch (issue 9's false alarms), on the
+// default armsynthsrc scene (src/synth, exact truth per frame) at 1920x1080 with one detector over
+// consecutive frames, as in the element. In this scene the closed-form edge poses pick the wrong
+// branch of the grazing base ring (b/a ~0.18 at 108 mm, the wrong normal ~21 deg off) and of
+// the near-frontal tip ring (170-179 mm, wrong normal 70-89 deg off, closed-form margin 20-30
+// deg) in most frames; the band-fit cost ratio of the two branches is only 0.6-0.9 per frame.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "ring/ring_detector.h"
+#include "ring_scene.h"
+#include "synth/scene_renderer.h"
+
+using namespace sf::ring;
+
+namespace {
+
+struct BranchCount {
+  int rings = 0, wrong = 0, wrong_late = 0, big = 0;
+};
+
+// Wrong branch: the normal is > 10 deg off the truth and the other branch is closer to it.
+BranchCount runSequence(const RingDetectorParams &base, int frames, int late_from) {
+  sf::synth::Scene s;
+  sf::synth::SceneRenderer ren;
+  sf::synth::RenderedFrame fr;
+  sf::synth::RenderOptions ro;
+  ro.mask = false;
+  ren.configure(s, 1920, 1080);
+  RingDetector rd;
+  rd.setCamera(&ren.camera());
+  RingDetectorParams p = base;
+  p.ring_diameter_mm = s.arm.diameter;
+  p.band_width_mm = s.arm.ring_width;
+  rd.setParams(p);
+  std::vector<RingDetection> det;
+  BranchCount c;
+  for (int f = 0; f < frames; ++f) {
+    ren.render(f, f / 25.0, fr, ro);
+    rd.detect(sftest::packedView(fr.bgr, PixelLayout::BGR), det);
+    for (const auto &t : fr.truth.rings) {
+      const RingDetection *d = nullptr;
+      double bd = 15;
+      for (const auto &x : det)
+        if (cv::norm(x.image_center - t.projected_center) < bd) {
+          bd = cv::norm(x.image_center - t.projected_center);
+          d = &x;
+        }
+      if (!d || !d->has_pose)
+        continue;
+      ++c.rings;
+      const double ne = axisAngleDeg(d->normal, t.normal);
+      if (ne > 10 && axisAngleDeg(d->alt_normal, t.normal) < ne) {
+        ++c.wrong;
+        if (f >= late_from)
+          ++c.wrong_late;
+      }
+      if (cv::norm(d->center - t.center) > 2.0)
+        ++c.big;
+    }
+  }
+  return c;
+}
+
+} // namespace
+
+TEST(RingBranch, TrackedRingsKeepTheRightBranch) {
+  const int frames = 40, late = 12;
+  RingDetectorParams off;
+  off.max_normal_jump_deg = 180;     // no jump test
+  off.overwhelming_cost_ratio = 1e9; // no evidence over frames
+  off.max_chord_angle_deg = 180;     // no chord plausibility
+  const BranchCount before = runSequence(off, frames, late);
+  const BranchCount after = runSequence(RingDetectorParams(), frames, late);
+  std::printf("frame-by-frame rule: %d of %d ring poses on the wrong branch (%d from frame %d), "
+              "%d centres > 2 mm off\n",
+              before.wrong, before.rings, before.wrong_late, late, before.big);
+  std::printf("temporal rule:       %d of %d ring poses on the wrong branch (%d from frame %d), "
+              "%d centres > 2 mm off\n",
+              after.wrong, after.rings, after.wrong_late, late, after.big);
+  // The scene must show the problem, else this test proves nothing.
+  EXPECT_GT(before.wrong_late, 10);
+  ASSERT_GT(after.rings, 2 * frames); // at least two rings per frame on average are measured
+  // The evidence needs a few frames (the base ring's cost ratio is 0.6-0.9): none after that.
+  EXPECT_EQ(after.wrong_late, 0);
+  EXPECT_LE(after.wrong, late);
+  EXPECT_LE(after.big, before.big);
+}
