@@ -34,8 +34,10 @@ struct EdgeSearchParams {
   double level_offset = 0.5;
   // Along an ellipse the per-point shifts of the plateau-line rule are averaged over this many
   // neighbours either side (~1 px of arc apart): the slopes are noisy per point (2 DN sensor
-  // noise), the shading varies slowly along the edge.
-  int shift_smoothing = 0;
+  // noise), the shading varies slowly along the edge. On the benchmark's static 60-mm scene
+  // (jitter of the 3-D centre / centre error): flat rule 0.0391 / 0.197 mm, plateau lines per
+  // point 0.0522 / 0.070 mm, averaged over +-12: 0.0435 / 0.076 mm, +-50: 0.0407 / 0.134 mm.
+  int shift_smoothing = 12;
 };
 
 // Bilinear sample of a CV_32F image at continuous, edge-based coordinates (x, y) relative to
