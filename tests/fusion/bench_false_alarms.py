@@ -96,7 +96,7 @@ def cause_of(errs, connector):
     return f"ring {e[1]}: centre off by > 3 mm, right branch"
 
 
-def analyse(path, fps):
+def analyse(path, fps, smoothing=1):
     rows = [json.loads(line) for line in open(path)]
     counts = {}
     reasons = {}
@@ -114,8 +114,14 @@ def analyse(path, fps):
         if st == "unknown":
             reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
         if st == "alarm":
-            if r.get("connectors"):
-                alarm_connectors[i] = max(r["connectors"], key=lambda c: c["deviation_mm"])["index"]
+            # the connector that raised it: the largest median over the sink's window (the
+            # log's connectors are the raw per-frame deviations)
+            per = {}
+            for q in rows[max(0, i - smoothing + 1):i + 1]:
+                for c in q.get("connectors", []):
+                    per.setdefault(c["index"], []).append(c["deviation_mm"])
+            if per:
+                alarm_connectors[i] = max(per, key=lambda k: sorted(per[k])[len(per[k]) // 2])
             run_len += 1
             longest = max(longest, run_len)
             if prev != "alarm":
@@ -210,7 +216,7 @@ def main():
     print("|---|---|---|---|---|---|---|---|---|")
     res = {}
     for s in (1, 3):
-        a = analyse(logs[s], fps)
+        a = analyse(logs[s], fps, s)
         res[s] = a
         c = a["counts"]
         print(f"| smoothing {s} | {a['frames']} | {c.get('ok', 0)} | {c.get('warning', 0)} | "
