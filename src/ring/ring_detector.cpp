@@ -254,6 +254,39 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
                   axisAngleDeg(fit[b].model.normal, m.normal) > 15.0))
       ok[b] = false;
   }
+  // Both starts failed: the combined closed form can come from one bad edge (a half-arc fit
+  // that bends away at the arc's ends near the silhouette: a ~12 % too large ellipse on the
+  // grazing base ring, a pose 6-8 mm too near). Start again from each edge's own closed-form
+  // poses (the band centre half a band width beside that edge circle); a start from the good
+  // edge converges to the band.
+  if (!ok[0] && !ok[1]) {
+    int side0[2];
+    for (int k = 0; k < 2; ++k)
+      side0[k] = (sol[k][chosen[k]].center - bp.center).dot(bp.normal) >= 0 ? 1 : -1;
+    if (side0[0] != side0[1]) {
+      for (int k = 0; k < 2; ++k)
+        for (int j = 0; j < 2; ++j) {
+          const CirclePose &s = sol[k][j];
+          const double sgn = s.normal.dot(bp.normal) >= 0 ? 1.0 : -1.0;
+          BandModel m;
+          m.normal = sgn * s.normal;
+          m.center = s.center - side0[k] * 0.5 * w * m.normal;
+          BandFitResult f;
+          if (!fitter_.fit(edge_pts_, side0, cam_, R, w, m, P.band_fit, f) ||
+              cv::norm(f.model.center - m.center) > 0.05 * cv::norm(m.center) + 1.0 ||
+              axisAngleDeg(f.model.normal, m.normal) > 15.0)
+            continue;
+          const int b =
+              axisAngleDeg(f.model.normal, bp.normal) <= axisAngleDeg(f.model.normal, bp.alt_normal)
+                  ? 0
+                  : 1;
+          if (!ok[b] || f.cost < fit[b].cost) {
+            fit[b] = f;
+            ok[b] = true;
+          }
+        }
+    }
+  }
   int use = 0;
   if (ok[1] && (!ok[0] || fit[1].cost < 0.5 * fit[0].cost))
     use = 1;

@@ -79,8 +79,9 @@ TEST(RingBranch, TrackedRingsKeepTheRightBranch) {
   std::printf("temporal rule:       %d of %d ring poses on the wrong branch (%d from frame %d), "
               "%d centres > 2 mm off\n",
               after.wrong, after.rings, after.wrong_late, late, after.big);
-  // The scene must show the problem, else this test proves nothing.
-  EXPECT_GT(before.wrong_late, 10);
+  // The scene must show the problem, else this test proves nothing (18 late wrong branches
+  // before the per-edge restarts of the band fit, 5 with them).
+  EXPECT_GT(before.wrong_late, 3);
   ASSERT_GT(after.rings, 2 * frames); // at least two rings per frame on average are measured
   // The evidence needs a few frames (the base ring's cost ratio is 0.6-0.9): none after that.
   EXPECT_EQ(after.wrong_late, 0);
