@@ -141,7 +141,7 @@ TEST(WarningState, SmoothingIsPerConnector) {
   d = runFrames(fr, p);
   EXPECT_EQ(d[1].status, WarningStatus::Alarm);
   EXPECT_EQ(d[3].status, WarningStatus::Alarm); /* frames 1-3: 2 seen in frame 1, 9 mm */
-  EXPECT_EQ(d[4].status, WarningStatus::Ok); /* frames 2-4: 2 not seen */
+  EXPECT_EQ(d[4].status, WarningStatus::Ok);    /* frames 2-4: 2 not seen */
 }
 
 static sf::tf::Pose at(double x, double y, double z) {
