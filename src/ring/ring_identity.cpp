@@ -1,5 +1,7 @@
 #include "ring/ring_identity.h"
 
+#include "common/image_border.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -19,17 +21,7 @@ double borderDistanceAlong(const cv::Point2d &p, cv::Point2d d, int w, int h) {
   const double l = std::hypot(d.x, d.y);
   if (l < 1e-9)
     return std::min(std::min(p.x, w - p.x), std::min(p.y, h - p.y));
-  d *= 1.0 / l;
-  double t = 1e18;
-  if (d.x > 1e-9)
-    t = std::min(t, (w - p.x) / d.x);
-  if (d.x < -1e-9)
-    t = std::min(t, -p.x / d.x);
-  if (d.y > 1e-9)
-    t = std::min(t, (h - p.y) / d.y);
-  if (d.y < -1e-9)
-    t = std::min(t, -p.y / d.y);
-  return std::max(0.0, t);
+  return distanceToImageBorder(p, d * (1.0 / l), w, h);
 }
 
 // Which end of the chain is the base (the base_side rule).

@@ -2,6 +2,8 @@
 
 #include "svm/arm_branches.h"
 
+#include "common/image_border.h"
+
 #include <algorithm>
 #include <cmath>
 #include <queue>
@@ -37,16 +39,7 @@ bool inside(const cv::Point2d &p, int w, int h) {
 // Distance from p (inside the image) along the unit direction d to the image border, less a
 // hair so that the end point is still inside.
 double distanceToBorder(const cv::Point2d &p, const cv::Point2d &d, int w, int h) {
-  double t = 1e18;
-  if (d.x > 1e-12)
-    t = std::min(t, (w - p.x) / d.x);
-  if (d.x < -1e-12)
-    t = std::min(t, -p.x / d.x);
-  if (d.y > 1e-12)
-    t = std::min(t, (h - p.y) / d.y);
-  if (d.y < -1e-12)
-    t = std::min(t, -p.y / d.y);
-  return std::max(0.0, t - 1e-6);
+  return std::max(0.0, distanceToImageBorder(p, d, w, h) - 1e-6);
 }
 
 std::vector<cv::Point2d> smoothPolyline(const std::vector<cv::Point2d> &p, double sigma) {
