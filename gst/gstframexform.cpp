@@ -369,6 +369,15 @@ static void register_detections(GstSfDetectionMeta *meta, const sf::tf::Pose &po
       ring->center_target[k] = c[k];
       ring->normal_target[k] = n[k];
     }
+    if (ring->has_covariance) {
+      const double *v = ring->center_cov;
+      Eigen::Matrix3d cov;
+      cov << v[0], v[1], v[2], v[1], v[3], v[4], v[2], v[4], v[5];
+      // The tracker's own uncertainty is not modelled: this is the detector's part only.
+      const Eigen::Matrix3d ct = r * cov * r.transpose();
+      const double out[6] = {ct(0, 0), ct(0, 1), ct(0, 2), ct(1, 1), ct(1, 2), ct(2, 2)};
+      std::copy(out, out + 6, ring->center_cov_target);
+    }
     ring->registered = TRUE;
     ++*n_done;
   }

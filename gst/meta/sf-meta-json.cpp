@@ -144,6 +144,9 @@ void build_detections(JsonBuilder *b, const GstSfDetectionMeta *m) {
     add_vec(b, "alt_normal", r->alt_normal, 3, r->has_pose);
     add_vec(b, "center_target", r->center_target, 3, r->registered);
     add_vec(b, "normal_target", r->normal_target, 3, r->registered);
+    add_vec(b, "center_cov", r->center_cov, 6, r->has_pose && r->has_covariance);
+    add_vec(b, "center_cov_target", r->center_cov_target, 6,
+            r->registered && r->has_covariance);
     json_builder_end_object(b);
   }
   json_builder_end_array(b);
@@ -450,6 +453,8 @@ gboolean parse_detections(Reader &rd, JsonObject *o, GstBuffer *buffer) {
       rd.vec(ro, "alt_normal", r.alt_normal, 3);
       r.registered = rd.vec(ro, "center_target", r.center_target, 3);
       rd.vec(ro, "normal_target", r.normal_target, 3);
+      r.has_covariance = rd.vec(ro, "center_cov", r.center_cov, 6);
+      rd.vec(ro, "center_cov_target", r.center_cov_target, 6);
       gst_sf_detection_meta_add_ring(m, &r);
     }
   }

@@ -36,6 +36,9 @@ static GstSfDetectionMeta *make_meta(GstBuffer *buf) {
   r.normal[2] = -1.0;
   r.alt_center[2] = 61.0;
   r.alt_normal[0] = 1.0;
+  r.has_covariance = TRUE;
+  const double cov[6] = {0.01, 0.002, -0.003, 0.02, 0.001, 0.25};
+  std::copy(cov, cov + 6, r.center_cov);
   gst_sf_detection_meta_add_ring(m, &r);
 
   double cl[6] = {10, 20, 30, 40, 50, 60}, d[3] = {30, 31, 32}, c3[9] = {0, 1, 2, 3, 4, 5, 6, 7, 8};
@@ -151,6 +154,8 @@ GST_START_TEST(test_json_round_trip) {
   GstSfDetectionMeta *m = gst_buffer_get_sf_detection_meta(back);
   fail_unless_equals_float(m->registration.transform[3], 10.0);
   fail_unless_equals_float(gst_sf_detection_meta_get_ring(m, 0)->edges[1].cx, 104.25);
+  fail_unless(gst_sf_detection_meta_get_ring(m, 0)->has_covariance);
+  fail_unless_equals_float(gst_sf_detection_meta_get_ring(m, 0)->center_cov[5], 0.25);
   fail_unless_equals_int(GST_BUFFER_PTS(back), 40 * GST_MSECOND);
   fail_unless_equals_float(gst_buffer_get_sf_truth_meta(back)->perturbation_mm, 5.0);
   g_free(j1);
@@ -172,6 +177,7 @@ GST_START_TEST(test_json_missing_values_are_null) {
   gchar *j = gst_sf_detection_meta_to_json(m);
   fail_unless(strstr(j, "\"fit_residual_px\":null") != NULL, "%s", j);
   fail_unless(strstr(j, "\"center\":null") != NULL, "%s", j); /* no pose: no number */
+  fail_unless(strstr(j, "\"center_cov\":null") != NULL, "%s", j);
   fail_unless(strstr(j, "\"camera\":null") != NULL, "%s", j);
   fail_unless(strstr(j, "\"status\":\"none\"") != NULL, "%s", j);
   g_free(j);

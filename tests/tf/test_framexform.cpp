@@ -150,6 +150,11 @@ GstBuffer *frameAt(double t, bool with_meta = true) {
       r.center[k] = c[k];
       r.normal[k] = n[k];
     }
+    if (i == 1) { /* an uncertainty mostly along the camera's viewing axis: 1, 4, 9 mm^2 */
+      r.has_covariance = TRUE;
+      const double cov[6] = {1, 0, 0, 4, 0, 9};
+      std::copy(cov, cov + 6, r.center_cov);
+    }
     gst_sf_detection_meta_add_ring(m, &r);
   }
   GstSfRing nopose;
@@ -199,6 +204,21 @@ FrameResult check(GstBuffer *out, double t) {
       continue;
     }
     r.any_registered = true;
+    if (ring->index == 1) {
+      /* The covariance is rotated with the centre: its variance along the camera's axes,
+       * seen in the target frame, is what the detector put in. */
+      fail_unless(ring->has_covariance);
+      const double *v = ring->center_cov_target;
+      Eigen::Matrix3d ct;
+      ct << v[0], v[1], v[2], v[1], v[3], v[4], v[2], v[4], v[5];
+      const Eigen::Matrix3d cam_axes = cameraInBase(t).q.toRotationMatrix();
+      const double want[3] = {1, 4, 9};
+      for (int k = 0; k < 3; ++k) {
+        const double var = cam_axes.col(k).dot(ct * cam_axes.col(k));
+        fail_unless(std::fabs(var - want[k]) < 1e-2, "axis %d variance %f, want %f", k, var,
+                    want[k]);
+      }
+    }
     const Vector3d c(ring->center_target[0], ring->center_target[1], ring->center_target[2]);
     const Vector3d n(ring->normal_target[0], ring->normal_target[1], ring->normal_target[2]);
     r.max_err_mm = std::max(r.max_err_mm, (c - kRings[ring->index]).norm());

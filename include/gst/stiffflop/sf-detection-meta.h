@@ -77,6 +77,11 @@ typedef struct {
  * @registered: %TRUE when @center_target/@normal_target are valid
  * @center_target: ring centre in the registration's target frame (mm)
  * @normal_target: ring normal in the registration's target frame
+ * @has_covariance: %TRUE when @center_cov is valid (set by the detector with @has_pose)
+ * @center_cov: covariance of @center (mm^2, the meta's frame), the upper triangle
+ *   xx, xy, xz, yy, yz, zz: the detector's first-order estimate of its own uncertainty
+ * @center_cov_target: @center_cov rotated into the registration's target frame (mm^2, same
+ *   order); valid when both @registered and @has_covariance
  */
 typedef struct {
   gint index;
@@ -96,6 +101,9 @@ typedef struct {
   gboolean registered;
   gdouble center_target[3];
   gdouble normal_target[3];
+  gboolean has_covariance;
+  gdouble center_cov[6];
+  gdouble center_cov_target[6];
   /*< private >*/
   gpointer _sf_reserved[8];
 } GstSfRing;
