@@ -150,7 +150,13 @@ void findBandCandidates(const cv::Mat &mask, int step, cv::Point offset, const B
     std::vector<cv::Point2d> full;
     toFull(c, full);
     const double holeSize = bigHole >= 0 ? std::sqrt(bigHoleArea) * s : 0.0;
-    if (bigHole >= 0 && holeSize * 2 >= rules.min_size * 0.5 && contours[bigHole].size() >= 8) {
+    // The inner edge of a fully visible band is nearly as large as the outer one (the detector
+    // pairs edges within 0.6x in size); a smaller hole is a gap in the mask of a dark or
+    // highlighted band (a crescent seen end-on, at its shaded far end), and the region is split
+    // into its two edge runs like any band without a hole.
+    const cv::Rect hb = bigHole >= 0 ? cv::boundingRect(contours[bigHole]) : cv::Rect();
+    if (bigHole >= 0 && holeSize * 2 >= rules.min_size * 0.5 && contours[bigHole].size() >= 8 &&
+        std::max(hb.width, hb.height) >= 0.5 * std::max(br.width, br.height)) {
       // A fully visible band: outer and inner boundary are the two edges, both closed.
       bc.edge[0] = full;
       toFull(contours[bigHole], bc.edge[1]);

@@ -96,6 +96,31 @@ TEST(BandContours, FullyVisibleRingGivesBothClosedEdges) {
   EXPECT_TRUE(c[0].closed[1]);
 }
 
+// A crescent (a band seen end-on) whose dark far end has a gap in the mask: the gap is a hole of
+// the region, but far smaller than an inner edge, so the crescent is still split into its outer
+// and inner edge runs (it was taken for a fully visible ring, whose "outer edge" then ran round
+// the whole crescent and no edge fit was accepted: benchmark rings at 95-104 mm missed).
+TEST(BandContours, SmallHoleInACrescentIsNotAnInnerEdge) {
+  cv::Mat mask = cv::Mat::zeros(300, 300, CV_8UC1);
+  cv::ellipse(mask, {150, 150}, {110, 105}, 0, -60, 60, 255, 16);
+  cv::rectangle(mask, cv::Rect(254, 146, 4, 6), 0, cv::FILLED); // the gap, inside the band
+  std::vector<BandCandidate> c;
+  findBandCandidates(mask, 1, {0, 0}, BandRules(), c);
+  ASSERT_EQ(c.size(), 1u);
+  EXPECT_FALSE(c[0].closed[0]);
+  EXPECT_FALSE(c[0].closed[1]);
+  // Each run lies on its edge of the band: radius ~ 118 (outer) and ~ 102 (inner).
+  const Ellipse outer{150.5, 150.5, 118, 113, 0}, inner{150.5, 150.5, 102, 97, 0};
+  for (int k = 0; k < 2; ++k) {
+    ASSERT_GE(c[0].edge[k].size(), 20u);
+    int near = 0;
+    const Ellipse &e = c[0].convex[k] ? outer : inner;
+    for (const auto &p : c[0].edge[k])
+      near += distToEllipse(e, p) < 2.5;
+    EXPECT_GE(near, 0.8 * c[0].edge[k].size()) << "edge " << k;
+  }
+}
+
 TEST(BandContours, SplitOfAStraightBandGivesItsLongSides) {
   std::vector<cv::Point2d> rect;
   for (int i = 0; i <= 100; ++i)
