@@ -235,6 +235,18 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
   const double R = 0.5 * P.ring_diameter_mm, w = P.band_width_mm;
   BandFitResult fit[2];
   bool ok[2] = {false, false};
+  // Every converged fit, also those dropped for wandering: minima of similar cost far apart on
+  // one branch say that the data do not fix the pose (see band_indeterminate_spread).
+  struct Minimum {
+    cv::Vec3d center, normal;
+    double cost;
+  } minima[6];
+  int n_minima = 0;
+  auto keepMinimum = [&](const BandFitResult &f) {
+    if (n_minima < 6)
+      minima[n_minima++] = {f.model.center, f.model.normal, f.cost};
+  };
+  band_indeterminate_ = false;
   const bool alt =
       !(bp.cue == AmbiguityCue::BandEdges && bp.margin_deg >= P.alt_fit_max_margin_deg);
   for (int b = 0; b < (alt ? 2 : 1); ++b) {
@@ -249,6 +261,8 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     if (side[0] == side[1])
       continue;
     ok[b] = fitter_.fit(edge_pts_, side, cam_, R, w, m, P.band_fit, fit[b]);
+    if (ok[b])
+      keepMinimum(fit[b]);
     // A fit that wandered far from its closed-form start found another minimum: keep the start.
     if (ok[b] && (cv::norm(fit[b].model.center - m.center) > 0.05 * cv::norm(m.center) + 1.0 ||
                   axisAngleDeg(fit[b].model.normal, m.normal) > 15.0))
@@ -272,8 +286,10 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
           m.normal = sgn * s.normal;
           m.center = s.center - side0[k] * 0.5 * w * m.normal;
           BandFitResult f;
-          if (!fitter_.fit(edge_pts_, side0, cam_, R, w, m, P.band_fit, f) ||
-              cv::norm(f.model.center - m.center) > 0.05 * cv::norm(m.center) + 1.0 ||
+          if (!fitter_.fit(edge_pts_, side0, cam_, R, w, m, P.band_fit, f))
+            continue;
+          keepMinimum(f);
+          if (cv::norm(f.model.center - m.center) > 0.05 * cv::norm(m.center) + 1.0 ||
               axisAngleDeg(f.model.normal, m.normal) > 15.0)
             continue;
           const int b =
@@ -300,6 +316,15 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     std::swap(bp.normal, bp.alt_normal);
   }
   const BandFitResult &f = fit[use];
+  // Another minimum on the same branch, nearly as good (or better) and far from this one: the
+  // data do not fix the pose (far rings with short arcs: two minima 5 mm apart at 155 mm, both
+  // wrong by 2.5-3 mm, cost ratio 1.15). No confident pose can be given.
+  for (int i = 0; i < n_minima; ++i)
+    if (axisAngleDeg(minima[i].normal, f.model.normal) < 15.0 &&
+        minima[i].cost < P.band_indeterminate_cost_ratio * f.cost &&
+        cv::norm(minima[i].center - f.model.center) >
+            P.band_indeterminate_spread * cv::norm(f.model.center))
+      band_indeterminate_ = true;
   r.branch_cost = f.cost;
   r.alt_branch_cost = ok[1 - use] ? fit[1 - use].cost : -1;
   const cv::Vec3d n0 = bp.normal;
@@ -349,8 +374,8 @@ void RingDetector::poseOf(RingDetection &r) {
   if (r.n_edges == 2 &&
       bandPoseFromEdges(sol[0], sol[1], w, P.max_band_score, P.min_margin_deg, bp)) {
     chooseCombination();
-    if (canFit)
-      refineBand(r, bp, sol, chosen);
+    if (canFit && refineBand(r, bp, sol, chosen))
+      r.pose_indeterminate = band_indeterminate_;
     consistent = true;
   } else if (r.n_edges == 2 && canFit && bandPoseFromEdges(sol[0], sol[1], w, 1e9, 1e9, bp)) {
     // The closed-form edge poses disagree (near-frontal rings: the normal of a near-circle is
@@ -362,6 +387,7 @@ void RingDetector::poseOf(RingDetection &r) {
         inl >= std::max(0.9, P.min_inlier_ratio)) {
       bp.cue = AmbiguityCue::None;
       consistent = true;
+      r.pose_indeterminate = band_indeterminate_;
     }
   }
   if (!consistent) {
@@ -664,6 +690,13 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
     out.resize(P.max_rings);
   }
   resolveAndNumber(out, img.width, img.height);
+  // An indeterminate band fit (band_indeterminate_spread): the ring is reported without a pose;
+  // its rough pose served the chain and the numbering only.
+  for (auto &r : out)
+    if (r.pose_indeterminate) {
+      r.has_pose = false;
+      stats_.indeterminate++;
+    }
   std::sort(out.begin(), out.end(), [](const RingDetection &a, const RingDetection &b) {
     const int ia = a.index < 0 ? 1 << 20 : a.index, ib = b.index < 0 ? 1 << 20 : b.index;
     return ia < ib;

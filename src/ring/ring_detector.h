@@ -75,6 +75,14 @@ struct RingDetectorParams {
   // the chord to the neighbouring ring, whose other branch is 20 deg closer to it, takes the other
   // branch (the arm's segments bend by less than twice this between neighbouring rings).
   double max_chord_angle_deg = 50.0;
+  // A band whose joint fit, started from several poses, ends in minima of one branch more than
+  // band_indeterminate_spread x the distance apart with costs within
+  // band_indeterminate_cost_ratio of the best is not determined by its edge points: no pose is
+  // given (the ring is reported in pixels only, has_pose false and pose_indeterminate true). On the
+  // benchmark: a far ring at 155 mm (arcs 0.2-0.28), minima 5 mm apart, cost ratio 1.15, both
+  // 2.5-3 mm off.
+  double band_indeterminate_spread = 0.01;
+  double band_indeterminate_cost_ratio = 1.5;
 };
 
 struct EdgeFit {
@@ -102,6 +110,9 @@ struct RingDetection {
   // Joint band-fit cost of the chosen and the other ambiguity branch (-1: not fitted), and the
   // closed-form two-edge margin (deg, 0 when the edges did not decide).
   double branch_cost = -1, alt_branch_cost = -1, branch_margin_deg = 0;
+  // The band fit found distinct minima of similar cost (band_indeterminate_spread): the edge
+  // points do not fix the pose, so none is reported (has_pose false; the edges stay).
+  bool pose_indeterminate = false;
 };
 
 struct DetectorStats {
@@ -109,6 +120,7 @@ struct DetectorStats {
   int edges_fitted = 0;
   int edges_accepted = 0;
   int rings = 0;
+  int indeterminate = 0; // rings reported without a pose: pose_indeterminate
   BandRejects rejects;
 };
 
@@ -161,6 +173,7 @@ private:
   size_t n_work_ = 0;
   std::vector<int> edge_group_;
   const std::vector<cv::Point2d> *edge_pts_[2] = {nullptr, nullptr}; // of the ring in poseOf
+  bool band_indeterminate_ = false;                                  // set by refineBand
 };
 
 const char *ambiguityCueName(AmbiguityCue c);

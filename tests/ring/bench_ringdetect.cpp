@@ -227,11 +227,11 @@ static void diagnoseMiss(const sf::synth::RenderedFrame &fr, const sf::synth::Tr
   const RingDetection *d = match(det, t);
   std::printf("MISS dist=%.0f scene=%d frame=%d ring=%d z=%.1f vis=%.2f b/a=%.3f,%.3f "
               "a=%.0f px | cands=%d (rejects area %d size %d elong %d thick %d) edges near "
-              "truth=%d | fitted=%d accepted=%d rings=%d | relaxed: %s",
+              "truth=%d | fitted=%d accepted=%d rings=%d indeterminate=%d | relaxed: %s",
               dist, k, f, t.index, cv::norm(t.center), t.visible_fraction,
               t.edges[0].b / t.edges[0].a, t.edges[1].b / t.edges[1].a, t.edges[0].a, st.candidates,
               rej.area, rej.size, rej.elongation, rej.thickness, near, st.edges_fitted,
-              st.edges_accepted, st.rings, d ? "found" : "missed");
+              st.edges_accepted, st.rings, st.indeterminate, d ? "found" : "missed");
   if (const char *dir = std::getenv("RING_BENCH_DUMP")) {
     char name[512];
     std::snprintf(name, sizeof name, "%s/miss_d%.0f_s%d_f%d_r%d.png", dir, dist, k, f, t.index);
@@ -350,6 +350,8 @@ int main(int argc, char **argv) {
   // ---- A. accuracy and detection over scenes at 40..80 mm
   std::map<int, std::vector<double>> cErr, nErr; // by 10-mm bin of the ring's distance
   std::vector<double> cAll, nAll, eHalf;
+  std::vector<double> eNoPose; // half-arc edges of rings reported without a pose (indeterminate)
+  int noPose = 0;
   int visBins[5] = {0}, visHit[5] = {0};
   Numbering numA;
   int falseInScenes = 0;
@@ -393,6 +395,17 @@ int main(int argc, char **argv) {
           used[d - det.data()] = true;
           visHit[bin]++;
           numA.add(*d, t.index);
+          if (t.visible_fraction >= 0.4 && d->pose_indeterminate) {
+            ++noPose;
+            for (int e = 0; e < d->n_edges; ++e)
+              eNoPose.push_back(std::min(std::hypot(d->edges[e].ellipse.cx - t.edges[0].cx,
+                                                    d->edges[e].ellipse.cy - t.edges[0].cy),
+                                         std::hypot(d->edges[e].ellipse.cx - t.edges[1].cx,
+                                                    d->edges[e].ellipse.cy - t.edges[1].cy)));
+            if (diag)
+              std::printf("NOPOSE dist=%.0f scene=%d frame=%d ring=%d z=%.1f b/a=%.3f\n", dist, k,
+                          f, t.index, cv::norm(t.center), t.edges[0].b / t.edges[0].a);
+          }
           if (t.visible_fraction < 0.4 || !d->has_pose)
             continue;
           const double z = cv::norm(t.center);
@@ -691,6 +704,15 @@ int main(int argc, char **argv) {
   std::printf("| edge-ellipse centre error RMS, half arcs (bands on the arm, n=%zu) | %.3f px | <= "
               "0.3 px |\n",
               eHalf.size(), rms(eHalf));
+  {
+    std::vector<double> all(eHalf);
+    all.insert(all.end(), eNoPose.begin(), eNoPose.end());
+    std::printf("|   rings reported without a pose (band fit indeterminate), >= 40 %% visible | %d "
+                "(their edges %.3f px RMS) | |\n",
+                noPose, rms(eNoPose));
+    std::printf("|   half arcs with those edges included (n=%zu) | %.3f px | |\n", all.size(),
+                rms(all));
+  }
   std::printf("| edge-ellipse centre error RMS, full arcs (rendered discs, n=%zu) | %.3f px | <= "
               "0.1 px |\n",
               eFull.size(), rms(eFull));

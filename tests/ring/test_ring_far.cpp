@@ -1,0 +1,122 @@
+// Far and end-on rings of bench_ringdetect's arm scenes (src/synth, exact truth; the same scene
+// construction as the benchmark's sceneAt): a band whose joint fit has distinct minima of
+// similar cost is reported without a pose instead of with a confident, wrong one, and a crescent
+// seen end-on whose dark far end has gaps in the mask is still found.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "ring/ring_detector.h"
+#include "ring_scene.h"
+#include "synth/scene_renderer.h"
+
+using namespace sf::ring;
+
+namespace {
+
+// bench_ringdetect's scene: the camera looks at ring `aim` from `dist` mm, direction varied by k.
+sf::synth::Scene sceneAt(double dist, int k) {
+  sf::synth::Scene s;
+  s.seed = 1000 + k;
+  s.sensor.noise_sigma = 2.0;
+  const double a = 0.6 * k;
+  const cv::Vec3d target(0, 4, 50.0 * (k % 3));
+  const cv::Vec3d dir = cv::normalize(
+      cv::Vec3d(-100 + 30 * std::sin(a), -45 + 40 * std::cos(a), -40 + 25 * std::sin(1.7 * a)));
+  s.camera.target = target;
+  s.camera.position = target + dist * dir;
+  s.camera.wobble_mm = 0.5;
+  s.instrument.enabled = (k % 3 == 2);
+  s.light.intensity = std::pow(dist / s.light.reference_distance, 2.0);
+  return s;
+}
+
+struct FrameRing {
+  bool found = false, has_pose = false, indeterminate = false;
+  double err_mm = 0, z_mm = 0;
+};
+
+// Runs one detector over the benchmark's three frames of the scene and returns ring `ring`.
+std::vector<FrameRing> run(double dist, int k, int ring, const RingDetectorParams &base) {
+  const sf::synth::Scene s = sceneAt(dist, k);
+  sf::synth::SceneRenderer ren;
+  sf::synth::RenderedFrame fr;
+  sf::synth::RenderOptions ro;
+  ro.mask = false;
+  ren.configure(s, 1920, 1080);
+  RingDetector rd;
+  rd.setCamera(&ren.camera());
+  RingDetectorParams p = base;
+  p.ring_diameter_mm = s.arm.diameter;
+  p.band_width_mm = s.arm.ring_width;
+  rd.setParams(p);
+  std::vector<RingDetection> det;
+  std::vector<FrameRing> out;
+  for (int f = 0; f < 3; ++f) {
+    ren.render(f, 0.4 * k + 0.04 * f, fr, ro);
+    rd.detect(sftest::packedView(fr.bgr, PixelLayout::BGR), det);
+    FrameRing r;
+    for (const auto &t : fr.truth.rings) {
+      if (t.index != ring)
+        continue;
+      r.z_mm = cv::norm(t.center);
+      for (const auto &d : det)
+        if (cv::norm(d.image_center - t.projected_center) < 15) {
+          r.found = true;
+          r.has_pose = d.has_pose;
+          r.indeterminate = d.pose_indeterminate;
+          r.err_mm = d.has_pose ? cv::norm(d.center - t.center) : 0;
+        }
+    }
+    out.push_back(r);
+  }
+  return out;
+}
+
+} // namespace
+
+// The tip ring at 155 mm (b/a 0.76) in a corner of the image, its visible arcs only 0.2-0.28 of
+// the edges: the joint fit from the per-edge closed-form starts ends in minima 2-5 mm apart at
+// cost ratios 1.15-1.2, both 1.7-3.6 mm off. The ring stays detected but without a pose; with
+// the rule off the detector gives confident poses that far off.
+TEST(RingFar, IndeterminateBandFitGivesNoPose) {
+  RingDetectorParams p;
+  const std::vector<FrameRing> on = run(80, 3, 2, p);
+  int withheld = 0;
+  for (const auto &r : on) {
+    EXPECT_TRUE(r.found);
+    EXPECT_NEAR(r.z_mm, 155, 2);
+    // A pose, when given, is right to 1 % of the distance (the goal's 0.3 mm at 40-80 mm
+    // scaled to the distance would be 0.6-1.2 mm; 1 % leaves room for the far arcs' noise).
+    if (r.has_pose) {
+      EXPECT_LT(r.err_mm, 0.01 * r.z_mm);
+    } else {
+      EXPECT_TRUE(r.indeterminate);
+    }
+    withheld += !r.has_pose;
+  }
+  EXPECT_GE(withheld, 1);
+  p.band_indeterminate_spread = 1e9; // rule off
+  const std::vector<FrameRing> off = run(80, 3, 2, p);
+  double worst = 0;
+  for (const auto &r : off) {
+    EXPECT_TRUE(r.found && r.has_pose && !r.indeterminate);
+    worst = std::max(worst, r.err_mm);
+  }
+  EXPECT_GT(worst, 0.015 * 155); // what the rule keeps out
+}
+
+// A crescent seen end-on (b/a 0.99 at 104 mm) whose shaded far end has gaps in the mask: found
+// (before the contour rule for small holes the gap made the region one closed "edge").
+TEST(RingFar, EndOnCrescentWithMaskGapsIsFound) {
+  const std::vector<FrameRing> r = run(70, 3, 1, RingDetectorParams());
+  int found = 0;
+  for (const auto &x : r) {
+    EXPECT_NEAR(x.z_mm, 104, 1.5);
+    found += x.found && x.has_pose;
+    if (x.found && x.has_pose) {
+      EXPECT_LT(x.err_mm, 1.0);
+    }
+  }
+  EXPECT_EQ(found, 3);
+}
