@@ -230,7 +230,7 @@ void RingDetector::mergeEdges() {
 // Joint band fit from both ambiguity branches; the better-fitting branch wins when it is
 // clearly better, and the reported edges become the projections of the fitted edge circles.
 bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][2],
-                              const int chosen[2], double *rms, double *inliers) {
+                              const int chosen[2], double *rms, double *inliers, bool trust_start) {
   const RingDetectorParams &P = params_;
   const double R = 0.5 * P.ring_diameter_mm, w = P.band_width_mm;
   BandFitResult fit[2];
@@ -260,12 +260,18 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     }
     if (side[0] == side[1])
       continue;
-    ok[b] = fitter_.fit(edge_pts_, side, cam_, R, w, m, P.band_fit, fit[b]);
+    // An untrusted start (closed-form edge poses that disagree) may be far off: more iterations,
+    // and moving far from it is no sign of a wrong minimum (the caller's acceptance is tighter).
+    BandFitParams bfp = P.band_fit;
+    if (!trust_start)
+      bfp.iterations *= 3;
+    ok[b] = fitter_.fit(edge_pts_, side, cam_, R, w, m, bfp, fit[b]);
     if (ok[b])
       keepMinimum(fit[b]);
     // A fit that wandered far from its closed-form start found another minimum: keep the start.
-    if (ok[b] && (cv::norm(fit[b].model.center - m.center) > 0.05 * cv::norm(m.center) + 1.0 ||
-                  axisAngleDeg(fit[b].model.normal, m.normal) > 15.0))
+    if (trust_start && ok[b] &&
+        (cv::norm(fit[b].model.center - m.center) > 0.05 * cv::norm(m.center) + 1.0 ||
+         axisAngleDeg(fit[b].model.normal, m.normal) > 15.0))
       ok[b] = false;
   }
   // Both starts failed: the combined closed form can come from one bad edge (a half-arc fit
@@ -383,7 +389,7 @@ void RingDetector::poseOf(RingDetection &r) {
     // tightly as an edge fit is accepted (a loose limit let wrong side-on poses through).
     chooseCombination();
     double rms = 1e9, inl = 0;
-    if (refineBand(r, bp, sol, chosen, &rms, &inl) && rms <= 0.5 * P.max_residual_px &&
+    if (refineBand(r, bp, sol, chosen, &rms, &inl, false) && rms <= 0.5 * P.max_residual_px &&
         inl >= std::max(0.9, P.min_inlier_ratio)) {
       bp.cue = AmbiguityCue::None;
       consistent = true;

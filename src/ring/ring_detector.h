@@ -150,7 +150,7 @@ private:
   bool refitMerged(EdgeWork &w);
   void poseOf(RingDetection &r);
   bool refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][2], const int chosen[2],
-                  double *rms = nullptr, double *inliers = nullptr);
+                  double *rms = nullptr, double *inliers = nullptr, bool trust_start = true);
   void resolveAndNumber(std::vector<RingDetection> &rings, int width, int height);
 
   RingDetectorParams params_;

@@ -120,3 +120,20 @@ TEST(RingFar, EndOnCrescentWithMaskGapsIsFound) {
   }
   EXPECT_EQ(found, 3);
 }
+
+// A near-frontal ring at 95 mm (b/a 0.96) whose two half-arc edge ellipses come out 20 % small
+// (arcs 0.21): their closed-form poses disagree by 10 mm, so the joint fit starts far off. It
+// may move far from that start (3x the iterations) and must then explain both edges within half
+// the acceptance residual: frame 2 converges to 0.3 mm of the truth (was dropped: the fit was
+// rejected for wandering from its start).
+TEST(RingFar, DisagreeingClosedFormEdgesStillFitTheBand) {
+  const std::vector<FrameRing> r = run(60, 3, 1, RingDetectorParams());
+  ASSERT_EQ(r.size(), 3u);
+  EXPECT_NEAR(r[2].z_mm, 95, 1);
+  EXPECT_TRUE(r[2].found && r[2].has_pose);
+  EXPECT_LT(r[2].err_mm, 0.6);
+  for (const auto &x : r)
+    if (x.found && x.has_pose) {
+      EXPECT_LT(x.err_mm, 0.01 * x.z_mm);
+    }
+}
