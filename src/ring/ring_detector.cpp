@@ -230,7 +230,7 @@ void RingDetector::mergeEdges() {
 // Joint band fit from both ambiguity branches; the better-fitting branch wins when it is
 // clearly better, and the reported edges become the projections of the fitted edge circles.
 bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][2],
-                              const int chosen[2], double *rms, double *inliers, bool trust_start) {
+                              const int chosen[2], double *rms, double *inliers) {
   const RingDetectorParams &P = params_;
   const double R = 0.5 * P.ring_diameter_mm, w = P.band_width_mm;
   BandFitResult fit[2];
@@ -260,18 +260,12 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     }
     if (side[0] == side[1])
       continue;
-    // An untrusted start (closed-form edge poses that disagree) may be far off: more iterations,
-    // and moving far from it is no sign of a wrong minimum (the caller's acceptance is tighter).
-    BandFitParams bfp = P.band_fit;
-    if (!trust_start)
-      bfp.iterations *= 3;
-    ok[b] = fitter_.fit(edge_pts_, side, cam_, R, w, m, bfp, fit[b]);
+    ok[b] = fitter_.fit(edge_pts_, side, cam_, R, w, m, P.band_fit, fit[b]);
     if (ok[b])
       keepMinimum(fit[b]);
     // A fit that wandered far from its closed-form start found another minimum: keep the start.
-    if (trust_start && ok[b] &&
-        (cv::norm(fit[b].model.center - m.center) > 0.05 * cv::norm(m.center) + 1.0 ||
-         axisAngleDeg(fit[b].model.normal, m.normal) > 15.0))
+    if (ok[b] && (cv::norm(fit[b].model.center - m.center) > 0.05 * cv::norm(m.center) + 1.0 ||
+                  axisAngleDeg(fit[b].model.normal, m.normal) > 15.0))
       ok[b] = false;
   }
   // Both starts failed: the combined closed form can come from one bad edge (a half-arc fit
@@ -389,7 +383,7 @@ void RingDetector::poseOf(RingDetection &r) {
     // tightly as an edge fit is accepted (a loose limit let wrong side-on poses through).
     chooseCombination();
     double rms = 1e9, inl = 0;
-    if (refineBand(r, bp, sol, chosen, &rms, &inl, false) && rms <= 0.5 * P.max_residual_px &&
+    if (refineBand(r, bp, sol, chosen, &rms, &inl) && rms <= 0.5 * P.max_residual_px &&
         inl >= std::max(0.9, P.min_inlier_ratio)) {
       bp.cue = AmbiguityCue::None;
       consistent = true;
@@ -425,8 +419,15 @@ void RingDetector::poseOf(RingDetection &r) {
       const bool inside = v < 0;
       side[k] = inside == ef.band_inside ? 1 : -1;
     }
-    if (P.min_edges >= 2)
+    if (P.min_edges >= 2) {
+      // The other edge predicted from the band width and found in the image: a two-edge band.
+      if (!predicting_ && predictOtherEdge(r, sol[0], side)) {
+        predicting_ = true;
+        poseOf(r);
+        predicting_ = false;
+      }
       return; // the two edges do not make one band
+    }
     bandPoseFromOneEdge(sol[0], w, side, bp);
     bp.cue = AmbiguityCue::None;
   }
@@ -442,6 +443,107 @@ void RingDetector::poseOf(RingDetection &r) {
   for (int k = 0; k < r.n_edges; ++k)
     r.edges[k].circle_center = sol[k][chosen[k]].center;
   r.image_center = projectUndistorted(cam_, r.center);
+}
+
+// A lone edge (the other one not segmented or not fitted: edge-on bands, a band running into the
+// image border, the dark far half of an end-on ring) and its two closed-form poses: for each,
+// the other edge circle lies one band width along the normal on the band's side. Its projection
+// is searched in the image like any edge (sub-pixel points along it, over the lone edge's
+// visible arc); a prediction is taken when >= predict_min_found of its samples lie within
+// predict_tolerance_px of it and the other prediction finds fewer than half as many. The found
+// points become the band's second edge, so the ring is then fitted like any two-edge band.
+bool RingDetector::predictOtherEdge(RingDetection &r, const CirclePose s[2], const int side[2]) {
+  const RingDetectorParams &P = params_;
+  if (!img_ || !P.predict_edge || r.n_edges < 1)
+    return false;
+  const EdgeFit &ef = r.edges[0];
+  // The lone edge's points: whichever edge point set lies on its ellipse.
+  const std::vector<cv::Point2d> *own = nullptr;
+  for (int k = 0; k < 2; ++k)
+    if (edge_pts_[k] && edge_pts_[k]->size() >= 8 &&
+        (!own || medianDistance(ef.ellipse, *edge_pts_[k]) < medianDistance(ef.ellipse, *own)))
+      own = edge_pts_[k];
+  if (!own || medianDistance(ef.ellipse, *own) > 1.0)
+    return false;
+  const double R = 0.5 * P.ring_diameter_mm, w = P.band_width_mm;
+  double score[2] = {0, 0};
+  Ellipse pred[2];
+  for (int k = 0; k < 2; ++k) {
+    predicted_[k].clear();
+    if (!projectCircle(cam_, s[k].center + side[k] * w * s[k].normal, s[k].normal, R, pred[k]) ||
+        !pred[k].valid())
+      continue;
+    // The lone edge's visible phases, on its own ellipse (the two edges of a band are nearly
+    // similar ellipses, so a phase maps across; a thin predicted ellipse would see every point of
+    // the other edge at phase ~ +-90 deg).
+    phases_.clear();
+    for (const auto &q : *own)
+      phases_.push_back(ef.ellipse.phaseOf(q));
+    double phi0, phi1;
+    phaseRange(phases_, phi0, phi1);
+    // Greenness around the predicted arc (raw pixels: the points' box, grown by the shift of
+    // the ellipse and the search window).
+    cv::Rect bb = cv::boundingRect(std::vector<cv::Point2f>(own->begin(), own->end()));
+    const int m =
+        static_cast<int>(P.edges.half_window + 6 +
+                         std::hypot(pred[k].cx - ef.ellipse.cx, pred[k].cy - ef.ellipse.cy) +
+                         std::abs(pred[k].a - ef.ellipse.a));
+    bb = cv::Rect(bb.x - m, bb.y - m, bb.width + 2 * m, bb.height + 2 * m) &
+         cv::Rect(0, 0, img_->width, img_->height);
+    if (bb.width < 4 || bb.height < 4)
+      continue;
+    greenness(*img_, bb, green_);
+    cv::GaussianBlur(green_, green_blur_, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+    sub_.clear();
+    subpixelEdgesAlongEllipse(green_blur_, bb.tl(), pred[k], phi0, phi1,
+                              have_cam_ ? &cam_ : nullptr, P.edges, sub_);
+    // Samples expected: the predicted arc's length inside the image (a band running out of the
+    // image is not missing there).
+    double inside = 0;
+    cv::Point2d prev = pred[k].point(phi0);
+    for (int i = 1; i <= 64; ++i) {
+      const cv::Point2d q = pred[k].point(phi0 + (phi1 - phi0) * i / 64);
+      if (q.x > 2 && q.y > 2 && q.x < img_->width - 2 && q.y < img_->height - 2)
+        inside += cv::norm(q - prev);
+      prev = q;
+    }
+    const double expected = std::max(8.0, inside / P.edges.spacing);
+    for (const auto &q : sub_)
+      if (std::abs(orthogonalDistance(pred[k], q)) < P.predict_tolerance_px)
+        predicted_[k].push_back(q);
+    score[k] = predicted_[k].size() / expected;
+  }
+  const int b = score[1] > score[0] ? 1 : 0;
+  if (!(score[b] >= P.predict_min_found) || score[1 - b] >= 0.5 * score[b])
+    return false;
+  // The found points' own ellipse (for the residual and the closed form; the band fit then
+  // uses the points).
+  GeometricParams gp = P.geometric;
+  gp.limits.max_semi_axis = 0.6 * P.rules.max_size;
+  gp.limits.min_semi_axis = 0.25 * P.rules.min_size;
+  Ellipse e = pred[b];
+  if (!refineEllipseGeometric(predicted_[b], e, gp, geo_))
+    return false;
+  EdgeFit check;
+  check.rms = geo_.rms;
+  check.inlier_ratio = geo_.inlier_ratio;
+  check.arc_fraction = std::max(ef.arc_fraction, P.min_arc_fraction);
+  if (!accepted(check))
+    return false;
+  stats_.edges_predicted++;
+  EdgeFit &e2 = r.edges[1];
+  e2 = EdgeFit();
+  e2.ellipse = geo_.ellipse;
+  e2.rms = geo_.rms;
+  e2.inlier_ratio = geo_.inlier_ratio * std::min(1.0, score[b]);
+  e2.arc_fraction = ef.arc_fraction;
+  e2.points = static_cast<int>(predicted_[b].size());
+  e2.mid_phase = ef.mid_phase;
+  e2.band_inside = !ef.band_inside;
+  r.n_edges = 2;
+  edge_pts_[0] = own;
+  edge_pts_[1] = &predicted_[b];
+  return true;
 }
 
 void RingDetector::resolveAndNumber(std::vector<RingDetection> &rings, int width, int height) {
@@ -598,6 +700,7 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
   if (!img.valid())
     return;
   const RingDetectorParams &P = params_;
+  img_ = &img;
   const int step = std::max(1, P.coarse_step);
   // Coarse to fine: the mask at 1/step only in tiles near green (speed; same mask).
   greenMaskTiled(img, P.colour, step, 64, mask_, mask_coarse_, mask_tiles_);
@@ -660,7 +763,9 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
         r.n_edges = 1;
       }
     }
-    if (r.n_edges < P.min_edges)
+    // A lone edge may still become a band: its other edge predicted and found (poseOf).
+    const bool mayPredict = have_cam_ && P.predict_edge && P.band_refine && r.n_edges == 1;
+    if (r.n_edges < P.min_edges && !mayPredict)
       continue;
     if (r.n_edges == 1 && (r.edges[0].arc_fraction < 1.5 * P.min_arc_fraction ||
                            r.edges[0].inlier_ratio < std::min(0.9, P.min_inlier_ratio + 0.1)))

@@ -83,6 +83,11 @@ struct RingDetectorParams {
   // 2.5-3 mm off.
   double band_indeterminate_spread = 0.01;
   double band_indeterminate_cost_ratio = 1.5;
+  // A lone or inconsistent edge: predict the other one from the band width and search it in the
+  // image (RingDetector::predictOtherEdge); taken when this fraction of its samples is found.
+  bool predict_edge = true;
+  double predict_min_found = 0.6;
+  double predict_tolerance_px = 2.0; // the lone edge's own fit error moves the prediction
 };
 
 struct EdgeFit {
@@ -120,7 +125,8 @@ struct DetectorStats {
   int edges_fitted = 0;
   int edges_accepted = 0;
   int rings = 0;
-  int indeterminate = 0; // rings reported without a pose: pose_indeterminate
+  int indeterminate = 0;   // rings reported without a pose: pose_indeterminate
+  int edges_predicted = 0; // second edges predicted from the band width and found
   BandRejects rejects;
 };
 
@@ -150,7 +156,7 @@ private:
   bool refitMerged(EdgeWork &w);
   void poseOf(RingDetection &r);
   bool refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][2], const int chosen[2],
-                  double *rms = nullptr, double *inliers = nullptr, bool trust_start = true);
+                  double *rms = nullptr, double *inliers = nullptr);
   void resolveAndNumber(std::vector<RingDetection> &rings, int width, int height);
 
   RingDetectorParams params_;
@@ -174,6 +180,10 @@ private:
   std::vector<int> edge_group_;
   const std::vector<cv::Point2d> *edge_pts_[2] = {nullptr, nullptr}; // of the ring in poseOf
   bool band_indeterminate_ = false;                                  // set by refineBand
+  bool predictOtherEdge(RingDetection &r, const CirclePose s[2], const int side[2]);
+  const ImageView *img_ = nullptr; // the frame being detected
+  bool predicting_ = false;
+  std::vector<cv::Point2d> predicted_[2];
 };
 
 const char *ambiguityCueName(AmbiguityCue c);

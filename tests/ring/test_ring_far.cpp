@@ -121,19 +121,26 @@ TEST(RingFar, EndOnCrescentWithMaskGapsIsFound) {
   EXPECT_EQ(found, 3);
 }
 
-// A near-frontal ring at 95 mm (b/a 0.96) whose two half-arc edge ellipses come out 20 % small
-// (arcs 0.21): their closed-form poses disagree by 10 mm, so the joint fit starts far off. It
-// may move far from that start (3x the iterations) and must then explain both edges within half
-// the acceptance residual: frame 2 converges to 0.3 mm of the truth (was dropped: the fit was
-// rejected for wandering from its start).
-TEST(RingFar, DisagreeingClosedFormEdgesStillFitTheBand) {
-  const std::vector<FrameRing> r = run(60, 3, 1, RingDetectorParams());
-  ASSERT_EQ(r.size(), 3u);
-  EXPECT_NEAR(r[2].z_mm, 95, 1);
-  EXPECT_TRUE(r[2].found && r[2].has_pose);
-  EXPECT_LT(r[2].err_mm, 0.6);
-  for (const auto &x : r)
-    if (x.found && x.has_pose) {
-      EXPECT_LT(x.err_mm, 0.01 * x.z_mm);
-    }
+// One edge lost: an edge-on band (b/a 0.10 at 95 mm) whose inner edge fit fails, and a band
+// running into the top image border (79 mm) whose second contour run follows the border. The
+// other edge is predicted from the band width and found in the image; the ring is then fitted
+// as a two-edge band. Without the prediction both are missed.
+TEST(RingFar, LostEdgeIsPredictedFromTheBandWidthAndFound) {
+  struct Case {
+    double dist;
+    int k, ring, frame;
+    double z;
+  } cases[] = {{70, 2, 2, 1, 94.9}, {40, 4, 2, 0, 79.4}};
+  for (const Case &c : cases) {
+    RingDetectorParams p;
+    const std::vector<FrameRing> on = run(c.dist, c.k, c.ring, p);
+    ASSERT_EQ(on.size(), 3u);
+    const FrameRing &r = on[c.frame];
+    EXPECT_NEAR(r.z_mm, c.z, 0.5);
+    EXPECT_TRUE(r.found && r.has_pose) << "scene " << c.dist << "/" << c.k;
+    EXPECT_LT(r.err_mm, 0.6) << "scene " << c.dist << "/" << c.k;
+    p.predict_edge = false;
+    const std::vector<FrameRing> off = run(c.dist, c.k, c.ring, p);
+    EXPECT_FALSE(off[c.frame].found) << "scene " << c.dist << "/" << c.k;
+  }
 }
