@@ -18,7 +18,10 @@
  *   level = clamp ((d - acceptable) / (unacceptable - acceptable), 0, 1)
  *
  * and the status ok (level 0), warning (0 < level < 1) or alarm (level 1), with optional
- * #GstDeviationSink:hysteresis. When anything needed is missing or stale (no meta, detections
+ * #GstDeviationSink:hysteresis. A ring whose detector reports the covariance of its centre
+ * counts with its deviation less #GstDeviationSink:uncertainty-margin standard deviations
+ * (along the deviation): a lower confidence bound, so that a ring the detector knows only to
+ * +-2 mm cannot raise a 4 mm alarm on its own; the reported deviations are not changed. When anything needed is missing or stale (no meta, detections
  * not registered, tracker stale, no control-model data, no ring with a known index) the status
  * is unknown, the level -1 (never 0) and the reason says why.
  *
@@ -29,7 +32,7 @@
  *  - an element message `stiffflop-deviation` per buffer (or per #GstDeviationSink:interval)
  *    with fields timestamp, stream-time, running-time, duration, level, status, reason,
  *    max-deviation-mm, max-angle-deg, smoothed-deviation-mm, worst-connector, capture-time,
- *    connector-index[], deviation-mm[], angle-deg[], detected[], commanded[],
+ *    connector-index[], deviation-mm[], angle-deg[], detected[], commanded[], sigma-mm[],
  *    backbone-points, centerline-rms-mm, centerline-max-mm; parse it with
  *    gst_sf_deviation_message_parse() (gst/stiffflop/sf-deviation-message.h);
  *  - a warning message (details: warning-type=deviation-alarm) when the status enters alarm,
@@ -124,6 +127,7 @@ enum {
   PROP_MAX_GAP,
   PROP_TOLERANCE,
   PROP_MAX_WAIT,
+  PROP_UNCERTAINTY_MARGIN,
   PROP_POST_MESSAGES,
   PROP_INTERVAL,
   PROP_LOCATION,
@@ -131,6 +135,8 @@ enum {
   PROP_STATUS,
   PROP_STATS,
 };
+static_assert(PROP_POST_MESSAGES == PROP_CONTROL + sf::kDeviationPropCount,
+              "the shared deviation properties come first, in their own order");
 
 G_DEFINE_TYPE_WITH_CODE(
     GstDeviationSink, gst_deviation_sink, GST_TYPE_BASE_SINK,
@@ -338,6 +344,7 @@ static GstFlowReturn gst_deviation_sink_render(GstBaseSink *sink, GstBuffer *buf
     g.index = c.index;
     g.deviation_mm = c.deviation_mm;
     g.angle_deg = c.angle_deg;
+    g.sigma_mm = c.sigma_mm;
     for (int k = 0; k < 3; ++k) {
       g.detected[k] = c.detected[k];
       g.commanded[k] = c.commanded[k];
@@ -413,6 +420,8 @@ static GstFlowReturn gst_deviation_sink_render(GstBaseSink *sink, GstBuffer *buf
       append_num(l, c.deviation_mm);
       l += ",\"angle_deg\":";
       append_num(l, c.angle_deg);
+      l += ",\"sigma_mm\":";
+      append_num(l, c.sigma_mm);
       l += ",\"detected\":[";
       for (int k = 0; k < 3; ++k) {
         if (k)

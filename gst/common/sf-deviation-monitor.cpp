@@ -139,6 +139,11 @@ void DeviationMonitor::evaluate(const GstSfDetectionMeta *meta, const DeviationP
       d.center = Eigen::Vector3d(r->center_target[0], r->center_target[1], r->center_target[2]);
       d.normal = Eigen::Vector3d(r->normal_target[0], r->normal_target[1], r->normal_target[2]);
       d.has_normal = d.normal.allFinite() && d.normal.norm() > 0.5;
+      if (r->has_covariance) {
+        const double *v = r->center_cov_target;
+        d.cov << v[0], v[1], v[2], v[1], v[3], v[4], v[2], v[4], v[5];
+        d.has_cov = d.cov.allFinite();
+      }
       detected_.push_back(d);
       if (d.index >= 0 && d.center.allFinite())
         ring_centres_.push_back({d.index, d.center});

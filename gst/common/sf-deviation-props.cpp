@@ -16,8 +16,9 @@ enum Rel {
   MAX_GAP,
   TOLERANCE,
   MAX_WAIT,
+  UNCERTAINTY_MARGIN,
 };
-static_assert(MAX_WAIT + 1 == kDeviationPropCount, "property count");
+static_assert(UNCERTAINTY_MARGIN + 1 == kDeviationPropCount, "property count");
 } // namespace
 
 DeviationSettings DeviationProps::settings() const {
@@ -35,6 +36,7 @@ DeviationParams DeviationProps::params() const {
   p.warning.unacceptable_mm = unacceptable;
   p.warning.hysteresis_mm = hysteresis;
   p.warning.smoothing = (int)smoothing;
+  p.warning.uncertainty_k = uncertainty_margin;
   p.lookup.max_age_ns = (gint64)MIN(max_age, (guint64)G_MAXINT64);
   p.lookup.max_gap_ns = (gint64)MIN(max_gap, (guint64)G_MAXINT64);
   p.lookup.tolerance_ns = (gint64)MIN(tolerance, (guint64)G_MAXINT64);
@@ -128,6 +130,15 @@ void installDeviationProperties(GObjectClass *klass, guint first, const char *co
           "max-wait", "Maximum wait",
           "Wait this long (ns) for commanded poses of the capture time that have not arrived yet",
           0, GST_SECOND, d.max_wait, playing));
+  g_object_class_install_property(
+      klass, first + UNCERTAINTY_MARGIN,
+      g_param_spec_double(
+          "uncertainty-margin", "Uncertainty margin",
+          "A ring whose detector reports the covariance of its centre counts with its deviation "
+          "less this many standard deviations (along the deviation), i.e. a lower confidence "
+          "bound: 2 = about 98 % one-sided; 0 = covariances ignored. The reported deviations are "
+          "unchanged; effective on the next buffer",
+          0.0, 10.0, d.uncertainty_margin, live));
 }
 
 gboolean startDeviationMonitor(GstElement *element, const DeviationProps &props,
@@ -182,6 +193,9 @@ bool setDeviationProperty(DeviationProps &p, guint rel, const GValue *v) {
   case MAX_WAIT:
     p.max_wait = g_value_get_uint64(v);
     return true;
+  case UNCERTAINTY_MARGIN:
+    p.uncertainty_margin = g_value_get_double(v);
+    return true;
   default:
     return false;
   }
@@ -224,6 +238,9 @@ bool getDeviationProperty(const DeviationProps &p, guint rel, GValue *v) {
     return true;
   case MAX_WAIT:
     g_value_set_uint64(v, p.max_wait);
+    return true;
+  case UNCERTAINTY_MARGIN:
+    g_value_set_double(v, p.uncertainty_margin);
     return true;
   default:
     return false;

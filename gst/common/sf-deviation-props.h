@@ -19,13 +19,14 @@ struct DeviationProps {
   guint smoothing = 1;
   guint64 max_age = 200 * GST_MSECOND, max_gap = 500 * GST_MSECOND, tolerance = 5 * GST_MSECOND;
   guint64 max_wait = 20 * GST_MSECOND;
+  double uncertainty_margin = 2.0;
 
   DeviationSettings settings() const;
   DeviationParams params() const;
 };
 
 /* Number of properties installDeviationProperties() installs. */
-constexpr guint kDeviationPropCount = 12;
+constexpr guint kDeviationPropCount = 13;
 
 /* Installs the properties with ids first_id .. first_id + kDeviationPropCount - 1. */
 /* @control_blurb replaces the blurb of "control" (an element may offer other ways to get poses). */

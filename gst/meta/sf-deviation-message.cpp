@@ -67,7 +67,8 @@ GstStructure *gst_sf_deviation_to_structure(const GstSfDeviation *d) {
       d->smoothed_deviation_mm, "worst-connector", G_TYPE_INT, d->worst_connector, "capture-time",
       G_TYPE_UINT64, (guint64)d->capture_time, NULL);
   GValue idx = G_VALUE_INIT, dev = G_VALUE_INIT, ang = G_VALUE_INIT, det = G_VALUE_INIT,
-         com = G_VALUE_INIT;
+         com = G_VALUE_INIT, sig = G_VALUE_INIT;
+  g_value_init(&sig, GST_TYPE_ARRAY);
   g_value_init(&idx, GST_TYPE_ARRAY);
   g_value_init(&dev, GST_TYPE_ARRAY);
   g_value_init(&ang, GST_TYPE_ARRAY);
@@ -81,6 +82,7 @@ GstStructure *gst_sf_deviation_to_structure(const GstSfDeviation *d) {
     gst_value_array_append_and_take_value(&idx, &x);
     append_double(&dev, c->deviation_mm);
     append_double(&ang, c->angle_deg);
+    append_double(&sig, c->sigma_mm);
     for (int k = 0; k < 3; ++k) {
       append_double(&det, c->detected[k]);
       append_double(&com, c->commanded[k]);
@@ -91,6 +93,7 @@ GstStructure *gst_sf_deviation_to_structure(const GstSfDeviation *d) {
   take_array(s, "angle-deg", &ang);
   take_array(s, "detected", &det);
   take_array(s, "commanded", &com);
+  take_array(s, "sigma-mm", &sig);
   gst_structure_set(s, "backbone-points", G_TYPE_UINT, d->backbone_points, "centerline-rms-mm",
                     G_TYPE_DOUBLE, d->centerline_rms_mm, "centerline-max-mm", G_TYPE_DOUBLE,
                     d->centerline_max_mm, NULL);
@@ -145,7 +148,11 @@ gboolean gst_sf_deviation_from_structure(const GstStructure *s, GstSfDeviation *
   const GValue *aa = array_field(s, "angle-deg", n, G_TYPE_DOUBLE);
   const GValue *dt = array_field(s, "detected", 3 * n, G_TYPE_DOUBLE);
   const GValue *cm = array_field(s, "commanded", 3 * n, G_TYPE_DOUBLE);
-  if (!ia || !da || !aa || !dt || !cm) {
+  /* optional: messages of earlier versions have no sigma-mm */
+  const GValue *sg = gst_structure_has_field(s, "sigma-mm")
+                         ? array_field(s, "sigma-mm", n, G_TYPE_DOUBLE)
+                         : NULL;
+  if (!ia || !da || !aa || !dt || !cm || (gst_structure_has_field(s, "sigma-mm") && !sg)) {
     gst_sf_deviation_clear(d);
     return FALSE;
   }
@@ -157,6 +164,7 @@ gboolean gst_sf_deviation_from_structure(const GstStructure *s, GstSfDeviation *
     c->index = g_value_get_int(gst_value_array_get_value(ia, i));
     c->deviation_mm = g_value_get_double(gst_value_array_get_value(da, i));
     c->angle_deg = g_value_get_double(gst_value_array_get_value(aa, i));
+    c->sigma_mm = sg ? g_value_get_double(gst_value_array_get_value(sg, i)) : -1;
     for (int k = 0; k < 3; ++k) {
       c->detected[k] = g_value_get_double(gst_value_array_get_value(dt, 3 * i + k));
       c->commanded[k] = g_value_get_double(gst_value_array_get_value(cm, 3 * i + k));

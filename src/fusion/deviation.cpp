@@ -1,5 +1,7 @@
 #include "fusion/deviation.h"
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <cmath>
 
@@ -26,6 +28,25 @@ double warningLevel(double d, double a, double u) {
   if (u <= a)
     return d >= u ? 1.0 : 0.0;
   return std::clamp((d - a) / (u - a), 0.0, 1.0);
+}
+
+double sigmaAlong(const Eigen::Matrix3d &cov, const Eigen::Vector3d &dir) {
+  if (!cov.allFinite())
+    return -1;
+  const Eigen::Matrix3d c = 0.5 * (cov + cov.transpose());
+  double var;
+  if (dir.allFinite() && dir.norm() > 1e-9) {
+    const Eigen::Vector3d u = dir.normalized();
+    var = u.dot(c * u);
+  } else {
+    var = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(c, Eigen::EigenvaluesOnly)
+              .eigenvalues()
+              .maxCoeff();
+  }
+  /* a covariance has no negative variances: a wrong one is ignored, not trusted */
+  if (!std::isfinite(var) || var < -1e-12)
+    return -1;
+  return std::sqrt(std::max(0.0, var));
 }
 
 Evaluation evaluateDeviation(const std::vector<DetectedConnector> &detected,
@@ -135,6 +156,8 @@ Evaluation evaluateDeviation(const std::vector<DetectedConnector> &detected,
     cd.detected = d.center;
     cd.commanded = c.position;
     cd.deviation_mm = (d.center - c.position).norm();
+    if (d.has_cov)
+      cd.sigma_mm = sigmaAlong(d.cov, d.center - c.position);
     if (d.has_normal && d.normal.allFinite() && d.normal.norm() > 1e-9) {
       const double dot = std::clamp(d.normal.normalized().dot(c.normal.normalized()), -1.0, 1.0);
       cd.angle_deg = std::acos(dot) * 180.0 / M_PI;
@@ -209,9 +232,14 @@ Decision WarningState::update(bool known, const std::vector<ConnectorDeviation> 
         history_.push_back({c.index, std::deque<double>(1, NAN)});
         h = &history_.back();
       }
+      /* the lower confidence bound of the deviation, when the detector says how well it knows
+       * the centre */
+      double v = c.deviation_mm;
+      if (p.uncertainty_k > 0 && c.sigma_mm > 0)
+        v = std::max(0.0, v - p.uncertainty_k * c.sigma_mm);
       /* two entries for one index in a frame: the larger counts */
       double &slot = h->window.back();
-      slot = std::isnan(slot) ? c.deviation_mm : std::max(slot, c.deviation_mm);
+      slot = std::isnan(slot) ? v : std::max(slot, v);
     }
     double worst = -1;
     for (size_t i = 0; i < history_.size();) {

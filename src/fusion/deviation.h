@@ -15,7 +15,13 @@
  * frames (a median of the per-frame worst would add them up), and a step is seen (N - 1) / 2
  * frames late.
  * Hysteresis (mm): a raised status is kept until the smoothed deviation falls `hysteresis`
- * below the limit that raised it. */
+ * below the limit that raised it.
+ * Uncertainty margin (k, in standard deviations; 0 = off): a ring that carries the detector's
+ * covariance of its centre enters the decision with `deviation - k * sigma` (not below 0),
+ * sigma = the detector's standard deviation along the deviation's direction, i.e. a one-sided
+ * lower confidence bound of the true deviation (k = 2: about 98 %). A ring measured to
+ * +-0.1 mm loses 0.2 mm; a far ring whose depth is known to +-2 mm cannot raise an alarm at
+ * 4 mm on a 5 mm reading. The reported deviation is never changed, only the decision. */
 #pragma once
 
 #include "fusion/connector_model.h"
@@ -32,12 +38,16 @@ struct DetectedConnector {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
   bool has_normal = false;
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+  bool has_cov = false;                          /* the detector's covariance of @center */
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero(); /* mm^2, same frame as @center */
 };
 
 struct ConnectorDeviation {
   int index = -1;
   double deviation_mm = 0;
   double angle_deg = -1; /* -1: one side has no orientation */
+  /* the detected centre's standard deviation along the deviation (mm), -1: no covariance */
+  double sigma_mm = -1;
   Eigen::Vector3d detected = Eigen::Vector3d::Zero(), commanded = Eigen::Vector3d::Zero();
 };
 
@@ -52,6 +62,10 @@ struct Evaluation {
   double worst_angle_deg = -1;
   int worst_index = -1;
 };
+
+/* The detector's standard deviation of a centre with covariance @cov along @dir (any length;
+ * for a zero vector the largest axis of @cov counts). -1 when @cov is not a finite covariance. */
+double sigmaAlong(const Eigen::Matrix3d &cov, const Eigen::Vector3d &dir);
 
 /* Compares detections with the model at time t. Detections with non-finite numbers are ignored.
  * Association: a ring's index comes from the detector, which can number a ring wrongly when
@@ -75,12 +89,13 @@ struct WarningParams {
   double unacceptable_mm = 8.0;
   double hysteresis_mm = 0.0;
   int smoothing = 1;
+  double uncertainty_k = 0.0; /* margin in standard deviations, 0 = covariances ignored */
 };
 
 struct Decision {
   WarningStatus status = WarningStatus::Unknown;
   double level = -1;
-  double smoothed_mm = -1;
+  double smoothed_mm = -1; /* the smoothed worst of deviation - k sigma the level comes from */
   bool entered_alarm = false, left_alarm = false;
 };
 

@@ -150,6 +150,79 @@ static sf::tf::Pose at(double x, double y, double z) {
   return p;
 }
 
+TEST(WarningState, UncertaintyMarginIsALowerConfidenceBound) {
+  WarningParams p;
+  p.acceptable_mm = 2;
+  p.unacceptable_mm = 4;
+  auto one = [&](double dev, double sigma) {
+    WarningState s;
+    ConnectorDeviation c;
+    c.index = 2;
+    c.deviation_mm = dev;
+    c.sigma_mm = sigma;
+    return s.update(true, std::vector<ConnectorDeviation>{c}, p);
+  };
+  /* off: the covariance is ignored */
+  EXPECT_EQ(one(5.0, 1.0).status, WarningStatus::Alarm);
+  p.uncertainty_k = 2;
+  /* 5 mm read on a ring known to +-1 mm: at least 3 mm with ~98 %: a warning, not an alarm */
+  Decision d = one(5.0, 1.0);
+  EXPECT_EQ(d.status, WarningStatus::Warning);
+  EXPECT_DOUBLE_EQ(d.smoothed_mm, 3.0);
+  EXPECT_DOUBLE_EQ(d.level, 0.5);
+  /* a well-measured ring loses little: still an alarm */
+  EXPECT_EQ(one(5.0, 0.1).status, WarningStatus::Alarm);
+  EXPECT_DOUBLE_EQ(one(5.0, 0.1).smoothed_mm, 4.8);
+  /* never below 0, and no covariance (-1) means the deviation counts as read */
+  EXPECT_DOUBLE_EQ(one(1.0, 3.0).smoothed_mm, 0.0);
+  EXPECT_EQ(one(1.0, 3.0).status, WarningStatus::Ok);
+  EXPECT_EQ(one(5.0, -1.0).status, WarningStatus::Alarm);
+  /* the bound enters the per-connector median: an uncertain connector does not hide a certain
+   * one */
+  WarningState s;
+  std::vector<ConnectorDeviation> c(2);
+  c[0].index = 0;
+  c[0].deviation_mm = 4.5;
+  c[0].sigma_mm = 0.05;
+  c[1].index = 2;
+  c[1].deviation_mm = 9.0;
+  c[1].sigma_mm = 4.0;
+  d = s.update(true, c, p);
+  EXPECT_EQ(d.status, WarningStatus::Alarm);
+  EXPECT_NEAR(d.smoothed_mm, 4.4, 1e-12);
+}
+
+TEST(Deviation, SigmaAlongTheDeviation) {
+  /* a far ring: +-2 mm along the viewing ray (z here), +-0.1 mm across it */
+  Eigen::Matrix3d cov = Eigen::Vector3d(0.01, 0.01, 4.0).asDiagonal();
+  EXPECT_NEAR(sigmaAlong(cov, Vector3d(0, 0, 3)), 2.0, 1e-12);
+  EXPECT_NEAR(sigmaAlong(cov, Vector3d(-3, 0, 0)), 0.1, 1e-12);
+  EXPECT_NEAR(sigmaAlong(cov, Vector3d(1, 0, 1)), std::sqrt(0.5 * 0.01 + 0.5 * 4.0), 1e-12);
+  EXPECT_NEAR(sigmaAlong(cov, Vector3d::Zero()), 2.0, 1e-12); /* no direction: the largest */
+  Eigen::Matrix3d bad = cov;
+  bad(2, 2) = -1; /* not a covariance */
+  EXPECT_DOUBLE_EQ(sigmaAlong(bad, Vector3d(0, 0, 1)), -1.0);
+  bad(2, 2) = NAN;
+  EXPECT_DOUBLE_EQ(sigmaAlong(bad, Vector3d(0, 0, 1)), -1.0);
+
+  ConnectorModel m;
+  for (int i = 0; i <= 10; ++i)
+    m.insert(0, i * 10 * MS, at(0, 0, 0), nullptr, true);
+  std::vector<DetectedConnector> det(1);
+  det[0].index = 0;
+  det[0].center = Vector3d(0, 0, 5); /* 5 mm along the ray */
+  sf::tf::LookupParams lp;
+  Evaluation e = evaluateDeviation(det, m, 45 * MS, lp);
+  ASSERT_EQ(e.connectors.size(), 1u);
+  EXPECT_DOUBLE_EQ(e.connectors[0].sigma_mm, -1.0); /* no covariance given */
+  det[0].has_cov = true;
+  det[0].cov = cov;
+  e = evaluateDeviation(det, m, 45 * MS, lp);
+  ASSERT_EQ(e.connectors.size(), 1u);
+  EXPECT_NEAR(e.connectors[0].sigma_mm, 2.0, 1e-12);
+  EXPECT_NEAR(e.connectors[0].deviation_mm, 5.0, 1e-12); /* reported as measured */
+}
+
 TEST(Deviation, MatchesByIndexAndInterpolates) {
   ConnectorModel m;
   for (int i = 0; i <= 10; ++i) {

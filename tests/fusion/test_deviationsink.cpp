@@ -262,6 +262,49 @@ GST_START_TEST(test_level_accuracy_and_live_thresholds) {
 }
 GST_END_TEST;
 
+/* A ring the detector knows only to +-2 mm along the deviation: with the default margin (2
+ * sigma) a 5 mm reading is a warning (at least 1 mm), not an alarm; with the margin set to 0
+ * while playing, the next buffer alarms. The message carries sigma-mm and the deviation as read. */
+GST_START_TEST(test_uncertainty_margin) {
+  Sink s = makeSink("acceptable=0.5 unacceptable=4");
+  for (int i = 0; i <= 100; ++i)
+    pushModel(s.h->element, 0.01 * i);
+  const Vector3d off[3] = {Vector3d::Zero(), Vector3d::Zero(), Vector3d(0, 0, 5)};
+  int w = 0, inf = 0;
+  for (int f = 0; f < 6; ++f) {
+    const double t = 0.02 * f;
+    if (f == 3)
+      g_object_set(s.h->element, "uncertainty-margin", 0.0, NULL);
+    GstBuffer *buf = frame(t, off);
+    GstSfDetectionMeta *m = gst_buffer_get_sf_detection_meta(buf);
+    GstSfRing *r = gst_sf_detection_meta_get_ring(m, 2);
+    r->has_covariance = TRUE;
+    const double cov[6] = {0.01, 0, 0, 0.01, 0, 4.0};
+    std::copy(cov, cov + 6, r->center_cov_target);
+    gst_harness_push(s.h, buf);
+    GstSfDeviation d;
+    gst_sf_deviation_init(&d);
+    fail_unless(drain(s.bus, &d, &w, &inf));
+    fail_unless_equals_int(d.n_connectors, 3);
+    fail_unless(std::abs(d.connectors[2].deviation_mm - 5.0) < 1e-6);
+    fail_unless(std::abs(d.connectors[2].sigma_mm - 2.0) < 1e-6, "sigma %f",
+                d.connectors[2].sigma_mm);
+    fail_unless_equals_float(d.connectors[0].sigma_mm, -1.0);
+    fail_unless(std::abs(d.max_deviation_mm - 5.0) < 1e-6);
+    if (f < 3) {
+      fail_unless_equals_int(d.status, GST_SF_DEVIATION_WARNING);
+      fail_unless(std::abs(d.smoothed_deviation_mm - 1.0) < 1e-6, "smoothed %f",
+                  d.smoothed_deviation_mm);
+    } else {
+      fail_unless_equals_int(d.status, GST_SF_DEVIATION_ALARM);
+    }
+    gst_sf_deviation_clear(&d);
+  }
+  fail_unless_equals_int(w, 1);
+  destroy(s);
+}
+GST_END_TEST;
+
 GST_START_TEST(test_unknown_with_reasons) {
   int w = 0, inf = 0;
   GstSfDeviation d;
@@ -536,6 +579,7 @@ static Suite *deviationsink_suite(void) {
   tcase_add_test(tc, test_scripted_deviation);
   tcase_add_test(tc, test_no_false_alarms);
   tcase_add_test(tc, test_level_accuracy_and_live_thresholds);
+  tcase_add_test(tc, test_uncertainty_margin);
   tcase_add_test(tc, test_unknown_with_reasons);
   tcase_add_test(tc, test_message_shape_log_interval);
   tcase_add_test(tc, test_property_stress);

@@ -13,6 +13,7 @@
  *   max-deviation-mm       gdouble  worst connector position deviation (mm), -1 if unknown
  *   max-angle-deg          gdouble  worst normal deviation (degrees), -1 if unknown
  *   smoothed-deviation-mm  gdouble  the smoothed worst deviation the level is computed from
+ *                          (each less uncertainty-margin x sigma-mm where the detector gave one)
  *   worst-connector        gint     index of the worst connector, -1 if unknown
  *   capture-time           guint64  the capture time the model was evaluated at (ns)
  *   connector-index        GstValueArray of gint, one per compared connector
@@ -20,6 +21,8 @@
  *   angle-deg              GstValueArray of gdouble (-1: no orientation on one side)
  *   detected               GstValueArray of gdouble, x y z per connector (mm, target frame)
  *   commanded              GstValueArray of gdouble, x y z per connector (mm, target frame)
+ *   sigma-mm               GstValueArray of gdouble: the detector's standard deviation of the
+ *                          detected centre along the deviation (mm), -1 when it gave none
  *   backbone-points        guint    registered ring centres the backbone spline runs through
  *   centerline-rms-mm      gdouble  RMS distance of the arm centre line to that spline, or -1
  *   centerline-max-mm      gdouble  its maximum, or -1
@@ -53,6 +56,7 @@ typedef enum {
  * @angle_deg: angle between detected ring normal and commanded backbone tangent, or -1
  * @detected: detected centre (mm, target frame)
  * @commanded: commanded centre (mm, target frame)
+ * @sigma_mm: the detector's standard deviation of @detected along the deviation (mm), or -1
  */
 typedef struct {
   gint index;
@@ -60,6 +64,7 @@ typedef struct {
   gdouble angle_deg;
   gdouble detected[3];
   gdouble commanded[3];
+  gdouble sigma_mm;
 } GstSfConnectorDeviation;
 
 /**
