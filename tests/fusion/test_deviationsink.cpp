@@ -402,6 +402,17 @@ GST_START_TEST(test_message_shape_log_interval) {
       /* round trip through the builder */
       GstStructure *again = gst_sf_deviation_to_structure(&d);
       fail_unless(gst_structure_is_equal(again, st));
+      /* a message of an earlier version (no sigma-mm) parses, without sigmas; a wrong one not */
+      fail_unless(gst_structure_has_field(again, "sigma-mm"));
+      gst_structure_remove_field(again, "sigma-mm");
+      GstSfDeviation old;
+      fail_unless(gst_sf_deviation_from_structure(again, &old));
+      fail_unless_equals_int(old.n_connectors, d.n_connectors);
+      for (guint c = 0; c < old.n_connectors; ++c)
+        fail_unless_equals_float(old.connectors[c].sigma_mm, -1.0);
+      gst_sf_deviation_clear(&old);
+      gst_structure_set(again, "sigma-mm", G_TYPE_DOUBLE, 1.0, NULL);
+      fail_if(gst_sf_deviation_from_structure(again, &old));
       gst_structure_free(again);
       gst_sf_deviation_clear(&d);
       n_messages++;
