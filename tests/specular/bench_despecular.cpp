@@ -219,6 +219,52 @@ int main(int argc_all, char **argv_all) {
     printf("| Shen & Zheng 2013, reported (published) | | 37.3 | 39.3 | 38.9 | 34.1 |\n");
     printf("| best published per image | | 37.3 | 39.3 | 40.4 | 34.5 |\n\n");
 
+    /* Where no highlight is (Imin <= its mean), a remover should leave the pixel alone; what
+     * the truth photograph differs there by is out of reach of every highlight remover. */
+    printf("Truth minus input where there is no highlight (Imin <= mean Imin): mean per channel "
+           "(levels), and the PSNR of the input with that mean offset added there (uses the "
+           "truth); the same for the default's output\n\n| image | pixels | B | G | R | input | input + "
+           "offset | default | default + offset |\n|---|---|---|---|---|---|---|---|---|\n");
+    for (int i = 0; i < 4; ++i) {
+      double mu = 0;
+      for (int y = 0; y < in[i].rows; ++y)
+        for (int x = 0; x < in[i].cols; ++x) {
+          const cv::Vec3b p = in[i].at<cv::Vec3b>(y, x);
+          mu += std::min({p[0], p[1], p[2]});
+        }
+      mu /= (double)in[i].total();
+      cv::Vec3d sum(0, 0, 0);
+      size_t n = 0;
+      cv::Mat low(in[i].size(), CV_8U);
+      for (int y = 0; y < in[i].rows; ++y)
+        for (int x = 0; x < in[i].cols; ++x) {
+          const cv::Vec3b p = in[i].at<cv::Vec3b>(y, x), g = gt[i].at<cv::Vec3b>(y, x);
+          low.at<uchar>(y, x) = std::min({p[0], p[1], p[2]}) <= mu;
+          if (low.at<uchar>(y, x)) {
+            for (int c = 0; c < 3; ++c)
+              sum[c] += (double)g[c] - p[c];
+            ++n;
+          }
+        }
+      const cv::Vec3d off = n ? sum / (double)n : cv::Vec3d(0, 0, 0);
+      auto shifted = [&](const cv::Mat &img) {
+        cv::Mat o(img.size(), CV_32FC3);
+        for (int y = 0; y < img.rows; ++y)
+          for (int x = 0; x < img.cols; ++x)
+            for (int c = 0; c < 3; ++c)
+              o.at<cv::Vec3f>(y, x)[c] =
+                  (float)((img.at<cv::Vec3b>(y, x)[c] + (low.at<uchar>(y, x) ? off[c] : 0)) /
+                          255.0);
+        return o;
+      };
+      const cv::Mat def = fast(Method::IntensityRatio, in[i], false);
+      printf("| %s | %.0f %% | %+.2f | %+.2f | %+.2f | %.2f | %.2f | %.2f | %.2f |\n",
+             kImages[i], 100.0 * (double)n / (double)in[i].total(), off[0], off[1], off[2],
+             sf_test::psnr01(in[i], gt[i]), sf_test::psnr01(shifted(in[i]), gt[i]),
+             sf_test::psnr01(def, gt[i]), sf_test::psnr01(shifted(def), gt[i]));
+    }
+    printf("\n");
+
     printf("Goals:\n");
     for (int i = 0; i < 4; ++i) {
       const double d = fl[0][i] - kShenCaiPublished[i];
