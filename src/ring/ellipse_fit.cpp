@@ -193,8 +193,8 @@ namespace {
 // Scratch of refineEllipseGeometric, reused across calls of a thread (the detector calls it
 // per edge and pass; fresh vectors were a measurable part of its time).
 struct GeometricScratch {
-  std::vector<double> phi, phiNew, cs, sn, csNew, snNew, w, res, tmp, Vi, gphi,
-      Wi; // Wi: 5 per point
+  // Wi: 5 per point; the N arrays hold the Newton-weighted versions once the scale is frozen.
+  std::vector<double> cs, sn, csNew, snNew, d2, d2New, tmp, Vi, ViN, gphi, Wi, WiN;
 };
 
 // Symmetric 5x5 rank-1 update S += f * a a^T (upper triangle only).
@@ -206,96 +206,175 @@ inline void addOuter(Eigen::Matrix<double, 5, 5> &S, const double *a, double f) 
   }
 }
 
+// Rotates the unit vector (c, s) by the angle d: exact sincos for large steps, a Taylor series
+// (error < 1e-15 below 0.05 rad) for the small ones that dominate near the optimum.
+inline void rotateBy(double d, double &c, double &s) {
+  double cd, sd;
+  if (std::abs(d) < 0.05) {
+    const double d2 = d * d;
+    cd = 1 - d2 * (0.5 - d2 * (1.0 / 24 - d2 * (1.0 / 720)));
+    sd = d * (1 - d2 * (1.0 / 6 - d2 * (1.0 / 120 - d2 * (1.0 / 5040))));
+  } else {
+    cd = std::cos(d);
+    sd = std::sin(d);
+  }
+  const double c2 = c * cd - s * sd;
+  s = s * cd + c * sd;
+  c = c2;
+}
+
+// Robust scale from squared residuals: 1.4826 x median |r| (MAD about zero), floored.
+double madScale(const double *d2, int n, std::vector<double> &tmp, double floor) {
+  tmp.assign(d2, d2 + n);
+  std::nth_element(tmp.begin(), tmp.begin() + n / 2, tmp.end());
+  return std::max(floor, 1.4826 * std::sqrt(tmp[n / 2]));
+}
+
 } // namespace
 
+// Why this form: re-estimating the Tukey scale every iteration (the former IRLS) never settled
+// (3 in 4 detector calls stopped at the iteration cap of 12 with the scale still moving), so the
+// result depended on the start, the iteration count and the point set. Now, as in the band fit:
+// the scale follows the residuals only while it shrinks by > 10 %, then it is frozen and the fit
+// is Levenberg-Marquardt on that Tukey cost (a step is taken only when the cost drops) with the
+// Newton weights rho'' across the curve and psi(r)/r along it (quadratic convergence near the
+// minimum; IRLS weights for a step where the Newton system is indefinite). Re-estimating the
+// scale at the optimum until it is self-consistent was tried: a 1-3 % smaller scale turned
+// converged half-arc fits into slow slides along the half arc's flat valley (6 of 96 at a cap
+// of 30), so the frozen scale is the fit's (reported in GeometricResult::sigma).
 bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &init,
                             const GeometricParams &p, GeometricResult &out) {
-  out.ok = false;
+  out.ok = out.converged = false;
   out.rms = out.inlier_ratio = out.arc_fraction = 0;
   out.iterations = 0;
   const int n = static_cast<int>(pts.size());
   if (n < 6 || !init.valid())
     return false;
   thread_local GeometricScratch G;
-  G.phi.resize(n);
-  G.phiNew.resize(n);
   G.cs.resize(n);
   G.sn.resize(n);
   G.csNew.resize(n);
   G.snNew.resize(n);
-  G.w.assign(n, 1.0);
-  G.res.resize(n);
+  G.d2.resize(n);
+  G.d2New.resize(n);
   G.Vi.resize(n);
   G.gphi.resize(n);
+  G.ViN.resize(n);
   G.Wi.resize(5 * static_cast<size_t>(n));
-  double *phi = G.phi.data(), *cs = G.cs.data(), *sn = G.sn.data(), *w = G.w.data();
+  G.WiN.resize(5 * static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) {
-    orthogonalDistance(init, pts[i], &phi[i]);
-    cs[i] = std::cos(phi[i]);
-    sn[i] = std::sin(phi[i]);
+    double phi = 0;
+    orthogonalDistance(init, pts[i], &phi);
+    G.cs[i] = std::cos(phi);
+    G.sn[i] = std::sin(phi);
   }
   // Parameters (cx, cy, a, b, theta).
   Eigen::Matrix<double, 5, 1> x;
   x << init.cx, init.cy, init.a, init.b, init.theta;
-  // Weighted cost at the current parameters and phases (cached unit vectors).
+  // Squared distances at the parameters q and the phases (cs, sn) into d2; returns the Tukey
+  // cost at cut (sum of rho, rho(r) = cut^2/6 (1 - (1 - (r/cut)^2)^3), constant beyond cut).
   auto costAt = [&](const Eigen::Matrix<double, 5, 1> &q, const double *cs, const double *sn,
-                    double *r) {
-    const double c = std::cos(q(4)), s = std::sin(q(4));
+                    double *d2, double cut) {
+    const double c = std::cos(q(4)), s = std::sin(q(4)), ic2 = 1.0 / (cut * cut);
     double sum = 0;
     for (int i = 0; i < n; ++i) {
       const double u = q(2) * cs[i], v = q(3) * sn[i];
       const double ex = pts[i].x - (q(0) + c * u - s * v), ey = pts[i].y - (q(1) + s * u + c * v);
-      const double d2 = ex * ex + ey * ey;
-      if (r)
-        r[i] = std::sqrt(d2);
-      sum += w[i] * d2;
+      d2[i] = ex * ex + ey * ey;
+      const double u2 = d2[i] * ic2;
+      if (u2 < 1) {
+        const double t = 1 - u2;
+        sum += 1 - t * t * t;
+      } else {
+        sum += 1;
+      }
     }
-    return sum;
+    return sum * (cut * cut / 6);
   };
-  double lambda = 1e-3;
-  costAt(x, cs, sn, G.res.data());
-  for (int it = 0; it < p.iterations; ++it) {
-    // Robust weights from the current residuals (Tukey biweight on a MAD scale).
-    G.tmp.assign(G.res.begin(), G.res.end());
-    std::nth_element(G.tmp.begin(), G.tmp.begin() + n / 2, G.tmp.end());
-    const double sigma = std::max(p.min_sigma, 1.4826 * G.tmp[n / 2]);
-    const double cut = p.tukey_c * sigma;
-    for (int i = 0; i < n; ++i) {
-      const double u = G.res[i] / cut;
-      w[i] = u < 1 ? (1 - u * u) * (1 - u * u) : 0.0;
+  double lambda = 1e-3, sigma = p.fixed_sigma > 0 ? p.fixed_sigma : 1e30;
+  bool frozen = p.fixed_sigma > 0;
+  costAt(x, G.cs.data(), G.sn.data(), G.d2.data(), 1.0);
+  int it = 0;
+  for (; it < p.iterations; ++it) {
+    if (!frozen) {
+      const double s2 = madScale(G.d2.data(), n, G.tmp, p.min_sigma);
+      frozen = s2 > 0.9 * sigma || s2 <= p.min_sigma;
+      sigma = std::min(sigma, s2);
     }
-    const double c0 = costAt(x, cs, sn, nullptr);
+    const double cut = p.tukey_c * sigma, ic2 = 1.0 / (cut * cut);
     const double c = std::cos(x(4)), s = std::sin(x(4));
-    Eigen::Matrix<double, 5, 5> U = Eigen::Matrix<double, 5, 5>::Zero();
+    Eigen::Matrix<double, 5, 5> U = Eigen::Matrix<double, 5, 5>::Zero(), UN = U;
     Eigen::Matrix<double, 5, 1> gp = Eigen::Matrix<double, 5, 1>::Zero();
+    double diag[5] = {0, 0, 0, 0, 0}; // IRLS diagonal, scales the Marquardt damping
+    double c0 = 0;
     for (int i = 0; i < n; ++i) {
-      const double cp = cs[i], sp = sn[i];
+      const double cp = G.cs[i], sp = G.sn[i];
       const double u = x(2) * cp, v = x(3) * sp;
       const double ex = pts[i].x - (x(0) + c * u - s * v), ey = pts[i].y - (x(1) + s * u + c * v);
+      const double d2 = ex * ex + ey * ey, u2 = d2 * ic2;
+      // Gradient weight w = psi(r)/r and, once frozen, curvature rho''(r) across the curve.
+      double w = 0, h = 0;
+      if (u2 < 1) {
+        const double t = 1 - u2;
+        w = t * t;
+        h = frozen ? t * (1 - 5 * u2) : w;
+        c0 += 1 - t * t * t;
+      } else {
+        c0 += 1;
+      }
       // d model / d params: rows ax (x) and ay (y); d model / d phi: (bx, by).
       const double ax[5] = {1, 0, c * cp, -s * sp, -s * u - c * v};
       const double ay[5] = {0, 1, s * cp, c * sp, c * u - s * v};
       const double bx = -c * x(2) * sp - s * x(3) * cp, by = -s * x(2) * sp + c * x(3) * cp;
-      const double wi = std::max(w[i], 1e-6); // keep every phase well-posed
+      const double wi = std::max(w, 1e-6); // keep every phase well-posed
       addOuter(U, ax, wi);
       addOuter(U, ay, wi);
       double *Wi = &G.Wi[5 * static_cast<size_t>(i)];
+      double Vi = wi * (bx * bx + by * by);
       for (int k = 0; k < 5; ++k) {
-        gp(k) += wi * (ax[k] * ex + ay[k] * ey);
+        gp(k) += w * (ax[k] * ex + ay[k] * ey);
         Wi[k] = wi * (ax[k] * bx + ay[k] * by);
+        diag[k] += wi * (ax[k] * ax[k] + ay[k] * ay[k]);
       }
-      G.Vi[i] = wi * (bx * bx + by * by);
-      G.gphi[i] = wi * (bx * ex + by * ey);
+      G.Vi[i] = Vi;
+      if (frozen) {
+        // Newton: H = w I + (h - w) n n^T with n the unit residual direction.
+        double *WiN = &G.WiN[5 * static_cast<size_t>(i)];
+        for (int k = 0; k < 5; ++k)
+          WiN[k] = Wi[k];
+        G.ViN[i] = Vi;
+        if (h != w && d2 > 1e-24) {
+          const double ir = 1.0 / std::sqrt(d2), nx = ex * ir, ny = ey * ir;
+          double an[5];
+          for (int k = 0; k < 5; ++k)
+            an[k] = nx * ax[k] + ny * ay[k];
+          const double nb = nx * bx + ny * by, dh = h - w;
+          addOuter(UN, an, dh);
+          for (int k = 0; k < 5; ++k)
+            WiN[k] += dh * an[k] * nb;
+          G.ViN[i] = std::max(Vi + dh * nb * nb, 0.1 * Vi);
+        }
+      }
+      G.gphi[i] = w * (bx * ex + by * ey);
     }
+    c0 *= cut * cut / 6;
     bool improved = false, converged = false;
-    for (int tries = 0; tries < 6 && !improved; ++tries) {
+    // Newton weights once frozen; where they make the system indefinite (many points in
+    // Tukey's redescending zone, far from the minimum) the IRLS weights, whose step is a
+    // majorise-minimise step of the same cost, for this iteration.
+    bool newton = frozen;
+    for (int tries = 0; tries < 8 && !improved; ++tries) {
+      const double *WiA = newton ? G.WiN.data() : G.Wi.data();
+      const double *ViA = newton ? G.ViN.data() : G.Vi.data();
       Eigen::Matrix<double, 5, 5> S = U;
+      if (newton)
+        S += UN;
       Eigen::Matrix<double, 5, 1> rhs = gp;
       for (int k = 0; k < 5; ++k)
-        S(k, k) += lambda * std::max(U(k, k), 1e-9);
+        S(k, k) += lambda * std::max(diag[k], 1e-9);
       for (int i = 0; i < n; ++i) {
-        const double iv = 1.0 / (G.Vi[i] * (1 + lambda) + 1e-12);
-        const double *Wi = &G.Wi[5 * static_cast<size_t>(i)];
+        const double iv = 1.0 / (ViA[i] * (1 + lambda) + 1e-12);
+        const double *Wi = &WiA[5 * static_cast<size_t>(i)];
         addOuter(S, Wi, -iv);
         for (int k = 0; k < 5; ++k)
           rhs(k) -= Wi[k] * (G.gphi[i] * iv);
@@ -303,45 +382,61 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
       for (int r = 0; r < 5; ++r)
         for (int k = 0; k < r; ++k)
           S(r, k) = S(k, r);
-      const Eigen::Matrix<double, 5, 1> dx = S.ldlt().solve(rhs);
-      if (!dx.allFinite()) {
-        lambda *= 10;
+      const Eigen::LDLT<Eigen::Matrix<double, 5, 5>> ldlt(S);
+      const Eigen::Matrix<double, 5, 1> dx = ldlt.solve(rhs);
+      if (!ldlt.isPositive() || !dx.allFinite()) {
+        if (newton)
+          newton = false;
+        else
+          lambda = std::max(lambda * 10, 1e-6);
         continue;
       }
-      // Trial phases and their unit vectors.
+      // Trial phases (as unit vectors rotated by the phase step).
       for (int i = 0; i < n; ++i) {
-        const double *Wi = &G.Wi[5 * static_cast<size_t>(i)];
+        const double *Wi = &WiA[5 * static_cast<size_t>(i)];
         double wd = 0;
         for (int k = 0; k < 5; ++k)
           wd += Wi[k] * dx(k);
-        G.phiNew[i] = phi[i] + (G.gphi[i] - wd) / (G.Vi[i] * (1 + lambda) + 1e-12);
-        G.csNew[i] = std::cos(G.phiNew[i]);
-        G.snNew[i] = std::sin(G.phiNew[i]);
+        G.csNew[i] = G.cs[i];
+        G.snNew[i] = G.sn[i];
+        rotateBy((G.gphi[i] - wd) / (ViA[i] * (1 + lambda) + 1e-12), G.csNew[i], G.snNew[i]);
       }
       const Eigen::Matrix<double, 5, 1> xn = x + dx;
-      if (xn(2) > 0 && xn(3) > 0 && costAt(xn, G.csNew.data(), G.snNew.data(), nullptr) <= c0) {
+      double c1 = 0;
+      if (xn(2) > 0 && xn(3) > 0 &&
+          (c1 = costAt(xn, G.csNew.data(), G.snNew.data(), G.d2New.data(), cut)) <= c0) {
         x = xn;
-        G.phi.swap(G.phiNew);
         G.cs.swap(G.csNew);
         G.sn.swap(G.snNew);
-        phi = G.phi.data();
-        cs = G.cs.data();
-        sn = G.sn.data();
-        lambda = std::max(1e-7, lambda * 0.3);
+        G.d2.swap(G.d2New);
+        lambda = std::max(1e-9, lambda * 0.3);
         improved = true;
-        out.iterations = it + 1;
-        // Converged when the step moves the ellipse by < 1e-5 px (far below the 0.1 px goal
-        // of full arcs; the second pass starts at the optimum and stops after one step).
-        converged = dx.head<4>().cwiseAbs().maxCoeff() < 1e-5 &&
-                    std::abs(dx(4)) * std::max(x(2), x(3)) < 1e-5;
+        // Converged (scale frozen) when the step moves the ellipse by < 1e-5 px (far below the
+        // 0.1 px goal of full arcs) or the cost stalls.
+        converged = frozen && ((dx.head<4>().cwiseAbs().maxCoeff() < 1e-5 &&
+                                std::abs(dx(4)) * std::max(x(2), x(3)) < 1e-5) ||
+                               c1 > (1 - 1e-10) * c0);
+      } else if (newton) {
+        newton = false; // the IRLS step at the same damping first
       } else {
-        lambda *= 10;
+        lambda = std::max(lambda * 10, 1e-6);
       }
     }
-    costAt(x, cs, sn, G.res.data());
-    if (!improved || converged)
+    if (!improved) {
+      if (!frozen) {
+        frozen = true; // no descent at this scale: settle at it
+        continue;
+      }
+      converged = true; // no descent at the frozen scale: at its minimum
+    }
+    if (converged) {
+      out.converged = true;
+      ++it;
       break;
+    }
   }
+  out.iterations = std::min(it, p.iterations);
+  out.sigma = sigma;
   Ellipse e;
   e.cx = x(0);
   e.cy = x(1);

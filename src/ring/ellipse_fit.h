@@ -6,8 +6,9 @@
 //  - ransacEllipse: the paper's RANSAC: fits to random samples of a fraction of the arc's points,
 //    scored against the whole arc by the truncated Sampson distance (MSAC), then refit on the
 //    inliers.
-//  - refineEllipseGeometric: orthogonal-distance (geometric) fit by Gauss-Newton/Levenberg-
-//    Marquardt with one phase per point, eliminated per iteration (O(n)), with robust weights.
+//  - refineEllipseGeometric: orthogonal-distance (geometric) fit by Levenberg-Marquardt with one
+//    phase per point, eliminated per iteration (O(n)), on a Tukey cost whose scale is the MAD of
+//    the residuals at the optimum (converges; see ellipse_fit.cpp).
 #pragma once
 
 #include <cstdint>
@@ -57,10 +58,11 @@ bool ransacEllipse(const std::vector<cv::Point2d> &pts, const RansacParams &p, s
                    RansacResult &out);
 
 struct GeometricParams {
-  int iterations = 12;
+  int iterations = 30;           // cap; the fit converges (stops by its own test) well before it
   double inlier_threshold = 1.0; // px, orthogonal distance
   double min_sigma = 0.05;       // px: floor of the robust scale
   double tukey_c = 4.685;        // Tukey biweight constant, in robust sigmas
+  double fixed_sigma = 0;        // px: > 0 uses this robust scale throughout (0: from the data)
   EllipseLimits limits;
 };
 
@@ -71,6 +73,8 @@ struct GeometricResult {
   double inlier_ratio = 0;
   double arc_fraction = 0; // fraction of the circumference covered by inliers (1-deg bins)
   int iterations = 0;
+  bool converged = false;       // stopped by the convergence test (not the cap)
+  double sigma = 0;             // the robust scale the fit settled at (px)
   std::vector<double> residual; // signed orthogonal distances (px)
   std::vector<double> phase;    // foot-point phases
 };

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "ring/ellipse.h"
@@ -149,12 +150,14 @@ TEST(EllipseFit, SampleFractionIsHonoured) {
   EXPECT_NEAR(r.ellipse.cx, 0, 1.0);
 }
 
-// Geometric refinement converges to the maximum-likelihood fit (the same result as a
-// refinement started at the truth), and for edge-like noise (sigma 0.1 px) on a ring-edge
-// ellipse the centre RMS is inside the half-arc goal of 0.3 px by a wide margin
-// (measured 0.108 px) and far inside the 0.1 px goal for full arcs.
+// Geometric refinement converges (stops by its own test, well before the cap) to the optimum
+// of its robust cost: a refinement started at the truth with the same robust scale ends at the
+// same ellipse. For edge-like noise (sigma 0.1 px) on a ring-edge ellipse the centre RMS is
+// inside the half-arc goal of 0.3 px by a wide margin (measured 0.108 px) and far inside
+// the 0.1 px goal for full arcs.
 TEST(EllipseFit, GeometricRefinementAccuracy) {
   std::mt19937 rng(11);
+  int its = 0, fits = 0;
   std::uniform_real_distribution<double> U(0, 2 * CV_PI);
   for (double span : {CV_PI, 2 * CV_PI}) {
     double se = 0;
@@ -166,9 +169,18 @@ TEST(EllipseFit, GeometricRefinementAccuracy) {
       ASSERT_TRUE(ransacEllipse(pts, RansacParams(), rng, r));
       GeometricResult g, gt;
       ASSERT_TRUE(refineEllipseGeometric(pts, r.ellipse, GeometricParams(), g));
-      ASSERT_TRUE(refineEllipseGeometric(pts, e, GeometricParams(), gt));
+      EXPECT_TRUE(g.converged);
+      EXPECT_LE(g.iterations, 15);
+      GeometricParams same;
+      same.fixed_sigma = g.sigma;
+      ASSERT_TRUE(refineEllipseGeometric(pts, e, same, gt));
+      EXPECT_TRUE(gt.converged);
       EXPECT_NEAR(g.ellipse.cx, gt.ellipse.cx, 1e-4);
       EXPECT_NEAR(g.ellipse.cy, gt.ellipse.cy, 1e-4);
+      EXPECT_NEAR(g.ellipse.a, gt.ellipse.a, 1e-4);
+      EXPECT_NEAR(g.ellipse.b, gt.ellipse.b, 1e-4);
+      its += g.iterations;
+      ++fits;
       se += std::pow(g.ellipse.cx - e.cx, 2) + std::pow(g.ellipse.cy - e.cy, 2);
       EXPECT_NEAR(g.rms, 0.1, 0.03);
       EXPECT_GT(g.inlier_ratio, 0.99);
@@ -177,6 +189,8 @@ TEST(EllipseFit, GeometricRefinementAccuracy) {
     const double rms = std::sqrt(se / trials);
     EXPECT_LT(rms, span < 4 ? 0.13 : 0.02) << "span " << span;
   }
+  std::printf("geometric refinement from the RANSAC start: %.1f iterations on average\n",
+              double(its) / fits);
 }
 
 TEST(EllipseFit, GeometricRefinementIgnoresOutliers) {
