@@ -197,14 +197,41 @@ struct GeometricScratch {
   std::vector<double> cs, sn, csNew, snNew, d2, d2New, tmp, Vi, ViN, gphi, Wi, WiN;
 };
 
-// Symmetric 5x5 rank-1 update S += f * a a^T (upper triangle only).
-inline void addOuter(Eigen::Matrix<double, 5, 5> &S, const double *a, double f) {
-  for (int r = 0; r < 5; ++r) {
-    const double fr = f * a[r];
-    for (int c = r; c < 5; ++c)
-      S(r, c) += fr * a[c];
+// Upper triangle of a symmetric 5x5 matrix, row by row, with an unrolled rank-1 update: the
+// per-point normal-equation updates were a third of the fit's instructions as Eigen loops.
+struct Sym5 {
+  double v[15] = {};
+  void addOuter(const double *a, double f) {
+    const double f0 = f * a[0], f1 = f * a[1], f2 = f * a[2], f3 = f * a[3], f4 = f * a[4];
+    v[0] += f0 * a[0];
+    v[1] += f0 * a[1];
+    v[2] += f0 * a[2];
+    v[3] += f0 * a[3];
+    v[4] += f0 * a[4];
+    v[5] += f1 * a[1];
+    v[6] += f1 * a[2];
+    v[7] += f1 * a[3];
+    v[8] += f1 * a[4];
+    v[9] += f2 * a[2];
+    v[10] += f2 * a[3];
+    v[11] += f2 * a[4];
+    v[12] += f3 * a[3];
+    v[13] += f3 * a[4];
+    v[14] += f4 * a[4];
   }
-}
+  void add(const Sym5 &o) {
+    for (int k = 0; k < 15; ++k)
+      v[k] += o.v[k];
+  }
+  Eigen::Matrix<double, 5, 5> full() const {
+    Eigen::Matrix<double, 5, 5> m;
+    int k = 0;
+    for (int r = 0; r < 5; ++r)
+      for (int c = r; c < 5; ++c, ++k)
+        m(r, c) = m(c, r) = v[k];
+    return m;
+  }
+};
 
 // Rotates the unit vector (c, s) by the angle d: exact sincos for large steps, a Taylor series
 // (error < 1e-15 below 0.05 rad) for the small ones that dominate near the optimum.
@@ -303,7 +330,7 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
     }
     const double cut = p.tukey_c * sigma, ic2 = 1.0 / (cut * cut);
     const double c = std::cos(x(4)), s = std::sin(x(4));
-    Eigen::Matrix<double, 5, 5> U = Eigen::Matrix<double, 5, 5>::Zero(), UN = U;
+    Sym5 U, UN;
     Eigen::Matrix<double, 5, 1> gp = Eigen::Matrix<double, 5, 1>::Zero();
     double diag[5] = {0, 0, 0, 0, 0}; // IRLS diagonal, scales the Marquardt damping
     double c0 = 0;
@@ -327,8 +354,8 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
       const double ay[5] = {0, 1, s * cp, c * sp, c * u - s * v};
       const double bx = -c * x(2) * sp - s * x(3) * cp, by = -s * x(2) * sp + c * x(3) * cp;
       const double wi = std::max(w, 1e-6); // keep every phase well-posed
-      addOuter(U, ax, wi);
-      addOuter(U, ay, wi);
+      U.addOuter(ax, wi);
+      U.addOuter(ay, wi);
       double *Wi = &G.Wi[5 * static_cast<size_t>(i)];
       double Vi = wi * (bx * bx + by * by);
       for (int k = 0; k < 5; ++k) {
@@ -349,7 +376,7 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
           for (int k = 0; k < 5; ++k)
             an[k] = nx * ax[k] + ny * ay[k];
           const double nb = nx * bx + ny * by, dh = h - w;
-          addOuter(UN, an, dh);
+          UN.addOuter(an, dh);
           for (int k = 0; k < 5; ++k)
             WiN[k] += dh * an[k] * nb;
           G.ViN[i] = std::max(Vi + dh * nb * nb, 0.1 * Vi);
@@ -366,22 +393,20 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
     for (int tries = 0; tries < 8 && !improved; ++tries) {
       const double *WiA = newton ? G.WiN.data() : G.Wi.data();
       const double *ViA = newton ? G.ViN.data() : G.Vi.data();
-      Eigen::Matrix<double, 5, 5> S = U;
+      Sym5 Ss = U;
       if (newton)
-        S += UN;
+        Ss.add(UN);
       Eigen::Matrix<double, 5, 1> rhs = gp;
       for (int k = 0; k < 5; ++k)
-        S(k, k) += lambda * std::max(diag[k], 1e-9);
+        Ss.v[k * 5 - k * (k - 1) / 2] += lambda * std::max(diag[k], 1e-9);
       for (int i = 0; i < n; ++i) {
         const double iv = 1.0 / (ViA[i] * (1 + lambda) + 1e-12);
         const double *Wi = &WiA[5 * static_cast<size_t>(i)];
-        addOuter(S, Wi, -iv);
+        Ss.addOuter(Wi, -iv);
         for (int k = 0; k < 5; ++k)
           rhs(k) -= Wi[k] * (G.gphi[i] * iv);
       }
-      for (int r = 0; r < 5; ++r)
-        for (int k = 0; k < r; ++k)
-          S(r, k) = S(k, r);
+      const Eigen::Matrix<double, 5, 5> S = Ss.full();
       const Eigen::LDLT<Eigen::Matrix<double, 5, 5>> ldlt(S);
       const Eigen::Matrix<double, 5, 1> dx = ldlt.solve(rhs);
       if (!ldlt.isPositive() || !dx.allFinite()) {

@@ -80,6 +80,13 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
     return false;
   stats_.edges_fitted++;
   Ellipse e = ransac_.ellipse;
+  // Cheap rejection before the sub-pixel passes: a closed contour (a region with a hole, a ring
+  // seen whole) cannot be a band seen edge-on, so a needle-like RANSAC ellipse there is an
+  // elongated outline (the green-ish instrument around a highlight): those fits were most of the
+  // time of ring-free frames. Open edges keep no such rule: a real band at b/a 0.03 (truth) is
+  // found on the benchmark and lost with it.
+  if (closed && e.b < P.min_closed_axis_ratio * e.a)
+    return false;
   // Visible arc of the inliers.
   phases_.clear();
   for (size_t i = 0; i < und_.size(); ++i)

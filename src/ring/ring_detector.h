@@ -39,6 +39,9 @@ struct RingDetectorParams {
   double max_residual_px = 0.6;   // acceptance: RMS orthogonal residual of an edge fit
   double min_inlier_ratio = 0.6;  // acceptance: inlier fraction of an edge's points
   double min_arc_fraction = 0.15; // acceptance: covered fraction of an edge's circumference
+  // Speed: a closed edge (region with a hole) whose RANSAC ellipse has b/a below this is
+  // dropped before the sub-pixel passes (the green-ish instrument's outlines; see fitEdge).
+  double min_closed_axis_ratio = 0.07;
   double ring_diameter_mm = 15.0;
   double band_width_mm = 3.0;
   double max_band_score = 25.0; // two-edge consistency limit (deg-equivalent, see band_pose.h)

@@ -6,7 +6,8 @@
 // on one core against a naive full-frame HSV + fitEllipse detector and OpenCV's EDCircles.
 //   meson test -C build --benchmark --suite ring   (or run build/tests/ring/bench_ringdetect)
 // Options: --quick (fewer frames); --profile N: only detect() on N frames of the default scene
-// (rendered first), for callgrind. Diagnostics (environment): RING_BENCH_DIAG=1 prints a MISS
+// (rendered first), for callgrind; --profile-bg N: the same on N ring-free frames (part C's
+// four views in turn). Diagnostics (environment): RING_BENCH_DIAG=1 prints a MISS
 // line per missed ring (the stage that lost it) and an EDGE line per half-arc edge off by
 // > 0.5 px; RING_BENCH_DUMP=dir writes those frames, their masks and the ring-free views;
 // RING_BENCH_DEMO=1 instead runs the demo's scene (1280x720, 12 mm perturbation) and prints each
@@ -94,6 +95,36 @@ sf::synth::Scene sceneAt(double dist, int k, int aim) {
   // The endoscope's auto exposure: the light is scaled so that the arm is not clipped at close
   // range (the renderer's irradiance falls with 1/d^2 from its 120 mm reference).
   s.light.intensity = std::pow(dist / s.light.reference_distance, 2.0);
+  return s;
+}
+
+// Ring-free view v (0..3) of the false-ring measurement: looking away from the arm, each with a
+// differently coloured, swaying green-ish instrument at its own distance and exposure.
+sf::synth::Scene backgroundScene(int v) {
+  struct View {
+    cv::Vec3d target, position, tip, dir, albedo;
+    double light;
+  };
+  const View views[4] = {
+      {{0, 200, 60}, {-60, 160, 0}, {-10, 200, 55}, {-0.2, 0.9, -0.3}, {0.25, 0.45, 0.28}, 1.0},
+      {{40, 180, 90}, {10, 120, 40}, {30, 175, 80}, {0.5, 0.6, -0.4}, {0.20, 0.50, 0.35}, 0.5},
+      {{-60, 220, 20},
+       {-120, 200, -30},
+       {-70, 215, 15},
+       {0.1, -0.8, -0.5},
+       {0.30, 0.42, 0.20},
+       2.0},
+      {{20, 260, 120}, {0, 190, 60}, {15, 250, 110}, {-0.7, 0.2, -0.6}, {0.18, 0.40, 0.30}, 0.3}};
+  sf::synth::Scene s;
+  s.seed = 77 + v;
+  s.sensor.noise_sigma = 2.0;
+  s.camera.target = views[v].target; // looking away from the arm
+  s.camera.position = views[v].position;
+  s.instrument.enabled = true;
+  s.instrument.tip = views[v].tip;
+  s.instrument.direction = views[v].dir;
+  s.instrument.albedo = views[v].albedo; // green-ish
+  s.light.intensity = views[v].light;
   return s;
 }
 
@@ -253,6 +284,7 @@ int main(int argc, char **argv) {
   bool quick = false, cases = false;
   double firstPassSpacing = RingDetectorParams().first_pass_spacing;
   int profileFrames = 0;
+  bool profileBackground = false;
   for (int i = 1; i < argc; ++i) {
     quick = quick || std::strcmp(argv[i], "--quick") == 0;
     cases = cases || std::strcmp(argv[i], "--cases") == 0;
@@ -260,6 +292,10 @@ int main(int argc, char **argv) {
       firstPassSpacing = std::atof(argv[++i]);
     if (std::strcmp(argv[i], "--profile") == 0 && i + 1 < argc)
       profileFrames = std::atoi(argv[++i]);
+    if (std::strcmp(argv[i], "--profile-bg") == 0 && i + 1 < argc) {
+      profileFrames = std::atoi(argv[++i]);
+      profileBackground = true;
+    }
   }
   if (profileFrames > 0) {
     // Profiling (e.g. valgrind --tool=callgrind --toggle-collect='*RingDetector::detect*'):
@@ -274,6 +310,8 @@ int main(int argc, char **argv) {
     ren.configure(s, 1920, 1080);
     std::vector<cv::Mat> frames;
     for (int f = 0; f < profileFrames; ++f) {
+      if (profileBackground) // --profile-bg: the four ring-free views of part C in turn
+        ren.configure(backgroundScene(f % 4), 1920, 1080);
       ren.render(f, 0.04 * f * 6, fr, ro);
       frames.push_back(fr.bgr.clone());
     }
@@ -500,33 +538,9 @@ int main(int argc, char **argv) {
   int falseRings = 0, bgFrames = 0;
   double bgDetectMs = 0;
   {
-    struct View {
-      cv::Vec3d target, position, tip, dir, albedo;
-      double light;
-    };
-    const View views[4] = {
-        {{0, 200, 60}, {-60, 160, 0}, {-10, 200, 55}, {-0.2, 0.9, -0.3}, {0.25, 0.45, 0.28}, 1.0},
-        {{40, 180, 90}, {10, 120, 40}, {30, 175, 80}, {0.5, 0.6, -0.4}, {0.20, 0.50, 0.35}, 0.5},
-        {{-60, 220, 20},
-         {-120, 200, -30},
-         {-70, 215, 15},
-         {0.1, -0.8, -0.5},
-         {0.30, 0.42, 0.20},
-         2.0},
-        {{20, 260, 120}, {0, 190, 60}, {15, 250, 110}, {-0.7, 0.2, -0.6}, {0.18, 0.40, 0.30}, 0.3}};
     const int per = quick ? 10 : 250;
     for (int v = 0; v < 4; ++v) {
-      sf::synth::Scene s;
-      s.seed = 77 + v;
-      s.sensor.noise_sigma = 2.0;
-      s.camera.target = views[v].target; // looking away from the arm
-      s.camera.position = views[v].position;
-      s.instrument.enabled = true;
-      s.instrument.tip = views[v].tip;
-      s.instrument.direction = views[v].dir;
-      s.instrument.albedo = views[v].albedo; // green-ish
-      s.light.intensity = views[v].light;
-      ren.configure(s, W, H);
+      ren.configure(backgroundScene(v), W, H);
       RingDetector rd;
       rd.setCamera(&ren.camera());
       for (int f = 0; f < per; ++f) {
