@@ -6,6 +6,7 @@ sf_algo_sources += files(
   'green_mask.cpp',
   'band_pose.cpp',
   'band_fit.cpp',
+  'center_covariance.cpp',
   'ring_identity.cpp',
   'ring_detector.cpp',
   'subpixel_edges.cpp',

@@ -5,7 +5,8 @@ ring_scene_lib = static_library('ring_scene', 'ring_scene.cpp',
 ring_scene_dep = declare_dependency(link_with : ring_scene_lib, dependencies : [sf_algos_dep])
 
 foreach t : ['green_mask', 'ellipse_fit', 'band_contours', 'subpixel_edges', 'circle_pose',
-             'band_pose', 'band_fit', 'ring_identity', 'ring_detector', 'ring_branch']
+             'band_pose', 'band_fit', 'ring_identity', 'ring_detector', 'ring_branch',
+             'center_covariance']
   exe = executable('test_ring_' + t, 'test_' + t + '.cpp',
     dependencies : [ring_scene_dep, gtest_dep])
   test('ring_' + t, exe, env : sf_test_env, suite : 'ring', timeout : 120)

@@ -1,0 +1,394 @@
+#include "ring/center_covariance.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Dense>
+
+#include "ring/circle_pose.h"
+
+namespace sf {
+namespace ring {
+
+namespace {
+
+using Mat7 = Eigen::Matrix<double, 7, 7>;
+using Vec7 = Eigen::Matrix<double, 7, 1>;
+
+// The band fit's step parametrisation (band_fit.cpp's applyStep): centre (3), normal turned in
+// its tangent basis (2), half-bend in the same basis (2). Any local parametrisation of the
+// nuisance parameters gives the same marginal centre covariance; this one also makes the
+// half-bend prior's curvature the fit's (a multiple of the identity).
+BandModel stepped(const BandModel &m, const double *d, int np) {
+  const cv::Vec3d n = m.normal;
+  cv::Vec3d u = std::abs(n[0]) < 0.9 ? n.cross(cv::Vec3d(1, 0, 0)) : n.cross(cv::Vec3d(0, 1, 0));
+  u = cv::normalize(u);
+  const cv::Vec3d t = n.cross(u);
+  BandModel o;
+  o.center = m.center + cv::Vec3d(d[0], d[1], d[2]);
+  o.normal = cv::normalize(n + d[3] * u + d[4] * t);
+  cv::Vec3d v = m.half_bend;
+  if (np == 7)
+    v += d[5] * u + d[6] * t;
+  o.half_bend = v - v.dot(o.normal) * o.normal;
+  return o;
+}
+
+bool edgeConic(const BandModel &m, const CameraModel &cam, double R, double w, int side, Conic &q,
+               Ellipse *e = nullptr) {
+  cv::Vec3d c, n;
+  bandEdgeCircle(m, w, side, c, n);
+  Ellipse el;
+  if (!projectCircle(cam, c, n, R, el))
+    return false;
+  q = el.conic();
+  if (e)
+    *e = el;
+  return true;
+}
+
+// Ellipse as centre and shape matrix M ((x - c)^T M (x - c) = 1): regular for circles too,
+// where the axis angle is undefined.
+struct ShapeParams {
+  double v[5]; // cx, cy, M11, M12, M22
+};
+
+ShapeParams shapeOf(const Ellipse &e) {
+  const Conic q = e.conic();
+  return {{e.cx, e.cy, q[0], 0.5 * q[1], q[2]}};
+}
+
+Conic conicOf(const ShapeParams &s) {
+  const double cx = s.v[0], cy = s.v[1], a = s.v[2], b = s.v[3], c = s.v[4];
+  return {a,
+          2 * b,
+          c,
+          -2 * (a * cx + b * cy),
+          -2 * (b * cx + c * cy),
+          a * cx * cx + 2 * b * cx * cy + c * cy * cy - 1.0};
+}
+
+double medianAbs(std::vector<double> &v) {
+  if (v.empty())
+    return 0;
+  const size_t h = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + h, v.end());
+  return v[h];
+}
+
+cv::Matx33d toMatx(const Eigen::Matrix3d &m) {
+  cv::Matx33d o;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      o(i, j) = m(i, j);
+  return o;
+}
+
+} // namespace
+
+bool CenterCovarianceEstimator::weigh(const BandFitParams &fp, int np) {
+  const int n = static_cast<int>(pts_.size());
+  if (n < np + 6)
+    return false;
+  scratch_.resize(n);
+  for (int i = 0; i < n; ++i)
+    scratch_[i] = std::abs(pts_[i].r);
+  const double mad = 1.4826 * medianAbs(scratch_);
+  // The fit's weights: Tukey at its (floored) scale.
+  const double cut = fp.tukey_c * std::max(fp.min_sigma_px, mad);
+  int inl = 0;
+  for (auto &p : pts_) {
+    const double u = p.r / cut;
+    p.w = std::abs(u) < 1 ? (1 - u * u) * (1 - u * u) : 0.0;
+    inl += p.w > 0;
+  }
+  if (inl < np + 6)
+    return false;
+  sigma_ = mad * std::sqrt(static_cast<double>(n) / (n - np));
+  // tau per edge from the inliers' residual autocorrelation along the edge (points in edge
+  // order), summed up to the first non-positive lag; weighted by the edge's inliers.
+  double tauSum = 0;
+  int tauN = 0;
+  for (int e = 0; e < 2; ++e) {
+    scratch_.clear();
+    for (const auto &p : pts_)
+      if (p.edge == e && p.w > 0)
+        scratch_.push_back(p.r);
+    const int m = static_cast<int>(scratch_.size());
+    if (m < 8)
+      continue;
+    double mean = 0;
+    for (double r : scratch_)
+      mean += r;
+    mean /= m;
+    double c0 = 0;
+    for (double &r : scratch_) {
+      r -= mean;
+      c0 += r * r;
+    }
+    double t = 1;
+    if (c0 > 0) {
+      const int L = std::min(m / 4, 60);
+      for (int k = 1; k <= L; ++k) {
+        double ck = 0;
+        for (int i = 0; i + k < m; ++i)
+          ck += scratch_[i] * scratch_[i + k];
+        // normalised per pair, so that a short sequence is not shrunk towards 0
+        const double rho = (ck / (m - k)) / (c0 / m);
+        if (!(rho > 0))
+          break;
+        t += 2 * rho;
+      }
+    }
+    tauSum += t * m;
+    tauN += m;
+  }
+  tau_ = tauN > 0 ? std::max(1.0, tauSum / tauN) : 1.0;
+  return true;
+}
+
+bool CenterCovarianceEstimator::bandFit(const std::vector<cv::Point2d> *pts[2],
+                                        const CameraModel &cam, double R, double w,
+                                        const BandFitResult &fit, const BandFitParams &fp,
+                                        const CovarianceParams &cp, CenterCovariance &out) {
+  out = CenterCovariance();
+  if (!cp.enabled || !fit.ok || !cam.valid)
+    return false;
+  const BandModel &m = fit.model;
+  bool have[2];
+  for (int k = 0; k < 2; ++k)
+    have[k] = pts[k] && pts[k]->size() >= 6;
+  if (!have[0] && !have[1])
+    return false;
+  // Which fitted edge circle each edge's points lie on.
+  Conic qs[2];
+  Ellipse es[2];
+  if (!edgeConic(m, cam, R, w, -1, qs[0], &es[0]) || !edgeConic(m, cam, R, w, 1, qs[1], &es[1]))
+    return false;
+  double med[2][2] = {{0, 0}, {0, 0}};
+  for (int k = 0; k < 2; ++k) {
+    if (!have[k])
+      continue;
+    const std::vector<cv::Point2d> &P = *pts[k];
+    for (int s = 0; s < 2; ++s) {
+      scratch_.clear();
+      const size_t n = P.size(), use = std::min<size_t>(n, 24);
+      for (size_t i = 0; i < use; ++i) {
+        const cv::Point2d &p = P[(i * n) / use];
+        scratch_.push_back(std::abs(sampsonDistance(qs[s], p.x, p.y)));
+      }
+      med[k][s] = medianAbs(scratch_);
+    }
+  }
+  int side[2]; // index into qs: 0 = side -1, 1 = side +1
+  if (have[0] && have[1]) {
+    const bool straight = med[0][0] + med[1][1] <= med[0][1] + med[1][0];
+    side[0] = straight ? 0 : 1;
+    side[1] = 1 - side[0];
+  } else {
+    for (int k = 0; k < 2; ++k)
+      side[k] = med[k][0] <= med[k][1] ? 0 : 1;
+  }
+  const bool two = have[0] && have[1];
+  const int np = two && fp.bend_prior_rad > 0 ? 7 : 5;
+
+  // The fit's points: each edge evenly thinned to max_points_per_edge, as the fit does.
+  pts_.clear();
+  for (int k = 0; k < 2; ++k) {
+    if (!have[k])
+      continue;
+    const std::vector<cv::Point2d> &P = *pts[k];
+    const size_t n = P.size();
+    const size_t use = std::min(n, static_cast<size_t>(std::max(8, fp.max_points_per_edge)));
+    for (size_t i = 0; i < use; ++i) {
+      const cv::Point2d &p = P[(i * n) / use];
+      pts_.push_back({p.x, p.y, orthogonalDistance(es[side[k]], p), 0.0, k});
+    }
+  }
+  if (!weigh(fp, np))
+    return false;
+  const int n = static_cast<int>(pts_.size());
+
+  // Jacobian of the points' distances (Sampson: first-order orthogonal distance, the same
+  // derivative at the curve) by central differences of the projected edge conics.
+  jac_.assign(static_cast<size_t>(n) * np, 0.0);
+  for (int j = 0; j < np; ++j) {
+    const double h = j < 3 ? 1e-3 : 1e-5; // mm, rad
+    double d[7] = {0, 0, 0, 0, 0, 0, 0};
+    d[j] = h;
+    const BandModel mp = stepped(m, d, np);
+    d[j] = -h;
+    const BandModel mm = stepped(m, d, np);
+    Conic qp[2], qm[2];
+    for (int s = 0; s < 2; ++s)
+      if (!edgeConic(mp, cam, R, w, s == 0 ? -1 : 1, qp[s]) ||
+          !edgeConic(mm, cam, R, w, s == 0 ? -1 : 1, qm[s]))
+        return false;
+    for (int i = 0; i < n; ++i) {
+      const Pt &p = pts_[i];
+      const int s = side[p.edge];
+      jac_[static_cast<size_t>(i) * np + j] =
+          (sampsonDistance(qp[s], p.x, p.y) - sampsonDistance(qm[s], p.x, p.y)) / (2 * h);
+    }
+  }
+  Mat7 A = Mat7::Zero();
+  Vec7 g[2] = {Vec7::Zero(), Vec7::Zero()}; // per edge: sum w J (response to an edge offset)
+  for (int i = 0; i < n; ++i) {
+    const Pt &p = pts_[i];
+    if (p.w <= 0)
+      continue;
+    const double *J = &jac_[static_cast<size_t>(i) * np];
+    for (int a = 0; a < np; ++a) {
+      g[p.edge](a) += p.w * J[a];
+      for (int b = a; b < np; ++b)
+        A(a, b) += p.w * J[a] * J[b];
+    }
+  }
+  for (int a = 0; a < np; ++a)
+    for (int b = 0; b < a; ++b)
+      A(a, b) = A(b, a);
+  if (np == 7) {
+    // The half-bend prior as the fit counts it: bend_prior_weight points at the fit's scale.
+    const double sfit = std::max(fp.min_sigma_px, sigma_);
+    const double pw =
+        fp.bend_prior_weight * (sfit / fp.bend_prior_rad) * (sfit / fp.bend_prior_rad);
+    A(5, 5) += pw;
+    A(6, 6) += pw;
+  }
+  for (int k = np; k < 7; ++k)
+    A(k, k) = 1.0; // fixed half-bend: not a parameter
+  const Eigen::LDLT<Mat7> ldlt(A);
+  if (ldlt.info() != Eigen::Success || !ldlt.isPositive())
+    return false;
+  const Mat7 Ai = ldlt.solve(Mat7::Identity());
+  if (!Ai.allFinite() || Ai.diagonal().minCoeff() <= 0)
+    return false;
+  const Eigen::Matrix3d noise = tau_ * sigma_ * sigma_ * Ai.topLeftCorner<3, 3>();
+  Eigen::Matrix3d sys = Eigen::Matrix3d::Zero();
+  for (int k = 0; k < 2; ++k) {
+    if (!have[k])
+      continue;
+    const Eigen::Vector3d s = (Ai * g[k]).head<3>();
+    sys += cp.edge_offset_px * cp.edge_offset_px * s * s.transpose();
+  }
+  out.noise = toMatx(noise);
+  out.systematic = toMatx(sys);
+  out.cov = out.noise + out.systematic;
+  out.sigma_px = sigma_;
+  out.tau = tau_;
+  out.points = n;
+  out.ok = true;
+  return true;
+}
+
+bool CenterCovarianceEstimator::closedForm(const std::vector<cv::Point2d> &pts, const Ellipse &e,
+                                           const CameraModel &cam, double R,
+                                           const cv::Vec3d &normal_ref, double offset_mm,
+                                           const CovarianceParams &cp, CenterCovariance &out) {
+  out = CenterCovariance();
+  if (!cp.enabled || !e.valid() || !cam.valid || pts.size() < 12)
+    return false;
+  // The closed-form centre as a function of the ellipse's shape parameters.
+  auto centreOf = [&](const ShapeParams &s, cv::Vec3d &c) {
+    Ellipse el;
+    if (!conicToEllipse(conicOf(s), el))
+      return false;
+    CirclePose sol[2];
+    if (circlePosesFromEllipse(el, cam, R, sol) != 2)
+      return false;
+    const int b =
+        axisAngleDeg(sol[0].normal, normal_ref) <= axisAngleDeg(sol[1].normal, normal_ref) ? 0 : 1;
+    c = sol[b].center + offset_mm * sol[b].normal;
+    return true;
+  };
+  const ShapeParams s0 = shapeOf(e);
+  const double hs[5] = {1e-3, 1e-3, 1e-5 * s0.v[2], 1e-5 * std::max(s0.v[2], s0.v[4]),
+                        1e-5 * s0.v[4]};
+  Eigen::Matrix<double, 3, 5> F;
+  for (int j = 0; j < 5; ++j) {
+    ShapeParams sp = s0, sm = s0;
+    sp.v[j] += hs[j];
+    sm.v[j] -= hs[j];
+    cv::Vec3d cp3, cm3;
+    if (!centreOf(sp, cp3) || !centreOf(sm, cm3))
+      return false;
+    for (int i = 0; i < 3; ++i)
+      F(i, j) = (cp3[i] - cm3[i]) / (2 * hs[j]);
+  }
+  pts_.clear();
+  for (const auto &p : pts)
+    pts_.push_back({p.x, p.y, orthogonalDistance(e, p), 0.0, 0});
+  const BandFitParams fp; // the same Tukey weights as the fits
+  if (!weigh(fp, 5))
+    return false;
+  const int n = static_cast<int>(pts_.size());
+  Conic qp[5], qm[5];
+  for (int j = 0; j < 5; ++j) {
+    ShapeParams sp = s0, sm = s0;
+    sp.v[j] += hs[j];
+    sm.v[j] -= hs[j];
+    qp[j] = conicOf(sp);
+    qm[j] = conicOf(sm);
+  }
+  Eigen::Matrix<double, 5, 5> A = Eigen::Matrix<double, 5, 5>::Zero();
+  Eigen::Matrix<double, 5, 1> g = Eigen::Matrix<double, 5, 1>::Zero();
+  for (int i = 0; i < n; ++i) {
+    const Pt &p = pts_[i];
+    if (p.w <= 0)
+      continue;
+    double J[5];
+    for (int j = 0; j < 5; ++j)
+      J[j] = (sampsonDistance(qp[j], p.x, p.y) - sampsonDistance(qm[j], p.x, p.y)) / (2 * hs[j]);
+    for (int a = 0; a < 5; ++a) {
+      g(a) += p.w * J[a];
+      for (int b = a; b < 5; ++b)
+        A(a, b) += p.w * J[a] * J[b];
+    }
+  }
+  for (int a = 0; a < 5; ++a)
+    for (int b = 0; b < a; ++b)
+      A(a, b) = A(b, a);
+  // Scaled for the inverse: the shape entries are ~1e-4 of the centre's.
+  Eigen::Matrix<double, 5, 1> sc;
+  for (int j = 0; j < 5; ++j)
+    sc(j) = A(j, j) > 0 ? 1.0 / std::sqrt(A(j, j)) : 0.0;
+  if (sc.minCoeff() <= 0)
+    return false;
+  const Eigen::Matrix<double, 5, 5> As = sc.asDiagonal() * A * sc.asDiagonal();
+  const Eigen::LDLT<Eigen::Matrix<double, 5, 5>> ldlt(As);
+  if (ldlt.info() != Eigen::Success || !ldlt.isPositive())
+    return false;
+  const Eigen::Matrix<double, 5, 5> Ai =
+      sc.asDiagonal() * ldlt.solve(Eigen::Matrix<double, 5, 5>::Identity()) * sc.asDiagonal();
+  if (!Ai.allFinite())
+    return false;
+  const Eigen::Matrix3d noise = tau_ * sigma_ * sigma_ * F * Ai * F.transpose();
+  const Eigen::Vector3d so = F * (Ai * g);
+  const Eigen::Matrix3d sys = cp.edge_offset_px * cp.edge_offset_px * so * so.transpose();
+  out.noise = toMatx(noise);
+  out.systematic = toMatx(sys);
+  out.cov = out.noise + out.systematic;
+  out.sigma_px = sigma_;
+  out.tau = tau_;
+  out.points = n;
+  out.ok = out.cov(0, 0) >= 0 && out.cov(1, 1) >= 0 && out.cov(2, 2) >= 0;
+  return out.ok;
+}
+
+bool branchesSeparated(double branch_cost, double alt_branch_cost, double margin_deg,
+                       const CovarianceParams &cp) {
+  // Only the chosen branch fitting clearly better counts (a choice against the costs, made
+  // from the track or the neighbours, is not a separated one).
+  if (branch_cost > 0 && alt_branch_cost > 0)
+    return alt_branch_cost >= cp.branch_cost_ratio * branch_cost;
+  return margin_deg >= cp.branch_margin_deg;
+}
+
+cv::Matx33d branchInflation(const cv::Matx33d &cov, const cv::Vec3d &center,
+                            const cv::Vec3d &alt_center, const CovarianceParams &cp) {
+  const cv::Vec3d d = center - alt_center;
+  return cov + cp.branch_weight * (d * d.t());
+}
+
+} // namespace ring
+} // namespace sf

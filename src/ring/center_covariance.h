@@ -1,0 +1,98 @@
+// Uncertainty of a ring's 3-D centre (issues 4 and 9): the covariance (mm^2, camera frame) that
+// ringdetect writes to GstSfRing.center_cov, so that an observer can weigh each centre.
+//  - Band fit (bandFit): the Laplace / Gauss-Newton approximation at the fit's optimum,
+//    s^2 (J^T W J + P)^-1 over all 7 parameters (centre, normal, half-bend), of which the centre
+//    block is taken (marginalised over normal and bend). J: derivatives of the points' image
+//    distances to their projected edge circles; W: the fit's Tukey weights at its scale; P: the
+//    half-bend prior exactly as the fit counts it; s: robust (MAD) residual scale.
+//  - Closed form (closedForm): the edge ellipse's own covariance, the same way from its points,
+//    propagated to first order through the closed-form circle pose (numerical Jacobian).
+// Two terms make it honest on real edge points, both measured rather than assumed:
+//  - neighbouring edge points are not independent (smoothed image, shifts averaged along the
+//    edge), so s^2 is multiplied by tau = 1 + 2 sum rho_k, the integrated autocorrelation of
+//    the residuals along each edge (initial positive sequence);
+//  - an offset of a whole edge along its normal (the edge locator's bias on dark or shaded
+//    bands) leaves no residual (a uniformly shrunk circle is a farther circle) yet moves the
+//    centre along the viewing ray; each edge gets an independent offset of edge_offset_px (1
+//    sigma), propagated through the same normal equations.
+// The pose ambiguity is a discrete error no covariance expresses: where the branch choice is
+// not clearly separated, branchInflation adds branch_weight * d d^T (d: the two branches'
+// centres' difference), i.e. a wrong branch then is a ~1.4-sigma error, not a 100-sigma one.
+#pragma once
+
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "common/camera_model.h"
+#include "ring/band_fit.h"
+#include "ring/ellipse.h"
+
+namespace sf {
+namespace ring {
+
+struct CovarianceParams {
+  bool enabled = true; // false: no covariance (has_cov stays false; for the cost measurement)
+  // 1-sigma offset of all points of one edge along its normal (px), per edge, independent.
+  // Measured on bench_ringdetect's scenes ("edge offset" row: the RMS over edges of the mean
+  // signed distance of their points to the true edge conic).
+  double edge_offset_px = 0.18;
+  int max_lag = 60;           // autocorrelation lags (points) for tau
+  double branch_weight = 0.5; // ambiguity: + this x d d^T (d: difference of the branches)
+  // Separated branches: the other branch's band fit costs at least branch_cost_ratio x the
+  // chosen one's (the detector's overwhelming ratio), or, without both costs, a closed-form
+  // two-edge margin of at least branch_margin_deg (where the other branch is not even fitted).
+  double branch_cost_ratio = 4.0;
+  double branch_margin_deg = 20.0;
+};
+
+struct CenterCovariance {
+  bool ok = false;
+  cv::Matx33d cov = cv::Matx33d::zeros();        // noise + systematic (mm^2)
+  cv::Matx33d noise = cv::Matx33d::zeros();      // tau s^2 [(J^T W J + P)^-1]_centre
+  cv::Matx33d systematic = cv::Matx33d::zeros(); // the edges' offsets
+  double sigma_px = 0;                           // robust residual scale
+  double tau = 1;                                // variance factor of the correlated residuals
+  int points = 0;
+};
+
+// Holds the per-point scratch, so that it allocates nothing once sizes are stable.
+class CenterCovarianceEstimator {
+public:
+  // Centre covariance of a converged band fit. pts as given to BandFitter::fit (either may be
+  // null); each edge's side is taken from the data (the fitted edge circle its points lie on).
+  bool bandFit(const std::vector<cv::Point2d> *pts[2], const CameraModel &cam, double radius,
+               double band_width, const BandFitResult &fit, const BandFitParams &fp,
+               const CovarianceParams &cp, CenterCovariance &out);
+
+  // Covariance of centre + offset_mm * normal of the closed-form circle pose of ellipse e (the
+  // solution whose normal is closest to normal_ref), from the edge points the ellipse was
+  // fitted to (undistorted px).
+  bool closedForm(const std::vector<cv::Point2d> &pts, const Ellipse &e, const CameraModel &cam,
+                  double radius, const cv::Vec3d &normal_ref, double offset_mm,
+                  const CovarianceParams &cp, CenterCovariance &out);
+
+private:
+  // Residual scale, weights, tau; returns false with too few inliers.
+  bool weigh(const BandFitParams &fp, int np);
+  struct Pt {
+    double x, y, r, w;
+    int edge;
+  };
+  std::vector<Pt> pts_;
+  std::vector<double> jac_, scratch_;
+  double sigma_ = 0, tau_ = 1;
+};
+
+// True when the chosen ambiguity branch is clearly separated from the other (see
+// CovarianceParams): band-fit costs of both branches (-1: not fitted) and the closed-form
+// margin (deg; 0 when the edges did not decide).
+bool branchesSeparated(double branch_cost, double alt_branch_cost, double margin_deg,
+                       const CovarianceParams &cp);
+
+// cov + branch_weight * d d^T, d = center - alt_center.
+cv::Matx33d branchInflation(const cv::Matx33d &cov, const cv::Vec3d &center,
+                            const cv::Vec3d &alt_center, const CovarianceParams &cp);
+
+} // namespace ring
+} // namespace sf
