@@ -392,6 +392,14 @@ static void fill_ring(const sf::ring::RingDetection &d, GstSfRing *r) {
       r->alt_center[i] = d.alt_center[i];
       r->alt_normal[i] = d.alt_normal[i];
     }
+    /* Centre covariance (mm^2, camera frame), upper triangle xx xy xz yy yz zz. */
+    r->has_covariance = d.has_cov;
+    if (d.has_cov) {
+      const cv::Matx33d &c = d.center_cov;
+      const double tri[6] = {c(0, 0), c(0, 1), c(0, 2), c(1, 1), c(1, 2), c(2, 2)};
+      for (int i = 0; i < 6; ++i)
+        r->center_cov[i] = tri[i];
+    }
   }
 }
 

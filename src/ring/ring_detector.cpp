@@ -302,6 +302,12 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
   const BandFitResult &f = fit[use];
   r.branch_cost = f.cost;
   r.alt_branch_cost = ok[1 - use] ? fit[1 - use].cost : -1;
+  // Centre covariances of the fitted branches (an unfitted one gets the closed form's: poseOf).
+  r.has_cov = cov_est_.bandFit(edge_pts_, cam_, R, w, f, P.band_fit, P.covariance, cov_tmp_);
+  r.center_cov = cov_tmp_.cov;
+  r.alt_has_cov = ok[1 - use] && cov_est_.bandFit(edge_pts_, cam_, R, w, fit[1 - use], P.band_fit,
+                                                  P.covariance, cov_tmp_);
+  r.alt_center_cov = cov_tmp_.cov;
   const cv::Vec3d n0 = bp.normal;
   bp.center = f.model.center;
   bp.normal = f.model.normal.dot(n0) >= 0 ? f.model.normal : -f.model.normal;
@@ -397,9 +403,39 @@ void RingDetector::poseOf(RingDetection &r) {
       return; // the two edges do not make one band
     bandPoseFromOneEdge(sol[0], w, side, bp);
     bp.cue = AmbiguityCue::None;
+    // Closed-form covariances of both solutions (the edge's points: the edge pointer whose
+    // points lie on the kept ellipse).
+    r.has_cov = r.alt_has_cov = false;
+    const std::vector<cv::Point2d> *pe = edge_pts_[0];
+    if (edge_pts_[1] &&
+        (!pe || medianDistance(ef.ellipse, *edge_pts_[1]) < medianDistance(ef.ellipse, *pe)))
+      pe = edge_pts_[1];
+    if (pe) {
+      r.has_cov = cov_est_.closedForm(*pe, ef.ellipse, cam_, R, sol[0][0].normal, 0.5 * w * side[0],
+                                      P.covariance, cov_tmp_);
+      r.center_cov = cov_tmp_.cov;
+      r.alt_has_cov = cov_est_.closedForm(*pe, ef.ellipse, cam_, R, sol[0][1].normal,
+                                          0.5 * w * side[1], P.covariance, cov_tmp_);
+      r.alt_center_cov = cov_tmp_.cov;
+    }
   }
   if (!(bp.center[2] >= P.min_distance_mm && bp.center[2] <= P.max_distance_mm))
     return;
+  // Two-edge poses the band fit did not set: mean of the two edges' closed-form circle centres,
+  // whose covariances (edges independent) average to a quarter of their sum.
+  for (int b = 0; b < 2 && r.n_edges == 2 && edge_pts_[0] && edge_pts_[1]; ++b) {
+    if (b == 0 ? r.has_cov : r.alt_has_cov)
+      continue;
+    cv::Matx33d c = cv::Matx33d::zeros();
+    bool ok = true;
+    for (int k = 0; k < 2 && ok; ++k) {
+      ok = cov_est_.closedForm(*edge_pts_[k], r.edges[k].ellipse, cam_, R,
+                               b == 0 ? bp.normal : bp.alt_normal, 0.0, P.covariance, cov_tmp_);
+      c += 0.25 * cov_tmp_.cov;
+    }
+    (b == 0 ? r.has_cov : r.alt_has_cov) = ok;
+    (b == 0 ? r.center_cov : r.alt_center_cov) = c;
+  }
   r.has_pose = true;
   r.center = bp.center;
   r.normal = bp.normal;
@@ -445,6 +481,10 @@ void RingDetector::resolveAndNumber(std::vector<RingDetection> &rings, int width
     bp.alt_normal = r.alt_normal;
     chooseByPrior(bp, prior, cue);
     const bool swapped = bp.normal != r.normal;
+    if (swapped) {
+      std::swap(r.center_cov, r.alt_center_cov);
+      std::swap(r.has_cov, r.alt_has_cov);
+    }
     r.center = bp.center;
     r.normal = bp.normal;
     r.alt_center = bp.alt_center;
@@ -664,6 +704,16 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
     out.resize(P.max_rings);
   }
   resolveAndNumber(out, img.width, img.height);
+  // Ambiguity branches not clearly separated: a wrong branch is a discrete error of the size of
+  // the branches' spread, which the centre covariance must then contain (center_covariance.h).
+  for (auto &r : out)
+    if (r.has_pose && r.has_cov &&
+        !branchesSeparated(r.branch_cost, r.alt_branch_cost,
+                           r.cue == AmbiguityCue::BandEdges ? r.branch_margin_deg : 0.0,
+                           P.covariance)) {
+      r.center_cov = branchInflation(r.center_cov, r.center, r.alt_center, P.covariance);
+      r.branch_inflated = true;
+    }
   std::sort(out.begin(), out.end(), [](const RingDetection &a, const RingDetection &b) {
     const int ia = a.index < 0 ? 1 << 20 : a.index, ib = b.index < 0 ? 1 << 20 : b.index;
     return ia < ib;

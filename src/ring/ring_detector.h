@@ -13,6 +13,7 @@
 #include "ring/band_contours.h"
 #include "ring/band_fit.h"
 #include "ring/band_pose.h"
+#include "ring/center_covariance.h"
 #include "ring/ellipse_fit.h"
 #include "ring/green_mask.h"
 #include "ring/image_view.h"
@@ -75,6 +76,8 @@ struct RingDetectorParams {
   // the chord to the neighbouring ring, whose other branch is 20 deg closer to it, takes the other
   // branch (the arm's segments bend by less than twice this between neighbouring rings).
   double max_chord_angle_deg = 50.0;
+  // Centre covariance of each pose (center_covariance.h) and its ambiguity inflation.
+  CovarianceParams covariance;
 };
 
 struct EdgeFit {
@@ -102,6 +105,11 @@ struct RingDetection {
   // Joint band-fit cost of the chosen and the other ambiguity branch (-1: not fitted), and the
   // closed-form two-edge margin (deg, 0 when the edges did not decide).
   double branch_cost = -1, alt_branch_cost = -1, branch_margin_deg = 0;
+  // Covariance of center and of alt_center (mm^2, camera frame; center_covariance.h): from
+  // the band fit, else from the closed form. center_cov includes the ambiguity inflation when
+  // the branches are not clearly separated (branch_inflated).
+  bool has_cov = false, alt_has_cov = false, branch_inflated = false;
+  cv::Matx33d center_cov = cv::Matx33d::zeros(), alt_center_cov = cv::Matx33d::zeros();
 };
 
 struct DetectorStats {
@@ -147,6 +155,8 @@ private:
   std::mt19937 rng_;
   RingIdentity identity_;
   BandFitter fitter_;
+  CenterCovarianceEstimator cov_est_;
+  CenterCovariance cov_tmp_;
   DetectorStats stats_;
   // scratch
   cv::Mat mask_, green_, green_blur_, mask_coarse_;

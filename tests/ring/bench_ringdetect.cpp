@@ -173,6 +173,84 @@ bool baselineCentre(const cv::Mat &bgr, const sf::CameraModel &cam, double D, do
   return !centres.empty();
 }
 
+// Centre covariance against the truth (issues 4 and 9): NEES = e^T C^-1 e of the 3-D centre
+// error e; a consistent covariance gives mean 3 and 1 % beyond chi^2_3(99 %) = 11.34.
+struct NeesStats {
+  struct Bin {
+    std::vector<double> nees, smax, err;
+    int big = 0, bigWide = 0, inflated = 0, noCov = 0;
+  };
+  std::map<int, Bin> bins; // by distance: 10 mm below 80 mm, 40 mm above
+  static int binOf(double z) {
+    return z < 80 ? static_cast<int>(z / 10) * 10 : static_cast<int>(z / 40) * 40;
+  }
+  static int widthOf(int b) { return b < 80 ? 10 : 40; }
+  void add(const RingDetection &d, const cv::Vec3d &truth) {
+    Bin &b = bins[binOf(cv::norm(truth))];
+    if (!d.has_cov) {
+      ++b.noCov;
+      return;
+    }
+    const cv::Vec3d e = d.center - truth;
+    cv::Matx33d ci;
+    if (cv::invert(d.center_cov, ci, cv::DECOMP_CHOLESKY) == 0) {
+      ++b.noCov;
+      return;
+    }
+    cv::Vec3d ev;
+    cv::eigen(cv::Mat(d.center_cov), ev);
+    const double smax = std::sqrt(std::max(0.0, ev[0]));
+    b.nees.push_back((e.t() * ci * e)(0));
+    b.smax.push_back(smax);
+    b.err.push_back(cv::norm(e));
+    if (cv::norm(e) > 3) {
+      ++b.big;
+      b.bigWide += smax > 1.0;
+    }
+    b.inflated += d.branch_inflated;
+  }
+  static double mean(const std::vector<double> &v) {
+    double m = 0;
+    for (double x : v)
+      m += x;
+    return v.empty() ? NAN : m / v.size();
+  }
+  static double median(std::vector<double> v) {
+    if (v.empty())
+      return NAN;
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  }
+  void print(const char *set) const {
+    Bin all;
+    for (const auto &kv : bins) {
+      const Bin &b = kv.second;
+      int beyond = 0;
+      for (double x : b.nees)
+        beyond += x > 11.34;
+      std::printf(
+          "| %s, %d-%d mm | %zu | %.2f | %.2f | %.1f %% | %.3f | %.3f | %d (%d) | %d | %d |\n", set,
+          kv.first, kv.first + widthOf(kv.first), b.nees.size(), mean(b.nees), median(b.nees),
+          100.0 * beyond / std::max<size_t>(1, b.nees.size()), median(b.smax), rms(b.err), b.big,
+          b.bigWide, b.inflated, b.noCov);
+      all.nees.insert(all.nees.end(), b.nees.begin(), b.nees.end());
+      all.smax.insert(all.smax.end(), b.smax.begin(), b.smax.end());
+      all.err.insert(all.err.end(), b.err.begin(), b.err.end());
+      all.big += b.big;
+      all.bigWide += b.bigWide;
+      all.inflated += b.inflated;
+      all.noCov += b.noCov;
+    }
+    int beyond = 0;
+    for (double x : all.nees)
+      beyond += x > 11.34;
+    std::printf("| %s, all | %zu | %.2f | %.2f | %.1f %% | %.3f | %.3f | %d (%d) | %d | %d |\n",
+                set, all.nees.size(), mean(all.nees), median(all.nees),
+                100.0 * beyond / std::max<size_t>(1, all.nees.size()), median(all.smax),
+                rms(all.err), all.big, all.bigWide, all.inflated, all.noCov);
+  }
+};
+
 } // namespace
 
 // Why a ring was missed (RING_BENCH_DIAG=1): which stage lost it. Stages are re-run with the
@@ -350,6 +428,8 @@ int main(int argc, char **argv) {
   // ---- A. accuracy and detection over scenes at 40..80 mm
   std::map<int, std::vector<double>> cErr, nErr; // by 10-mm bin of the ring's distance
   std::vector<double> cAll, nAll, eHalf;
+  NeesStats neesA;
+  std::vector<double> edgeOffset; // per matched edge: mean of its semi-axis errors (px)
   int visBins[5] = {0}, visHit[5] = {0};
   Numbering numA;
   int falseInScenes = 0;
@@ -397,6 +477,7 @@ int main(int argc, char **argv) {
             continue;
           const double z = cv::norm(t.center);
           const double ce = cv::norm(d->center - t.center), ne = axisAngleDeg(d->normal, t.normal);
+          neesA.add(*d, t.center);
           if (z >= 40 && z <= 80) {
             cAll.push_back(ce);
             nAll.push_back(ne);
@@ -424,6 +505,8 @@ int main(int argc, char **argv) {
                           -dx * std::sin(th) + dy * std::cos(th), z);
             }
             eHalf.push_back(best);
+            edgeOffset.push_back(0.5 * (d->edges[e].ellipse.a - t.edges[bq].a +
+                                        d->edges[e].ellipse.b - t.edges[bq].b));
             if (diag && best > 0.5)
               std::printf("EDGE dist=%.0f scene=%d frame=%d ring=%d z=%.1f b/a=%.3f a=%.0f "
                           "err=%.2f px centre err %.3f mm cue %s\n",
@@ -628,6 +711,7 @@ int main(int argc, char **argv) {
   // default armsynthsrc scene (whole arm in view, moving), and a close camera (60-70 mm) that
   // sweeps along the arm so that rings leave the view and come back.
   Numbering numSeq[2];
+  NeesStats neesSeq;
   Times tSeq3; // the default scene: three rings in view
   int seqFrames[2] = {0, 0};
   for (int q = 0; q < 2; ++q) {
@@ -670,9 +754,44 @@ int main(int argc, char **argv) {
         if (t.in_view)
           if (const RingDetection *d = match(det, t)) {
             numSeq[q].add(*d, t.index);
+            if (q == 0 && d->has_pose)
+              neesSeq.add(*d, t.center);
             if (cases && d->index >= 0 && d->index != t.index)
               std::printf("seq %d frame %d: ring %d numbered %d\n", q, f, t.index, d->index);
           }
+    }
+  }
+
+  // ---- F. cost of the centre covariance: the default scene's frames (rendered first) through
+  // two detectors, with and without it, alternately (same frames, same run).
+  Times tCovOn, tCovOff;
+  size_t covRings = 0;
+  {
+    sf::synth::Scene s;
+    s.seed = 500;
+    s.sensor.noise_sigma = 2.0;
+    ren.configure(s, W, H);
+    std::vector<cv::Mat> frames;
+    for (int f = 0; f < (quick ? 10 : 60); ++f) {
+      ren.render(f, 0.04 * f, fr, ro);
+      frames.push_back(fr.bgr.clone());
+    }
+    RingDetector on, off;
+    RingDetectorParams p = paramsFor(s, firstPassSpacing);
+    on.setCamera(&ren.camera());
+    off.setCamera(&ren.camera());
+    on.setParams(p);
+    p.covariance.enabled = false;
+    off.setParams(p);
+    std::vector<RingDetection> d2;
+    for (const cv::Mat &m : frames) {
+      double t0 = cpuMs();
+      off.detect(viewOf(m), d2);
+      tCovOff.add(cpuMs() - t0);
+      t0 = cpuMs();
+      on.detect(viewOf(m), det);
+      tCovOn.add(cpuMs() - t0);
+      covRings += det.size();
     }
   }
 
@@ -725,6 +844,32 @@ int main(int argc, char **argv) {
   std::printf("| jitter of the 3-D centre, static scene (ours) | %.4f mm | |\n", jo);
   std::printf("| jitter, baseline cv::fitEllipse on the raw contour | %.4f mm | |\n", jb);
   std::printf("| jitter ratio baseline / ours | %.1fx | >= 5x |\n", jb / jo);
+  {
+    double m = 0, s2 = 0;
+    for (double x : edgeOffset) {
+      m += x;
+      s2 += x * x;
+    }
+    std::printf("| edge offset: mean semi-axis error per edge, mean / RMS (n=%zu) | %.3f / %.3f px "
+                "| |\n",
+                edgeOffset.size(), m / std::max<size_t>(1, edgeOffset.size()),
+                std::sqrt(s2 / std::max<size_t>(1, edgeOffset.size())));
+  }
+  std::printf("\nCentre covariance against the truth (NEES = e^T C^-1 e; consistent: mean 3, 1 %% "
+              "beyond 11.34), rings >= 40 %% visible:\n\n");
+  std::printf("| set, true distance | n | mean NEES | median NEES | NEES > 11.34 | median "
+              "sigma_max (mm) | error RMS (mm) | errors > 3 mm (sigma_max > 1 mm) | "
+              "branch-inflated | no covariance |\n|---|---|---|---|---|---|---|---|---|---|\n");
+  neesA.print("arm scenes");
+  neesSeq.print("default scene");
+  std::printf("\nCost of the covariance, default scene (%zu frames, %zu rings), thread CPU ms per "
+              "frame: without best %.2f median %.2f, with best %.2f median %.2f; difference of "
+              "medians %.3f ms per frame, %.1f us per ring (ratio %.3f)\n",
+              tCovOn.v.size(), covRings, tCovOff.best(), tCovOff.median(), tCovOn.best(),
+              tCovOn.median(), tCovOn.median() - tCovOff.median(),
+              1e3 * (tCovOn.mean() - tCovOff.mean()) * tCovOn.v.size() /
+                  std::max<size_t>(1, covRings),
+              tCovOn.median() / tCovOff.median());
   std::printf("\nTime per 1920x1080 frame, thread CPU time of one core (ms), same run:\n\n");
   std::printf(
       "| detector | frames | best | median | mean | median / naive |\n|---|---|---|---|---|---|\n");
