@@ -60,9 +60,40 @@ def _sub(a, b):
     return [x - y for x, y in zip(a, b)]
 
 
+def nees_of(err_vec, cov6):
+    """(NEES e^T C^-1 e, sigma_max mm) of a centre error against the ring's covariance (upper
+    triangle xx xy xz yy yz zz, mm^2), or (None, None) without a usable one."""
+    if not cov6 or len(cov6) != 6 or any(x is None for x in cov6):
+        return None, None
+    xx, xy, xz, yy, yz, zz = cov6
+    c = [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]
+    det = (c[0][0] * (c[1][1] * c[2][2] - c[1][2] * c[2][1])
+           - c[0][1] * (c[1][0] * c[2][2] - c[1][2] * c[2][0])
+           + c[0][2] * (c[1][0] * c[2][1] - c[1][1] * c[2][0]))
+    if not det > 0:
+        return None, None
+    inv = [[(c[(i + 1) % 3][(j + 1) % 3] * c[(i + 2) % 3][(j + 2) % 3]
+             - c[(i + 1) % 3][(j + 2) % 3] * c[(i + 2) % 3][(j + 1) % 3]) / det
+            for i in range(3)] for j in range(3)]
+    e = err_vec
+    nees = sum(e[i] * inv[i][j] * e[j] for i in range(3) for j in range(3))
+    # largest eigenvalue of the symmetric 3x3 by power iteration (plenty for sigma_max)
+    v = [1.0, 0.7, 0.4]
+    lam = 0.0
+    for _ in range(60):
+        w = [sum(c[i][j] * v[j] for j in range(3)) for i in range(3)]
+        lam = _norm(w)
+        if lam <= 0:
+            break
+        v = [x / lam for x in w]
+    return nees, math.sqrt(max(0.0, lam))
+
+
 def ring_errors(frame_json):
-    """Per detected ring of one frame: (index, centre error mm, normal error deg, alt centre
-    error mm) against the nearest true ring (camera frame), or [] without truth."""
+    """Per detected ring of one frame: (index, true index, centre error mm, normal error deg,
+    alt centre error mm, NEES of the centre error under the ring's center_cov (None without),
+    sigma_max of center_cov (mm), true distance mm) against the nearest true ring (camera
+    frame), or [] without truth."""
     fr = json.loads(frame_json)
     det = (fr.get("detections") or {}).get("rings") or []
     truth = (fr.get("truth") or {}).get("rings") or []
@@ -78,8 +109,46 @@ def ring_errors(frame_json):
         ang = math.degrees(math.acos(min(1.0, dot)))
         alt = r.get("alt_center")
         alt_err = _norm(_sub(alt, t["center"])) if alt and None not in alt else float("nan")
-        out.append((r["index"], t["index"], err, ang, alt_err))
+        nees, smax = nees_of(_sub(c, t["center"]), r.get("center_cov"))
+        out.append((r["index"], t["index"], err, ang, alt_err, nees, smax, _norm(t["center"])))
     return out
+
+
+CHI2_3_99 = 11.34  # chi^2 with 3 degrees of freedom, 99 %
+
+
+def print_nees(by_ring):
+    """The centre covariance against the truth: NEES per ring and per distance bin (a consistent
+    covariance: mean 3, 1 % beyond 11.34), and whether the > 3 mm errors were flagged by a wide
+    covariance (sigma_max > 1 mm)."""
+    def row(name, es):
+        ok = [e for e in es if e[5] is not None]
+        ns = sorted(e[5] for e in ok)
+        sm = sorted(e[6] for e in ok)
+        big = [e for e in es if e[2] > 3.0]
+        wide = [e for e in big if e[6] is not None and e[6] > 1.0]
+        mean = sum(ns) / len(ns) if ns else float("nan")
+        beyond = sum(1 for x in ns if x > CHI2_3_99)
+        print(f"| {name} | {len(es)} | {len(ok)} | {mean:.2f} | {percentile(ns, 50):.2f} | "
+              f"{100.0 * beyond / max(1, len(ns)):.1f} % | {percentile(sm, 50):.3f} | "
+              f"{percentile(sm, 99):.3f} | {len(big)} | {len(wide)} |")
+    print("\nring centre covariance against the truth (NEES = e^T C^-1 e; consistent: mean 3, "
+          "1 % beyond 11.34):")
+    print("| ring / true distance | detections | with covariance | mean NEES | median NEES | "
+          "NEES > 11.34 | sigma_max median (mm) | sigma_max 99 % (mm) | > 3 mm | "
+          "> 3 mm with sigma_max > 1 mm |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    every = []
+    for k in sorted(by_ring):
+        row(f"ring {k}", by_ring[k])
+        every += by_ring[k]
+    bins = {}
+    for e in every:
+        b = int(e[7] // 40) * 40 if e[7] >= 80 else int(e[7] // 10) * 10
+        bins.setdefault(b, []).append(e)
+    for b in sorted(bins):
+        row(f"{b}-{b + (40 if b >= 80 else 10)} mm", bins[b])
+    row("all", every)
 
 
 def cause_of(errs, connector):
@@ -249,6 +318,7 @@ def main():
             wrong = [e for e in big if e[3] > 20.0 and e[4] < 0.5 * e[2]]
             print(f"| {k} | {len(es)} | {percentile(ce, 50):.2f} | {percentile(ce, 99):.2f} | "
                   f"{len(big)} | {len(wrong)} |")
+        print_nees(by_ring)
         for s_ in (1, 3):
             causes = {}
             for i, c in res[s_]["alarm_connectors"].items():
