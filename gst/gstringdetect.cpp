@@ -18,6 +18,14 @@
  * #GstSfDetectionMeta (both edge ellipses in edge-based pixels, undistorted when the
  * calibration has distortion; residual, inlier ratio, arc fraction, confidence, pose and the
  * alternative pose) and as one #GstVideoRegionOfInterestMeta of type "ring-marker".
+ * Every ring with a pose also carries the covariance of its centre (@has_covariance,
+ * @center_cov: mm^2, camera frame, upper triangle xx xy xz yy yz zz), so that an observer can
+ * weigh it: from the joint band fit (the centre block of s^2 (J^T W J + prior)^-1, s the
+ * robust residual scale, times the residuals' autocorrelation factor, plus a per-edge offset
+ * term, times a calibration factor measured on the benchmark), else propagated from the edge
+ * ellipses through the closed-form pose; where the two ambiguity branches are not clearly
+ * separated it is widened by half the outer product of their centres' difference (see
+ * docs/ringdetect.md, "Centre uncertainty").
  * Without calibration the element works in pixels only: the meta's camera is marked
  * invalid and no ring has a pose. A calibration made for another image size is an error.
  *

@@ -68,6 +68,28 @@ Conic conicOf(const ShapeParams &s) {
           a * cx * cx + 2 * b * cx * cy + c * cy * cy - 1.0};
 }
 
+// Derivatives of the Sampson distance v / |grad| of (x, y) with respect to the six conic
+// coefficients: the Jacobian of a point's distance is then this times the conic's derivative,
+// which is differenced once per edge, not per point.
+inline void sampsonGradient(const Conic &q, double x, double y, double d[6]) {
+  const double v = q[0] * x * x + q[1] * x * y + q[2] * y * y + q[3] * x + q[4] * y + q[5];
+  const double gx = 2 * q[0] * x + q[1] * y + q[3];
+  const double gy = q[1] * x + 2 * q[2] * y + q[4];
+  const double g2 = gx * gx + gy * gy;
+  if (!(g2 > 0)) {
+    for (int c = 0; c < 6; ++c)
+      d[c] = 0;
+    return;
+  }
+  const double ig = 1.0 / std::sqrt(g2), k = v * ig / g2;
+  d[0] = x * x * ig - k * gx * 2 * x;
+  d[1] = x * y * ig - k * (gx * y + gy * x);
+  d[2] = y * y * ig - k * gy * 2 * y;
+  d[3] = x * ig - k * gx;
+  d[4] = y * ig - k * gy;
+  d[5] = ig;
+}
+
 double medianAbs(std::vector<double> &v) {
   if (v.empty())
     return 0;
@@ -86,7 +108,7 @@ cv::Matx33d toMatx(const Eigen::Matrix3d &m) {
 
 } // namespace
 
-bool CenterCovarianceEstimator::weigh(const BandFitParams &fp, int np) {
+bool CenterCovarianceEstimator::weigh(const BandFitParams &fp, int np, int max_lag) {
   const int n = static_cast<int>(pts_.size());
   if (n < np + 6)
     return false;
@@ -128,7 +150,7 @@ bool CenterCovarianceEstimator::weigh(const BandFitParams &fp, int np) {
     }
     double t = 1;
     if (c0 > 0) {
-      const int L = std::min(m / 4, 60);
+      const int L = std::min(m / 4, max_lag);
       for (int k = 1; k <= L; ++k) {
         double ck = 0;
         for (int i = 0; i + k < m; ++i)
@@ -205,13 +227,14 @@ bool CenterCovarianceEstimator::bandFit(const std::vector<cv::Point2d> *pts[2],
       pts_.push_back({p.x, p.y, orthogonalDistance(es[side[k]], p), 0.0, k});
     }
   }
-  if (!weigh(fp, np))
+  if (!weigh(fp, np, cp.max_lag))
     return false;
   const int n = static_cast<int>(pts_.size());
 
-  // Jacobian of the points' distances (Sampson: first-order orthogonal distance, the same
-  // derivative at the curve) by central differences of the projected edge conics.
-  jac_.assign(static_cast<size_t>(n) * np, 0.0);
+  // Jacobian of the points' distances: the Sampson distance (first-order orthogonal distance,
+  // the same derivative at the curve) differentiated analytically in the conic, times the
+  // projected edge conics' derivatives (central differences, per edge).
+  double dq[2][7][6];
   for (int j = 0; j < np; ++j) {
     const double h = j < 3 ? 1e-3 : 1e-5; // mm, rad
     double d[7] = {0, 0, 0, 0, 0, 0, 0};
@@ -219,16 +242,26 @@ bool CenterCovarianceEstimator::bandFit(const std::vector<cv::Point2d> *pts[2],
     const BandModel mp = stepped(m, d, np);
     d[j] = -h;
     const BandModel mm = stepped(m, d, np);
-    Conic qp[2], qm[2];
-    for (int s = 0; s < 2; ++s)
-      if (!edgeConic(mp, cam, R, w, s == 0 ? -1 : 1, qp[s]) ||
-          !edgeConic(mm, cam, R, w, s == 0 ? -1 : 1, qm[s]))
+    for (int s = 0; s < 2; ++s) {
+      Conic qp, qm;
+      if (!edgeConic(mp, cam, R, w, s == 0 ? -1 : 1, qp) ||
+          !edgeConic(mm, cam, R, w, s == 0 ? -1 : 1, qm))
         return false;
-    for (int i = 0; i < n; ++i) {
-      const Pt &p = pts_[i];
-      const int s = side[p.edge];
-      jac_[static_cast<size_t>(i) * np + j] =
-          (sampsonDistance(qp[s], p.x, p.y) - sampsonDistance(qm[s], p.x, p.y)) / (2 * h);
+      for (int c = 0; c < 6; ++c)
+        dq[s][j][c] = (qp[c] - qm[c]) / (2 * h);
+    }
+  }
+  jac_.resize(static_cast<size_t>(n) * np);
+  for (int i = 0; i < n; ++i) {
+    const Pt &p = pts_[i];
+    const int s = side[p.edge];
+    double ds[6];
+    sampsonGradient(qs[s], p.x, p.y, ds);
+    for (int j = 0; j < np; ++j) {
+      double v = 0;
+      for (int c = 0; c < 6; ++c)
+        v += ds[c] * dq[s][j][c];
+      jac_[static_cast<size_t>(i) * np + j] = v;
     }
   }
   Mat7 A = Mat7::Zero();
@@ -273,7 +306,7 @@ bool CenterCovarianceEstimator::bandFit(const std::vector<cv::Point2d> *pts[2],
   }
   out.noise = toMatx(noise);
   out.systematic = toMatx(sys);
-  out.cov = out.noise + out.systematic;
+  out.cov = cp.calibration * (out.noise + out.systematic);
   out.sigma_px = sigma_;
   out.tau = tau_;
   out.points = n;
@@ -319,26 +352,32 @@ bool CenterCovarianceEstimator::closedForm(const std::vector<cv::Point2d> &pts, 
   for (const auto &p : pts)
     pts_.push_back({p.x, p.y, orthogonalDistance(e, p), 0.0, 0});
   const BandFitParams fp; // the same Tukey weights as the fits
-  if (!weigh(fp, 5))
+  if (!weigh(fp, 5, cp.max_lag))
     return false;
   const int n = static_cast<int>(pts_.size());
-  Conic qp[5], qm[5];
+  double dq[5][6];
   for (int j = 0; j < 5; ++j) {
     ShapeParams sp = s0, sm = s0;
     sp.v[j] += hs[j];
     sm.v[j] -= hs[j];
-    qp[j] = conicOf(sp);
-    qm[j] = conicOf(sm);
+    const Conic qp = conicOf(sp), qm = conicOf(sm);
+    for (int c = 0; c < 6; ++c)
+      dq[j][c] = (qp[c] - qm[c]) / (2 * hs[j]);
   }
+  const Conic q0 = conicOf(s0);
   Eigen::Matrix<double, 5, 5> A = Eigen::Matrix<double, 5, 5>::Zero();
   Eigen::Matrix<double, 5, 1> g = Eigen::Matrix<double, 5, 1>::Zero();
   for (int i = 0; i < n; ++i) {
     const Pt &p = pts_[i];
     if (p.w <= 0)
       continue;
-    double J[5];
-    for (int j = 0; j < 5; ++j)
-      J[j] = (sampsonDistance(qp[j], p.x, p.y) - sampsonDistance(qm[j], p.x, p.y)) / (2 * hs[j]);
+    double ds[6], J[5];
+    sampsonGradient(q0, p.x, p.y, ds);
+    for (int j = 0; j < 5; ++j) {
+      J[j] = 0;
+      for (int c = 0; c < 6; ++c)
+        J[j] += ds[c] * dq[j][c];
+    }
     for (int a = 0; a < 5; ++a) {
       g(a) += p.w * J[a];
       for (int b = a; b < 5; ++b)
@@ -367,7 +406,7 @@ bool CenterCovarianceEstimator::closedForm(const std::vector<cv::Point2d> &pts, 
   const Eigen::Matrix3d sys = cp.edge_offset_px * cp.edge_offset_px * so * so.transpose();
   out.noise = toMatx(noise);
   out.systematic = toMatx(sys);
-  out.cov = out.noise + out.systematic;
+  out.cov = cp.calibration * (out.noise + out.systematic);
   out.sigma_px = sigma_;
   out.tau = tau_;
   out.points = n;

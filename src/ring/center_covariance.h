@@ -37,6 +37,10 @@ struct CovarianceParams {
   // Measured on bench_ringdetect's scenes ("edge offset" row: the RMS over edges of the mean
   // signed distance of their points to the true edge conic).
   double edge_offset_px = 0.18;
+  // Variance factor on noise + systematic, measured on bench_ringdetect's arm scenes (median
+  // NEES 5.23 of 109 rings without it / 2.366, the median of chi^2_3: 2.2). What the model
+  // still misses there (see docs/ringdetect.md, uncertainty): 1 is the model alone.
+  double calibration = 2.2;
   int max_lag = 60;           // autocorrelation lags (points) for tau
   double branch_weight = 0.5; // ambiguity: + this x d d^T (d: difference of the branches)
   // Separated branches: the other branch's band fit costs at least branch_cost_ratio x the
@@ -48,7 +52,7 @@ struct CovarianceParams {
 
 struct CenterCovariance {
   bool ok = false;
-  cv::Matx33d cov = cv::Matx33d::zeros();        // noise + systematic (mm^2)
+  cv::Matx33d cov = cv::Matx33d::zeros();        // calibration x (noise + systematic) (mm^2)
   cv::Matx33d noise = cv::Matx33d::zeros();      // tau s^2 [(J^T W J + P)^-1]_centre
   cv::Matx33d systematic = cv::Matx33d::zeros(); // the edges' offsets
   double sigma_px = 0;                           // robust residual scale
@@ -74,7 +78,7 @@ public:
 
 private:
   // Residual scale, weights, tau; returns false with too few inliers.
-  bool weigh(const BandFitParams &fp, int np);
+  bool weigh(const BandFitParams &fp, int np, int max_lag);
   struct Pt {
     double x, y, r, w;
     int edge;

@@ -215,12 +215,14 @@ struct NeesStats {
       m += x;
     return v.empty() ? NAN : m / v.size();
   }
-  static double median(std::vector<double> v) {
+  static double quantile(std::vector<double> v, double q) {
     if (v.empty())
       return NAN;
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    return v[v.size() / 2];
+    const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * v.size()));
+    std::nth_element(v.begin(), v.begin() + k, v.end());
+    return v[k];
   }
+  static double median(const std::vector<double> &v) { return quantile(v, 0.5); }
   void print(const char *set) const {
     Bin all;
     for (const auto &kv : bins) {
@@ -228,11 +230,12 @@ struct NeesStats {
       int beyond = 0;
       for (double x : b.nees)
         beyond += x > 11.34;
-      std::printf(
-          "| %s, %d-%d mm | %zu | %.2f | %.2f | %.1f %% | %.3f | %.3f | %d (%d) | %d | %d |\n", set,
-          kv.first, kv.first + widthOf(kv.first), b.nees.size(), mean(b.nees), median(b.nees),
-          100.0 * beyond / std::max<size_t>(1, b.nees.size()), median(b.smax), rms(b.err), b.big,
-          b.bigWide, b.inflated, b.noCov);
+      std::printf("| %s, %d-%d mm | %zu | %.2f | %.2f | %.1f | %.1f %% | %.3f | %.3f | %d (%d) | "
+                  "%d | %d |\n",
+                  set, kv.first, kv.first + widthOf(kv.first), b.nees.size(), mean(b.nees),
+                  median(b.nees), quantile(b.nees, 0.99),
+                  100.0 * beyond / std::max<size_t>(1, b.nees.size()), median(b.smax), rms(b.err),
+                  b.big, b.bigWide, b.inflated, b.noCov);
       all.nees.insert(all.nees.end(), b.nees.begin(), b.nees.end());
       all.smax.insert(all.smax.end(), b.smax.begin(), b.smax.end());
       all.err.insert(all.err.end(), b.err.begin(), b.err.end());
@@ -244,10 +247,11 @@ struct NeesStats {
     int beyond = 0;
     for (double x : all.nees)
       beyond += x > 11.34;
-    std::printf("| %s, all | %zu | %.2f | %.2f | %.1f %% | %.3f | %.3f | %d (%d) | %d | %d |\n",
-                set, all.nees.size(), mean(all.nees), median(all.nees),
-                100.0 * beyond / std::max<size_t>(1, all.nees.size()), median(all.smax),
-                rms(all.err), all.big, all.bigWide, all.inflated, all.noCov);
+    std::printf(
+        "| %s, all | %zu | %.2f | %.2f | %.1f | %.1f %% | %.3f | %.3f | %d (%d) | %d | %d |\n", set,
+        all.nees.size(), mean(all.nees), median(all.nees), quantile(all.nees, 0.99),
+        100.0 * beyond / std::max<size_t>(1, all.nees.size()), median(all.smax), rms(all.err),
+        all.big, all.bigWide, all.inflated, all.noCov);
   }
 };
 
@@ -857,9 +861,9 @@ int main(int argc, char **argv) {
   }
   std::printf("\nCentre covariance against the truth (NEES = e^T C^-1 e; consistent: mean 3, 1 %% "
               "beyond 11.34), rings >= 40 %% visible:\n\n");
-  std::printf("| set, true distance | n | mean NEES | median NEES | NEES > 11.34 | median "
-              "sigma_max (mm) | error RMS (mm) | errors > 3 mm (sigma_max > 1 mm) | "
-              "branch-inflated | no covariance |\n|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("| set, true distance | n | mean NEES | median NEES | 99 %% NEES | NEES > 11.34 | "
+              "median sigma_max (mm) | error RMS (mm) | errors > 3 mm (sigma_max > 1 mm) | "
+              "branch-inflated | no covariance |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
   neesA.print("arm scenes");
   neesSeq.print("default scene");
   std::printf("\nCost of the covariance, default scene (%zu frames, %zu rings), thread CPU ms per "
