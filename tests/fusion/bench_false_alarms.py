@@ -127,17 +127,18 @@ def print_nees(by_ring):
         sm = sorted(e[6] for e in ok)
         big = [e for e in es if e[2] > 3.0]
         wide = [e for e in big if e[6] is not None and e[6] > 1.0]
+        unexplained = [e for e in big if e[5] is not None and e[5] > CHI2_3_99]
         mean = sum(ns) / len(ns) if ns else float("nan")
         beyond = sum(1 for x in ns if x > CHI2_3_99)
         print(f"| {name} | {len(es)} | {len(ok)} | {mean:.2f} | {percentile(ns, 50):.2f} | "
               f"{100.0 * beyond / max(1, len(ns)):.1f} % | {percentile(sm, 50):.3f} | "
-              f"{percentile(sm, 99):.3f} | {len(big)} | {len(wide)} |")
+              f"{percentile(sm, 99):.3f} | {len(big)} | {len(wide)} | {len(unexplained)} |")
     print("\nring centre covariance against the truth (NEES = e^T C^-1 e; consistent: mean 3, "
           "1 % beyond 11.34):")
     print("| ring / true distance | detections | with covariance | mean NEES | median NEES | "
           "NEES > 11.34 | sigma_max median (mm) | sigma_max 99 % (mm) | > 3 mm | "
-          "> 3 mm with sigma_max > 1 mm |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "> 3 mm with sigma_max > 1 mm | > 3 mm with NEES > 11.34 |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     every = []
     for k in sorted(by_ring):
         row(f"ring {k}", by_ring[k])

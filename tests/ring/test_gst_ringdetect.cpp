@@ -91,6 +91,16 @@ GST_START_TEST(test_rings_with_pose) {
                 cv::norm(c - p.rings[i].center));
     fail_unless(r->confidence > 0.5 && r->confidence <= 1.0);
     fail_unless(r->inlier_ratio > 0.5 && r->arc_fraction > 0.2);
+    /* The centre covariance: present, positive definite, of a plausible size (the NEES against
+     * the truth is measured by bench_ringdetect, not per ring here). */
+    fail_unless(r->has_covariance);
+    const double *q = r->center_cov;
+    const cv::Matx33d C(q[0], q[1], q[2], q[1], q[3], q[4], q[2], q[4], q[5]);
+    cv::Vec3d ev;
+    cv::eigen(cv::Mat(C), ev);
+    fail_unless(ev[2] > 0, "ring %u covariance not positive definite (%g)", i, ev[2]);
+    fail_unless(std::sqrt(ev[0]) > 0.005 && std::sqrt(ev[0]) < 5.0, "ring %u sigma_max %g mm", i,
+                std::sqrt(ev[0]));
   }
   /* Frames pass untouched. */
   GstMapInfo a, b;
@@ -124,7 +134,8 @@ GST_START_TEST(test_pixels_only_and_formats) {
     n_rgb = gst_sf_detection_meta_get_n_rings(m);
     fail_unless_equals_int(n_rgb, 3);
     for (guint i = 0; i < n_rgb; ++i)
-      fail_if(gst_sf_detection_meta_get_ring(m, i)->has_pose);
+      fail_if(gst_sf_detection_meta_get_ring(m, i)->has_pose ||
+              gst_sf_detection_meta_get_ring(m, i)->has_covariance);
     gst_buffer_unref(out);
     gst_harness_teardown(h);
   }
