@@ -13,6 +13,8 @@
 #include "ring/center_covariance.h"
 #include "ring/circle_pose.h"
 #include "ring/ellipse_fit.h"
+#include "ring/ring_detector.h"
+#include "ring_scene.h"
 
 using namespace sf::ring;
 
@@ -149,8 +151,10 @@ Result runBandFit(const BandModel &truth, const Noise &nz, const CovarianceParam
   return res;
 }
 
+// The model alone: no measured calibration factor, no edge offsets.
 CovarianceParams noOffset() {
   CovarianceParams cp;
+  cp.calibration = 1;
   cp.edge_offset_px = 0;
   return cp;
 }
@@ -202,6 +206,7 @@ TEST(CenterCovariance, EdgeOffsetsAreCountedBySystematicTerm) {
   nz.offset = 0.2;
   const BandModel truth = testBand(120, 40, 0.0);
   CovarianceParams cp;
+  cp.calibration = 1;
   cp.edge_offset_px = 0.2;
   const Result r = runBandFit(truth, nz, cp, 250, 4);
   ASSERT_GE(r.n, 240);
@@ -285,4 +290,51 @@ TEST(CenterCovariance, BranchRuleAndBadInput) {
   EXPECT_FALSE(est.closedForm(nanPts, e, bad, kR, {0, 0, 1}, 0, cp, out));
   cp.enabled = false;
   EXPECT_FALSE(est.closedForm(nanPts, e, cam, kR, {0, 0, 1}, 0, cp, out));
+}
+
+// The detector fills the covariance on the band-fit and the closed-form (band fit off) paths,
+// inflated ones contain the branch spread, and none when disabled. Rendered scene. (The
+// one-edge path, min_edges 1, uses the same closedForm as ClosedFormMatchesScatter.)
+TEST(CenterCovariance, DetectorFillsItOnEveryPath) {
+  sftest::SceneParams p;
+  p.cam = sf::CameraModel::fromFov(1280, 720, 80);
+  p.seed = 21;
+  p.rings = sftest::armRings({-24, 3.5, 54}, {1, 0.12, 0.3}, 3, 20, 11, {0.1, 0.3, 1});
+  const cv::Mat rgb = sftest::renderScene(p, nullptr);
+  const ImageView view = sftest::packedView(rgb, PixelLayout::RGB);
+  auto check = [&](const RingDetectorParams &rp, const char *what) {
+    RingDetector rd;
+    rd.setCamera(&p.cam);
+    rd.setParams(rp);
+    std::vector<RingDetection> det;
+    rd.detect(view, det);
+    ASSERT_GE(det.size(), 2u) << what;
+    for (const auto &d : det) {
+      ASSERT_TRUE(d.has_pose) << what;
+      EXPECT_TRUE(d.has_cov) << what;
+      cv::Vec3d ev;
+      cv::eigen(cv::Mat(d.center_cov), ev);
+      EXPECT_GT(ev[2], 0) << what;
+      EXPECT_LT(std::sqrt(ev[0]), 10.0) << what;
+      // Inflated ones contain the branch spread.
+      if (d.branch_inflated) {
+        const cv::Vec3d dd = d.center - d.alt_center;
+        EXPECT_GE((dd.t() * d.center_cov * dd)(0), 0.49 * std::pow(dd.dot(dd), 2)) << what;
+      }
+    }
+  };
+  RingDetectorParams rp;
+  rp.ring_diameter_mm = p.ring_diameter;
+  rp.band_width_mm = p.band_width;
+  check(rp, "band fit");
+  rp.band_refine = false;
+  check(rp, "closed form");
+  rp.covariance.enabled = false;
+  RingDetector rd;
+  rd.setCamera(&p.cam);
+  rd.setParams(rp);
+  std::vector<RingDetection> det;
+  rd.detect(view, det);
+  for (const auto &d : det)
+    EXPECT_FALSE(d.has_cov);
 }
