@@ -18,6 +18,14 @@
  * #GstSfDetectionMeta (both edge ellipses in edge-based pixels, undistorted when the
  * calibration has distortion; residual, inlier ratio, arc fraction, confidence, pose and the
  * alternative pose) and as one #GstVideoRegionOfInterestMeta of type "ring-marker".
+ * Every ring with a pose also carries the covariance of its centre (@has_covariance,
+ * @center_cov: mm^2, camera frame, upper triangle xx xy xz yy yz zz), so that an observer can
+ * weigh it: from the joint band fit (the centre block of s^2 (J^T W J + prior)^-1, s the
+ * robust residual scale, times the residuals' autocorrelation factor, plus a per-edge offset
+ * term, times a calibration factor measured on the benchmark), else propagated from the edge
+ * ellipses through the closed-form pose; where the two ambiguity branches are not clearly
+ * separated it is widened by half the outer product of their centres' difference (see
+ * docs/ringdetect.md, "Centre uncertainty").
  * Without calibration the element works in pixels only: the meta's camera is marked
  * invalid and no ring has a pose. A calibration made for another image size is an error.
  *
@@ -391,6 +399,14 @@ static void fill_ring(const sf::ring::RingDetection &d, GstSfRing *r) {
       r->normal[i] = d.normal[i];
       r->alt_center[i] = d.alt_center[i];
       r->alt_normal[i] = d.alt_normal[i];
+    }
+    /* Centre covariance (mm^2, camera frame), upper triangle xx xy xz yy yz zz. */
+    r->has_covariance = d.has_cov;
+    if (d.has_cov) {
+      const cv::Matx33d &c = d.center_cov;
+      const double tri[6] = {c(0, 0), c(0, 1), c(0, 2), c(1, 1), c(1, 2), c(2, 2)};
+      for (int i = 0; i < 6; ++i)
+        r->center_cov[i] = tri[i];
     }
   }
 }
