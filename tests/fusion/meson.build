@@ -34,4 +34,8 @@ if get_option('benchmarks') and python3.found() and fs.exists(
     meson.project_source_root() / 'gst' / 'gstarmsynthsrc.cpp')
   benchmark('fusion-false-alarms', python3, args : [files('bench_false_alarms.py')],
     env : sf_test_env, suite : 'fusion', timeout : 3600)
+  # A scripted 5 mm deviation through the real detectors: alarm delay with and without the
+  # uncertainty margin (300 frames, about a minute)
+  benchmark('fusion-alarm-delay', python3, args : [files('bench_alarm_delay.py')],
+    env : sf_test_env, suite : 'fusion', timeout : 1200)
 endif

@@ -1,0 +1,162 @@
+#!/usr/bin/python3
+"""Alarm-delay benchmark of the whole observer (issue 9): a scripted deviation seen through the
+real detectors.
+
+armsynthsrc renders the false-alarm benchmark's scene (seed 1, sensor noise, highlights, arm and
+camera moving) with one scripted external-force deviation of the arm (default 5 mm at the tip,
+from 2 s to 4 s). The frames go through despecular ! svmdetect ! ringdetect ! framexform and four
+deviationsinks with the issue's limits (acceptable 2 mm, unacceptable 4 mm): smoothing 1 and 3,
+each with the default uncertainty margin (2 sigma) and with the margin off (0). The true
+deviation per frame comes from the renderer's truth (actual minus commanded connector
+positions). Per sink it prints the first frame whose true deviation reaches `unacceptable`
+(frame k), the first alarm at or after it and the delay in frames, the fraction of the frames
+with a true deviation >= unacceptable that were in alarm, and alarm frames outside the
+deviation (false alarms). The issue's goal for exact inputs: alarm at k, k + 1 with smoothing.
+
+Usage: bench_alarm_delay.py [--frames 300] [--perturbation-mm 5] [--start 2] [--end 4]
+                            [--width 1920 --height 1080] [--seed 1] [--out DIR]
+"""
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+
+import gi
+
+gi.require_version("Gst", "1.0")
+from gi.repository import Gst  # noqa: E402
+
+try:
+    gi.require_version("StiffFlop", "1.0")
+    from gi.repository import StiffFlop  # noqa: E402
+except (ValueError, ImportError):
+    StiffFlop = None
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "..", "pipelines"))
+import demo  # noqa: E402  (write_calibration, run)
+
+UNACCEPTABLE = 4.0
+SINKS = [(1, 2.0), (3, 2.0), (1, 0.0), (3, 0.0)]  # (smoothing, uncertainty-margin)
+
+
+def true_deviation(frame_json):
+    """Largest |actual - commanded| over the truth's connectors (mm), or None without truth."""
+    fr = json.loads(frame_json)
+    cs = (fr.get("truth") or {}).get("connectors") or []
+    best = None
+    for c in cs:
+        a, m = c.get("actual"), c.get("commanded")
+        if not a or not m or any(x is None for x in a + m):
+            continue
+        d = math.sqrt(sum((x - y) ** 2 for x, y in zip(a, m)))
+        best = d if best is None else max(best, d)
+    return best
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--frames", type=int, default=300)
+    ap.add_argument("--perturbation-mm", type=float, default=5.0)
+    ap.add_argument("--start", type=float, default=2.0, help="perturbation start (s)")
+    ap.add_argument("--end", type=float, default=4.0, help="perturbation end (s)")
+    ap.add_argument("--width", type=int, default=1920)
+    ap.add_argument("--height", type=int, default=1080)
+    ap.add_argument("--fps", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--noise", type=float, default=2.0)
+    ap.add_argument("--out", default="")
+    args = ap.parse_args()
+    Gst.init(None)
+    if StiffFlop is None:
+        print("the StiffFlop typelib is needed for the truth (GI_TYPELIB_PATH)", file=sys.stderr)
+        return 2
+
+    out = args.out or tempfile.mkdtemp(prefix="sf-alarm-delay-")
+    os.makedirs(out, exist_ok=True)
+    w, h, n, fps = args.width, args.height, args.frames, args.fps
+    cal = os.path.join(out, f"endoscope-{w}x{h}.yaml")
+    demo.write_calibration(cal, w, h)
+    tracker, control, tree = (os.path.join(out, f)
+                              for f in ("tracker.jsonl", "control.jsonl", "tree.json"))
+    scene = (f"armsynthsrc num-buffers={n} seed={args.seed} noise={args.noise} animate=true "
+             f"perturbation-mm={args.perturbation_mm} perturbation-start={args.start} "
+             f"perturbation-end={args.end}")
+    print(f"alarm-delay benchmark: {n} frames of armsynthsrc (seed {args.seed}, noise "
+          f"{args.noise} DN, highlights on, animated), {w}x{h}@{fps}, scripted deviation "
+          f"{args.perturbation_mm} mm from {args.start} s to {args.end} s; acceptable 2 mm, "
+          f"unacceptable {UNACCEPTABLE} mm")
+    err = demo.run(f"{scene} tracker-location={tracker} control-location={control} "
+                   f"tree-location={tree} ! video/x-raw,width=64,height=36,framerate={fps}/1 ! "
+                   f"fakesink sync=false")
+    if err:
+        print(f"error (side streams): {err}", file=sys.stderr)
+        return 2
+
+    limits = f"acceptable=2 unacceptable={UNACCEPTABLE}"
+    q = "queue max-size-buffers=4"
+    logs = [os.path.join(out, f"deviation-s{s}-m{m:g}.jsonl") for s, m in SINKS]
+    branches = "".join(
+        f"t. ! {q} ! deviationsink {'name=dev ' if i == 0 else ''}control=file://{control} "
+        f"{limits} smoothing={s} uncertainty-margin={m} location={logs[i]} sync=false "
+        for i, (s, m) in enumerate(SINKS))
+    desc = (f"{scene} calibration={cal} ! video/x-raw,width={w},height={h},framerate={fps}/1 ! "
+            f"despecular ! svmdetect calibration={cal} ! ringdetect calibration={cal} ! "
+            f"framexform name=fx config={tree} ! tee name=t {branches}")
+    truth = []
+
+    def setup(pipe):
+        pad = pipe.get_by_name("fx").get_static_pad("src")
+
+        def probe(_pad, info):
+            truth.append(true_deviation(StiffFlop.buffer_to_json(info.get_buffer(), len(truth),
+                                                                 Gst.CLOCK_TIME_NONE)))
+            return Gst.PadProbeReturn.OK
+        pad.add_probe(Gst.PadProbeType.BUFFER, probe)
+
+    t0 = time.monotonic()
+    err = demo.run(desc, progress_total=n if sys.stderr.isatty() else 0, progress_sink="dev",
+                   setup=setup)
+    if err:
+        print(f"error (analysis): {err}", file=sys.stderr)
+        return 2
+    print(f"analysis {time.monotonic() - t0:.1f} s\n")
+
+    over = [i for i, d in enumerate(truth) if d is not None and d >= UNACCEPTABLE - 1e-9]
+    if not over:
+        print("the true deviation never reaches unacceptable: nothing to measure")
+        return 2
+    k = over[0]
+    deviated = set(over)
+    # frames where the true deviation is above acceptable but under unacceptable are neither
+    # required nor false alarms
+    grey = {i for i, d in enumerate(truth) if d is not None and 2.0 < d < UNACCEPTABLE}
+    print(f"true deviation >= {UNACCEPTABLE} mm: frames {k}-{over[-1]} ({len(over)} frames); "
+          f"max true deviation {max(d for d in truth if d is not None):.2f} mm\n")
+    print("| deviationsink | smoothing | uncertainty margin | first alarm | delay (frames) | "
+          "deviated frames in alarm | false alarm frames |")
+    print("|---|---|---|---|---|---|---|")
+    ok = True
+    for (s, m), path in zip(SINKS, logs):
+        rows = [json.loads(line) for line in open(path)]
+        alarms = [i for i, r in enumerate(rows) if r["status"] == "alarm"]
+        first = next((i for i in alarms if i >= k), None)
+        caught = sum(1 for i in alarms if i in deviated)
+        false = sum(1 for i in alarms if i not in deviated and i not in grey and
+                    not (i > over[-1] and i <= over[-1] + s))  # a smoothed alarm ends late
+        delay = first - k if first is not None else None
+        print(f"| {path.rsplit('/', 1)[-1]} | {s} | {m:g} | "
+              f"{first if first is not None else 'none'} | "
+              f"{delay if delay is not None else '-'} | {caught}/{len(over)} | {false} |")
+        if m > 0 and (delay is None or delay > (s - 1) // 2):
+            ok = False
+    print(f"\ngoal: alarm at frame k (k + 1 with smoothing 3) with the default margin: "
+          f"{'met' if ok else 'MISSED'}; logs in {out}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
