@@ -194,6 +194,13 @@ void DeviationMonitor::evaluate(const GstSfDetectionMeta *meta, const DeviationP
     }
   }
   out->decision = state_.update(out->known, out->evaluation.connectors, p.warning);
+  if (out->decision.uninformative) {
+    out->known = false;
+    std::string why = "the detections are too uncertain to decide: every compared ring's "
+                      "standard deviation times uncertainty-margin reaches the unacceptable "
+                      "deviation";
+    out->reason = out->reason.empty() ? why : why + "; " + out->reason;
+  }
 }
 
 } // namespace sf

@@ -224,6 +224,11 @@ Decision WarningState::update(bool known, const std::vector<ConnectorDeviation> 
     for (const ConnectorDeviation &c : connectors) {
       if (!std::isfinite(c.deviation_mm) || c.deviation_mm < 0)
         continue;
+      /* a reading whose margin alone reaches the unacceptable limit cannot tell ok from alarm:
+       * it counts as not measured (as 0 it would pull the median towards ok) */
+      if (p.uncertainty_k > 0 && c.sigma_mm > 0 && p.unacceptable_mm > 0 &&
+          p.uncertainty_k * c.sigma_mm >= p.unacceptable_mm)
+        continue;
       History *h = nullptr;
       for (History &x : history_)
         if (x.index == c.index)
@@ -265,6 +270,13 @@ Decision WarningState::update(bool known, const std::vector<ConnectorDeviation> 
       ++i;
     }
     const double med = worst;
+    if (med < 0) { /* only uninformative readings in the window */
+      d.uninformative = true;
+      status_ = WarningStatus::Unknown;
+      d.status = status_;
+      d.left_alarm = prev == WarningStatus::Alarm;
+      return d;
+    }
     d.smoothed_mm = med;
     d.level = warningLevel(med, p.acceptable_mm, p.unacceptable_mm);
     const double h = std::max(0.0, p.hysteresis_mm);

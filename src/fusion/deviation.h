@@ -21,7 +21,10 @@
  * sigma = the detector's standard deviation along the deviation's direction, i.e. a one-sided
  * lower confidence bound of the true deviation (k = 2: about 98 %). A ring measured to
  * +-0.1 mm loses 0.2 mm; a far ring whose depth is known to +-2 mm cannot raise an alarm at
- * 4 mm on a 5 mm reading. The reported deviation is never changed, only the decision. */
+ * 4 mm on a 5 mm reading. A reading with k * sigma >= unacceptable cannot tell ok from alarm
+ * and counts as not measured in that frame; when nothing informative is left in the window the
+ * status is unknown (Decision::uninformative). The reported deviation is never changed, only
+ * the decision. */
 #pragma once
 
 #include "fusion/connector_model.h"
@@ -97,6 +100,8 @@ struct Decision {
   double level = -1;
   double smoothed_mm = -1; /* the smoothed worst of deviation - k sigma the level comes from */
   bool entered_alarm = false, left_alarm = false;
+  /* unknown because every reading in the window was too uncertain to decide (see above) */
+  bool uninformative = false;
 };
 
 class WarningState {

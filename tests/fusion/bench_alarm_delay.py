@@ -6,7 +6,8 @@ armsynthsrc renders the false-alarm benchmark's scene (seed 1, sensor noise, hig
 camera moving) with one scripted external-force deviation of the arm (default 5 mm at the tip,
 from 2 s to 4 s). The frames go through despecular ! svmdetect ! ringdetect ! framexform and four
 deviationsinks with the issue's limits (acceptable 2 mm, unacceptable 4 mm): smoothing 1 and 3,
-each with the default uncertainty margin (2 sigma) and with the margin off (0). The true
+each with the default uncertainty margin (2 sigma) and with the margin off (0), and smoothing 3
+with the margin and 1 mm hysteresis. The true
 deviation per frame comes from the renderer's truth (actual minus commanded connector
 positions). Per sink it prints the first frame whose true deviation reaches `unacceptable`
 (frame k), the first alarm at or after it and the delay in frames, the fraction of the frames
@@ -40,7 +41,8 @@ sys.path.insert(0, os.path.join(HERE, "..", "..", "pipelines"))
 import demo  # noqa: E402  (write_calibration, run)
 
 UNACCEPTABLE = 4.0
-SINKS = [(1, 2.0), (3, 2.0), (1, 0.0), (3, 0.0)]  # (smoothing, uncertainty-margin)
+SINKS = [(1, 2.0, 0.0), (3, 2.0, 0.0), (3, 2.0, 1.0), (1, 0.0, 0.0), (3, 0.0, 0.0)]
+# (smoothing, uncertainty-margin, hysteresis mm)
 
 
 def true_deviation(frame_json):
@@ -98,11 +100,11 @@ def main():
 
     limits = f"acceptable=2 unacceptable={UNACCEPTABLE}"
     q = "queue max-size-buffers=4"
-    logs = [os.path.join(out, f"deviation-s{s}-m{m:g}.jsonl") for s, m in SINKS]
+    logs = [os.path.join(out, f"deviation-s{s}-m{m:g}-h{hy:g}.jsonl") for s, m, hy in SINKS]
     branches = "".join(
         f"t. ! {q} ! deviationsink {'name=dev ' if i == 0 else ''}control=file://{control} "
-        f"{limits} smoothing={s} uncertainty-margin={m} location={logs[i]} sync=false "
-        for i, (s, m) in enumerate(SINKS))
+        f"{limits} smoothing={s} uncertainty-margin={m} hysteresis={hy} location={logs[i]} "
+        f"sync=false " for i, (s, m, hy) in enumerate(SINKS))
     desc = (f"{scene} calibration={cal} ! video/x-raw,width={w},height={h},framerate={fps}/1 ! "
             f"despecular ! svmdetect calibration={cal} ! ringdetect calibration={cal} ! "
             f"framexform name=fx config={tree} ! tee name=t {branches}")
@@ -136,11 +138,11 @@ def main():
     grey = {i for i, d in enumerate(truth) if d is not None and 2.0 < d < UNACCEPTABLE}
     print(f"true deviation >= {UNACCEPTABLE} mm: frames {k}-{over[-1]} ({len(over)} frames); "
           f"max true deviation {max(d for d in truth if d is not None):.2f} mm\n")
-    print("| deviationsink | smoothing | uncertainty margin | first alarm | delay (frames) | "
+    print("| smoothing | uncertainty margin | hysteresis (mm) | first alarm | delay (frames) | "
           "deviated frames in alarm | false alarm frames |")
     print("|---|---|---|---|---|---|---|")
     ok = True
-    for (s, m), path in zip(SINKS, logs):
+    for (s, m, hy), path in zip(SINKS, logs):
         rows = [json.loads(line) for line in open(path)]
         alarms = [i for i, r in enumerate(rows) if r["status"] == "alarm"]
         first = next((i for i in alarms if i >= k), None)
@@ -148,7 +150,7 @@ def main():
         false = sum(1 for i in alarms if i not in deviated and i not in grey and
                     not (i > over[-1] and i <= over[-1] + s))  # a smoothed alarm ends late
         delay = first - k if first is not None else None
-        print(f"| {path.rsplit('/', 1)[-1]} | {s} | {m:g} | "
+        print(f"| {s} | {m:g} | {hy:g} | "
               f"{first if first is not None else 'none'} | "
               f"{delay if delay is not None else '-'} | {caught}/{len(over)} | {false} |")
         if m > 0 and (delay is None or delay > (s - 1) // 2):

@@ -174,9 +174,30 @@ TEST(WarningState, UncertaintyMarginIsALowerConfidenceBound) {
   EXPECT_EQ(one(5.0, 0.1).status, WarningStatus::Alarm);
   EXPECT_DOUBLE_EQ(one(5.0, 0.1).smoothed_mm, 4.8);
   /* never below 0, and no covariance (-1) means the deviation counts as read */
-  EXPECT_DOUBLE_EQ(one(1.0, 3.0).smoothed_mm, 0.0);
-  EXPECT_EQ(one(1.0, 3.0).status, WarningStatus::Ok);
+  EXPECT_DOUBLE_EQ(one(1.0, 1.5).smoothed_mm, 0.0);
+  EXPECT_EQ(one(1.0, 1.5).status, WarningStatus::Ok);
   EXPECT_EQ(one(5.0, -1.0).status, WarningStatus::Alarm);
+  /* k sigma >= unacceptable: the reading cannot tell ok from alarm; alone it is unknown */
+  d = one(1.0, 2.0);
+  EXPECT_EQ(d.status, WarningStatus::Unknown);
+  EXPECT_TRUE(d.uninformative);
+  EXPECT_DOUBLE_EQ(d.level, -1.0);
+  /* ... and in a window it counts as not measured, not as 0: a deviated connector with two
+   * uninformative frames in a row keeps the alarm (with 0 the median would say ok) */
+  {
+    WarningParams q = p;
+    q.smoothing = 3;
+    WarningState w;
+    const double dev[5] = {5.05, 5.1, 7.91, 5.99, 5.17}, sig[5] = {0.27, 0.3, 42.3, 4.83, 0.27};
+    for (int f = 0; f < 5; ++f) {
+      ConnectorDeviation c;
+      c.index = 2;
+      c.deviation_mm = dev[f];
+      c.sigma_mm = sig[f];
+      d = w.update(true, std::vector<ConnectorDeviation>{c}, q);
+      EXPECT_EQ(d.status, WarningStatus::Alarm) << "frame " << f;
+    }
+  }
   /* the bound enters the per-connector median: an uncertain connector does not hide a certain
    * one */
   WarningState s;

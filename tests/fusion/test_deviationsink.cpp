@@ -262,8 +262,8 @@ GST_START_TEST(test_level_accuracy_and_live_thresholds) {
 }
 GST_END_TEST;
 
-/* A ring the detector knows only to +-2 mm along the deviation: with the default margin (2
- * sigma) a 5 mm reading is a warning (at least 1 mm), not an alarm; with the margin set to 0
+/* A ring the detector knows only to +-1.5 mm along the deviation: with the default margin (2
+ * sigma) a 5 mm reading is a warning (at least 2 mm), not an alarm; with the margin set to 0
  * while playing, the next buffer alarms. The message carries sigma-mm and the deviation as read. */
 GST_START_TEST(test_uncertainty_margin) {
   Sink s = makeSink("acceptable=0.5 unacceptable=4");
@@ -279,7 +279,7 @@ GST_START_TEST(test_uncertainty_margin) {
     GstSfDetectionMeta *m = gst_buffer_get_sf_detection_meta(buf);
     GstSfRing *r = gst_sf_detection_meta_get_ring(m, 2);
     r->has_covariance = TRUE;
-    const double cov[6] = {0.01, 0, 0, 0.01, 0, 4.0};
+    const double cov[6] = {0.01, 0, 0, 0.01, 0, 2.25};
     std::copy(cov, cov + 6, r->center_cov_target);
     gst_harness_push(s.h, buf);
     GstSfDeviation d;
@@ -287,13 +287,13 @@ GST_START_TEST(test_uncertainty_margin) {
     fail_unless(drain(s.bus, &d, &w, &inf));
     fail_unless_equals_int(d.n_connectors, 3);
     fail_unless(std::abs(d.connectors[2].deviation_mm - 5.0) < 1e-6);
-    fail_unless(std::abs(d.connectors[2].sigma_mm - 2.0) < 1e-6, "sigma %f",
+    fail_unless(std::abs(d.connectors[2].sigma_mm - 1.5) < 1e-6, "sigma %f",
                 d.connectors[2].sigma_mm);
     fail_unless_equals_float(d.connectors[0].sigma_mm, -1.0);
     fail_unless(std::abs(d.max_deviation_mm - 5.0) < 1e-6);
     if (f < 3) {
       fail_unless_equals_int(d.status, GST_SF_DEVIATION_WARNING);
-      fail_unless(std::abs(d.smoothed_deviation_mm - 1.0) < 1e-6, "smoothed %f",
+      fail_unless(std::abs(d.smoothed_deviation_mm - 2.0) < 1e-6, "smoothed %f",
                   d.smoothed_deviation_mm);
     } else {
       fail_unless_equals_int(d.status, GST_SF_DEVIATION_ALARM);
@@ -301,6 +301,24 @@ GST_START_TEST(test_uncertainty_margin) {
     gst_sf_deviation_clear(&d);
   }
   fail_unless_equals_int(w, 1);
+  /* every ring known only to +-10 mm: nothing to decide on: unknown with the reason, never ok */
+  g_object_set(s.h->element, "uncertainty-margin", 2.0, NULL);
+  GstBuffer *buf = frame(0.2, off);
+  GstSfDetectionMeta *m = gst_buffer_get_sf_detection_meta(buf);
+  for (guint i = 0; i < gst_sf_detection_meta_get_n_rings(m); ++i) {
+    GstSfRing *r = gst_sf_detection_meta_get_ring(m, i);
+    r->has_covariance = TRUE;
+    const double cov[6] = {100, 0, 0, 100, 0, 100};
+    std::copy(cov, cov + 6, r->center_cov_target);
+  }
+  gst_harness_push(s.h, buf);
+  GstSfDeviation d;
+  gst_sf_deviation_init(&d);
+  fail_unless(drain(s.bus, &d, &w, &inf));
+  fail_unless_equals_int(d.status, GST_SF_DEVIATION_UNKNOWN);
+  fail_unless_equals_float(d.level, -1.0);
+  fail_unless(strstr(d.reason, "too uncertain") != NULL, "%s", d.reason);
+  gst_sf_deviation_clear(&d);
   destroy(s);
 }
 GST_END_TEST;
