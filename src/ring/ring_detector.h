@@ -13,6 +13,7 @@
 #include "ring/band_contours.h"
 #include "ring/band_fit.h"
 #include "ring/band_pose.h"
+#include "ring/center_covariance.h"
 #include "ring/ellipse_fit.h"
 #include "ring/green_mask.h"
 #include "ring/image_view.h"
@@ -39,6 +40,9 @@ struct RingDetectorParams {
   double max_residual_px = 0.6;   // acceptance: RMS orthogonal residual of an edge fit
   double min_inlier_ratio = 0.6;  // acceptance: inlier fraction of an edge's points
   double min_arc_fraction = 0.15; // acceptance: covered fraction of an edge's circumference
+  // Speed: a closed edge (region with a hole) whose RANSAC ellipse has b/a below this is
+  // dropped before the sub-pixel passes (the green-ish instrument's outlines; see fitEdge).
+  double min_closed_axis_ratio = 0.07;
   double ring_diameter_mm = 15.0;
   double band_width_mm = 3.0;
   double max_band_score = 25.0; // two-edge consistency limit (deg-equivalent, see band_pose.h)
@@ -88,6 +92,8 @@ struct RingDetectorParams {
   bool predict_edge = true;
   double predict_min_found = 0.6;
   double predict_tolerance_px = 2.0; // the lone edge's own fit error moves the prediction
+  // Centre covariance of each pose (center_covariance.h) and its ambiguity inflation.
+  CovarianceParams covariance;
 };
 
 struct EdgeFit {
@@ -118,6 +124,11 @@ struct RingDetection {
   // The band fit found distinct minima of similar cost (band_indeterminate_spread): the edge
   // points do not fix the pose, so none is reported (has_pose false; the edges stay).
   bool pose_indeterminate = false;
+  // Covariance of center and of alt_center (mm^2, camera frame; center_covariance.h): from
+  // the band fit, else from the closed form. center_cov includes the ambiguity inflation when
+  // the branches are not clearly separated (branch_inflated).
+  bool has_cov = false, alt_has_cov = false, branch_inflated = false;
+  cv::Matx33d center_cov = cv::Matx33d::zeros(), alt_center_cov = cv::Matx33d::zeros();
 };
 
 struct DetectorStats {
@@ -165,6 +176,8 @@ private:
   std::mt19937 rng_;
   RingIdentity identity_;
   BandFitter fitter_;
+  CenterCovarianceEstimator cov_est_;
+  CenterCovariance cov_tmp_;
   DetectorStats stats_;
   // scratch
   cv::Mat mask_, green_, green_blur_, mask_coarse_;
