@@ -136,8 +136,18 @@ inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py
   return cr >= 0 ? std::sqrt(d2) : -std::sqrt(d2);
 }
 
-// New model from the current one and a step (centre 3, normal 2, half-bend 2).
-BandModel applyStep(const BandModel &m, const double *d, int np) {
+
+double medianOf(std::vector<double> &v, size_t n) {
+  if (n == 0)
+    return 0;
+  const size_t h = n / 2;
+  std::nth_element(v.begin(), v.begin() + h, v.begin() + n);
+  return v[h];
+}
+
+} // namespace
+
+BandModel applyBandStep(const BandModel &m, const double *d, int np) {
   const cv::Vec3d n = m.normal;
   cv::Vec3d u = std::abs(n[0]) < 0.9 ? n.cross(cv::Vec3d(1, 0, 0)) : n.cross(cv::Vec3d(0, 1, 0));
   u = cv::normalize(u);
@@ -151,16 +161,6 @@ BandModel applyStep(const BandModel &m, const double *d, int np) {
   o.half_bend = v - v.dot(o.normal) * o.normal;
   return o;
 }
-
-double medianOf(std::vector<double> &v, size_t n) {
-  if (n == 0)
-    return 0;
-  const size_t h = n / 2;
-  std::nth_element(v.begin(), v.begin() + h, v.begin() + n);
-  return v[h];
-}
-
-} // namespace
 
 bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
                      const CameraModel &cam, double R, double w, const BandModel &init,
@@ -325,9 +325,9 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       const double h = j < 3 ? 1e-4 : 1e-6;
       double d[7] = {0, 0, 0, 0, 0, 0, 0};
       d[j] = h;
-      const BandModel mp = applyStep(m, d, np);
+      const BandModel mp = applyBandStep(m, d, np);
       d[j] = -h;
-      const BandModel mm = applyStep(m, d, np);
+      const BandModel mm = applyBandStep(m, d, np);
       for (int k = 0; k < 2; ++k)
         if (have[k]) {
           gp[k] = edgeGeom(mp, w, side[k], R, ref);
@@ -410,7 +410,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
         lambda = std::max(lambda * 10, 1e-6);
         continue;
       }
-      const BandModel m2 = applyStep(m, d.data(), np);
+      const BandModel m2 = applyBandStep(m, d.data(), np);
       for (int i = 0; i < n; ++i)
         scratch_[2 * i] = pts_[i].cs, scratch_[2 * i + 1] = pts_[i].sn;
       if (m2.center[2] > 1e-3 && residuals(m2, 3, res_)) {

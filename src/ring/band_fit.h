@@ -29,6 +29,11 @@ struct BandModel {
 
 // Edge circle of the model at signed arc position side * band_width / 2 (side -1 or +1) along
 // the normal: centre and unit normal (constant-curvature backbone through the band).
+/* The band fit's local step: centre + d[0..2], the normal turned by d[3], d[4] in its tangent
+ * basis, the half-bend moved by d[5], d[6] in the same basis (np = 7; np = 5 keeps it). Shared
+ * with the centre covariance, which must differentiate in the fit's own parameters. */
+BandModel applyBandStep(const BandModel &m, const double *d, int np);
+
 void bandEdgeCircle(const BandModel &m, double band_width, int side, cv::Vec3d &center,
                     cv::Vec3d &normal);
 

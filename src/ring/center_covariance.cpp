@@ -15,24 +15,6 @@ namespace {
 using Mat7 = Eigen::Matrix<double, 7, 7>;
 using Vec7 = Eigen::Matrix<double, 7, 1>;
 
-// The band fit's step parametrisation (band_fit.cpp's applyStep): centre (3), normal turned in
-// its tangent basis (2), half-bend in the same basis (2). Any local parametrisation of the
-// nuisance parameters gives the same marginal centre covariance; this one also makes the
-// half-bend prior's curvature the fit's (a multiple of the identity).
-BandModel stepped(const BandModel &m, const double *d, int np) {
-  const cv::Vec3d n = m.normal;
-  cv::Vec3d u = std::abs(n[0]) < 0.9 ? n.cross(cv::Vec3d(1, 0, 0)) : n.cross(cv::Vec3d(0, 1, 0));
-  u = cv::normalize(u);
-  const cv::Vec3d t = n.cross(u);
-  BandModel o;
-  o.center = m.center + cv::Vec3d(d[0], d[1], d[2]);
-  o.normal = cv::normalize(n + d[3] * u + d[4] * t);
-  cv::Vec3d v = m.half_bend;
-  if (np == 7)
-    v += d[5] * u + d[6] * t;
-  o.half_bend = v - v.dot(o.normal) * o.normal;
-  return o;
-}
 
 bool edgeConic(const BandModel &m, const CameraModel &cam, double R, double w, int side, Conic &q,
                Ellipse *e = nullptr) {
@@ -239,9 +221,9 @@ bool CenterCovarianceEstimator::bandFit(const std::vector<cv::Point2d> *pts[2],
     const double h = j < 3 ? 1e-3 : 1e-5; // mm, rad
     double d[7] = {0, 0, 0, 0, 0, 0, 0};
     d[j] = h;
-    const BandModel mp = stepped(m, d, np);
+    const BandModel mp = applyBandStep(m, d, np);
     d[j] = -h;
-    const BandModel mm = stepped(m, d, np);
+    const BandModel mm = applyBandStep(m, d, np);
     for (int s = 0; s < 2; ++s) {
       Conic qp, qm;
       if (!edgeConic(mp, cam, R, w, s == 0 ? -1 : 1, qp) ||
