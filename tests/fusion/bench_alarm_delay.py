@@ -40,6 +40,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "..", "pipelines"))
 import demo  # noqa: E402  (write_calibration, run)
 
+sys.path.insert(0, HERE)
+from bench_false_alarms import run_probed  # noqa: E402
+
 UNACCEPTABLE = 4.0
 SINKS = [(1, 2.0, 0.0), (3, 2.0, 0.0), (3, 2.0, 1.0), (1, 0.0, 0.0), (3, 0.0, 0.0)]
 # (smoothing, uncertainty-margin, hysteresis mm)
@@ -109,19 +112,8 @@ def main():
             f"despecular ! svmdetect calibration={cal} ! ringdetect calibration={cal} ! "
             f"framexform name=fx config={tree} ! tee name=t {branches}")
     truth = []
-
-    def setup(pipe):
-        pad = pipe.get_by_name("fx").get_static_pad("src")
-
-        def probe(_pad, info):
-            truth.append(true_deviation(StiffFlop.buffer_to_json(info.get_buffer(), len(truth),
-                                                                 Gst.CLOCK_TIME_NONE)))
-            return Gst.PadProbeReturn.OK
-        pad.add_probe(Gst.PadProbeType.BUFFER, probe)
-
     t0 = time.monotonic()
-    err = demo.run(desc, progress_total=n if sys.stderr.isatty() else 0, progress_sink="dev",
-                   setup=setup)
+    err = run_probed(desc, n, lambda j: truth.append(true_deviation(j)))
     if err:
         print(f"error (analysis): {err}", file=sys.stderr)
         return 2

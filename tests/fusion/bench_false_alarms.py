@@ -216,6 +216,27 @@ def analyse(path, fps, smoothing=1):
     }
 
 
+def run_probed(desc, n, on_frame):
+    """Runs the pipeline `desc` (an element named fx, a deviationsink named dev) to EOS and calls
+    on_frame(json) with every buffer's metadata after fx (needs the StiffFlop typelib; without
+    it the pipeline runs unprobed). Returns the error string, empty on success."""
+    count = [0]
+
+    def setup(pipe):
+        if StiffFlop is None:
+            return
+        pad = pipe.get_by_name("fx").get_static_pad("src")
+
+        def probe(_pad, info):
+            on_frame(StiffFlop.buffer_to_json(info.get_buffer(), count[0], Gst.CLOCK_TIME_NONE))
+            count[0] += 1
+            return Gst.PadProbeReturn.OK
+        pad.add_probe(Gst.PadProbeType.BUFFER, probe)
+
+    return demo.run(desc, progress_total=n if sys.stderr.isatty() else 0, progress_sink="dev",
+                    setup=setup)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=10000)
@@ -259,21 +280,8 @@ def main():
             f"t. ! {q} ! deviationsink control=file://{control} {limits} smoothing=3 "
             f"location={logs[3]} sync=false")
     ring_log = []  # per frame: ring_errors()
-
-    def setup(pipe):
-        if StiffFlop is None:
-            return
-        pad = pipe.get_by_name("fx").get_static_pad("src")
-
-        def probe(_pad, info):
-            ring_log.append(ring_errors(StiffFlop.buffer_to_json(info.get_buffer(), len(ring_log),
-                                                                 Gst.CLOCK_TIME_NONE)))
-            return Gst.PadProbeReturn.OK
-        pad.add_probe(Gst.PadProbeType.BUFFER, probe)
-
     t1 = time.monotonic()
-    err = demo.run(desc, progress_total=n if sys.stderr.isatty() else 0, progress_sink="dev",
-                   setup=setup)
+    err = run_probed(desc, n, lambda j: ring_log.append(ring_errors(j)))
     if err:
         print(f"error (analysis): {err}", file=sys.stderr)
         return 2

@@ -132,6 +132,16 @@ int main(int argc_all, char **argv_all) {
     printf("float = unclipped output of the kernel (as SIHR/MATLAB measure); 8-bit = the element's "
            "output\n\n");
     printf("| method | output | animals | cups | fruit | masks |\n|---|---|---|---|---|---|\n");
+    /* mean of min(B, G, R) over the image: the default's highlight cap and highlight-free test */
+    auto meanImin = [](const cv::Mat &img) {
+      double mu = 0;
+      for (int y = 0; y < img.rows; ++y)
+        for (int x = 0; x < img.cols; ++x) {
+          const cv::Vec3b p = img.at<cv::Vec3b>(y, x);
+          mu += std::min({p[0], p[1], p[2]});
+        }
+      return mu / (double)img.total();
+    };
     auto row = [&](const char *name, const char *kind, const std::function<cv::Mat(int)> &f,
                    std::vector<double> *keep) {
       printf("| %s | %s |", name, kind);
@@ -191,13 +201,7 @@ int main(int argc_all, char **argv_all) {
       row(
           name.c_str(), "float",
           [&](int i) {
-            double mu = 0;
-            for (int y = 0; y < in[i].rows; ++y)
-              for (int x = 0; x < in[i].cols; ++x) {
-                const cv::Vec3b p = in[i].at<cv::Vec3b>(y, x);
-                mu += std::min({p[0], p[1], p[2]});
-              }
-            mu /= (double)in[i].total();
+            const double mu = meanImin(in[i]);
             cv::Mat o(in[i].size(), CV_32FC3);
             for (int y = 0; y < in[i].rows; ++y)
               for (int x = 0; x < in[i].cols; ++x) {
@@ -223,16 +227,11 @@ int main(int argc_all, char **argv_all) {
      * the truth photograph differs there by is out of reach of every highlight remover. */
     printf("Truth minus input where there is no highlight (Imin <= mean Imin): mean per channel "
            "(levels), and the PSNR of the input with that mean offset added there (uses the "
-           "truth); the same for the default's output\n\n| image | pixels | B | G | R | input | input + "
+           "truth); the same for the default's output\n\n| image | pixels | B | G | R | input | "
+           "input + "
            "offset | default | default + offset |\n|---|---|---|---|---|---|---|---|---|\n");
     for (int i = 0; i < 4; ++i) {
-      double mu = 0;
-      for (int y = 0; y < in[i].rows; ++y)
-        for (int x = 0; x < in[i].cols; ++x) {
-          const cv::Vec3b p = in[i].at<cv::Vec3b>(y, x);
-          mu += std::min({p[0], p[1], p[2]});
-        }
-      mu /= (double)in[i].total();
+      const double mu = meanImin(in[i]);
       cv::Vec3d sum(0, 0, 0);
       size_t n = 0;
       cv::Mat low(in[i].size(), CV_8U);
@@ -258,8 +257,8 @@ int main(int argc_all, char **argv_all) {
         return o;
       };
       const cv::Mat def = fast(Method::IntensityRatio, in[i], false);
-      printf("| %s | %.0f %% | %+.2f | %+.2f | %+.2f | %.2f | %.2f | %.2f | %.2f |\n",
-             kImages[i], 100.0 * (double)n / (double)in[i].total(), off[0], off[1], off[2],
+      printf("| %s | %.0f %% | %+.2f | %+.2f | %+.2f | %.2f | %.2f | %.2f | %.2f |\n", kImages[i],
+             100.0 * (double)n / (double)in[i].total(), off[0], off[1], off[2],
              sf_test::psnr01(in[i], gt[i]), sf_test::psnr01(shifted(in[i]), gt[i]),
              sf_test::psnr01(def, gt[i]), sf_test::psnr01(shifted(def), gt[i]));
     }
