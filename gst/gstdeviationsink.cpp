@@ -21,9 +21,10 @@
  * #GstDeviationSink:hysteresis. A ring whose detector reports the covariance of its centre
  * counts with its deviation less #GstDeviationSink:uncertainty-margin standard deviations
  * (along the deviation): a lower confidence bound, so that a ring the detector knows only to
- * +-2 mm cannot raise a 4 mm alarm on its own; the reported deviations are not changed. When anything needed is missing or stale (no meta, detections
- * not registered, tracker stale, no control-model data, no ring with a known index) the status
- * is unknown, the level -1 (never 0) and the reason says why.
+ * +-2 mm cannot raise a 4 mm alarm on its own; the reported deviations are not changed. When
+ * anything needed is missing or stale (no meta, detections not registered, tracker stale, no
+ * control-model data, no ring with a known index) the status is unknown, the level -1 (never 0) and
+ * the reason says why.
  *
  * It also fits a smooth backbone (centripetal Catmull-Rom spline) through the registered ring
  * centres and reports how well the arm's registered 3-D centre line (svmdetect) agrees with it.

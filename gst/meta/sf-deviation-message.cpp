@@ -149,9 +149,8 @@ gboolean gst_sf_deviation_from_structure(const GstStructure *s, GstSfDeviation *
   const GValue *dt = array_field(s, "detected", 3 * n, G_TYPE_DOUBLE);
   const GValue *cm = array_field(s, "commanded", 3 * n, G_TYPE_DOUBLE);
   /* optional: messages of earlier versions have no sigma-mm */
-  const GValue *sg = gst_structure_has_field(s, "sigma-mm")
-                         ? array_field(s, "sigma-mm", n, G_TYPE_DOUBLE)
-                         : NULL;
+  const GValue *sg =
+      gst_structure_has_field(s, "sigma-mm") ? array_field(s, "sigma-mm", n, G_TYPE_DOUBLE) : NULL;
   if (!ia || !da || !aa || !dt || !cm || (gst_structure_has_field(s, "sigma-mm") && !sg)) {
     gst_sf_deviation_clear(d);
     return FALSE;

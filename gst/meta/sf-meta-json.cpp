@@ -145,8 +145,7 @@ void build_detections(JsonBuilder *b, const GstSfDetectionMeta *m) {
     add_vec(b, "center_target", r->center_target, 3, r->registered);
     add_vec(b, "normal_target", r->normal_target, 3, r->registered);
     add_vec(b, "center_cov", r->center_cov, 6, r->has_pose && r->has_covariance);
-    add_vec(b, "center_cov_target", r->center_cov_target, 6,
-            r->registered && r->has_covariance);
+    add_vec(b, "center_cov_target", r->center_cov_target, 6, r->registered && r->has_covariance);
     json_builder_end_object(b);
   }
   json_builder_end_array(b);

@@ -136,7 +136,6 @@ inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py
   return cr >= 0 ? std::sqrt(d2) : -std::sqrt(d2);
 }
 
-
 double medianOf(std::vector<double> &v, size_t n) {
   if (n == 0)
     return 0;

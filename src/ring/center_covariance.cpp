@@ -15,7 +15,6 @@ namespace {
 using Mat7 = Eigen::Matrix<double, 7, 7>;
 using Vec7 = Eigen::Matrix<double, 7, 1>;
 
-
 bool edgeConic(const BandModel &m, const CameraModel &cam, double R, double w, int side, Conic &q,
                Ellipse *e = nullptr) {
   cv::Vec3d c, n;
