@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include <Eigen/Dense>
+#include <opencv2/core/eigen.hpp>
 
 #include "ring/circle_pose.h"
 
@@ -79,12 +80,16 @@ double medianAbs(std::vector<double> &v) {
   return v[h];
 }
 
-cv::Matx33d toMatx(const Eigen::Matrix3d &m) {
-  cv::Matx33d o;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j)
-      o(i, j) = m(i, j);
-  return o;
+// The result from its two parts (mm^2) and the fit's residual statistics.
+void fillResult(const Eigen::Matrix3d &noise, const Eigen::Matrix3d &systematic,
+                const CovarianceParams &cp, double sigma, double tau, int points,
+                CenterCovariance &out) {
+  cv::eigen2cv(noise, out.noise);
+  cv::eigen2cv(systematic, out.systematic);
+  out.cov = cp.calibration * (out.noise + out.systematic);
+  out.sigma_px = sigma;
+  out.tau = tau;
+  out.points = points;
 }
 
 } // namespace
@@ -285,12 +290,7 @@ bool CenterCovarianceEstimator::bandFit(const std::vector<cv::Point2d> *pts[2],
     const Eigen::Vector3d s = (Ai * g[k]).head<3>();
     sys += cp.edge_offset_px * cp.edge_offset_px * s * s.transpose();
   }
-  out.noise = toMatx(noise);
-  out.systematic = toMatx(sys);
-  out.cov = cp.calibration * (out.noise + out.systematic);
-  out.sigma_px = sigma_;
-  out.tau = tau_;
-  out.points = n;
+  fillResult(noise, sys, cp, sigma_, tau_, n, out);
   out.ok = true;
   return true;
 }
@@ -385,12 +385,7 @@ bool CenterCovarianceEstimator::closedForm(const std::vector<cv::Point2d> &pts, 
   const Eigen::Matrix3d noise = tau_ * sigma_ * sigma_ * F * Ai * F.transpose();
   const Eigen::Vector3d so = F * (Ai * g);
   const Eigen::Matrix3d sys = cp.edge_offset_px * cp.edge_offset_px * so * so.transpose();
-  out.noise = toMatx(noise);
-  out.systematic = toMatx(sys);
-  out.cov = cp.calibration * (out.noise + out.systematic);
-  out.sigma_px = sigma_;
-  out.tau = tau_;
-  out.points = n;
+  fillResult(noise, sys, cp, sigma_, tau_, n, out);
   out.ok = out.cov(0, 0) >= 0 && out.cov(1, 1) >= 0 && out.cov(2, 2) >= 0;
   return out.ok;
 }

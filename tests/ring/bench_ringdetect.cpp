@@ -15,6 +15,7 @@
 // RING_CONTRAST override the thresholds); RING_BENCH_PLAIN=1 renders the arm scenes without
 // specular light, noise, motion and wobble; with DIAG, EDGEX lines give each half-arc edge's
 // size and centre error along its axes, DISC lines the size error on the rendered discs.
+#include "bench_scenes.h"
 #include "ring_scene.h"
 #include <algorithm>
 #include <cmath>
@@ -80,23 +81,7 @@ struct Numbering {
   }
 };
 
-// A scene whose camera looks at ring `aim` from `dist` mm, from a direction varied by k.
-sf::synth::Scene sceneAt(double dist, int k, int aim) {
-  sf::synth::Scene s;
-  s.seed = 1000 + k;
-  s.sensor.noise_sigma = 2.0;
-  const double a = 0.6 * k;
-  const cv::Vec3d target(0, 4, 50.0 * aim);
-  const cv::Vec3d dir = cv::normalize(
-      cv::Vec3d(-100 + 30 * std::sin(a), -45 + 40 * std::cos(a), -40 + 25 * std::sin(1.7 * a)));
-  s.camera.target = target;
-  s.camera.position = target + dist * dir;
-  s.camera.wobble_mm = 0.5;
-  // The endoscope's auto exposure: the light is scaled so that the arm is not clipped at close
-  // range (the renderer's irradiance falls with 1/d^2 from its 120 mm reference).
-  s.light.intensity = std::pow(dist / s.light.reference_distance, 2.0);
-  return s;
-}
+using sftest::benchSceneAt;
 
 // Ring-free view v (0..3) of the false-ring measurement: looking away from the arm, each with a
 // differently coloured, swaying green-ish instrument at its own distance and exposure.
@@ -482,8 +467,7 @@ int main(int argc, char **argv) {
   const int perDist = quick ? 2 : 6;
   for (double dist : {40.0, 50.0, 60.0, 70.0, 80.0})
     for (int k = 0; k < perDist; ++k) {
-      sf::synth::Scene s = sceneAt(dist, k, k % 3);
-      s.instrument.enabled = (k % 3 == 2);   // partial occlusion in some scenes
+      sf::synth::Scene s = sftest::benchArmScene(dist, k); // instrument in every third scene
       if (std::getenv("RING_BENCH_PLAIN")) { // diagnosis: no specular light, no noise, no blur
         s.light.specular = 0;
         s.sensor.noise_sigma = 0;
@@ -667,7 +651,7 @@ int main(int argc, char **argv) {
   std::vector<double> jOurs, jBase;
   Times tOurs, tBase, tEd;
   {
-    sf::synth::Scene s = sceneAt(60, 1, 1);
+    sf::synth::Scene s = benchSceneAt(60, 1, 1);
     s.animate = false;
     s.camera.wobble_mm = 0;
     s.camera.wobble_deg = 0;
@@ -748,7 +732,7 @@ int main(int argc, char **argv) {
   for (int q = 0; q < 2; ++q) {
     sf::synth::Scene s;
     if (q == 1) {
-      s = sceneAt(65, 2, 1);
+      s = benchSceneAt(65, 2, 1);
       s.camera.wobble_mm = 45; // sweeps from ring 0 to ring 2 and back
       s.camera.wobble_period_s = 6;
     }

@@ -1,5 +1,5 @@
-// Far and end-on rings of bench_ringdetect's arm scenes (src/synth, exact truth; the same scene
-// construction as the benchmark's sceneAt): a band whose joint fit has distinct minima of
+// Far and end-on rings of bench_ringdetect's arm scenes (src/synth, exact truth; the same scenes,
+// bench_scenes.h): a band whose joint fit has distinct minima of
 // similar cost is reported without a pose instead of with a confident, wrong one, and a crescent
 // seen end-on whose dark far end has gaps in the mask is still found.
 #include <gtest/gtest.h>
@@ -7,29 +7,13 @@
 #include <cmath>
 
 #include "ring/ring_detector.h"
+#include "bench_scenes.h"
 #include "ring_scene.h"
 #include "synth/scene_renderer.h"
 
 using namespace sf::ring;
 
 namespace {
-
-// bench_ringdetect's scene: the camera looks at ring `aim` from `dist` mm, direction varied by k.
-sf::synth::Scene sceneAt(double dist, int k) {
-  sf::synth::Scene s;
-  s.seed = 1000 + k;
-  s.sensor.noise_sigma = 2.0;
-  const double a = 0.6 * k;
-  const cv::Vec3d target(0, 4, 50.0 * (k % 3));
-  const cv::Vec3d dir = cv::normalize(
-      cv::Vec3d(-100 + 30 * std::sin(a), -45 + 40 * std::cos(a), -40 + 25 * std::sin(1.7 * a)));
-  s.camera.target = target;
-  s.camera.position = target + dist * dir;
-  s.camera.wobble_mm = 0.5;
-  s.instrument.enabled = (k % 3 == 2);
-  s.light.intensity = std::pow(dist / s.light.reference_distance, 2.0);
-  return s;
-}
 
 struct FrameRing {
   bool found = false, has_pose = false, indeterminate = false;
@@ -38,7 +22,7 @@ struct FrameRing {
 
 // Runs one detector over the benchmark's three frames of the scene and returns ring `ring`.
 std::vector<FrameRing> run(double dist, int k, int ring, const RingDetectorParams &base) {
-  const sf::synth::Scene s = sceneAt(dist, k);
+  const sf::synth::Scene s = sftest::benchArmScene(dist, k);
   sf::synth::SceneRenderer ren;
   sf::synth::RenderedFrame fr;
   sf::synth::RenderOptions ro;
