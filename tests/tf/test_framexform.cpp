@@ -205,17 +205,20 @@ FrameResult check(GstBuffer *out, double t) {
     }
     r.any_registered = true;
     if (ring->index == 1) {
-      /* The covariance is rotated with the centre: its variance along the camera's axes,
-       * seen in the target frame, is what the detector put in. */
+      /* The covariance is rotated with the centre: its variance along the camera's axes (as
+       * the registration used them: the rotation of the transform in the meta, whatever the
+       * tracker's timing error), seen in the target frame, is what the detector put in. */
       fail_unless(ring->has_covariance);
       const double *v = ring->center_cov_target;
       Eigen::Matrix3d ct;
       ct << v[0], v[1], v[2], v[1], v[3], v[4], v[2], v[4], v[5];
-      const Eigen::Matrix3d cam_axes = cameraInBase(t).q.toRotationMatrix();
+      const double *T = m->registration.transform;
+      Eigen::Matrix3d cam_axes;
+      cam_axes << T[0], T[1], T[2], T[4], T[5], T[6], T[8], T[9], T[10];
       const double want[3] = {1, 4, 9};
       for (int k = 0; k < 3; ++k) {
         const double var = cam_axes.col(k).dot(ct * cam_axes.col(k));
-        fail_unless(std::fabs(var - want[k]) < 1e-2, "axis %d variance %f, want %f", k, var,
+        fail_unless(std::fabs(var - want[k]) < 1e-6, "axis %d variance %f, want %f", k, var,
                     want[k]);
       }
     }
