@@ -1,6 +1,7 @@
 #include "ring/ring_detector.h"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 
 #include <opencv2/imgproc.hpp>
@@ -38,6 +39,22 @@ void RingDetector::reset() {
 }
 
 namespace {
+
+// The integer box of the points, as cv::boundingRect gives it for float points (floor of the
+// extremes, inclusive), without converting the points into a temporary vector per edge.
+cv::Rect pointsBox(const std::vector<cv::Point2d> &pts) {
+  if (pts.empty())
+    return cv::Rect();
+  int x0 = INT_MAX, y0 = INT_MAX, x1 = INT_MIN, y1 = INT_MIN;
+  for (const cv::Point2d &p : pts) {
+    const int x = cvFloor(static_cast<float>(p.x)), y = cvFloor(static_cast<float>(p.y));
+    x0 = std::min(x0, x);
+    y0 = std::min(y0, y);
+    x1 = std::max(x1, x);
+    y1 = std::max(y1, y);
+  }
+  return cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+}
 
 // Visible phase interval [phi0, phi1] (phi1 > phi0) of a set of phases: the complement of the
 // largest gap.
@@ -102,7 +119,7 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
     phaseRange(phases_, phi0, phi1);
   }
   // Greenness around the raw arc points.
-  cv::Rect bb = cv::boundingRect(std::vector<cv::Point2f>(pts.begin(), pts.end()));
+  cv::Rect bb = pointsBox(pts);
   const int m = static_cast<int>(P.edges.half_window) + 4 + P.coarse_step;
   bb = cv::Rect(bb.x - m, bb.y - m, bb.width + 2 * m, bb.height + 2 * m) &
        cv::Rect(0, 0, img.width, img.height);
@@ -526,7 +543,7 @@ bool RingDetector::predictOtherEdge(RingDetection &r, const CirclePose s[2], con
     phaseRange(phases_, phi0, phi1);
     // Greenness around the predicted arc (raw pixels: the points' box, grown by the shift of
     // the ellipse and the search window).
-    cv::Rect bb = cv::boundingRect(std::vector<cv::Point2f>(own->begin(), own->end()));
+    cv::Rect bb = pointsBox(*own);
     const int m =
         static_cast<int>(P.edges.half_window + 6 +
                          std::hypot(pred[k].cx - ef.ellipse.cx, pred[k].cy - ef.ellipse.cy) +
