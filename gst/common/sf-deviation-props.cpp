@@ -136,7 +136,8 @@ void installDeviationProperties(GObjectClass *klass, guint first, const char *co
           "uncertainty-margin", "Uncertainty margin",
           "A ring whose detector reports the covariance of its centre counts with its deviation "
           "less this many standard deviations (along the deviation), i.e. a lower confidence "
-          "bound: 2 = about 98 % one-sided; 0 = covariances ignored. The reported deviations are "
+          "bound: 1 = about 84 % one-sided, 2 = 98 %; 0 = covariances ignored. The reported "
+          "deviations are "
           "unchanged; effective on the next buffer",
           0.0, 10.0, d.uncertainty_margin, live));
 }

@@ -19,7 +19,7 @@ struct DeviationProps {
   guint smoothing = 1;
   guint64 max_age = 200 * GST_MSECOND, max_gap = 500 * GST_MSECOND, tolerance = 5 * GST_MSECOND;
   guint64 max_wait = 20 * GST_MSECOND;
-  double uncertainty_margin = 2.0;
+  double uncertainty_margin = 1.0;
 
   DeviationSettings settings() const;
   DeviationParams params() const;

@@ -262,11 +262,18 @@ GST_START_TEST(test_level_accuracy_and_live_thresholds) {
 }
 GST_END_TEST;
 
-/* A ring the detector knows only to +-1.5 mm along the deviation: with the default margin (2
- * sigma) a 5 mm reading is a warning (at least 2 mm), not an alarm; with the margin set to 0
+/* A ring the detector knows only to +-1.5 mm along the deviation: with a margin of 2
+ * sigma a 5 mm reading is a warning (at least 2 mm), not an alarm; with the margin set to 0
  * while playing, the next buffer alarms. The message carries sigma-mm and the deviation as read. */
 GST_START_TEST(test_uncertainty_margin) {
-  Sink s = makeSink("acceptable=0.5 unacceptable=4");
+  {
+    Sink d = makeSink("");
+    gdouble k = -1;
+    g_object_get(d.h->element, "uncertainty-margin", &k, NULL);
+    fail_unless_equals_float(k, 1.0); /* the documented default */
+    destroy(d);
+  }
+  Sink s = makeSink("acceptable=0.5 unacceptable=4 uncertainty-margin=2");
   for (int i = 0; i <= 100; ++i)
     pushModel(s.h->element, 0.01 * i);
   const Vector3d off[3] = {Vector3d::Zero(), Vector3d::Zero(), Vector3d(0, 0, 5)};
