@@ -79,6 +79,7 @@ enum {
   PROP_EXPECTED_RINGS,
   PROP_MIN_EDGES,
   PROP_BASE_SIDE,
+  PROP_TRACK_EDGES,
   PROP_DEBUG_MASK_LOCATION,
 };
 
@@ -96,6 +97,7 @@ enum {
 #define DEFAULT_EXPECTED_RINGS 3
 #define DEFAULT_MIN_EDGES 2
 #define DEFAULT_BASE_SIDE sf::ring::BaseSide::Auto
+#define DEFAULT_TRACK_EDGES FALSE
 
 struct RingDetectImpl {
   sf::ring::RingDetector detector;
@@ -117,6 +119,7 @@ struct _GstRingDetect {
   gdouble sample_fraction, max_residual;
   gint expected_rings, min_edges;
   gint base_side;
+  gboolean track_edges;
   gchar *debug_mask_location;
 
   /* streaming state */
@@ -244,6 +247,9 @@ static void gst_ring_detect_set_property(GObject *object, guint prop_id, const G
   case PROP_BASE_SIDE:
     self->base_side = g_value_get_enum(value);
     break;
+  case PROP_TRACK_EDGES:
+    self->track_edges = g_value_get_boolean(value);
+    break;
   case PROP_DEBUG_MASK_LOCATION:
     g_free(self->debug_mask_location);
     self->debug_mask_location = g_value_dup_string(value);
@@ -304,6 +310,9 @@ static void gst_ring_detect_get_property(GObject *object, guint prop_id, GValue 
     break;
   case PROP_BASE_SIDE:
     g_value_set_enum(value, self->base_side);
+    break;
+  case PROP_TRACK_EDGES:
+    g_value_set_boolean(value, self->track_edges);
     break;
   case PROP_DEBUG_MASK_LOCATION:
     g_value_set_string(value, self->debug_mask_location);
@@ -434,6 +443,7 @@ static GstFlowReturn gst_ring_detect_transform_ip(GstBaseTransform *trans, GstBu
   p.max_rings = self->expected_rings;
   p.min_edges = self->min_edges;
   p.identity.base_side = (sf::ring::BaseSide)self->base_side;
+  p.temporal_start = self->track_edges;
   gchar *mask_location = g_strdup(self->debug_mask_location);
   GST_OBJECT_UNLOCK(self);
 
@@ -457,6 +467,9 @@ static GstFlowReturn gst_ring_detect_transform_ip(GstBaseTransform *trans, GstBu
   const gint w = view.width, h = view.height;
   try {
     impl->detector.setParams(p);
+    // After a seek or lost frames last frame's edges say nothing about this one.
+    if (GST_BUFFER_FLAG_IS_SET(buf, GST_BUFFER_FLAG_DISCONT))
+      impl->detector.forgetLastFrame();
     impl->detector.detect(view, impl->rings);
     if (mask_location && *mask_location) {
       gchar *path = g_strdup_printf(mask_location, (guint)impl->frame);
@@ -605,6 +618,18 @@ static void gst_ring_detect_class_init(GstRingDetectClass *klass) {
           "says so",
           GST_TYPE_RING_DETECT_BASE_SIDE, (gint)DEFAULT_BASE_SIDE, RW_PLAYING));
   g_object_class_install_property(
+      gobject_class, PROP_TRACK_EDGES,
+      g_param_spec_boolean(
+          "track-edges", "Track edges",
+          "Start the fit of an edge that a ring of the previous frame (with a pose) explains "
+          "from that edge, moved onto this frame's contour, instead of a RANSAC search, and "
+          "refine it in one sub-pixel pass instead of two: about 25 % less CPU on video. New "
+          "rings are still searched in every frame, an edge the prediction does not fit falls "
+          "back to the full search, and the prediction is dropped at a discontinuity. Off by "
+          "default: marginal far rings (short arcs) are found or lost depending on the RANSAC "
+          "draws, which this changes (see docs/ringdetect.md)",
+          DEFAULT_TRACK_EDGES, RW_PLAYING));
+  g_object_class_install_property(
       gobject_class, PROP_DEBUG_MASK_LOCATION,
       g_param_spec_string(
           "debug-mask-location", "Debug mask location",
@@ -644,6 +669,7 @@ static void gst_ring_detect_init(GstRingDetect *self) {
   self->sample_fraction = DEFAULT_SAMPLE_FRACTION;
   self->max_residual = DEFAULT_MAX_RESIDUAL;
   self->expected_rings = DEFAULT_EXPECTED_RINGS;
+  self->track_edges = DEFAULT_TRACK_EDGES;
   self->min_edges = DEFAULT_MIN_EDGES;
   self->base_side = (gint)DEFAULT_BASE_SIDE;
   self->debug_mask_location = NULL;

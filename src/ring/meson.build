@@ -2,6 +2,7 @@ sf_algo_sources += files(
   'band_contours.cpp',
   'circle_pose.cpp',
   'ellipse.cpp',
+  'edge_prediction.cpp',
   'ellipse_fit.cpp',
   'green_mask.cpp',
   'band_pose.cpp',

@@ -31,10 +31,13 @@ void RingDetector::setCamera(const CameraModel *cam) {
   if (have_cam_)
     cam_ = *cam;
   identity_.reset();
+  prev_edges_.clear();
 }
 
 void RingDetector::reset() {
   identity_.reset();
+  prev_edges_.clear();
+
   rng_.seed(12345u);
 }
 
@@ -83,20 +86,48 @@ bool RingDetector::accepted(const EdgeFit &f) const {
 
 bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> &pts, bool closed,
                            EdgeWork &w) {
-  EdgeFit &out = w.fit;
   const RingDetectorParams &P = params_;
   if (pts.size() < 8)
     return false;
   und_ = pts;
   if (have_cam_)
     undistortEdgePixels(cam_, und_);
+  // Temporal start (edge_prediction.h): last frame's edge, moved onto these contour points,
+  // replaces RANSAC and the first sub-pixel pass; if the refinement from it fails, the full path
+  // runs as on a first frame.
+  if (P.temporal_start && !prev_edges_.empty() &&
+      predictEdge(prev_edges_, und_, P.prediction, prediction_)) {
+    const Ellipse &e = prediction_.ellipse;
+    const Conic q = e.conic();
+    phases_.clear();
+    for (const cv::Point2d &p : und_)
+      if (std::abs(sampsonDistance(q, p.x, p.y)) < P.prediction.inlier_px)
+        phases_.push_back(e.phaseOf(p));
+    if (refineEdge(img, pts, closed, e, P.predicted_passes, w)) {
+      stats_.edges_predicted_start++;
+      return true;
+    }
+  }
   RansacParams rp = P.ransac;
   rp.limits.max_semi_axis = 0.6 * P.rules.max_size;
   rp.limits.min_semi_axis = 0.25 * P.rules.min_size;
   if (!ransacEllipse(und_, rp, rng_, ransac_))
     return false;
   stats_.edges_fitted++;
-  Ellipse e = ransac_.ellipse;
+  const Ellipse e = ransac_.ellipse;
+  phases_.clear();
+  for (size_t i = 0; i < und_.size(); ++i)
+    if (ransac_.inlier[i])
+      phases_.push_back(e.phaseOf(und_[i]));
+  return refineEdge(img, pts, closed, e, P.refine_twice ? 2 : 1, w);
+}
+
+// Sub-pixel passes and geometric refinement of one edge from the start ellipse e (undistorted);
+// phases_ holds the phases of the contour points that fit e.
+bool RingDetector::refineEdge(const ImageView &img, const std::vector<cv::Point2d> &pts,
+                              bool closed, Ellipse e, int passes, EdgeWork &w) {
+  EdgeFit &out = w.fit;
+  const RingDetectorParams &P = params_;
   // Cheap rejection before the sub-pixel passes: a closed contour (a region with a hole, a ring
   // seen whole) cannot be a band seen edge-on, so a needle-like RANSAC ellipse there is an
   // elongated outline (the green-ish instrument around a highlight): those fits were most of the
@@ -105,10 +136,6 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
   if (closed && e.b < P.min_closed_axis_ratio * e.a)
     return false;
   // Visible arc of the inliers.
-  phases_.clear();
-  for (size_t i = 0; i < und_.size(); ++i)
-    if (ransac_.inlier[i])
-      phases_.push_back(e.phaseOf(und_[i]));
   if (phases_.size() < 5)
     return false;
   double phi0, phi1;
@@ -128,9 +155,10 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
   greenness(img, bb, green_);
   cv::GaussianBlur(green_, green_blur_, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
   GeometricParams gp = P.geometric;
-  gp.limits = rp.limits;
+  gp.limits = P.ransac.limits;
+  gp.limits.max_semi_axis = 0.6 * P.rules.max_size;
+  gp.limits.min_semi_axis = 0.25 * P.rules.min_size;
   const CameraModel *cam = have_cam_ ? &cam_ : nullptr;
-  const int passes = P.refine_twice ? 2 : 1;
   int inside = 0;
   for (int pass = 0; pass < passes; ++pass) {
     sub_.clear();
@@ -761,8 +789,11 @@ void RingDetector::resolveAndNumber(std::vector<RingDetection> &rings, int width
 void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out) {
   out.clear();
   stats_ = DetectorStats();
-  if (!img.valid())
+  if (!img.valid()) {
+    prev_edges_.clear();
+
     return;
+  }
   const RingDetectorParams &P = params_;
   img_ = &img;
   const int step = std::max(1, P.coarse_step);
@@ -838,6 +869,9 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
     for (int k = 0; k < r.n_edges; ++k)
       r.image_center +=
           cv::Point2d(r.edges[k].ellipse.cx, r.edges[k].ellipse.cy) * (1.0 / r.n_edges);
+    r.n_own_edges = r.n_edges;
+    for (int k = 0; k < r.n_edges; ++k)
+      r.own_edges[k] = r.edges[k].ellipse;
     edge_pts_[0] = best[0] >= 0 ? &work_[best[0]].pts : nullptr;
     edge_pts_[1] = best[1] >= 0 ? &work_[best[1]].pts : nullptr;
     if (have_cam_) {
@@ -888,6 +922,12 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
     return ia < ib;
   });
   stats_.rings = static_cast<int>(out.size());
+  prev_edges_.clear();
+  // Only rings with a pose: the edges of a ring whose pose the data did not fix (far, short
+  // arcs) are searched afresh in the next frame.
+  for (const auto &r : out)
+    for (int k = 0; k < r.n_own_edges && r.has_pose; ++k)
+      prev_edges_.push_back(r.own_edges[k]);
 }
 
 } // namespace ring

@@ -14,6 +14,7 @@
 #include "ring/band_fit.h"
 #include "ring/band_pose.h"
 #include "ring/center_covariance.h"
+#include "ring/edge_prediction.h"
 #include "ring/ellipse_fit.h"
 #include "ring/green_mask.h"
 #include "ring/image_view.h"
@@ -94,6 +95,16 @@ struct RingDetectorParams {
   double predict_tolerance_px = 2.0; // the lone edge's own fit error moves the prediction
   // Centre covariance of each pose (center_covariance.h) and its ambiguity inflation.
   CovarianceParams covariance;
+  // Video: an edge that last frame's rings (with a pose) explain (edge_prediction.h) starts
+  // from that edge as fitted last frame, moved by the motion, instead of RANSAC, with
+  // predicted_passes sub-pixel passes (the full path makes two: the first only places the
+  // ellipse for the second). Off by default: 25 % fewer instructions on the benchmark's moving
+  // scene, but the RANSAC hypotheses of the remaining edges then come from another part of the
+  // random sequence, and two marginal far rings (155 mm, arcs 0.2-0.3) depend on those draws:
+  // detection 114 -> 112 of 116 and 4 wrong ring numbers (docs/ringdetect.md).
+  bool temporal_start = false;
+  EdgePredictionParams prediction;
+  int predicted_passes = 1;
 };
 
 struct EdgeFit {
@@ -124,6 +135,10 @@ struct RingDetection {
   // The band fit found distinct minima of similar cost (band_indeterminate_spread): the edge
   // points do not fix the pose, so none is reported (has_pose false; the edges stay).
   bool pose_indeterminate = false;
+  // The edges as fitted on their own, before the band fit replaced them with its projections
+  // (the start of next frame's edge fits: temporal_start).
+  Ellipse own_edges[2];
+  int n_own_edges = 0;
   // Covariance of center and of alt_center (mm^2, camera frame; center_covariance.h): from
   // the band fit, else from the closed form. center_cov includes the ambiguity inflation when
   // the branches are not clearly separated (branch_inflated).
@@ -136,8 +151,9 @@ struct DetectorStats {
   int edges_fitted = 0;
   int edges_accepted = 0;
   int rings = 0;
-  int indeterminate = 0;   // rings reported without a pose: pose_indeterminate
-  int edges_predicted = 0; // second edges predicted from the band width and found
+  int indeterminate = 0;         // rings reported without a pose: pose_indeterminate
+  int edges_predicted = 0;       // second edges predicted from the band width and found
+  int edges_predicted_start = 0; // edges refined from last frame's edge (temporal_start)
   BandRejects rejects;
 };
 
@@ -149,6 +165,8 @@ public:
   // Calibration (null or invalid: pixels only, no pose).
   void setCamera(const CameraModel *cam);
   void reset();
+  // Drops last frame's edges (temporal_start): the next frame is searched as a first frame.
+  void forgetLastFrame() { prev_edges_.clear(); }
   void detect(const ImageView &img, std::vector<RingDetection> &out);
   const cv::Mat &coarseMask() const { return mask_; }
   const DetectorStats &stats() const { return stats_; }
@@ -162,6 +180,8 @@ private:
   };
   bool fitEdge(const ImageView &img, const std::vector<cv::Point2d> &pts, bool closed,
                EdgeWork &out);
+  bool refineEdge(const ImageView &img, const std::vector<cv::Point2d> &pts, bool closed, Ellipse e,
+                  int passes, EdgeWork &out);
   bool accepted(const EdgeFit &f) const;
   void mergeEdges();
   bool refitMerged(EdgeWork &w);
@@ -197,6 +217,8 @@ private:
   const ImageView *img_ = nullptr; // the frame being detected
   bool predicting_ = false;
   std::vector<cv::Point2d> predicted_[2];
+  std::vector<Ellipse> prev_edges_; // edges of last frame's rings (temporal_start)
+  EdgePrediction prediction_;
 };
 
 const char *ambiguityCueName(AmbiguityCue c);

@@ -120,6 +120,8 @@ struct Match {
 // The detector's defaults for a scene's arm (ring diameter and band width).
 RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing) {
   RingDetectorParams p;
+  if (std::getenv("RING_TRACK_EDGES")) // diagnosis: the accuracy tables with track-edges
+    p.temporal_start = true;
   p.first_pass_spacing = firstPassSpacing;
   p.ring_diameter_mm = s.arm.diameter;
   p.band_width_mm = s.arm.ring_width;
@@ -352,6 +354,8 @@ int main(int argc, char **argv) {
   double firstPassSpacing = RingDetectorParams().first_pass_spacing;
   int profileFrames = 0;
   bool profileBackground = false;
+  double profileStep = 0.24;    // s between profiled frames (0.04: consecutive frames at 25 Hz)
+  bool profileTemporal = false; // --profile-track-edges: temporal_start (track-edges) on
   for (int i = 1; i < argc; ++i) {
     quick = quick || std::strcmp(argv[i], "--quick") == 0;
     cases = cases || std::strcmp(argv[i], "--cases") == 0;
@@ -359,6 +363,9 @@ int main(int argc, char **argv) {
       firstPassSpacing = std::atof(argv[++i]);
     if (std::strcmp(argv[i], "--profile") == 0 && i + 1 < argc)
       profileFrames = std::atoi(argv[++i]);
+    profileTemporal = profileTemporal || std::strcmp(argv[i], "--profile-track-edges") == 0;
+    if (std::strcmp(argv[i], "--profile-step") == 0 && i + 1 < argc)
+      profileStep = std::atof(argv[++i]);
     if (std::strcmp(argv[i], "--profile-bg") == 0 && i + 1 < argc) {
       profileFrames = std::atoi(argv[++i]);
       profileBackground = true;
@@ -379,21 +386,27 @@ int main(int argc, char **argv) {
     for (int f = 0; f < profileFrames; ++f) {
       if (profileBackground) // --profile-bg: the four ring-free views of part C in turn
         ren.configure(backgroundScene(f % 4), 1920, 1080);
-      ren.render(f, 0.04 * f * 6, fr, ro);
+      ren.render(f, profileStep * f, fr, ro);
       frames.push_back(fr.bgr.clone());
     }
     RingDetector rd;
     rd.setCamera(&ren.camera());
-    rd.setParams(paramsFor(s, firstPassSpacing));
+    RingDetectorParams pp = paramsFor(s, firstPassSpacing);
+    pp.temporal_start = profileTemporal;
+    rd.setParams(pp);
     std::vector<RingDetection> det;
     size_t rings = 0;
+    int fitted = 0, predicted = 0;
     const double t0 = cpuMs();
     for (const cv::Mat &m : frames) {
       rd.detect(viewOf(m), det);
       rings += det.size();
+      fitted += rd.stats().edges_fitted;
+      predicted += rd.stats().edges_predicted_start;
     }
-    std::printf("profile: %d frames, %zu rings, %.2f ms per frame\n", profileFrames, rings,
-                (cpuMs() - t0) / profileFrames);
+    std::printf("profile: %d frames, %zu rings, %.2f ms per frame; edges started by RANSAC %d, "
+                "from last frame %d\n",
+                profileFrames, rings, (cpuMs() - t0) / profileFrames, fitted, predicted);
     return 0;
   }
   const bool diag = std::getenv("RING_BENCH_DIAG") != nullptr;
@@ -727,7 +740,9 @@ int main(int argc, char **argv) {
   // sweeps along the arm so that rings leave the view and come back.
   Numbering numSeq[2];
   NeesStats neesSeq;
-  Times tSeq3; // the default scene: three rings in view
+  Times tSeq3;      // the default scene: three rings in view
+  Times tSeq3Track; // the same frames through a detector with temporal_start (track-edges)
+  int trackFound = 0, fullFound = 0, trackPredicted = 0, trackSearched = 0;
   int seqFrames[2] = {0, 0};
   for (int q = 0; q < 2; ++q) {
     sf::synth::Scene s;
@@ -743,6 +758,12 @@ int main(int argc, char **argv) {
     rd.setCamera(&ren.camera());
     const RingDetectorParams p = paramsFor(s, firstPassSpacing);
     rd.setParams(p);
+    RingDetector track;
+    track.setCamera(&ren.camera());
+    RingDetectorParams pt = p;
+    pt.temporal_start = true;
+    track.setParams(pt);
+    std::vector<RingDetection> detTrack;
     const int n = quick ? 25 : 150;
     for (int f = 0; f < n; ++f) {
       ren.render(f, 0.04 * f * (quick ? 6 : 1), fr, ro);
@@ -754,6 +775,20 @@ int main(int argc, char **argv) {
         inView += t.in_view && t.visible_fraction >= 0.4;
       if (q == 0 && inView == 3)
         tSeq3.add(t1 - t0);
+      if (q == 0) {
+        const double t2 = cpuMs();
+        track.detect(viewOf(fr.bgr), detTrack);
+        const double t3 = cpuMs();
+        if (inView == 3)
+          tSeq3Track.add(t3 - t2);
+        trackPredicted += track.stats().edges_predicted_start;
+        trackSearched += track.stats().edges_fitted;
+        for (const auto &t : fr.truth.rings)
+          if (t.in_view && t.visible_fraction >= 0.4) {
+            fullFound += match(det, t) != nullptr;
+            trackFound += match(detTrack, t) != nullptr;
+          }
+      }
       ++seqFrames[q];
       if (cases) {
         std::printf("seq %d frame %d:", q, f);
@@ -903,9 +938,13 @@ int main(int argc, char **argv) {
   };
   row("ringdetect, arm scenes (1-3 rings, 40-80 mm)", tArm);
   row("ringdetect, default scene, 3 rings in view (moving)", tSeq3);
+  row("ringdetect track-edges=true, default scene, 3 rings in view (same frames)", tSeq3Track);
   row("ringdetect, static scene at 60 mm (1 ring, jitter scene)", tOurs);
   row("naive HSV + inRange + contours + fitEllipse", tBase);
   row("EDCircles (ximgproc::EdgeDrawing::detectEllipses)", tEd);
+  std::printf("\ntrack-edges=true on the default scene: %d edges started from the last frame, %d "
+              "searched by RANSAC; rings >= 40 %% visible found %d (default detector %d)\n",
+              trackPredicted, trackSearched, trackFound, fullFound);
   std::printf("\nGoal: <= 3 ms per frame with 3 rings on one core (median, default scene: %.2f "
               "ms; ratio ringdetect / naive %.2f, ringdetect / EDCircles %.2f).\n",
               tSeq3.median(), tSeq3.median() / tBase.median(), tSeq3.median() / tEd.median());

@@ -71,6 +71,7 @@ TEST(RingBranch, TrackedRingsKeepTheRightBranch) {
   off.max_normal_jump_deg = 180;     // no jump test
   off.overwhelming_cost_ratio = 1e9; // no evidence over frames
   off.max_chord_angle_deg = 180;     // no chord plausibility
+  off.temporal_start = false;        // each frame's edges fitted from scratch
   const BranchCount before = runSequence(off, frames, late);
   const BranchCount after = runSequence(RingDetectorParams(), frames, late);
   std::printf("frame-by-frame rule: %d of %d ring poses on the wrong branch (%d from frame %d), "

@@ -1,0 +1,156 @@
+// The detector on video (temporal_start, edge_prediction.h): edges that last frame's rings
+// explain start from those edges instead of RANSAC. On moving benchmark scenes (src/synth, exact
+// truth) the tracked path must meet the issue's goals as the full search does (3-D centre
+// <= 0.3 mm RMS and normal <= 2 deg RMS at 40-80 mm, every ring with >= 40 % visible found, no
+// false ring), must actually be taken, and must fall back to the full search when the view
+// jumps.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+#include "bench_scenes.h"
+#include "ring/ring_detector.h"
+#include "ring_scene.h"
+#include "synth/scene_renderer.h"
+
+using namespace sf::ring;
+
+namespace {
+
+struct Tally {
+  double c2 = 0, n2 = 0;
+  int posed = 0, visible = 0, found = 0, unmatched = 0;
+  int predicted = 0, searched = 0, last_edges = 0; // after the first frame
+  double centre() const { return std::sqrt(c2 / std::max(1, posed)); }
+  double normal() const { return std::sqrt(n2 / std::max(1, posed)); }
+};
+
+void score(const sf::synth::RenderedFrame &fr, const std::vector<RingDetection> &det, Tally &t) {
+  std::vector<bool> used(det.size(), false);
+  for (const auto &r : fr.truth.rings) {
+    if (!r.in_view)
+      continue;
+    int m = -1;
+    for (size_t i = 0; i < det.size(); ++i)
+      if (cv::norm(det[i].image_center - r.projected_center) < 15)
+        m = static_cast<int>(i);
+    if (m >= 0)
+      used[m] = true;
+    if (r.visible_fraction < 0.4)
+      continue;
+    ++t.visible;
+    if (m < 0)
+      continue;
+    ++t.found;
+    const RingDetection &d = det[m];
+    if (d.has_pose && cv::norm(r.center) >= 40 && cv::norm(r.center) <= 80) {
+      t.c2 += std::pow(cv::norm(d.center - r.center), 2);
+      t.n2 += std::pow(axisAngleDeg(d.normal, r.normal), 2);
+      ++t.posed;
+    }
+  }
+  for (bool u : used)
+    t.unmatched += !u;
+}
+
+RingDetectorParams paramsFor(const sf::synth::Scene &s, bool temporal) {
+  RingDetectorParams p;
+  p.ring_diameter_mm = s.arm.diameter;
+  p.band_width_mm = s.arm.ring_width;
+  p.temporal_start = temporal;
+  return p;
+}
+
+// 12 consecutive frames (25 Hz) of benchmark scene k at dist, with a camera that moves by 2-3 px
+// per frame (2 mm of wobble over 4 s: 3 mm/s at 60 mm; a hand-held endoscope).
+void runSequence(double dist, int k, bool temporal, Tally &t) {
+  sf::synth::Scene s = sftest::benchArmScene(dist, k);
+  s.camera.wobble_mm = 2;
+  s.camera.wobble_period_s = 4;
+  sf::synth::SceneRenderer ren;
+  sf::synth::RenderedFrame fr;
+  sf::synth::RenderOptions ro;
+  ro.mask = false;
+  ren.configure(s, 1920, 1080);
+  RingDetector rd;
+  rd.setCamera(&ren.camera());
+  rd.setParams(paramsFor(s, temporal));
+  std::vector<RingDetection> det;
+  int lastEdges = 0;
+  for (int f = 0; f < 12; ++f) {
+    ren.render(f, 0.4 * k + 0.04 * f, fr, ro);
+    rd.detect(sftest::packedView(fr.bgr, PixelLayout::BGR), det);
+    score(fr, det, t);
+    if (f > 0) {
+      t.predicted += rd.stats().edges_predicted_start;
+      t.searched += rd.stats().edges_fitted;
+      t.last_edges += lastEdges;
+    }
+    lastEdges = 0;
+    for (const auto &d : det)
+      lastEdges += d.n_edges;
+    if (std::getenv("RING_TEST_VERBOSE"))
+      std::printf("k %d f %d: %zu rings, predicted %d searched %d\n", k, f, det.size(),
+                  rd.stats().edges_predicted_start, rd.stats().edges_fitted);
+  }
+}
+
+} // namespace
+
+TEST(RingTemporal, TrackedEdgesMeetTheGoalsAsTheFullSearchDoes) {
+  Tally on, off;
+  for (int k = 0; k < 3; ++k) {
+    runSequence(60, k, true, on);
+    runSequence(60, k, false, off);
+  }
+  // The tracked path is taken for nearly every edge of last frame's rings (other green arcs,
+  // e.g. bands too little visible to be rings, are searched in every frame).
+  EXPECT_GE(on.predicted, 0.9 * on.last_edges)
+      << on.predicted << " predicted, " << on.searched << " searched";
+  EXPECT_EQ(off.predicted, 0);
+  // Goals of issue #4.
+  ASSERT_GT(on.posed, 20);
+  EXPECT_LE(on.centre(), 0.3);
+  EXPECT_LE(on.normal(), 2.0);
+  EXPECT_EQ(on.unmatched, 0) << "false rings";
+  EXPECT_GE(on.found, off.found) << "the tracked path lost rings the full search finds";
+  EXPECT_GE(on.found, 0.99 * on.visible) << off.found << " found by the full search";
+}
+
+TEST(RingTemporal, AJumpInTheViewFallsBackToTheFullSearch) {
+  // Frame of one view, then frames of another (a cut, or a seek without DISCONT): last frame's
+  // edges explain nothing, so every edge is searched, and the rings are right.
+  const sf::synth::Scene a = sftest::benchArmScene(50, 0), b = sftest::benchArmScene(70, 4);
+  sf::synth::SceneRenderer ra, rb;
+  sf::synth::RenderedFrame fa, fb;
+  sf::synth::RenderOptions ro;
+  ro.mask = false;
+  ra.configure(a, 1920, 1080);
+  rb.configure(b, 1920, 1080);
+  ASSERT_EQ(a.arm.diameter, b.arm.diameter);
+  ra.render(0, 0.0, fa, ro);
+  rb.render(0, 1.6, fb, ro);
+  // One camera model for both views (the same endoscope).
+  RingDetector rd;
+  rd.setCamera(&ra.camera());
+  rd.setParams(paramsFor(a, true));
+  std::vector<RingDetection> det;
+  rd.detect(sftest::packedView(fa.bgr, PixelLayout::BGR), det);
+  ASSERT_FALSE(det.empty());
+  Tally t;
+  rd.detect(sftest::packedView(fb.bgr, PixelLayout::BGR), det);
+  score(fb, det, t);
+  EXPECT_EQ(rd.stats().edges_predicted_start, 0);
+  EXPECT_GT(rd.stats().edges_fitted, 0);
+  EXPECT_EQ(t.found, t.visible);
+  EXPECT_EQ(t.unmatched, 0);
+  EXPECT_LE(t.centre(), 0.3);
+  // The same frame again: now predicted; forgetLastFrame (a DISCONT) searches again.
+  rd.detect(sftest::packedView(fb.bgr, PixelLayout::BGR), det);
+  EXPECT_GT(rd.stats().edges_predicted_start, 0);
+  rd.forgetLastFrame();
+  rd.detect(sftest::packedView(fb.bgr, PixelLayout::BGR), det);
+  EXPECT_EQ(rd.stats().edges_predicted_start, 0);
+}
