@@ -24,7 +24,7 @@ const char *ambiguityCueName(AmbiguityCue c) {
   }
 }
 
-RingDetector::RingDetector() : rng_(12345u) {}
+RingDetector::RingDetector() : rng_(seed_) {}
 
 void RingDetector::setCamera(const CameraModel *cam) {
   have_cam_ = cam && cam->valid;
@@ -38,7 +38,7 @@ void RingDetector::reset() {
   identity_.reset();
   prev_edges_.clear();
 
-  rng_.seed(12345u);
+  rng_.seed(seed_);
 }
 
 namespace {

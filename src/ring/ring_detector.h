@@ -4,6 +4,7 @@
 // Holds every scratch buffer, so a frame allocates nothing once sizes are stable.
 #pragma once
 
+#include <cstdint>
 #include <random>
 #include <vector>
 
@@ -165,6 +166,12 @@ public:
   // Calibration (null or invalid: pixels only, no pose).
   void setCamera(const CameraModel *cam);
   void reset();
+  // Seed of the RANSAC hypotheses (reset() restarts the sequence): runs are repeatable; the
+  // benchmark varies it to show how much its figures depend on the draws.
+  void setSeed(std::uint32_t s) {
+    seed_ = s;
+    rng_.seed(s);
+  }
   // Drops last frame's edges (temporal_start): the next frame is searched as a first frame.
   void forgetLastFrame() { prev_edges_.clear(); }
   void detect(const ImageView &img, std::vector<RingDetection> &out);
@@ -193,6 +200,7 @@ private:
   RingDetectorParams params_;
   CameraModel cam_;
   bool have_cam_ = false;
+  std::uint32_t seed_ = 12345u;
   std::mt19937 rng_;
   RingIdentity identity_;
   BandFitter fitter_;

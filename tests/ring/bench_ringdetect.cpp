@@ -42,6 +42,13 @@ ImageView viewOf(const cv::Mat &m) {
   return sftest::packedView(m, PixelLayout::BGR);
 }
 
+// --seed N: the RANSAC seed of every detector of the run (the detector's default otherwise).
+std::uint32_t g_seed = 0;
+void seeded(RingDetector &rd) {
+  if (g_seed)
+    rd.setSeed(g_seed);
+}
+
 // Thread CPU time (ms): the machine is shared, so wall-clock time would count other processes.
 double cpuMs() {
   timespec t;
@@ -314,6 +321,7 @@ static void diagnoseMiss(const sf::synth::RenderedFrame &fr, const sf::synth::Tr
         ++near;
     }
   RingDetector relaxed;
+  seeded(relaxed);
   relaxed.setCamera(&fr.truth.camera);
   RingDetectorParams rp = p;
   rp.min_edges = 1;
@@ -350,7 +358,7 @@ static void diagnoseMiss(const sf::synth::RenderedFrame &fr, const sf::synth::Tr
 }
 
 int main(int argc, char **argv) {
-  bool quick = false, cases = false;
+  bool quick = false, cases = false, armOnly = false;
   double firstPassSpacing = RingDetectorParams().first_pass_spacing;
   int profileFrames = 0;
   bool profileBackground = false;
@@ -359,11 +367,14 @@ int main(int argc, char **argv) {
   for (int i = 1; i < argc; ++i) {
     quick = quick || std::strcmp(argv[i], "--quick") == 0;
     cases = cases || std::strcmp(argv[i], "--cases") == 0;
+    armOnly = armOnly || std::strcmp(argv[i], "--arm-only") == 0;
     if (std::strcmp(argv[i], "--first-pass-spacing") == 0 && i + 1 < argc)
       firstPassSpacing = std::atof(argv[++i]);
     if (std::strcmp(argv[i], "--profile") == 0 && i + 1 < argc)
       profileFrames = std::atoi(argv[++i]);
     profileTemporal = profileTemporal || std::strcmp(argv[i], "--profile-track-edges") == 0;
+    if (std::strcmp(argv[i], "--seed") == 0 && i + 1 < argc)
+      g_seed = static_cast<std::uint32_t>(std::strtoul(argv[++i], nullptr, 10));
     if (std::strcmp(argv[i], "--profile-step") == 0 && i + 1 < argc)
       profileStep = std::atof(argv[++i]);
     if (std::strcmp(argv[i], "--profile-bg") == 0 && i + 1 < argc) {
@@ -390,6 +401,7 @@ int main(int argc, char **argv) {
       frames.push_back(fr.bgr.clone());
     }
     RingDetector rd;
+    seeded(rd);
     rd.setCamera(&ren.camera());
     RingDetectorParams pp = paramsFor(s, firstPassSpacing);
     pp.temporal_start = profileTemporal;
@@ -423,6 +435,7 @@ int main(int argc, char **argv) {
     ro.mask = false;
     ren.configure(s, 1280, 720);
     RingDetector rd;
+    seeded(rd);
     rd.setCamera(&ren.camera());
     RingDetectorParams p;
     p.ring_diameter_mm = s.arm.diameter;
@@ -490,6 +503,7 @@ int main(int argc, char **argv) {
       }
       ren.configure(s, W, H);
       RingDetector rd;
+      seeded(rd);
       rd.setCamera(&ren.camera());
       const RingDetectorParams p = paramsFor(s, firstPassSpacing);
       rd.setParams(p);
@@ -582,6 +596,22 @@ int main(int argc, char **argv) {
       }
     }
 
+  if (armOnly) {
+    // One line of part A's figures (bench_seed_spread.sh runs this for several RANSAC seeds).
+    int v40 = 0, h40 = 0;
+    for (int b = 2; b < 5; ++b) {
+      v40 += visBins[b];
+      h40 += visHit[b];
+    }
+    double worst = 0;
+    for (double c : cAll)
+      worst = std::max(worst, c);
+    std::printf("| %u | %.3f (n=%zu) | %.3f | %.2f | %.3f (n=%zu) | %d/%d | %d | %d/%d | %d |\n",
+                g_seed, rms(cAll), cAll.size(), worst, rms(nAll), rms(eHalf), eHalf.size(), h40,
+                v40, noPose, numA.wrong, numA.wrong + numA.right, falseInScenes);
+    return 0;
+  }
+
   // ---- B. full arcs: rendered green elliptical discs on tissue colour, edge pipeline only
   std::vector<double> eFull;
   {
@@ -639,6 +669,7 @@ int main(int argc, char **argv) {
     for (int v = 0; v < 4; ++v) {
       ren.configure(backgroundScene(v), W, H);
       RingDetector rd;
+      seeded(rd);
       rd.setCamera(&ren.camera());
       for (int f = 0; f < per; ++f) {
         ren.render(f, 0.05 * f, fr, ro);
@@ -670,6 +701,7 @@ int main(int argc, char **argv) {
     s.camera.wobble_deg = 0;
     ren.configure(s, W, H);
     RingDetector rd;
+    seeded(rd);
     rd.setCamera(&ren.camera());
     const RingDetectorParams p = paramsFor(s, firstPassSpacing);
     rd.setParams(p);
@@ -755,10 +787,12 @@ int main(int argc, char **argv) {
     s.sensor.noise_sigma = 2.0;
     ren.configure(s, W, H);
     RingDetector rd;
+    seeded(rd);
     rd.setCamera(&ren.camera());
     const RingDetectorParams p = paramsFor(s, firstPassSpacing);
     rd.setParams(p);
     RingDetector track;
+    seeded(track);
     track.setCamera(&ren.camera());
     RingDetectorParams pt = p;
     pt.temporal_start = true;
@@ -827,6 +861,8 @@ int main(int argc, char **argv) {
       frames.push_back(fr.bgr.clone());
     }
     RingDetector on, off;
+    seeded(on);
+    seeded(off);
     RingDetectorParams p = paramsFor(s, firstPassSpacing);
     on.setCamera(&ren.camera());
     off.setCamera(&ren.camera());

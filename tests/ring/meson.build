@@ -23,3 +23,6 @@ bench_ringdetect = executable('bench_ringdetect', 'bench_ringdetect.cpp',
   dependencies : [ring_scene_dep, dependency('opencv4')])
 benchmark('ring_bench_ringdetect', bench_ringdetect, env : sf_test_env, suite : 'ring',
   timeout : 1800)
+benchmark('ring_bench_seed_spread', find_program('bench_seed_spread.sh'),
+  args : [bench_ringdetect.full_path(), '--track-edges'], depends : [bench_ringdetect],
+  env : sf_test_env, suite : 'ring', timeout : 1800)
