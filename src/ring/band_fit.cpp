@@ -85,7 +85,7 @@ inline bool planePhase(const Cam &k, const EdgeGeom &g, double px, double py, do
   if (!(std::abs(den) > 1e-3 * cv::norm(ray)))
     return false;
   const cv::Vec3d X = (g.c.dot(g.n) / den) * ray - g.c;
-  const double u = X.dot(g.a), v = X.dot(g.b), l = std::hypot(u, v);
+  const double u = X.dot(g.a), v = X.dot(g.b), l = std::sqrt(u * u + v * v);
   if (!(l > 1e-12))
     return false;
   cs = u / l;
@@ -136,6 +136,142 @@ inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py
   return cr >= 0 ? std::sqrt(d2) : -std::sqrt(d2);
 }
 
+// Index of the sample nearest to (px, py) (the first of equals, as a scan in index order finds
+// it), over samples grouped in runs of kGroup with a bounding circle each: a run whose circle is
+// farther than the best distance so far cannot hold a nearer sample, so a point visits ~20 runs
+// and 1-3 runs' samples instead of all 180 samples.
+constexpr int kSamples = 180, kGroup = 10, kGroups = kSamples / kGroup;
+struct SampleRing {
+  double x[kSamples], y[kSamples];
+  bool ok[kSamples];
+  double gx[kGroups], gy[kGroups], gr[kGroups]; // run centre and radius (gr < 0: no sample)
+};
+
+void buildSampleRing(SampleRing &s) {
+  for (int g = 0; g < kGroups; ++g) {
+    double cx = 0, cy = 0;
+    int n = 0;
+    for (int j = g * kGroup; j < (g + 1) * kGroup; ++j)
+      if (s.ok[j]) {
+        cx += s.x[j];
+        cy += s.y[j];
+        ++n;
+      }
+    if (n == 0) {
+      s.gr[g] = -1;
+      continue;
+    }
+    cx /= n;
+    cy /= n;
+    double r2 = 0;
+    for (int j = g * kGroup; j < (g + 1) * kGroup; ++j)
+      if (s.ok[j])
+        r2 = std::max(r2, (s.x[j] - cx) * (s.x[j] - cx) + (s.y[j] - cy) * (s.y[j] - cy));
+    s.gx[g] = cx;
+    s.gy[g] = cy;
+    s.gr[g] = std::sqrt(r2) * (1 + 1e-12) + 1e-12; // rounding margin: never too small
+  }
+}
+
+// hint: a sample index to start from (the previous point's, points being ordered along the
+// edge), or -1.
+int nearestSample(const SampleRing &s, double px, double py, int hint) {
+  double best = 1e300;
+  int bj = -1;
+  if (hint >= 0 && s.ok[hint]) {
+    best = (px - s.x[hint]) * (px - s.x[hint]) + (py - s.y[hint]) * (py - s.y[hint]);
+    bj = hint;
+  }
+  double sb = std::sqrt(best);
+  for (int g = 0; g < kGroups; ++g) {
+    if (s.gr[g] < 0)
+      continue;
+    const double dc2 = (px - s.gx[g]) * (px - s.gx[g]) + (py - s.gy[g]) * (py - s.gy[g]);
+    const double reach = s.gr[g] + sb;
+    if (bj >= 0 && dc2 > reach * reach * (1 + 1e-9))
+      continue; // every sample of the run is farther than the best
+    for (int j = g * kGroup; j < (g + 1) * kGroup; ++j) {
+      if (!s.ok[j])
+        continue;
+      const double d = (px - s.x[j]) * (px - s.x[j]) + (py - s.y[j]) * (py - s.y[j]);
+      if (d < best || (d == best && j < bj)) {
+        best = d;
+        bj = j;
+        sb = std::sqrt(best);
+      }
+    }
+  }
+  return bj;
+}
+
+// Normal equations of one iteration in one pass over the points: each point's Jacobian row
+// (the derivative of its image point at fixed phase, projected on the curve normal; at the foot
+// point the phase derivative drops out) is formed in registers and accumulated at once into the
+// curvature matrix A (weights h), the gradient g (weights w) and the IRLS diagonal (weights w).
+// NP is a template parameter so that the 7x7 (or 5x5) rank-1 updates are unrolled.
+template <int NP, class Point>
+bool normalEquations(const Cam &K, const EdgeGeom g0[2], const cv::Vec3d dC[2][7],
+                     const cv::Vec3d dA[2][7], const cv::Vec3d dB[2][7], const Point *pts,
+                     const double *h, const double *res, int n, double A[7][7], double gv[7],
+                     double diag[7]) {
+  // Local accumulators (the outputs could alias the inputs, which would force a store per
+  // update) and the edge derivatives copied into one local table.
+  double M[2][NP][9];
+  for (int e = 0; e < 2; ++e)
+    for (int j = 0; j < NP; ++j)
+      for (int q = 0; q < 3; ++q) {
+        M[e][j][q] = dC[e][j][q];
+        M[e][j][3 + q] = dA[e][j][q];
+        M[e][j][6 + q] = dB[e][j][q];
+      }
+  double Aa[NP][NP] = {}, ga[NP] = {}, da[NP] = {};
+  for (int i = 0; i < n; ++i) {
+    const int e = pts[i].edge;
+    const EdgeGeom &a = g0[e];
+    const double c = pts[i].cs, s = pts[i].sn;
+    const double X0 = a.c[0] + c * a.a[0] + s * a.b[0];
+    const double X1 = a.c[1] + c * a.a[1] + s * a.b[1];
+    const double X2 = a.c[2] + c * a.a[2] + s * a.b[2];
+    if (!(X2 > 1e-6))
+      return false;
+    const double wi = pts[i].w, hi = h[i];
+    if (wi <= 0)
+      continue;
+    const double D0 = -s * a.a[0] + c * a.b[0], D1 = -s * a.a[1] + c * a.b[1],
+                 D2 = -s * a.a[2] + c * a.b[2];
+    const double iz = 1.0 / X2, x = X0 * iz, y = X1 * iz;
+    const double dx = K.fx * (D0 - x * D2) * iz, dy = K.fy * (D1 - y * D2) * iz;
+    const double tl = std::max(1e-12, std::sqrt(dx * dx + dy * dy));
+    // r = ((p - x) x t) / |t| at the foot point: dr = -(dx_param x t) / |t|
+    const double sx = -K.fx * iz * dy / tl, sy = K.fy * iz * dx / tl;
+    double J[NP];
+#pragma GCC unroll 7
+    for (int j = 0; j < NP; ++j) {
+      const double *m = M[e][j];
+      const double dX0 = m[0] + c * m[3] + s * m[6];
+      const double dX1 = m[1] + c * m[4] + s * m[7];
+      const double dX2 = m[2] + c * m[5] + s * m[8];
+      J[j] = sx * (dX0 - x * dX2) + sy * (dX1 - y * dX2);
+    }
+    const double ri = res[i];
+#pragma GCC unroll 7
+    for (int j = 0; j < NP; ++j) {
+      ga[j] += wi * J[j] * ri;
+      da[j] += wi * J[j] * J[j];
+#pragma GCC unroll 7
+      for (int k = j; k < NP; ++k)
+        Aa[j][k] += hi * J[j] * J[k];
+    }
+  }
+  for (int j = 0; j < NP; ++j) {
+    gv[j] = ga[j];
+    diag[j] = da[j];
+    for (int k = j; k < NP; ++k)
+      A[j][k] = Aa[j][k];
+  }
+  return true;
+}
+
 double medianOf(std::vector<double> &v, size_t n) {
   if (n == 0)
     return 0;
@@ -184,61 +320,72 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     m.half_bend = cv::Vec3d(0, 0, 0);
   const cv::Vec3d ref = std::abs(m.normal[0]) < 0.9 ? cv::Vec3d(1, 0, 0) : cv::Vec3d(0, 1, 0);
 
-  // Points and their starting phases: nearest of 180 samples of the projected circle.
+  // Points and their starting phases: nearest of 180 samples of the projected circle. The
+  // sample phases are a fixed table (built once): no trigonometry per fit.
+  static const struct PhaseTable {
+    double c[kSamples], s[kSamples];
+    PhaseTable() {
+      for (int j = 0; j < kSamples; ++j) {
+        c[j] = std::cos(2 * CV_PI * j / kSamples);
+        s[j] = std::sin(2 * CV_PI * j / kSamples);
+      }
+    }
+  } T;
   pts_.clear();
-  double samp[2][180][2], cosT[180], sinT[180];
-  for (int j = 0; j < 180; ++j) {
-    cosT[j] = std::cos(2 * CV_PI * j / 180);
-    sinT[j] = std::sin(2 * CV_PI * j / 180);
-  }
-  bool sok[2][180];
+  SampleRing ring;
   for (int k = 0; k < 2; ++k) {
     if (!have[k])
       continue;
     const EdgeGeom g = edgeGeom(m, w, side[k], R, ref);
-    for (int j = 0; j < 180; ++j)
-      sok[k][j] = imagePoint(K, g, cosT[j], sinT[j], samp[k][j][0], samp[k][j][1]);
+    for (int j = 0; j < kSamples; ++j)
+      ring.ok[j] = imagePoint(K, g, T.c[j], T.s[j], ring.x[j], ring.y[j]);
+    buildSampleRing(ring);
     // Evenly thinned to at most max_points_per_edge: neighbouring edge points are correlated
     // (smoothing, 1 px spacing), so more add cost but little information.
     const size_t m_k = pts[k]->size();
     const size_t use = std::min(m_k, static_cast<size_t>(std::max(8, P.max_points_per_edge)));
+    int hint = -1;
     for (size_t ii = 0; ii < use; ++ii) {
       const cv::Point2d &p = (*pts[k])[(ii * m_k) / use];
-      double best = 1e300;
-      int bj = -1;
-      for (int j = 0; j < 180; ++j) {
-        if (!sok[k][j])
-          continue;
-        const double d = (p.x - samp[k][j][0]) * (p.x - samp[k][j][0]) +
-                         (p.y - samp[k][j][1]) * (p.y - samp[k][j][1]);
-        if (d < best) {
-          best = d;
-          bj = j;
-        }
-      }
+      const int bj = nearestSample(ring, p.x, p.y, hint);
       if (bj < 0)
         return false;
-      pts_.push_back({p.x, p.y, 1.0, cosT[bj], sinT[bj], k});
+      hint = bj;
+      pts_.push_back({p.x, p.y, 1.0, T.c[bj], T.s[bj], k});
     }
   }
   const int n = static_cast<int>(pts_.size());
   res_.resize(n);
-  scratch_.resize(2 * static_cast<size_t>(n));
-  jac_.resize(static_cast<size_t>(n) * np);
+  scratch_.resize(3 * static_cast<size_t>(n));
+  hess_.resize(n);
 
-  // Residuals of all points for model mm (phases updated in place by `steps` GN steps).
-  auto residuals = [&](const BandModel &mm, int steps, std::vector<double> &r,
-                       bool reseed = false) {
-    EdgeGeom g[2];
+  auto edgeGeoms = [&](const BandModel &mm, EdgeGeom g[2]) {
     for (int k = 0; k < 2; ++k)
       if (have[k])
         g[k] = edgeGeom(mm, w, side[k], R, ref);
+  };
+  // Residuals of all points for model mm (phases updated in place by up to `steps` GN steps).
+  auto residuals = [&](const BandModel &mm, int steps, std::vector<double> &r) {
+    EdgeGeom g[2];
+    edgeGeoms(mm, g);
     bool ok = true;
     for (int i = 0; i < n; ++i) {
       Pt &q = pts_[i];
       r[i] = footResidual(K, g[q.edge], q.x, q.y, q.cs, q.sn, steps);
+      if (std::abs(r[i]) > 1e8)
+        ok = false;
+    }
+    return ok;
+  };
+  // Each point's phase also from the plane (the pixel ray meets the circle's plane), kept where
+  // its foot point is nearer: after a large step a point can be left on a stale branch.
+  auto reseedPhases = [&](const BandModel &mm, int steps, std::vector<double> &r) {
+    EdgeGeom g[2];
+    edgeGeoms(mm, g);
+    for (int i = 0; i < n; ++i) {
+      Pt &q = pts_[i];
       double c2, s2;
-      if (reseed && planePhase(K, g[q.edge], q.x, q.y, c2, s2)) {
+      if (planePhase(K, g[q.edge], q.x, q.y, c2, s2)) {
         const double r2 = footResidual(K, g[q.edge], q.x, q.y, c2, s2, steps);
         if (std::abs(r2) < std::abs(r[i])) {
           r[i] = r2;
@@ -246,10 +393,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
           q.sn = s2;
         }
       }
-      if (std::abs(r[i]) > 1e8)
-        ok = false;
     }
-    return ok;
   };
   auto priorCost = [&](const BandModel &mm, double sigma) {
     if (np != 7)
@@ -257,8 +401,9 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     const double s = sigma / P.bend_prior_rad;
     return P.bend_prior_weight * s * s * mm.half_bend.dot(mm.half_bend);
   };
-  if (!residuals(m, 6, res_, true))
+  if (!residuals(m, 6, res_))
     return false;
+  reseedPhases(m, 6, res_);
 
   // Why the scale is frozen: re-estimating the Tukey scale from the residuals every iteration
   // (and comparing costs with that iteration's fixed weights) made the fit an endless slow
@@ -268,10 +413,12 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
   // while it shrinks by > 10 %; then it is frozen and the fit is Levenberg-Marquardt on the
   // Tukey cost itself (accepted only when that cost drops), with the Newton weights rho''
   // instead of the IRLS weights: quadratic convergence near the minimum, same fixed point.
+  // Each iteration costs one pass over the points for the normal equations and one foot-point
+  // pass per try: the accepted try's residuals and phases are the next iteration's (they are
+  // at the same model), and a rejected try restores both.
   double lambda = 1e-3, sigma = 1e30;
   bool frozen = false;
   int it = 0;
-  bool reseed = true;
   EdgeGeom g0[2], gp[2], gm[2];
   auto tukeyCost = [&](const std::vector<double> &r, const BandModel &mm, double cut) {
     const double c6 = cut * cut / 6;
@@ -288,9 +435,6 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     return c + 0.5 * priorCost(mm, sigma);
   };
   for (; it < P.iterations; ++it) {
-    // Phases from the plane again (after a large step), so that none stays on a stale branch.
-    if (it > 0 && !residuals(m, 3, res_, reseed))
-      return false;
     if (!frozen) {
       for (int i = 0; i < n; ++i)
         scratch_[i] = std::abs(res_[i]);
@@ -305,20 +449,17 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       if (std::abs(u) < 1) {
         const double v = 1 - u * u;
         pts_[i].w = v * v;
-        scratch_[i] = frozen ? v * (1 - 5 * u * u) : v * v;
+        hess_[i] = frozen ? v * (1 - 5 * u * u) : v * v;
       } else {
         pts_[i].w = 0;
-        scratch_[i] = 0;
+        hess_[i] = 0;
       }
     }
     const double cost = tukeyCost(res_, m, cut);
-    // Jacobian: the derivative of the image point at fixed phase, projected on the curve normal
-    // (at the foot point the phase derivative drops out). The 3-D point X = c + cs a + sn b is
-    // linear in the edge's centre and scaled basis, so only those are differentiated (central
-    // differences, per edge, not per point); the projection is differentiated analytically.
-    for (int k = 0; k < 2; ++k)
-      if (have[k])
-        g0[k] = edgeGeom(m, w, side[k], R, ref);
+    // Jacobian: the 3-D point X = c + cs a + sn b is linear in the edge's centre and scaled
+    // basis, so only those are differentiated (central differences, per edge, not per point);
+    // the projection is differentiated analytically per point (normalEquations).
+    edgeGeoms(m, g0);
     cv::Vec3d dC[2][7], dA[2][7], dB[2][7];
     for (int j = 0; j < np; ++j) {
       const double h = j < 3 ? 1e-4 : 1e-6;
@@ -327,50 +468,30 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       const BandModel mp = applyBandStep(m, d, np);
       d[j] = -h;
       const BandModel mm = applyBandStep(m, d, np);
+      edgeGeoms(mp, gp);
+      edgeGeoms(mm, gm);
       for (int k = 0; k < 2; ++k)
         if (have[k]) {
-          gp[k] = edgeGeom(mp, w, side[k], R, ref);
-          gm[k] = edgeGeom(mm, w, side[k], R, ref);
           const double s = 0.5 / h;
           dC[k][j] = (gp[k].c - gm[k].c) * s;
           dA[k][j] = (gp[k].a - gm[k].a) * s;
           dB[k][j] = (gp[k].b - gm[k].b) * s;
         }
     }
-    for (int i = 0; i < n; ++i) {
-      const Pt &q = pts_[i];
-      const EdgeGeom &a = g0[q.edge];
-      const cv::Vec3d X = a.c + q.cs * a.a + q.sn * a.b;
-      const cv::Vec3d D = -q.sn * a.a + q.cs * a.b;
-      if (!(X[2] > 1e-6))
-        return false;
-      const double iz = 1.0 / X[2], x = X[0] * iz, y = X[1] * iz;
-      const double dx = K.fx * (D[0] - x * D[2]) * iz, dy = K.fy * (D[1] - y * D[2]) * iz;
-      const double tl = std::max(1e-12, std::sqrt(dx * dx + dy * dy));
-      // r = ((p - x) x t) / |t| at the foot point: dr = -(dx_param x t) / |t|
-      const double sx = -K.fx * iz * dy / tl, sy = K.fy * iz * dx / tl;
-      double *J = &jac_[static_cast<size_t>(i) * np];
-      for (int j = 0; j < np; ++j) {
-        const cv::Vec3d dX = dC[q.edge][j] + q.cs * dA[q.edge][j] + q.sn * dB[q.edge][j];
-        J[j] = sx * (dX[0] - x * dX[2]) + sy * (dX[1] - y * dX[2]);
-      }
-    }
+    double An[7][7], gn[7], diag[7];
+    const bool jok = np == 7 ? normalEquations<7>(K, g0, dC, dA, dB, pts_.data(), hess_.data(),
+                                                  res_.data(), n, An, gn, diag)
+                             : normalEquations<5>(K, g0, dC, dA, dB, pts_.data(), hess_.data(),
+                                                  res_.data(), n, An, gn, diag);
+    if (!jok)
+      return false;
     Eigen::Matrix<double, 7, 7> A = Eigen::Matrix<double, 7, 7>::Zero();
     Eigen::Matrix<double, 7, 1> gvec = Eigen::Matrix<double, 7, 1>::Zero();
-    for (int i = 0; i < n; ++i) {
-      const double wi = pts_[i].w, hi = scratch_[i];
-      if (wi <= 0)
-        continue;
-      const double *J = &jac_[static_cast<size_t>(i) * np];
-      for (int a = 0; a < np; ++a) {
-        gvec(a) += wi * J[a] * res_[i];
-        for (int b = a; b < np; ++b)
-          A(a, b) += hi * J[a] * J[b];
-      }
+    for (int a = 0; a < np; ++a) {
+      gvec(a) = gn[a];
+      for (int b = a; b < np; ++b)
+        A(a, b) = A(b, a) = An[a][b];
     }
-    for (int a = 0; a < np; ++a)
-      for (int b = 0; b < a; ++b)
-        A(a, b) = A(b, a);
     if (np == 7) {
       // Prior on the half-bend, in the step's tangent basis (its gradient is exact: the
       // half-bend components are linear in the step to first order).
@@ -387,15 +508,8 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     }
     // Marquardt scaling by the diagonal of the Gauss-Newton matrix (positive even where the
     // Newton weights are negative).
-    double diag[7];
-    for (int k = 0; k < np; ++k) {
-      double dg = 0;
-      for (int i = 0; i < n; ++i)
-        if (pts_[i].w > 0)
-          dg += pts_[i].w * jac_[static_cast<size_t>(i) * np + k] *
-                jac_[static_cast<size_t>(i) * np + k];
-      diag[k] = std::max(dg, 1e-9);
-    }
+    for (int k = 0; k < np; ++k)
+      diag[k] = std::max(diag[k], 1e-9);
     bool improved = false, converged = false;
     for (int tries = 0; tries < 10 && !improved; ++tries) {
       Eigen::Matrix<double, 7, 7> Ad = A;
@@ -410,9 +524,12 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
         continue;
       }
       const BandModel m2 = applyBandStep(m, d.data(), np);
-      for (int i = 0; i < n; ++i)
-        scratch_[2 * i] = pts_[i].cs, scratch_[2 * i + 1] = pts_[i].sn;
-      if (m2.center[2] > 1e-3 && residuals(m2, 3, res_)) {
+      for (int i = 0; i < n; ++i) {
+        scratch_[3 * i] = pts_[i].cs;
+        scratch_[3 * i + 1] = pts_[i].sn;
+        scratch_[3 * i + 2] = res_[i];
+      }
+      if (m2.center[2] > 1e-3 && residuals(m2, 6, res_)) {
         const double c2 = tukeyCost(res_, m2, cut);
         if (c2 <= cost) {
           m = m2;
@@ -420,7 +537,8 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
           improved = true;
           // Re-seeding the phases from the plane costs a second foot-point search per point;
           // after a step of < 1 um and < 1e-4 rad no point can have changed branch.
-          reseed = d.head<3>().norm() > 1e-3 || d.tail<4>().norm() > 1e-4;
+          if (d.head<3>().norm() > 1e-3 || d.tail<4>().norm() > 1e-4)
+            reseedPhases(m, 3, res_);
           // Converged (scale frozen): the step is far below the accuracy goals (0.1 um,
           // 1e-6 rad) or the cost stalls.
           converged = frozen && ((d.head<3>().norm() < 1e-4 && d.tail<4>().norm() < 1e-6) ||
@@ -428,9 +546,11 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
           break;
         }
       }
-      for (int i = 0; i < n; ++i)
-        pts_[i].cs = scratch_[2 * i], pts_[i].sn = scratch_[2 * i + 1];
-      residuals(m, 0, res_);
+      for (int i = 0; i < n; ++i) {
+        pts_[i].cs = scratch_[3 * i];
+        pts_[i].sn = scratch_[3 * i + 1];
+        res_[i] = scratch_[3 * i + 2];
+      }
       lambda = std::max(lambda * 10, 1e-6);
     }
     if ((!improved && frozen) || converged) {

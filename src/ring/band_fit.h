@@ -76,7 +76,7 @@ private:
   };
   std::vector<Pt> pts_;
   std::vector<double> res_, scratch_;
-  std::vector<double> jac_; // 7 per point
+  std::vector<double> hess_; // curvature weights of the normal equations
 };
 
 } // namespace ring
