@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include <Eigen/Dense>
 
@@ -109,7 +110,10 @@ inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py
     // ellipse the full step overshoots). The rotation by ~dpsi is renormalised, so the point
     // stays exactly on the circle.
     double dpsi = std::max(-0.3, std::min(0.3, ((px - x) * dx + (py - y) * dy) / t2));
-    if (dpsi * dpsi * t2 < 1e-14) // moves the foot by < 1e-7 px
+    // Stop when the step would move the foot by < 1e-5 px: the distance is stationary at the
+    // foot, so what is left changes it by ~1e-5^2 x curvature (< 1e-9 px at these residuals;
+    // at most 1e-5 px for a point exactly on the curve).
+    if (dpsi * dpsi * t2 < 1e-10)
       break;
     bool moved = false;
     for (int h = 0; h < 5 && !moved; ++h, dpsi *= 0.5) {
@@ -140,6 +144,8 @@ inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py
 // it), over samples grouped in runs of kGroup with a bounding circle each: a run whose circle is
 // farther than the best distance so far cannot hold a nearer sample, so a point visits ~20 runs
 // and 1-3 runs' samples instead of all 180 samples.
+constexpr double kReseedPx = 0.25;
+constexpr double kPredictMaxResidualPx = 0.5, kPredictMaxSlidePx = 1.0;
 constexpr int kSamples = 180, kGroup = 10, kGroups = kSamples / kGroup;
 struct SampleRing {
   double x[kSamples], y[kSamples];
@@ -204,27 +210,25 @@ int nearestSample(const SampleRing &s, double px, double py, int hint) {
   return bj;
 }
 
+// Per-edge derivatives of the 3-D point at fixed phase, X_j = C_j + cs A_j + sn B_j, laid out
+// for vector loops over the parameters j (padded to 8 with zeros).
+struct EdgeDerivs {
+  alignas(32) double m[2][3][3][8]; // [edge][component][C, A, B][parameter]
+};
+
 // Normal equations of one iteration in one pass over the points: each point's Jacobian row
 // (the derivative of its image point at fixed phase, projected on the curve normal; at the foot
-// point the phase derivative drops out) is formed in registers and accumulated at once into the
-// curvature matrix A (weights h), the gradient g (weights w) and the IRLS diagonal (weights w).
-// NP is a template parameter so that the 7x7 (or 5x5) rank-1 updates are unrolled.
+// point the phase derivative drops out) is formed and accumulated at once into the curvature
+// matrix A (weights h), the gradient g (weights w) and the IRLS diagonal (weights w). The same
+// derivative projected on the tangent gives how far each foot point slides along the curve per
+// unit step (tang, phase per parameter): the tries start their foot-point search there.
+// Rows and the update loops run over 8 lanes, so that they vectorise (AVX2 clone below).
 template <int NP, class Point>
-bool normalEquations(const Cam &K, const EdgeGeom g0[2], const cv::Vec3d dC[2][7],
-                     const cv::Vec3d dA[2][7], const cv::Vec3d dB[2][7], const Point *pts,
-                     const double *h, const double *res, int n, double A[7][7], double gv[7],
-                     double diag[7]) {
-  // Local accumulators (the outputs could alias the inputs, which would force a store per
-  // update) and the edge derivatives copied into one local table.
-  double M[2][NP][9];
-  for (int e = 0; e < 2; ++e)
-    for (int j = 0; j < NP; ++j)
-      for (int q = 0; q < 3; ++q) {
-        M[e][j][q] = dC[e][j][q];
-        M[e][j][3 + q] = dA[e][j][q];
-        M[e][j][6 + q] = dB[e][j][q];
-      }
-  double Aa[NP][NP] = {}, ga[NP] = {}, da[NP] = {};
+inline __attribute__((always_inline)) bool
+normalEquationsImpl(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, const Point *pts,
+                    const double *h, const double *res, int n, double A[7][7], double gv[7],
+                    double diag[7], double *tang) {
+  alignas(32) double Aa[NP][8] = {}, ga[8] = {}, da[8] = {};
   for (int i = 0; i < n; ++i) {
     const int e = pts[i].edge;
     const EdgeGeom &a = g0[e];
@@ -234,42 +238,88 @@ bool normalEquations(const Cam &K, const EdgeGeom g0[2], const cv::Vec3d dC[2][7
     const double X2 = a.c[2] + c * a.a[2] + s * a.b[2];
     if (!(X2 > 1e-6))
       return false;
+    double *T = tang + 8 * static_cast<size_t>(i);
     const double wi = pts[i].w, hi = h[i];
-    if (wi <= 0)
+    if (wi <= 0) {
+      for (int j = 0; j < 8; ++j)
+        T[j] = 0; // outlier: its foot point is searched from where it was
       continue;
+    }
     const double D0 = -s * a.a[0] + c * a.b[0], D1 = -s * a.a[1] + c * a.b[1],
                  D2 = -s * a.a[2] + c * a.b[2];
     const double iz = 1.0 / X2, x = X0 * iz, y = X1 * iz;
     const double dx = K.fx * (D0 - x * D2) * iz, dy = K.fy * (D1 - y * D2) * iz;
-    const double tl = std::max(1e-12, std::sqrt(dx * dx + dy * dy));
-    // r = ((p - x) x t) / |t| at the foot point: dr = -(dx_param x t) / |t|
+    const double t2 = std::max(1e-24, dx * dx + dy * dy), tl = std::sqrt(t2);
+    // r = ((p - x) x t) / |t| at the foot point: dr = -(dx_param x t) / |t|; the foot phase
+    // moves by -(dx_param . t) / |t|^2.
     const double sx = -K.fx * iz * dy / tl, sy = K.fy * iz * dx / tl;
-    double J[NP];
-#pragma GCC unroll 7
-    for (int j = 0; j < NP; ++j) {
-      const double *m = M[e][j];
-      const double dX0 = m[0] + c * m[3] + s * m[6];
-      const double dX1 = m[1] + c * m[4] + s * m[7];
-      const double dX2 = m[2] + c * m[5] + s * m[8];
-      J[j] = sx * (dX0 - x * dX2) + sy * (dX1 - y * dX2);
+    const double tx = K.fx * iz * dx / t2, ty = K.fy * iz * dy / t2;
+    const double *__restrict c0 = D.m[e][0][0], *__restrict a0 = D.m[e][0][1],
+                             *__restrict b0 = D.m[e][0][2], *__restrict c1 = D.m[e][1][0],
+                             *__restrict a1 = D.m[e][1][1], *__restrict b1 = D.m[e][1][2],
+                             *__restrict c2 = D.m[e][2][0], *__restrict a2 = D.m[e][2][1],
+                             *__restrict b2 = D.m[e][2][2];
+    alignas(32) double J[8], Tl[8];
+    for (int j = 0; j < 8; ++j) {
+      const double dX0 = c0[j] + c * a0[j] + s * b0[j];
+      const double dX1 = c1[j] + c * a1[j] + s * b1[j];
+      const double dX2 = c2[j] + c * a2[j] + s * b2[j];
+      const double ex = dX0 - x * dX2, ey = dX1 - y * dX2;
+      J[j] = sx * ex + sy * ey;
+      Tl[j] = tx * ex + ty * ey;
     }
-    const double ri = res[i];
-#pragma GCC unroll 7
-    for (int j = 0; j < NP; ++j) {
-      ga[j] += wi * J[j] * ri;
+    std::memcpy(T, Tl, sizeof Tl);
+    T[7] = tl;
+    const double wr = wi * res[i];
+    for (int j = 0; j < 8; ++j) {
+      ga[j] += wr * J[j];
       da[j] += wi * J[j] * J[j];
-#pragma GCC unroll 7
-      for (int k = j; k < NP; ++k)
-        Aa[j][k] += hi * J[j] * J[k];
+    }
+    for (int j = 0; j < NP; ++j) {
+      const double hj = hi * J[j];
+      for (int k = 0; k < 8; ++k)
+        Aa[j][k] += hj * J[k];
     }
   }
   for (int j = 0; j < NP; ++j) {
     gv[j] = ga[j];
     diag[j] = da[j];
-    for (int k = j; k < NP; ++k)
+    for (int k = 0; k < NP; ++k)
       A[j][k] = Aa[j][k];
   }
   return true;
+}
+
+template <int NP, class Point>
+bool normalEquationsPortable(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D,
+                             const Point *pts, const double *h, const double *res, int n,
+                             double A[7][7], double gv[7], double diag[7], double *tang) {
+  return normalEquationsImpl<NP>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
+}
+
+// The same code compiled for AVX2 + FMA (4 lanes, fused multiply-add), chosen at run time.
+template <int NP, class Point>
+__attribute__((target("avx2,fma"))) bool
+normalEquationsAvx2(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, const Point *pts,
+                    const double *h, const double *res, int n, double A[7][7], double gv[7],
+                    double diag[7], double *tang) {
+  return normalEquationsImpl<NP>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
+}
+
+bool cpuHasAvx2() {
+  static const bool v = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return v;
+}
+
+template <class Point>
+bool normalEquations(int np, bool simd, const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D,
+                     const Point *pts, const double *h, const double *res, int n, double A[7][7],
+                     double gv[7], double diag[7], double *tang) {
+  if (simd && cpuHasAvx2())
+    return np == 7 ? normalEquationsAvx2<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
+                   : normalEquationsAvx2<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
+  return np == 7 ? normalEquationsPortable<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
+                 : normalEquationsPortable<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
 }
 
 double medianOf(std::vector<double> &v, size_t n) {
@@ -358,6 +408,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
   res_.resize(n);
   scratch_.resize(3 * static_cast<size_t>(n));
   hess_.resize(n);
+  tang_.resize(8 * static_cast<size_t>(n));
 
   auto edgeGeoms = [&](const BandModel &mm, EdgeGeom g[2]) {
     for (int k = 0; k < 2; ++k)
@@ -395,6 +446,24 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       }
     }
   };
+  // Largest image displacement of the edge points at 8 phases between models (px).
+  auto stepDisplacementPx = [&](const EdgeGeom ga[2], const BandModel &mb) {
+    EdgeGeom gb[2];
+    edgeGeoms(mb, gb);
+    double mx = 0;
+    for (int k = 0; k < 2; ++k) {
+      if (!have[k])
+        continue;
+      for (int j = 0; j < kSamples; j += kSamples / 8) {
+        double xa, ya, xb, yb;
+        if (!imagePoint(K, ga[k], T.c[j], T.s[j], xa, ya) ||
+            !imagePoint(K, gb[k], T.c[j], T.s[j], xb, yb))
+          return 1e30;
+        mx = std::max(mx, std::hypot(xb - xa, yb - ya));
+      }
+    }
+    return mx;
+  };
   auto priorCost = [&](const BandModel &mm, double sigma) {
     if (np != 7)
       return 0.0;
@@ -416,7 +485,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
   // Each iteration costs one pass over the points for the normal equations and one foot-point
   // pass per try: the accepted try's residuals and phases are the next iteration's (they are
   // at the same model), and a rejected try restores both.
-  double lambda = 1e-3, sigma = 1e30;
+  double lambda = 1e-3, sigma = 1e30, moved_px = 0;
   bool frozen = false;
   int it = 0;
   EdgeGeom g0[2], gp[2], gm[2];
@@ -460,7 +529,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     // basis, so only those are differentiated (central differences, per edge, not per point);
     // the projection is differentiated analytically per point (normalEquations).
     edgeGeoms(m, g0);
-    cv::Vec3d dC[2][7], dA[2][7], dB[2][7];
+    EdgeDerivs D = {};
     for (int j = 0; j < np; ++j) {
       const double h = j < 3 ? 1e-4 : 1e-6;
       double d[7] = {0, 0, 0, 0, 0, 0, 0};
@@ -473,16 +542,16 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       for (int k = 0; k < 2; ++k)
         if (have[k]) {
           const double s = 0.5 / h;
-          dC[k][j] = (gp[k].c - gm[k].c) * s;
-          dA[k][j] = (gp[k].a - gm[k].a) * s;
-          dB[k][j] = (gp[k].b - gm[k].b) * s;
+          for (int q = 0; q < 3; ++q) {
+            D.m[k][q][0][j] = (gp[k].c[q] - gm[k].c[q]) * s;
+            D.m[k][q][1][j] = (gp[k].a[q] - gm[k].a[q]) * s;
+            D.m[k][q][2][j] = (gp[k].b[q] - gm[k].b[q]) * s;
+          }
         }
     }
     double An[7][7], gn[7], diag[7];
-    const bool jok = np == 7 ? normalEquations<7>(K, g0, dC, dA, dB, pts_.data(), hess_.data(),
-                                                  res_.data(), n, An, gn, diag)
-                             : normalEquations<5>(K, g0, dC, dA, dB, pts_.data(), hess_.data(),
-                                                  res_.data(), n, An, gn, diag);
+    const bool jok = normalEquations(np, P.simd, K, g0, D, pts_.data(), hess_.data(), res_.data(),
+                                     n, An, gn, diag, tang_.data());
     if (!jok)
       return false;
     Eigen::Matrix<double, 7, 7> A = Eigen::Matrix<double, 7, 7>::Zero();
@@ -529,6 +598,25 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
         scratch_[3 * i + 1] = pts_[i].sn;
         scratch_[3 * i + 2] = res_[i];
       }
+      // Each inlier's foot point slides along its curve by about -tang . d: the search starts
+      // there (one Gauss-Newton step then usually suffices). Only near the curve and for small
+      // slides, where the first-order prediction holds: far from a thin ellipse's tip it can
+      // start a point in another basin (seen on a fit with a 1 px scale that then crept to the
+      // cap along a worse valley).
+      for (int i = 0; i < n; ++i) {
+        const double *T = &tang_[8 * static_cast<size_t>(i)];
+        double dpsi = 0;
+        for (int j = 0; j < np; ++j)
+          dpsi -= T[j] * d(j);
+        if (dpsi == 0 || !(std::abs(scratch_[3 * i + 2]) < kPredictMaxResidualPx) ||
+            !(std::abs(dpsi) * T[7] < kPredictMaxSlidePx))
+          continue;
+        Pt &q = pts_[i];
+        double c2 = q.cs - q.sn * dpsi, s2 = q.sn + q.cs * dpsi;
+        const double l = 1.0 / std::sqrt(c2 * c2 + s2 * s2);
+        q.cs = c2 * l;
+        q.sn = s2 * l;
+      }
       if (m2.center[2] > 1e-3 && residuals(m2, 6, res_)) {
         const double c2 = tukeyCost(res_, m2, cut);
         if (c2 <= cost) {
@@ -536,9 +624,14 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
           lambda = std::max(1e-9, 0.3 * lambda);
           improved = true;
           // Re-seeding the phases from the plane costs a second foot-point search per point;
-          // after a step of < 1 um and < 1e-4 rad no point can have changed branch.
-          if (d.head<3>().norm() > 1e-3 || d.tail<4>().norm() > 1e-4)
+          // it is done once the edges have moved by more than a quarter pixel since the last
+          // time (no point can have changed branch in less: on the benchmark's fits, steps of
+          // up to 1 px changed no fit by more than 2e-6 mm).
+          moved_px += stepDisplacementPx(g0, m);
+          if (moved_px > kReseedPx) {
             reseedPhases(m, 3, res_);
+            moved_px = 0;
+          }
           // Converged (scale frozen): the step is far below the accuracy goals (0.1 um,
           // 1e-6 rad) or the cost stalls.
           converged = frozen && ((d.head<3>().norm() < 1e-4 && d.tail<4>().norm() < 1e-6) ||

@@ -45,6 +45,7 @@ struct BandFitParams {
   double inlier_px = 1.0;         // orthogonal distance of an inlier (px), for rms / ratio
   double bend_prior_rad = 0.05;   // 1-sigma of the half-bend prior (0: bend fixed at zero)
   double bend_prior_weight = 4.0; // prior counted as this many points
+  bool simd = true; // AVX2 + FMA kernels where the CPU has them (false: portable code)
 };
 
 struct BandFitResult {
@@ -77,6 +78,7 @@ private:
   std::vector<Pt> pts_;
   std::vector<double> res_, scratch_;
   std::vector<double> hess_; // curvature weights of the normal equations
+  std::vector<double> tang_; // 8 per point: foot-phase slide per unit step of each parameter
 };
 
 } // namespace ring
