@@ -97,7 +97,7 @@ inline bool planePhase(const Cam &k, const EdgeGeom &g, double px, double py, do
 // Foot point of (px, py) on the projected circle, starting from psi (Gauss-Newton in the phase).
 // Returns the signed distance (cross product with the tangent).
 inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py, double &cs,
-                           double &sn, int steps) {
+                           double &sn, int steps, double tol2) {
   double x = 0, y = 0, dx = 0, dy = 0;
   if (!imagePoint(k, g, cs, sn, x, y, &dx, &dy))
     return 1e9;
@@ -110,10 +110,8 @@ inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py
     // ellipse the full step overshoots). The rotation by ~dpsi is renormalised, so the point
     // stays exactly on the circle.
     double dpsi = std::max(-0.3, std::min(0.3, ((px - x) * dx + (py - y) * dy) / t2));
-    // Stop when the step would move the foot by < 1e-5 px: the distance is stationary at the
-    // foot, so what is left changes it by ~1e-5^2 x curvature (< 1e-9 px at these residuals;
-    // at most 1e-5 px for a point exactly on the curve).
-    if (dpsi * dpsi * t2 < 1e-10)
+    // Stop when the step would move the foot by < sqrt(tol2) px (BandFitParams::foot_tol_px).
+    if (dpsi * dpsi * t2 < tol2)
       break;
     bool moved = false;
     for (int h = 0; h < 5 && !moved; ++h, dpsi *= 0.5) {
@@ -144,7 +142,6 @@ inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py
 // it), over samples grouped in runs of kGroup with a bounding circle each: a run whose circle is
 // farther than the best distance so far cannot hold a nearer sample, so a point visits ~20 runs
 // and 1-3 runs' samples instead of all 180 samples.
-constexpr double kReseedPx = 0.25;
 constexpr double kPredictMaxResidualPx = 0.5, kPredictMaxSlidePx = 1.0;
 constexpr int kSamples = 180, kGroup = 10, kGroups = kSamples / kGroup;
 struct SampleRing {
@@ -410,6 +407,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
   hess_.resize(n);
   tang_.resize(8 * static_cast<size_t>(n));
 
+  const double tol2 = P.foot_tol_px * P.foot_tol_px;
   auto edgeGeoms = [&](const BandModel &mm, EdgeGeom g[2]) {
     for (int k = 0; k < 2; ++k)
       if (have[k])
@@ -422,7 +420,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     bool ok = true;
     for (int i = 0; i < n; ++i) {
       Pt &q = pts_[i];
-      r[i] = footResidual(K, g[q.edge], q.x, q.y, q.cs, q.sn, steps);
+      r[i] = footResidual(K, g[q.edge], q.x, q.y, q.cs, q.sn, steps, tol2);
       if (std::abs(r[i]) > 1e8)
         ok = false;
     }
@@ -437,7 +435,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       Pt &q = pts_[i];
       double c2, s2;
       if (planePhase(K, g[q.edge], q.x, q.y, c2, s2)) {
-        const double r2 = footResidual(K, g[q.edge], q.x, q.y, c2, s2, steps);
+        const double r2 = footResidual(K, g[q.edge], q.x, q.y, c2, s2, steps, tol2);
         if (std::abs(r2) < std::abs(r[i])) {
           r[i] = r2;
           q.cs = c2;
@@ -608,7 +606,8 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
         double dpsi = 0;
         for (int j = 0; j < np; ++j)
           dpsi -= T[j] * d(j);
-        if (dpsi == 0 || !(std::abs(scratch_[3 * i + 2]) < kPredictMaxResidualPx) ||
+        if (!P.predict_slide || dpsi == 0 ||
+            !(std::abs(scratch_[3 * i + 2]) < kPredictMaxResidualPx) ||
             !(std::abs(dpsi) * T[7] < kPredictMaxSlidePx))
           continue;
         Pt &q = pts_[i];
@@ -624,11 +623,11 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
           lambda = std::max(1e-9, 0.3 * lambda);
           improved = true;
           // Re-seeding the phases from the plane costs a second foot-point search per point;
-          // it is done once the edges have moved by more than a quarter pixel since the last
-          // time (no point can have changed branch in less: on the benchmark's fits, steps of
-          // up to 1 px changed no fit by more than 2e-6 mm).
+          // it is done once the edges have moved by more than reseed_px since the last time
+          // (replaying the benchmark's fits, re-seeding only after 1 px changed none by more
+          // than 2e-6 mm; 3 px moved one wandering fit; 0.25 px leaves the margin).
           moved_px += stepDisplacementPx(g0, m);
-          if (moved_px > kReseedPx) {
+          if (moved_px > P.reseed_px) {
             reseedPhases(m, 3, res_);
             moved_px = 0;
           }

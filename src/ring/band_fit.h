@@ -45,6 +45,17 @@ struct BandFitParams {
   double inlier_px = 1.0;         // orthogonal distance of an inlier (px), for rms / ratio
   double bend_prior_rad = 0.05;   // 1-sigma of the half-bend prior (0: bend fixed at zero)
   double bend_prior_weight = 4.0; // prior counted as this many points
+  // Speed settings; the defaults leave the optimum unchanged within 1 um of the plain search
+  // (foot_tol_px 1e-7, reseed_px 0, predict_slide false; test_band_fit compares them):
+  // Stop a point's foot-point search when its step is below this (px). The distance is
+  // stationary at the foot, so what is left changes it by ~tol^2 x curvature (< 1e-9 px at the
+  // fits' residuals; at most tol for a point exactly on the curve).
+  double foot_tol_px = 1e-5;
+  // Re-seed the phases from the plane once the edges have moved this far since the last time
+  // (px; 0: after every step): in a small move no point's foot point jumps to another branch.
+  double reseed_px = 0.25;
+  // Start each inlier's foot search in a try where the first-order slide along its curve puts it.
+  bool predict_slide = true;
   bool simd = true; // AVX2 + FMA kernels where the CPU has them (false: portable code)
 };
 

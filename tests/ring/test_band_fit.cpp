@@ -236,3 +236,91 @@ TEST(BandFit, ConvergesToTheSameOptimumFromDifferentStarts) {
   std::printf("mean iterations %.1f over %d fits; %d of %d pairs in one basin\n", its / (2.0 * n),
               2 * n, same, n);
 }
+
+// The speed settings (foot search stopped at 1e-5 px, plane re-seed only after 0.25 px of edge
+// motion, foot searches started at the predicted slide, AVX2 normal equations) against the plain
+// search (1e-7 px, re-seed after every step, no prediction, portable code), from the same start
+// on exact and noisy bands with thin (grazing, b/a down to ~0.1) and rounder (b/a > 0.7) edge
+// ellipses (the test scene shows the front half of the arm's cylinder: no face-on rings).
+// Where both converge in one basin they must find the same optimum: 0.1 um / 1e-4 deg (the fit's
+// own step tolerance), edge ellipse centres within 1e-3 px; on exact data the residuals stay
+// within the foot tolerance of the plain search's.
+TEST(BandFit, SpeedSettingsFindThePlainSearchOptimum) {
+  const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
+  std::mt19937 rng(21);
+  BandFitter fitter;
+  BandFitParams fast, plain;
+  plain.foot_tol_px = 1e-7;
+  plain.reseed_px = 0;
+  plain.predict_slide = false;
+  plain.simd = false;
+  int n = 0, same = 0, thin = 0, round = 0;
+  double worst = 0;
+  for (int t = 0; t < 60; ++t) {
+    const BandModel truth = randomBand(rng, 40, 80, 0.025 * (t % 3));
+    const double view = axisAngleDeg(truth.normal, cv::normalize(truth.center));
+    std::vector<cv::Point2d> pts[2];
+    const bool exact = t % 2 == 0;
+    bandPoints(cam, truth, pts, exact ? 0 : 0.1, rng, exact ? 0 : 0.05);
+    if (pts[0].size() < 50 || pts[1].size() < 50)
+      continue;
+    const std::vector<cv::Point2d> *pp[2] = {&pts[0], &pts[1]};
+    const int side[2] = {-1, 1};
+    const BandModel start = perturbed(truth, rng, 0.3, 0.035);
+    BandFitResult a, b;
+    ASSERT_TRUE(fitter.fit(pp, side, cam, kR, kW, start, fast, a)) << "trial " << t;
+    ASSERT_TRUE(fitter.fit(pp, side, cam, kR, kW, start, plain, b)) << "trial " << t;
+    ++n;
+    if (exact) { // the foot tolerance adds at most itself to a residual
+      EXPECT_LT(a.rms_px, b.rms_px + fast.foot_tol_px) << "trial " << t;
+    }
+    if (a.iterations >= fast.iterations || b.iterations >= plain.iterations ||
+        std::abs(a.rms_px - b.rms_px) > 0.1 * std::min(a.rms_px, b.rms_px) + 1e-4) {
+      std::printf("trial %d: iterations %d / %d, rms %.4g / %.4g px\n", t, a.iterations,
+                  b.iterations, a.rms_px, b.rms_px);
+      continue; // not converged or different basins
+    }
+    ++same;
+    thin += view > 75;  // b/a < 0.26
+    round += view < 45; // b/a > 0.7
+    const double dc = cv::norm(a.model.center - b.model.center);
+    worst = std::max(worst, dc);
+    EXPECT_LT(dc, 1e-4) << "trial " << t;
+    EXPECT_LT(axisAngleDeg(a.model.normal, b.model.normal), 1e-4) << "trial " << t;
+    for (int k = 0; k < 2; ++k)
+      EXPECT_LT(centreErr(a.edges[k], b.edges[k]), 1e-3) << "trial " << t;
+  }
+  ASSERT_GT(n, 40);
+  EXPECT_GE(same, 0.9 * n);
+  EXPECT_GT(thin, 0);
+  EXPECT_GT(round, 0);
+  std::printf("%d of %d fits at the same optimum (%d thin, %d round), largest centre "
+              "difference %.2g mm\n",
+              same, n, thin, round, worst);
+}
+
+// The AVX2 normal equations and the portable ones give the same fit up to rounding.
+TEST(BandFit, SimdAndPortableNormalEquationsAgree) {
+  const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
+  std::mt19937 rng(23);
+  BandFitter fitter;
+  BandFitParams avx, portable;
+  portable.simd = false;
+  for (int t = 0; t < 20; ++t) {
+    const BandModel truth = randomBand(rng, 40, 80, 0.025 * (t % 3));
+    std::vector<cv::Point2d> pts[2];
+    bandPoints(cam, truth, pts, 0.1, rng, 0.05);
+    if (pts[0].size() < 50 || pts[1].size() < 50)
+      continue;
+    const std::vector<cv::Point2d> *pp[2] = {&pts[0], &pts[1]};
+    const int side[2] = {-1, 1};
+    const BandModel start = perturbed(truth, rng, 0.3, 0.035);
+    BandFitResult a, b;
+    ASSERT_TRUE(fitter.fit(pp, side, cam, kR, kW, start, avx, a));
+    ASSERT_TRUE(fitter.fit(pp, side, cam, kR, kW, start, portable, b));
+    if (a.iterations >= avx.iterations || b.iterations >= portable.iterations)
+      continue;
+    EXPECT_LT(cv::norm(a.model.center - b.model.center), 1e-4) << "trial " << t;
+    EXPECT_LT(axisAngleDeg(a.model.normal, b.model.normal), 1e-4) << "trial " << t;
+  }
+}
