@@ -143,6 +143,7 @@ inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py
 // farther than the best distance so far cannot hold a nearer sample, so a point visits ~20 runs
 // and 1-3 runs' samples instead of all 180 samples.
 constexpr double kPredictMaxResidualPx = 0.5, kPredictMaxSlidePx = 1.0;
+constexpr double kSameFootPx = 0.05;
 constexpr int kSamples = 180, kGroup = 10, kGroups = kSamples / kGroup;
 struct SampleRing {
   double x[kSamples], y[kSamples];
@@ -246,11 +247,13 @@ normalEquationsImpl(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, con
                  D2 = -s * a.a[2] + c * a.b[2];
     const double iz = 1.0 / X2, x = X0 * iz, y = X1 * iz;
     const double dx = K.fx * (D0 - x * D2) * iz, dy = K.fy * (D1 - y * D2) * iz;
-    const double t2 = std::max(1e-24, dx * dx + dy * dy), tl = std::sqrt(t2);
+    const double t2 = std::max(1e-24, dx * dx + dy * dy), it2 = 1.0 / t2, itl = std::sqrt(it2);
     // r = ((p - x) x t) / |t| at the foot point: dr = -(dx_param x t) / |t|; the foot phase
     // moves by -(dx_param . t) / |t|^2.
-    const double sx = -K.fx * iz * dy / tl, sy = K.fy * iz * dx / tl;
-    const double tx = K.fx * iz * dx / t2, ty = K.fy * iz * dy / t2;
+    const double fxz = K.fx * iz, fyz = K.fy * iz;
+    const double sx = -fxz * dy * itl, sy = fyz * dx * itl;
+    const double tx = fxz * dx * it2, ty = fyz * dy * it2;
+    const double tl = t2 * itl;
     const double *__restrict c0 = D.m[e][0][0], *__restrict a0 = D.m[e][0][1],
                              *__restrict b0 = D.m[e][0][2], *__restrict c1 = D.m[e][1][0],
                              *__restrict a1 = D.m[e][1][1], *__restrict b1 = D.m[e][1][2],
@@ -405,7 +408,8 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
   res_.resize(n);
   scratch_.resize(3 * static_cast<size_t>(n));
   hess_.resize(n);
-  tang_.resize(8 * static_cast<size_t>(n));
+  tang_.assign(8 * static_cast<size_t>(n),
+               0.0); // no slide, no basin test before the first iteration
 
   const double tol2 = P.foot_tol_px * P.foot_tol_px;
   auto edgeGeoms = [&](const BandModel &mm, EdgeGeom g[2]) {
@@ -435,6 +439,14 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       Pt &q = pts_[i];
       double c2, s2;
       if (planePhase(K, g[q.edge], q.x, q.y, c2, s2)) {
+        // A seed within kSameFootPx along the curve of an inlier's converged foot point lies
+        // in its basin (the distance is convex there for any edge with b^2/a above that): the
+        // search from it would end at the same foot. (|t| from the last normal equations; 0
+        // for outliers and before the first iteration: always searched.)
+        const double tl = tang_[8 * static_cast<size_t>(i) + 7];
+        const double dpsi = std::abs(q.cs * s2 - q.sn * c2); // sin of the phase difference
+        if (tl > 0 && dpsi * tl < kSameFootPx && q.cs * c2 + q.sn * s2 > 0)
+          continue;
         const double r2 = footResidual(K, g[q.edge], q.x, q.y, c2, s2, steps, tol2);
         if (std::abs(r2) < std::abs(r[i])) {
           r[i] = r2;
