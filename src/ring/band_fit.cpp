@@ -275,9 +275,15 @@ normalEquationsImpl(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, con
       ga[j] += wr * J[j];
       da[j] += wi * J[j] * J[j];
     }
-    for (int j = 0; j < NP; ++j) {
+    // Upper triangle in blocks of 4 lanes: rows 0-3 all 8 columns, rows 4-6 columns 4-7.
+    for (int j = 0; j < (NP < 4 ? NP : 4); ++j) {
       const double hj = hi * J[j];
       for (int k = 0; k < 8; ++k)
+        Aa[j][k] += hj * J[k];
+    }
+    for (int j = 4; j < NP; ++j) {
+      const double hj = hi * J[j];
+      for (int k = 4; k < 8; ++k)
         Aa[j][k] += hj * J[k];
     }
   }
