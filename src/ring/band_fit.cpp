@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include <Eigen/Dense>
 
@@ -85,7 +86,7 @@ inline bool planePhase(const Cam &k, const EdgeGeom &g, double px, double py, do
   if (!(std::abs(den) > 1e-3 * cv::norm(ray)))
     return false;
   const cv::Vec3d X = (g.c.dot(g.n) / den) * ray - g.c;
-  const double u = X.dot(g.a), v = X.dot(g.b), l = std::hypot(u, v);
+  const double u = X.dot(g.a), v = X.dot(g.b), l = std::sqrt(u * u + v * v);
   if (!(l > 1e-12))
     return false;
   cs = u / l;
@@ -96,7 +97,7 @@ inline bool planePhase(const Cam &k, const EdgeGeom &g, double px, double py, do
 // Foot point of (px, py) on the projected circle, starting from psi (Gauss-Newton in the phase).
 // Returns the signed distance (cross product with the tangent).
 inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py, double &cs,
-                           double &sn, int steps) {
+                           double &sn, int steps, double tol2) {
   double x = 0, y = 0, dx = 0, dy = 0;
   if (!imagePoint(k, g, cs, sn, x, y, &dx, &dy))
     return 1e9;
@@ -109,7 +110,8 @@ inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py
     // ellipse the full step overshoots). The rotation by ~dpsi is renormalised, so the point
     // stays exactly on the circle.
     double dpsi = std::max(-0.3, std::min(0.3, ((px - x) * dx + (py - y) * dy) / t2));
-    if (dpsi * dpsi * t2 < 1e-14) // moves the foot by < 1e-7 px
+    // Stop when the step would move the foot by < sqrt(tol2) px (BandFitParams::foot_tol_px).
+    if (dpsi * dpsi * t2 < tol2)
       break;
     bool moved = false;
     for (int h = 0; h < 5 && !moved; ++h, dpsi *= 0.5) {
@@ -134,6 +136,196 @@ inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py
   // bound of the orthogonal distance when the phase has not fully converged.
   const double cr = (px - x) * dy - (py - y) * dx;
   return cr >= 0 ? std::sqrt(d2) : -std::sqrt(d2);
+}
+
+// Index of the sample nearest to (px, py) (the first of equals, as a scan in index order finds
+// it), over samples grouped in runs of kGroup with a bounding circle each: a run whose circle is
+// farther than the best distance so far cannot hold a nearer sample, so a point visits ~20 runs
+// and 1-3 runs' samples instead of all 180 samples.
+constexpr double kPredictMaxResidualPx = 0.5, kPredictMaxSlidePx = 1.0;
+constexpr double kSameFootPx = 0.05;
+constexpr int kSamples = 180, kGroup = 10, kGroups = kSamples / kGroup;
+struct SampleRing {
+  double x[kSamples], y[kSamples];
+  bool ok[kSamples];
+  double gx[kGroups], gy[kGroups], gr[kGroups]; // run centre and radius (gr < 0: no sample)
+};
+
+void buildSampleRing(SampleRing &s) {
+  for (int g = 0; g < kGroups; ++g) {
+    double cx = 0, cy = 0;
+    int n = 0;
+    for (int j = g * kGroup; j < (g + 1) * kGroup; ++j)
+      if (s.ok[j]) {
+        cx += s.x[j];
+        cy += s.y[j];
+        ++n;
+      }
+    if (n == 0) {
+      s.gr[g] = -1;
+      continue;
+    }
+    cx /= n;
+    cy /= n;
+    double r2 = 0;
+    for (int j = g * kGroup; j < (g + 1) * kGroup; ++j)
+      if (s.ok[j])
+        r2 = std::max(r2, (s.x[j] - cx) * (s.x[j] - cx) + (s.y[j] - cy) * (s.y[j] - cy));
+    s.gx[g] = cx;
+    s.gy[g] = cy;
+    s.gr[g] = std::sqrt(r2) * (1 + 1e-12) + 1e-12; // rounding margin: never too small
+  }
+}
+
+// hint: a sample index to start from (the previous point's, points being ordered along the
+// edge), or -1.
+int nearestSample(const SampleRing &s, double px, double py, int hint) {
+  double best = 1e300;
+  int bj = -1;
+  if (hint >= 0 && s.ok[hint]) {
+    best = (px - s.x[hint]) * (px - s.x[hint]) + (py - s.y[hint]) * (py - s.y[hint]);
+    bj = hint;
+  }
+  double sb = std::sqrt(best);
+  for (int g = 0; g < kGroups; ++g) {
+    if (s.gr[g] < 0)
+      continue;
+    const double dc2 = (px - s.gx[g]) * (px - s.gx[g]) + (py - s.gy[g]) * (py - s.gy[g]);
+    const double reach = s.gr[g] + sb;
+    if (bj >= 0 && dc2 > reach * reach * (1 + 1e-9))
+      continue; // every sample of the run is farther than the best
+    for (int j = g * kGroup; j < (g + 1) * kGroup; ++j) {
+      if (!s.ok[j])
+        continue;
+      const double d = (px - s.x[j]) * (px - s.x[j]) + (py - s.y[j]) * (py - s.y[j]);
+      if (d < best || (d == best && j < bj)) {
+        best = d;
+        bj = j;
+        sb = std::sqrt(best);
+      }
+    }
+  }
+  return bj;
+}
+
+// Per-edge derivatives of the 3-D point at fixed phase, X_j = C_j + cs A_j + sn B_j, laid out
+// for vector loops over the parameters j (padded to 8 with zeros).
+struct EdgeDerivs {
+  alignas(32) double m[2][3][3][8]; // [edge][component][C, A, B][parameter]
+};
+
+// Normal equations of one iteration in one pass over the points: each point's Jacobian row
+// (the derivative of its image point at fixed phase, projected on the curve normal; at the foot
+// point the phase derivative drops out) is formed and accumulated at once into the curvature
+// matrix A (weights h), the gradient g (weights w) and the IRLS diagonal (weights w). The same
+// derivative projected on the tangent gives how far each foot point slides along the curve per
+// unit step (tang, phase per parameter): the tries start their foot-point search there.
+// Rows and the update loops run over 8 lanes, so that they vectorise (AVX2 clone below).
+template <int NP, class Point>
+inline __attribute__((always_inline)) bool
+normalEquationsImpl(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, const Point *pts,
+                    const double *h, const double *res, int n, double A[7][7], double gv[7],
+                    double diag[7], double *tang) {
+  alignas(32) double Aa[NP][8] = {}, ga[8] = {}, da[8] = {};
+  for (int i = 0; i < n; ++i) {
+    const int e = pts[i].edge;
+    const EdgeGeom &a = g0[e];
+    const double c = pts[i].cs, s = pts[i].sn;
+    const double X0 = a.c[0] + c * a.a[0] + s * a.b[0];
+    const double X1 = a.c[1] + c * a.a[1] + s * a.b[1];
+    const double X2 = a.c[2] + c * a.a[2] + s * a.b[2];
+    if (!(X2 > 1e-6))
+      return false;
+    double *T = tang + 8 * static_cast<size_t>(i);
+    const double wi = pts[i].w, hi = h[i];
+    if (wi <= 0) {
+      for (int j = 0; j < 8; ++j)
+        T[j] = 0; // outlier: its foot point is searched from where it was
+      continue;
+    }
+    const double D0 = -s * a.a[0] + c * a.b[0], D1 = -s * a.a[1] + c * a.b[1],
+                 D2 = -s * a.a[2] + c * a.b[2];
+    const double iz = 1.0 / X2, x = X0 * iz, y = X1 * iz;
+    const double dx = K.fx * (D0 - x * D2) * iz, dy = K.fy * (D1 - y * D2) * iz;
+    const double t2 = std::max(1e-24, dx * dx + dy * dy), it2 = 1.0 / t2, itl = std::sqrt(it2);
+    // r = ((p - x) x t) / |t| at the foot point: dr = -(dx_param x t) / |t|; the foot phase
+    // moves by -(dx_param . t) / |t|^2.
+    const double fxz = K.fx * iz, fyz = K.fy * iz;
+    const double sx = -fxz * dy * itl, sy = fyz * dx * itl;
+    const double tx = fxz * dx * it2, ty = fyz * dy * it2;
+    const double tl = t2 * itl;
+    const double *__restrict c0 = D.m[e][0][0], *__restrict a0 = D.m[e][0][1],
+                             *__restrict b0 = D.m[e][0][2], *__restrict c1 = D.m[e][1][0],
+                             *__restrict a1 = D.m[e][1][1], *__restrict b1 = D.m[e][1][2],
+                             *__restrict c2 = D.m[e][2][0], *__restrict a2 = D.m[e][2][1],
+                             *__restrict b2 = D.m[e][2][2];
+    alignas(32) double J[8], Tl[8];
+    for (int j = 0; j < 8; ++j) {
+      const double dX0 = c0[j] + c * a0[j] + s * b0[j];
+      const double dX1 = c1[j] + c * a1[j] + s * b1[j];
+      const double dX2 = c2[j] + c * a2[j] + s * b2[j];
+      const double ex = dX0 - x * dX2, ey = dX1 - y * dX2;
+      J[j] = sx * ex + sy * ey;
+      Tl[j] = tx * ex + ty * ey;
+    }
+    std::memcpy(T, Tl, sizeof Tl);
+    T[7] = tl;
+    const double wr = wi * res[i];
+    for (int j = 0; j < 8; ++j) {
+      ga[j] += wr * J[j];
+      da[j] += wi * J[j] * J[j];
+    }
+    // Upper triangle in blocks of 4 lanes: rows 0-3 all 8 columns, rows 4-6 columns 4-7.
+    for (int j = 0; j < (NP < 4 ? NP : 4); ++j) {
+      const double hj = hi * J[j];
+      for (int k = 0; k < 8; ++k)
+        Aa[j][k] += hj * J[k];
+    }
+    for (int j = 4; j < NP; ++j) {
+      const double hj = hi * J[j];
+      for (int k = 4; k < 8; ++k)
+        Aa[j][k] += hj * J[k];
+    }
+  }
+  for (int j = 0; j < NP; ++j) {
+    gv[j] = ga[j];
+    diag[j] = da[j];
+    for (int k = 0; k < NP; ++k)
+      A[j][k] = Aa[j][k];
+  }
+  return true;
+}
+
+template <int NP, class Point>
+bool normalEquationsPortable(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D,
+                             const Point *pts, const double *h, const double *res, int n,
+                             double A[7][7], double gv[7], double diag[7], double *tang) {
+  return normalEquationsImpl<NP>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
+}
+
+// The same code compiled for AVX2 + FMA (4 lanes, fused multiply-add), chosen at run time.
+template <int NP, class Point>
+__attribute__((target("avx2,fma"))) bool
+normalEquationsAvx2(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, const Point *pts,
+                    const double *h, const double *res, int n, double A[7][7], double gv[7],
+                    double diag[7], double *tang) {
+  return normalEquationsImpl<NP>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
+}
+
+bool cpuHasAvx2() {
+  static const bool v = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return v;
+}
+
+template <class Point>
+bool normalEquations(int np, bool simd, const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D,
+                     const Point *pts, const double *h, const double *res, int n, double A[7][7],
+                     double gv[7], double diag[7], double *tang) {
+  if (simd && cpuHasAvx2())
+    return np == 7 ? normalEquationsAvx2<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
+                   : normalEquationsAvx2<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
+  return np == 7 ? normalEquationsPortable<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
+                 : normalEquationsPortable<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
 }
 
 double medianOf(std::vector<double> &v, size_t n) {
@@ -184,72 +376,109 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     m.half_bend = cv::Vec3d(0, 0, 0);
   const cv::Vec3d ref = std::abs(m.normal[0]) < 0.9 ? cv::Vec3d(1, 0, 0) : cv::Vec3d(0, 1, 0);
 
-  // Points and their starting phases: nearest of 180 samples of the projected circle.
+  // Points and their starting phases: nearest of 180 samples of the projected circle. The
+  // sample phases are a fixed table (built once): no trigonometry per fit.
+  static const struct PhaseTable {
+    double c[kSamples], s[kSamples];
+    PhaseTable() {
+      for (int j = 0; j < kSamples; ++j) {
+        c[j] = std::cos(2 * CV_PI * j / kSamples);
+        s[j] = std::sin(2 * CV_PI * j / kSamples);
+      }
+    }
+  } T;
   pts_.clear();
-  double samp[2][180][2], cosT[180], sinT[180];
-  for (int j = 0; j < 180; ++j) {
-    cosT[j] = std::cos(2 * CV_PI * j / 180);
-    sinT[j] = std::sin(2 * CV_PI * j / 180);
-  }
-  bool sok[2][180];
+  SampleRing ring;
   for (int k = 0; k < 2; ++k) {
     if (!have[k])
       continue;
     const EdgeGeom g = edgeGeom(m, w, side[k], R, ref);
-    for (int j = 0; j < 180; ++j)
-      sok[k][j] = imagePoint(K, g, cosT[j], sinT[j], samp[k][j][0], samp[k][j][1]);
+    for (int j = 0; j < kSamples; ++j)
+      ring.ok[j] = imagePoint(K, g, T.c[j], T.s[j], ring.x[j], ring.y[j]);
+    buildSampleRing(ring);
     // Evenly thinned to at most max_points_per_edge: neighbouring edge points are correlated
     // (smoothing, 1 px spacing), so more add cost but little information.
     const size_t m_k = pts[k]->size();
     const size_t use = std::min(m_k, static_cast<size_t>(std::max(8, P.max_points_per_edge)));
+    int hint = -1;
     for (size_t ii = 0; ii < use; ++ii) {
       const cv::Point2d &p = (*pts[k])[(ii * m_k) / use];
-      double best = 1e300;
-      int bj = -1;
-      for (int j = 0; j < 180; ++j) {
-        if (!sok[k][j])
-          continue;
-        const double d = (p.x - samp[k][j][0]) * (p.x - samp[k][j][0]) +
-                         (p.y - samp[k][j][1]) * (p.y - samp[k][j][1]);
-        if (d < best) {
-          best = d;
-          bj = j;
-        }
-      }
+      const int bj = nearestSample(ring, p.x, p.y, hint);
       if (bj < 0)
         return false;
-      pts_.push_back({p.x, p.y, 1.0, cosT[bj], sinT[bj], k});
+      hint = bj;
+      pts_.push_back({p.x, p.y, 1.0, T.c[bj], T.s[bj], k});
     }
   }
   const int n = static_cast<int>(pts_.size());
   res_.resize(n);
-  scratch_.resize(2 * static_cast<size_t>(n));
-  jac_.resize(static_cast<size_t>(n) * np);
+  scratch_.resize(3 * static_cast<size_t>(n));
+  hess_.resize(n);
+  tang_.assign(8 * static_cast<size_t>(n),
+               0.0); // no slide, no basin test before the first iteration
 
-  // Residuals of all points for model mm (phases updated in place by `steps` GN steps).
-  auto residuals = [&](const BandModel &mm, int steps, std::vector<double> &r,
-                       bool reseed = false) {
-    EdgeGeom g[2];
+  const double tol2 = P.foot_tol_px * P.foot_tol_px;
+  auto edgeGeoms = [&](const BandModel &mm, EdgeGeom g[2]) {
     for (int k = 0; k < 2; ++k)
       if (have[k])
         g[k] = edgeGeom(mm, w, side[k], R, ref);
+  };
+  // Residuals of all points for model mm (phases updated in place by up to `steps` GN steps).
+  auto residuals = [&](const BandModel &mm, int steps, std::vector<double> &r) {
+    EdgeGeom g[2];
+    edgeGeoms(mm, g);
     bool ok = true;
     for (int i = 0; i < n; ++i) {
       Pt &q = pts_[i];
-      r[i] = footResidual(K, g[q.edge], q.x, q.y, q.cs, q.sn, steps);
+      r[i] = footResidual(K, g[q.edge], q.x, q.y, q.cs, q.sn, steps, tol2);
+      if (std::abs(r[i]) > 1e8)
+        ok = false;
+    }
+    return ok;
+  };
+  // Each point's phase also from the plane (the pixel ray meets the circle's plane), kept where
+  // its foot point is nearer: after a large step a point can be left on a stale branch.
+  auto reseedPhases = [&](const BandModel &mm, int steps, std::vector<double> &r) {
+    EdgeGeom g[2];
+    edgeGeoms(mm, g);
+    for (int i = 0; i < n; ++i) {
+      Pt &q = pts_[i];
       double c2, s2;
-      if (reseed && planePhase(K, g[q.edge], q.x, q.y, c2, s2)) {
-        const double r2 = footResidual(K, g[q.edge], q.x, q.y, c2, s2, steps);
+      if (planePhase(K, g[q.edge], q.x, q.y, c2, s2)) {
+        // A seed within kSameFootPx along the curve of an inlier's converged foot point lies
+        // in its basin (the distance is convex there for any edge with b^2/a above that): the
+        // search from it would end at the same foot. (|t| from the last normal equations; 0
+        // for outliers and before the first iteration: always searched.)
+        const double tl = tang_[8 * static_cast<size_t>(i) + 7];
+        const double dpsi = std::abs(q.cs * s2 - q.sn * c2); // sin of the phase difference
+        if (tl > 0 && dpsi * tl < kSameFootPx && q.cs * c2 + q.sn * s2 > 0)
+          continue;
+        const double r2 = footResidual(K, g[q.edge], q.x, q.y, c2, s2, steps, tol2);
         if (std::abs(r2) < std::abs(r[i])) {
           r[i] = r2;
           q.cs = c2;
           q.sn = s2;
         }
       }
-      if (std::abs(r[i]) > 1e8)
-        ok = false;
     }
-    return ok;
+  };
+  // Largest image displacement of the edge points at 8 phases between models (px).
+  auto stepDisplacementPx = [&](const EdgeGeom ga[2], const BandModel &mb) {
+    EdgeGeom gb[2];
+    edgeGeoms(mb, gb);
+    double mx = 0;
+    for (int k = 0; k < 2; ++k) {
+      if (!have[k])
+        continue;
+      for (int j = 0; j < kSamples; j += kSamples / 8) {
+        double xa, ya, xb, yb;
+        if (!imagePoint(K, ga[k], T.c[j], T.s[j], xa, ya) ||
+            !imagePoint(K, gb[k], T.c[j], T.s[j], xb, yb))
+          return 1e30;
+        mx = std::max(mx, std::hypot(xb - xa, yb - ya));
+      }
+    }
+    return mx;
   };
   auto priorCost = [&](const BandModel &mm, double sigma) {
     if (np != 7)
@@ -257,8 +486,9 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     const double s = sigma / P.bend_prior_rad;
     return P.bend_prior_weight * s * s * mm.half_bend.dot(mm.half_bend);
   };
-  if (!residuals(m, 6, res_, true))
+  if (!residuals(m, 6, res_))
     return false;
+  reseedPhases(m, 6, res_);
 
   // Why the scale is frozen: re-estimating the Tukey scale from the residuals every iteration
   // (and comparing costs with that iteration's fixed weights) made the fit an endless slow
@@ -268,10 +498,12 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
   // while it shrinks by > 10 %; then it is frozen and the fit is Levenberg-Marquardt on the
   // Tukey cost itself (accepted only when that cost drops), with the Newton weights rho''
   // instead of the IRLS weights: quadratic convergence near the minimum, same fixed point.
-  double lambda = 1e-3, sigma = 1e30;
+  // Each iteration costs one pass over the points for the normal equations and one foot-point
+  // pass per try: the accepted try's residuals and phases are the next iteration's (they are
+  // at the same model), and a rejected try restores both.
+  double lambda = 1e-3, sigma = 1e30, moved_px = 0;
   bool frozen = false;
   int it = 0;
-  bool reseed = true;
   EdgeGeom g0[2], gp[2], gm[2];
   auto tukeyCost = [&](const std::vector<double> &r, const BandModel &mm, double cut) {
     const double c6 = cut * cut / 6;
@@ -288,9 +520,6 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     return c + 0.5 * priorCost(mm, sigma);
   };
   for (; it < P.iterations; ++it) {
-    // Phases from the plane again (after a large step), so that none stays on a stale branch.
-    if (it > 0 && !residuals(m, 3, res_, reseed))
-      return false;
     if (!frozen) {
       for (int i = 0; i < n; ++i)
         scratch_[i] = std::abs(res_[i]);
@@ -305,21 +534,18 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       if (std::abs(u) < 1) {
         const double v = 1 - u * u;
         pts_[i].w = v * v;
-        scratch_[i] = frozen ? v * (1 - 5 * u * u) : v * v;
+        hess_[i] = frozen ? v * (1 - 5 * u * u) : v * v;
       } else {
         pts_[i].w = 0;
-        scratch_[i] = 0;
+        hess_[i] = 0;
       }
     }
     const double cost = tukeyCost(res_, m, cut);
-    // Jacobian: the derivative of the image point at fixed phase, projected on the curve normal
-    // (at the foot point the phase derivative drops out). The 3-D point X = c + cs a + sn b is
-    // linear in the edge's centre and scaled basis, so only those are differentiated (central
-    // differences, per edge, not per point); the projection is differentiated analytically.
-    for (int k = 0; k < 2; ++k)
-      if (have[k])
-        g0[k] = edgeGeom(m, w, side[k], R, ref);
-    cv::Vec3d dC[2][7], dA[2][7], dB[2][7];
+    // Jacobian: the 3-D point X = c + cs a + sn b is linear in the edge's centre and scaled
+    // basis, so only those are differentiated (central differences, per edge, not per point);
+    // the projection is differentiated analytically per point (normalEquations).
+    edgeGeoms(m, g0);
+    EdgeDerivs D = {};
     for (int j = 0; j < np; ++j) {
       const double h = j < 3 ? 1e-4 : 1e-6;
       double d[7] = {0, 0, 0, 0, 0, 0, 0};
@@ -327,50 +553,30 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       const BandModel mp = applyBandStep(m, d, np);
       d[j] = -h;
       const BandModel mm = applyBandStep(m, d, np);
+      edgeGeoms(mp, gp);
+      edgeGeoms(mm, gm);
       for (int k = 0; k < 2; ++k)
         if (have[k]) {
-          gp[k] = edgeGeom(mp, w, side[k], R, ref);
-          gm[k] = edgeGeom(mm, w, side[k], R, ref);
           const double s = 0.5 / h;
-          dC[k][j] = (gp[k].c - gm[k].c) * s;
-          dA[k][j] = (gp[k].a - gm[k].a) * s;
-          dB[k][j] = (gp[k].b - gm[k].b) * s;
+          for (int q = 0; q < 3; ++q) {
+            D.m[k][q][0][j] = (gp[k].c[q] - gm[k].c[q]) * s;
+            D.m[k][q][1][j] = (gp[k].a[q] - gm[k].a[q]) * s;
+            D.m[k][q][2][j] = (gp[k].b[q] - gm[k].b[q]) * s;
+          }
         }
     }
-    for (int i = 0; i < n; ++i) {
-      const Pt &q = pts_[i];
-      const EdgeGeom &a = g0[q.edge];
-      const cv::Vec3d X = a.c + q.cs * a.a + q.sn * a.b;
-      const cv::Vec3d D = -q.sn * a.a + q.cs * a.b;
-      if (!(X[2] > 1e-6))
-        return false;
-      const double iz = 1.0 / X[2], x = X[0] * iz, y = X[1] * iz;
-      const double dx = K.fx * (D[0] - x * D[2]) * iz, dy = K.fy * (D[1] - y * D[2]) * iz;
-      const double tl = std::max(1e-12, std::sqrt(dx * dx + dy * dy));
-      // r = ((p - x) x t) / |t| at the foot point: dr = -(dx_param x t) / |t|
-      const double sx = -K.fx * iz * dy / tl, sy = K.fy * iz * dx / tl;
-      double *J = &jac_[static_cast<size_t>(i) * np];
-      for (int j = 0; j < np; ++j) {
-        const cv::Vec3d dX = dC[q.edge][j] + q.cs * dA[q.edge][j] + q.sn * dB[q.edge][j];
-        J[j] = sx * (dX[0] - x * dX[2]) + sy * (dX[1] - y * dX[2]);
-      }
-    }
+    double An[7][7], gn[7], diag[7];
+    const bool jok = normalEquations(np, P.simd, K, g0, D, pts_.data(), hess_.data(), res_.data(),
+                                     n, An, gn, diag, tang_.data());
+    if (!jok)
+      return false;
     Eigen::Matrix<double, 7, 7> A = Eigen::Matrix<double, 7, 7>::Zero();
     Eigen::Matrix<double, 7, 1> gvec = Eigen::Matrix<double, 7, 1>::Zero();
-    for (int i = 0; i < n; ++i) {
-      const double wi = pts_[i].w, hi = scratch_[i];
-      if (wi <= 0)
-        continue;
-      const double *J = &jac_[static_cast<size_t>(i) * np];
-      for (int a = 0; a < np; ++a) {
-        gvec(a) += wi * J[a] * res_[i];
-        for (int b = a; b < np; ++b)
-          A(a, b) += hi * J[a] * J[b];
-      }
+    for (int a = 0; a < np; ++a) {
+      gvec(a) = gn[a];
+      for (int b = a; b < np; ++b)
+        A(a, b) = A(b, a) = An[a][b];
     }
-    for (int a = 0; a < np; ++a)
-      for (int b = 0; b < a; ++b)
-        A(a, b) = A(b, a);
     if (np == 7) {
       // Prior on the half-bend, in the step's tangent basis (its gradient is exact: the
       // half-bend components are linear in the step to first order).
@@ -387,15 +593,8 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     }
     // Marquardt scaling by the diagonal of the Gauss-Newton matrix (positive even where the
     // Newton weights are negative).
-    double diag[7];
-    for (int k = 0; k < np; ++k) {
-      double dg = 0;
-      for (int i = 0; i < n; ++i)
-        if (pts_[i].w > 0)
-          dg += pts_[i].w * jac_[static_cast<size_t>(i) * np + k] *
-                jac_[static_cast<size_t>(i) * np + k];
-      diag[k] = std::max(dg, 1e-9);
-    }
+    for (int k = 0; k < np; ++k)
+      diag[k] = std::max(diag[k], 1e-9);
     bool improved = false, converged = false;
     for (int tries = 0; tries < 10 && !improved; ++tries) {
       Eigen::Matrix<double, 7, 7> Ad = A;
@@ -410,17 +609,46 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
         continue;
       }
       const BandModel m2 = applyBandStep(m, d.data(), np);
-      for (int i = 0; i < n; ++i)
-        scratch_[2 * i] = pts_[i].cs, scratch_[2 * i + 1] = pts_[i].sn;
-      if (m2.center[2] > 1e-3 && residuals(m2, 3, res_)) {
+      for (int i = 0; i < n; ++i) {
+        scratch_[3 * i] = pts_[i].cs;
+        scratch_[3 * i + 1] = pts_[i].sn;
+        scratch_[3 * i + 2] = res_[i];
+      }
+      // Each inlier's foot point slides along its curve by about -tang . d: the search starts
+      // there (one Gauss-Newton step then usually suffices). Only near the curve and for small
+      // slides, where the first-order prediction holds: far from a thin ellipse's tip it can
+      // start a point in another basin (seen on a fit with a 1 px scale that then crept to the
+      // cap along a worse valley).
+      for (int i = 0; i < n; ++i) {
+        const double *T = &tang_[8 * static_cast<size_t>(i)];
+        double dpsi = 0;
+        for (int j = 0; j < np; ++j)
+          dpsi -= T[j] * d(j);
+        if (!P.predict_slide || dpsi == 0 ||
+            !(std::abs(scratch_[3 * i + 2]) < kPredictMaxResidualPx) ||
+            !(std::abs(dpsi) * T[7] < kPredictMaxSlidePx))
+          continue;
+        Pt &q = pts_[i];
+        double c2 = q.cs - q.sn * dpsi, s2 = q.sn + q.cs * dpsi;
+        const double l = 1.0 / std::sqrt(c2 * c2 + s2 * s2);
+        q.cs = c2 * l;
+        q.sn = s2 * l;
+      }
+      if (m2.center[2] > 1e-3 && residuals(m2, 6, res_)) {
         const double c2 = tukeyCost(res_, m2, cut);
         if (c2 <= cost) {
           m = m2;
           lambda = std::max(1e-9, 0.3 * lambda);
           improved = true;
           // Re-seeding the phases from the plane costs a second foot-point search per point;
-          // after a step of < 1 um and < 1e-4 rad no point can have changed branch.
-          reseed = d.head<3>().norm() > 1e-3 || d.tail<4>().norm() > 1e-4;
+          // it is done once the edges have moved by more than reseed_px since the last time
+          // (replaying the benchmark's fits, re-seeding only after 1 px changed none by more
+          // than 2e-6 mm; 3 px moved one wandering fit; 0.25 px leaves the margin).
+          moved_px += stepDisplacementPx(g0, m);
+          if (moved_px > P.reseed_px) {
+            reseedPhases(m, 3, res_);
+            moved_px = 0;
+          }
           // Converged (scale frozen): the step is far below the accuracy goals (0.1 um,
           // 1e-6 rad) or the cost stalls.
           converged = frozen && ((d.head<3>().norm() < 1e-4 && d.tail<4>().norm() < 1e-6) ||
@@ -428,9 +656,11 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
           break;
         }
       }
-      for (int i = 0; i < n; ++i)
-        pts_[i].cs = scratch_[2 * i], pts_[i].sn = scratch_[2 * i + 1];
-      residuals(m, 0, res_);
+      for (int i = 0; i < n; ++i) {
+        pts_[i].cs = scratch_[3 * i];
+        pts_[i].sn = scratch_[3 * i + 1];
+        res_[i] = scratch_[3 * i + 2];
+      }
       lambda = std::max(lambda * 10, 1e-6);
     }
     if ((!improved && frozen) || converged) {
