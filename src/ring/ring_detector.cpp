@@ -371,6 +371,11 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
   // Another minimum on the same branch, nearly as good (or better) and far from this one: the
   // data do not fix the pose (far rings with short arcs: two minima 5 mm apart at 155 mm, both
   // wrong by 2.5-3 mm, cost ratio 1.15). No confident pose can be given.
+  // The best fit leaves many of the points unexplained (> 1 px off): the points are not one
+  // band's two edges (a wrong edge ellipse of an edge-on band, b/a 0.03, gave a pose 5.7 mm off
+  // with 79 % inliers on the benchmark; good fits have >= 97 %). Reported without a pose.
+  if (f.inlier_ratio < P.min_band_inlier_ratio)
+    band_indeterminate_ = true;
   for (int i = 0; i < n_minima; ++i)
     if (axisAngleDeg(minima[i].normal, f.model.normal) < 15.0 &&
         minima[i].cost < P.band_indeterminate_cost_ratio * f.cost &&

@@ -89,6 +89,9 @@ struct RingDetectorParams {
   // 2.5-3 mm off.
   double band_indeterminate_spread = 0.01;
   double band_indeterminate_cost_ratio = 1.5;
+  // Nor is it when the best fit leaves more than 1 - min_band_inlier_ratio of the points more
+  // than BandFitParams::inlier_px from the model (the points are not one band's two edges).
+  double min_band_inlier_ratio = 0.9;
   // A lone or inconsistent edge: predict the other one from the band width and search it in the
   // image (RingDetector::predictOtherEdge); taken when this fraction of its samples is found.
   bool predict_edge = true;

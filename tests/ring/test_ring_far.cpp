@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 
 #include "ring/ring_detector.h"
 #include "bench_scenes.h"
@@ -21,7 +22,8 @@ struct FrameRing {
 };
 
 // Runs one detector over the benchmark's three frames of the scene and returns ring `ring`.
-std::vector<FrameRing> run(double dist, int k, int ring, const RingDetectorParams &base) {
+std::vector<FrameRing> run(double dist, int k, int ring, const RingDetectorParams &base,
+                           std::uint32_t seed = 0) {
   const sf::synth::Scene s = sftest::benchArmScene(dist, k);
   sf::synth::SceneRenderer ren;
   sf::synth::RenderedFrame fr;
@@ -29,6 +31,8 @@ std::vector<FrameRing> run(double dist, int k, int ring, const RingDetectorParam
   ro.mask = false;
   ren.configure(s, 1920, 1080);
   RingDetector rd;
+  if (seed)
+    rd.setSeed(seed);
   rd.setCamera(&ren.camera());
   RingDetectorParams p = base;
   p.ring_diameter_mm = s.arm.diameter;
@@ -127,4 +131,23 @@ TEST(RingFar, LostEdgeIsPredictedFromTheBandWidthAndFound) {
     const std::vector<FrameRing> off = run(c.dist, c.k, c.ring, p);
     EXPECT_FALSE(off[c.frame].found) << "scene " << c.dist << "/" << c.k;
   }
+}
+
+// An edge-on band (b/a 0.03 at 65 mm) whose edge fits, with RANSAC seed 101 (bench_seed_spread.sh),
+// start one edge 5.5 px off: the joint fit then explains only 79 % of the points and its pose is
+// 5.7 mm off with a small covariance. A fit that leaves > 10 % of the points unexplained gives no
+// pose (min_band_inlier_ratio).
+TEST(RingFar, BandFitThatExplainsTooFewPointsGivesNoPose) {
+  RingDetectorParams p;
+  const std::vector<FrameRing> on = run(40, 2, 2, p, 101);
+  ASSERT_EQ(on.size(), 3u);
+  EXPECT_NEAR(on[0].z_mm, 65, 1);
+  for (const auto &r : on)
+    if (r.found && r.has_pose) {
+      EXPECT_LT(r.err_mm, 0.01 * r.z_mm); // as in IndeterminateBandFitGivesNoPose
+    }
+  p.min_band_inlier_ratio = 0; // rule off: the confident wrong pose
+  const std::vector<FrameRing> off = run(40, 2, 2, p, 101);
+  EXPECT_TRUE(off[0].found && off[0].has_pose);
+  EXPECT_GT(off[0].err_mm, 3.0);
 }
