@@ -5,8 +5,42 @@
 
 #include <opencv2/calib3d.hpp>
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
+
 namespace sf {
 namespace ring {
+
+namespace {
+
+// The bilinear interpolation of sampleBilinear at fx, fy (pixel-centre based), for callers that
+// have checked 0 <= fx < cols - 1 and 0 <= fy < rows - 1 (where its clamps do nothing): the same
+// arithmetic, so the same value.
+inline float bilinearInterior(const float *data, size_t stride, double fx, double fy) {
+  const int x0 = static_cast<int>(fx), y0 = static_cast<int>(fy);
+  const double ax = fx - x0, ay = fy - y0;
+  const float *r0 = data + static_cast<size_t>(y0) * stride + x0, *r1 = r0 + stride;
+  return static_cast<float>((1 - ay) * ((1 - ax) * r0[0] + ax * r0[1]) +
+                            ay * ((1 - ax) * r1[0] + ax * r1[1]));
+}
+
+inline bool interior(const cv::Mat &img, double fx, double fy) {
+  return fx >= 0 && fy >= 0 && fx < img.cols - 1 && fy < img.rows - 1;
+}
+
+inline size_t floatStride(const cv::Mat &img) {
+  return img.step[0] / sizeof(float);
+}
+
+// sampleBilinear with the interior test first (most samples of an edge search are interior).
+inline float sampleFast(const cv::Mat &img, double x, double y) {
+  if (interior(img, x - 0.5, y - 0.5))
+    return bilinearInterior(img.ptr<float>(), floatStride(img), x - 0.5, y - 0.5);
+  return sampleBilinear(img, x, y);
+}
+
+} // namespace
 
 float sampleBilinear(const cv::Mat &img, double x, double y) {
   // Edge-based coordinates: the centre of pixel (i, j) is (i + 0.5, j + 0.5).
@@ -19,6 +53,109 @@ float sampleBilinear(const cv::Mat &img, double x, double y) {
   const float *r0 = img.ptr<float>(y0), *r1 = img.ptr<float>(y1);
   return static_cast<float>((1 - ay) * ((1 - ax) * r0[x0] + ax * r0[x1]) +
                             ay * ((1 - ax) * r1[x0] + ax * r1[x1]));
+}
+
+namespace {
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define SF_PROFILE_AVX2 1
+// Four samples at a time with sampleBilinear's double arithmetic in the same order (mul and add,
+// no FMA), so the same values; a group with a sample outside the interior (rounding at the
+// ends) is left to the caller. Returns the number of samples done (a multiple of 4).
+__attribute__((target("avx2"))) int profileAvx2(const float *data, size_t stride, int cols,
+                                                int rows, cv::Point2d c, cv::Point2d dir,
+                                                double step, int count, int mid, float *prof) {
+  const __m256d vcx = _mm256_set1_pd(c.x), vcy = _mm256_set1_pd(c.y);
+  const __m256d vdx = _mm256_set1_pd(dir.x), vdy = _mm256_set1_pd(dir.y);
+  const __m256d vstep = _mm256_set1_pd(step), half = _mm256_set1_pd(0.5);
+  const __m256d one = _mm256_set1_pd(1.0), zero = _mm256_setzero_pd();
+  const __m256d xmax = _mm256_set1_pd(cols - 1), ymax = _mm256_set1_pd(rows - 1);
+  const __m128i vstride = _mm_set1_epi32(static_cast<int>(stride)), one_i = _mm_set1_epi32(1);
+  int k = 0;
+  for (; k + 4 <= count; k += 4) {
+    const __m256d kk = _mm256_set_pd(k + 3 - mid, k + 2 - mid, k + 1 - mid, k - mid);
+    const __m256d t = _mm256_mul_pd(kk, vstep);
+    const __m256d fx = _mm256_sub_pd(_mm256_add_pd(vcx, _mm256_mul_pd(t, vdx)), half);
+    const __m256d fy = _mm256_sub_pd(_mm256_add_pd(vcy, _mm256_mul_pd(t, vdy)), half);
+    const __m256d in = _mm256_and_pd(
+        _mm256_and_pd(_mm256_cmp_pd(fx, zero, _CMP_GE_OQ), _mm256_cmp_pd(fy, zero, _CMP_GE_OQ)),
+        _mm256_and_pd(_mm256_cmp_pd(fx, xmax, _CMP_LT_OQ), _mm256_cmp_pd(fy, ymax, _CMP_LT_OQ)));
+    if (_mm256_movemask_pd(in) != 0xf)
+      break;
+    const __m128i x0 = _mm256_cvttpd_epi32(fx), y0 = _mm256_cvttpd_epi32(fy);
+    const __m256d ax = _mm256_sub_pd(fx, _mm256_cvtepi32_pd(x0));
+    const __m256d ay = _mm256_sub_pd(fy, _mm256_cvtepi32_pd(y0));
+    const __m128i i00 = _mm_add_epi32(_mm_mullo_epi32(y0, vstride), x0);
+    const __m128i i10 = _mm_add_epi32(i00, vstride);
+    const __m256d v00 = _mm256_cvtps_pd(_mm_i32gather_ps(data, i00, 4));
+    const __m256d v01 = _mm256_cvtps_pd(_mm_i32gather_ps(data, _mm_add_epi32(i00, one_i), 4));
+    const __m256d v10 = _mm256_cvtps_pd(_mm_i32gather_ps(data, i10, 4));
+    const __m256d v11 = _mm256_cvtps_pd(_mm_i32gather_ps(data, _mm_add_epi32(i10, one_i), 4));
+    const __m256d bx = _mm256_sub_pd(one, ax), by = _mm256_sub_pd(one, ay);
+    const __m256d top = _mm256_add_pd(_mm256_mul_pd(bx, v00), _mm256_mul_pd(ax, v01));
+    const __m256d bot = _mm256_add_pd(_mm256_mul_pd(bx, v10), _mm256_mul_pd(ax, v11));
+    const __m256d v = _mm256_add_pd(_mm256_mul_pd(by, top), _mm256_mul_pd(ay, bot));
+    _mm_storeu_ps(prof + k, _mm256_cvtpd_ps(v));
+  }
+  return k;
+}
+
+bool haveAvx2() {
+  static const bool have = __builtin_cpu_supports("avx2");
+  return have;
+}
+#endif
+
+} // namespace
+
+void sampleProfilePortable(const cv::Mat &img, cv::Point2d c, cv::Point2d dir, double step,
+                           int count, int mid, float *prof) {
+  // The line's samples are all interior when both ends are (the interior is convex): then one
+  // test for the profile instead of four clamps per sample (the clamped per-sample calls were
+  // ~9 % of the detector's instructions). Coordinates as sampleBilinear computes them.
+  const double t0 = (0 - mid) * step, t1 = (count - 1 - mid) * step;
+  if (count > 0 && interior(img, c.x + t0 * dir.x - 0.5, c.y + t0 * dir.y - 0.5) &&
+      interior(img, c.x + t1 * dir.x - 0.5, c.y + t1 * dir.y - 0.5)) {
+    const float *data = img.ptr<float>();
+    const size_t stride = floatStride(img);
+    for (int k = 0; k < count; ++k) {
+      const double t = (k - mid) * step;
+      const double x = c.x + t * dir.x, y = c.y + t * dir.y;
+      // Rounding may put an intermediate sample a hair outside although both ends are inside.
+      prof[k] = interior(img, x - 0.5, y - 0.5) ? bilinearInterior(data, stride, x - 0.5, y - 0.5)
+                                                : sampleBilinear(img, x, y);
+    }
+    return;
+  }
+  for (int k = 0; k < count; ++k) {
+    const double t = (k - mid) * step;
+    prof[k] = sampleBilinear(img, c.x + t * dir.x, c.y + t * dir.y);
+  }
+}
+
+bool sampleProfileUsesAvx2() {
+#ifdef SF_PROFILE_AVX2
+  return haveAvx2();
+#else
+  return false;
+#endif
+}
+
+void sampleProfile(const cv::Mat &img, cv::Point2d c, cv::Point2d dir, double step, int count,
+                   int mid, float *prof) {
+#ifdef SF_PROFILE_AVX2
+  // 32-bit gather offsets: images up to 2^31 floats (an edge box is far smaller).
+  if (haveAvx2() && img.total() * 2 < (size_t(1) << 31) && img.cols >= 2 && img.rows >= 2) {
+    const int done = profileAvx2(img.ptr<float>(), floatStride(img), img.cols, img.rows, c, dir,
+                                 step, count, mid, prof);
+    for (int k = done; k < count; ++k) {
+      const double t = (k - mid) * step;
+      prof[k] = sampleFast(img, c.x + t * dir.x, c.y + t * dir.y);
+    }
+    return;
+  }
+#endif
+  sampleProfilePortable(img, c, dir, step, count, mid, prof);
 }
 
 void undistortEdgePixels(const CameraModel &cam, std::vector<cv::Point2d> &pts) {
@@ -54,15 +191,29 @@ double lineAt(const float *prof, int k0, int k1, int mid, double step, double t)
   return (sv - slope * s1) / s0 + slope * t;
 }
 
-// Nearest crossing of `level` (rising, k -> k + 1) to the centre, in px; 1e9 when none.
+// Nearest crossing of `level` (rising, k -> k + 1) to the centre, in px; 1e9 when none. Ties
+// go to the lower k. Scanned outwards from the centre, stopping once no farther interval can
+// hold a nearer crossing (the profile is searched up to four times per edge point).
 double nearestCrossing(const float *prof, int count, int mid, double step, double level) {
   double best = 1e9;
-  for (int k = 0; k + 1 < count; ++k) {
-    if (prof[k] < level && prof[k + 1] >= level) {
-      const double t = (k - mid + (level - prof[k]) / (prof[k + 1] - prof[k])) * step;
-      if (std::abs(t) < std::abs(best))
-        best = t;
+  int best_k = -1;
+  auto test = [&](int k) {
+    if (k < 0 || k + 1 >= count || !(prof[k] < level && prof[k + 1] >= level))
+      return;
+    const double t = (k - mid + (level - prof[k]) / (prof[k + 1] - prof[k])) * step;
+    if (std::abs(t) < std::abs(best) || (std::abs(t) == std::abs(best) && k < best_k)) {
+      best = t;
+      best_k = k;
     }
+  };
+  // Interval k spans t in [(k - mid), (k + 1 - mid)] * step: at distance d from the centre lie
+  // k = mid - 1 - d and k = mid + d, no crossing in them is nearer than d * step.
+  const int dmax = std::max(mid, count - mid);
+  for (int d = 0; d <= dmax; ++d) {
+    if (best_k >= 0 && d * step > std::abs(best))
+      break;
+    test(mid - 1 - d);
+    test(mid + d);
   }
   return best;
 }
@@ -73,8 +224,8 @@ bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const Edg
                      cv::Point2d &out, double *slope_shift, cv::Point2d *out_dir) {
   // Prefer the local gradient direction; keep the predicted one when the gradient is weak or
   // points the other way (e.g. inside a highlight).
-  const double gx = sampleBilinear(G, q.x + 1, q.y) - sampleBilinear(G, q.x - 1, q.y);
-  const double gy = sampleBilinear(G, q.x, q.y + 1) - sampleBilinear(G, q.x, q.y - 1);
+  const double gx = sampleFast(G, q.x + 1, q.y) - sampleFast(G, q.x - 1, q.y);
+  const double gy = sampleFast(G, q.x, q.y + 1) - sampleFast(G, q.x, q.y - 1);
   const double gn = std::hypot(gx, gy);
   if (gn > 0.5 * p.min_contrast / p.half_window) {
     const cv::Point2d g(gx / gn, gy / gn);
@@ -90,10 +241,9 @@ bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const Edg
   cv::Point2d c = q;
   double moved = 0;
   for (int pass = 0; pass < 2; ++pass) {
+    sampleProfile(G, c, dir, p.step, count, mid, prof);
     float lo = 1e30f, hi = -1e30f;
     for (int k = 0; k < count; ++k) {
-      const double t = (k - mid) * p.step;
-      prof[k] = sampleBilinear(G, c.x + t * dir.x, c.y + t * dir.y);
       lo = std::min(lo, prof[k]);
       hi = std::max(hi, prof[k]);
     }
@@ -168,9 +318,15 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
   thread_local std::vector<cv::Point2d> dirs;
   shifts.clear();
   dirs.clear();
+  // Ellipse::point and normal, with the rotation's and the phase's sines computed once each.
+  const double ct = std::cos(e.theta), st = std::sin(e.theta);
   for (int i = 0; i < n; ++i) {
     const double phi = phi0 + (phi1 - phi0) * (i + 0.5) / n;
-    cv::Point2d pu = e.point(phi), nu = e.normal(phi);
+    const double cp = std::cos(phi), sp = std::sin(phi);
+    const double ex = e.a * cp, ey = e.b * sp, nx = e.b * cp, ny = e.a * sp;
+    const double nl = std::hypot(nx, ny);
+    cv::Point2d pu(e.cx + ct * ex - st * ey, e.cy + st * ex + ct * ey);
+    cv::Point2d nu((ct * nx - st * ny) / nl, (st * nx + ct * ny) / nl);
     cv::Point2d pd = pu, dir = nu;
     if (distort) {
       const double x = (pu.x - 0.5 - cam->cx) / cam->fx, y = (pu.y - 0.5 - cam->cy) / cam->fy;
@@ -188,8 +344,8 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
     // The band may lie on either side of the edge: search from the background into the band,
     // i.e. up the greenness gradient; the sign is decided by the profile itself.
     cv::Point2d r;
-    const double gx = sampleBilinear(G, local.x + dir.x, local.y + dir.y) -
-                      sampleBilinear(G, local.x - dir.x, local.y - dir.y);
+    const double gx = sampleFast(G, local.x + dir.x, local.y + dir.y) -
+                      sampleFast(G, local.x - dir.x, local.y - dir.y);
     const cv::Point2d d = gx >= 0 ? dir : -dir;
     double shift = 0;
     cv::Point2d rd;

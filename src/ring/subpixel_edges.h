@@ -44,6 +44,16 @@ struct EdgeSearchParams {
 // the image's top-left corner; clamped at the border.
 float sampleBilinear(const cv::Mat &img, double x, double y);
 
+// prof[k] = sampleBilinear(img, c + (k - mid) * step * dir) for k < count, the same values, with
+// one bounds test per profile where the whole line is inside the image.
+// An AVX2 kernel (same arithmetic, four samples at a time) where the CPU has it, else
+// sampleProfilePortable; sampleProfileUsesAvx2 says which (for tests).
+void sampleProfile(const cv::Mat &img, cv::Point2d c, cv::Point2d dir, double step, int count,
+                   int mid, float *prof);
+void sampleProfilePortable(const cv::Mat &img, cv::Point2d c, cv::Point2d dir, double step,
+                           int count, int mid, float *prof);
+bool sampleProfileUsesAvx2();
+
 // G: greenness (CV_32F) of the frame region whose top-left pixel is frame pixel `origin`.
 // e: ellipse in undistorted edge-based frame pixels (or raw pixels when cam is null or has no
 // distortion). Phases phi0 -> phi1 (phi1 > phi0) are sampled. Appends to out (undistorted

@@ -163,3 +163,169 @@ TEST(SubpixelEdges, SlopedPlateausFromShading) {
     EXPECT_LT(std::abs(m), 0.04) << s;
   }
 }
+
+namespace {
+
+// The straightforward edge search the optimised one must reproduce: every sample through the
+// clamped sampleBilinear, every crossing by a scan of the whole profile.
+double refLineAt(const float *prof, int k0, int k1, int mid, double step, double t) {
+  double s0 = 0, s1 = 0, s2 = 0, sv = 0, stv = 0;
+  for (int k = k0; k <= k1; ++k) {
+    const double x = (k - mid) * step;
+    s0 += 1;
+    s1 += x;
+    s2 += x * x;
+    sv += prof[k];
+    stv += x * prof[k];
+  }
+  const double det = s0 * s2 - s1 * s1;
+  if (!(std::abs(det) > 1e-12))
+    return sv / std::max(1.0, s0);
+  const double slope = (s0 * stv - s1 * sv) / det;
+  return (sv - slope * s1) / s0 + slope * t;
+}
+
+double refNearestCrossing(const float *prof, int count, int mid, double step, double level) {
+  double best = 1e9;
+  for (int k = 0; k + 1 < count; ++k)
+    if (prof[k] < level && prof[k + 1] >= level) {
+      const double t = (k - mid + (level - prof[k]) / (prof[k + 1] - prof[k])) * step;
+      if (std::abs(t) < std::abs(best))
+        best = t;
+    }
+  return best;
+}
+
+bool refRefineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const EdgeSearchParams &p,
+                        cv::Point2d &out, double &slope_shift) {
+  const double gx = sampleBilinear(G, q.x + 1, q.y) - sampleBilinear(G, q.x - 1, q.y);
+  const double gy = sampleBilinear(G, q.x, q.y + 1) - sampleBilinear(G, q.x, q.y - 1);
+  const double gn = std::hypot(gx, gy);
+  if (gn > 0.5 * p.min_contrast / p.half_window) {
+    const cv::Point2d g(gx / gn, gy / gn);
+    if (g.dot(dir) > 0.5)
+      dir = g;
+  }
+  const int m = static_cast<int>(std::ceil(p.half_window / p.step));
+  const int count = std::min(2 * m + 1, 255), mid = count / 2;
+  float prof[256];
+  cv::Point2d c = q;
+  double moved = 0;
+  for (int pass = 0; pass < 2; ++pass) {
+    float lo = 1e30f, hi = -1e30f;
+    for (int k = 0; k < count; ++k) {
+      const double t = (k - mid) * p.step;
+      prof[k] = sampleBilinear(G, c.x + t * dir.x, c.y + t * dir.y);
+      lo = std::min(lo, prof[k]);
+      hi = std::max(hi, prof[k]);
+    }
+    if (hi - lo < p.min_contrast || hi < p.min_band_level)
+      return false;
+    double best, shift = 0;
+    const int off = std::min(mid, static_cast<int>(std::lround(2.0 / p.step)));
+    const int k_in = std::min(mid, static_cast<int>(std::lround(p.plateau_from / p.step)));
+    const int k_out = std::min(mid, static_cast<int>(std::lround(p.plateau_to / p.step)));
+    if (pass == 0) {
+      best = refNearestCrossing(prof, count, mid, p.step, 0.5 * (lo + hi));
+    } else {
+      best =
+          refNearestCrossing(prof, count, mid, p.step, 0.5 * (prof[mid - off] + prof[mid + off]));
+      if (p.sloped_plateaus && k_out - k_in >= 2 && std::abs(best) < 1e8) {
+        double t = best;
+        for (int it = 0; it < 2 && std::abs(t) < 1e8; ++it) {
+          const double level =
+              0.5 * (refLineAt(prof, mid - k_out, mid - k_in, mid, p.step, t - p.level_offset) +
+                     refLineAt(prof, mid + k_in, mid + k_out, mid, p.step, t + p.level_offset));
+          t = refNearestCrossing(prof, count, mid, p.step, level);
+        }
+        if (std::abs(t) <= p.half_window - p.step)
+          shift = t - best;
+      }
+    }
+    if (std::abs(best) > p.half_window - p.step)
+      return false;
+    c += best * dir;
+    moved += best;
+    if (pass == 1)
+      slope_shift = shift;
+  }
+  if (std::abs(moved) > p.half_window)
+    return false;
+  out = c;
+  return true;
+}
+
+// A blurred, noisy disc edge with a highlight-like bump (several crossings per profile).
+cv::Mat noisyDiscGreenness(int w, int h, cv::RNG &rng) {
+  cv::Mat G(h, w, CV_32F);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      const double r = std::hypot(i + 0.5 - 0.45 * w, j + 0.5 - 0.55 * h);
+      const double bump = 80 * std::exp(-std::pow(r - 0.2 * h, 2) / 4);
+      G.at<float>(j, i) = static_cast<float>((r < 0.3 * h ? 160 : -20) + bump + rng.gaussian(6.0));
+    }
+  cv::Mat Gb;
+  cv::GaussianBlur(G, Gb, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+  return Gb;
+}
+
+} // namespace
+
+// The profile sampler (one bounds test per line; the AVX2 kernel where the CPU has it, and the
+// portable one) gives sampleBilinear's values, also for lines that leave the image (clamped
+// samples) and on 1- and 2-pixel-wide images.
+TEST(SubpixelEdges, ProfileSamplerMatchesSampleBilinear) {
+  std::printf("profile sampler: %s\n", sampleProfileUsesAvx2() ? "AVX2" : "portable");
+  cv::RNG rng(7);
+  for (const cv::Size sz : {cv::Size(61, 47), cv::Size(1, 9), cv::Size(2, 2), cv::Size(321, 3)}) {
+    const cv::Mat G = noisyDiscGreenness(sz.width, sz.height, rng);
+    for (int trial = 0; trial < 400; ++trial) {
+      const cv::Point2d c(rng.uniform(-3.0, sz.width + 3.0), rng.uniform(-3.0, sz.height + 3.0));
+      const double a = rng.uniform(0.0, 2 * CV_PI), step = rng.uniform(0.05, 0.5);
+      const cv::Point2d dir(std::cos(a), std::sin(a));
+      const int count = rng.uniform(1, 40), mid = count / 2;
+      float prof[40], port[40];
+      sampleProfile(G, c, dir, step, count, mid, prof);
+      sampleProfilePortable(G, c, dir, step, count, mid, port);
+      for (int k = 0; k < count; ++k) {
+        const double t = (k - mid) * step;
+        const float ref = sampleBilinear(G, c.x + t * dir.x, c.y + t * dir.y);
+        ASSERT_NEAR(prof[k], ref, 1e-5) << sz << " trial " << trial << " k " << k;
+        ASSERT_NEAR(port[k], ref, 1e-5) << sz << " trial " << trial << " k " << k;
+      }
+    }
+  }
+}
+
+// refineEdgePoint (profile sampler, outward crossing search) finds what the straightforward
+// search finds, to rounding, for points on, near and off a noisy edge in every direction.
+TEST(SubpixelEdges, FastSearchMatchesStraightforward) {
+  cv::RNG rng(11);
+  const cv::Mat G = noisyDiscGreenness(120, 100, rng);
+  EdgeSearchParams flat;
+  flat.sloped_plateaus = false;
+  int found = 0, total = 0;
+  for (const EdgeSearchParams &p : {EdgeSearchParams(), flat}) {
+    for (int trial = 0; trial < 3000; ++trial) {
+      const double a = rng.uniform(0.0, 2 * CV_PI), r = 30 + rng.uniform(-5.0, 5.0);
+      const cv::Point2d q(54 + r * std::cos(a) + rng.uniform(-1.0, 1.0),
+                          55 + r * std::sin(a) + rng.uniform(-1.0, 1.0));
+      const double b = a + CV_PI + rng.uniform(-0.6, 0.6); // roughly inwards, into the band
+      const cv::Point2d dir(std::cos(b), std::sin(b));
+      cv::Point2d o1, o2, d1;
+      double s1 = 0, s2 = 0;
+      const bool ok1 = refineEdgePoint(G, q, dir, p, o1, &s1, &d1);
+      const bool ok2 = refRefineEdgePoint(G, q, dir, p, o2, s2);
+      ++total;
+      ASSERT_EQ(ok1, ok2) << "trial " << trial;
+      if (!ok1)
+        continue;
+      ++found;
+      EXPECT_NEAR(o1.x, o2.x, 1e-9);
+      EXPECT_NEAR(o1.y, o2.y, 1e-9);
+      EXPECT_NEAR(s1, s2, 1e-9);
+    }
+  }
+  std::printf("edge searches compared: %d, found: %d\n", total, found);
+  EXPECT_GT(found, total / 3); // the comparison must cover found points, not only rejections
+}
