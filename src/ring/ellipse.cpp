@@ -103,32 +103,38 @@ bool conicToEllipse(const Conic &q, Ellipse &e) {
   return e.valid();
 }
 
-double orthogonalDistance(const Ellipse &e, const cv::Point2d &p, double *phase) {
+double EllipseDistance::operator()(const cv::Point2d &p, double *cos_phi, double *sin_phi) const {
   // Eberly's robust method: in the ellipse frame (first quadrant, a >= b) the foot point solves
   // (a u / (s + a^2))^2 + (b v / (s + b^2))^2 = 1 (scaled here), found by bisection, which is
   // safe for points inside the ellipse where Newton on the angle converges to wrong roots.
-  const double c = std::cos(e.theta), s = std::sin(e.theta);
-  const double dx = p.x - e.cx, dy = p.y - e.cy;
-  double u = c * dx + s * dy, v = -s * dx + c * dy;
-  double a = e.a, b = e.b;
-  bool swapped = false;
-  if (b > a) {
+  const double dx = p.x - e_.cx, dy = p.y - e_.cy;
+  double u = c_ * dx + s_ * dy, v = -s_ * dx + c_ * dy;
+  double a = e_.a, b = e_.b;
+  const bool swapped = b > a;
+  if (swapped) {
     std::swap(a, b);
     std::swap(u, v);
-    swapped = true;
   }
-  const double y0 = std::abs(u), y1 = std::abs(v);
+  const double y0 = std::abs(u);
+  // A point within rounding of the major axis is taken as on it: there the root lies within
+  // ~1e-16 of s = -1 and x1 = y1 / (s + 1) was garbage (feet off the ellipse, distances wrong by
+  // pixels for points inside the ellipse on its axis, test_ellipse_fit).
+  const double y1 = std::abs(v) < 1e-10 * b ? 0.0 : std::abs(v);
   double x0, x1;
   if (y1 > 0) {
     if (y0 > 0) {
       const double z0 = y0 / a, z1 = y1 / b, g = z0 * z0 + z1 * z1 - 1;
       if (g != 0) {
         const double r0 = (a / b) * (a / b), n0 = r0 * z0;
-        double s0 = z1 - 1, s1 = g < 0 ? 0 : std::hypot(n0, z1) - 1, sm = s0;
+        double s0 = z1 - 1, s1 = g < 0 ? 0 : std::hypot(n0, z1) - 1;
         // Newton inside the bracket: G is convex and decreasing on (-1, inf), so Newton from
-        // the left end (G >= 0) climbs monotonically onto the root, quadratically near it
-        // (~6 steps instead of ~60 bisections; this runs for every edge point). A step that
-        // leaves the bracket (rounding) falls back to bisection.
+        // a point left of the root (G >= 0) climbs monotonically onto it, quadratically near
+        // it; from the right its first step lands left of it. It starts at s = 0 (the root of
+        // a point on the ellipse, so ~3 steps for the near points that every fit evaluates,
+        // where the left end of the bracket took ~6-9), or at the nearer end of the bracket
+        // when 0 is outside it. A step that leaves the bracket (rounding) falls back to
+        // bisection.
+        double sm = std::clamp(0.0, s0, s1);
         for (int it = 0; it < 100; ++it) {
           const double q0 = n0 / (sm + r0), q1 = z1 / (sm + 1);
           const double gg = q0 * q0 + q1 * q1 - 1;
@@ -167,15 +173,27 @@ double orthogonalDistance(const Ellipse &e, const cv::Point2d &p, double *phase)
       x1 = 0;
     }
   }
-  const double dist = std::hypot(x0 - y0, x1 - y1);
+  const double ex = x0 - y0, ey = x1 - y1;
+  const double dist = std::sqrt(ex * ex + ey * ey);
   const bool outside = (y0 * y0) / (a * a) + (y1 * y1) / (b * b) > 1.0;
-  if (phase) {
+  if (cos_phi && sin_phi) {
+    // The foot's phase as a unit vector (cos, sin) = (fu / a, fv / b), normalised.
     double fu = u < 0 ? -x0 : x0, fv = v < 0 ? -x1 : x1;
     if (swapped)
       std::swap(fu, fv);
-    *phase = std::atan2(fv / e.b, fu / e.a);
+    const double cu = fu / e_.a, sv = fv / e_.b, l = std::sqrt(cu * cu + sv * sv);
+    *cos_phi = l > 0 ? cu / l : 1;
+    *sin_phi = l > 0 ? sv / l : 0;
   }
   return outside ? dist : -dist;
+}
+
+double orthogonalDistance(const Ellipse &e, const cv::Point2d &p, double *phase) {
+  double cp, sp;
+  const double d = EllipseDistance(e)(p, phase ? &cp : nullptr, phase ? &sp : nullptr);
+  if (phase)
+    *phase = std::atan2(sp, cp);
+  return d;
 }
 
 } // namespace ring

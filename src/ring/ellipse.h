@@ -2,6 +2,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 
 #include <opencv2/core.hpp>
 
@@ -39,6 +40,20 @@ inline double sampsonDistance(const Conic &q, double x, double y) {
 
 // Exact orthogonal distance from p to the ellipse (signed: > 0 outside), and the foot's phase.
 double orthogonalDistance(const Ellipse &e, const cv::Point2d &p, double *phase = nullptr);
+
+// orthogonalDistance for many points of one ellipse (the rotation computed once), with the
+// foot's phase as (cos, sin) (optional: both or neither).
+class EllipseDistance {
+public:
+  explicit EllipseDistance(const Ellipse &e)
+      : e_(e), c_(std::cos(e.theta)), s_(std::sin(e.theta)) {}
+  double operator()(const cv::Point2d &p, double *cos_phi = nullptr,
+                    double *sin_phi = nullptr) const;
+
+private:
+  Ellipse e_;
+  double c_, s_;
+};
 
 } // namespace ring
 } // namespace sf

@@ -1,6 +1,7 @@
 #include "ring/ellipse_fit.h"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 
 // GCC 12 reports false maybe-uninitialized warnings inside Eigen's fixed-size eigen solvers.
@@ -10,6 +11,46 @@
 
 namespace sf {
 namespace ring {
+
+bool smallestGeneralizedEigenvector(const Eigen::Matrix<double, 5, 5> &M,
+                                    const Eigen::Matrix<double, 5, 5> &N,
+                                    Eigen::Matrix<double, 5, 1> &t, bool allow_fast) {
+  // Inverse iteration t <- M^-1 N t converges to the eigenvector of the smallest eigenvalue at
+  // the rate lambda1 / lambda2, which is tiny for points on an ellipse: a few 5x5 solves instead
+  // of the full generalized eigensolver (most of a small fit's instructions). It stops when the
+  // direction settles to 1e-13; where it does not (near-equal smallest eigenvalues, singular
+  // M), the full solver decides, as before.
+  if (allow_fast) {
+    const Eigen::LDLT<Eigen::Matrix<double, 5, 5>> ldlt(M);
+    if (ldlt.info() == Eigen::Success) {
+      Eigen::Matrix<double, 5, 1> v;
+      v << 1, 0, 1, 0, 0; // a circle about the centroid: near an arc's conic
+      bool settled = false;
+      for (int it = 0; it < 60 && !settled; ++it) {
+        Eigen::Matrix<double, 5, 1> u = ldlt.solve(N * v);
+        const double un = u.norm();
+        if (!(un > 0) || !std::isfinite(un))
+          break;
+        u /= un;
+        if (u.dot(v) < 0)
+          u = -u;
+        settled = it > 0 && (u - v).lpNorm<Eigen::Infinity>() < 1e-13;
+        v = u;
+      }
+      // Inverse iteration finds the smallest |lambda|; the pencil's eigenvalues are >= 0 (M
+      // and N are positive semi-definite), so that is the smallest one.
+      if (settled) {
+        t = v;
+        return true;
+      }
+    }
+  }
+  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::Matrix<double, 5, 5>> ges(M, N);
+  if (ges.info() != Eigen::Success)
+    return false;
+  t = ges.eigenvectors().col(0);
+  return true;
+}
 
 bool fitEllipseTaubin(const cv::Point2d *pts, int n, const double *w, Ellipse &out) {
   if (n < 5)
@@ -35,17 +76,23 @@ bool fitEllipseTaubin(const cv::Point2d *pts, int n, const double *w, Ellipse &o
   if (!(r2 > 1e-18))
     return false;
   const double s = std::sqrt(r2 / 2.0);
-  // Covariance of z = (x^2, xy, y^2, x, y) and Taubin's gradient matrix N.
+  // Covariance of z = (x^2, xy, y^2, x, y) and Taubin's gradient matrix N. The upper triangle
+  // of E[z z^T] is accumulated by hand (the same products and sums as Eigen's full 5x5 update,
+  // in half the work: RANSAC fits a few hundred small samples per frame).
   Eigen::Matrix<double, 5, 1> mean = Eigen::Matrix<double, 5, 1>::Zero();
-  Eigen::Matrix<double, 5, 5> M = Eigen::Matrix<double, 5, 5>::Zero();
+  double m[15] = {};
   double sxx = 0, sxy = 0, syy = 0, sx = 0, sy = 0;
   for (int i = 0; i < n; ++i) {
     const double wi = w ? w[i] : 1.0;
     const double x = (pts[i].x - mx) / s, y = (pts[i].y - my) / s;
-    Eigen::Matrix<double, 5, 1> z;
-    z << x * x, x * y, y * y, x, y;
-    mean += wi * z;
-    M.noalias() += wi * z * z.transpose();
+    const double z[5] = {x * x, x * y, y * y, x, y};
+    int k = 0;
+    for (int r = 0; r < 5; ++r) {
+      const double f = wi * z[r];
+      mean(r) += f;
+      for (int c = r; c < 5; ++c, ++k)
+        m[k] += f * z[c];
+    }
     sxx += wi * x * x;
     sxy += wi * x * y;
     syy += wi * y * y;
@@ -53,8 +100,10 @@ bool fitEllipseTaubin(const cv::Point2d *pts, int n, const double *w, Ellipse &o
     sy += wi * y;
   }
   mean /= sw;
-  M /= sw;
-  M -= mean * mean.transpose();
+  Eigen::Matrix<double, 5, 5> M;
+  for (int r = 0, k = 0; r < 5; ++r)
+    for (int c = r; c < 5; ++c, ++k)
+      M(r, c) = M(c, r) = m[k] / sw - mean(r) * mean(c);
   sxx /= sw;
   sxy /= sw;
   syy /= sw;
@@ -66,10 +115,9 @@ bool fitEllipseTaubin(const cv::Point2d *pts, int n, const double *w, Ellipse &o
       0, 2 * sxy, 4 * syy, 0, 2 * sy,      //
       2 * sx, sy, 0, 1, 0,                 //
       0, sx, 2 * sy, 0, 1;
-  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::Matrix<double, 5, 5>> ges(M, N);
-  if (ges.info() != Eigen::Success)
+  Eigen::Matrix<double, 5, 1> t;
+  if (!smallestGeneralizedEigenvector(M, N, t))
     return false;
-  const Eigen::Matrix<double, 5, 1> t = ges.eigenvectors().col(0);
   const double F = -mean.dot(t);
   Ellipse en;
   if (!conicToEllipse({t(0), t(1), t(2), t(3), t(4), F}, en))
@@ -88,13 +136,31 @@ bool fitEllipseTaubin(const std::vector<cv::Point2d> &pts, Ellipse &out) {
 
 namespace {
 
-double msacCost(const std::vector<cv::Point2d> &pts, const Conic &q, double t2) {
+// Truncated squared Sampson cost of all points; *inliers (optional) counts those below t2.
+double msacCost(const std::vector<cv::Point2d> &pts, const Conic &q, double t2,
+                int *inliers = nullptr) {
   double cost = 0;
+  int in = 0;
   for (const auto &p : pts) {
     const double d = sampsonDistance(q, p.x, p.y);
     cost += std::min(d * d, t2);
+    in += d * d < t2;
   }
+  if (inliers)
+    *inliers = in;
   return cost;
+}
+
+// Hypotheses needed to draw one all-inlier sample of k points with probability `confidence`
+// when a fraction w of the points are inliers (the standard RANSAC bound).
+int hypothesesNeeded(double w, int k, double confidence) {
+  const double all_in = std::pow(std::clamp(w, 0.0, 1.0), k);
+  if (all_in >= 1)
+    return 1;
+  if (!(all_in > 0))
+    return INT_MAX;
+  const double need = std::ceil(std::log(1 - confidence) / std::log1p(-all_in));
+  return need < INT_MAX ? std::max(1, static_cast<int>(need)) : INT_MAX;
 }
 
 } // namespace
@@ -112,7 +178,14 @@ bool ransacEllipse(const std::vector<cv::Point2d> &pts, const RansacParams &p, s
   double best = 1e300;
   Ellipse bestE;
   const int min_span = std::max(k, static_cast<int>(std::ceil(p.min_span_fraction * n)));
-  for (int it = 0; it < std::max(1, p.iterations); ++it) {
+  // Adaptive stopping: the hypothesis count follows the best hypothesis' inlier ratio so far,
+  // capped by `iterations`. The samples of the skipped hypotheses are still drawn (a few
+  // random numbers each), so that the caller's generator ends in the same state and the next
+  // edge's hypotheses do not depend on where this one stopped.
+  const bool adaptive = p.confidence > 0 && p.confidence < 1;
+  const int iterations = std::max(1, p.iterations);
+  int needed = iterations;
+  for (int it = 0; it < iterations; ++it) {
     // A random sub-arc, sampled in k strata: spread points condition the fit, and sub-arcs
     // let some hypotheses leave out a contiguous run of outliers (band corners, highlights).
     const int span = min_span + static_cast<int>(rng() % static_cast<unsigned>(n - min_span + 1));
@@ -122,14 +195,19 @@ bool ransacEllipse(const std::vector<cv::Point2d> &pts, const RansacParams &p, s
       sample[j] =
           pts[lo + (hi > lo ? static_cast<int>(rng() % static_cast<unsigned>(hi - lo)) : 0)];
     }
+    if (it >= needed)
+      continue;
     Ellipse e;
     ++out.hypotheses;
     if (!fitEllipseTaubin(sample.data(), k, nullptr, e) || !p.limits.accept(e))
       continue;
-    const double c = msacCost(pts, e.conic(), t2);
+    int inliers = 0;
+    const double c = msacCost(pts, e.conic(), t2, &inliers);
     if (c < best) {
       best = c;
       bestE = e;
+      if (adaptive)
+        needed = std::min(needed, hypothesesNeeded(double(inliers) / n, k, p.confidence));
     }
   }
   if (best >= 1e300)
@@ -289,12 +367,10 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
   G.ViN.resize(n);
   G.Wi.resize(5 * static_cast<size_t>(n));
   G.WiN.resize(5 * static_cast<size_t>(n));
-  for (int i = 0; i < n; ++i) {
-    double phi = 0;
-    orthogonalDistance(init, pts[i], &phi);
-    G.cs[i] = std::cos(phi);
-    G.sn[i] = std::sin(phi);
-  }
+  // Start at the foot points on the initial ellipse (their phases as unit vectors directly).
+  const EllipseDistance initDistance(init);
+  for (int i = 0; i < n; ++i)
+    initDistance(pts[i], &G.cs[i], &G.sn[i]);
   // Parameters (cx, cy, a, b, theta).
   Eigen::Matrix<double, 5, 1> x;
   x << init.cx, init.cy, init.a, init.b, init.theta;
@@ -478,8 +554,11 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
   use.assign(n, 0);
   int ni = 0;
   double ss = 0;
+  const EllipseDistance distance(e);
   for (int i = 0; i < n; ++i) {
-    out.residual[i] = orthogonalDistance(e, pts[i], &out.phase[i]);
+    double cp, sp;
+    out.residual[i] = distance(pts[i], &cp, &sp);
+    out.phase[i] = std::atan2(sp, cp);
     if (std::abs(out.residual[i]) < p.inlier_threshold) {
       use[i] = 1;
       ++ni;

@@ -19,12 +19,24 @@
 
 #include "ring/ellipse.h"
 
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include <Eigen/Core>
+#pragma GCC diagnostic pop
+
 namespace sf {
 namespace ring {
 
 // Weighted Taubin fit (weights may be null). Returns false for degenerate input or a non-ellipse.
 bool fitEllipseTaubin(const cv::Point2d *pts, int n, const double *weights, Ellipse &out);
 bool fitEllipseTaubin(const std::vector<cv::Point2d> &pts, Ellipse &out);
+
+// Eigenvector t (any scale and sign) of the smallest eigenvalue of M t = lambda N t, M and N
+// symmetric positive semi-definite (Taubin's pencil): by inverse iteration where it settles,
+// else (or with allow_fast false: the reference for tests) Eigen's generalized eigensolver.
+bool smallestGeneralizedEigenvector(const Eigen::Matrix<double, 5, 5> &M,
+                                    const Eigen::Matrix<double, 5, 5> &N,
+                                    Eigen::Matrix<double, 5, 1> &t, bool allow_fast = true);
 
 struct EllipseLimits {
   double min_semi_axis = 2.0;    // px
@@ -41,6 +53,11 @@ struct RansacParams {
   int min_sample = 6;             // a conic needs 5; one more for stability
   double inlier_threshold = 1.5;  // Sampson distance (px)
   double min_span_fraction = 0.3; // each sample is drawn from a random sub-arc at least this long
+  // Adaptive stopping: after a new best hypothesis with inlier ratio w, stop once
+  // log(1 - confidence) / log(1 - w^k) hypotheses (k the sample size) have been drawn, never
+  // more than `iterations`. 0 (or >= 1): always `iterations` (default: at 0.999 the benchmark
+  // lost 2 of 116 rings and the half-arc centre RMS rose 0.447 -> 0.467 px, docs/ringdetect.md).
+  double confidence = 0;
   EllipseLimits limits;
 };
 
@@ -48,8 +65,8 @@ struct RansacResult {
   bool ok = false;
   Ellipse ellipse;
   double inlier_ratio = 0;
-  double rms = 0; // RMS Sampson distance of the inliers (px)
-  int hypotheses = 0;
+  double rms = 0;     // RMS Sampson distance of the inliers (px)
+  int hypotheses = 0; // drawn (adaptive stopping may end before RansacParams::iterations)
   std::vector<std::uint8_t> inlier;
 };
 

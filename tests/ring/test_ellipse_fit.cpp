@@ -144,10 +144,116 @@ TEST(EllipseFit, SampleFractionIsHonoured) {
   RansacParams p;
   p.sample_fraction = 1.0;
   p.iterations = 3;
+  p.confidence = 0; // every one of `iterations` hypotheses
   RansacResult r;
   ASSERT_TRUE(ransacEllipse(pts, p, rng, r));
   EXPECT_EQ(r.hypotheses, 3);
   EXPECT_NEAR(r.ellipse.cx, 0, 1.0);
+  // Adaptive stopping: every point is an inlier of the first hypothesis, one is enough.
+  p.confidence = 0.999;
+  ASSERT_TRUE(ransacEllipse(pts, p, rng, r));
+  EXPECT_EQ(r.hypotheses, 1);
+  EXPECT_NEAR(r.ellipse.cx, 0, 1.0);
+}
+
+// Adaptive stopping ends early on clean arcs, runs to the cap where outliers are many, finds the
+// ellipse the full 64 hypotheses find (the inlier refit converges to the same one), and leaves
+// the caller's generator in the same state (the next edge's samples do not depend on it).
+TEST(EllipseFit, AdaptiveRansacFindsTheSameEllipse) {
+  std::mt19937 gen(21);
+  int same = 0, runs = 0, early = 0;
+  double worst = 0;
+  for (int trial = 0; trial < 60; ++trial) {
+    const Ellipse e = E(300, 200, 40 + trial, 25 + 0.5 * trial, 0.05 * trial);
+    const bool outliers = trial % 2 == 1;
+    auto pts = arc(e, 0.1 * trial, outliers ? CV_PI : 1.3 * CV_PI, 80 + 3 * trial, 0.5, gen);
+    if (outliers) { // the corner run and scattered points of RansacRejectsOutliers
+      const cv::Point2d end = pts.back(), t = -e.normal(0.1 * trial + CV_PI);
+      for (int i = 0; i < 20; ++i)
+        pts.push_back(end + t * (i * 0.9) + cv::Point2d(0.3 * i, 0));
+      std::uniform_real_distribution<double> U(-40, 40);
+      for (int i = 0; i < 6; ++i)
+        pts[gen() % 80] += cv::Point2d(U(gen), U(gen));
+    }
+    const unsigned seed = gen();
+    std::mt19937 r1(seed), r2(seed);
+    RansacParams full, adaptive;
+    full.confidence = 0;
+    adaptive.confidence = 0.999;
+    RansacResult a, b;
+    ASSERT_TRUE(ransacEllipse(pts, full, r1, a));
+    ASSERT_TRUE(ransacEllipse(pts, adaptive, r2, b));
+    EXPECT_EQ(a.hypotheses, 64);
+    EXPECT_LE(b.hypotheses, 64);
+    EXPECT_EQ(r1(), r2()) << "generator state after the fit, trial " << trial;
+    early += b.hypotheses < 64;
+    ++runs;
+    const double d =
+        std::max({std::hypot(a.ellipse.cx - b.ellipse.cx, a.ellipse.cy - b.ellipse.cy),
+                  std::abs(a.ellipse.a - b.ellipse.a), std::abs(a.ellipse.b - b.ellipse.b)});
+    worst = std::max(worst, d);
+    same += d < 1e-9;
+    // Close enough to seed the same sub-pixel edge search (+-3 px window) in any case.
+    EXPECT_LT(d, 0.5) << "trial " << trial;
+    EXPECT_NEAR(a.inlier_ratio, b.inlier_ratio, 0.03) << "trial " << trial;
+  }
+  std::printf("adaptive RANSAC: %d of %d stopped early, %d of %d the same ellipse (1e-9 px), "
+              "worst difference %.3g px\n",
+              early, runs, same, runs, worst);
+  EXPECT_GE(early, runs / 2);
+  EXPECT_GE(same, runs * 3 / 4);
+}
+
+// The inverse-iteration solve of Taubin's pencil gives the generalized eigensolver's vector (to
+// rounding) on the matrices of noisy arcs of every length, and a sample's fit goes through it.
+TEST(EllipseFit, TaubinInverseIterationMatchesEigensolver) {
+  std::mt19937 gen(5);
+  std::uniform_real_distribution<double> U(0, 1);
+  int compared = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const Ellipse e =
+        E(400 * U(gen), 300 * U(gen), 20 + 150 * U(gen), 10 + 10 * U(gen), 3 * U(gen));
+    const int n = 6 + static_cast<int>(200 * U(gen) * U(gen));
+    const auto pts = arc(e, 6 * U(gen), (0.3 + 1.7 * U(gen)) * CV_PI, n, 1.0 * U(gen), gen);
+    // Taubin's matrices as fitEllipseTaubin builds them (normalised coordinates).
+    double mx = 0, my = 0, r2 = 0;
+    for (const auto &p : pts) {
+      mx += p.x / n;
+      my += p.y / n;
+    }
+    for (const auto &p : pts)
+      r2 += ((p.x - mx) * (p.x - mx) + (p.y - my) * (p.y - my)) / n;
+    const double s = std::sqrt(r2 / 2);
+    Eigen::Matrix<double, 5, 1> mean = Eigen::Matrix<double, 5, 1>::Zero();
+    Eigen::Matrix<double, 5, 5> M = Eigen::Matrix<double, 5, 5>::Zero();
+    double sxx = 0, sxy = 0, syy = 0, sx = 0, sy = 0;
+    for (const auto &p : pts) {
+      const double x = (p.x - mx) / s, y = (p.y - my) / s;
+      Eigen::Matrix<double, 5, 1> z;
+      z << x * x, x * y, y * y, x, y;
+      mean += z / n;
+      M += z * z.transpose() / n;
+      sxx += x * x / n;
+      sxy += x * y / n;
+      syy += y * y / n;
+      sx += x / n;
+      sy += y / n;
+    }
+    M -= mean * mean.transpose();
+    Eigen::Matrix<double, 5, 5> N;
+    N << 4 * sxx, 2 * sxy, 0, 2 * sx, 0, 2 * sxy, sxx + syy, 2 * sxy, sy, sx, 0, 2 * sxy, 4 * syy,
+        0, 2 * sy, 2 * sx, sy, 0, 1, 0, 0, sx, 2 * sy, 0, 1;
+    Eigen::Matrix<double, 5, 1> fast, ref;
+    ASSERT_TRUE(smallestGeneralizedEigenvector(M, N, fast));
+    ASSERT_TRUE(smallestGeneralizedEigenvector(M, N, ref, false));
+    fast.normalize();
+    ref.normalize();
+    if (fast.dot(ref) < 0)
+      fast = -fast;
+    EXPECT_LT((fast - ref).lpNorm<Eigen::Infinity>(), 1e-9) << "trial " << trial << " n " << n;
+    ++compared;
+  }
+  EXPECT_EQ(compared, 400);
 }
 
 // Geometric refinement converges (stops by its own test, well before the cap) to the optimum
@@ -207,4 +313,95 @@ TEST(EllipseFit, GeometricRefinementIgnoresOutliers) {
   EXPECT_LT(std::hypot(g.ellipse.cx - e.cx, g.ellipse.cy - e.cy), 0.1);
   EXPECT_GT(g.inlier_ratio, 0.88);
   EXPECT_LT(g.inlier_ratio, 0.95);
+}
+
+namespace {
+
+// Eberly's foot point with Newton from the left end of the bracket (the former start), phase by
+// atan2 of the foot: the reference for the warm-started EllipseDistance.
+double refOrthogonalDistance(const Ellipse &e, const cv::Point2d &p, double &phase) {
+  const double c = std::cos(e.theta), s = std::sin(e.theta);
+  const double dx = p.x - e.cx, dy = p.y - e.cy;
+  double u = c * dx + s * dy, v = -s * dx + c * dy, a = e.a, b = e.b;
+  const bool swapped = b > a;
+  if (swapped) {
+    std::swap(a, b);
+    std::swap(u, v);
+  }
+  const double y0 = std::abs(u), y1 = std::abs(v);
+  double x0, x1;
+  if (y1 > 0 && y0 > 0) {
+    const double z0 = y0 / a, z1 = y1 / b, g = z0 * z0 + z1 * z1 - 1;
+    const double r0 = (a / b) * (a / b), n0 = r0 * z0;
+    double s0 = z1 - 1, s1 = g < 0 ? 0 : std::hypot(n0, z1) - 1, sm = 0.5 * (s0 + s1);
+    for (int it = 0; it < 2000 && g != 0; ++it) { // plain bisection, to the last bit
+      const double q0 = n0 / (sm + r0), q1 = z1 / (sm + 1), gg = q0 * q0 + q1 * q1 - 1;
+      (gg > 0 ? s0 : s1) = sm;
+      const double next = 0.5 * (s0 + s1);
+      if (next == sm || gg == 0)
+        break;
+      sm = next;
+    }
+    x0 = g != 0 ? r0 * y0 / (sm + r0) : y0;
+    x1 = g != 0 ? y1 / (sm + 1) : y1;
+  } else if (y1 > 0) {
+    x0 = 0;
+    x1 = b;
+  } else if (a * y0 < a * a - b * b) {
+    const double xd = a * y0 / (a * a - b * b);
+    x0 = a * xd;
+    x1 = b * std::sqrt(std::max(0.0, 1 - xd * xd));
+  } else {
+    x0 = a;
+    x1 = 0;
+  }
+  double fu = u < 0 ? -x0 : x0, fv = v < 0 ? -x1 : x1;
+  if (swapped)
+    std::swap(fu, fv);
+  phase = std::atan2(fv / e.b, fu / e.a);
+  const double d = std::hypot(x0 - y0, x1 - y1);
+  return (y0 * y0) / (a * a) + (y1 * y1) / (b * b) > 1.0 ? d : -d;
+}
+
+} // namespace
+
+// The distance started at s = 0 (and its phase as a unit vector) gives the bisected foot point
+// to rounding: near points (what the fits evaluate), far points inside and outside, points on
+// the axes and at the centre, thin and round ellipses, a > b and b > a.
+TEST(Ellipse, WarmStartedDistanceMatchesBisection) {
+  std::mt19937 gen(17);
+  std::uniform_real_distribution<double> U(0, 1);
+  int n = 0;
+  for (int k = 0; k < 200; ++k) {
+    const double a = 5 + 300 * U(gen), b = a * (k % 3 == 0 ? 0.03 + 0.1 * U(gen) : 0.2 + U(gen));
+    const Ellipse e = E(500 * U(gen), 400 * U(gen), a, b, 6 * U(gen) - 3);
+    const EllipseDistance dist(e);
+    for (int j = 0; j < 50; ++j) {
+      const double phi = 2 * CV_PI * U(gen);
+      const double off =
+          j < 25 ? 2 * U(gen) - 1 : (j < 40 ? (U(gen) - 0.9) * e.b : 3 * e.a * U(gen));
+      cv::Point2d p = e.point(phi) + off * e.normal(phi);
+      if (j == 48)
+        p = {e.cx, e.cy};
+      if (j == 49) // on the major axis, inside
+        p = cv::Point2d(e.cx, e.cy) + 0.5 * e.a * cv::Point2d(std::cos(e.theta), std::sin(e.theta));
+      double refPhase = 0, cp = 0, sp = 0, phase = 0;
+      double ref = refOrthogonalDistance(e, p, refPhase);
+      if (j >= 48) { // on the axis (rounding off it): brute force, the root search is degenerate
+        double best = 1e9;
+        for (int i = 0; i < 30000; ++i)
+          best = std::min(best, cv::norm(p - e.point(2 * CV_PI * i / 30000)));
+        EXPECT_NEAR(dist(p), -best, 1e-3 * (1 + e.a / 100)) << k << " " << j;
+        continue;
+      }
+      const double d = dist(p, &cp, &sp);
+      EXPECT_NEAR(d, ref, 1e-9 * (1 + e.a)) << k << " " << j;
+      EXPECT_NEAR(orthogonalDistance(e, p, &phase), ref, 1e-9 * (1 + e.a));
+      EXPECT_NEAR(std::remainder(phase - refPhase, 2 * CV_PI), 0, 1e-7) << k << " " << j;
+      EXPECT_NEAR(cp, std::cos(refPhase), 1e-7);
+      EXPECT_NEAR(sp, std::sin(refPhase), 1e-7);
+      ++n;
+    }
+  }
+  EXPECT_EQ(n, 200 * 48);
 }
