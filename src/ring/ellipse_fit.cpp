@@ -297,6 +297,32 @@ struct Sym5 {
     v[13] += f3 * a[4];
     v[14] += f4 * a[4];
   }
+  // addOuter(ax, f) then addOuter(ay, f) for ax = (1, 0, ...), ay = (0, 1, ...), without the
+  // products by the constant 0 and 1 entries (which add exact zeros and copies).
+  void addUnitPair(const double *ax, const double *ay, double f) {
+    const double f2 = f * ax[2], f3 = f * ax[3], f4 = f * ax[4];
+    const double g2 = f * ay[2], g3 = f * ay[3], g4 = f * ay[4];
+    v[0] += f;
+    v[2] += f2;
+    v[3] += f3;
+    v[4] += f4;
+    v[5] += f;
+    v[6] += g2;
+    v[7] += g3;
+    v[8] += g4;
+    v[9] += f2 * ax[2];
+    v[9] += g2 * ay[2];
+    v[10] += f2 * ax[3];
+    v[10] += g2 * ay[3];
+    v[11] += f2 * ax[4];
+    v[11] += g2 * ay[4];
+    v[12] += f3 * ax[3];
+    v[12] += g3 * ay[3];
+    v[13] += f3 * ax[4];
+    v[13] += g3 * ay[4];
+    v[14] += f4 * ax[4];
+    v[14] += g4 * ay[4];
+  }
   void add(const Sym5 &o) {
     for (int k = 0; k < 15; ++k)
       v[k] += o.v[k];
@@ -426,15 +452,22 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
         c0 += 1;
       }
       // d model / d params: rows ax (x) and ay (y); d model / d phi: (bx, by).
+      // ax = (1, 0, ...) and ay = (0, 1, ...): their products with the constant entries are
+      // written out below (the same values as the full products, about half the work).
       const double ax[5] = {1, 0, c * cp, -s * sp, -s * u - c * v};
       const double ay[5] = {0, 1, s * cp, c * sp, c * u - s * v};
       const double bx = -c * x(2) * sp - s * x(3) * cp, by = -s * x(2) * sp + c * x(3) * cp;
       const double wi = std::max(w, 1e-6); // keep every phase well-posed
-      U.addOuter(ax, wi);
-      U.addOuter(ay, wi);
+      U.addUnitPair(ax, ay, wi);
       double *Wi = &G.Wi[5 * static_cast<size_t>(i)];
       double Vi = wi * (bx * bx + by * by);
-      for (int k = 0; k < 5; ++k) {
+      gp(0) += w * ex;
+      gp(1) += w * ey;
+      Wi[0] = wi * bx;
+      Wi[1] = wi * by;
+      diag[0] += wi;
+      diag[1] += wi;
+      for (int k = 2; k < 5; ++k) {
         gp(k) += w * (ax[k] * ex + ay[k] * ey);
         Wi[k] = wi * (ax[k] * bx + ay[k] * by);
         diag[k] += wi * (ax[k] * ax[k] + ay[k] * ay[k]);
@@ -448,8 +481,8 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
         G.ViN[i] = Vi;
         if (h != w && d2 > 1e-24) {
           const double ir = 1.0 / std::sqrt(d2), nx = ex * ir, ny = ey * ir;
-          double an[5];
-          for (int k = 0; k < 5; ++k)
+          double an[5] = {nx, ny, 0, 0, 0};
+          for (int k = 2; k < 5; ++k)
             an[k] = nx * ax[k] + ny * ay[k];
           const double nb = nx * bx + ny * by, dh = h - w;
           UN.addOuter(an, dh);

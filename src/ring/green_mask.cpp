@@ -322,21 +322,44 @@ void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, in
   }
 }
 
+namespace {
+
+template <int BPP, int R, int G, int B>
+void greennessRgb(const ImageView &img, const cv::Rect &roi, cv::Mat &out) {
+  for (int j = 0; j < roi.height; ++j) {
+    const std::uint8_t *p =
+        img.plane[0] + static_cast<size_t>(roi.y + j) * img.stride[0] + roi.x * BPP;
+    float *q = out.ptr<float>(j);
+    for (int i = 0; i < roi.width; ++i, p += BPP)
+      q[i] = static_cast<float>(2 * p[G] - p[R] - p[B]);
+  }
+}
+
+} // namespace
+
 void greenness(const ImageView &img, const cv::Rect &roi_in, cv::Mat &out) {
   const cv::Rect roi = roi_in & cv::Rect(0, 0, img.width, img.height);
   out.create(std::max(0, roi.height), std::max(0, roi.width), CV_32FC1);
   if (roi.area() <= 0 || !img.valid())
     return;
   if (!img.isYuv()) {
-    const RgbOrder o = rgbOrder(img.layout);
-    for (int j = 0; j < roi.height; ++j) {
-      const std::uint8_t *p =
-          img.plane[0] + static_cast<size_t>(roi.y + j) * img.stride[0] + roi.x * o.bpp;
-      float *q = out.ptr<float>(j);
-      for (int i = 0; i < roi.width; ++i, p += o.bpp)
-        q[i] = static_cast<float>(2 * p[o.g] - p[o.r] - p[o.b]);
+    switch (img.layout) { // constant channel offsets: the compiler vectorises the rows
+    case PixelLayout::RGB:
+      return greennessRgb<3, 0, 1, 2>(img, roi, out);
+    case PixelLayout::BGR:
+      return greennessRgb<3, 2, 1, 0>(img, roi, out);
+    case PixelLayout::RGBx:
+      return greennessRgb<4, 0, 1, 2>(img, roi, out);
+    case PixelLayout::BGRx:
+      return greennessRgb<4, 2, 1, 0>(img, roi, out);
+    case PixelLayout::xRGB:
+      return greennessRgb<4, 1, 2, 3>(img, roi, out);
+    case PixelLayout::xBGR:
+      return greennessRgb<4, 3, 2, 1>(img, roi, out);
+    default:
+      out.setTo(0);
+      return;
     }
-    return;
   }
   // 2G - R - B of the YUV -> RGB matrix: the luma terms cancel, only chroma is left.
   const double ku = img.bt709 ? -(2 * 0.2132 + 2.1124) : -(2 * 0.3918 + 2.0172);

@@ -76,6 +76,14 @@ TEST(GreenMask, AllRgbLayoutsAgree) {
     greenness(viewOf(rgb, PixelLayout::RGB), cv::Rect(10, 20, 300, 200), g0);
     greenness(viewOf(*c.first, c.second), cv::Rect(10, 20, 300, 200), g1);
     EXPECT_EQ(cv::norm(g0, g1, cv::NORM_INF), 0.0);
+    // Every layout's kernel against the formula 2G - R - B itself.
+    int wrong = 0;
+    for (int j = 0; j < 200; ++j)
+      for (int i = 0; i < 300; ++i) {
+        const cv::Vec3b p = rgb.at<cv::Vec3b>(20 + j, 10 + i);
+        wrong += g1.at<float>(j, i) != 2.0f * p[1] - p[0] - p[2];
+      }
+    EXPECT_EQ(wrong, 0) << "layout " << static_cast<int>(c.second);
   }
 }
 
