@@ -173,23 +173,34 @@ void undistortEdgePixels(const CameraModel &cam, std::vector<cv::Point2d> &pts) 
 
 namespace {
 
-// Least-squares line through prof[k0..k1] (sample k at (k - mid) * step px), read at t px.
-double lineAt(const float *prof, int k0, int k1, int mid, double step, double t) {
-  double s0 = 0, s1 = 0, s2 = 0, sv = 0, stv = 0;
-  for (int k = k0; k <= k1; ++k) {
-    const double x = (k - mid) * step;
-    s0 += 1;
-    s1 += x;
-    s2 += x * x;
-    sv += prof[k];
-    stv += x * prof[k];
+// Least-squares line through prof[k0..k1] (sample k at (k - mid) * step px), read at t px. The
+// sums over the sample positions depend only on the range: computed once per edge point for
+// the four reads of its two plateaus.
+struct PlateauLine {
+  int k0, k1, mid;
+  double step, s0 = 0, s1 = 0, s2 = 0, det = 0;
+  PlateauLine(int k0_, int k1_, int mid_, double step_) : k0(k0_), k1(k1_), mid(mid_), step(step_) {
+    for (int k = k0; k <= k1; ++k) {
+      const double x = (k - mid) * step;
+      s0 += 1;
+      s1 += x;
+      s2 += x * x;
+    }
+    det = s0 * s2 - s1 * s1;
   }
-  const double det = s0 * s2 - s1 * s1;
-  if (!(std::abs(det) > 1e-12))
-    return sv / std::max(1.0, s0);
-  const double slope = (s0 * stv - s1 * sv) / det;
-  return (sv - slope * s1) / s0 + slope * t;
-}
+  double at(const float *prof, double t) const {
+    double sv = 0, stv = 0;
+    for (int k = k0; k <= k1; ++k) {
+      const double x = (k - mid) * step;
+      sv += prof[k];
+      stv += x * prof[k];
+    }
+    if (!(std::abs(det) > 1e-12))
+      return sv / std::max(1.0, s0);
+    const double slope = (s0 * stv - s1 * sv) / det;
+    return (sv - slope * s1) / s0 + slope * t;
+  }
+};
 
 // Nearest crossing of `level` (rising, k -> k + 1) to the centre, in px; 1e9 when none. Ties
 // go to the lower k. Scanned outwards from the centre, stopping once no farther interval can
@@ -240,6 +251,11 @@ bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const Edg
   // (band and background) lie inside the window and the mid-level is unbiased.
   cv::Point2d c = q;
   double moved = 0;
+  const int off = std::min(mid, static_cast<int>(std::lround(2.0 / p.step)));
+  const int k_in = std::min(mid, static_cast<int>(std::lround(p.plateau_from / p.step)));
+  const int k_out = std::min(mid, static_cast<int>(std::lround(p.plateau_to / p.step)));
+  const PlateauLine low(mid - k_out, mid - k_in, mid, p.step),
+      high(mid + k_in, mid + k_out, mid, p.step);
   for (int pass = 0; pass < 2; ++pass) {
     sampleProfile(G, c, dir, p.step, count, mid, prof);
     float lo = 1e30f, hi = -1e30f;
@@ -253,9 +269,6 @@ bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const Edg
     // first crossing): the levels of the two plateaus next to the crossing (not the extremes,
     // so that a highlight's peak farther inside the band does not pull the level up).
     double best, shift = 0;
-    const int off = std::min(mid, static_cast<int>(std::lround(2.0 / p.step)));
-    const int k_in = std::min(mid, static_cast<int>(std::lround(p.plateau_from / p.step)));
-    const int k_out = std::min(mid, static_cast<int>(std::lround(p.plateau_to / p.step)));
     if (pass == 0) {
       best = nearestCrossing(prof, count, mid, p.step, 0.5 * (lo + hi));
     } else {
@@ -269,8 +282,7 @@ bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const Edg
         double t = best;
         for (int it = 0; it < 2 && std::abs(t) < 1e8; ++it) {
           const double level =
-              0.5 * (lineAt(prof, mid - k_out, mid - k_in, mid, p.step, t - p.level_offset) +
-                     lineAt(prof, mid + k_in, mid + k_out, mid, p.step, t + p.level_offset));
+              0.5 * (low.at(prof, t - p.level_offset) + high.at(prof, t + p.level_offset));
           t = nearestCrossing(prof, count, mid, p.step, level);
         }
         if (std::abs(t) <= p.half_window - p.step)
