@@ -6,6 +6,7 @@
 
 #include "ring/ellipse.h"
 #include "ring/ellipse_fit.h"
+#include "ring/sym5.h"
 
 using namespace sf::ring;
 
@@ -404,4 +405,21 @@ TEST(Ellipse, WarmStartedDistanceMatchesBisection) {
     }
   }
   EXPECT_EQ(n, 200 * 48);
+}
+
+// The geometric fit's update for the Jacobian rows ax = (1, 0, ...) and ay = (0, 1, ...) gives
+// exactly the two full rank-1 updates it replaces.
+TEST(EllipseFit, UnitPairUpdateMatchesTwoOuterProducts) {
+  std::mt19937 gen(3);
+  std::normal_distribution<double> N(0, 10);
+  Sym5 full, pair;
+  for (int i = 0; i < 1000; ++i) {
+    const double ax[5] = {1, 0, N(gen), N(gen), N(gen)}, ay[5] = {0, 1, N(gen), N(gen), N(gen)};
+    const double w = std::abs(N(gen));
+    full.addOuter(ax, w);
+    full.addOuter(ay, w);
+    pair.addUnitPair(ax, ay, w);
+  }
+  for (int k = 0; k < 15; ++k)
+    EXPECT_EQ(full.v[k], pair.v[k]) << k;
 }
