@@ -42,6 +42,13 @@ ImageView viewOf(const cv::Mat &m) {
   return sftest::packedView(m, PixelLayout::BGR);
 }
 
+// --seed N: the RANSAC seed of every detector of the run (the detector's default otherwise).
+std::uint32_t g_seed = 0;
+void seeded(RingDetector &rd) {
+  if (g_seed)
+    rd.setSeed(g_seed);
+}
+
 // Thread CPU time (ms): the machine is shared, so wall-clock time would count other processes.
 double cpuMs() {
   timespec t;
@@ -120,6 +127,8 @@ struct Match {
 // The detector's defaults for a scene's arm (ring diameter and band width).
 RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing) {
   RingDetectorParams p;
+  if (std::getenv("RING_TRACK_EDGES")) // diagnosis: the accuracy tables with track-edges
+    p.temporal_start = true;
   p.first_pass_spacing = firstPassSpacing;
   p.ring_diameter_mm = s.arm.diameter;
   p.band_width_mm = s.arm.ring_width;
@@ -312,6 +321,7 @@ static void diagnoseMiss(const sf::synth::RenderedFrame &fr, const sf::synth::Tr
         ++near;
     }
   RingDetector relaxed;
+  seeded(relaxed);
   relaxed.setCamera(&fr.truth.camera);
   RingDetectorParams rp = p;
   rp.min_edges = 1;
@@ -348,17 +358,25 @@ static void diagnoseMiss(const sf::synth::RenderedFrame &fr, const sf::synth::Tr
 }
 
 int main(int argc, char **argv) {
-  bool quick = false, cases = false;
+  bool quick = false, cases = false, armOnly = false;
   double firstPassSpacing = RingDetectorParams().first_pass_spacing;
   int profileFrames = 0;
   bool profileBackground = false;
+  double profileStep = 0.24;    // s between profiled frames (0.04: consecutive frames at 25 Hz)
+  bool profileTemporal = false; // --profile-track-edges: temporal_start (track-edges) on
   for (int i = 1; i < argc; ++i) {
     quick = quick || std::strcmp(argv[i], "--quick") == 0;
     cases = cases || std::strcmp(argv[i], "--cases") == 0;
+    armOnly = armOnly || std::strcmp(argv[i], "--arm-only") == 0;
     if (std::strcmp(argv[i], "--first-pass-spacing") == 0 && i + 1 < argc)
       firstPassSpacing = std::atof(argv[++i]);
     if (std::strcmp(argv[i], "--profile") == 0 && i + 1 < argc)
       profileFrames = std::atoi(argv[++i]);
+    profileTemporal = profileTemporal || std::strcmp(argv[i], "--profile-track-edges") == 0;
+    if (std::strcmp(argv[i], "--seed") == 0 && i + 1 < argc)
+      g_seed = static_cast<std::uint32_t>(std::strtoul(argv[++i], nullptr, 10));
+    if (std::strcmp(argv[i], "--profile-step") == 0 && i + 1 < argc)
+      profileStep = std::atof(argv[++i]);
     if (std::strcmp(argv[i], "--profile-bg") == 0 && i + 1 < argc) {
       profileFrames = std::atoi(argv[++i]);
       profileBackground = true;
@@ -379,21 +397,28 @@ int main(int argc, char **argv) {
     for (int f = 0; f < profileFrames; ++f) {
       if (profileBackground) // --profile-bg: the four ring-free views of part C in turn
         ren.configure(backgroundScene(f % 4), 1920, 1080);
-      ren.render(f, 0.04 * f * 6, fr, ro);
+      ren.render(f, profileStep * f, fr, ro);
       frames.push_back(fr.bgr.clone());
     }
     RingDetector rd;
+    seeded(rd);
     rd.setCamera(&ren.camera());
-    rd.setParams(paramsFor(s, firstPassSpacing));
+    RingDetectorParams pp = paramsFor(s, firstPassSpacing);
+    pp.temporal_start = profileTemporal;
+    rd.setParams(pp);
     std::vector<RingDetection> det;
     size_t rings = 0;
+    int fitted = 0, predicted = 0;
     const double t0 = cpuMs();
     for (const cv::Mat &m : frames) {
       rd.detect(viewOf(m), det);
       rings += det.size();
+      fitted += rd.stats().edges_fitted;
+      predicted += rd.stats().edges_predicted_start;
     }
-    std::printf("profile: %d frames, %zu rings, %.2f ms per frame\n", profileFrames, rings,
-                (cpuMs() - t0) / profileFrames);
+    std::printf("profile: %d frames, %zu rings, %.2f ms per frame; edges started by RANSAC %d, "
+                "from last frame %d\n",
+                profileFrames, rings, (cpuMs() - t0) / profileFrames, fitted, predicted);
     return 0;
   }
   const bool diag = std::getenv("RING_BENCH_DIAG") != nullptr;
@@ -410,6 +435,7 @@ int main(int argc, char **argv) {
     ro.mask = false;
     ren.configure(s, 1280, 720);
     RingDetector rd;
+    seeded(rd);
     rd.setCamera(&ren.camera());
     RingDetectorParams p;
     p.ring_diameter_mm = s.arm.diameter;
@@ -477,6 +503,7 @@ int main(int argc, char **argv) {
       }
       ren.configure(s, W, H);
       RingDetector rd;
+      seeded(rd);
       rd.setCamera(&ren.camera());
       const RingDetectorParams p = paramsFor(s, firstPassSpacing);
       rd.setParams(p);
@@ -569,6 +596,22 @@ int main(int argc, char **argv) {
       }
     }
 
+  if (armOnly) {
+    // One line of part A's figures (bench_seed_spread.sh runs this for several RANSAC seeds).
+    int v40 = 0, h40 = 0;
+    for (int b = 2; b < 5; ++b) {
+      v40 += visBins[b];
+      h40 += visHit[b];
+    }
+    double worst = 0;
+    for (double c : cAll)
+      worst = std::max(worst, c);
+    std::printf("| %u | %.3f (n=%zu) | %.3f | %.2f | %.3f (n=%zu) | %d/%d | %d | %d/%d | %d |\n",
+                g_seed, rms(cAll), cAll.size(), worst, rms(nAll), rms(eHalf), eHalf.size(), h40,
+                v40, noPose, numA.wrong, numA.wrong + numA.right, falseInScenes);
+    return 0;
+  }
+
   // ---- B. full arcs: rendered green elliptical discs on tissue colour, edge pipeline only
   std::vector<double> eFull;
   {
@@ -626,6 +669,7 @@ int main(int argc, char **argv) {
     for (int v = 0; v < 4; ++v) {
       ren.configure(backgroundScene(v), W, H);
       RingDetector rd;
+      seeded(rd);
       rd.setCamera(&ren.camera());
       for (int f = 0; f < per; ++f) {
         ren.render(f, 0.05 * f, fr, ro);
@@ -657,6 +701,7 @@ int main(int argc, char **argv) {
     s.camera.wobble_deg = 0;
     ren.configure(s, W, H);
     RingDetector rd;
+    seeded(rd);
     rd.setCamera(&ren.camera());
     const RingDetectorParams p = paramsFor(s, firstPassSpacing);
     rd.setParams(p);
@@ -727,7 +772,9 @@ int main(int argc, char **argv) {
   // sweeps along the arm so that rings leave the view and come back.
   Numbering numSeq[2];
   NeesStats neesSeq;
-  Times tSeq3; // the default scene: three rings in view
+  Times tSeq3;      // the default scene: three rings in view
+  Times tSeq3Track; // the same frames through a detector with temporal_start (track-edges)
+  int trackFound = 0, fullFound = 0, trackPredicted = 0, trackSearched = 0;
   int seqFrames[2] = {0, 0};
   for (int q = 0; q < 2; ++q) {
     sf::synth::Scene s;
@@ -740,9 +787,17 @@ int main(int argc, char **argv) {
     s.sensor.noise_sigma = 2.0;
     ren.configure(s, W, H);
     RingDetector rd;
+    seeded(rd);
     rd.setCamera(&ren.camera());
     const RingDetectorParams p = paramsFor(s, firstPassSpacing);
     rd.setParams(p);
+    RingDetector track;
+    seeded(track);
+    track.setCamera(&ren.camera());
+    RingDetectorParams pt = p;
+    pt.temporal_start = true;
+    track.setParams(pt);
+    std::vector<RingDetection> detTrack;
     const int n = quick ? 25 : 150;
     for (int f = 0; f < n; ++f) {
       ren.render(f, 0.04 * f * (quick ? 6 : 1), fr, ro);
@@ -754,6 +809,20 @@ int main(int argc, char **argv) {
         inView += t.in_view && t.visible_fraction >= 0.4;
       if (q == 0 && inView == 3)
         tSeq3.add(t1 - t0);
+      if (q == 0) {
+        const double t2 = cpuMs();
+        track.detect(viewOf(fr.bgr), detTrack);
+        const double t3 = cpuMs();
+        if (inView == 3)
+          tSeq3Track.add(t3 - t2);
+        trackPredicted += track.stats().edges_predicted_start;
+        trackSearched += track.stats().edges_fitted;
+        for (const auto &t : fr.truth.rings)
+          if (t.in_view && t.visible_fraction >= 0.4) {
+            fullFound += match(det, t) != nullptr;
+            trackFound += match(detTrack, t) != nullptr;
+          }
+      }
       ++seqFrames[q];
       if (cases) {
         std::printf("seq %d frame %d:", q, f);
@@ -792,6 +861,8 @@ int main(int argc, char **argv) {
       frames.push_back(fr.bgr.clone());
     }
     RingDetector on, off;
+    seeded(on);
+    seeded(off);
     RingDetectorParams p = paramsFor(s, firstPassSpacing);
     on.setCamera(&ren.camera());
     off.setCamera(&ren.camera());
@@ -903,9 +974,13 @@ int main(int argc, char **argv) {
   };
   row("ringdetect, arm scenes (1-3 rings, 40-80 mm)", tArm);
   row("ringdetect, default scene, 3 rings in view (moving)", tSeq3);
+  row("ringdetect track-edges=true, default scene, 3 rings in view (same frames)", tSeq3Track);
   row("ringdetect, static scene at 60 mm (1 ring, jitter scene)", tOurs);
   row("naive HSV + inRange + contours + fitEllipse", tBase);
   row("EDCircles (ximgproc::EdgeDrawing::detectEllipses)", tEd);
+  std::printf("\ntrack-edges=true on the default scene: %d edges started from the last frame, %d "
+              "searched by RANSAC; rings >= 40 %% visible found %d (default detector %d)\n",
+              trackPredicted, trackSearched, trackFound, fullFound);
   std::printf("\nGoal: <= 3 ms per frame with 3 rings on one core (median, default scene: %.2f "
               "ms; ratio ringdetect / naive %.2f, ringdetect / EDCircles %.2f).\n",
               tSeq3.median(), tSeq3.median() / tBase.median(), tSeq3.median() / tEd.median());
