@@ -175,7 +175,8 @@ bool ransacEllipse(const std::vector<cv::Point2d> &pts, const RansacParams &p, s
   if (n < std::max(5, p.min_sample))
     return false;
   const double t2 = p.inlier_threshold * p.inlier_threshold;
-  std::vector<cv::Point2d> sample(k);
+  thread_local std::vector<cv::Point2d> sample, in; // per edge: no fresh vectors
+  sample.resize(k);
   double best = 1e300;
   Ellipse bestE;
   const int min_span = std::max(k, static_cast<int>(std::ceil(p.min_span_fraction * n)));
@@ -214,7 +215,6 @@ bool ransacEllipse(const std::vector<cv::Point2d> &pts, const RansacParams &p, s
   if (best >= 1e300)
     return false;
   // Local optimisation: refit on the inliers while the cost drops.
-  std::vector<cv::Point2d> in;
   for (int lo = 0; lo < 3; ++lo) {
     const Conic q = bestE.conic();
     in.clear();

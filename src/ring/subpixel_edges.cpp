@@ -161,7 +161,8 @@ void sampleProfile(const cv::Mat &img, cv::Point2d c, cv::Point2d dir, double st
 void undistortEdgePixels(const CameraModel &cam, std::vector<cv::Point2d> &pts) {
   if (!cam.valid || !cam.hasDistortion() || pts.empty())
     return;
-  std::vector<cv::Point2d> shifted(pts.size()), und;
+  thread_local std::vector<cv::Point2d> shifted, und; // per edge: no fresh vectors
+  shifted.resize(pts.size());
   for (size_t i = 0; i < pts.size(); ++i)
     shifted[i] = pts[i] - cv::Point2d(0.5, 0.5);
   const cv::Mat K(cam.K());
@@ -322,8 +323,11 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
       CV_PI * (3 * (e.a + e.b) - std::sqrt((3 * e.a + e.b) * (e.a + 3 * e.b)));
   const int n = std::clamp(
       static_cast<int>((phi1 - phi0) / (2 * CV_PI) * circumference / p.spacing), 1, 20000);
-  std::vector<cv::Point2d> found;
-  std::vector<double> phs;
+  // Per-thread scratch, like the shifts below: this runs for every edge and pass of a frame.
+  thread_local std::vector<cv::Point2d> found;
+  thread_local std::vector<double> phs;
+  found.clear();
+  phs.clear();
   found.reserve(n);
   // Scratch of the slope shifts (per thread: the detector may run in several elements).
   thread_local std::vector<double> shifts, smooth;
