@@ -37,7 +37,6 @@ void RingDetector::setCamera(const CameraModel *cam) {
 void RingDetector::reset() {
   identity_.reset();
   prev_edges_.clear();
-
   rng_.seed(seed_);
 }
 
@@ -79,6 +78,13 @@ void phaseRange(std::vector<double> &ph, double &phi0, double &phi1) {
 
 } // namespace
 
+// An edge ellipse's size limits follow the band size rules (min-size, max-size).
+EllipseLimits RingDetector::edgeLimits(EllipseLimits base) const {
+  base.max_semi_axis = 0.6 * params_.rules.max_size;
+  base.min_semi_axis = 0.25 * params_.rules.min_size;
+  return base;
+}
+
 bool RingDetector::accepted(const EdgeFit &f) const {
   return f.rms <= params_.max_residual_px && f.inlier_ratio >= params_.min_inlier_ratio &&
          f.arc_fraction >= params_.min_arc_fraction;
@@ -109,8 +115,7 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
     }
   }
   RansacParams rp = P.ransac;
-  rp.limits.max_semi_axis = 0.6 * P.rules.max_size;
-  rp.limits.min_semi_axis = 0.25 * P.rules.min_size;
+  rp.limits = edgeLimits(P.ransac.limits);
   if (!ransacEllipse(und_, rp, rng_, ransac_))
     return false;
   stats_.edges_fitted++;
@@ -155,9 +160,7 @@ bool RingDetector::refineEdge(const ImageView &img, const std::vector<cv::Point2
   greenness(img, bb, green_);
   cv::GaussianBlur(green_, green_blur_, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
   GeometricParams gp = P.geometric;
-  gp.limits = P.ransac.limits;
-  gp.limits.max_semi_axis = 0.6 * P.rules.max_size;
-  gp.limits.min_semi_axis = 0.25 * P.rules.min_size;
+  gp.limits = edgeLimits(P.ransac.limits); // as RANSAC's, which placed the start
   const CameraModel *cam = have_cam_ ? &cam_ : nullptr;
   int inside = 0;
   for (int pass = 0; pass < passes; ++pass) {
@@ -197,8 +200,7 @@ bool RingDetector::refineEdge(const ImageView &img, const std::vector<cv::Point2
 
 bool RingDetector::refitMerged(EdgeWork &w) {
   GeometricParams gp = params_.geometric;
-  gp.limits.max_semi_axis = 0.6 * params_.rules.max_size;
-  gp.limits.min_semi_axis = 0.25 * params_.rules.min_size;
+  gp.limits = edgeLimits(gp.limits);
   if (!refineEllipseGeometric(w.pts, w.fit.ellipse, gp, geo_))
     return false;
   w.fit.ellipse = geo_.ellipse;
@@ -368,14 +370,14 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     std::swap(bp.normal, bp.alt_normal);
   }
   const BandFitResult &f = fit[use];
-  // Another minimum on the same branch, nearly as good (or better) and far from this one: the
-  // data do not fix the pose (far rings with short arcs: two minima 5 mm apart at 155 mm, both
-  // wrong by 2.5-3 mm, cost ratio 1.15). No confident pose can be given.
   // The best fit leaves many of the points unexplained (> 1 px off): the points are not one
   // band's two edges (a wrong edge ellipse of an edge-on band, b/a 0.03, gave a pose 5.7 mm off
   // with 79 % inliers on the benchmark; good fits have >= 97 %). Reported without a pose.
   if (f.inlier_ratio < P.min_band_inlier_ratio)
     band_indeterminate_ = true;
+  // Another minimum on the same branch, nearly as good (or better) and far from this one: the
+  // data do not fix the pose (far rings with short arcs: two minima 5 mm apart at 155 mm, both
+  // wrong by 2.5-3 mm, cost ratio 1.15). No confident pose can be given.
   for (int i = 0; i < n_minima; ++i)
     if (axisAngleDeg(minima[i].normal, f.model.normal) < 15.0 &&
         minima[i].cost < P.band_indeterminate_cost_ratio * f.cost &&
@@ -612,8 +614,7 @@ bool RingDetector::predictOtherEdge(RingDetection &r, const CirclePose s[2], con
   // The found points' own ellipse (for the residual and the closed form; the band fit then
   // uses the points).
   GeometricParams gp = P.geometric;
-  gp.limits.max_semi_axis = 0.6 * P.rules.max_size;
-  gp.limits.min_semi_axis = 0.25 * P.rules.min_size;
+  gp.limits = edgeLimits(gp.limits);
   Ellipse e = pred[b];
   if (!refineEllipseGeometric(predicted_[b], e, gp, geo_))
     return false;
@@ -796,7 +797,6 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
   stats_ = DetectorStats();
   if (!img.valid()) {
     prev_edges_.clear();
-
     return;
   }
   const RingDetectorParams &P = params_;

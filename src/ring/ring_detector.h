@@ -192,6 +192,7 @@ private:
                EdgeWork &out);
   bool refineEdge(const ImageView &img, const std::vector<cv::Point2d> &pts, bool closed, Ellipse e,
                   int passes, EdgeWork &out);
+  EllipseLimits edgeLimits(EllipseLimits base) const;
   bool accepted(const EdgeFit &f) const;
   void mergeEdges();
   bool refitMerged(EdgeWork &w);
