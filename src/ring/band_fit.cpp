@@ -12,10 +12,12 @@ namespace sf {
 namespace ring {
 
 void bandEdgeCircle(const BandModel &m, double w, int side, cv::Vec3d &c, cv::Vec3d &n) {
-  // Constant curvature kappa = 2 theta / w through the band, bending towards d: at arc length
-  // t = side w/2 the tangent has turned by side theta and the point has left the straight line
-  // by (1 - cos theta) / kappa towards d.
-  const double th = cv::norm(m.half_bend);
+  // Constant curvature kappa = 2 theta / w through each half of the band, bending towards d: at
+  // arc length t = side w/2 the tangent has turned by side theta and the point has left the
+  // straight line by (1 - cos theta) / kappa towards d. The halves' bend vectors are
+  // half_bend -/+ bend_asym.
+  const cv::Vec3d hb = m.half_bend + static_cast<double>(side) * m.bend_asym;
+  const double th = cv::norm(hb);
   const double hw = 0.5 * w;
   double sinc, cosc; // sin(th)/th, (1-cos th)/th
   if (th < 1e-6) {
@@ -25,7 +27,7 @@ void bandEdgeCircle(const BandModel &m, double w, int side, cv::Vec3d &c, cv::Ve
     sinc = std::sin(th) / th;
     cosc = (1.0 - std::cos(th)) / th;
   }
-  const cv::Vec3d d = th < 1e-12 ? cv::Vec3d(0, 0, 0) : m.half_bend * (1.0 / th);
+  const cv::Vec3d d = th < 1e-12 ? cv::Vec3d(0, 0, 0) : hb * (1.0 / th);
   n = std::cos(th) * m.normal + (side * std::sin(th)) * d;
   c = m.center + (side * hw * sinc) * m.normal + (hw * cosc) * d;
 }
@@ -208,10 +210,17 @@ int nearestSample(const SampleRing &s, double px, double py, int hint) {
   return bj;
 }
 
+// Up to 9 parameters; rows of the normal equations run over lanes: 8 for up to 7 parameters,
+// 12 for 9 (the last lane of a point's slide row holds |tangent|).
+constexpr int kMaxNP = 9, kMaxLanes = 12;
+constexpr int lanesFor(int np) {
+  return np > 7 ? 12 : 8;
+}
+
 // Per-edge derivatives of the 3-D point at fixed phase, X_j = C_j + cs A_j + sn B_j, laid out
-// for vector loops over the parameters j (padded to 8 with zeros).
+// for vector loops over the parameters j (padded with zeros).
 struct EdgeDerivs {
-  alignas(32) double m[2][3][3][8]; // [edge][component][C, A, B][parameter]
+  alignas(32) double m[2][3][3][kMaxLanes]; // [edge][component][C, A, B][parameter]
 };
 
 // Normal equations of one iteration in one pass over the points: each point's Jacobian row
@@ -220,13 +229,14 @@ struct EdgeDerivs {
 // matrix A (weights h), the gradient g (weights w) and the IRLS diagonal (weights w). The same
 // derivative projected on the tangent gives how far each foot point slides along the curve per
 // unit step (tang, phase per parameter): the tries start their foot-point search there.
-// Rows and the update loops run over 8 lanes, so that they vectorise (AVX2 clone below).
+// Rows and the update loops run over 8 (12) lanes, so that they vectorise (AVX2 clone below).
 template <int NP, class Point>
 inline __attribute__((always_inline)) bool
 normalEquationsImpl(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, const Point *pts,
-                    const double *h, const double *res, int n, double A[7][7], double gv[7],
-                    double diag[7], double *tang) {
-  alignas(32) double Aa[NP][8] = {}, ga[8] = {}, da[8] = {};
+                    const double *h, const double *res, int n, double A[kMaxNP][kMaxNP],
+                    double gv[kMaxNP], double diag[kMaxNP], double *tang) {
+  constexpr int L = lanesFor(NP);
+  alignas(32) double Aa[NP][L] = {}, ga[L] = {}, da[L] = {};
   for (int i = 0; i < n; ++i) {
     const int e = pts[i].edge;
     const EdgeGeom &a = g0[e];
@@ -236,10 +246,10 @@ normalEquationsImpl(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, con
     const double X2 = a.c[2] + c * a.a[2] + s * a.b[2];
     if (!(X2 > 1e-6))
       return false;
-    double *T = tang + 8 * static_cast<size_t>(i);
+    double *T = tang + L * static_cast<size_t>(i);
     const double wi = pts[i].w, hi = h[i];
     if (wi <= 0) {
-      for (int j = 0; j < 8; ++j)
+      for (int j = 0; j < L; ++j)
         T[j] = 0; // outlier: its foot point is searched from where it was
       continue;
     }
@@ -259,8 +269,8 @@ normalEquationsImpl(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, con
                              *__restrict a1 = D.m[e][1][1], *__restrict b1 = D.m[e][1][2],
                              *__restrict c2 = D.m[e][2][0], *__restrict a2 = D.m[e][2][1],
                              *__restrict b2 = D.m[e][2][2];
-    alignas(32) double J[8], Tl[8];
-    for (int j = 0; j < 8; ++j) {
+    alignas(32) double J[L], Tl[L];
+    for (int j = 0; j < L; ++j) {
       const double dX0 = c0[j] + c * a0[j] + s * b0[j];
       const double dX1 = c1[j] + c * a1[j] + s * b1[j];
       const double dX2 = c2[j] + c * a2[j] + s * b2[j];
@@ -269,21 +279,27 @@ normalEquationsImpl(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, con
       Tl[j] = tx * ex + ty * ey;
     }
     std::memcpy(T, Tl, sizeof Tl);
-    T[7] = tl;
+    T[L - 1] = tl;
     const double wr = wi * res[i];
-    for (int j = 0; j < 8; ++j) {
+    for (int j = 0; j < L; ++j) {
       ga[j] += wr * J[j];
       da[j] += wi * J[j] * J[j];
     }
-    // Upper triangle in blocks of 4 lanes: rows 0-3 all 8 columns, rows 4-6 columns 4-7.
+    // Upper triangle in blocks of 4 lanes: rows 0-3 all columns, rows 4-7 columns 4 on, rows 8
+    // on columns 8 on.
     for (int j = 0; j < (NP < 4 ? NP : 4); ++j) {
       const double hj = hi * J[j];
-      for (int k = 0; k < 8; ++k)
+      for (int k = 0; k < L; ++k)
         Aa[j][k] += hj * J[k];
     }
-    for (int j = 4; j < NP; ++j) {
+    for (int j = 4; j < (NP < 8 ? NP : 8); ++j) {
       const double hj = hi * J[j];
-      for (int k = 4; k < 8; ++k)
+      for (int k = 4; k < L; ++k)
+        Aa[j][k] += hj * J[k];
+    }
+    for (int j = 8; j < NP; ++j) {
+      const double hj = hi * J[j];
+      for (int k = 8; k < L; ++k)
         Aa[j][k] += hj * J[k];
     }
   }
@@ -299,7 +315,8 @@ normalEquationsImpl(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, con
 template <int NP, class Point>
 bool normalEquationsPortable(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D,
                              const Point *pts, const double *h, const double *res, int n,
-                             double A[7][7], double gv[7], double diag[7], double *tang) {
+                             double A[kMaxNP][kMaxNP], double gv[kMaxNP], double diag[kMaxNP],
+                             double *tang) {
   return normalEquationsImpl<NP>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
 }
 
@@ -307,8 +324,8 @@ bool normalEquationsPortable(const Cam &K, const EdgeGeom g0[2], const EdgeDeriv
 template <int NP, class Point>
 __attribute__((target("avx2,fma"))) bool
 normalEquationsAvx2(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, const Point *pts,
-                    const double *h, const double *res, int n, double A[7][7], double gv[7],
-                    double diag[7], double *tang) {
+                    const double *h, const double *res, int n, double A[kMaxNP][kMaxNP],
+                    double gv[kMaxNP], double diag[kMaxNP], double *tang) {
   return normalEquationsImpl<NP>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
 }
 
@@ -319,13 +336,16 @@ bool cpuHasAvx2() {
 
 template <class Point>
 bool normalEquations(int np, bool simd, const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D,
-                     const Point *pts, const double *h, const double *res, int n, double A[7][7],
-                     double gv[7], double diag[7], double *tang) {
+                     const Point *pts, const double *h, const double *res, int n,
+                     double A[kMaxNP][kMaxNP], double gv[kMaxNP], double diag[kMaxNP],
+                     double *tang) {
   if (simd && cpuHasAvx2())
-    return np == 7 ? normalEquationsAvx2<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
-                   : normalEquationsAvx2<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
-  return np == 7 ? normalEquationsPortable<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
-                 : normalEquationsPortable<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
+    return np == 9   ? normalEquationsAvx2<9>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
+           : np == 7 ? normalEquationsAvx2<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
+                     : normalEquationsAvx2<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
+  return np == 9   ? normalEquationsPortable<9>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
+         : np == 7 ? normalEquationsPortable<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
+                   : normalEquationsPortable<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
 }
 
 double medianOf(std::vector<double> &v, size_t n) {
@@ -347,9 +367,13 @@ BandModel applyBandStep(const BandModel &m, const double *d, int np) {
   o.center = m.center + cv::Vec3d(d[0], d[1], d[2]);
   o.normal = cv::normalize(n + d[3] * u + d[4] * t);
   cv::Vec3d v = m.half_bend;
-  if (np == 7)
+  if (np >= 7)
     v += d[5] * u + d[6] * t;
   o.half_bend = v - v.dot(o.normal) * o.normal;
+  cv::Vec3d a = m.bend_asym;
+  if (np == 9)
+    a += d[7] * u + d[8] * t;
+  o.bend_asym = a - a.dot(o.normal) * o.normal;
   return o;
 }
 
@@ -363,6 +387,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
   BandModel m = init;
   m.normal = cv::normalize(m.normal);
   m.half_bend -= m.half_bend.dot(m.normal) * m.normal;
+  m.bend_asym -= m.bend_asym.dot(m.normal) * m.normal;
   bool have[2] = {false, false};
   for (int k = 0; k < 2; ++k)
     have[k] = pts[k] && pts[k]->size() >= 6 && (side[k] == 1 || side[k] == -1);
@@ -371,9 +396,12 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     return false;
   if (two && side[0] == side[1])
     return false;
-  const int np = two && P.bend_prior_rad > 0 ? 7 : 5;
+  const int np = !(two && P.bend_prior_rad > 0) ? 5 : P.bend_asym_prior_rad > 0 ? 9 : 7;
   if (np == 5)
     m.half_bend = cv::Vec3d(0, 0, 0);
+  if (np < 9)
+    m.bend_asym = cv::Vec3d(0, 0, 0);
+  const int L = lanesFor(np); // tang_ row length
   const cv::Vec3d ref = std::abs(m.normal[0]) < 0.9 ? cv::Vec3d(1, 0, 0) : cv::Vec3d(0, 1, 0);
 
   // Points and their starting phases: nearest of 180 samples of the projected circle. The
@@ -414,7 +442,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
   res_.resize(n);
   scratch_.resize(3 * static_cast<size_t>(n));
   hess_.resize(n);
-  tang_.assign(8 * static_cast<size_t>(n),
+  tang_.assign(L * static_cast<size_t>(n),
                0.0); // no slide, no basin test before the first iteration
 
   const double tol2 = P.foot_tol_px * P.foot_tol_px;
@@ -449,7 +477,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
         // in its basin (the distance is convex there for any edge with b^2/a above that): the
         // search from it would end at the same foot. (|t| from the last normal equations; 0
         // for outliers and before the first iteration: always searched.)
-        const double tl = tang_[8 * static_cast<size_t>(i) + 7];
+        const double tl = tang_[L * static_cast<size_t>(i) + L - 1];
         const double dpsi = std::abs(q.cs * s2 - q.sn * c2); // sin of the phase difference
         if (tl > 0 && dpsi * tl < kSameFootPx && q.cs * c2 + q.sn * s2 > 0)
           continue;
@@ -481,10 +509,15 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     return mx;
   };
   auto priorCost = [&](const BandModel &mm, double sigma) {
-    if (np != 7)
+    if (np < 7)
       return 0.0;
     const double s = sigma / P.bend_prior_rad;
-    return P.bend_prior_weight * s * s * mm.half_bend.dot(mm.half_bend);
+    double c = P.bend_prior_weight * s * s * mm.half_bend.dot(mm.half_bend);
+    if (np == 9) {
+      const double sa = sigma / P.bend_asym_prior_rad;
+      c += P.bend_prior_weight * sa * sa * mm.bend_asym.dot(mm.bend_asym);
+    }
+    return c;
   };
   if (!residuals(m, 6, res_))
     return false;
@@ -548,7 +581,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     EdgeDerivs D = {};
     for (int j = 0; j < np; ++j) {
       const double h = j < 3 ? 1e-4 : 1e-6;
-      double d[7] = {0, 0, 0, 0, 0, 0, 0};
+      double d[kMaxNP] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
       d[j] = h;
       const BandModel mp = applyBandStep(m, d, np);
       d[j] = -h;
@@ -565,21 +598,23 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
           }
         }
     }
-    double An[7][7], gn[7], diag[7];
+    double An[kMaxNP][kMaxNP], gn[kMaxNP], diag[kMaxNP];
     const bool jok = normalEquations(np, P.simd, K, g0, D, pts_.data(), hess_.data(), res_.data(),
                                      n, An, gn, diag, tang_.data());
     if (!jok)
       return false;
-    Eigen::Matrix<double, 7, 7> A = Eigen::Matrix<double, 7, 7>::Zero();
-    Eigen::Matrix<double, 7, 1> gvec = Eigen::Matrix<double, 7, 1>::Zero();
+    using Mat = Eigen::Matrix<double, kMaxNP, kMaxNP>;
+    using Vec = Eigen::Matrix<double, kMaxNP, 1>;
+    Mat A = Mat::Zero();
+    Vec gvec = Vec::Zero();
     for (int a = 0; a < np; ++a) {
       gvec(a) = gn[a];
       for (int b = a; b < np; ++b)
         A(a, b) = A(b, a) = An[a][b];
     }
-    if (np == 7) {
-      // Prior on the half-bend, in the step's tangent basis (its gradient is exact: the
-      // half-bend components are linear in the step to first order).
+    if (np >= 7) {
+      // Prior on the half-bend (and the asymmetry), in the step's tangent basis (its gradient
+      // is exact: the bend components are linear in the step to first order).
       const cv::Vec3d nn = m.normal;
       cv::Vec3d u =
           std::abs(nn[0]) < 0.9 ? nn.cross(cv::Vec3d(1, 0, 0)) : nn.cross(cv::Vec3d(0, 1, 0));
@@ -590,6 +625,13 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       A(6, 6) += pw;
       gvec(5) += pw * m.half_bend.dot(u);
       gvec(6) += pw * m.half_bend.dot(t);
+      if (np == 9) {
+        const double sa = sigma / P.bend_asym_prior_rad, pa = P.bend_prior_weight * sa * sa;
+        A(7, 7) += pa;
+        A(8, 8) += pa;
+        gvec(7) += pa * m.bend_asym.dot(u);
+        gvec(8) += pa * m.bend_asym.dot(t);
+      }
     }
     // Marquardt scaling by the diagonal of the Gauss-Newton matrix (positive even where the
     // Newton weights are negative).
@@ -597,13 +639,13 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       diag[k] = std::max(diag[k], 1e-9);
     bool improved = false, converged = false;
     for (int tries = 0; tries < 10 && !improved; ++tries) {
-      Eigen::Matrix<double, 7, 7> Ad = A;
+      Mat Ad = A;
       for (int k = 0; k < np; ++k)
         Ad(k, k) += lambda * diag[k];
-      for (int k = np; k < 7; ++k)
-        Ad(k, k) = 1.0; // fixed half-bend: zero step
-      const Eigen::LDLT<Eigen::Matrix<double, 7, 7>> ldlt(Ad);
-      const Eigen::Matrix<double, 7, 1> d = -ldlt.solve(gvec);
+      for (int k = np; k < kMaxNP; ++k)
+        Ad(k, k) = 1.0; // fixed bend: zero step
+      const Eigen::LDLT<Mat> ldlt(Ad);
+      const Vec d = -ldlt.solve(gvec);
       if (!ldlt.isPositive() || !d.allFinite()) {
         lambda = std::max(lambda * 10, 1e-6);
         continue;
@@ -620,13 +662,13 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       // start a point in another basin (seen on a fit with a 1 px scale that then crept to the
       // cap along a worse valley).
       for (int i = 0; i < n; ++i) {
-        const double *T = &tang_[8 * static_cast<size_t>(i)];
+        const double *T = &tang_[L * static_cast<size_t>(i)];
         double dpsi = 0;
         for (int j = 0; j < np; ++j)
           dpsi -= T[j] * d(j);
         if (!P.predict_slide || dpsi == 0 ||
             !(std::abs(scratch_[3 * i + 2]) < kPredictMaxResidualPx) ||
-            !(std::abs(dpsi) * T[7] < kPredictMaxSlidePx))
+            !(std::abs(dpsi) * T[L - 1] < kPredictMaxSlidePx))
           continue;
         Pt &q = pts_[i];
         double c2 = q.cs - q.sn * dpsi, s2 = q.sn + q.cs * dpsi;
@@ -651,7 +693,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
           }
           // Converged (scale frozen): the step is far below the accuracy goals (0.1 um,
           // 1e-6 rad) or the cost stalls.
-          converged = frozen && ((d.head<3>().norm() < 1e-4 && d.tail<4>().norm() < 1e-6) ||
+          converged = frozen && ((d.head<3>().norm() < 1e-4 && d.tail<6>().norm() < 1e-6) ||
                                  c2 > (1 - 1e-9) * cost);
           break;
         }

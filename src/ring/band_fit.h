@@ -25,13 +25,19 @@ struct BandModel {
   cv::Vec3d center{0, 0, 0};    // band mid-plane circle centre (mm, camera frame)
   cv::Vec3d normal{0, 0, 1};    // unit, mid-plane normal
   cv::Vec3d half_bend{0, 0, 0}; // perpendicular to normal (rad): edge normals are normal -/+ it
+  // Perpendicular to normal (rad): the two halves of the band bend by half_bend -/+ bend_asym
+  // (base side / tip side), as where the band sits on a connector between segments of different
+  // curvature (piecewise constant curvature, the connector at the band's middle). Zero: the
+  // symmetric model.
+  cv::Vec3d bend_asym{0, 0, 0};
 };
 
 // Edge circle of the model at signed arc position side * band_width / 2 (side -1 or +1) along
 // the normal: centre and unit normal (constant-curvature backbone through the band).
 /* The band fit's local step: centre + d[0..2], the normal turned by d[3], d[4] in its tangent
- * basis, the half-bend moved by d[5], d[6] in the same basis (np = 7; np = 5 keeps it). Shared
- * with the centre covariance, which must differentiate in the fit's own parameters. */
+ * basis, the half-bend moved by d[5], d[6] in the same basis (np >= 7; np = 5 keeps it), the
+ * bend asymmetry by d[7], d[8] (np = 9; np < 9 keeps it). Shared with the centre covariance,
+ * which must differentiate in the fit's own parameters. */
 BandModel applyBandStep(const BandModel &m, const double *d, int np);
 
 void bandEdgeCircle(const BandModel &m, double band_width, int side, cv::Vec3d &center,
@@ -45,6 +51,9 @@ struct BandFitParams {
   double inlier_px = 1.0;         // orthogonal distance of an inlier (px), for rms / ratio
   double bend_prior_rad = 0.05;   // 1-sigma of the half-bend prior (0: bend fixed at zero)
   double bend_prior_weight = 4.0; // prior counted as this many points
+  // 1-sigma of the zero-mean prior on the bend asymmetry (rad; 0: symmetric bend), counted as
+  // bend_prior_weight points. The synthetic arm's connectors differ by up to ~0.03 rad.
+  double bend_asym_prior_rad = 0.0;
   // Speed settings; the defaults leave the optimum unchanged within 1 um of the plain search
   // (foot_tol_px 1e-7, reseed_px 0, predict_slide false; test_band_fit compares them):
   // Stop a point's foot-point search when its step is below this (px). The distance is

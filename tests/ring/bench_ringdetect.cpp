@@ -15,6 +15,7 @@
 // RING_CONTRAST override the thresholds); RING_BENCH_PLAIN=1 renders the arm scenes without
 // specular light, noise, motion and wobble; with DIAG, EDGEX lines give each half-arc edge's
 // size and centre error along its axes, DISC lines the size error on the rendered discs.
+#include "bench_halfarc_diag.h"
 #include "bench_scenes.h"
 #include "ring_scene.h"
 #include <algorithm>
@@ -138,6 +139,10 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
     p.edges.sloped_plateaus = false;
   if (const char *v = std::getenv("RING_LEVEL_OFFSET"))
     p.edges.level_offset = std::atof(v);
+  // Diagnosis of the band model: RING_BEND_ASYM the prior of the bend asymmetry (rad, 0: the
+  // symmetric model).
+  if (const char *v = std::getenv("RING_BEND_ASYM"))
+    p.band_fit.bend_asym_prior_rad = std::atof(v);
   return p;
 }
 
@@ -422,6 +427,8 @@ int main(int argc, char **argv) {
     return 0;
   }
   const bool diag = std::getenv("RING_BENCH_DIAG") != nullptr;
+  const bool halfarc = std::getenv("RING_BENCH_HALFARC") != nullptr;
+  sftest::HalfArcDiag halfarcDiag;
   if (std::getenv("RING_BENCH_DEMO")) {
     sf::synth::Scene s;
     sf::synth::Perturbation pert;
@@ -541,6 +548,8 @@ int main(int argc, char **argv) {
           }
           if (t.visible_fraction < 0.4 || !d->has_pose)
             continue;
+          if (halfarc)
+            halfarcDiag.add(fr, t, *d, ren.camera(), p, viewOf(fr.bgr), diag);
           const double z = cv::norm(t.center);
           const double ce = cv::norm(d->center - t.center), ne = axisAngleDeg(d->normal, t.normal);
           neesA.add(*d, t.center);
@@ -596,6 +605,8 @@ int main(int argc, char **argv) {
       }
     }
 
+  if (halfarc)
+    halfarcDiag.print();
   if (armOnly) {
     // One line of part A's figures (bench_seed_spread.sh runs this for several RANSAC seeds).
     int v40 = 0, h40 = 0;

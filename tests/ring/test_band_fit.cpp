@@ -324,3 +324,59 @@ TEST(BandFit, SimdAndPortableNormalEquationsAgree) {
     EXPECT_LT(axisAngleDeg(a.model.normal, b.model.normal), 1e-4) << "trial " << t;
   }
 }
+
+// A band on a connector between pieces of different curvature (the synthetic arm's rings: a
+// straight mount or segment on one side, a bent segment on the other). Exact half arcs: the
+// symmetric bend model cannot follow them (its normal is off by about half the difference of
+// the halves' bends, as on the benchmark's arm scenes), the asymmetric one fits them exactly.
+TEST(BandFit, AsymmetricBendOfAConnectorIsFittedExactly) {
+  const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
+  std::mt19937 rng(23);
+  BandFitter fitter;
+  BandFitParams sym, asym;
+  sym.bend_asym_prior_rad = 0;
+  asym.bend_asym_prior_rad = 1.0; // weak: exactness of the model, not of the prior
+  int n = 0;
+  double symNormal = 0, symEdge = 0, asymNormal = 0, asymEdge = 0;
+  for (int t = 0; t < 30; ++t) {
+    BandModel truth = randomBand(rng, 40, 80, 0.012);
+    // Base half straight, tip half bent by 0.024 rad (curvature 0.016 / mm over 1.5 mm).
+    truth.bend_asym = truth.half_bend;
+    std::vector<cv::Point2d> pts[2];
+    bandPoints(cam, truth, pts, 0, rng);
+    if (pts[0].size() < 50 || pts[1].size() < 50)
+      continue;
+    const std::vector<cv::Point2d> *pp[2] = {&pts[0], &pts[1]};
+    const int side[2] = {-1, 1};
+    const BandModel start = perturbed(truth, rng, 0.3, 0.035);
+    BandFitResult rs, ra;
+    ASSERT_TRUE(fitter.fit(pp, side, cam, kR, kW, start, sym, rs)) << "trial " << t;
+    ASSERT_TRUE(fitter.fit(pp, side, cam, kR, kW, start, asym, ra)) << "trial " << t;
+    ++n;
+    // Exact data, but the bend asymmetry is a weakly determined direction: the fit stops on a
+    // flat valley floor a little short of the truth in a few trials.
+    EXPECT_LT(cv::norm(ra.model.center - truth.center), 0.01) << "trial " << t;
+    EXPECT_LT(axisAngleDeg(ra.model.normal, truth.normal), 0.3) << "trial " << t;
+    asymNormal += std::pow(axisAngleDeg(ra.model.normal, truth.normal), 2);
+    symNormal += std::pow(axisAngleDeg(rs.model.normal, truth.normal), 2);
+    for (int k = 0; k < 2; ++k) {
+      cv::Vec3d c, nk;
+      bandEdgeCircle(truth, kW, k == 0 ? -1 : 1, c, nk);
+      Ellipse e;
+      ASSERT_TRUE(projectCircle(cam, c, nk, kR, e));
+      EXPECT_LT(centreErr(ra.edges[k], e), 0.03) << "trial " << t;
+      asymEdge += std::pow(centreErr(ra.edges[k], e), 2);
+      symEdge += std::pow(centreErr(rs.edges[k], e), 2);
+    }
+  }
+  EXPECT_GT(n, 20);
+  std::printf("exact connector arcs, normal / edge-centre RMS: symmetric model %.3f deg / %.3f px, "
+              "asymmetric %.3f deg / %.4f px\n",
+              std::sqrt(symNormal / n), std::sqrt(symEdge / (2 * n)), std::sqrt(asymNormal / n),
+              std::sqrt(asymEdge / (2 * n)));
+  EXPECT_LT(std::sqrt(asymNormal / n), 0.1);
+  EXPECT_LT(std::sqrt(asymEdge / (2 * n)), 0.01);
+  // The case is one the symmetric model gets wrong (so that the test above means something).
+  EXPECT_GT(std::sqrt(symNormal / n), 0.3);
+  EXPECT_GT(std::sqrt(symEdge / (2 * n)), 0.1);
+}

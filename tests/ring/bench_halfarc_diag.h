@@ -1,0 +1,376 @@
+// Diagnosis of the half-arc edge-ellipse centre error of bench_ringdetect (issue 4), behind
+// RING_BENCH_HALFARC=1. Per posed ring of the arm scenes:
+//  - decomposition of the reported edge ellipses' centre error along / across the projected arm
+//    axis (signs: towards the tip, towards the visible side of the arc);
+//  - model check: points exactly on the true edge conics over the phases where the tube faces
+//    the camera, fitted with the band model from the true pose (error ~0 unless the model and
+//    the renderer disagree);
+//  - point check: sub-pixel edge points searched from the true conics in the frame, their signed
+//    orthogonal distance to the truth (> 0 towards the band) by position along the arc, and the
+//    band fit of those points.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+#include <opencv2/imgproc.hpp>
+
+#include "ring/band_fit.h"
+#include "ring/circle_pose.h"
+#include "ring/green_mask.h"
+#include "ring/ring_detector.h"
+#include "ring/subpixel_edges.h"
+#include "synth/scene_renderer.h"
+
+namespace sftest {
+
+struct HalfArcDiag {
+  struct Acc {
+    double s = 0, s2 = 0;
+    size_t n = 0;
+    void add(double v) {
+      s += v;
+      s2 += v * v;
+      ++n;
+    }
+    double mean() const { return n ? s / n : NAN; }
+    double rms() const { return n ? std::sqrt(s2 / n) : NAN; }
+  };
+  // reported edges: centre error components; model check; point check
+  Acc along, across, total;
+  Acc exact_edge, exact_center_mm, exact_normal_deg;
+  Acc sub_edge, sub_center_mm, sub_normal_deg;
+  Acc pt_bins[5], pt_all;
+  // fits of the true foot points moved by parts of the measured point offsets
+  Acc part_edge[3], part_normal[3];
+  Acc along_vis;
+  std::vector<cv::Point2d> part[3][2];
+  // offsets by image distance from the tube's silhouette, and fits without the points near it
+  static constexpr int kSilBins = 8;
+  Acc sil_bins[kSilBins];
+  static constexpr double kSilCut[3] = {2, 4, 8};
+  Acc silcut_edge[3], silcut_normal[3];
+  std::vector<cv::Point2d> silcut[3][2];
+  // Image distance (px, approximate) of circle point X from the tube's outline: the surface
+  // normal r makes cos mu = -r . X / |X| with the viewing ray; R (1 - sqrt(1 - mu^2)) of arc
+  // from the outline, seen at f / z.
+  static double silhouetteDistancePx(const sf::CameraModel &cam, const cv::Vec3d &c,
+                                     const cv::Vec3d &n, double R, const cv::Point2d &p) {
+    const cv::Vec3d ray((p.x - cam.cx - 0.5) / cam.fx, (p.y - cam.cy - 0.5) / cam.fy, 1.0);
+    const double den = ray.dot(n);
+    if (std::abs(den) < 1e-9)
+      return 0;
+    const cv::Vec3d X = (c.dot(n) / den) * ray;
+    cv::Vec3d r = X - c;
+    r = cv::normalize(r - r.dot(n) * n);
+    const double mu = std::max(0.0, -r.dot(X) / cv::norm(X));
+    return R * (1 - std::sqrt(std::max(0.0, 1 - mu * mu))) * cam.fx / X[2];
+  }
+  sf::ring::BandFitter fitter;
+  std::vector<cv::Point2d> exact[2], sub[2];
+  std::vector<double> phase;
+  cv::Mat green, blur;
+
+  static sf::ring::Ellipse toEllipse(const sf::synth::ProjectedEllipse &p) {
+    sf::ring::Ellipse e;
+    e.cx = p.cx;
+    e.cy = p.cy;
+    e.a = p.a;
+    e.b = p.b;
+    e.theta = p.angle_deg * CV_PI / 180;
+    return e;
+  }
+
+  // The true 3-D edge circle (its closed-form solution nearest the true ring normal).
+  static bool trueEdge(const sf::synth::TruthRing &t, int q, const sf::CameraModel &cam, double R,
+                       cv::Vec3d &c, cv::Vec3d &n) {
+    sf::ring::CirclePose s[2];
+    if (sf::ring::circlePosesFromEllipse(toEllipse(t.edges[q]), cam, R, s) != 2)
+      return false;
+    const int k =
+        std::abs(s[0].normal.dot(t.normal)) >= std::abs(s[1].normal.dot(t.normal)) ? 0 : 1;
+    c = s[k].center;
+    n = s[k].normal.dot(t.normal) >= 0 ? s[k].normal : -s[k].normal;
+    return true;
+  }
+
+  void add(const sf::synth::RenderedFrame &fr, const sf::synth::TruthRing &t,
+           const sf::ring::RingDetection &d, const sf::CameraModel &cam,
+           const sf::ring::RingDetectorParams &P, const sf::ring::ImageView &img, bool verbose) {
+    using namespace sf::ring;
+    const double R = 0.5 * P.ring_diameter_mm, w = P.band_width_mm;
+    const int W = fr.bgr.cols, H = fr.bgr.rows;
+    // Projected arm axis at the ring (towards the tip).
+    const cv::Point2d pc = projectUndistorted(cam, t.center);
+    cv::Point2d ax = projectUndistorted(cam, t.center + 1.0 * t.normal) - pc;
+    ax *= 1.0 / std::max(1e-9, cv::norm(ax));
+    const cv::Point2d perp(-ax.y, ax.x);
+    double phi_range[2][2];
+    bool have[2] = {false, false};
+    cv::Vec3d ec[2], en[2];
+    for (int q = 0; q < 2; ++q) {
+      exact[q].clear();
+      cv::Vec3d c, n;
+      if (!trueEdge(t, q, cam, R, c, n))
+        continue;
+      ec[q] = c;
+      en[q] = n;
+      cv::Vec3d u = n.cross(std::abs(n[0]) < 0.9 ? cv::Vec3d(1, 0, 0) : cv::Vec3d(0, 1, 0));
+      u = cv::normalize(u);
+      const cv::Vec3d v = n.cross(u);
+      // Visible run of phases on the circle (facing the camera, in the image), from its start.
+      const int M = 1440;
+      std::vector<char> vis(M);
+      std::vector<cv::Point2d> px(M);
+      for (int j = 0; j < M; ++j) {
+        const double a = 2 * CV_PI * j / M;
+        const cv::Vec3d rad = std::cos(a) * u + std::sin(a) * v, p = c + R * rad;
+        px[j] = projectUndistorted(cam, p);
+        vis[j] = p[2] > 1e-6 && rad.dot(p) < 0 && px[j].x >= 0 && px[j].y >= 0 && px[j].x < W &&
+                 px[j].y < H;
+      }
+      int start = -1;
+      for (int j = 0; j < M && start < 0; ++j)
+        if (vis[j] && !vis[(j + M - 1) % M])
+          start = j;
+      if (start < 0)
+        continue;
+      for (int j = 0; j < M && vis[(start + j) % M]; ++j)
+        exact[q].push_back(px[(start + j) % M]);
+      if (exact[q].size() < 20)
+        continue;
+      // Ellipse phases of the run's ends, ordered so that the run is phi0 -> phi1.
+      const Ellipse te = toEllipse(t.edges[q]);
+      double p0 = te.phaseOf(exact[q].front()), p1 = te.phaseOf(exact[q].back()),
+             pm = te.phaseOf(exact[q][exact[q].size() / 2]);
+      auto wrapUp = [](double x, double from) {
+        while (x < from)
+          x += 2 * CV_PI;
+        while (x >= from + 2 * CV_PI)
+          x -= 2 * CV_PI;
+        return x;
+      };
+      if (wrapUp(pm, p0) > wrapUp(p1, p0))
+        std::swap(p0, p1);
+      phi_range[q][0] = p0;
+      phi_range[q][1] = wrapUp(p1, p0);
+      have[q] = true;
+    }
+    // Reported edges against the truth: along / across the arm axis.
+    for (int e = 0; e < d.n_edges; ++e) {
+      int bq = 0;
+      double best = 1e9;
+      for (int q = 0; q < 2; ++q) {
+        const double eq = std::hypot(d.edges[e].ellipse.cx - t.edges[q].cx,
+                                     d.edges[e].ellipse.cy - t.edges[q].cy);
+        if (eq < best) {
+          best = eq;
+          bq = q;
+        }
+      }
+      const cv::Point2d err(d.edges[e].ellipse.cx - t.edges[bq].cx,
+                            d.edges[e].ellipse.cy - t.edges[bq].cy);
+      double sgn = 1;
+      if (!exact[bq].empty()) {
+        const cv::Point2d mid = exact[bq][exact[bq].size() / 2];
+        sgn = (mid - cv::Point2d(t.edges[bq].cx, t.edges[bq].cy)).dot(perp) >= 0 ? 1 : -1;
+      }
+      along.add(err.dot(ax));
+      across.add(sgn * err.dot(perp));
+      if (!exact[bq].empty()) {
+        const cv::Point2d mid = exact[bq][exact[bq].size() / 2];
+        const double sv = (mid - cv::Point2d(t.edges[bq].cx, t.edges[bq].cy)).dot(ax) >= 0 ? 1 : -1;
+        along_vis.add(sv * err.dot(ax));
+      }
+      total.add(cv::norm(err));
+    }
+    if (!have[0] || !have[1])
+      return;
+    const int side[2] = {-1, 1};
+    BandModel init;
+    init.center = t.center;
+    init.normal = t.normal;
+    const std::vector<cv::Point2d> *pp[2] = {&exact[0], &exact[1]};
+    BandFitResult f;
+    double ex_e[2] = {NAN, NAN};
+    if (fitter.fit(pp, side, cam, R, w, init, P.band_fit, f)) {
+      for (int q = 0; q < 2; ++q) {
+        ex_e[q] = std::hypot(f.edges[q].cx - t.edges[q].cx, f.edges[q].cy - t.edges[q].cy);
+        exact_edge.add(ex_e[q]);
+      }
+      exact_center_mm.add(cv::norm(f.model.center - t.center));
+      exact_normal_deg.add(axisAngleDeg(f.model.normal, t.normal));
+    }
+    // Sub-pixel points searched from the true conics over the visible phases.
+    double pt_mean[2] = {NAN, NAN};
+    for (int q = 0; q < 2; ++q) {
+      sub[q].clear();
+      const Ellipse te = toEllipse(t.edges[q]);
+      cv::Rect bb(static_cast<int>(te.cx - te.a) - 8, static_cast<int>(te.cy - te.a) - 8,
+                  static_cast<int>(2 * te.a) + 16, static_cast<int>(2 * te.a) + 16);
+      bb &= cv::Rect(0, 0, W, H);
+      if (bb.width < 8 || bb.height < 8)
+        continue;
+      greenness(img, bb, green);
+      cv::GaussianBlur(green, blur, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+      phase.clear();
+      subpixelEdgesAlongEllipse(blur, bb.tl(), te, phi_range[q][0], phi_range[q][1], nullptr,
+                                P.edges, sub[q], &phase);
+      const EllipseDistance dist(te);
+      Acc m;
+      std::vector<double> off;
+      std::vector<cv::Point2d> foot, nrmv;
+      for (size_t i = 0; i < sub[q].size(); ++i) {
+        double ph = 0;
+        const double r = orthogonalDistance(te, sub[q][i], &ph);
+        if (std::abs(r) > 1.5)
+          continue;
+        off.push_back(r);
+        foot.push_back(te.point(ph));
+        nrmv.push_back(te.normal(ph));
+      }
+      for (int k = 0; k < 3; ++k) {
+        part[k][q].clear();
+        silcut[k][q].clear();
+      }
+      for (size_t i = 0; i < sub[q].size(); ++i) {
+        const double ds = silhouetteDistancePx(cam, ec[q], en[q], R, sub[q][i]);
+        const double r = orthogonalDistance(te, sub[q][i]);
+        if (std::abs(r) <= 1.5)
+          sil_bins[std::min(kSilBins - 1, static_cast<int>(ds / 2))].add(r);
+        for (int k = 0; k < 3; ++k)
+          if (ds >= kSilCut[k])
+            silcut[k][q].push_back(sub[q][i]);
+      }
+      const int hwin = 15;
+      for (size_t i = 0; i < off.size(); ++i) {
+        double sm = 0;
+        int cnt = 0;
+        for (int j = -hwin; j <= hwin; ++j) {
+          const long ii = static_cast<long>(i) + j;
+          if (ii >= 0 && ii < static_cast<long>(off.size())) {
+            sm += off[ii];
+            ++cnt;
+          }
+        }
+        sm /= cnt;
+        part[0][q].push_back(foot[i] + off[i] * nrmv[i]);
+        part[1][q].push_back(foot[i] + sm * nrmv[i]);
+        part[2][q].push_back(foot[i] + (off[i] - sm) * nrmv[i]);
+      }
+      for (size_t i = 0; i < sub[q].size(); ++i) {
+        const cv::Point2d &p = sub[q][i];
+        const double r = dist(p);
+        // Band side: the greener of the two sides along the ellipse normal.
+        const cv::Point2d nrm = te.normal(te.phaseOf(p));
+        const cv::Point2d a = p + 2.0 * nrm - cv::Point2d(bb.tl()),
+                          b = p - 2.0 * nrm - cv::Point2d(bb.tl());
+        const double s =
+            sampleBilinear(blur, a.x, a.y) >= sampleBilinear(blur, b.x, b.y) ? 1.0 : -1.0;
+        if (std::abs(r) > 1.5)
+          continue; // another edge or a highlight: not this edge's point error
+        double fr01 = (phase[i] - phi_range[q][0]) / (phi_range[q][1] - phi_range[q][0]);
+        fr01 = std::min(0.999, std::max(0.0, fr01));
+        pt_bins[static_cast<int>(fr01 * 5)].add(s * r);
+        pt_all.add(s * r);
+        m.add(s * r);
+      }
+      pt_mean[q] = m.mean();
+    }
+    double sb_e[2] = {NAN, NAN};
+    if (sub[0].size() >= 20 && sub[1].size() >= 20) {
+      const std::vector<cv::Point2d> *ps[2] = {&sub[0], &sub[1]};
+      if (fitter.fit(ps, side, cam, R, w, init, P.band_fit, f)) {
+        for (int q = 0; q < 2; ++q) {
+          sb_e[q] = std::hypot(f.edges[q].cx - t.edges[q].cx, f.edges[q].cy - t.edges[q].cy);
+          sub_edge.add(sb_e[q]);
+        }
+        sub_center_mm.add(cv::norm(f.model.center - t.center));
+        sub_normal_deg.add(axisAngleDeg(f.model.normal, t.normal));
+      }
+    }
+    for (int k = 0; k < 3; ++k) {
+      if (silcut[k][0].size() < 20 || silcut[k][1].size() < 20)
+        continue;
+      const std::vector<cv::Point2d> *ps[2] = {&silcut[k][0], &silcut[k][1]};
+      if (fitter.fit(ps, side, cam, R, w, init, P.band_fit, f)) {
+        for (int q = 0; q < 2; ++q)
+          silcut_edge[k].add(
+              std::hypot(f.edges[q].cx - t.edges[q].cx, f.edges[q].cy - t.edges[q].cy));
+        silcut_normal[k].add(axisAngleDeg(f.model.normal, t.normal));
+      }
+    }
+    for (int k = 0; k < 3; ++k) {
+      if (part[k][0].size() < 20 || part[k][1].size() < 20)
+        continue;
+      const std::vector<cv::Point2d> *ps[2] = {&part[k][0], &part[k][1]};
+      if (fitter.fit(ps, side, cam, R, w, init, P.band_fit, f)) {
+        for (int q = 0; q < 2; ++q)
+          part_edge[k].add(
+              std::hypot(f.edges[q].cx - t.edges[q].cx, f.edges[q].cy - t.edges[q].cy));
+        part_normal[k].add(axisAngleDeg(f.model.normal, t.normal));
+      }
+    }
+    if (verbose)
+      std::printf("HALFARC ring=%d z=%.1f b/a=%.3f arc=%zu/%zu exact-fit edge err %.3f %.3f px "
+                  "subpx-fit %.3f %.3f px point bias %.3f %.3f px reported centre err %.3f mm "
+                  "normal %.2f deg\n",
+                  t.index, cv::norm(t.center), t.edges[0].b / t.edges[0].a, exact[0].size(),
+                  exact[1].size(), ex_e[0], ex_e[1], sb_e[0], sb_e[1], pt_mean[0], pt_mean[1],
+                  cv::norm(d.center - t.center), axisAngleDeg(d.normal, t.normal));
+  }
+
+  void print() const {
+    std::printf("\nHalf-arc diagnosis (RING_BENCH_HALFARC):\n");
+    std::printf("| quantity | mean | RMS | n |\n|---|---|---|---|\n");
+    auto row = [](const char *name, const Acc &a) {
+      std::printf("| %s | %.4f | %.4f | %zu |\n", name, a.mean(), a.rms(), a.n);
+    };
+    row("reported edge centre error (px)", total);
+    row("  along the arm axis, + towards the tip (px)", along);
+    row("  across the axis, + towards the visible side (px)", across);
+    row("  along the arm axis, + towards the visible side (px)", along_vis);
+    row("model check: exact points, edge centre error (px)", exact_edge);
+    row("model check: 3-D centre error (mm)", exact_center_mm);
+    row("model check: normal error (deg)", exact_normal_deg);
+    row("sub-pixel points from the true conics: fit edge centre error (px)", sub_edge);
+    row("  3-D centre error (mm)", sub_center_mm);
+    row("  normal error (deg)", sub_normal_deg);
+    const char *pn[3] = {"true foot points + measured offsets", "  + offsets smoothed over +-15",
+                         "  + offsets minus smoothed (high-frequency part)"};
+    for (int k = 0; k < 3; ++k) {
+      char name[128];
+      std::snprintf(name, sizeof name, "%s: edge centre error (px)", pn[k]);
+      row(name, part_edge[k]);
+      std::snprintf(name, sizeof name, "%s: normal error (deg)", pn[k]);
+      row(name, part_normal[k]);
+    }
+    for (int k = 0; k < 3; ++k) {
+      char name[128];
+      std::snprintf(name, sizeof name,
+                    "sub-pixel points >= %.0f px from the silhouette: edge centre error (px)",
+                    kSilCut[k]);
+      row(name, silcut_edge[k]);
+      std::snprintf(name, sizeof name, "  normal error (deg)");
+      row(name, silcut_normal[k]);
+    }
+    for (int b = 0; b < kSilBins; ++b) {
+      char name[128];
+      std::snprintf(name, sizeof name,
+                    "point offset (px, + outside the ellipse), %d-%d px from "
+                    "the silhouette",
+                    2 * b, 2 * b + 2);
+      row(name, sil_bins[b]);
+    }
+    row("point offset towards the band (px), all", pt_all);
+    for (int b = 0; b < 5; ++b) {
+      char name[96];
+      std::snprintf(name, sizeof name, "  arc position %.1f-%.1f", 0.2 * b, 0.2 * b + 0.2);
+      row(name, pt_bins[b]);
+    }
+  }
+};
+
+} // namespace sftest
