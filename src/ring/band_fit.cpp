@@ -210,17 +210,14 @@ int nearestSample(const SampleRing &s, double px, double py, int hint) {
   return bj;
 }
 
-// Up to 9 parameters; rows of the normal equations run over lanes: 8 for up to 7 parameters,
-// 12 for 9 (the last lane of a point's slide row holds |tangent|).
-constexpr int kMaxNP = 9, kMaxLanes = 12;
-constexpr int lanesFor(int np) {
-  return np > 7 ? 12 : 8;
-}
+// Up to 9 parameters (the bend asymmetry's two need no lanes of their own: see fit); rows of
+// the normal equations run over 8 lanes, the last lane of a point's slide row holds |tangent|.
+constexpr int kMaxNP = 9, kLanes = 8;
 
 // Per-edge derivatives of the 3-D point at fixed phase, X_j = C_j + cs A_j + sn B_j, laid out
 // for vector loops over the parameters j (padded with zeros).
 struct EdgeDerivs {
-  alignas(32) double m[2][3][3][kMaxLanes]; // [edge][component][C, A, B][parameter]
+  alignas(32) double m[2][3][3][kLanes]; // [edge][component][C, A, B][parameter]
 };
 
 // Normal equations of one iteration in one pass over the points: each point's Jacobian row
@@ -229,13 +226,13 @@ struct EdgeDerivs {
 // matrix A (weights h), the gradient g (weights w) and the IRLS diagonal (weights w). The same
 // derivative projected on the tangent gives how far each foot point slides along the curve per
 // unit step (tang, phase per parameter): the tries start their foot-point search there.
-// Rows and the update loops run over 8 (12) lanes, so that they vectorise (AVX2 clone below).
+// Rows and the update loops run over 8 lanes, so that they vectorise (AVX2 clone below).
 template <int NP, class Point>
 inline __attribute__((always_inline)) bool
 normalEquationsImpl(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, const Point *pts,
                     const double *h, const double *res, int n, double A[kMaxNP][kMaxNP],
                     double gv[kMaxNP], double diag[kMaxNP], double *tang) {
-  constexpr int L = lanesFor(NP);
+  constexpr int L = kLanes;
   alignas(32) double Aa[NP][L] = {}, ga[L] = {}, da[L] = {};
   for (int i = 0; i < n; ++i) {
     const int e = pts[i].edge;
@@ -285,21 +282,15 @@ normalEquationsImpl(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, con
       ga[j] += wr * J[j];
       da[j] += wi * J[j] * J[j];
     }
-    // Upper triangle in blocks of 4 lanes: rows 0-3 all columns, rows 4-7 columns 4 on, rows 8
-    // on columns 8 on.
+    // Upper triangle in blocks of 4 lanes: rows 0-3 all 8 columns, rows 4-6 columns 4-7.
     for (int j = 0; j < (NP < 4 ? NP : 4); ++j) {
       const double hj = hi * J[j];
       for (int k = 0; k < L; ++k)
         Aa[j][k] += hj * J[k];
     }
-    for (int j = 4; j < (NP < 8 ? NP : 8); ++j) {
+    for (int j = 4; j < NP; ++j) {
       const double hj = hi * J[j];
       for (int k = 4; k < L; ++k)
-        Aa[j][k] += hj * J[k];
-    }
-    for (int j = 8; j < NP; ++j) {
-      const double hj = hi * J[j];
-      for (int k = 8; k < L; ++k)
         Aa[j][k] += hj * J[k];
     }
   }
@@ -340,12 +331,10 @@ bool normalEquations(int np, bool simd, const Cam &K, const EdgeGeom g0[2], cons
                      double A[kMaxNP][kMaxNP], double gv[kMaxNP], double diag[kMaxNP],
                      double *tang) {
   if (simd && cpuHasAvx2())
-    return np == 9   ? normalEquationsAvx2<9>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
-           : np == 7 ? normalEquationsAvx2<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
-                     : normalEquationsAvx2<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
-  return np == 9   ? normalEquationsPortable<9>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
-         : np == 7 ? normalEquationsPortable<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
-                   : normalEquationsPortable<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
+    return np == 7 ? normalEquationsAvx2<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
+                   : normalEquationsAvx2<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
+  return np == 7 ? normalEquationsPortable<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
+                 : normalEquationsPortable<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
 }
 
 double medianOf(std::vector<double> &v, size_t n) {
@@ -401,7 +390,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     m.half_bend = cv::Vec3d(0, 0, 0);
   if (np < 9)
     m.bend_asym = cv::Vec3d(0, 0, 0);
-  const int L = lanesFor(np); // tang_ row length
+  const int L = kLanes; // tang_ row length
   const cv::Vec3d ref = std::abs(m.normal[0]) < 0.9 ? cv::Vec3d(1, 0, 0) : cv::Vec3d(0, 1, 0);
 
   // Points and their starting phases: nearest of 180 samples of the projected circle. The
@@ -439,6 +428,9 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     }
   }
   const int n = static_cast<int>(pts_.size());
+  int edge_begin[3] = {0, 0, n}; // the points of edge k are [edge_begin[k], edge_begin[k + 1])
+  while (edge_begin[1] < n && pts_[edge_begin[1]].edge == 0)
+    ++edge_begin[1];
   res_.resize(n);
   scratch_.resize(3 * static_cast<size_t>(n));
   hess_.resize(n);
@@ -579,7 +571,8 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     // the projection is differentiated analytically per point (normalEquations).
     edgeGeoms(m, g0);
     EdgeDerivs D = {};
-    for (int j = 0; j < np; ++j) {
+    const int npd = std::min(np, 7); // differentiated parameters (see the asymmetry below)
+    for (int j = 0; j < npd; ++j) {
       const double h = j < 3 ? 1e-4 : 1e-6;
       double d[kMaxNP] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
       d[j] = h;
@@ -599,8 +592,45 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
         }
     }
     double An[kMaxNP][kMaxNP], gn[kMaxNP], diag[kMaxNP];
-    const bool jok = normalEquations(np, P.simd, K, g0, D, pts_.data(), hess_.data(), res_.data(),
-                                     n, An, gn, diag, tang_.data());
+    bool jok = true;
+    if (np < 9) {
+      jok = normalEquations(np, P.simd, K, g0, D, pts_.data(), hess_.data(), res_.data(), n, An, gn,
+                            diag, tang_.data());
+    } else {
+      // The asymmetry moves edge k's circle exactly as side[k] times the same move of the
+      // half-bend does (its bend vector is half_bend + side bend_asym): its Jacobian columns are
+      // side[k] x the half-bend's. So the 9-parameter normal equations are sums over the edges
+      // of each edge's 7-parameter ones, at no extra cost per point.
+      for (int a = 0; a < kMaxNP; ++a) {
+        gn[a] = diag[a] = 0;
+        for (int b = 0; b < kMaxNP; ++b)
+          An[a][b] = 0;
+      }
+      for (int k = 0; k < 2 && jok; ++k) {
+        const int b0 = edge_begin[k], cnt = edge_begin[k + 1] - b0;
+        if (cnt == 0)
+          continue;
+        double Ak[kMaxNP][kMaxNP], gk[kMaxNP], dk[kMaxNP];
+        jok = normalEquations(7, P.simd, K, g0, D, pts_.data() + b0, hess_.data() + b0,
+                              res_.data() + b0, cnt, Ak, gk, dk, tang_.data() + L * b0);
+        auto sym = [&](int a, int b) { return a <= b ? Ak[a][b] : Ak[b][a]; };
+        const double sk = side[k];
+        for (int a = 0; a < 7; ++a) {
+          gn[a] += gk[a];
+          diag[a] += dk[a];
+          for (int b = a; b < 7; ++b)
+            An[a][b] += Ak[a][b];
+          for (int q = 0; q < 2; ++q)
+            An[a][7 + q] += sk * sym(a, 5 + q);
+        }
+        for (int q = 0; q < 2; ++q) {
+          gn[7 + q] += sk * gk[5 + q];
+          diag[7 + q] += dk[5 + q];
+          for (int r = q; r < 2; ++r)
+            An[7 + q][7 + r] += sym(5 + q, 5 + r);
+        }
+      }
+    }
     if (!jok)
       return false;
     using Mat = Eigen::Matrix<double, kMaxNP, kMaxNP>;
@@ -664,8 +694,10 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       for (int i = 0; i < n; ++i) {
         const double *T = &tang_[L * static_cast<size_t>(i)];
         double dpsi = 0;
-        for (int j = 0; j < np; ++j)
+        for (int j = 0; j < std::min(np, 7); ++j)
           dpsi -= T[j] * d(j);
+        if (np == 9) // the asymmetry's slide: side x the half-bend's
+          dpsi -= side[pts_[i].edge] * (T[5] * d(7) + T[6] * d(8));
         if (!P.predict_slide || dpsi == 0 ||
             !(std::abs(scratch_[3 * i + 2]) < kPredictMaxResidualPx) ||
             !(std::abs(dpsi) * T[L - 1] < kPredictMaxSlidePx))

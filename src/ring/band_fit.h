@@ -8,7 +8,11 @@
 // distance of the points to the projected edge circles (one phase per point on its circle,
 // eliminated per iteration), Levenberg-Marquardt on the Tukey cost (robust scale frozen once it
 // stops shrinking, Newton weights: it converges); the half-bend has a weak zero-mean prior so
-// that a straight band stays straight when the data cannot tell.
+// that a straight band stays straight when the data cannot tell. The band's two halves may bend
+// differently (bend_asym, 2 more parameters with a tight prior): the arm's rings sit on the
+// connectors between segments of different curvature, where the symmetric model put half the
+// difference of the halves' bends into the normal (0.55 deg RMS on exact points of the
+// benchmark's arm scenes, bench_ringdetect RING_BENCH_HALFARC).
 #pragma once
 
 #include <vector>
@@ -51,9 +55,13 @@ struct BandFitParams {
   double inlier_px = 1.0;         // orthogonal distance of an inlier (px), for rms / ratio
   double bend_prior_rad = 0.05;   // 1-sigma of the half-bend prior (0: bend fixed at zero)
   double bend_prior_weight = 4.0; // prior counted as this many points
-  // 1-sigma of the zero-mean prior on the bend asymmetry (rad; 0: symmetric bend), counted as
-  // bend_prior_weight points. The synthetic arm's connectors differ by up to ~0.03 rad.
-  double bend_asym_prior_rad = 0.0;
+  // 1-sigma of the zero-mean prior on the bend asymmetry (rad; 0: symmetric bend, 7 parameters),
+  // counted as bend_prior_weight points. Tight because the asymmetry is weakly determined by half
+  // arcs: on the benchmark's arm scenes (40-80 mm) normal / half-arc centre / NEES mean: 0 (off):
+  // 0.57 deg / 0.447 px / 5.59; 0.0025: 0.40 / 0.425 / 5.73; 0.005: 0.32 / 0.419 / 6.40; 0.01:
+  // 0.34 / 0.420 / 6.76; 0.05: 0.79 / 0.559 (the asymmetry then follows the point noise). The
+  // centre covariance does not count this parameter's uncertainty, hence the NEES rise.
+  double bend_asym_prior_rad = 0.0025;
   // Speed settings; the defaults leave the optimum unchanged within 1 um of the plain search
   // (foot_tol_px 1e-7, reseed_px 0, predict_slide false; test_band_fit compares them):
   // Stop a point's foot-point search when its step is below this (px). The distance is

@@ -44,7 +44,7 @@ struct HalfArcDiag {
   Acc sub_edge, sub_center_mm, sub_normal_deg;
   Acc pt_bins[5], pt_all;
   // fits of the true foot points moved by parts of the measured point offsets
-  Acc part_edge[3], part_normal[3];
+  Acc part_edge[3], part_normal[3], part_off[3];
   Acc along_vis;
   std::vector<cv::Point2d> part[3][2];
   // offsets by image distance from the tube's silhouette, and fits without the points near it
@@ -256,6 +256,9 @@ struct HalfArcDiag {
           }
         }
         sm /= cnt;
+        part_off[0].add(off[i]);
+        part_off[1].add(sm);
+        part_off[2].add(off[i] - sm);
         part[0][q].push_back(foot[i] + off[i] * nrmv[i]);
         part[1][q].push_back(foot[i] + sm * nrmv[i]);
         part[2][q].push_back(foot[i] + (off[i] - sm) * nrmv[i]);
@@ -346,6 +349,8 @@ struct HalfArcDiag {
       row(name, part_edge[k]);
       std::snprintf(name, sizeof name, "%s: normal error (deg)", pn[k]);
       row(name, part_normal[k]);
+      std::snprintf(name, sizeof name, "%s: the offsets (px)", pn[k]);
+      row(name, part_off[k]);
     }
     for (int k = 0; k < 3; ++k) {
       char name[128];

@@ -605,8 +605,10 @@ int main(int argc, char **argv) {
       }
     }
 
-  if (halfarc)
+  if (halfarc) {
     halfarcDiag.print();
+    neesA.print("arm scenes");
+  }
   if (armOnly) {
     // One line of part A's figures (bench_seed_spread.sh runs this for several RANSAC seeds).
     int v40 = 0, h40 = 0;

@@ -103,6 +103,10 @@ TEST(BandFit, ExactHalfArcsAreFittedExactly) {
   std::mt19937 rng(11);
   BandFitter fitter;
   BandFitParams p;
+  // With the bend asymmetry (9 parameters) one of these exact fits needs more than the
+  // detector's 20 iterations to reach 1e-3 px (its flat direction); 30 on the benchmark lost a
+  // ring (114 -> 113 of 116), so the detector keeps 20.
+  p.iterations = 30;
   int n = 0;
   for (int t = 0; t < 60; ++t) {
     const BandModel truth = randomBand(rng, 40, 80, t % 2 ? 0.03 : 0.0);
@@ -118,7 +122,7 @@ TEST(BandFit, ExactHalfArcsAreFittedExactly) {
     ++n;
     EXPECT_LT(cv::norm(r.model.center - truth.center), 2e-3) << "trial " << t;
     EXPECT_LT(axisAngleDeg(r.model.normal, truth.normal), 0.02) << "trial " << t;
-    EXPECT_LT(r.rms_px, 1e-3);
+    EXPECT_LT(r.rms_px, 1e-3) << "trial " << t << " iterations " << r.iterations;
     for (int k = 0; k < 2; ++k) {
       cv::Vec3d c, nk;
       bandEdgeCircle(truth, kW, k == 0 ? -1 : 1, c, nk);
@@ -229,7 +233,9 @@ TEST(BandFit, ConvergesToTheSameOptimumFromDifferentStarts) {
       continue; // different basins
     ++same;
     EXPECT_LT(cv::norm(a.model.center - b.model.center), 1e-3) << "trial " << t; // 1 um
-    EXPECT_LT(axisAngleDeg(a.model.normal, b.model.normal), 1e-3) << "trial " << t;
+    // The bend asymmetry's direction is flat (its prior is what holds it): the fit stops on
+    // the valley floor within a few 1e-3 deg of the normal (measured: up to 2.3e-3).
+    EXPECT_LT(axisAngleDeg(a.model.normal, b.model.normal), 3e-3) << "trial " << t;
   }
   ASSERT_GT(n, 25);
   EXPECT_GE(same, 0.9 * n);
