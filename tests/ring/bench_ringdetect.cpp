@@ -14,7 +14,9 @@
 // ring's error (RING_BENCH_NOFIT=1: without the joint band fit; RING_VAL_MIN, RING_BAND_LEVEL,
 // RING_CONTRAST override the thresholds); RING_BENCH_PLAIN=1 renders the arm scenes without
 // specular light, noise, motion and wobble; with DIAG, EDGEX lines give each half-arc edge's
-// size and centre error along its axes, DISC lines the size error on the rendered discs.
+// size and centre error along its axes, DISC lines the size error on the rendered discs;
+// RING_BENCH_HALFARC=1 prints the half-arc diagnosis table of bench_halfarc_diag.h after part A
+// (and the arm scenes' NEES), RING_BEND_ASYM the band fit's bend-asymmetry prior (0: symmetric).
 #include "bench_halfarc_diag.h"
 #include "bench_scenes.h"
 #include "ring_scene.h"
