@@ -145,7 +145,8 @@ static GType gst_ring_detect_base_side_get_type(void) {
   static GType type = 0;
   static const GEnumValue values[] = {
       {(gint)sf::ring::BaseSide::Auto,
-       "The end of the ring chain that points at the nearer image "
+       "The end of the ring chain beyond whose ring the arm's tube is seen to continue "
+       "(its mount; needs a calibration), else the end that points at the nearer image "
        "border (the arm enters the image at its base)",
        "auto"},
       {(gint)sf::ring::BaseSide::Left, "The leftmost end of the chain", "left"},

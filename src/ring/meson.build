@@ -11,4 +11,5 @@ sf_algo_sources += files(
   'ring_identity.cpp',
   'ring_detector.cpp',
   'subpixel_edges.cpp',
+  'tube_continuation.cpp',
 )

@@ -1,5 +1,7 @@
 #include "ring/ring_detector.h"
 
+#include "ring/tube_continuation.h"
+
 #include <algorithm>
 #include <climits>
 #include <cmath>
@@ -657,6 +659,19 @@ void RingDetector::resolveAndNumber(std::vector<RingDetection> &rings, int width
   ip.green_step = std::max(1, params_.coarse_step);
   if (params_.max_rings > 0)
     ip.expected = params_.max_rings;
+  if (img_ && have_cam_ && params_.base_from_tube)
+    ip.tube_beyond = [&](int i, const cv::Point2d &away) {
+      const RingDetection &r = rings[i];
+      if (!r.has_pose)
+        return 0;
+      // The axis at the ring is its normal, signed to point away from the chain in the image.
+      const cv::Vec3d c = r.center;
+      const cv::Point2d dp = cam_.project(cv::Point3d(c + r.normal)) - cam_.project(cv::Point3d(c));
+      const cv::Vec3d axis = dp.dot(away) >= 0 ? r.normal : -r.normal;
+      const TubeBeyond t =
+          tubeBeyond(*img_, cam_, c, axis, params_.ring_diameter_mm, params_.band_width_mm);
+      return static_cast<int>(t);
+    };
   identity_.assign(items_, ip);
   std::vector<int> byChain(rings.size());
   for (size_t i = 0; i < rings.size(); ++i) {

@@ -54,6 +54,9 @@ struct RingDetectorParams {
   // Expected number of rings (3 on the two-segment arm): keep the best N, number them 0..N-1
   // (0 = unknown: no limit, numbers only when the base end of the chain is seen).
   int max_rings = 3;
+  // base_side Auto with no track: the end beyond whose ring the arm's tube is seen to continue
+  // (mount, shaft) is the base (tube_continuation.h); the border rule decides otherwise.
+  bool base_from_tube = true;
   int min_edges = 2;        // 2: a ring needs both band edges (1: a lone convincing edge will do)
   bool refine_twice = true; // resample the edges along the refined ellipse once more
   // px of arc between edge points in the first of two passes. 3 is 25 % faster but, on the

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <limits>
 
+#include <opencv2/imgproc.hpp>
+
 namespace sf {
 namespace ring {
 
@@ -31,9 +33,20 @@ bool baseIsChainFront(const std::vector<IdentityItem> &items, const std::vector<
   const IdentityItem &f = items[order.front()], &l = items[order.back()];
   switch (p.base_side) {
   case BaseSide::Auto: {
-    if (p.width <= 0 || n < 2)
+    if (n < 2)
       return true;
     const IdentityItem &f2 = items[order[1]], &l2 = items[order[n - 2]];
+    if (p.tube_beyond) {
+      // The tube continues past the base ring (mount, shaft) but not far past the tip ring.
+      const int tf = p.tube_beyond(order.front(), f.px - f2.px);
+      const int tl = p.tube_beyond(order.back(), l.px - l2.px);
+      if (tf > 0 && tl <= 0)
+        return true;
+      if (tl > 0 && tf <= 0)
+        return false;
+    }
+    if (p.width <= 0)
+      return true;
     return borderDistanceAlong(f.px, f.px - f2.px, p.width, p.height) <=
            borderDistanceAlong(l.px, l.px - l2.px, p.width, p.height);
   }
@@ -84,8 +97,20 @@ ChainEnd chainEndAt(const std::vector<IdentityItem> &items, const std::vector<in
       cv::Point(static_cast<int>((q.x - r) / s), static_cast<int>((q.y - r) / s)),
       cv::Point(static_cast<int>((q.x + r) / s) + 1, static_cast<int>((q.y + r) / s) + 1));
   const cv::Rect roi = win & cv::Rect(0, 0, p.green->cols, p.green->rows);
-  return roi.area() > 0 && cv::countNonZero((*p.green)(roi)) > 0 ? ChainEnd::Green
-                                                                 : ChainEnd::Empty;
+  if (roi.area() <= 0 || cv::countNonZero((*p.green)(roi)) == 0)
+    return ChainEnd::Empty;
+  // A missed ring shows as a green region, not as the isolated mask pixels that sensor noise
+  // makes on the dark grey tube at the detector's low value threshold: one 8-connected region
+  // must cover 1 % of the end ring's bounding square (a band seen nearly edge-on covers ~10 %).
+  thread_local cv::Mat labels, stats, centroids;
+  const int nl =
+      cv::connectedComponentsWithStats((*p.green)(roi), labels, stats, centroids, 8, CV_32S);
+  const double side = e.size_px / s;
+  const int need = std::max(12, static_cast<int>(0.01 * side * side));
+  for (int l = 1; l < nl; ++l)
+    if (stats.at<int>(l, cv::CC_STAT_AREA) >= need)
+      return ChainEnd::Green;
+  return ChainEnd::Empty;
 }
 
 } // namespace

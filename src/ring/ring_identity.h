@@ -7,6 +7,7 @@
 // to go by, the chain is numbered from the base end (base_side).
 #pragma once
 
+#include <functional>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -26,6 +27,10 @@ struct IdentityParams {
   // continuation shows green is not taken as the end of the arm (a ring there was not detected).
   const cv::Mat *green = nullptr;
   int green_step = 1;
+  // Optional probe for base_side Auto: does the arm's tube continue beyond item `item`, in image
+  // direction `away` from the chain (+1), end there (-1), or can the image not tell (0)? The
+  // end where it continues is the base when the other end's does not; else the border rule.
+  std::function<int(int item, const cv::Point2d &away)> tube_beyond;
 };
 
 struct IdentityItem {

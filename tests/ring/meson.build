@@ -6,7 +6,8 @@ ring_scene_dep = declare_dependency(link_with : ring_scene_lib, dependencies : [
 
 foreach t : ['green_mask', 'ellipse_fit', 'band_contours', 'subpixel_edges', 'circle_pose',
              'band_pose', 'band_fit', 'ring_identity', 'ring_detector', 'ring_branch',
-             'center_covariance', 'ring_far', 'edge_prediction', 'ring_temporal']
+             'center_covariance', 'ring_far', 'edge_prediction', 'ring_temporal',
+             'tube_continuation']
   exe = executable('test_ring_' + t, 'test_' + t + '.cpp',
     dependencies : [ring_scene_dep, gtest_dep])
   test('ring_' + t, exe, env : sf_test_env, suite : 'ring', timeout : 120)

@@ -218,3 +218,56 @@ TEST(RingIdentity, UndetectedGreenRingBeyondTheTipCounts) {
     EXPECT_EQ(indexAt(w, 732), 1);
   }
 }
+
+// Isolated mask pixels (sensor noise on the dark tube at the low value threshold) beyond an end
+// are not a missed ring: only a green region is.
+TEST(RingIdentity, NoisePixelsBeyondAnEndAreNotAMissedRing) {
+  IdentityParams p;
+  p.width = 1280;
+  p.height = 720;
+  p.expected = 3;
+  p.base_side = BaseSide::Bottom;
+  cv::Mat mask(360, 640, CV_8UC1, cv::Scalar(0));
+  p.green = &mask;
+  p.green_step = 2;
+  auto v = items({{479, 621}, {732, 385}});
+  for (auto &it : v)
+    it.size_px = 60;
+  // 40 single pixels scattered over the place of the next ring beyond the tip (985, 150).
+  cv::RNG rng(7);
+  for (int i = 0; i < 40; ++i)
+    mask.at<std::uint8_t>(75 + rng.uniform(-40, 40), 492 + rng.uniform(-40, 40)) = 255;
+  RingIdentity id;
+  auto w = v;
+  id.assign(w, p);
+  EXPECT_EQ(indexAt(w, 479), 1); // as with an empty mask: the tip end shows the arm's end
+  EXPECT_EQ(indexAt(w, 732), 2);
+}
+
+// base_side Auto: the end beyond which the image shows the tube continuing is the base, whatever
+// the border rule says; when both or neither continue, the border rule decides.
+TEST(RingIdentity, TubeBeyondAnEndPicksTheBase) {
+  IdentityParams p;
+  p.width = 1920;
+  p.height = 1080;
+  p.expected = 3;
+  // Border rule: the end at x = 1700 points at the nearer (right) border.
+  const auto v = items({{600, 540}, {1100, 540}, {1700, 540}});
+  auto run = [&](int at600, int at1700) {
+    IdentityParams q = p;
+    q.tube_beyond = [&](int i, const cv::Point2d &away) {
+      EXPECT_GT(std::abs(away.x), 100.0); // away from the chain
+      return v[i].px.x < 1000 ? at600 : at1700;
+    };
+    RingIdentity id;
+    auto w = v;
+    id.assign(w, q);
+    return indexAt(w, 600);
+  };
+  EXPECT_EQ(run(0, 0), 2); // no evidence: the border rule
+  EXPECT_EQ(run(1, 0), 0); // the tube continues past the left end: base there
+  EXPECT_EQ(run(1, -1), 0);
+  EXPECT_EQ(run(0, 1), 2); // past the right end: base there
+  EXPECT_EQ(run(1, 1), 2); // both: the border rule
+  EXPECT_EQ(run(-1, -1), 2);
+}
