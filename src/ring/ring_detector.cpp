@@ -32,11 +32,13 @@ void RingDetector::setCamera(const CameraModel *cam) {
     cam_ = *cam;
   identity_.reset();
   prev_edges_.clear();
+  prev_bands_.clear();
 }
 
 void RingDetector::reset() {
   identity_.reset();
   prev_edges_.clear();
+  prev_bands_.clear();
   rng_.seed(seed_);
 }
 
@@ -296,6 +298,7 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     double cost;
   } minima[6];
   int n_minima = 0;
+  int alt_minimum = -1; // the minimum the other branch's start converged to
   auto keepMinimum = [&](const BandFitResult &f) {
     if (n_minima < 6)
       minima[n_minima++] = {f.model.center, f.model.normal, f.cost};
@@ -303,7 +306,10 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
   band_indeterminate_ = false;
   const bool alt =
       !(bp.cue == AmbiguityCue::BandEdges && bp.margin_deg >= P.alt_fit_max_margin_deg);
+  const PrevBand *carry = nullptr; // the other branch carried from last frame (settledBand)
   for (int b = 0; b < (alt ? 2 : 1); ++b) {
+    if (b == 1 && ok[0] && (carry = settledBand(fit[0])) != nullptr)
+      break;
     BandModel m;
     m.center = b == 0 ? bp.center : bp.alt_center;
     m.normal = b == 0 ? bp.normal : bp.alt_normal;
@@ -315,6 +321,9 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     if (side[0] == side[1])
       continue;
     ok[b] = fitter_.fit(edge_pts_, side, cam_, R, w, m, P.band_fit, fit[b]);
+    stats_.alt_fits += b;
+    if (ok[b] && b == 1)
+      alt_minimum = n_minima;
     if (ok[b])
       keepMinimum(fit[b]);
     // A fit that wandered far from its closed-form start found another minimum: keep the start.
@@ -386,6 +395,10 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
       band_indeterminate_ = true;
   r.branch_cost = f.cost;
   r.alt_branch_cost = ok[1 - use] ? fit[1 - use].cost : -1;
+  r.alt_tried = alt;
+  r.alt_age = 0;
+  r.alt_minimum_near = alt_minimum >= 0 && alt_minimum < n_minima &&
+                       axisAngleDeg(minima[alt_minimum].normal, f.model.normal) < 15.0;
   // Centre covariances of the fitted branches (an unfitted one gets the closed form's: poseOf).
   r.has_cov = cov_est_.bandFit(edge_pts_, cam_, R, w, f, P.band_fit, P.covariance, cov_tmp_);
   r.center_cov = cov_tmp_.cov;
@@ -399,6 +412,22 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     const BandFitResult &g = fit[1 - use];
     bp.alt_center = g.model.center;
     bp.alt_normal = g.model.normal.dot(bp.alt_normal) >= 0 ? g.model.normal : -g.model.normal;
+  }
+  if (carry) {
+    // The other branch as last measured: its cost ratio (the branch evidence and the
+    // separation test see the same), its centre relative to this one, its normal and its
+    // covariance. A fit that failed then stays failed (closed form, as without carrying).
+    stats_.alt_fits_carried++;
+    r.alt_age = carry->alt_age + 1;
+    r.alt_minimum_near = carry->alt_minimum_near;
+    if (carry->alt_cost > 0) {
+      r.alt_branch_cost = f.cost * (carry->alt_cost / carry->cost);
+      bp.alt_center = f.model.center + (carry->alt_center - carry->center);
+      bp.alt_normal =
+          carry->alt_normal.dot(bp.alt_normal) >= 0 ? carry->alt_normal : -carry->alt_normal;
+      r.alt_has_cov = carry->alt_has_cov;
+      r.alt_center_cov = carry->alt_cov;
+    }
   }
   for (int k = 0; k < 2; ++k) {
     r.edges[k].ellipse = f.edges[k];
@@ -415,6 +444,42 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
   if (inliers)
     *inliers = f.inlier_ratio;
   return true;
+}
+
+// Last frame's band (if any) whose other branch need not be refitted for this frame's chosen
+// fit f: the same ring (centre within 2 % of the distance + 1 mm, normal within
+// alt_skip_max_normal_change_deg), its branch evidence alt_skip_evidence_margin x
+// log(overwhelming_cost_ratio) below the swap threshold (each frame adds log(cost ratio)), the
+// chosen branch the cheaper one when it was last fitted, the chosen cost within
+// alt_skip_max_cost_change x of last frame's, no minimum of the other branch near the chosen
+// normal, and fewer than alt_refit_frames frames since the other branch was fitted. Between refits
+// the cost ratio is carried: a decision needs the ratio to move by orders of magnitude, which a
+// pose that moves smoothly does not do in alt_refit_frames frames (the benchmark checks the
+// decisions: the carried_swaps count and the sequences' wrong-branch and numbering lines).
+const RingDetector::PrevBand *RingDetector::settledBand(const BandFitResult &f) const {
+  const RingDetectorParams &P = params_;
+  if (P.alt_refit_frames <= 1)
+    return nullptr;
+  const PrevBand *best = nullptr;
+  double bd = 0;
+  for (const PrevBand &b : prev_bands_) {
+    const double d = cv::norm(b.center - f.model.center);
+    if (d > 0.02 * cv::norm(b.center) + 1.0 || (best && d >= bd))
+      continue;
+    best = &b;
+    bd = d;
+  }
+  if (!best)
+    return nullptr;
+  const double logOverwhelming = std::log(std::max(1.0, P.overwhelming_cost_ratio));
+  const double cc = P.alt_skip_max_cost_change;
+  if (best->alt_age + 1 >= P.alt_refit_frames || best->alt_minimum_near ||
+      !(best->evidence <= (1.0 - P.alt_skip_evidence_margin) * logOverwhelming) ||
+      (best->alt_cost > 0 && best->alt_cost < best->cost) ||
+      !(f.cost <= cc * best->cost && best->cost <= cc * f.cost) ||
+      axisAngleDeg(f.model.normal, best->normal) > P.alt_skip_max_normal_change_deg)
+    return nullptr;
+  return best;
 }
 
 void RingDetector::poseOf(RingDetection &r) {
@@ -665,7 +730,7 @@ void RingDetector::resolveAndNumber(std::vector<RingDetection> &rings, int width
     byChain[items_[i].chain_pos] = static_cast<int>(i);
   }
   // Ambiguity: previous frame, then the neighbouring rings along the chain.
-  auto apply = [](RingDetection &r, const cv::Vec3d &prior, AmbiguityCue cue) {
+  auto apply = [this](RingDetection &r, const cv::Vec3d &prior, AmbiguityCue cue) {
     BandPose bp;
     bp.center = r.center;
     bp.normal = r.normal;
@@ -674,6 +739,7 @@ void RingDetector::resolveAndNumber(std::vector<RingDetection> &rings, int width
     chooseByPrior(bp, prior, cue);
     const bool swapped = bp.normal != r.normal;
     if (swapped) {
+      stats_.carried_swaps += r.alt_age > 0;
       std::swap(r.center_cov, r.alt_center_cov);
       std::swap(r.has_cov, r.alt_has_cov);
     }
@@ -797,6 +863,7 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
   stats_ = DetectorStats();
   if (!img.valid()) {
     prev_edges_.clear();
+    prev_bands_.clear();
     return;
   }
   const RingDetectorParams &P = params_;
@@ -933,6 +1000,12 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
   for (const auto &r : out)
     for (int k = 0; k < r.n_own_edges && r.has_pose; ++k)
       prev_edges_.push_back(r.own_edges[k]);
+  prev_bands_.clear();
+  for (const auto &r : out)
+    if (r.has_pose && r.alt_tried && r.branch_cost > 0)
+      prev_bands_.push_back({r.center, r.normal, r.alt_center, r.alt_normal, r.alt_center_cov,
+                             r.alt_has_cov, r.alt_minimum_near, r.branch_cost, r.alt_branch_cost,
+                             identity_.branchEvidence(r.track_id), r.alt_age});
 }
 
 } // namespace ring

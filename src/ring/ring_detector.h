@@ -66,6 +66,17 @@ struct RingDetectorParams {
   // margin of the chosen one is below this (deg): on the benchmark it won only below 14 deg.
   double alt_fit_max_margin_deg = 20.0;
   BandFitParams band_fit;
+  // Speed: a tracked ring whose branch is settled fits the other branch only every
+  // alt_refit_frames frames (1: every frame) and carries its last cost ratio, centre, normal and
+  // covariance in between (RingDetector::refineBand lists the conditions). A frame with the
+  // chosen fit's cost changed by more than alt_skip_max_cost_change x, or its normal by more than
+  // alt_skip_max_normal_change_deg since the last frame, refits it.
+  int alt_refit_frames = 3;
+  double alt_skip_max_cost_change = 2.0;
+  double alt_skip_max_normal_change_deg = 5.0;
+  // ... and only while the track's branch evidence is at least this many log(overwhelming cost
+  // ratio) below the swap threshold (1: evidence <= 0, i.e. no net evidence for the other).
+  double alt_skip_evidence_margin = 1.0;
   // Temporal ambiguity: a tracked ring keeps the branch of its previous normal when the chosen
   // one turned by more than max_normal_jump_deg since the last frame (implausible on a smooth
   // motion) and the other branch is closer to it, unless the evidence against it is
@@ -148,6 +159,11 @@ struct RingDetection {
   // the branches are not clearly separated (branch_inflated).
   bool has_cov = false, alt_has_cov = false, branch_inflated = false;
   cv::Matx33d center_cov = cv::Matx33d::zeros(), alt_center_cov = cv::Matx33d::zeros();
+  // The other branch's joint fit: tried in this frame or carried (alt_age > 0: frames since it
+  // was last fitted; alt_refit_frames), and whether one of its minima lay within 15 deg of the
+  // chosen normal (then the indeterminate rule needs it every frame).
+  bool alt_tried = false, alt_minimum_near = false;
+  int alt_age = 0;
 };
 
 struct DetectorStats {
@@ -158,6 +174,9 @@ struct DetectorStats {
   int indeterminate = 0;         // rings reported without a pose: pose_indeterminate
   int edges_predicted = 0;       // second edges predicted from the band width and found
   int edges_predicted_start = 0; // edges refined from last frame's edge (temporal_start)
+  int alt_fits = 0;              // other-branch band fits run (refineBand)
+  int alt_fits_carried = 0;      // other-branch band fits carried from last frame instead
+  int carried_swaps = 0;         // branch swaps of rings whose other branch was carried
   BandRejects rejects;
 };
 
@@ -176,7 +195,10 @@ public:
     rng_.seed(s);
   }
   // Drops last frame's edges (temporal_start): the next frame is searched as a first frame.
-  void forgetLastFrame() { prev_edges_.clear(); }
+  void forgetLastFrame() {
+    prev_edges_.clear();
+    prev_bands_.clear();
+  }
   void detect(const ImageView &img, std::vector<RingDetection> &out);
   const cv::Mat &coarseMask() const { return mask_; }
   const DetectorStats &stats() const { return stats_; }
@@ -230,6 +252,16 @@ private:
   bool predicting_ = false;
   std::vector<cv::Point2d> predicted_[2];
   std::vector<Ellipse> prev_edges_; // edges of last frame's rings (temporal_start)
+  // Last frame's band-fitted rings, for carrying the other branch's fit (alt_refit_frames).
+  struct PrevBand {
+    cv::Vec3d center, normal, alt_center, alt_normal;
+    cv::Matx33d alt_cov;
+    bool alt_has_cov, alt_minimum_near;
+    double cost, alt_cost, evidence;
+    int alt_age;
+  };
+  std::vector<PrevBand> prev_bands_;
+  const PrevBand *settledBand(const BandFitResult &f) const;
   EdgePrediction prediction_;
 };
 

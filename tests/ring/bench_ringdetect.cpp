@@ -408,17 +408,20 @@ int main(int argc, char **argv) {
     rd.setParams(pp);
     std::vector<RingDetection> det;
     size_t rings = 0;
-    int fitted = 0, predicted = 0;
+    int fitted = 0, predicted = 0, altFits = 0, altCarried = 0;
     const double t0 = cpuMs();
     for (const cv::Mat &m : frames) {
       rd.detect(viewOf(m), det);
       rings += det.size();
       fitted += rd.stats().edges_fitted;
       predicted += rd.stats().edges_predicted_start;
+      altFits += rd.stats().alt_fits;
+      altCarried += rd.stats().alt_fits_carried;
     }
     std::printf("profile: %d frames, %zu rings, %.2f ms per frame; edges started by RANSAC %d, "
-                "from last frame %d\n",
-                profileFrames, rings, (cpuMs() - t0) / profileFrames, fitted, predicted);
+                "from last frame %d; other-branch band fits %d, carried %d\n",
+                profileFrames, rings, (cpuMs() - t0) / profileFrames, fitted, predicted, altFits,
+                altCarried);
     return 0;
   }
   const bool diag = std::getenv("RING_BENCH_DIAG") != nullptr;
@@ -775,6 +778,7 @@ int main(int argc, char **argv) {
   Times tSeq3;      // the default scene: three rings in view
   Times tSeq3Track; // the same frames through a detector with temporal_start (track-edges)
   int trackFound = 0, fullFound = 0, trackPredicted = 0, trackSearched = 0;
+  int altFits[2] = {0, 0}, altCarried[2] = {0, 0}, altCarriedSwaps[2] = {0, 0};
   int seqFrames[2] = {0, 0};
   for (int q = 0; q < 2; ++q) {
     sf::synth::Scene s;
@@ -817,6 +821,12 @@ int main(int argc, char **argv) {
           tSeq3Track.add(t3 - t2);
         trackPredicted += track.stats().edges_predicted_start;
         trackSearched += track.stats().edges_fitted;
+        for (int k = 0; k < 2; ++k) {
+          const DetectorStats &st = k == 0 ? rd.stats() : track.stats();
+          altFits[k] += st.alt_fits;
+          altCarried[k] += st.alt_fits_carried;
+          altCarriedSwaps[k] += st.carried_swaps;
+        }
         for (const auto &t : fr.truth.rings)
           if (t.in_view && t.visible_fraction >= 0.4) {
             fullFound += match(det, t) != nullptr;
@@ -981,6 +991,11 @@ int main(int argc, char **argv) {
   std::printf("\ntrack-edges=true on the default scene: %d edges started from the last frame, %d "
               "searched by RANSAC; rings >= 40 %% visible found %d (default detector %d)\n",
               trackPredicted, trackSearched, trackFound, fullFound);
+  std::printf("\nOther-branch band fits on the default scene (alt_refit_frames %d): default "
+              "detector %d fitted, %d carried from last frame (%d branch swaps of carried "
+              "rings); track-edges=true %d fitted, %d carried (%d swaps)\n",
+              RingDetectorParams().alt_refit_frames, altFits[0], altCarried[0], altCarriedSwaps[0],
+              altFits[1], altCarried[1], altCarriedSwaps[1]);
   std::printf("\nGoal: <= 3 ms per frame with 3 rings on one core (median, default scene: %.2f "
               "ms; ratio ringdetect / naive %.2f, ringdetect / EDCircles %.2f).\n",
               tSeq3.median(), tSeq3.median() / tBase.median(), tSeq3.median() / tEd.median());

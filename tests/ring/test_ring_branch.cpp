@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "ring/ring_detector.h"
 #include "ring_scene.h"
@@ -18,6 +19,8 @@ namespace {
 
 struct BranchCount {
   int rings = 0, wrong = 0, wrong_late = 0, big = 0;
+  int alt_fits = 0, alt_carried = 0;
+  std::vector<cv::Vec3d> normals; // per frame and true ring (zero: not measured)
 };
 
 // Wrong branch: the normal is > 10 deg off the truth and the other branch is closer to it.
@@ -47,6 +50,7 @@ BranchCount runSequence(const RingDetectorParams &base, int frames, int late_fro
           bd = cv::norm(x.image_center - t.projected_center);
           d = &x;
         }
+      c.normals.push_back(d && d->has_pose ? d->normal : cv::Vec3d(0, 0, 0));
       if (!d || !d->has_pose)
         continue;
       ++c.rings;
@@ -59,6 +63,8 @@ BranchCount runSequence(const RingDetectorParams &base, int frames, int late_fro
       if (cv::norm(d->center - t.center) > 2.0)
         ++c.big;
     }
+    c.alt_fits += rd.stats().alt_fits;
+    c.alt_carried += rd.stats().alt_fits_carried;
   }
   return c;
 }
@@ -88,4 +94,30 @@ TEST(RingBranch, TrackedRingsKeepTheRightBranch) {
   EXPECT_EQ(after.wrong_late, 0);
   EXPECT_LE(after.wrong, late);
   EXPECT_LE(after.big, before.big);
+}
+
+// Speed (alt_refit_frames): a settled track fits the other branch only every third frame and
+// carries its cost ratio in between; the branch of every ring in every frame must be the one
+// that fitting it every frame gives.
+TEST(RingBranch, CarryingTheOtherBranchKeepsEveryDecision) {
+  const int frames = 40;
+  RingDetectorParams every;
+  every.alt_refit_frames = 1;
+  const BranchCount ref = runSequence(every, frames, 12);
+  const BranchCount carried = runSequence(RingDetectorParams(), frames, 12);
+  std::printf("other branch fitted every frame: %d fits; carried: %d fits, %d carried\n",
+              ref.alt_fits, carried.alt_fits, carried.alt_carried);
+  EXPECT_EQ(ref.alt_carried, 0);
+  EXPECT_GE(carried.alt_carried, frames / 4); // the rule must actually skip fits here
+  EXPECT_LT(carried.alt_fits, ref.alt_fits);
+  ASSERT_EQ(ref.normals.size(), carried.normals.size());
+  EXPECT_EQ(ref.rings, carried.rings);
+  EXPECT_EQ(ref.wrong, carried.wrong);
+  int differ = 0;
+  for (size_t i = 0; i < ref.normals.size(); ++i) {
+    const bool a = cv::norm(ref.normals[i]) > 0, b = cv::norm(carried.normals[i]) > 0;
+    if (a != b || (a && axisAngleDeg(ref.normals[i], carried.normals[i]) > 1.0))
+      ++differ;
+  }
+  EXPECT_EQ(differ, 0) << "rings whose normal moved by > 1 deg (another branch)";
 }
