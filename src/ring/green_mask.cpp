@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include <emmintrin.h> // SSE2: part of the x86-64 baseline, so no runtime dispatch is needed
+#include <tmmintrin.h> // SSSE3 (pshufb) for the sample gather: runtime dispatch (gather16)
 
 namespace sf {
 namespace ring {
@@ -114,20 +116,82 @@ void greenRun(const GreenTest &t, const std::uint8_t *r, const std::uint8_t *g,
     out[i] = t(r[i], g[i], b[i]) ? 255 : 0;
 }
 
+// Byte-shuffle masks that gather 16 samples (every step-th pixel of bpp bytes) into one plane per
+// channel: sample i's channel byte at i * step * bpp + off lies in 16-byte block l; the mask of
+// block l puts it at lane i (0x80: lane left zero). The gather ORs the shuffled blocks.
+struct GatherMasks {
+  int loads = 0; // 16-byte blocks that 16 samples span: step * bpp
+  alignas(16) std::uint8_t m[16][3][16];
+};
+
+GatherMasks makeGatherMasks(int bpp, int step, int r, int g, int b) {
+  GatherMasks gm;
+  gm.loads = step * bpp;
+  const int off[3] = {r, g, b};
+  for (int l = 0; l < gm.loads; ++l)
+    for (int c = 0; c < 3; ++c)
+      for (int i = 0; i < 16; ++i) {
+        const int at = i * step * bpp + off[c] - 16 * l;
+        gm.m[l][c][i] = at >= 0 && at < 16 ? static_cast<std::uint8_t>(at) : 0x80;
+      }
+  return gm;
+}
+
+// The masks of the two steps the detector uses (2: the mask, 4: its coarse pass); other steps
+// take the scalar gather.
+template <int BPP, int R, int G, int B> const GatherMasks *gatherMasks(int step) {
+  static const GatherMasks m2 = makeGatherMasks(BPP, 2, R, G, B);
+  static const GatherMasks m4 = makeGatherMasks(BPP, 4, R, G, B);
+  return step == 2 ? &m2 : step == 4 ? &m4 : nullptr;
+}
+
+bool haveSsse3() {
+  static const bool have = __builtin_cpu_supports("ssse3");
+  return have;
+}
+
+// 16 samples from p (gm.loads 16-byte blocks, all inside the frame) into the three planes.
+__attribute__((target("ssse3"))) void gather16(const std::uint8_t *p, const GatherMasks &gm,
+                                               std::uint8_t *pr, std::uint8_t *pg,
+                                               std::uint8_t *pb) {
+  __m128i ar = _mm_setzero_si128(), ag = ar, ab = ar;
+  for (int l = 0; l < gm.loads; ++l) {
+    const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i *>(p + 16 * l));
+    ar = _mm_or_si128(
+        ar, _mm_shuffle_epi8(v, _mm_load_si128(reinterpret_cast<const __m128i *>(gm.m[l][0]))));
+    ag = _mm_or_si128(
+        ag, _mm_shuffle_epi8(v, _mm_load_si128(reinterpret_cast<const __m128i *>(gm.m[l][1]))));
+    ab = _mm_or_si128(
+        ab, _mm_shuffle_epi8(v, _mm_load_si128(reinterpret_cast<const __m128i *>(gm.m[l][2]))));
+  }
+  _mm_storeu_si128(reinterpret_cast<__m128i *>(pr), ar);
+  _mm_storeu_si128(reinterpret_cast<__m128i *>(pg), ag);
+  _mm_storeu_si128(reinterpret_cast<__m128i *>(pb), ab);
+}
+
 template <int BPP, int R, int G, int B>
 void maskRgb(const ImageView &img, const GreenTest &test, const cv::Rect &roi, int step,
-             cv::Mat &mask) {
+             cv::Mat &mask, bool simd) {
   // Sampled pixels are copied into planes in chunks (on the stack), then tested 16 at a time.
   constexpr int kChunk = 256;
   alignas(16) std::uint8_t pr[kChunk], pg[kChunk], pb[kChunk];
+  const GatherMasks *gm = simd && haveSsse3() ? gatherMasks<BPP, R, G, B>(step) : nullptr;
   for (int j = 0; j < mask.rows; ++j) {
     const std::uint8_t *row =
         img.plane[0] + static_cast<size_t>(roi.y + j * step) * img.stride[0] + roi.x * BPP;
+    // The gather reads whole 16-byte blocks: only where they end inside the row's pixels.
+    const std::uint8_t *rowEnd = img.plane[0] +
+                                 static_cast<size_t>(roi.y + j * step) * img.stride[0] +
+                                 static_cast<size_t>(img.width) * BPP;
     std::uint8_t *out = mask.ptr<std::uint8_t>(j);
     for (int i0 = 0; i0 < mask.cols; i0 += kChunk) {
       const int m = std::min(kChunk, mask.cols - i0);
       const std::uint8_t *p = row + static_cast<size_t>(i0) * step * BPP;
-      for (int i = 0; i < m; ++i, p += step * BPP) {
+      int i = 0;
+      if (gm)
+        for (; i + 16 <= m && p + 16 * gm->loads <= rowEnd; i += 16, p += 16 * step * BPP)
+          gather16(p, *gm, pr + i, pg + i, pb + i);
+      for (; i < m; ++i, p += step * BPP) {
         pr[i] = p[R];
         pg[i] = p[G];
         pb[i] = p[B];
@@ -243,7 +307,7 @@ struct ChromaSampler {
 } // namespace
 
 void greenMask(const ImageView &img, const GreenThresholds &t, const cv::Rect &roi_in, int step,
-               cv::Mat &mask) {
+               cv::Mat &mask, bool simd) {
   step = std::max(1, step);
   const cv::Rect roi = roi_in & cv::Rect(0, 0, img.width, img.height);
   const int cols = roi.width > 0 ? (roi.width + step - 1) / step : 0;
@@ -254,24 +318,24 @@ void greenMask(const ImageView &img, const GreenThresholds &t, const cv::Rect &r
   const GreenTest test(t);
   switch (img.layout) {
   case PixelLayout::RGB:
-    return maskRgb<3, 0, 1, 2>(img, test, roi, step, mask);
+    return maskRgb<3, 0, 1, 2>(img, test, roi, step, mask, simd);
   case PixelLayout::BGR:
-    return maskRgb<3, 2, 1, 0>(img, test, roi, step, mask);
+    return maskRgb<3, 2, 1, 0>(img, test, roi, step, mask, simd);
   case PixelLayout::RGBx:
-    return maskRgb<4, 0, 1, 2>(img, test, roi, step, mask);
+    return maskRgb<4, 0, 1, 2>(img, test, roi, step, mask, simd);
   case PixelLayout::BGRx:
-    return maskRgb<4, 2, 1, 0>(img, test, roi, step, mask);
+    return maskRgb<4, 2, 1, 0>(img, test, roi, step, mask, simd);
   case PixelLayout::xRGB:
-    return maskRgb<4, 1, 2, 3>(img, test, roi, step, mask);
+    return maskRgb<4, 1, 2, 3>(img, test, roi, step, mask, simd);
   case PixelLayout::xBGR:
-    return maskRgb<4, 3, 2, 1>(img, test, roi, step, mask);
+    return maskRgb<4, 3, 2, 1>(img, test, roi, step, mask, simd);
   default:
     return maskYuv(img, test, roi, step, mask);
   }
 }
 
 void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, int tile_px,
-                    cv::Mat &mask, cv::Mat &coarse, std::vector<std::uint8_t> &tiles) {
+                    cv::Mat &mask, cv::Mat &coarse, std::vector<std::uint8_t> &tiles, bool simd) {
   step = std::max(1, step);
   const cv::Rect full(0, 0, std::max(0, img.width), std::max(0, img.height));
   const int cols = (full.width + step - 1) / step, rows = (full.height + step - 1) / step;
@@ -281,14 +345,25 @@ void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, in
   mask.setTo(0);
   const int cstep = 2 * step;
   const int T = std::max(cstep, tile_px / cstep * cstep); // tiles align with both grids
-  greenMask(img, t, full, cstep, coarse);
+  greenMask(img, t, full, cstep, coarse, simd);
   const int tw = (full.width + T - 1) / T, th = (full.height + T - 1) / T;
   tiles.assign(static_cast<size_t>(tw) * th, 0);
   const int per = T / cstep; // coarse samples per tile side
   for (int j = 0; j < coarse.rows; ++j) {
     const std::uint8_t *c = coarse.ptr<std::uint8_t>(j);
     std::uint8_t *trow = &tiles[static_cast<size_t>(j / per) * tw];
-    for (int i = 0; i < coarse.cols; ++i)
+    int i = 0;
+    // Most of a frame is not green: skip 8 zero samples at a time.
+    for (; i + 8 <= coarse.cols; i += 8) {
+      std::uint64_t word;
+      std::memcpy(&word, c + i, 8);
+      if (word == 0)
+        continue;
+      for (int k = i; k < i + 8; ++k)
+        if (c[k])
+          trow[k / per] = 1;
+    }
+    for (; i < coarse.cols; ++i)
       if (c[i])
         trow[i / per] = 1;
   }
@@ -317,7 +392,7 @@ void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, in
       const cv::Rect mroi(run.x / step, run.y / step, (run.width + step - 1) / step,
                           (run.height + step - 1) / step);
       cv::Mat sub = mask(mroi & cv::Rect(0, 0, cols, rows));
-      greenMask(img, t, run, step, sub); // same size: writes into mask in place
+      greenMask(img, t, run, step, sub, simd); // same size: writes into mask in place
     }
   }
 }

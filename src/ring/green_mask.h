@@ -53,9 +53,10 @@ struct GreenTest {
 
 // Mask of green pixels at 1/step resolution: mask(j, i) = 255 when frame pixel
 // (roi.x + i*step, roi.y + j*step) is green. roi is clipped to the frame; mask is reallocated
-// only when its size changes.
+// only when its size changes. simd: the sample gather of packed RGB layouts at steps 2 and 4
+// uses SSSE3 byte shuffles where the CPU has them (false: the portable loop; same mask).
 void greenMask(const ImageView &img, const GreenThresholds &t, const cv::Rect &roi, int step,
-               cv::Mat &mask);
+               cv::Mat &mask, bool simd = true);
 
 // The same mask as greenMask over the whole frame, computed coarse to fine: a pass at
 // 1/(2*step) resolution marks the tile_px x tile_px tiles that hold any green sample; the
@@ -65,7 +66,8 @@ void greenMask(const ImageView &img, const GreenThresholds &t, const cv::Rect &r
 // samples for a whole tile); on the rendered scenes of the tests and benchmark it is identical.
 // coarse and tiles are scratch, reused across frames.
 void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, int tile_px,
-                    cv::Mat &mask, cv::Mat &coarse, std::vector<std::uint8_t> &tiles);
+                    cv::Mat &mask, cv::Mat &coarse, std::vector<std::uint8_t> &tiles,
+                    bool simd = true);
 
 // "Greenness" 2G - R - B (float, full resolution) over roi: linear in the pixel colour, so an
 // anti-aliased edge crosses the mid-level between band and background exactly at the edge. For

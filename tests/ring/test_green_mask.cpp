@@ -243,3 +243,60 @@ TEST(GreenMask, TiledMaskEqualsFullMask) {
     EXPECT_EQ(cv::countNonZero(full != tiled), 0) << sz;
   }
 }
+
+// The SSSE3 sample gather (packed RGB layouts, steps 2 and 4) gives the portable loop's mask on
+// random colours, for every layout, ROIs starting at odd columns, odd widths (the last blocks
+// of a row take the scalar gather: the shuffles never read past the row's pixels) and the tiled
+// mask; and the portable path is kept working (simd false).
+TEST(GreenMask, SimdGatherMatchesPortableGather) {
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> u(0, 255);
+  for (const int width : {1920, 321, 37, 1}) {
+    const int height = width == 1 ? 1 : 61;
+    cv::Mat rgb(height, width, CV_8UC3);
+    for (int j = 0; j < height; ++j)
+      for (int i = 0; i < width; ++i) {
+        // Green-biased random colours, so that both decisions are common.
+        const int g = u(rng);
+        rgb.at<cv::Vec3b>(j, i) = cv::Vec3b(static_cast<uchar>(u(rng) * g / 255), g,
+                                            static_cast<uchar>(u(rng) * g / 255));
+      }
+    cv::Mat bgr, rgbx, bgrx, xrgb, xbgr;
+    cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+    cv::cvtColor(rgb, rgbx, cv::COLOR_RGB2RGBA);
+    cv::cvtColor(rgb, bgrx, cv::COLOR_RGB2BGRA);
+    const int fromTo1[] = {0, 1, 1, 2, 2, 3};
+    xrgb = cv::Mat::zeros(rgb.size(), CV_8UC4);
+    cv::mixChannels(&rgb, 1, &xrgb, 1, fromTo1, 3);
+    const int fromTo2[] = {0, 3, 1, 2, 2, 1};
+    xbgr = cv::Mat::zeros(rgb.size(), CV_8UC4);
+    cv::mixChannels(&rgb, 1, &xbgr, 1, fromTo2, 3);
+    const std::pair<const cv::Mat *, PixelLayout> cases[] = {
+        {&rgb, PixelLayout::RGB},   {&bgr, PixelLayout::BGR},   {&rgbx, PixelLayout::RGBx},
+        {&bgrx, PixelLayout::BGRx}, {&xrgb, PixelLayout::xRGB}, {&xbgr, PixelLayout::xBGR}};
+    for (const auto &c : cases)
+      for (const int step : {2, 4})
+        for (const int x0 : {0, 1, 3}) {
+          const cv::Rect roi(x0, 0, std::max(0, width - x0), height);
+          cv::Mat a, b;
+          greenMask(viewOf(*c.first, c.second), GreenThresholds(), roi, step, a, false);
+          greenMask(viewOf(*c.first, c.second), GreenThresholds(), roi, step, b, true);
+          ASSERT_EQ(a.size(), b.size());
+          if (a.empty())
+            continue; // an ROI left of a 1-px frame
+          EXPECT_EQ(cv::countNonZero(a != b), 0)
+              << "layout " << static_cast<int>(c.second) << " step " << step << " x0 " << x0
+              << " width " << width;
+          if (width == 1920 && x0 == 0) {
+            EXPECT_GT(cv::countNonZero(a), static_cast<int>(a.total() / 20));
+          }
+        }
+    cv::Mat ta, tb, coarse;
+    std::vector<std::uint8_t> tiles;
+    greenMaskTiled(viewOf(bgr, PixelLayout::BGR), GreenThresholds(), 2, 64, ta, coarse, tiles,
+                   false);
+    greenMaskTiled(viewOf(bgr, PixelLayout::BGR), GreenThresholds(), 2, 64, tb, coarse, tiles,
+                   true);
+    EXPECT_EQ(cv::countNonZero(ta != tb), 0) << "tiled, width " << width;
+  }
+}
