@@ -94,6 +94,41 @@ void fillResult(const Eigen::Matrix3d &noise, const Eigen::Matrix3d &systematic,
 
 } // namespace
 
+// J^T W J and the per-edge sums of w J over the weighted points, with NP (5 or 7) known at
+// compile time (speed: unrolled, no Jacobian stored; the same sums in the same order as a
+// loop over a stored Jacobian).
+template <int NP>
+void CenterCovarianceEstimator::accumulateNormal(const std::vector<Pt> &pts, const Conic qs[2],
+                                                 const int side[2], const double dq[2][7][6],
+                                                 Eigen::Matrix<double, 7, 7> &A,
+                                                 Eigen::Matrix<double, 7, 1> g[2]) {
+  double a[NP][NP] = {}, ge[2][NP] = {};
+  for (const Pt &p : pts) {
+    if (p.w <= 0)
+      continue;
+    const int s = side[p.edge];
+    double ds[6], J[NP];
+    sampsonGradient(qs[s], p.x, p.y, ds);
+    for (int j = 0; j < NP; ++j) {
+      double v = 0;
+      for (int c = 0; c < 6; ++c)
+        v += ds[c] * dq[s][j][c];
+      J[j] = v;
+    }
+    for (int i = 0; i < NP; ++i) {
+      ge[p.edge][i] += p.w * J[i];
+      for (int k = i; k < NP; ++k)
+        a[i][k] += p.w * J[i] * J[k];
+    }
+  }
+  for (int i = 0; i < NP; ++i) {
+    g[0](i) = ge[0][i];
+    g[1](i) = ge[1][i];
+    for (int k = i; k < NP; ++k)
+      A(i, k) = A(k, i) = a[i][k];
+  }
+}
+
 bool CenterCovarianceEstimator::weigh(const BandFitParams &fp, int np, int max_lag) {
   const int n = static_cast<int>(pts_.size());
   if (n < np + 6)
@@ -237,35 +272,12 @@ bool CenterCovarianceEstimator::bandFit(const std::vector<cv::Point2d> *pts[2],
         dq[s][j][c] = (qp[c] - qm[c]) / (2 * h);
     }
   }
-  jac_.resize(static_cast<size_t>(n) * np);
-  for (int i = 0; i < n; ++i) {
-    const Pt &p = pts_[i];
-    const int s = side[p.edge];
-    double ds[6];
-    sampsonGradient(qs[s], p.x, p.y, ds);
-    for (int j = 0; j < np; ++j) {
-      double v = 0;
-      for (int c = 0; c < 6; ++c)
-        v += ds[c] * dq[s][j][c];
-      jac_[static_cast<size_t>(i) * np + j] = v;
-    }
-  }
   Mat7 A = Mat7::Zero();
   Vec7 g[2] = {Vec7::Zero(), Vec7::Zero()}; // per edge: sum w J (response to an edge offset)
-  for (int i = 0; i < n; ++i) {
-    const Pt &p = pts_[i];
-    if (p.w <= 0)
-      continue;
-    const double *J = &jac_[static_cast<size_t>(i) * np];
-    for (int a = 0; a < np; ++a) {
-      g[p.edge](a) += p.w * J[a];
-      for (int b = a; b < np; ++b)
-        A(a, b) += p.w * J[a] * J[b];
-    }
-  }
-  for (int a = 0; a < np; ++a)
-    for (int b = 0; b < a; ++b)
-      A(a, b) = A(b, a);
+  if (np == 7)
+    accumulateNormal<7>(pts_, qs, side, dq, A, g);
+  else
+    accumulateNormal<5>(pts_, qs, side, dq, A, g);
   if (np == 7) {
     // The half-bend prior as the fit counts it: bend_prior_weight points at the fit's scale.
     const double sfit = std::max(fp.min_sigma_px, sigma_);

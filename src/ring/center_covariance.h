@@ -22,6 +22,7 @@
 
 #include <vector>
 
+#include <Eigen/Core>
 #include <opencv2/core.hpp>
 
 #include "common/camera_model.h"
@@ -83,8 +84,12 @@ private:
     double x, y, r, w;
     int edge;
   };
+  template <int NP>
+  static void accumulateNormal(const std::vector<Pt> &pts, const Conic qs[2], const int side[2],
+                               const double dq[2][7][6], Eigen::Matrix<double, 7, 7> &A,
+                               Eigen::Matrix<double, 7, 1> g[2]);
   std::vector<Pt> pts_;
-  std::vector<double> jac_, scratch_;
+  std::vector<double> scratch_;
   double sigma_ = 0, tau_ = 1;
 };
 

@@ -4,8 +4,10 @@
 #include <cmath>
 #include <cstring>
 
+#include <opencv2/imgproc.hpp>
+
 #include <emmintrin.h> // SSE2: part of the x86-64 baseline, so no runtime dispatch is needed
-#include <tmmintrin.h> // SSSE3 (pshufb) for the sample gather: runtime dispatch (gather16)
+#include <immintrin.h> // AVX2 for the sample gather: runtime dispatch (gather16)
 
 namespace sf {
 namespace ring {
@@ -116,57 +118,35 @@ void greenRun(const GreenTest &t, const std::uint8_t *r, const std::uint8_t *g,
     out[i] = t(r[i], g[i], b[i]) ? 255 : 0;
 }
 
-// Byte-shuffle masks that gather 16 samples (every step-th pixel of bpp bytes) into one plane per
-// channel: sample i's channel byte at i * step * bpp + off lies in 16-byte block l; the mask of
-// block l puts it at lane i (0x80: lane left zero). The gather ORs the shuffled blocks.
-struct GatherMasks {
-  int loads = 0; // 16-byte blocks that 16 samples span: step * bpp
-  alignas(16) std::uint8_t m[16][3][16];
-};
-
-GatherMasks makeGatherMasks(int bpp, int step, int r, int g, int b) {
-  GatherMasks gm;
-  gm.loads = step * bpp;
-  const int off[3] = {r, g, b};
-  for (int l = 0; l < gm.loads; ++l)
-    for (int c = 0; c < 3; ++c)
-      for (int i = 0; i < 16; ++i) {
-        const int at = i * step * bpp + off[c] - 16 * l;
-        gm.m[l][c][i] = at >= 0 && at < 16 ? static_cast<std::uint8_t>(at) : 0x80;
-      }
-  return gm;
-}
-
-// The masks of the two steps the detector uses (2: the mask, 4: its coarse pass); other steps
-// take the scalar gather.
-template <int BPP, int R, int G, int B> const GatherMasks *gatherMasks(int step) {
-  static const GatherMasks m2 = makeGatherMasks(BPP, 2, R, G, B);
-  static const GatherMasks m4 = makeGatherMasks(BPP, 4, R, G, B);
-  return step == 2 ? &m2 : step == 4 ? &m4 : nullptr;
-}
-
-bool haveSsse3() {
-  static const bool have = __builtin_cpu_supports("ssse3");
+bool haveAvx2() {
+  static const bool have = __builtin_cpu_supports("avx2");
   return have;
 }
 
-// 16 samples from p (gm.loads 16-byte blocks, all inside the frame) into the three planes.
-__attribute__((target("ssse3"))) void gather16(const std::uint8_t *p, const GatherMasks &gm,
-                                               std::uint8_t *pr, std::uint8_t *pg,
-                                               std::uint8_t *pb) {
-  __m128i ar = _mm_setzero_si128(), ag = ar, ab = ar;
-  for (int l = 0; l < gm.loads; ++l) {
-    const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i *>(p + 16 * l));
-    ar = _mm_or_si128(
-        ar, _mm_shuffle_epi8(v, _mm_load_si128(reinterpret_cast<const __m128i *>(gm.m[l][0]))));
-    ag = _mm_or_si128(
-        ag, _mm_shuffle_epi8(v, _mm_load_si128(reinterpret_cast<const __m128i *>(gm.m[l][1]))));
-    ab = _mm_or_si128(
-        ab, _mm_shuffle_epi8(v, _mm_load_si128(reinterpret_cast<const __m128i *>(gm.m[l][2]))));
-  }
-  _mm_storeu_si128(reinterpret_cast<__m128i *>(pr), ar);
-  _mm_storeu_si128(reinterpret_cast<__m128i *>(pg), ag);
-  _mm_storeu_si128(reinterpret_cast<__m128i *>(pb), ab);
+// 16 samples (every step-th pixel from p) into the three planes: two 8-lane dword gathers of
+// each sample's first 4 bytes (all inside the frame: the caller checks), the channel bytes
+// picked per 128-bit lane and the lanes' dwords interleaved so that each plane is one 64-bit
+// half of two registers.
+template <int BPP, int R, int G, int B>
+__attribute__((target("avx2"))) void gather16(const std::uint8_t *p, int step, std::uint8_t *pr,
+                                              std::uint8_t *pg, std::uint8_t *pb) {
+  const __m256i idx =
+      _mm256_mullo_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7), _mm256_set1_epi32(step * BPP));
+  const __m256i pick = _mm256_setr_epi8(
+      R, R + 4, R + 8, R + 12, G, G + 4, G + 8, G + 12, B, B + 4, B + 8, B + 12, -1, -1, -1, -1, R,
+      R + 4, R + 8, R + 12, G, G + 4, G + 8, G + 12, B, B + 4, B + 8, B + 12, -1, -1, -1, -1);
+  const __m256i order = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
+  // (No lambda: it would not inherit the target attribute.)
+  const __m256i v0 = _mm256_i32gather_epi32(reinterpret_cast<const int *>(p), idx, 1);
+  const __m256i v1 =
+      _mm256_i32gather_epi32(reinterpret_cast<const int *>(p + 8 * step * BPP), idx, 1);
+  const __m256i w0 = _mm256_permutevar8x32_epi32(_mm256_shuffle_epi8(v0, pick), order);
+  const __m256i w1 = _mm256_permutevar8x32_epi32(_mm256_shuffle_epi8(v1, pick), order);
+  const __m128i rg0 = _mm256_castsi256_si128(w0), rg1 = _mm256_castsi256_si128(w1); // r, then g
+  const __m128i bx0 = _mm256_extracti128_si256(w0, 1), bx1 = _mm256_extracti128_si256(w1, 1);
+  _mm_storeu_si128(reinterpret_cast<__m128i *>(pr), _mm_unpacklo_epi64(rg0, rg1));
+  _mm_storeu_si128(reinterpret_cast<__m128i *>(pg), _mm_unpackhi_epi64(rg0, rg1));
+  _mm_storeu_si128(reinterpret_cast<__m128i *>(pb), _mm_unpacklo_epi64(bx0, bx1));
 }
 
 template <int BPP, int R, int G, int B>
@@ -175,11 +155,12 @@ void maskRgb(const ImageView &img, const GreenTest &test, const cv::Rect &roi, i
   // Sampled pixels are copied into planes in chunks (on the stack), then tested 16 at a time.
   constexpr int kChunk = 256;
   alignas(16) std::uint8_t pr[kChunk], pg[kChunk], pb[kChunk];
-  const GatherMasks *gm = simd && haveSsse3() ? gatherMasks<BPP, R, G, B>(step) : nullptr;
+  const bool vec = simd && haveAvx2();
+  // The gathers read 4 bytes at each sample: the last one's must end inside the row's pixels.
+  const size_t span = static_cast<size_t>(15) * step * BPP + 4;
   for (int j = 0; j < mask.rows; ++j) {
     const std::uint8_t *row =
         img.plane[0] + static_cast<size_t>(roi.y + j * step) * img.stride[0] + roi.x * BPP;
-    // The gather reads whole 16-byte blocks: only where they end inside the row's pixels.
     const std::uint8_t *rowEnd = img.plane[0] +
                                  static_cast<size_t>(roi.y + j * step) * img.stride[0] +
                                  static_cast<size_t>(img.width) * BPP;
@@ -188,9 +169,9 @@ void maskRgb(const ImageView &img, const GreenTest &test, const cv::Rect &roi, i
       const int m = std::min(kChunk, mask.cols - i0);
       const std::uint8_t *p = row + static_cast<size_t>(i0) * step * BPP;
       int i = 0;
-      if (gm)
-        for (; i + 16 <= m && p + 16 * gm->loads <= rowEnd; i += 16, p += 16 * step * BPP)
-          gather16(p, *gm, pr + i, pg + i, pb + i);
+      if (vec)
+        for (; i + 16 <= m && p + span <= rowEnd; i += 16, p += 16 * step * BPP)
+          gather16<BPP, R, G, B>(p, step, pr + i, pg + i, pb + i);
       for (; i < m; ++i, p += step * BPP) {
         pr[i] = p[R];
         pg[i] = p[G];
@@ -452,6 +433,31 @@ void greenness(const ImageView &img, const cv::Rect &roi_in, cv::Mat &out) {
       q[i] = static_cast<float>(scale * (ku * (u - 128.0) + kv * (v - 128.0)));
     }
   }
+}
+
+const cv::Mat &BlurredGreenness::over(const ImageView &img, const cv::Rect &box_in,
+                                      const cv::Rect &also) {
+  const cv::Rect frame(0, 0, std::max(0, img.width), std::max(0, img.height));
+  const cv::Rect box = box_in & frame;
+  auto grown = [&](const cv::Rect &b) {
+    return cv::Rect(b.x - 2, b.y - 2, b.width + 4, b.height + 4) & frame;
+  };
+  const cv::Rect need = grown(box);
+  reused_ = box.area() > 0 && !area_.empty() && (need & area_) == need;
+  if (!reused_) {
+    area_ = also.area() > 0 ? need | grown(also & frame) : need;
+    greenness(img, area_, green_);
+    if (green_.empty())
+      blur_.release();
+    else
+      cv::GaussianBlur(green_, blur_, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+  }
+  if (box.area() <= 0 || blur_.empty()) {
+    view_ = cv::Mat();
+    return view_;
+  }
+  view_ = blur_(cv::Rect(box.x - area_.x, box.y - area_.y, box.width, box.height));
+  return view_;
 }
 
 void pixelRgb(const ImageView &img, int x, int y, int &r, int &g, int &b) {

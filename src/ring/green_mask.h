@@ -53,8 +53,8 @@ struct GreenTest {
 
 // Mask of green pixels at 1/step resolution: mask(j, i) = 255 when frame pixel
 // (roi.x + i*step, roi.y + j*step) is green. roi is clipped to the frame; mask is reallocated
-// only when its size changes. simd: the sample gather of packed RGB layouts at steps 2 and 4
-// uses SSSE3 byte shuffles where the CPU has them (false: the portable loop; same mask).
+// only when its size changes. simd: the sample gather of packed RGB layouts uses AVX2 gathers
+// where the CPU has them (false: the portable loop; same mask).
 void greenMask(const ImageView &img, const GreenThresholds &t, const cv::Rect &roi, int step,
                cv::Mat &mask, bool simd = true);
 
@@ -74,6 +74,26 @@ void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, in
 // YUV input it is computed from the chroma planes, bilinearly interpolated at each luma sample
 // with the layout's chroma siting.
 void greenness(const ImageView &img, const cv::Rect &roi, cv::Mat &out);
+
+// The sub-pixel edge search's image: greenness blurred with the 5x5 sigma-0.8 Gaussian
+// (BORDER_REPLICATE) over a box of raw pixels. It is computed over the box grown by 2 px (the
+// blur's reach; clipped to the frame, where the frame's own border is replicated), so that no
+// value inside the box depends on where the computed area ends; a box that lies inside the area
+// computed last (the two edges of one band, a predicted edge) is then a view of it, with the
+// same values. reset() at every new frame.
+class BlurredGreenness {
+public:
+  void reset() { area_ = cv::Rect(); }
+  // View of the blurred greenness over box (clipped to the frame), valid until the next call.
+  // When it must be computed, it is computed over box | also (the box of a later call, e.g. the
+  // band's other edge).
+  const cv::Mat &over(const ImageView &img, const cv::Rect &box, const cv::Rect &also = cv::Rect());
+  bool reused() const { return reused_; } // the last call reused the previous area
+private:
+  cv::Rect area_;
+  cv::Mat green_, blur_, view_;
+  bool reused_ = false;
+};
 
 // Frame pixel (x, y) as 8-bit RGB (YUV converted with the view's matrix). For tests and debug.
 void pixelRgb(const ImageView &img, int x, int y, int &r, int &g, int &b);

@@ -159,8 +159,15 @@ bool RingDetector::refineEdge(const ImageView &img, const std::vector<cv::Point2
        cv::Rect(0, 0, img.width, img.height);
   if (bb.width < 4 || bb.height < 4)
     return false;
-  greenness(img, bb, green_);
-  cv::GaussianBlur(green_, green_blur_, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+  // Computed over both edges of the band candidate at once: the other edge's is then a view.
+  cv::Rect other;
+  if (w.cand >= 0 && w.cand < static_cast<int>(cands_.size()))
+    for (const auto &e : cands_[w.cand].edge)
+      if (&e != &pts && !e.empty())
+        other = pointsBox(e);
+  if (other.area() > 0)
+    other = cv::Rect(other.x - m, other.y - m, other.width + 2 * m, other.height + 2 * m);
+  green_blur_ = blurred_.over(img, bb, other);
   GeometricParams gp = P.geometric;
   gp.limits = edgeLimits(P.ransac.limits); // as RANSAC's, which placed the start
   const CameraModel *cam = have_cam_ ? &cam_ : nullptr;
@@ -652,8 +659,7 @@ bool RingDetector::predictOtherEdge(RingDetection &r, const CirclePose s[2], con
          cv::Rect(0, 0, img_->width, img_->height);
     if (bb.width < 4 || bb.height < 4)
       continue;
-    greenness(*img_, bb, green_);
-    cv::GaussianBlur(green_, green_blur_, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+    green_blur_ = blurred_.over(*img_, bb);
     sub_.clear();
     subpixelEdgesAlongEllipse(green_blur_, bb.tl(), pred[k], phi0, phi1,
                               have_cam_ ? &cam_ : nullptr, P.edges, sub_);
@@ -868,6 +874,7 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
   }
   const RingDetectorParams &P = params_;
   img_ = &img;
+  blurred_.reset(); // a new frame: no greenness to reuse
   const int step = std::max(1, P.coarse_step);
   // Coarse to fine: the mask at 1/step only in tiles near green (speed; same mask).
   greenMaskTiled(img, P.colour, step, 64, mask_, mask_coarse_, mask_tiles_);

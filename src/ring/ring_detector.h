@@ -235,6 +235,7 @@ private:
   DetectorStats stats_;
   // scratch
   cv::Mat mask_, green_, green_blur_, mask_coarse_;
+  BlurredGreenness blurred_; // green_blur_ is a view of it
   std::vector<std::uint8_t> mask_tiles_;
   std::vector<BandCandidate> cands_;
   std::vector<cv::Point2d> und_, sub_;

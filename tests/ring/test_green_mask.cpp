@@ -300,3 +300,54 @@ TEST(GreenMask, SimdGatherMatchesPortableGather) {
     EXPECT_EQ(cv::countNonZero(ta != tb), 0) << "tiled, width " << width;
   }
 }
+
+// BlurredGreenness: every box's values equal those of the blur over the whole frame wherever
+// the box's 2-px blur reach stays inside the frame (and at the frame border, where both
+// replicate the frame's edge), whether the box is computed afresh or a view of the area of a
+// larger box computed before; a box inside the last area reuses it.
+TEST(GreenMask, BlurredGreennessIsIndependentOfTheComputedArea) {
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> u(0, 255);
+  cv::Mat bgr(200, 321, CV_8UC3);
+  for (int j = 0; j < bgr.rows; ++j)
+    for (int i = 0; i < bgr.cols; ++i)
+      bgr.at<cv::Vec3b>(j, i) = cv::Vec3b(static_cast<uchar>(u(rng)), static_cast<uchar>(u(rng)),
+                                          static_cast<uchar>(u(rng)));
+  const ImageView img = viewOf(bgr, PixelLayout::BGR);
+  cv::Mat g, whole;
+  greenness(img, cv::Rect(0, 0, bgr.cols, bgr.rows), g);
+  cv::GaussianBlur(g, whole, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+  const cv::Rect boxes[] = {{40, 30, 150, 120}, {60, 50, 80, 60},   {0, 0, 90, 70},
+                            {2, 1, 40, 30},     {250, 150, 71, 50}, {300, 180, 30, 30},
+                            {10, 10, 1, 1},     {-5, -5, 20, 20}};
+  BlurredGreenness cached;
+  cached.reset();
+  int reused = 0;
+  for (const cv::Rect &b : boxes) {
+    BlurredGreenness fresh;
+    fresh.reset();
+    const cv::Rect clip = b & cv::Rect(0, 0, bgr.cols, bgr.rows);
+    const cv::Mat a = fresh.over(img, b).clone();
+    const cv::Mat &c = cached.over(img, b);
+    reused += cached.reused();
+    ASSERT_EQ(a.size(), clip.size());
+    ASSERT_EQ(c.size(), clip.size());
+    EXPECT_EQ(cv::norm(a, c, cv::NORM_INF), 0.0) << b;
+    EXPECT_EQ(cv::norm(a, whole(clip), cv::NORM_INF), 0.0) << b;
+  }
+  EXPECT_GE(reused, 2); // {60,50,80,60} inside the first, {2,1,40,30} inside {0,0,90,70}
+  // Computed for two boxes at once (a band's two edges): the second is a view, same values.
+  cached.reset();
+  const cv::Rect e0(100, 60, 90, 80), e1(130, 75, 95, 85);
+  const cv::Mat v0 = cached.over(img, e0, e1).clone();
+  EXPECT_FALSE(cached.reused());
+  const cv::Mat &v1 = cached.over(img, e1);
+  EXPECT_TRUE(cached.reused());
+  EXPECT_EQ(cv::norm(v0, whole(e0), cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(v1, whole(e1), cv::NORM_INF), 0.0);
+  // A new frame forgets the area; an empty box gives an empty view.
+  cached.reset();
+  cached.over(img, cv::Rect(60, 50, 10, 10));
+  EXPECT_FALSE(cached.reused());
+  EXPECT_TRUE(cached.over(img, cv::Rect(400, 10, 10, 10)).empty());
+}
