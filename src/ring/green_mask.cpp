@@ -149,6 +149,65 @@ __attribute__((target("avx2"))) void gather16(const std::uint8_t *p, int step, s
   _mm_storeu_si128(reinterpret_cast<__m128i *>(pb), _mm_unpacklo_epi64(bx0, bx1));
 }
 
+// greenRun's test on 16 pixels in 16-bit lanes, 256-bit (the same operations as its SSE2 form).
+struct GreenTest256 {
+  __m256i vmin, hlv, satn, hlsn, hlo, hhi;
+};
+
+__attribute__((target("avx2"))) inline __m256i green16(const GreenTest256 &k, __m256i R, __m256i G,
+                                                       __m256i B) {
+  const __m256i z = _mm256_setzero_si256(), ones = _mm256_cmpeq_epi16(z, z);
+  const __m256i k60 = _mm256_set1_epi16(60);
+  const __m256i bad =
+      _mm256_or_si256(_mm256_or_si256(_mm256_cmpgt_epi16(R, G), _mm256_cmpgt_epi16(B, G)),
+                      _mm256_cmpgt_epi16(k.vmin, G));
+  const __m256i c = _mm256_sub_epi16(G, _mm256_min_epi16(R, B));
+  const __m256i h = _mm256_mullo_epi16(k60, _mm256_sub_epi16(B, R));
+  const __m256i c256 = _mm256_slli_epi16(c, 8);
+  // a >= b for unsigned 16-bit: b -sat a == 0.
+  const __m256i sat = _mm256_cmpeq_epi16(_mm256_subs_epu16(_mm256_mullo_epi16(k.satn, G), c256), z);
+  const __m256i loOk = _mm256_xor_si256(_mm256_cmpgt_epi16(_mm256_mullo_epi16(k.hlo, c), h), ones);
+  const __m256i hiOk = _mm256_xor_si256(_mm256_cmpgt_epi16(h, _mm256_mullo_epi16(k.hhi, c)), ones);
+  const __m256i hl60 = _mm256_xor_si256(_mm256_cmpgt_epi16(h, _mm256_mullo_epi16(k60, c)), ones);
+  const __m256i hl = _mm256_and_si256(
+      _mm256_and_si256(
+          _mm256_xor_si256(_mm256_cmpgt_epi16(k.hlv, G), ones),
+          _mm256_cmpeq_epi16(_mm256_subs_epu16(_mm256_mullo_epi16(k.hlsn, G), c256), z)),
+      hl60);
+  const __m256i pass = _mm256_and_si256(
+      loOk, _mm256_or_si256(_mm256_and_si256(sat, hiOk), _mm256_andnot_si256(sat, hl)));
+  return _mm256_andnot_si256(_mm256_or_si256(bad, _mm256_cmpeq_epi16(c, z)), pass);
+}
+
+// greenRun 32 pixels at a time (AVX2), the rest by greenRun.
+__attribute__((target("avx2"))) void greenRunAvx2(const GreenTest &t, const std::uint8_t *r,
+                                                  const std::uint8_t *g, const std::uint8_t *b,
+                                                  int n, std::uint8_t *out) {
+  GreenTest256 k;
+  k.vmin = _mm256_set1_epi16(static_cast<short>(t.val_min));
+  k.hlv = _mm256_set1_epi16(static_cast<short>(t.hl_val));
+  k.satn = _mm256_set1_epi16(static_cast<short>(t.sat_num));
+  k.hlsn = _mm256_set1_epi16(static_cast<short>(t.hl_sat_num));
+  k.hlo = _mm256_set1_epi16(static_cast<short>(t.hue_lo));
+  k.hhi = _mm256_set1_epi16(static_cast<short>(t.hue_hi));
+  int i = 0;
+  for (; i + 32 <= n; i += 32) {
+    const __m128i *pr = reinterpret_cast<const __m128i *>(r + i);
+    const __m128i *pg = reinterpret_cast<const __m128i *>(g + i);
+    const __m128i *pb = reinterpret_cast<const __m128i *>(b + i);
+    const __m256i lo = green16(k, _mm256_cvtepu8_epi16(_mm_loadu_si128(pr)),
+                               _mm256_cvtepu8_epi16(_mm_loadu_si128(pg)),
+                               _mm256_cvtepu8_epi16(_mm_loadu_si128(pb)));
+    const __m256i hi = green16(k, _mm256_cvtepu8_epi16(_mm_loadu_si128(pr + 1)),
+                               _mm256_cvtepu8_epi16(_mm_loadu_si128(pg + 1)),
+                               _mm256_cvtepu8_epi16(_mm_loadu_si128(pb + 1)));
+    // packs works per 128-bit lane: put the 64-bit quarters back in pixel order.
+    _mm256_storeu_si256(reinterpret_cast<__m256i *>(out + i),
+                        _mm256_permute4x64_epi64(_mm256_packs_epi16(lo, hi), 0xD8));
+  }
+  greenRun(t, r + i, g + i, b + i, n - i, out + i);
+}
+
 template <int BPP, int R, int G, int B>
 void maskRgb(const ImageView &img, const GreenTest &test, const cv::Rect &roi, int step,
              cv::Mat &mask, bool simd) {
@@ -177,7 +236,10 @@ void maskRgb(const ImageView &img, const GreenTest &test, const cv::Rect &roi, i
         pg[i] = p[G];
         pb[i] = p[B];
       }
-      greenRun(test, pr, pg, pb, m, out + i0);
+      if (vec)
+        greenRunAvx2(test, pr, pg, pb, m, out + i0);
+      else
+        greenRun(test, pr, pg, pb, m, out + i0);
     }
   }
 }
