@@ -2,8 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+
+#include <opencv2/imgproc.hpp>
 
 #include <emmintrin.h> // SSE2: part of the x86-64 baseline, so no runtime dispatch is needed
+#include <immintrin.h> // AVX2 for the sample gather: runtime dispatch (gather16)
 
 namespace sf {
 namespace ring {
@@ -114,25 +118,128 @@ void greenRun(const GreenTest &t, const std::uint8_t *r, const std::uint8_t *g,
     out[i] = t(r[i], g[i], b[i]) ? 255 : 0;
 }
 
+bool haveAvx2() {
+  static const bool have = __builtin_cpu_supports("avx2");
+  return have;
+}
+
+// 16 samples (every step-th pixel from p) into the three planes: two 8-lane dword gathers of
+// each sample's first 4 bytes (all inside the frame: the caller checks), the channel bytes
+// picked per 128-bit lane and the lanes' dwords interleaved so that each plane is one 64-bit
+// half of two registers.
+template <int BPP, int R, int G, int B>
+__attribute__((target("avx2"))) void gather16(const std::uint8_t *p, int step, std::uint8_t *pr,
+                                              std::uint8_t *pg, std::uint8_t *pb) {
+  const __m256i idx =
+      _mm256_mullo_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7), _mm256_set1_epi32(step * BPP));
+  const __m256i pick = _mm256_setr_epi8(
+      R, R + 4, R + 8, R + 12, G, G + 4, G + 8, G + 12, B, B + 4, B + 8, B + 12, -1, -1, -1, -1, R,
+      R + 4, R + 8, R + 12, G, G + 4, G + 8, G + 12, B, B + 4, B + 8, B + 12, -1, -1, -1, -1);
+  const __m256i order = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
+  // (No lambda: it would not inherit the target attribute.)
+  const __m256i v0 = _mm256_i32gather_epi32(reinterpret_cast<const int *>(p), idx, 1);
+  const __m256i v1 =
+      _mm256_i32gather_epi32(reinterpret_cast<const int *>(p + 8 * step * BPP), idx, 1);
+  const __m256i w0 = _mm256_permutevar8x32_epi32(_mm256_shuffle_epi8(v0, pick), order);
+  const __m256i w1 = _mm256_permutevar8x32_epi32(_mm256_shuffle_epi8(v1, pick), order);
+  const __m128i rg0 = _mm256_castsi256_si128(w0), rg1 = _mm256_castsi256_si128(w1); // r, then g
+  const __m128i bx0 = _mm256_extracti128_si256(w0, 1), bx1 = _mm256_extracti128_si256(w1, 1);
+  _mm_storeu_si128(reinterpret_cast<__m128i *>(pr), _mm_unpacklo_epi64(rg0, rg1));
+  _mm_storeu_si128(reinterpret_cast<__m128i *>(pg), _mm_unpackhi_epi64(rg0, rg1));
+  _mm_storeu_si128(reinterpret_cast<__m128i *>(pb), _mm_unpacklo_epi64(bx0, bx1));
+}
+
+// greenRun's test on 16 pixels in 16-bit lanes, 256-bit (the same operations as its SSE2 form).
+struct GreenTest256 {
+  __m256i vmin, hlv, satn, hlsn, hlo, hhi;
+};
+
+__attribute__((target("avx2"))) inline __m256i green16(const GreenTest256 &k, __m256i R, __m256i G,
+                                                       __m256i B) {
+  const __m256i z = _mm256_setzero_si256(), ones = _mm256_cmpeq_epi16(z, z);
+  const __m256i k60 = _mm256_set1_epi16(60);
+  const __m256i bad =
+      _mm256_or_si256(_mm256_or_si256(_mm256_cmpgt_epi16(R, G), _mm256_cmpgt_epi16(B, G)),
+                      _mm256_cmpgt_epi16(k.vmin, G));
+  const __m256i c = _mm256_sub_epi16(G, _mm256_min_epi16(R, B));
+  const __m256i h = _mm256_mullo_epi16(k60, _mm256_sub_epi16(B, R));
+  const __m256i c256 = _mm256_slli_epi16(c, 8);
+  // a >= b for unsigned 16-bit: b -sat a == 0.
+  const __m256i sat = _mm256_cmpeq_epi16(_mm256_subs_epu16(_mm256_mullo_epi16(k.satn, G), c256), z);
+  const __m256i loOk = _mm256_xor_si256(_mm256_cmpgt_epi16(_mm256_mullo_epi16(k.hlo, c), h), ones);
+  const __m256i hiOk = _mm256_xor_si256(_mm256_cmpgt_epi16(h, _mm256_mullo_epi16(k.hhi, c)), ones);
+  const __m256i hl60 = _mm256_xor_si256(_mm256_cmpgt_epi16(h, _mm256_mullo_epi16(k60, c)), ones);
+  const __m256i hl = _mm256_and_si256(
+      _mm256_and_si256(
+          _mm256_xor_si256(_mm256_cmpgt_epi16(k.hlv, G), ones),
+          _mm256_cmpeq_epi16(_mm256_subs_epu16(_mm256_mullo_epi16(k.hlsn, G), c256), z)),
+      hl60);
+  const __m256i pass = _mm256_and_si256(
+      loOk, _mm256_or_si256(_mm256_and_si256(sat, hiOk), _mm256_andnot_si256(sat, hl)));
+  return _mm256_andnot_si256(_mm256_or_si256(bad, _mm256_cmpeq_epi16(c, z)), pass);
+}
+
+// greenRun 32 pixels at a time (AVX2), the rest by greenRun.
+__attribute__((target("avx2"))) void greenRunAvx2(const GreenTest &t, const std::uint8_t *r,
+                                                  const std::uint8_t *g, const std::uint8_t *b,
+                                                  int n, std::uint8_t *out) {
+  GreenTest256 k;
+  k.vmin = _mm256_set1_epi16(static_cast<short>(t.val_min));
+  k.hlv = _mm256_set1_epi16(static_cast<short>(t.hl_val));
+  k.satn = _mm256_set1_epi16(static_cast<short>(t.sat_num));
+  k.hlsn = _mm256_set1_epi16(static_cast<short>(t.hl_sat_num));
+  k.hlo = _mm256_set1_epi16(static_cast<short>(t.hue_lo));
+  k.hhi = _mm256_set1_epi16(static_cast<short>(t.hue_hi));
+  int i = 0;
+  for (; i + 32 <= n; i += 32) {
+    const __m128i *pr = reinterpret_cast<const __m128i *>(r + i);
+    const __m128i *pg = reinterpret_cast<const __m128i *>(g + i);
+    const __m128i *pb = reinterpret_cast<const __m128i *>(b + i);
+    const __m256i lo = green16(k, _mm256_cvtepu8_epi16(_mm_loadu_si128(pr)),
+                               _mm256_cvtepu8_epi16(_mm_loadu_si128(pg)),
+                               _mm256_cvtepu8_epi16(_mm_loadu_si128(pb)));
+    const __m256i hi = green16(k, _mm256_cvtepu8_epi16(_mm_loadu_si128(pr + 1)),
+                               _mm256_cvtepu8_epi16(_mm_loadu_si128(pg + 1)),
+                               _mm256_cvtepu8_epi16(_mm_loadu_si128(pb + 1)));
+    // packs works per 128-bit lane: put the 64-bit quarters back in pixel order.
+    _mm256_storeu_si256(reinterpret_cast<__m256i *>(out + i),
+                        _mm256_permute4x64_epi64(_mm256_packs_epi16(lo, hi), 0xD8));
+  }
+  greenRun(t, r + i, g + i, b + i, n - i, out + i);
+}
+
 template <int BPP, int R, int G, int B>
 void maskRgb(const ImageView &img, const GreenTest &test, const cv::Rect &roi, int step,
-             cv::Mat &mask) {
+             cv::Mat &mask, bool simd) {
   // Sampled pixels are copied into planes in chunks (on the stack), then tested 16 at a time.
   constexpr int kChunk = 256;
   alignas(16) std::uint8_t pr[kChunk], pg[kChunk], pb[kChunk];
+  const bool vec = simd && haveAvx2();
+  // The gathers read 4 bytes at each sample: the last one's must end inside the row's pixels.
+  const size_t span = static_cast<size_t>(15) * step * BPP + 4;
   for (int j = 0; j < mask.rows; ++j) {
     const std::uint8_t *row =
         img.plane[0] + static_cast<size_t>(roi.y + j * step) * img.stride[0] + roi.x * BPP;
+    const std::uint8_t *rowEnd = img.plane[0] +
+                                 static_cast<size_t>(roi.y + j * step) * img.stride[0] +
+                                 static_cast<size_t>(img.width) * BPP;
     std::uint8_t *out = mask.ptr<std::uint8_t>(j);
     for (int i0 = 0; i0 < mask.cols; i0 += kChunk) {
       const int m = std::min(kChunk, mask.cols - i0);
       const std::uint8_t *p = row + static_cast<size_t>(i0) * step * BPP;
-      for (int i = 0; i < m; ++i, p += step * BPP) {
+      int i = 0;
+      if (vec)
+        for (; i + 16 <= m && p + span <= rowEnd; i += 16, p += 16 * step * BPP)
+          gather16<BPP, R, G, B>(p, step, pr + i, pg + i, pb + i);
+      for (; i < m; ++i, p += step * BPP) {
         pr[i] = p[R];
         pg[i] = p[G];
         pb[i] = p[B];
       }
-      greenRun(test, pr, pg, pb, m, out + i0);
+      if (vec)
+        greenRunAvx2(test, pr, pg, pb, m, out + i0);
+      else
+        greenRun(test, pr, pg, pb, m, out + i0);
     }
   }
 }
@@ -243,7 +350,7 @@ struct ChromaSampler {
 } // namespace
 
 void greenMask(const ImageView &img, const GreenThresholds &t, const cv::Rect &roi_in, int step,
-               cv::Mat &mask) {
+               cv::Mat &mask, bool simd) {
   step = std::max(1, step);
   const cv::Rect roi = roi_in & cv::Rect(0, 0, img.width, img.height);
   const int cols = roi.width > 0 ? (roi.width + step - 1) / step : 0;
@@ -254,24 +361,24 @@ void greenMask(const ImageView &img, const GreenThresholds &t, const cv::Rect &r
   const GreenTest test(t);
   switch (img.layout) {
   case PixelLayout::RGB:
-    return maskRgb<3, 0, 1, 2>(img, test, roi, step, mask);
+    return maskRgb<3, 0, 1, 2>(img, test, roi, step, mask, simd);
   case PixelLayout::BGR:
-    return maskRgb<3, 2, 1, 0>(img, test, roi, step, mask);
+    return maskRgb<3, 2, 1, 0>(img, test, roi, step, mask, simd);
   case PixelLayout::RGBx:
-    return maskRgb<4, 0, 1, 2>(img, test, roi, step, mask);
+    return maskRgb<4, 0, 1, 2>(img, test, roi, step, mask, simd);
   case PixelLayout::BGRx:
-    return maskRgb<4, 2, 1, 0>(img, test, roi, step, mask);
+    return maskRgb<4, 2, 1, 0>(img, test, roi, step, mask, simd);
   case PixelLayout::xRGB:
-    return maskRgb<4, 1, 2, 3>(img, test, roi, step, mask);
+    return maskRgb<4, 1, 2, 3>(img, test, roi, step, mask, simd);
   case PixelLayout::xBGR:
-    return maskRgb<4, 3, 2, 1>(img, test, roi, step, mask);
+    return maskRgb<4, 3, 2, 1>(img, test, roi, step, mask, simd);
   default:
     return maskYuv(img, test, roi, step, mask);
   }
 }
 
 void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, int tile_px,
-                    cv::Mat &mask, cv::Mat &coarse, std::vector<std::uint8_t> &tiles) {
+                    cv::Mat &mask, cv::Mat &coarse, std::vector<std::uint8_t> &tiles, bool simd) {
   step = std::max(1, step);
   const cv::Rect full(0, 0, std::max(0, img.width), std::max(0, img.height));
   const int cols = (full.width + step - 1) / step, rows = (full.height + step - 1) / step;
@@ -281,14 +388,25 @@ void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, in
   mask.setTo(0);
   const int cstep = 2 * step;
   const int T = std::max(cstep, tile_px / cstep * cstep); // tiles align with both grids
-  greenMask(img, t, full, cstep, coarse);
+  greenMask(img, t, full, cstep, coarse, simd);
   const int tw = (full.width + T - 1) / T, th = (full.height + T - 1) / T;
   tiles.assign(static_cast<size_t>(tw) * th, 0);
   const int per = T / cstep; // coarse samples per tile side
   for (int j = 0; j < coarse.rows; ++j) {
     const std::uint8_t *c = coarse.ptr<std::uint8_t>(j);
     std::uint8_t *trow = &tiles[static_cast<size_t>(j / per) * tw];
-    for (int i = 0; i < coarse.cols; ++i)
+    int i = 0;
+    // Most of a frame is not green: skip 8 zero samples at a time.
+    for (; i + 8 <= coarse.cols; i += 8) {
+      std::uint64_t word;
+      std::memcpy(&word, c + i, 8);
+      if (word == 0)
+        continue;
+      for (int k = i; k < i + 8; ++k)
+        if (c[k])
+          trow[k / per] = 1;
+    }
+    for (; i < coarse.cols; ++i)
       if (c[i])
         trow[i / per] = 1;
   }
@@ -317,7 +435,7 @@ void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, in
       const cv::Rect mroi(run.x / step, run.y / step, (run.width + step - 1) / step,
                           (run.height + step - 1) / step);
       cv::Mat sub = mask(mroi & cv::Rect(0, 0, cols, rows));
-      greenMask(img, t, run, step, sub); // same size: writes into mask in place
+      greenMask(img, t, run, step, sub, simd); // same size: writes into mask in place
     }
   }
 }
@@ -377,6 +495,31 @@ void greenness(const ImageView &img, const cv::Rect &roi_in, cv::Mat &out) {
       q[i] = static_cast<float>(scale * (ku * (u - 128.0) + kv * (v - 128.0)));
     }
   }
+}
+
+const cv::Mat &BlurredGreenness::over(const ImageView &img, const cv::Rect &box_in,
+                                      const cv::Rect &also) {
+  const cv::Rect frame(0, 0, std::max(0, img.width), std::max(0, img.height));
+  const cv::Rect box = box_in & frame;
+  auto grown = [&](const cv::Rect &b) {
+    return cv::Rect(b.x - 2, b.y - 2, b.width + 4, b.height + 4) & frame;
+  };
+  const cv::Rect need = grown(box);
+  reused_ = box.area() > 0 && !area_.empty() && (need & area_) == need;
+  if (!reused_) {
+    area_ = also.area() > 0 ? need | grown(also & frame) : need;
+    greenness(img, area_, green_);
+    if (green_.empty())
+      blur_.release();
+    else
+      cv::GaussianBlur(green_, blur_, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+  }
+  if (box.area() <= 0 || blur_.empty()) {
+    view_ = cv::Mat();
+    return view_;
+  }
+  view_ = blur_(cv::Rect(box.x - area_.x, box.y - area_.y, box.width, box.height));
+  return view_;
 }
 
 void pixelRgb(const ImageView &img, int x, int y, int &r, int &g, int &b) {

@@ -53,9 +53,10 @@ struct GreenTest {
 
 // Mask of green pixels at 1/step resolution: mask(j, i) = 255 when frame pixel
 // (roi.x + i*step, roi.y + j*step) is green. roi is clipped to the frame; mask is reallocated
-// only when its size changes.
+// only when its size changes. simd: the sample gather of packed RGB layouts uses AVX2 gathers
+// where the CPU has them (false: the portable loop; same mask).
 void greenMask(const ImageView &img, const GreenThresholds &t, const cv::Rect &roi, int step,
-               cv::Mat &mask);
+               cv::Mat &mask, bool simd = true);
 
 // The same mask as greenMask over the whole frame, computed coarse to fine: a pass at
 // 1/(2*step) resolution marks the tile_px x tile_px tiles that hold any green sample; the
@@ -65,13 +66,34 @@ void greenMask(const ImageView &img, const GreenThresholds &t, const cv::Rect &r
 // samples for a whole tile); on the rendered scenes of the tests and benchmark it is identical.
 // coarse and tiles are scratch, reused across frames.
 void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, int tile_px,
-                    cv::Mat &mask, cv::Mat &coarse, std::vector<std::uint8_t> &tiles);
+                    cv::Mat &mask, cv::Mat &coarse, std::vector<std::uint8_t> &tiles,
+                    bool simd = true);
 
 // "Greenness" 2G - R - B (float, full resolution) over roi: linear in the pixel colour, so an
 // anti-aliased edge crosses the mid-level between band and background exactly at the edge. For
 // YUV input it is computed from the chroma planes, bilinearly interpolated at each luma sample
 // with the layout's chroma siting.
 void greenness(const ImageView &img, const cv::Rect &roi, cv::Mat &out);
+
+// The sub-pixel edge search's image: greenness blurred with the 5x5 sigma-0.8 Gaussian
+// (BORDER_REPLICATE) over a box of raw pixels. It is computed over the box grown by 2 px (the
+// blur's reach; clipped to the frame, where the frame's own border is replicated), so that no
+// value inside the box depends on where the computed area ends; a box that lies inside the area
+// computed last (the two edges of one band, a predicted edge) is then a view of it, with the
+// same values. reset() at every new frame.
+class BlurredGreenness {
+public:
+  void reset() { area_ = cv::Rect(); }
+  // View of the blurred greenness over box (clipped to the frame), valid until the next call.
+  // When it must be computed, it is computed over box | also (the box of a later call, e.g. the
+  // band's other edge).
+  const cv::Mat &over(const ImageView &img, const cv::Rect &box, const cv::Rect &also = cv::Rect());
+  bool reused() const { return reused_; } // the last call reused the previous area
+private:
+  cv::Rect area_;
+  cv::Mat green_, blur_, view_;
+  bool reused_ = false;
+};
 
 // Frame pixel (x, y) as 8-bit RGB (YUV converted with the view's matrix). For tests and debug.
 void pixelRgb(const ImageView &img, int x, int y, int &r, int &g, int &b);
