@@ -1,5 +1,7 @@
 #include "ring/band_fit.h"
 
+#include "common/cpu_features.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -320,17 +322,12 @@ normalEquationsAvx2(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, con
   return normalEquationsImpl<NP>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
 }
 
-bool cpuHasAvx2() {
-  static const bool v = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return v;
-}
-
 template <class Point>
 bool normalEquations(int np, bool simd, const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D,
                      const Point *pts, const double *h, const double *res, int n,
                      double A[kMaxNP][kMaxNP], double gv[kMaxNP], double diag[kMaxNP],
                      double *tang) {
-  if (simd && cpuHasAvx2())
+  if (simd && cpuHasAvx2Fma())
     return np == 7 ? normalEquationsAvx2<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
                    : normalEquationsAvx2<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
   return np == 7 ? normalEquationsPortable<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)

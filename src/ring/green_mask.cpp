@@ -1,5 +1,7 @@
 #include "ring/green_mask.h"
 
+#include "common/cpu_features.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -118,11 +120,6 @@ void greenRun(const GreenTest &t, const std::uint8_t *r, const std::uint8_t *g,
     out[i] = t(r[i], g[i], b[i]) ? 255 : 0;
 }
 
-bool haveAvx2() {
-  static const bool have = __builtin_cpu_supports("avx2");
-  return have;
-}
-
 // 16 samples (every step-th pixel from p) into the three planes: two 8-lane dword gathers of
 // each sample's first 4 bytes (all inside the frame: the caller checks), the channel bytes
 // picked per 128-bit lane and the lanes' dwords interleaved so that each plane is one 64-bit
@@ -214,7 +211,7 @@ void maskRgb(const ImageView &img, const GreenTest &test, const cv::Rect &roi, i
   // Sampled pixels are copied into planes in chunks (on the stack), then tested 16 at a time.
   constexpr int kChunk = 256;
   alignas(16) std::uint8_t pr[kChunk], pg[kChunk], pb[kChunk];
-  const bool vec = simd && haveAvx2();
+  const bool vec = simd && cpuHasAvx2();
   // The gathers read 4 bytes at each sample: the last one's must end inside the row's pixels.
   const size_t span = static_cast<size_t>(15) * step * BPP + 4;
   for (int j = 0; j < mask.rows; ++j) {

@@ -71,7 +71,7 @@ struct RingDetectorParams {
   BandFitParams band_fit;
   // Speed: a tracked ring whose branch is settled fits the other branch only every
   // alt_refit_frames frames (1: every frame) and carries its last cost ratio, centre, normal and
-  // covariance in between (RingDetector::refineBand lists the conditions). A frame with the
+  // covariance in between (RingDetector::settledBand lists the conditions). A frame with the
   // chosen fit's cost changed by more than alt_skip_max_cost_change x, or its normal by more than
   // alt_skip_max_normal_change_deg since the last frame, refits it.
   int alt_refit_frames = 3;
@@ -237,7 +237,7 @@ private:
   CenterCovariance cov_tmp_;
   DetectorStats stats_;
   // scratch
-  cv::Mat mask_, green_, green_blur_, mask_coarse_;
+  cv::Mat mask_, green_blur_, mask_coarse_;
   BlurredGreenness blurred_; // green_blur_ is a view of it
   std::vector<std::uint8_t> mask_tiles_;
   std::vector<BandCandidate> cands_;

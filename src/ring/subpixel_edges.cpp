@@ -1,5 +1,7 @@
 #include "ring/subpixel_edges.h"
 
+#include "common/cpu_features.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -100,10 +102,6 @@ __attribute__((target("avx2"))) int profileAvx2(const float *data, size_t stride
   return k;
 }
 
-bool haveAvx2() {
-  static const bool have = __builtin_cpu_supports("avx2");
-  return have;
-}
 #endif
 
 } // namespace
@@ -135,7 +133,7 @@ void sampleProfilePortable(const cv::Mat &img, cv::Point2d c, cv::Point2d dir, d
 
 bool sampleProfileUsesAvx2() {
 #ifdef SF_PROFILE_AVX2
-  return haveAvx2();
+  return cpuHasAvx2();
 #else
   return false;
 #endif
@@ -145,7 +143,7 @@ void sampleProfile(const cv::Mat &img, cv::Point2d c, cv::Point2d dir, double st
                    int mid, float *prof) {
 #ifdef SF_PROFILE_AVX2
   // 32-bit gather offsets: images up to 2^31 floats (an edge box is far smaller).
-  if (haveAvx2() && img.total() * 2 < (size_t(1) << 31) && img.cols >= 2 && img.rows >= 2) {
+  if (cpuHasAvx2() && img.total() * 2 < (size_t(1) << 31) && img.cols >= 2 && img.rows >= 2) {
     const int done = profileAvx2(img.ptr<float>(), floatStride(img), img.cols, img.rows, c, dir,
                                  step, count, mid, prof);
     for (int k = done; k < count; ++k) {
