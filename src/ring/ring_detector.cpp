@@ -94,6 +94,28 @@ bool RingDetector::accepted(const EdgeFit &f) const {
          f.arc_fraction >= params_.min_arc_fraction;
 }
 
+namespace {
+
+// FNV-1a over the contour points (integer pixels of the coarse mask, or exact binary fractions of
+// them), mixed with the detector's seed.
+std::uint32_t edgeSeed(std::uint32_t seed, const std::vector<cv::Point2d> &pts) {
+  std::uint64_t h = 1469598103934665603ull ^ seed;
+  auto mix = [&h](std::int64_t v) {
+    for (int k = 0; k < 8; ++k, v >>= 8) {
+      h ^= static_cast<std::uint64_t>(v) & 0xffu;
+      h *= 1099511628211ull;
+    }
+  };
+  mix(static_cast<std::int64_t>(pts.size()));
+  for (const cv::Point2d &p : pts) {
+    mix(std::llround(p.x * 16));
+    mix(std::llround(p.y * 16));
+  }
+  return static_cast<std::uint32_t>(h ^ (h >> 32));
+}
+
+} // namespace
+
 bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> &pts, bool closed,
                            EdgeWork &w) {
   const RingDetectorParams &P = params_;
@@ -120,6 +142,10 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
   }
   RansacParams rp = P.ransac;
   rp.limits = edgeLimits(P.ransac.limits);
+  // The draws come from the edge's own contour: its fit does not depend on which other edges
+  // were fitted before it, in this frame or earlier ones (another green object in view, a
+  // temporal start of another edge, the frame count since reset()).
+  rng_.seed(edgeSeed(seed_, pts));
   if (!ransacEllipse(und_, rp, rng_, ransac_))
     return false;
   stats_.edges_fitted++;
@@ -945,7 +971,10 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
       continue;
     if (r.n_edges == 2) {
       const double ra = r.edges[0].ellipse.a / r.edges[1].ellipse.a;
-      if (ra < 0.6 || ra > 1.0 / 0.6) { // not two edges of one band: keep the longer arc
+      // Not two edges of one band: sizes far apart, or the green on the same side of both (a
+      // band lies inside one edge's ellipse and outside the other's; both halves of a filled
+      // green blob's outline have it inside). Keep the longer arc.
+      if (ra < 0.6 || ra > 1.0 / 0.6 || r.edges[0].band_inside == r.edges[1].band_inside) {
         if (r.edges[1].arc_fraction * r.edges[1].inlier_ratio >
             r.edges[0].arc_fraction * r.edges[0].inlier_ratio)
           r.edges[0] = r.edges[1];

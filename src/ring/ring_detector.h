@@ -191,8 +191,9 @@ public:
   // Calibration (null or invalid: pixels only, no pose).
   void setCamera(const CameraModel *cam);
   void reset();
-  // Seed of the RANSAC hypotheses (reset() restarts the sequence): runs are repeatable; the
-  // benchmark varies it to show how much its figures depend on the draws.
+  // Seed of the RANSAC hypotheses, mixed with each edge's own contour points (an edge's draws
+  // do not depend on other edges or on earlier frames): runs are repeatable; the benchmark
+  // varies it to show how much its figures depend on the draws.
   void setSeed(std::uint32_t s) {
     seed_ = s;
     rng_.seed(s);

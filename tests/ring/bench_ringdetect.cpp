@@ -595,8 +595,14 @@ int main(int argc, char **argv) {
           }
         }
         for (size_t i = 0; i < det.size(); ++i)
-          if (!used[i])
+          if (!used[i]) {
             ++falseInScenes;
+            if (diag)
+              std::printf(
+                  "UNMATCHED dist=%.0f scene=%d frame=%d at (%.0f,%.0f) pose %d a=%.0f b/a=%.3f\n",
+                  dist, k, f, det[i].image_center.x, det[i].image_center.y, det[i].has_pose,
+                  det[i].edges[0].ellipse.a, det[i].edges[0].ellipse.b / det[i].edges[0].ellipse.a);
+          }
         if (cases) {
           std::printf("case d=%.0f k=%d f=%d:", dist, k, f);
           for (const auto &t : fr.truth.rings) {

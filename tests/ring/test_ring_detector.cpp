@@ -6,6 +6,8 @@
 
 #include <cmath>
 
+#include <opencv2/imgproc.hpp>
+
 #include "ring/ring_detector.h"
 #include "ring_scene.h"
 
@@ -167,6 +169,35 @@ TEST(RingDetector, NoFalseRings) {
   ImageView empty;
   det.detect(empty, out);
   EXPECT_TRUE(out.empty());
+}
+
+// Filled green blobs (a green cap, a stained swab, an instrument's end seen end-on) are no
+// rings: both halves of a blob's outline have the green on their inner side, a band's two edges
+// have it inside one and outside the other.
+TEST(RingDetector, NoRingOnFilledGreenBlobs) {
+  const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 80);
+  RingDetector det;
+  det.setCamera(&cam);
+  sftest::SceneParams p;
+  p.cam = cam;
+  p.seed = 4;
+  cv::Mat rgb = sftest::renderScene(p, nullptr);
+  const struct {
+    cv::Point c;
+    cv::Size axes;
+    double angle;
+  } blobs[] = {{{200, 180}, {60, 40}, 10},   {{700, 200}, {90, 90}, 0},
+               {{1300, 250}, {120, 45}, 35}, {{400, 700}, {35, 25}, 80},
+               {{1000, 750}, {150, 110}, 5}, {{1600, 800}, {70, 30}, 120}};
+  for (const auto &b : blobs)
+    cv::ellipse(rgb, b.c, b.axes, b.angle, 0, 360, cv::Scalar(40, 175, 75), -1, cv::LINE_AA);
+  std::vector<RingDetection> out;
+  det.detect(viewOf(rgb), out);
+  EXPECT_GE(det.stats().edges_fitted, 6); // the blobs' outlines reached the fit
+  EXPECT_TRUE(out.empty()) << out.size() << " false rings on filled blobs";
+  for (const auto &r : out)
+    std::printf("false ring at (%.0f, %.0f), %d edges\n", r.image_center.x, r.image_center.y,
+                r.n_edges);
 }
 
 TEST(RingDetector, OddWidthAndPaddedStride) {

@@ -19,6 +19,7 @@ namespace {
 struct FrameRing {
   bool found = false, has_pose = false, indeterminate = false;
   double err_mm = 0, z_mm = 0;
+  double sigma_max_mm = 0; // largest standard deviation of the reported centre (0: no covariance)
 };
 
 // Runs one detector over the benchmark's three frames of the scene and returns ring `ring`.
@@ -54,6 +55,11 @@ std::vector<FrameRing> run(double dist, int k, int ring, const RingDetectorParam
           r.has_pose = d.has_pose;
           r.indeterminate = d.pose_indeterminate;
           r.err_mm = d.has_pose ? cv::norm(d.center - t.center) : 0;
+          if (d.has_pose && d.has_cov) {
+            cv::Mat ev;
+            cv::eigen(cv::Mat(d.center_cov), ev);
+            r.sigma_max_mm = std::sqrt(std::max(0.0, ev.at<double>(0)));
+          }
         }
     }
     out.push_back(r);
@@ -109,16 +115,19 @@ TEST(RingFar, EndOnCrescentWithMaskGapsIsFound) {
   EXPECT_EQ(found, 3);
 }
 
-// One edge lost: an edge-on band (b/a 0.10 at 95 mm) whose inner edge fit fails, and a band
-// running into the top image border (79 mm) whose second contour run follows the border. The
-// other edge is predicted from the band width and found in the image; the ring is then fitted
-// as a two-edge band. Without the prediction both are missed.
+// One edge lost: a band running into the top image border (79 mm) whose second contour run
+// follows the border. The other edge is predicted from the band width and found in the image;
+// the ring is then fitted as a two-edge band. Without the prediction it is missed. (An edge-on
+// band, b/a 0.10 at 95 mm, was the second case while one random sequence ran through the frame:
+// its inner edge's draw failed. With per-edge draws it is fitted by every one of 30 seeds, with
+// and without the prediction; it stays here as a case the prediction must not break.)
 TEST(RingFar, LostEdgeIsPredictedFromTheBandWidthAndFound) {
   struct Case {
     double dist;
     int k, ring, frame;
     double z;
-  } cases[] = {{70, 2, 2, 1, 94.9}, {40, 4, 2, 0, 79.4}};
+    bool lost_without_prediction;
+  } cases[] = {{70, 2, 2, 1, 94.9, false}, {40, 4, 2, 0, 79.4, true}};
   for (const Case &c : cases) {
     RingDetectorParams p;
     const std::vector<FrameRing> on = run(c.dist, c.k, c.ring, p);
@@ -127,27 +136,30 @@ TEST(RingFar, LostEdgeIsPredictedFromTheBandWidthAndFound) {
     EXPECT_NEAR(r.z_mm, c.z, 0.5);
     EXPECT_TRUE(r.found && r.has_pose) << "scene " << c.dist << "/" << c.k;
     EXPECT_LT(r.err_mm, 0.6) << "scene " << c.dist << "/" << c.k;
+    if (!c.lost_without_prediction)
+      continue;
     p.predict_edge = false;
     const std::vector<FrameRing> off = run(c.dist, c.k, c.ring, p);
     EXPECT_FALSE(off[c.frame].found) << "scene " << c.dist << "/" << c.k;
   }
 }
 
-// An edge-on band (b/a 0.03 at 65 mm) whose edge fits, with RANSAC seed 101 (bench_seed_spread.sh),
-// start one edge 5.5 px off: the joint fit then explains only 79 % of the points and its pose is
-// 5.7 mm off with a small covariance. A fit that leaves > 10 % of the points unexplained gives no
-// pose (min_band_inlier_ratio).
-TEST(RingFar, BandFitThatExplainsTooFewPointsGivesNoPose) {
-  RingDetectorParams p;
-  const std::vector<FrameRing> on = run(40, 2, 2, p, 101);
-  ASSERT_EQ(on.size(), 3u);
-  EXPECT_NEAR(on[0].z_mm, 65, 1);
-  for (const auto &r : on)
-    if (r.found && r.has_pose) {
-      EXPECT_LT(r.err_mm, 0.01 * r.z_mm); // as in IndeterminateBandFitGivesNoPose
-    }
-  p.min_band_inlier_ratio = 0; // rule off: the confident wrong pose
-  const std::vector<FrameRing> off = run(40, 2, 2, p, 101);
-  EXPECT_TRUE(off[0].found && off[0].has_pose);
-  EXPECT_GT(off[0].err_mm, 3.0);
+// An edge-on band (b/a 0.03 at 65 mm): with the random sequence of the whole frame, seed 101
+// (bench_seed_spread.sh) started one edge 5.5 px off, and the joint fit then explained only 79 %
+// of the points with a pose 5.7 mm off and a small covariance; a fit that leaves > 10 % of the
+// points unexplained gives no pose (min_band_inlier_ratio). With per-edge draws no seed of 1-30
+// reproduces that start (largest error with the rule off 0.96 mm), so what is checked here is
+// the outcome over several seeds: no pose off by more than 1 % of the distance unless its
+// covariance says so (error within 4 sigma_max: beyond chi-square(3) at 0.999).
+TEST(RingFar, EdgeOnBandGivesNoConfidentWrongPose) {
+  for (std::uint32_t seed : {0u, 29u, 101u, 202u}) {
+    RingDetectorParams p;
+    const std::vector<FrameRing> on = run(40, 2, 2, p, seed);
+    ASSERT_EQ(on.size(), 3u);
+    EXPECT_NEAR(on[0].z_mm, 65, 1);
+    for (const auto &r : on)
+      if (r.found && r.has_pose && r.err_mm >= 0.01 * r.z_mm) {
+        EXPECT_LT(r.err_mm, 4 * r.sigma_max_mm) << "seed " << seed;
+      }
+  }
 }

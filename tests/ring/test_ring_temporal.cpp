@@ -10,6 +10,8 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include <opencv2/imgproc.hpp>
+
 #include "bench_scenes.h"
 #include "ring/ring_detector.h"
 #include "ring_scene.h"
@@ -153,4 +155,56 @@ TEST(RingTemporal, AJumpInTheViewFallsBackToTheFullSearch) {
   rd.forgetLastFrame();
   rd.detect(sftest::packedView(fb.bgr, PixelLayout::BGR), det);
   EXPECT_EQ(rd.stats().edges_predicted_start, 0);
+}
+
+// RANSAC draws come from each edge's own contour (ring_detector.cpp, edgeSeed): a ring's fit
+// does not depend on which other edges were fitted before it (here a green blob in the top-left
+// corner, whose contour is fitted too), nor on what the detector saw in earlier frames (with
+// the draws of one running sequence, the second check fails).
+TEST(RingTemporal, ARingsFitDoesNotDependOnOtherEdgesOrEarlierFrames) {
+  sf::synth::Scene s = sftest::benchArmScene(80, 0);
+  sf::synth::SceneRenderer ren;
+  sf::synth::RenderedFrame a;
+  sf::synth::RenderOptions ro;
+  ro.mask = false;
+  ren.configure(s, 1920, 1080);
+  ren.render(0, 0.0, a, ro);
+  cv::Mat b = a.bgr.clone();
+  cv::ellipse(b, cv::Point(170, 150), cv::Size(60, 40), 10, 0, 360, cv::Scalar(75, 175, 40), -1,
+              cv::LINE_AA);
+  const RingDetectorParams p = paramsFor(s, false);
+  RingDetector fresh, other;
+  fresh.setCamera(&ren.camera());
+  other.setCamera(&ren.camera());
+  fresh.setParams(p);
+  other.setParams(p);
+  std::vector<RingDetection> da, db;
+  fresh.detect(sftest::packedView(a.bgr, PixelLayout::BGR), da);
+  ASSERT_GE(da.size(), 1u);
+  auto expectSame = [&](const char *what) {
+    for (const RingDetection &r : da) {
+      const RingDetection *m = nullptr;
+      for (const RingDetection &q : db)
+        if (cv::norm(q.image_center - r.image_center) < 2)
+          m = &q;
+      ASSERT_NE(m, nullptr) << what << ": ring at " << r.image_center;
+      ASSERT_EQ(r.n_edges, m->n_edges) << what;
+      EXPECT_EQ(r.has_pose, m->has_pose) << what;
+      for (int e = 0; e < r.n_edges; ++e) {
+        EXPECT_EQ(r.edges[e].ellipse.cx, m->edges[e].ellipse.cx) << what;
+        EXPECT_EQ(r.edges[e].ellipse.cy, m->edges[e].ellipse.cy) << what;
+        EXPECT_EQ(r.edges[e].ellipse.a, m->edges[e].ellipse.a) << what;
+      }
+      for (int c = 0; c < 3; ++c)
+        EXPECT_EQ(r.center[c], m->center[c]) << what;
+    }
+  };
+  other.detect(sftest::packedView(b, PixelLayout::BGR), db);
+  EXPECT_GT(other.stats().edges_fitted, fresh.stats().edges_fitted); // the blob was fitted too
+  expectSame("with another green object");
+  // The same frame again as a first frame (setCamera drops the tracks and last frame's edges,
+  // not the random generator).
+  other.setCamera(&ren.camera());
+  other.detect(sftest::packedView(a.bgr, PixelLayout::BGR), db);
+  expectSame("after another frame");
 }
