@@ -97,7 +97,7 @@ enum {
 #define DEFAULT_EXPECTED_RINGS 3
 #define DEFAULT_MIN_EDGES 2
 #define DEFAULT_BASE_SIDE sf::ring::BaseSide::Auto
-#define DEFAULT_TRACK_EDGES FALSE
+#define DEFAULT_TRACK_EDGES TRUE
 
 struct RingDetectImpl {
   sf::ring::RingDetector detector;
@@ -624,11 +624,12 @@ static void gst_ring_detect_class_init(GstRingDetectClass *klass) {
           "track-edges", "Track edges",
           "Start the fit of an edge that a ring of the previous frame (with a pose) explains "
           "from that edge, moved onto this frame's contour, instead of a RANSAC search, and "
-          "refine it in one sub-pixel pass instead of two: about 25 % less CPU on video. New "
-          "rings are still searched in every frame, an edge the prediction does not fit falls "
-          "back to the full search, and the prediction is dropped at a discontinuity. Off by "
-          "default: marginal far rings (short arcs) are found or lost depending on the RANSAC "
-          "draws, which this changes (see docs/ringdetect.md)",
+          "refine it in one sub-pixel pass instead of two (two for thin, edge-on ellipses): "
+          "about 30 % less CPU on video. Only rings whose centre is known to 1 mm (standard "
+          "deviation) seed the next frame; new rings are still searched in every frame, an edge "
+          "the prediction does not fit falls back to the full search, and the prediction is "
+          "dropped at a discontinuity. Off: every edge is searched afresh in every frame (see "
+          "docs/ringdetect.md)",
           DEFAULT_TRACK_EDGES, RW_PLAYING));
   g_object_class_install_property(
       gobject_class, PROP_DEBUG_MASK_LOCATION,

@@ -1048,9 +1048,19 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
   prev_edges_.clear();
   // Only rings with a pose: the edges of a ring whose pose the data did not fix (far, short
   // arcs) are searched afresh in the next frame.
-  for (const auto &r : out)
-    for (int k = 0; k < r.n_own_edges && r.has_pose; ++k)
-      prev_edges_.push_back(r.own_edges[k]);
+  for (const auto &r : out) {
+    if (!r.has_pose)
+      continue;
+    if (r.has_cov) { // the largest eigenvalue of the (symmetric) covariance
+      cv::Matx31d ev;
+      cv::eigen(r.center_cov, ev);
+      if (ev(0) > P.predict_max_sigma_mm * P.predict_max_sigma_mm)
+        continue;
+    }
+    for (int k = 0; k < r.n_own_edges; ++k)
+      if (r.own_edges[k].b >= P.predict_min_axis_ratio * r.own_edges[k].a)
+        prev_edges_.push_back(r.own_edges[k]);
+  }
   prev_bands_.clear();
   for (const auto &r : out)
     if (r.has_pose && r.alt_tried && r.branch_cost > 0)

@@ -116,13 +116,21 @@ struct RingDetectorParams {
   // Video: an edge that last frame's rings (with a pose) explain (edge_prediction.h) starts
   // from that edge as fitted last frame, moved by the motion, instead of RANSAC, with
   // predicted_passes sub-pixel passes (the full path makes two: the first only places the
-  // ellipse for the second). Off by default: 25 % fewer instructions on the benchmark's moving
-  // scene, but the RANSAC hypotheses of the remaining edges then come from another part of the
-  // random sequence, and two marginal far rings (155 mm, arcs 0.2-0.3) depend on those draws:
-  // detection 114 -> 112 of 116 and 4 wrong ring numbers (docs/ringdetect.md).
-  bool temporal_start = false;
+  // ellipse for the second). On by default since the RANSAC draws come from each edge's own
+  // contour: the edges that are searched afresh get the same fits as without it (before, they
+  // got other draws, and marginal rings came and went with them).
+  bool temporal_start = true;
   EdgePredictionParams prediction;
   int predicted_passes = 1;
+  // Only rings whose centre the data fix (largest standard deviation of the centre covariance
+  // at most this, mm) seed next frame's edges: a loose pose has loose edges (near-frontal or far
+  // bands), and one search pass from them can settle on a wrong edge (a near-frontal band at
+  // 95 mm, its edges 2 px off, came out 12.9 px off in the next frame).
+  double predict_max_sigma_mm = 1.0;
+  // Nor do edges thinner than this (b/a): under a small turn a thin ellipse's minor axis changes
+  // by a large fraction, which a moved prediction does not follow (edge-on bands at 65-95 mm came
+  // out 0.95-1.2 px off after one pass from it, 0.75 px after two, 0.5-0.7 px searched afresh).
+  double predict_min_axis_ratio = 0.15;
 };
 
 struct EdgeFit {

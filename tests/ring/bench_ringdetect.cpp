@@ -6,8 +6,10 @@
 // on one core against a naive full-frame HSV + fitEllipse detector and OpenCV's EDCircles.
 //   meson test -C build --benchmark --suite ring   (or run build/tests/ring/bench_ringdetect)
 // Options: --quick (fewer frames); --profile N: only detect() on N frames of the default scene
-// (rendered first), for callgrind; --profile-bg N: the same on N ring-free frames (part C's
-// four views in turn). Diagnostics (environment): RING_BENCH_DIAG=1 prints a MISS
+// (rendered first), for callgrind (with the detector's default track-edges;
+// --profile-no-track-edges: without); --profile-bg N: the same on N ring-free frames (part C's
+// four views in turn); --seed S: another RANSAC seed. RING_NO_TRACK_EDGES=1: every table with
+// track-edges off. Diagnostics (environment): RING_BENCH_DIAG=1 prints a MISS
 // line per missed ring (the stage that lost it) and an EDGE line per half-arc edge off by
 // > 0.5 px; RING_BENCH_DUMP=dir writes those frames, their masks and the ring-free views;
 // RING_BENCH_DEMO=1 instead runs the demo's scene (1280x720, 12 mm perturbation) and prints each
@@ -130,8 +132,8 @@ struct Match {
 // The detector's defaults for a scene's arm (ring diameter and band width).
 RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing) {
   RingDetectorParams p;
-  if (std::getenv("RING_TRACK_EDGES")) // diagnosis: the accuracy tables with track-edges
-    p.temporal_start = true;
+  if (std::getenv("RING_NO_TRACK_EDGES")) // diagnosis: the accuracy tables without track-edges
+    p.temporal_start = false;
   p.first_pass_spacing = firstPassSpacing;
   p.ring_diameter_mm = s.arm.diameter;
   p.band_width_mm = s.arm.ring_width;
@@ -369,8 +371,8 @@ int main(int argc, char **argv) {
   double firstPassSpacing = RingDetectorParams().first_pass_spacing;
   int profileFrames = 0;
   bool profileBackground = false;
-  double profileStep = 0.24;    // s between profiled frames (0.04: consecutive frames at 25 Hz)
-  bool profileTemporal = false; // --profile-track-edges: temporal_start (track-edges) on
+  double profileStep = 0.24;   // s between profiled frames (0.04: consecutive frames at 25 Hz)
+  bool profileTemporal = true; // --profile-no-track-edges: temporal_start (track-edges) off
   for (int i = 1; i < argc; ++i) {
     quick = quick || std::strcmp(argv[i], "--quick") == 0;
     cases = cases || std::strcmp(argv[i], "--cases") == 0;
@@ -379,7 +381,8 @@ int main(int argc, char **argv) {
       firstPassSpacing = std::atof(argv[++i]);
     if (std::strcmp(argv[i], "--profile") == 0 && i + 1 < argc)
       profileFrames = std::atoi(argv[++i]);
-    profileTemporal = profileTemporal || std::strcmp(argv[i], "--profile-track-edges") == 0;
+    if (std::strcmp(argv[i], "--profile-no-track-edges") == 0)
+      profileTemporal = false;
     if (std::strcmp(argv[i], "--seed") == 0 && i + 1 < argc)
       g_seed = static_cast<std::uint32_t>(std::strtoul(argv[++i], nullptr, 10));
     if (std::strcmp(argv[i], "--profile-step") == 0 && i + 1 < argc)
@@ -797,7 +800,7 @@ int main(int argc, char **argv) {
   Numbering numSeq[2];
   NeesStats neesSeq;
   Times tSeq3;      // the default scene: three rings in view
-  Times tSeq3Track; // the same frames through a detector with temporal_start (track-edges)
+  Times tSeq3Track; // the same frames through a detector without temporal_start (track-edges)
   int trackFound = 0, fullFound = 0, trackPredicted = 0, trackSearched = 0;
   int altFits[2] = {0, 0}, altCarried[2] = {0, 0}, altCarriedSwaps[2] = {0, 0};
   int seqFrames[2] = {0, 0};
@@ -820,7 +823,7 @@ int main(int argc, char **argv) {
     seeded(track);
     track.setCamera(&ren.camera());
     RingDetectorParams pt = p;
-    pt.temporal_start = true;
+    pt.temporal_start = false; // RANSAC and two sub-pixel passes for every edge, every frame
     track.setParams(pt);
     std::vector<RingDetection> detTrack;
     const int n = quick ? 25 : 150;
@@ -840,8 +843,8 @@ int main(int argc, char **argv) {
         const double t3 = cpuMs();
         if (inView == 3)
           tSeq3Track.add(t3 - t2);
-        trackPredicted += track.stats().edges_predicted_start;
-        trackSearched += track.stats().edges_fitted;
+        trackPredicted += rd.stats().edges_predicted_start;
+        trackSearched += rd.stats().edges_fitted;
         for (int k = 0; k < 2; ++k) {
           const DetectorStats &st = k == 0 ? rd.stats() : track.stats();
           altFits[k] += st.alt_fits;
@@ -1005,16 +1008,17 @@ int main(int argc, char **argv) {
   };
   row("ringdetect, arm scenes (1-3 rings, 40-80 mm)", tArm);
   row("ringdetect, default scene, 3 rings in view (moving)", tSeq3);
-  row("ringdetect track-edges=true, default scene, 3 rings in view (same frames)", tSeq3Track);
+  row("ringdetect track-edges=false (RANSAC every frame), default scene (same frames)", tSeq3Track);
   row("ringdetect, static scene at 60 mm (1 ring, jitter scene)", tOurs);
   row("naive HSV + inRange + contours + fitEllipse", tBase);
   row("EDCircles (ximgproc::EdgeDrawing::detectEllipses)", tEd);
-  std::printf("\ntrack-edges=true on the default scene: %d edges started from the last frame, %d "
-              "searched by RANSAC; rings >= 40 %% visible found %d (default detector %d)\n",
-              trackPredicted, trackSearched, trackFound, fullFound);
+  std::printf("\ntrack-edges (default) on the default scene: %d edges started from the last "
+              "frame, %d searched by RANSAC; rings >= 40 %% visible found %d (track-edges=false "
+              "%d)\n",
+              trackPredicted, trackSearched, fullFound, trackFound);
   std::printf("\nOther-branch band fits on the default scene (alt_refit_frames %d): default "
               "detector %d fitted, %d carried from last frame (%d branch swaps of carried "
-              "rings); track-edges=true %d fitted, %d carried (%d swaps)\n",
+              "rings); track-edges=false %d fitted, %d carried (%d swaps)\n",
               RingDetectorParams().alt_refit_frames, altFits[0], altCarried[0], altCarriedSwaps[0],
               altFits[1], altCarried[1], altCarriedSwaps[1]);
   std::printf("\nGoal: <= 3 ms per frame with 3 rings on one core (median, default scene: %.2f "

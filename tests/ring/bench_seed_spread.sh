@@ -1,15 +1,16 @@
 #!/bin/bash
 # How much the ringdetect benchmark's arm-scene figures depend on the RANSAC draws: part A of
 # bench_ringdetect (30 camera poses at 40-80 mm x 3 frames) with the detector's own seed (0) and
-# four other seeds; with --track-edges also with track-edges on. Usage:
-#   tests/ring/bench_seed_spread.sh build/tests/ring/bench_ringdetect [--track-edges]
+# four other seeds (the detector's defaults, track-edges on); with --no-track-edges also with
+# track-edges off. Usage:
+#   tests/ring/bench_seed_spread.sh build/tests/ring/bench_ringdetect [--no-track-edges]
 set -e
 bench=${1:-build/tests/ring/bench_ringdetect}
 modes=("")
-[ "$2" = "--track-edges" ] && modes+=("track")
+[ "$2" = "--no-track-edges" ] && modes+=("full")
 for mode in "${modes[@]}"; do
   echo
-  echo "ringdetect arm scenes by RANSAC seed${mode:+, track-edges on} (0: the detector's default seed):"
+  echo "ringdetect arm scenes by RANSAC seed${mode:+, track-edges off} (0: the detector's default seed):"
   echo
   echo "| seed | 3-D centre RMS 40-80 mm (mm) | worst 40-80 mm (mm) | normal RMS (deg) | half arcs RMS (px) | detected >= 40 % visible | without a pose | wrong numbers | unmatched detections |"
   echo "|---|---|---|---|---|---|---|---|---|"
@@ -17,7 +18,7 @@ for mode in "${modes[@]}"; do
     args=(--arm-only)
     [ "$seed" != 0 ] && args+=(--seed "$seed")
     if [ -n "$mode" ]; then
-      RING_TRACK_EDGES=1 "$bench" "${args[@]}" | tail -1
+      RING_NO_TRACK_EDGES=1 "$bench" "${args[@]}" | tail -1
     else
       "$bench" "${args[@]}" | tail -1
     fi

@@ -233,12 +233,12 @@ GST_START_TEST(test_pipeline_and_live_properties) {
       &err);
   fail_unless(pipe != NULL && err == NULL);
   GstElement *rd = gst_bin_get_by_name(GST_BIN(pipe), "rd");
-  gboolean track = TRUE;
+  gboolean track = FALSE;
   g_object_get(rd, "track-edges", &track, NULL);
-  fail_unless(!track, "track-edges is off by default");
+  fail_unless(track, "track-edges is on by default");
   gst_element_set_state(pipe, GST_STATE_PLAYING);
   /* Thresholds change while playing. */
-  g_object_set(rd, "hue-min", 90.0, "sat-min", 0.4, "ransac-iterations", 32, "track-edges", TRUE,
+  g_object_set(rd, "hue-min", 90.0, "sat-min", 0.4, "ransac-iterations", 32, "track-edges", FALSE,
                NULL);
   GstMessage *msg =
       gst_bus_timed_pop_filtered(GST_ELEMENT_BUS(pipe), 20 * GST_SECOND,
@@ -249,7 +249,7 @@ GST_START_TEST(test_pipeline_and_live_properties) {
   g_object_get(rd, "hue-min", &hue, NULL);
   fail_unless_equals_float(hue, 90.0);
   g_object_get(rd, "track-edges", &track, NULL);
-  fail_unless(track);
+  fail_unless(!track);
   gst_element_set_state(pipe, GST_STATE_NULL);
   gst_object_unref(rd);
   gst_object_unref(pipe);

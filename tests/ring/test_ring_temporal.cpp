@@ -6,6 +6,7 @@
 // jumps.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -90,9 +91,22 @@ void runSequence(double dist, int k, bool temporal, Tally &t) {
       t.searched += rd.stats().edges_fitted;
       t.last_edges += lastEdges;
     }
+    // The edges that may seed the next frame: of rings with a pose known to
+    // predict_max_sigma_mm, not thinner than predict_min_axis_ratio.
     lastEdges = 0;
-    for (const auto &d : det)
-      lastEdges += d.n_edges;
+    const RingDetectorParams &q = rd.params();
+    for (const auto &d : det) {
+      if (!d.has_pose)
+        continue;
+      if (d.has_cov) {
+        cv::Matx31d ev;
+        cv::eigen(d.center_cov, ev);
+        if (ev(0) > q.predict_max_sigma_mm * q.predict_max_sigma_mm)
+          continue;
+      }
+      for (int e = 0; e < d.n_own_edges; ++e)
+        lastEdges += d.own_edges[e].b >= q.predict_min_axis_ratio * d.own_edges[e].a;
+    }
     if (std::getenv("RING_TEST_VERBOSE"))
       std::printf("k %d f %d: %zu rings, predicted %d searched %d\n", k, f, det.size(),
                   rd.stats().edges_predicted_start, rd.stats().edges_fitted);
@@ -107,8 +121,8 @@ TEST(RingTemporal, TrackedEdgesMeetTheGoalsAsTheFullSearchDoes) {
     runSequence(60, k, true, on);
     runSequence(60, k, false, off);
   }
-  // The tracked path is taken for nearly every edge of last frame's rings (other green arcs,
-  // e.g. bands too little visible to be rings, are searched in every frame).
+  // The tracked path is taken for nearly every edge that last frame's rings may seed (other
+  // green arcs, e.g. bands too little visible to be rings, are searched in every frame).
   EXPECT_GE(on.predicted, 0.9 * on.last_edges)
       << on.predicted << " predicted, " << on.searched << " searched";
   EXPECT_EQ(off.predicted, 0);
@@ -207,4 +221,79 @@ TEST(RingTemporal, ARingsFitDoesNotDependOnOtherEdgesOrEarlierFrames) {
   other.setCamera(&ren.camera());
   other.detect(sftest::packedView(a.bgr, PixelLayout::BGR), db);
   expectSame("after another frame");
+}
+
+namespace {
+
+// Edge-centre errors (px, against the nearer true edge) of ring `ring` in frames 1 and 2 of
+// benchmark scene (dist, k), the frames where the temporal start applies.
+std::vector<double> edgeErrors(double dist, int k, int ring, const RingDetectorParams &base) {
+  const sf::synth::Scene s = sftest::benchArmScene(dist, k);
+  sf::synth::SceneRenderer ren;
+  sf::synth::RenderedFrame fr;
+  sf::synth::RenderOptions ro;
+  ro.mask = false;
+  ren.configure(s, 1920, 1080);
+  RingDetector rd;
+  rd.setCamera(&ren.camera());
+  RingDetectorParams p = base;
+  p.ring_diameter_mm = s.arm.diameter;
+  p.band_width_mm = s.arm.ring_width;
+  rd.setParams(p);
+  std::vector<RingDetection> det;
+  std::vector<double> err;
+  for (int f = 0; f < 3; ++f) {
+    ren.render(f, 0.4 * k + 0.04 * f, fr, ro);
+    rd.detect(sftest::packedView(fr.bgr, PixelLayout::BGR), det);
+    if (f == 0)
+      continue;
+    for (const auto &t : fr.truth.rings)
+      if (t.index == ring)
+        for (const auto &d : det)
+          if (cv::norm(d.image_center - t.projected_center) < 15 && d.has_pose)
+            for (int e = 0; e < d.n_edges; ++e)
+              err.push_back(std::min(std::hypot(d.edges[e].ellipse.cx - t.edges[0].cx,
+                                                d.edges[e].ellipse.cy - t.edges[0].cy),
+                                     std::hypot(d.edges[e].ellipse.cx - t.edges[1].cx,
+                                                d.edges[e].ellipse.cy - t.edges[1].cy)));
+  }
+  return err;
+}
+
+double rmsOf(const std::vector<double> &v) {
+  double s = 0;
+  for (double x : v)
+    s += x * x;
+  return v.empty() ? 0 : std::sqrt(s / v.size());
+}
+
+} // namespace
+
+// The two limits of the temporal start (predict_max_sigma_mm, predict_min_axis_ratio):
+// tracked edges must be as good as edges searched afresh. A near-frontal band at 95 mm (scene
+// 60/3) has loose edges (2 px off) and a loose pose; carried into the next frame, one pass put an
+// edge 12.9 px off. An edge-on band at 75 mm (b/a 0.07, scene 50/2) came out 0.95-1.2 px off after
+// one pass from the prediction, 0.5-0.7 px searched afresh.
+TEST(RingTemporal, TrackedEdgesAreAsGoodAsSearchedOnes) {
+  const struct {
+    double dist;
+    int k, ring;
+  } cases[] = {{60, 3, 1}, {50, 2, 2}};
+  for (const auto &c : cases) {
+    RingDetectorParams full;
+    full.temporal_start = false;
+    RingDetectorParams tracked;
+    tracked.temporal_start = true;
+    const std::vector<double> ef = edgeErrors(c.dist, c.k, c.ring, full);
+    const std::vector<double> et = edgeErrors(c.dist, c.k, c.ring, tracked);
+    const double maxF = ef.empty() ? 0 : *std::max_element(ef.begin(), ef.end());
+    const double maxT = et.empty() ? 0 : *std::max_element(et.begin(), et.end());
+    std::printf("scene %.0f/%d ring %d: searched RMS %.3f max %.3f px (%zu edges), tracked RMS "
+                "%.3f max %.3f px (%zu edges)\n",
+                c.dist, c.k, c.ring, rmsOf(ef), maxF, ef.size(), rmsOf(et), maxT, et.size());
+    EXPECT_LE(maxT, std::max(maxF, 0.5) + 0.5) << "scene " << c.dist << "/" << c.k;
+    if (!ef.empty()) {
+      EXPECT_LE(rmsOf(et), rmsOf(ef) + 0.15) << "scene " << c.dist << "/" << c.k;
+    }
+  }
 }
