@@ -13,8 +13,9 @@ namespace ring {
 
 namespace {
 
-using Mat7 = Eigen::Matrix<double, 7, 7>;
-using Vec7 = Eigen::Matrix<double, 7, 1>;
+// Up to 9 parameters: centre, normal, half-bend, bend asymmetry (the band fit's own).
+using Mat9 = Eigen::Matrix<double, 9, 9>;
+using Vec9 = Eigen::Matrix<double, 9, 1>;
 
 bool edgeConic(const BandModel &m, const CameraModel &cam, double R, double w, int side, Conic &q,
                Ellipse *e = nullptr) {
@@ -94,15 +95,16 @@ void fillResult(const Eigen::Matrix3d &noise, const Eigen::Matrix3d &systematic,
 
 } // namespace
 
-// J^T W J and the per-edge sums of w J over the weighted points, with NP (5 or 7) known at
+// Per edge: J^T W J and the sums of w J over the weighted points, with NP (5 or 7) known at
 // compile time (speed: unrolled, no Jacobian stored; the same sums in the same order as a
-// loop over a stored Jacobian).
+// loop over a stored Jacobian). Per edge because the bend asymmetry's columns are the
+// half-bend's times the edge's side (the caller assembles the 9-parameter system from them).
 template <int NP>
 void CenterCovarianceEstimator::accumulateNormal(const std::vector<Pt> &pts, const Conic qs[2],
                                                  const int side[2], const double dq[2][7][6],
-                                                 Eigen::Matrix<double, 7, 7> &A,
+                                                 Eigen::Matrix<double, 7, 7> A[2],
                                                  Eigen::Matrix<double, 7, 1> g[2]) {
-  double a[NP][NP] = {}, ge[2][NP] = {};
+  double a[2][NP][NP] = {}, ge[2][NP] = {};
   for (const Pt &p : pts) {
     if (p.w <= 0)
       continue;
@@ -118,15 +120,15 @@ void CenterCovarianceEstimator::accumulateNormal(const std::vector<Pt> &pts, con
     for (int i = 0; i < NP; ++i) {
       ge[p.edge][i] += p.w * J[i];
       for (int k = i; k < NP; ++k)
-        a[i][k] += p.w * J[i] * J[k];
+        a[p.edge][i][k] += p.w * J[i] * J[k];
     }
   }
-  for (int i = 0; i < NP; ++i) {
-    g[0](i) = ge[0][i];
-    g[1](i) = ge[1][i];
-    for (int k = i; k < NP; ++k)
-      A(i, k) = A(k, i) = a[i][k];
-  }
+  for (int e = 0; e < 2; ++e)
+    for (int i = 0; i < NP; ++i) {
+      g[e](i) = ge[e][i];
+      for (int k = i; k < NP; ++k)
+        A[e](i, k) = A[e](k, i) = a[e][i][k];
+    }
 }
 
 bool CenterCovarianceEstimator::weigh(const BandFitParams &fp, int np, int max_lag) {
@@ -233,7 +235,10 @@ bool CenterCovarianceEstimator::bandFit(const std::vector<cv::Point2d> *pts[2],
       side[k] = med[k][0] <= med[k][1] ? 0 : 1;
   }
   const bool two = have[0] && have[1];
-  const int np = two && fp.bend_prior_rad > 0 ? 7 : 5;
+  // The fit's parameters: 9 with the bend asymmetry (its uncertainty moves the normal and so the
+  // centre; leaving it out made the covariance too small once its prior is loose), 7, or 5.
+  const int np = !(two && fp.bend_prior_rad > 0) ? 5 : fp.bend_asym_prior_rad > 0 ? 9 : 7;
+  const int npe = std::min(np, 7); // per-edge parameters (the asymmetry is +-1 x the half-bend)
 
   // The fit's points: each edge evenly thinned to max_points_per_edge, as the fit does.
   pts_.clear();
@@ -256,9 +261,9 @@ bool CenterCovarianceEstimator::bandFit(const std::vector<cv::Point2d> *pts[2],
   // the same derivative at the curve) differentiated analytically in the conic, times the
   // projected edge conics' derivatives (central differences, per edge).
   double dq[2][7][6];
-  for (int j = 0; j < np; ++j) {
+  for (int j = 0; j < npe; ++j) {
     const double h = j < 3 ? 1e-3 : 1e-5; // mm, rad
-    double d[7] = {0, 0, 0, 0, 0, 0, 0};
+    double d[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}; // applyBandStep reads np of them
     d[j] = h;
     const BandModel mp = applyBandStep(m, d, np);
     d[j] = -h;
@@ -272,26 +277,50 @@ bool CenterCovarianceEstimator::bandFit(const std::vector<cv::Point2d> *pts[2],
         dq[s][j][c] = (qp[c] - qm[c]) / (2 * h);
     }
   }
-  Mat7 A = Mat7::Zero();
-  Vec7 g[2] = {Vec7::Zero(), Vec7::Zero()}; // per edge: sum w J (response to an edge offset)
-  if (np == 7)
-    accumulateNormal<7>(pts_, qs, side, dq, A, g);
+  Eigen::Matrix<double, 7, 7> Ae[2] = {Eigen::Matrix<double, 7, 7>::Zero(),
+                                       Eigen::Matrix<double, 7, 7>::Zero()};
+  Eigen::Matrix<double, 7, 1> ge[2] = {Eigen::Matrix<double, 7, 1>::Zero(),
+                                       Eigen::Matrix<double, 7, 1>::Zero()};
+  if (npe == 7)
+    accumulateNormal<7>(pts_, qs, side, dq, Ae, ge);
   else
-    accumulateNormal<5>(pts_, qs, side, dq, A, g);
-  if (np == 7) {
-    // The half-bend prior as the fit counts it: bend_prior_weight points at the fit's scale.
+    accumulateNormal<5>(pts_, qs, side, dq, Ae, ge);
+  // The full system: the asymmetry's columns are sgn_k x the half-bend's for edge k (its bend
+  // vector is half_bend + sgn_k bend_asym, sgn_k the edge's side, -1 or +1).
+  Mat9 A = Mat9::Zero();
+  Vec9 g[2] = {Vec9::Zero(), Vec9::Zero()}; // per edge: sum w J (response to an edge offset)
+  for (int k = 0; k < 2; ++k) {
+    const double sg = side[k] == 0 ? -1.0 : 1.0;
+    // J9 = M J7 per point, so this edge adds M A7 M^T.
+    Eigen::Matrix<double, 9, 7> M = Eigen::Matrix<double, 9, 7>::Zero();
+    M.topLeftCorner<7, 7>().setIdentity();
+    if (np == 9) {
+      M(7, 5) = sg;
+      M(8, 6) = sg;
+    }
+    A += M * Ae[k] * M.transpose();
+    g[k] = M * ge[k];
+  }
+  if (np >= 7) {
+    // The priors as the fit counts them: bend_prior_weight points at the fit's scale.
     const double sfit = std::max(fp.min_sigma_px, sigma_);
     const double pw =
         fp.bend_prior_weight * (sfit / fp.bend_prior_rad) * (sfit / fp.bend_prior_rad);
     A(5, 5) += pw;
     A(6, 6) += pw;
+    if (np == 9) {
+      const double pa =
+          fp.bend_prior_weight * (sfit / fp.bend_asym_prior_rad) * (sfit / fp.bend_asym_prior_rad);
+      A(7, 7) += pa;
+      A(8, 8) += pa;
+    }
   }
-  for (int k = np; k < 7; ++k)
-    A(k, k) = 1.0; // fixed half-bend: not a parameter
-  const Eigen::LDLT<Mat7> ldlt(A);
+  for (int k = np; k < 9; ++k)
+    A(k, k) = 1.0; // a fixed bend or asymmetry: not a parameter
+  const Eigen::LDLT<Mat9> ldlt(A);
   if (ldlt.info() != Eigen::Success || !ldlt.isPositive())
     return false;
-  const Mat7 Ai = ldlt.solve(Mat7::Identity());
+  const Mat9 Ai = ldlt.solve(Mat9::Identity());
   if (!Ai.allFinite() || Ai.diagonal().minCoeff() <= 0)
     return false;
   const Eigen::Matrix3d noise = tau_ * sigma_ * sigma_ * Ai.topLeftCorner<3, 3>();

@@ -1,10 +1,11 @@
 // Uncertainty of a ring's 3-D centre (issues 4 and 9): the covariance (mm^2, camera frame) that
 // ringdetect writes to GstSfRing.center_cov, so that an observer can weigh each centre.
 //  - Band fit (bandFit): the Laplace / Gauss-Newton approximation at the fit's optimum,
-//    s^2 (J^T W J + P)^-1 over all 7 parameters (centre, normal, half-bend), of which the centre
-//    block is taken (marginalised over normal and bend). J: derivatives of the points' image
-//    distances to their projected edge circles; W: the fit's Tukey weights at its scale; P: the
-//    half-bend prior exactly as the fit counts it; s: robust (MAD) residual scale.
+//    s^2 (J^T W J + P)^-1 over all the fit's parameters (centre, normal, half-bend, bend
+//    asymmetry: 9, or 7 / 5 as the fit has them), of which the centre block is taken
+//    (marginalised over normal and bends). J: derivatives of the points' image distances to
+//    their projected edge circles; W: the fit's Tukey weights at its scale; P: the half-bend
+//    and asymmetry priors exactly as the fit counts them; s: robust (MAD) residual scale.
 //  - Closed form (closedForm): the edge ellipse's own covariance, the same way from its points,
 //    propagated to first order through the closed-form circle pose (numerical Jacobian).
 // Two terms make it honest on real edge points, both measured rather than assumed:
@@ -86,7 +87,7 @@ private:
   };
   template <int NP>
   static void accumulateNormal(const std::vector<Pt> &pts, const Conic qs[2], const int side[2],
-                               const double dq[2][7][6], Eigen::Matrix<double, 7, 7> &A,
+                               const double dq[2][7][6], Eigen::Matrix<double, 7, 7> A[2],
                                Eigen::Matrix<double, 7, 1> g[2]);
   std::vector<Pt> pts_;
   std::vector<double> scratch_;

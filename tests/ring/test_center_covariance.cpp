@@ -112,12 +112,12 @@ struct Result {
 
 // Band fit: many draws, errors against the truth, mean predicted covariance, mean NEES.
 Result runBandFit(const BandModel &truth, const Noise &nz, const CovarianceParams &cp, int draws,
-                  unsigned seed) {
+                  unsigned seed, const BandFitParams &p = BandFitParams(),
+                  const BandFitParams *cov_p = nullptr) {
   const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
   std::mt19937 rng(seed);
   BandFitter fitter;
   CenterCovarianceEstimator est;
-  BandFitParams p;
   Result res;
   res.mean_cov = cv::Matx33d::zeros();
   std::vector<cv::Vec3d> err;
@@ -129,11 +129,12 @@ Result runBandFit(const BandModel &truth, const Noise &nz, const CovarianceParam
     BandModel start = truth;
     start.center += cv::Vec3d(0.2, -0.1, 0.3);
     start.half_bend = cv::Vec3d(0, 0, 0);
+    start.bend_asym = cv::Vec3d(0, 0, 0);
     BandFitResult r;
     if (!fitter.fit(pp, side, cam, kR, kW, start, p, r))
       continue;
     CenterCovariance c;
-    if (!est.bandFit(pp, cam, kR, kW, r, p, cp, c))
+    if (!est.bandFit(pp, cam, kR, kW, r, cov_p ? *cov_p : p, cp, c))
       continue;
     const cv::Vec3d e = r.model.center - truth.center;
     err.push_back(e);
@@ -186,6 +187,35 @@ TEST(CenterCovariance, BandFitBentBandFarAndGrazing) {
     EXPECT_TRUE(within(r.ratio, 0.7, 1.4)) << r.ratio;
     EXPECT_NEAR(r.nees, 3.0, 1.0);
   }
+}
+
+TEST(CenterCovariance, BendAsymmetryUncertaintyIsCounted) {
+  // A connector band whose halves bend differently (0.02 rad half-bend, 0.01 rad asymmetry),
+  // 120-deg arcs seen 30 deg off the axis, fitted with a loose asymmetry prior (0.05 rad): the
+  // asymmetry is then weakly determined and trades against the normal, which moves the centre.
+  // The covariance over all 9 fitted parameters matches the scatter; the former one over
+  // centre, normal and half-bend only (computed here by giving the estimator no asymmetry
+  // prior, i.e. the asymmetry held fixed) is too small by ~2x in std (NEES ~12).
+  BandModel truth = testBand(60, 30, 0.02);
+  truth.bend_asym = 0.01 * cv::normalize(truth.normal.cross(cv::Vec3d(1, 0, 0)));
+  BandFitParams p;
+  p.bend_asym_prior_rad = 0.05;
+  Noise nz;
+  nz.arc_deg = 120;
+  const Result r = runBandFit(truth, nz, noOffset(), 250, 7, p);
+  BandFitParams p7 = p;
+  p7.bend_asym_prior_rad = 0;
+  const Result r7 = runBandFit(truth, nz, noOffset(), 250, 7, p, &p7);
+  ASSERT_GE(r.n, 240);
+  ASSERT_EQ(r7.n, r.n);
+  std::printf("bend asymmetry: std ratios %.2f %.2f %.2f, mean NEES %.2f; "
+              "without it: %.2f %.2f %.2f, %.2f\n",
+              r.ratio[0], r.ratio[1], r.ratio[2], r.nees, r7.ratio[0], r7.ratio[1], r7.ratio[2],
+              r7.nees);
+  EXPECT_TRUE(within(r.ratio, 0.7, 1.4)) << r.ratio;
+  EXPECT_NEAR(r.nees, 3.0, 0.9);
+  EXPECT_FALSE(within(r7.ratio, 0.7, 1.4)) << r7.ratio;
+  EXPECT_GT(r7.nees, 6.0);
 }
 
 TEST(CenterCovariance, CorrelatedNoiseIsCountedByTau) {
