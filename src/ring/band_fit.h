@@ -59,9 +59,10 @@ struct BandFitParams {
   // counted as bend_prior_weight points. Tight because the asymmetry is weakly determined by half
   // arcs: on the benchmark's arm scenes (40-80 mm) normal / half-arc centre / NEES mean: 0 (off):
   // 0.57 deg / 0.447 px / 5.59; 0.0025: 0.40 / 0.425 / 5.73; 0.005: 0.32 / 0.419 / 6.40; 0.01:
-  // 0.34 / 0.420 / 6.76; 0.05: 0.79 / 0.559 (the asymmetry then follows the point noise). The
-  // centre covariance does not count this parameter's uncertainty, hence the NEES rise.
-  double bend_asym_prior_rad = 0.0025;
+  // 0.34 / 0.420 / 6.76; 0.05: 0.79 / 0.559 (the asymmetry then follows the point noise), with
+  // the former 7-parameter centre covariance. Since the covariance counts this parameter (9
+  // parameters, seventh session) 0.005 has arm-scene NEES mean 4.47 (0.0025: 4.72).
+  double bend_asym_prior_rad = 0.005;
   // Speed settings; the defaults leave the optimum unchanged within 1 um of the plain search
   // (foot_tol_px 1e-7, reseed_px 0, predict_slide false; test_band_fit compares them):
   // Stop a point's foot-point search when its step is below this (px). The distance is

@@ -262,7 +262,7 @@ bool CenterCovarianceEstimator::bandFit(const std::vector<cv::Point2d> *pts[2],
   // projected edge conics' derivatives (central differences, per edge).
   double dq[2][7][6];
   for (int j = 0; j < npe; ++j) {
-    const double h = j < 3 ? 1e-3 : 1e-5; // mm, rad
+    const double h = j < 3 ? 1e-3 : 1e-5;      // mm, rad
     double d[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}; // applyBandStep reads np of them
     d[j] = h;
     const BandModel mp = applyBandStep(m, d, np);
@@ -323,7 +323,13 @@ bool CenterCovarianceEstimator::bandFit(const std::vector<cv::Point2d> *pts[2],
   const Mat9 Ai = ldlt.solve(Mat9::Identity());
   if (!Ai.allFinite() || Ai.diagonal().minCoeff() <= 0)
     return false;
-  const Eigen::Matrix3d noise = tau_ * sigma_ * sigma_ * Ai.topLeftCorner<3, 3>();
+  param_noise_ = tau_ * sigma_ * sigma_ * Ai;
+  for (int k = np; k < 9; ++k) {
+    param_noise_.row(k).setZero();
+    param_noise_.col(k).setZero();
+  }
+  np_ = np;
+  const Eigen::Matrix3d noise = param_noise_.topLeftCorner<3, 3>();
   Eigen::Matrix3d sys = Eigen::Matrix3d::Zero();
   for (int k = 0; k < 2; ++k) {
     if (!have[k])

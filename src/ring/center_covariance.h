@@ -71,6 +71,13 @@ public:
                double band_width, const BandFitResult &fit, const BandFitParams &fp,
                const CovarianceParams &cp, CenterCovariance &out);
 
+  // After a successful bandFit: the noise part of the covariance of all the fit's parameters,
+  // tau s^2 (J^T W J + P)^-1 (in applyBandStep's local step: centre mm, normal and bends rad;
+  // parameterCount() of them, the rest zero), for the uncertainty of other derived quantities
+  // (the edge ellipses: bench_ringdetect's half-arc diagnosis).
+  const Eigen::Matrix<double, 9, 9> &parameterNoise() const { return param_noise_; }
+  int parameterCount() const { return np_; }
+
   // Covariance of centre + offset_mm * normal of the closed-form circle pose of ellipse e (the
   // solution whose normal is closest to normal_ref), from the edge points the ellipse was
   // fitted to (undistorted px).
@@ -92,6 +99,8 @@ private:
   std::vector<Pt> pts_;
   std::vector<double> scratch_;
   double sigma_ = 0, tau_ = 1;
+  Eigen::Matrix<double, 9, 9> param_noise_ = Eigen::Matrix<double, 9, 9>::Zero();
+  int np_ = 0;
 };
 
 // True when the chosen ambiguity branch is clearly separated from the other (see

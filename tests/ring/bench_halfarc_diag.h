@@ -13,11 +13,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <vector>
 
 #include <opencv2/imgproc.hpp>
 
 #include "ring/band_fit.h"
+#include "ring/center_covariance.h"
 #include "ring/circle_pose.h"
 #include "ring/green_mask.h"
 #include "ring/ring_detector.h"
@@ -46,6 +48,12 @@ struct HalfArcDiag {
   // fits of the true foot points moved by parts of the measured point offsets
   Acc part_edge[3], part_normal[3], part_off[3];
   Acc along_vis;
+  // Cramer-Rao-style prediction: the edge-ellipse centre variance that the band fit's own
+  // normal equations give for the measured point offsets (their scale s and correlation tau),
+  // with the detector's thinning (200 points per edge) and with every point; for all the
+  // offsets and for their high-frequency part.
+  Acc crb_var[2][2];
+  sf::ring::CenterCovarianceEstimator cov_est;
   std::vector<cv::Point2d> part[3][2];
   // offsets by image distance from the tube's silhouette, and fits without the points near it
   static constexpr int kSilBins = 8;
@@ -94,6 +102,46 @@ struct HalfArcDiag {
     c = s[k].center;
     n = s[k].normal.dot(t.normal) >= 0 ? s[k].normal : -s[k].normal;
     return true;
+  }
+
+  // Predicted variance (px^2, sum over x and y) of each edge ellipse's centre from the fit's
+  // parameter covariance (noise part: tau s^2 (J^T W J + P)^-1) through the numerical
+  // derivatives of the projected edge circles' centres.
+  void predictEdgeVariance(const std::vector<cv::Point2d> *ps[2], const sf::CameraModel &cam,
+                           double R, double w, const sf::ring::BandFitResult &f,
+                           const sf::ring::BandFitParams &bp, int which) {
+    using namespace sf::ring;
+    CovarianceParams cp;
+    cp.calibration = 1;
+    cp.edge_offset_px = 0;
+    for (int all = 0; all < 2; ++all) {
+      BandFitParams fp = bp;
+      if (all)
+        fp.max_points_per_edge = 100000;
+      CenterCovariance c;
+      if (!cov_est.bandFit(ps, cam, R, w, f, fp, cp, c))
+        continue;
+      const Eigen::Matrix<double, 9, 9> &S = cov_est.parameterNoise();
+      for (int q = 0; q < 2; ++q) {
+        Eigen::Matrix<double, 2, 9> G = Eigen::Matrix<double, 2, 9>::Zero();
+        bool ok = true;
+        for (int j = 0; j < cov_est.parameterCount() && ok; ++j) {
+          const double h = j < 3 ? 1e-3 : 1e-5;
+          double d[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+          Ellipse e[2];
+          for (int sgn = 0; sgn < 2 && ok; ++sgn) {
+            d[j] = sgn ? -h : h;
+            cv::Vec3d ce, ne;
+            bandEdgeCircle(applyBandStep(f.model, d, 9), w, q == 0 ? -1 : 1, ce, ne);
+            ok = projectCircle(cam, ce, ne, R, e[sgn]);
+          }
+          G(0, j) = (e[0].cx - e[1].cx) / (2 * h);
+          G(1, j) = (e[0].cy - e[1].cy) / (2 * h);
+        }
+        if (ok)
+          crb_var[which][all].add((G * S * G.transpose()).trace());
+      }
+    }
   }
 
   void add(const sf::synth::RenderedFrame &fr, const sf::synth::TruthRing &t,
@@ -240,6 +288,21 @@ struct HalfArcDiag {
         const double r = orthogonalDistance(te, sub[q][i]);
         if (std::abs(r) <= 1.5)
           sil_bins[std::min(kSilBins - 1, static_cast<int>(ds / 2))].add(r);
+        if (std::getenv("RING_BENCH_PROFILES") && ds < 3 && std::abs(r) <= 1.5) {
+          double ph = 0;
+          orthogonalDistance(te, sub[q][i], &ph);
+          const cv::Point2d f = te.point(ph), nn = te.normal(ph);
+          const cv::Point2d a = f + 2.0 * nn - cv::Point2d(bb.tl()),
+                            b = f - 2.0 * nn - cv::Point2d(bb.tl());
+          const double sg =
+              sampleBilinear(blur, a.x, a.y) >= sampleBilinear(blur, b.x, b.y) ? 1.0 : -1.0;
+          std::printf("PROF ds=%.2f off=%+.3f band=%s:", ds, r, sg > 0 ? "out" : "in");
+          for (int k = -8; k <= 8; ++k) {
+            const cv::Point2d z = f + (sg * 0.5 * k) * nn - cv::Point2d(bb.tl());
+            std::printf(" %.0f", sampleBilinear(blur, z.x, z.y));
+          }
+          std::printf("\n");
+        }
         for (int k = 0; k < 3; ++k)
           if (ds >= kSilCut[k])
             silcut[k][q].push_back(sub[q][i]);
@@ -314,6 +377,8 @@ struct HalfArcDiag {
           part_edge[k].add(
               std::hypot(f.edges[q].cx - t.edges[q].cx, f.edges[q].cy - t.edges[q].cy));
         part_normal[k].add(axisAngleDeg(f.model.normal, t.normal));
+        if (k != 1)
+          predictEdgeVariance(ps, cam, R, w, f, P.band_fit, k == 0 ? 0 : 1);
       }
     }
     if (verbose)
@@ -361,6 +426,17 @@ struct HalfArcDiag {
       std::snprintf(name, sizeof name, "  normal error (deg)");
       row(name, silcut_normal[k]);
     }
+    const char *cn[2] = {"all the offsets", "their high-frequency part"};
+    for (int k = 0; k < 2; ++k)
+      for (int all = 0; all < 2; ++all) {
+        char name[160];
+        std::snprintf(name, sizeof name,
+                      "predicted edge centre error from %s (normal equations, tau s^2, %s): "
+                      "RMS (px); mean = mean variance (px^2)",
+                      cn[k], all ? "every point" : "<= 200 points per edge");
+        std::printf("| %s | %.4f | %.4f | %zu |\n", name, crb_var[k][all].mean(),
+                    std::sqrt(crb_var[k][all].mean()), crb_var[k][all].n);
+      }
     for (int b = 0; b < kSilBins; ++b) {
       char name[128];
       std::snprintf(name, sizeof name,

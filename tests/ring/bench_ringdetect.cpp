@@ -16,7 +16,11 @@
 // specular light, noise, motion and wobble; with DIAG, EDGEX lines give each half-arc edge's
 // size and centre error along its axes, DISC lines the size error on the rendered discs;
 // RING_BENCH_HALFARC=1 prints the half-arc diagnosis table of bench_halfarc_diag.h after part A
-// (and the arm scenes' NEES), RING_BEND_ASYM the band fit's bend-asymmetry prior (0: symmetric).
+// (and the arm scenes' NEES), RING_BEND_ASYM the band fit's bend-asymmetry prior (0: symmetric);
+// with it RING_BENCH_PROFILES=1 prints a PROF line (greenness profile across the true edge,
+// background to band, -4..+4 px at 0.5 px) for each point within 3 px of the tube's outline;
+// RING_MAX_POINTS, RING_EDGE_SPACING, RING_SHIFT_SMOOTH override the band fit's points per edge,
+// the sub-pixel point spacing and the plateau-shift averaging.
 #include "bench_halfarc_diag.h"
 #include "bench_scenes.h"
 #include "ring_scene.h"
@@ -145,6 +149,15 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
   // symmetric model).
   if (const char *v = std::getenv("RING_BEND_ASYM"))
     p.band_fit.bend_asym_prior_rad = std::atof(v);
+  // Diagnosis of the point information: RING_MAX_POINTS the band fit's points per edge,
+  // RING_EDGE_SPACING the px of arc between sub-pixel points, RING_SHIFT_SMOOTH the plateau
+  // shifts' averaging (points either side).
+  if (const char *v = std::getenv("RING_MAX_POINTS"))
+    p.band_fit.max_points_per_edge = std::atoi(v);
+  if (const char *v = std::getenv("RING_EDGE_SPACING"))
+    p.edges.spacing = std::atof(v);
+  if (const char *v = std::getenv("RING_SHIFT_SMOOTH"))
+    p.edges.shift_smoothing = std::atoi(v);
   return p;
 }
 

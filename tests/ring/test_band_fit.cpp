@@ -234,8 +234,9 @@ TEST(BandFit, ConvergesToTheSameOptimumFromDifferentStarts) {
     ++same;
     EXPECT_LT(cv::norm(a.model.center - b.model.center), 1e-3) << "trial " << t; // 1 um
     // The bend asymmetry's direction is flat (its prior is what holds it): the fit stops on
-    // the valley floor within a few 1e-3 deg of the normal (measured: up to 2.3e-3).
-    EXPECT_LT(axisAngleDeg(a.model.normal, b.model.normal), 3e-3) << "trial " << t;
+    // the valley floor within a few 1e-3 deg of the normal (measured: up to 2.3e-3 with the
+    // 0.0025 rad prior, 6.1e-3 with the 0.005 rad default since the seventh session).
+    EXPECT_LT(axisAngleDeg(a.model.normal, b.model.normal), 8e-3) << "trial " << t;
   }
   ASSERT_GT(n, 25);
   EXPECT_GE(same, 0.9 * n);
@@ -248,8 +249,8 @@ TEST(BandFit, ConvergesToTheSameOptimumFromDifferentStarts) {
 // search (1e-7 px, re-seed after every step, no prediction, portable code), from the same start
 // on exact and noisy bands with thin (grazing, b/a down to ~0.1) and rounder (b/a > 0.7) edge
 // ellipses (the test scene shows the front half of the arm's cylinder: no face-on rings).
-// Where both converge in one basin they must find the same optimum: 0.1 um / 1e-4 deg (the fit's
-// own step tolerance), edge ellipse centres within 1e-3 px; on exact data the residuals stay
+// Where both converge in one basin they must find the same optimum: 0.1 um / 2e-4 deg (the fit's
+// own step tolerance; the bend asymmetry's flat valley), edge ellipse centres within 1e-3 px; on exact data the residuals stay
 // within the foot tolerance of the plain search's.
 TEST(BandFit, SpeedSettingsFindThePlainSearchOptimum) {
   const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
@@ -292,7 +293,9 @@ TEST(BandFit, SpeedSettingsFindThePlainSearchOptimum) {
     const double dc = cv::norm(a.model.center - b.model.center);
     worst = std::max(worst, dc);
     EXPECT_LT(dc, 1e-4) << "trial " << t;
-    EXPECT_LT(axisAngleDeg(a.model.normal, b.model.normal), 1e-4) << "trial " << t;
+    // 2e-4 deg: along the bend asymmetry's flat valley (0.005 rad prior) the two stop up to
+    // 1.2e-4 deg apart (1e-4 with the former 0.0025 rad prior).
+    EXPECT_LT(axisAngleDeg(a.model.normal, b.model.normal), 2e-4) << "trial " << t;
     for (int k = 0; k < 2; ++k)
       EXPECT_LT(centreErr(a.edges[k], b.edges[k]), 1e-3) << "trial " << t;
   }
