@@ -44,6 +44,9 @@ struct HalfArcDiag {
   Acc along, across, total;
   Acc exact_edge, exact_center_mm, exact_normal_deg;
   Acc sub_edge, sub_center_mm, sub_normal_deg;
+  // the same points, fit started from the reported pose; points searched along the reported
+  // edge ellipses
+  Acc sub_det_edge, sub_det_iter, sub_true_iter, rep_search_edge;
   Acc pt_bins[5], pt_all;
   // fits of the true foot points moved by parts of the measured point offsets
   Acc part_edge[3], part_normal[3], part_off[3];
@@ -345,6 +348,54 @@ struct HalfArcDiag {
       }
       pt_mean[q] = m.mean();
     }
+    // Points searched along the reported edge ellipses (the detector's last search follows its
+    // own per-edge ellipses; these are the band fit's) over the true visible phases, fitted
+    // from the truth: does the search start matter?
+    {
+      std::vector<cv::Point2d> rs[2];
+      for (int q = 0; q < 2; ++q) {
+        const Ellipse te = toEllipse(t.edges[q]);
+        int be = -1;
+        double bd = 3.0;
+        for (int e = 0; e < d.n_edges; ++e) {
+          const double de =
+              std::hypot(d.edges[e].ellipse.cx - te.cx, d.edges[e].ellipse.cy - te.cy);
+          if (de < bd) {
+            bd = de;
+            be = e;
+          }
+        }
+        if (be < 0)
+          continue;
+        const Ellipse &re = d.edges[be].ellipse;
+        cv::Rect bb(static_cast<int>(te.cx - te.a) - 8, static_cast<int>(te.cy - te.a) - 8,
+                    static_cast<int>(2 * te.a) + 16, static_cast<int>(2 * te.a) + 16);
+        bb &= cv::Rect(0, 0, W, H);
+        if (bb.width < 8 || bb.height < 8)
+          continue;
+        greenness(img, bb, green);
+        cv::GaussianBlur(green, blur, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+        // Both ellipses are parametrised the same way round, so the run maps to p0 -> p1.
+        const double p0 = re.phaseOf(te.point(phi_range[q][0])),
+                     p1 = re.phaseOf(te.point(phi_range[q][1]));
+        double a0 = p0, a1 = p1;
+        while (a1 <= a0)
+          a1 += 2 * CV_PI;
+        subpixelEdgesAlongEllipse(blur, bb.tl(), re, a0, a1, nullptr, P.edges, rs[q]);
+      }
+      if (rs[0].size() >= 20 && rs[1].size() >= 20) {
+        const std::vector<cv::Point2d> *ps[2] = {&rs[0], &rs[1]};
+        const int sd[2] = {-1, 1};
+        BandModel init0;
+        init0.center = t.center;
+        init0.normal = t.normal;
+        BandFitResult fr2;
+        if (fitter.fit(ps, sd, cam, R, w, init0, P.band_fit, fr2))
+          for (int q = 0; q < 2; ++q)
+            rep_search_edge.add(
+                std::hypot(fr2.edges[q].cx - t.edges[q].cx, fr2.edges[q].cy - t.edges[q].cy));
+      }
+    }
     double sb_e[2] = {NAN, NAN};
     if (sub[0].size() >= 20 && sub[1].size() >= 20) {
       const std::vector<cv::Point2d> *ps[2] = {&sub[0], &sub[1]};
@@ -355,6 +406,17 @@ struct HalfArcDiag {
         }
         sub_center_mm.add(cv::norm(f.model.center - t.center));
         sub_normal_deg.add(axisAngleDeg(f.model.normal, t.normal));
+        sub_true_iter.add(f.iterations);
+      }
+      // From the detector's pose instead of the truth (no bend): does the start matter?
+      BandModel dinit;
+      dinit.center = d.center;
+      dinit.normal = d.normal.dot(t.normal) >= 0 ? d.normal : -d.normal;
+      if (cv::norm(d.center) > 0 && fitter.fit(ps, side, cam, R, w, dinit, P.band_fit, f)) {
+        for (int q = 0; q < 2; ++q)
+          sub_det_edge.add(
+              std::hypot(f.edges[q].cx - t.edges[q].cx, f.edges[q].cy - t.edges[q].cy));
+        sub_det_iter.add(f.iterations);
       }
     }
     for (int k = 0; k < 3; ++k) {
@@ -406,6 +468,13 @@ struct HalfArcDiag {
     row("sub-pixel points from the true conics: fit edge centre error (px)", sub_edge);
     row("  3-D centre error (mm)", sub_center_mm);
     row("  normal error (deg)", sub_normal_deg);
+    row("  band-fit iterations", sub_true_iter);
+    row("  the same points, fit started from the reported pose: edge centre error (px)",
+        sub_det_edge);
+    row("  band-fit iterations", sub_det_iter);
+    row("points searched along the reported edge ellipses, fit from the truth: edge centre "
+        "error (px)",
+        rep_search_edge);
     const char *pn[3] = {"true foot points + measured offsets", "  + offsets smoothed over +-15",
                          "  + offsets minus smoothed (high-frequency part)"};
     for (int k = 0; k < 3; ++k) {
