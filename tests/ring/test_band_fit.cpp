@@ -250,8 +250,8 @@ TEST(BandFit, ConvergesToTheSameOptimumFromDifferentStarts) {
 // on exact and noisy bands with thin (grazing, b/a down to ~0.1) and rounder (b/a > 0.7) edge
 // ellipses (the test scene shows the front half of the arm's cylinder: no face-on rings).
 // Where both converge in one basin they must find the same optimum: 0.1 um / 2e-4 deg (the fit's
-// own step tolerance; the bend asymmetry's flat valley), edge ellipse centres within 1e-3 px; on exact data the residuals stay
-// within the foot tolerance of the plain search's.
+// own step tolerance; the bend asymmetry's flat valley), edge ellipse centres within 1e-3 px; on
+// exact data the residuals stay within the foot tolerance of the plain search's.
 TEST(BandFit, SpeedSettingsFindThePlainSearchOptimum) {
   const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
   std::mt19937 rng(21);
