@@ -1,10 +1,11 @@
 // Uncertainty of a ring's 3-D centre (issues 4 and 9): the covariance (mm^2, camera frame) that
 // ringdetect writes to GstSfRing.center_cov, so that an observer can weigh each centre.
 //  - Band fit (bandFit): the Laplace / Gauss-Newton approximation at the fit's optimum,
-//    s^2 (J^T W J + P)^-1 over all 7 parameters (centre, normal, half-bend), of which the centre
-//    block is taken (marginalised over normal and bend). J: derivatives of the points' image
-//    distances to their projected edge circles; W: the fit's Tukey weights at its scale; P: the
-//    half-bend prior exactly as the fit counts it; s: robust (MAD) residual scale.
+//    s^2 (J^T W J + P)^-1 over all the fit's parameters (centre, normal, half-bend, bend
+//    asymmetry: 9, or 7 / 5 as the fit has them), of which the centre block is taken
+//    (marginalised over normal and bends). J: derivatives of the points' image distances to
+//    their projected edge circles; W: the fit's Tukey weights at its scale; P: the half-bend
+//    and asymmetry priors exactly as the fit counts them; s: robust (MAD) residual scale.
 //  - Closed form (closedForm): the edge ellipse's own covariance, the same way from its points,
 //    propagated to first order through the closed-form circle pose (numerical Jacobian).
 // Two terms make it honest on real edge points, both measured rather than assumed:
@@ -70,6 +71,13 @@ public:
                double band_width, const BandFitResult &fit, const BandFitParams &fp,
                const CovarianceParams &cp, CenterCovariance &out);
 
+  // After a successful bandFit: the noise part of the covariance of all the fit's parameters,
+  // tau s^2 (J^T W J + P)^-1 (in applyBandStep's local step: centre mm, normal and bends rad;
+  // parameterCount() of them, the rest zero), for the uncertainty of other derived quantities
+  // (the edge ellipses: bench_ringdetect's half-arc diagnosis).
+  const Eigen::Matrix<double, 9, 9> &parameterNoise() const { return param_noise_; }
+  int parameterCount() const { return np_; }
+
   // Covariance of centre + offset_mm * normal of the closed-form circle pose of ellipse e (the
   // solution whose normal is closest to normal_ref), from the edge points the ellipse was
   // fitted to (undistorted px).
@@ -86,11 +94,13 @@ private:
   };
   template <int NP>
   static void accumulateNormal(const std::vector<Pt> &pts, const Conic qs[2], const int side[2],
-                               const double dq[2][7][6], Eigen::Matrix<double, 7, 7> &A,
+                               const double dq[2][7][6], Eigen::Matrix<double, 7, 7> A[2],
                                Eigen::Matrix<double, 7, 1> g[2]);
   std::vector<Pt> pts_;
   std::vector<double> scratch_;
   double sigma_ = 0, tau_ = 1;
+  Eigen::Matrix<double, 9, 9> param_noise_ = Eigen::Matrix<double, 9, 9>::Zero();
+  int np_ = 0;
 };
 
 // True when the chosen ambiguity branch is clearly separated from the other (see
