@@ -13,38 +13,114 @@
 namespace sf {
 namespace ring {
 
+namespace {
+
+// P = M^-1 N by a Cholesky factorisation of M written out for 5x5 (Eigen's LDLT solve of a
+// matrix right-hand side cost more than the iterations it saves). False when a pivot is not
+// positive (M singular to rounding: the caller's LDLT path decides then).
+bool inverseTimes(const Eigen::Matrix<double, 5, 5> &M, const Eigen::Matrix<double, 5, 5> &N,
+                  Eigen::Matrix<double, 5, 5> &P) {
+  double L[5][5] = {}, id[5];
+  for (int j = 0; j < 5; ++j) {
+    double d = M(j, j);
+    for (int k = 0; k < j; ++k)
+      d -= L[j][k] * L[j][k];
+    if (!(d > 1e-300))
+      return false;
+    L[j][j] = std::sqrt(d);
+    id[j] = 1.0 / L[j][j];
+    for (int i = j + 1; i < 5; ++i) {
+      double v = M(i, j);
+      for (int k = 0; k < j; ++k)
+        v -= L[i][k] * L[j][k];
+      L[i][j] = v * id[j];
+    }
+  }
+  for (int c = 0; c < 5; ++c) {
+    double y[5];
+    for (int i = 0; i < 5; ++i) {
+      double v = N(i, c);
+      for (int k = 0; k < i; ++k)
+        v -= L[i][k] * y[k];
+      y[i] = v * id[i];
+    }
+    for (int i = 4; i >= 0; --i) {
+      double v = y[i];
+      for (int k = i + 1; k < 5; ++k)
+        v -= L[k][i] * P(k, c);
+      P(i, c) = v * id[i];
+    }
+  }
+  return P.allFinite();
+}
+
+} // namespace
+
 bool smallestGeneralizedEigenvector(const Eigen::Matrix<double, 5, 5> &M,
                                     const Eigen::Matrix<double, 5, 5> &N,
-                                    Eigen::Matrix<double, 5, 1> &t, bool allow_fast) {
+                                    Eigen::Matrix<double, 5, 1> &t, bool allow_fast, bool squared) {
   // Inverse iteration t <- M^-1 N t converges to the eigenvector of the smallest eigenvalue at
-  // the rate lambda1 / lambda2, which is tiny for points on an ellipse: a few 5x5 solves instead
-  // of the full generalized eigensolver (most of a small fit's instructions). It stops when the
-  // direction settles to 1e-13; where it does not (near-equal smallest eigenvalues, singular
-  // M), the full solver decides, as before.
-  if (allow_fast) {
+  // the rate lambda1 / lambda2: a few 5x5 solves instead of the full generalized eigensolver
+  // (most of a small fit's instructions). It stops when the direction settles to 1e-13; where
+  // it does not (near-equal smallest eigenvalues, singular M), the full solver decides.
+  // squared: on RANSAC's samples of integer contour points lambda1 / lambda2 is not small (28
+  // iterations on average, speed7), so the iteration runs with Q = (M^-1 N)^8 (three squarings
+  // of the 5x5 matrix, each scaled to keep it finite) until Q's direction settles, and the
+  // settle test of the plain iteration (one step of M^-1 N) then decides as before. Budget: 120
+  // steps of M^-1 N in powers of 8, then 4 plain steps (the plain iteration's 60 steps left 2 %
+  // of RANSAC's samples to the full solver, 30x the cost of the iteration; the same vector to
+  // 1e-9 where both settle: TaubinInverseIterationMatchesEigensolver).
+
+  // Normalises u (sign towards v) into v; false when it broke down. settled: the direction
+  // moved by < 1e-13.
+  auto advance = [](Eigen::Matrix<double, 5, 1> u, Eigen::Matrix<double, 5, 1> &v, bool &settled) {
+    const double un = u.norm();
+    if (!(un > 0) || !std::isfinite(un))
+      return false;
+    u /= un;
+    if (u.dot(v) < 0)
+      u = -u;
+    settled = (u - v).lpNorm<Eigen::Infinity>() < 1e-13;
+    v = u;
+    return true;
+  };
+  Eigen::Matrix<double, 5, 1> v;
+  v << 1, 0, 1, 0, 0; // a circle about the centroid: near an arc's conic
+  bool settled = false;
+  Eigen::Matrix<double, 5, 5> P;
+  if (allow_fast && squared && inverseTimes(M, N, P)) {
+    Eigen::Matrix<double, 5, 5> Q = P;
+    for (int k = 0; k < 3 && Q.allFinite(); ++k) {
+      Q = (Q * Q).eval();
+      Q /= Q.cwiseAbs().maxCoeff();
+    }
+    if (Q.allFinite()) {
+      int steps = 0; // in steps of M^-1 N
+      bool ok = true, q_settled = false;
+      for (; ok && !q_settled && steps + 8 <= 120; steps += 8) {
+        ok = advance(Q * v, v, q_settled);
+        q_settled = q_settled && steps > 0;
+      }
+      for (; ok && !settled && steps < 124; ++steps)
+        ok = advance(P * v, v, settled);
+      settled = settled && ok;
+    }
+  } else if (allow_fast) {
     const Eigen::LDLT<Eigen::Matrix<double, 5, 5>> ldlt(M);
     if (ldlt.info() == Eigen::Success) {
-      Eigen::Matrix<double, 5, 1> v;
-      v << 1, 0, 1, 0, 0; // a circle about the centroid: near an arc's conic
-      bool settled = false;
-      for (int it = 0; it < 60 && !settled; ++it) {
-        Eigen::Matrix<double, 5, 1> u = ldlt.solve(N * v);
-        const double un = u.norm();
-        if (!(un > 0) || !std::isfinite(un))
-          break;
-        u /= un;
-        if (u.dot(v) < 0)
-          u = -u;
-        settled = it > 0 && (u - v).lpNorm<Eigen::Infinity>() < 1e-13;
-        v = u;
+      bool ok = true;
+      for (int it = 0; ok && !settled && it < 60; ++it) {
+        ok = advance(ldlt.solve(N * v), v, settled);
+        settled = settled && it > 0;
       }
-      // Inverse iteration finds the smallest |lambda|; the pencil's eigenvalues are >= 0 (M
-      // and N are positive semi-definite), so that is the smallest one.
-      if (settled) {
-        t = v;
-        return true;
-      }
+      settled = settled && ok;
     }
+  }
+  // Inverse iteration finds the smallest |lambda|; the pencil's eigenvalues are >= 0 (M and N
+  // are positive semi-definite), so that is the smallest one.
+  if (settled) {
+    t = v;
+    return true;
   }
   Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::Matrix<double, 5, 5>> ges(M, N);
   if (ges.info() != Eigen::Success)
@@ -375,6 +451,25 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
     Eigen::Matrix<double, 5, 1> gp = Eigen::Matrix<double, 5, 1>::Zero();
     double diag[5] = {0, 0, 0, 0, 0}; // IRLS diagonal, scales the Marquardt damping
     double c0 = 0;
+    // The phases are eliminated by the Schur complement S = U - sum_i W_i W_i^T / V_i(lambda),
+    // rhs = g - sum_i W_i gphi_i / V_i(lambda). With V_i(lambda) = (1 + lambda) V_i both sums are
+    // 1 / (1 + lambda) times lambda-free sums (schur), accumulated here in the same pass for the
+    // weights the first try uses (Newton once frozen); the other weights' sums are formed only
+    // when a try needs them. The reference (GeometricParams::reference) eliminates per try.
+    struct SchurSums {
+      Sym5 S;
+      double r[5] = {0, 0, 0, 0, 0};
+      bool have = false;
+      void add(const double *W, double iv, double gphi) {
+        S.addOuter(W, iv);
+        const double f = gphi * iv;
+        for (int k = 0; k < 5; ++k)
+          r[k] += W[k] * f;
+      }
+    } schur[2]; // [0] IRLS weights, [1] Newton weights
+    const bool fold = !p.reference;
+    SchurSums &first = schur[frozen ? 1 : 0];
+    first.have = fold;
     for (int i = 0; i < n; ++i) {
       const double cp = G.cs[i], sp = G.sn[i];
       const double u = x(2) * cp, v = x(3) * sp;
@@ -412,6 +507,8 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
         diag[k] += wi * (ax[k] * ax[k] + ay[k] * ay[k]);
       }
       G.Vi[i] = Vi;
+      const double gphi = w * (bx * ex + by * ey);
+      G.gphi[i] = gphi;
       if (frozen) {
         // Newton: H = w I + (h - w) n n^T with n the unit residual direction.
         double *WiN = &G.WiN[5 * static_cast<size_t>(i)];
@@ -429,8 +526,11 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
             WiN[k] += dh * an[k] * nb;
           G.ViN[i] = std::max(Vi + dh * nb * nb, 0.1 * Vi);
         }
+        if (fold)
+          first.add(WiN, -1.0 / (G.ViN[i] + 1e-12), gphi);
+      } else if (fold) {
+        first.add(Wi, -1.0 / (Vi + 1e-12), gphi);
       }
-      G.gphi[i] = w * (bx * ex + by * ey);
     }
     c0 *= cut * cut / 6;
     bool improved = false, converged = false;
@@ -447,12 +547,26 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
       Eigen::Matrix<double, 5, 1> rhs = gp;
       for (int k = 0; k < 5; ++k)
         Ss.v[k * 5 - k * (k - 1) / 2] += lambda * std::max(diag[k], 1e-9);
-      for (int i = 0; i < n; ++i) {
-        const double iv = 1.0 / (ViA[i] * (1 + lambda) + 1e-12);
-        const double *Wi = &WiA[5 * static_cast<size_t>(i)];
-        Ss.addOuter(Wi, -iv);
+      const double il = 1.0 / (1 + lambda);
+      if (fold) {
+        SchurSums &sums = schur[newton ? 1 : 0];
+        if (!sums.have) {
+          for (int i = 0; i < n; ++i)
+            sums.add(&WiA[5 * static_cast<size_t>(i)], -1.0 / (ViA[i] + 1e-12), G.gphi[i]);
+          sums.have = true;
+        }
+        for (int k = 0; k < 15; ++k)
+          Ss.v[k] += il * sums.S.v[k];
         for (int k = 0; k < 5; ++k)
-          rhs(k) -= Wi[k] * (G.gphi[i] * iv);
+          rhs(k) += il * sums.r[k];
+      } else {
+        for (int i = 0; i < n; ++i) {
+          const double iv = 1.0 / (ViA[i] * (1 + lambda) + 1e-12);
+          const double *Wi = &WiA[5 * static_cast<size_t>(i)];
+          Ss.addOuter(Wi, -iv);
+          for (int k = 0; k < 5; ++k)
+            rhs(k) -= Wi[k] * (G.gphi[i] * iv);
+        }
       }
       const Eigen::Matrix<double, 5, 5> S = Ss.full();
       const Eigen::LDLT<Eigen::Matrix<double, 5, 5>> ldlt(S);
@@ -464,30 +578,55 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
           lambda = std::max(lambda * 10, 1e-6);
         continue;
       }
-      // Trial phases (as unit vectors rotated by the phase step).
+      // Trial phases (as unit vectors rotated by the phase step) and, in the same pass, the
+      // trial cost (costAt's arithmetic).
+      const Eigen::Matrix<double, 5, 1> xn = x + dx;
+      const bool positive = xn(2) > 0 && xn(3) > 0;
+      const double cn = std::cos(xn(4)), sn = std::sin(xn(4));
+      double c1 = 0;
       for (int i = 0; i < n; ++i) {
         const double *Wi = &WiA[5 * static_cast<size_t>(i)];
         double wd = 0;
         for (int k = 0; k < 5; ++k)
           wd += Wi[k] * dx(k);
-        G.csNew[i] = G.cs[i];
-        G.snNew[i] = G.sn[i];
-        rotateBy((G.gphi[i] - wd) / (ViA[i] * (1 + lambda) + 1e-12), G.csNew[i], G.snNew[i]);
+        double cp = G.cs[i], sp = G.sn[i];
+        const double dphi = fold ? (G.gphi[i] - wd) * il / (ViA[i] + 1e-12)
+                                 : (G.gphi[i] - wd) / (ViA[i] * (1 + lambda) + 1e-12);
+        rotateBy(dphi, cp, sp);
+        G.csNew[i] = cp;
+        G.snNew[i] = sp;
+        if (fold && positive) {
+          const double u = xn(2) * cp, v = xn(3) * sp;
+          const double ex = pts[i].x - (xn(0) + cn * u - sn * v),
+                       ey = pts[i].y - (xn(1) + sn * u + cn * v);
+          const double e2 = ex * ex + ey * ey;
+          G.d2New[i] = e2;
+          const double u2 = e2 * ic2;
+          if (u2 < 1) {
+            const double t = 1 - u2;
+            c1 += 1 - t * t * t;
+          } else {
+            c1 += 1;
+          }
+        }
       }
-      const Eigen::Matrix<double, 5, 1> xn = x + dx;
-      double c1 = 0;
-      if (xn(2) > 0 && xn(3) > 0 &&
-          (c1 = costAt(xn, G.csNew.data(), G.snNew.data(), G.d2New.data(), cut)) <= c0) {
+      if (positive) {
+        if (fold)
+          c1 *= cut * cut / 6;
+        else
+          c1 = costAt(xn, G.csNew.data(), G.snNew.data(), G.d2New.data(), cut);
+      }
+      if (positive && c1 <= c0) {
         x = xn;
         G.cs.swap(G.csNew);
         G.sn.swap(G.snNew);
         G.d2.swap(G.d2New);
         lambda = std::max(1e-9, lambda * 0.3);
         improved = true;
-        // Converged (scale frozen) when the step moves the ellipse by < 1e-5 px (far below the
-        // 0.1 px goal of full arcs) or the cost stalls.
-        converged = frozen && ((dx.head<4>().cwiseAbs().maxCoeff() < 1e-5 &&
-                                std::abs(dx(4)) * std::max(x(2), x(3)) < 1e-5) ||
+        // Converged (scale frozen) when the step moves the ellipse by less than stop_step_px
+        // (1e-5 px: far below the 0.1 px goal of full arcs) or the cost stalls.
+        converged = frozen && ((dx.head<4>().cwiseAbs().maxCoeff() < p.stop_step_px &&
+                                std::abs(dx(4)) * std::max(x(2), x(3)) < p.stop_step_px) ||
                                c1 > (1 - 1e-10) * c0);
       } else if (newton) {
         newton = false; // the IRLS step at the same damping first

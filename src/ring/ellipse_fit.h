@@ -34,9 +34,12 @@ bool fitEllipseTaubin(const std::vector<cv::Point2d> &pts, Ellipse &out);
 // Eigenvector t (any scale and sign) of the smallest eigenvalue of M t = lambda N t, M and N
 // symmetric positive semi-definite (Taubin's pencil): by inverse iteration where it settles,
 // else (or with allow_fast false: the reference for tests) Eigen's generalized eigensolver.
+// squared: the iteration runs with the 8th power of M^-1 N until the plain step's settle test
+// (squared false: one solve per step, the straightforward version, for tests).
 bool smallestGeneralizedEigenvector(const Eigen::Matrix<double, 5, 5> &M,
                                     const Eigen::Matrix<double, 5, 5> &N,
-                                    Eigen::Matrix<double, 5, 1> &t, bool allow_fast = true);
+                                    Eigen::Matrix<double, 5, 1> &t, bool allow_fast = true,
+                                    bool squared = true);
 
 struct EllipseLimits {
   double min_semi_axis = 2.0;    // px
@@ -80,6 +83,13 @@ struct GeometricParams {
   double min_sigma = 0.05;       // px: floor of the robust scale
   double tukey_c = 4.685;        // Tukey biweight constant, in robust sigmas
   double fixed_sigma = 0;        // px: > 0 uses this robust scale throughout (0: from the data)
+  // Convergence (scale frozen): a step that moves the ellipse by less than this (px) ends the
+  // fit. 1e-5 px for results; a fit that only places the next sub-pixel pass may stop earlier.
+  double stop_step_px = 1e-5;
+  // The straightforward elimination (the Schur complement summed anew for every try, the trial
+  // cost in its own pass), for tests: the default folds both into the iteration's passes (the
+  // same step up to rounding).
+  bool reference = false;
   EllipseLimits limits;
 };
 

@@ -131,6 +131,9 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
   return refineEdge(img, pts, closed, e, P.refine_twice ? 2 : 1, w);
 }
 
+// Convergence step of the geometric fit of a placement pass (px; the final pass keeps its own).
+constexpr double kPlacementStopStepPx = 0.01;
+
 // Sub-pixel passes and geometric refinement of one edge from the start ellipse e (undistorted);
 // phases_ holds the phases of the contour points that fit e.
 bool RingDetector::refineEdge(const ImageView &img, const std::vector<cv::Point2d> &pts,
@@ -183,7 +186,13 @@ bool RingDetector::refineEdge(const ImageView &img, const std::vector<cv::Point2
     if (pass + 1 < passes)
       ep.spacing = std::max(ep.spacing, P.first_pass_spacing);
     subpixelEdgesAlongEllipse(green_blur_, bb.tl(), e, phi0, phi1, cam, ep, sub_, nullptr, &inside);
-    if (sub_.size() < 8 || !refineEllipseGeometric(sub_, e, gp, geo_))
+    // The placement pass stops at 0.01 px steps: the next pass's points move its ellipse by
+    // ~0.1-0.3 px anyway, and its search lines do not feel 0.01 px (speed7: the last 1-2
+    // quadratically converging iterations of that fit saved).
+    GeometricParams gpass = gp;
+    if (pass + 1 < passes)
+      gpass.stop_step_px = std::max(gp.stop_step_px, kPlacementStopStepPx);
+    if (sub_.size() < 8 || !refineEllipseGeometric(sub_, e, gpass, geo_))
       return false;
     e = geo_.ellipse;
     if (pass + 1 < passes && !closed) {

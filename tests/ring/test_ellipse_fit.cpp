@@ -8,6 +8,8 @@
 #include "ring/ellipse_fit.h"
 #include "ring/sym5.h"
 
+#include <Eigen/Eigenvalues>
+
 using namespace sf::ring;
 
 namespace {
@@ -244,17 +246,115 @@ TEST(EllipseFit, TaubinInverseIterationMatchesEigensolver) {
     Eigen::Matrix<double, 5, 5> N;
     N << 4 * sxx, 2 * sxy, 0, 2 * sx, 0, 2 * sxy, sxx + syy, 2 * sxy, sy, sx, 0, 2 * sxy, 4 * syy,
         0, 2 * sy, 2 * sx, sy, 0, 1, 0, 0, sx, 2 * sy, 0, 1;
-    Eigen::Matrix<double, 5, 1> fast, ref;
+    Eigen::Matrix<double, 5, 1> fast, plain, ref;
     ASSERT_TRUE(smallestGeneralizedEigenvector(M, N, fast));
+    ASSERT_TRUE(smallestGeneralizedEigenvector(M, N, plain, true, false));
     ASSERT_TRUE(smallestGeneralizedEigenvector(M, N, ref, false));
-    fast.normalize();
-    ref.normalize();
-    if (fast.dot(ref) < 0)
-      fast = -fast;
-    EXPECT_LT((fast - ref).lpNorm<Eigen::Infinity>(), 1e-9) << "trial " << trial << " n " << n;
+    for (Eigen::Matrix<double, 5, 1> *t : {&fast, &plain}) {
+      t->normalize();
+      ref.normalize();
+      if (t->dot(ref) < 0)
+        *t = -*t;
+      EXPECT_LT((*t - ref).lpNorm<Eigen::Infinity>(), 1e-9) << "trial " << trial << " n " << n;
+    }
     ++compared;
   }
   EXPECT_EQ(compared, 400);
+}
+
+// The squared iteration (powers of M^-1 N by the hand-written Cholesky) gives the
+// eigensolver's vector, and so the plain iteration's, on RANSAC-like samples: 6-40
+// integer-rounded points of short and long arcs (where lambda1 / lambda2 is not small), with
+// and without outliers; exact points (M singular to rounding) and collinear samples must not
+// crash.
+TEST(EllipseFit, SquaredInverseIterationMatchesPlainIteration) {
+  std::mt19937 gen(17);
+  std::uniform_real_distribution<double> U(0, 1);
+  int compared = 0, exact = 0, wrongSq = 0, wrongPlain = 0;
+  for (int trial = 0; trial < 600; ++trial) {
+    const Ellipse e = E(400 * U(gen), 300 * U(gen), 15 + 150 * U(gen), 5 + 40 * U(gen), 3 * U(gen));
+    const int n = 6 + static_cast<int>(34 * U(gen));
+    auto pts = arc(e, 6 * U(gen), (0.2 + 1.8 * U(gen)) * CV_PI, n, 0, gen);
+    const int kind = trial % 4;
+    if (kind == 1 || kind == 2) // contour pixels (kind 2: and a few outliers)
+      for (auto &p : pts)
+        p = cv::Point2d(std::round(p.x), std::round(p.y));
+    if (kind == 2)
+      for (int j = 0; j < n; j += 5)
+        pts[j].x += 4 * U(gen) - 2;
+    if (kind == 3 && trial % 8 == 3) // collinear
+      for (int j = 0; j < n; ++j)
+        pts[j] = cv::Point2d(10 + j, 20 + 2 * j);
+    Ellipse a;
+    // fitEllipseTaubin goes through the squared iteration; the test builds the same matrices
+    // (the same code as the fit, repeated here).
+    const bool okA = fitEllipseTaubin(pts, a);
+    double mx = 0, my = 0, r2 = 0;
+    for (const auto &p : pts) {
+      mx += p.x / n;
+      my += p.y / n;
+    }
+    for (const auto &p : pts)
+      r2 += ((p.x - mx) * (p.x - mx) + (p.y - my) * (p.y - my)) / n;
+    const double s = std::sqrt(r2 / 2);
+    Eigen::Matrix<double, 5, 1> mean = Eigen::Matrix<double, 5, 1>::Zero();
+    Eigen::Matrix<double, 5, 5> M = Eigen::Matrix<double, 5, 5>::Zero();
+    double sxx = 0, sxy = 0, syy = 0, sx = 0, sy = 0;
+    for (const auto &p : pts) {
+      const double x = (p.x - mx) / s, y = (p.y - my) / s;
+      Eigen::Matrix<double, 5, 1> z;
+      z << x * x, x * y, y * y, x, y;
+      mean += z / n;
+      M += z * z.transpose() / n;
+      sxx += x * x / n;
+      sxy += x * y / n;
+      syy += y * y / n;
+      sx += x / n;
+      sy += y / n;
+    }
+    M -= mean * mean.transpose();
+    Eigen::Matrix<double, 5, 5> N;
+    N << 4 * sxx, 2 * sxy, 0, 2 * sx, 0, 2 * sxy, sxx + syy, 2 * sxy, sy, sx, 0, 2 * sxy, 4 * syy,
+        0, 2 * sy, 2 * sx, sy, 0, 1, 0, 0, sx, 2 * sy, 0, 1;
+    // The reference: Eigen's generalized eigensolver, where the smallest eigenvalue is
+    // separated (collinear samples have three zero eigenvalues: any vector of that space).
+    Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::Matrix<double, 5, 5>> ges(M, N);
+    ASSERT_EQ(ges.info(), Eigen::Success);
+    const auto ev = ges.eigenvalues();
+    const double gap = ev(1) - ev(0);
+    if (!(gap > 1e-6 * ev(4)))
+      continue;
+    Eigen::Matrix<double, 5, 1> ref = ges.eigenvectors().col(0).normalized(), sq, plain;
+    const double tol = 1e-10 + 1e-12 * ev(4) / gap;
+    auto diff = [&](Eigen::Matrix<double, 5, 1> t) {
+      t.normalize();
+      return std::min((t - ref).lpNorm<Eigen::Infinity>(), (t + ref).lpNorm<Eigen::Infinity>());
+    };
+    const bool okS = smallestGeneralizedEigenvector(M, N, sq, true, true);
+    const bool okP = smallestGeneralizedEigenvector(M, N, plain, true, false);
+    if (kind == 1 || kind == 2) {
+      ASSERT_TRUE(okS && okP) << "trial " << trial;
+      EXPECT_LT(diff(sq), tol) << "trial " << trial << " n " << n << " kind " << kind;
+      EXPECT_LT(diff(plain), tol) << "trial " << trial << " n " << n;
+      ++compared;
+    } else {
+      // Exact points: M is singular to rounding, and both iterations may settle on a wrong
+      // vector (their factorisations of M lose the null direction): counted, not asserted
+      // (RANSAC's samples of integer contour points have a regular M).
+      wrongSq += okS && !(diff(sq) < 1e-6);
+      wrongPlain += okP && !(diff(plain) < 1e-6);
+      ++exact;
+    }
+    if (okA && kind == 0) {
+      const Ellipse en = e.normalised();
+      EXPECT_NEAR(a.cx, en.cx, 1e-6 * en.a) << "trial " << trial;
+      EXPECT_NEAR(a.a, en.a, 1e-6 * en.a) << "trial " << trial;
+    }
+  }
+  std::printf("Taubin solves: %d noisy samples compared; exact points: %d, wrong vectors: squared "
+              "%d, plain %d\n",
+              compared, exact, wrongSq, wrongPlain);
+  EXPECT_GT(compared, 250);
 }
 
 // Geometric refinement converges (stops by its own test, well before the cap) to the optimum
@@ -314,6 +414,103 @@ TEST(EllipseFit, GeometricRefinementIgnoresOutliers) {
   EXPECT_LT(std::hypot(g.ellipse.cx - e.cx, g.ellipse.cy - e.cy), 0.1);
   EXPECT_GT(g.inlier_ratio, 0.88);
   EXPECT_LT(g.inlier_ratio, 0.95);
+}
+
+// The default geometric fit (the Schur complement and the trial cost folded into the
+// iteration's passes) takes the reference's steps: the same iteration count and the same
+// ellipse to rounding (amplified along the flat valley of half arcs: < 1e-6 px), from RANSAC starts
+// on full and half arcs with noise and outliers, from a far start (IRLS steps and indefinite Newton
+// systems), and with the placement pass's stop.
+TEST(EllipseFit, FoldedEliminationMatchesReference) {
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<double> U(0, 1);
+  int compared = 0, itsRef = 0, itsFold = 0;
+  double worst = 0;
+  for (int t = 0; t < 240; ++t) {
+    const Ellipse e = E(640, 360, 30 + 120 * U(rng), 12 + 40 * U(rng), 3 * U(rng));
+    const double span = (0.4 + 1.6 * U(rng)) * CV_PI;
+    const int n = 60 + static_cast<int>(300 * U(rng));
+    auto pts = arc(e, 6 * U(rng), span, n, 0.05 + 0.3 * U(rng), rng);
+    for (int j = 0; j < n; j += 9 + t % 7)
+      pts[j] += e.normal(0.3 * j) * (1 + 3 * U(rng)); // outliers
+    Ellipse init = e;
+    if (t % 3 == 0) { // far start
+      init.cx += 3 * U(rng) - 1.5;
+      init.a *= 0.95;
+      init.theta += 0.05;
+    } else {
+      RansacResult r;
+      if (!ransacEllipse(pts, RansacParams(), rng, r))
+        continue;
+      init = r.ellipse;
+    }
+    GeometricParams fold, ref;
+    ref.reference = true;
+    if (t % 4 == 1)
+      fold.stop_step_px = ref.stop_step_px = 0.01;
+    GeometricResult gf, gr;
+    const bool okF = refineEllipseGeometric(pts, init, fold, gf);
+    const bool okR = refineEllipseGeometric(pts, init, ref, gr);
+    ASSERT_EQ(okF, okR) << "trial " << t;
+    if (!okF)
+      continue;
+    EXPECT_EQ(gf.iterations, gr.iterations) << "trial " << t;
+    EXPECT_EQ(gf.converged, gr.converged) << "trial " << t;
+    EXPECT_NEAR(gf.sigma, gr.sigma, 1e-12) << "trial " << t;
+    EXPECT_NEAR(gf.ellipse.cx, gr.ellipse.cx, 1e-6) << "trial " << t;
+    EXPECT_NEAR(gf.ellipse.cy, gr.ellipse.cy, 1e-6) << "trial " << t;
+    EXPECT_NEAR(gf.ellipse.a, gr.ellipse.a, 1e-6) << "trial " << t;
+    EXPECT_NEAR(gf.ellipse.b, gr.ellipse.b, 1e-6) << "trial " << t;
+    EXPECT_NEAR(angDiff(gf.ellipse.theta, gr.ellipse.theta) * gf.ellipse.a, 0, 1e-6);
+    worst = std::max(
+        {worst, std::abs(gf.ellipse.cx - gr.ellipse.cx), std::abs(gf.ellipse.cy - gr.ellipse.cy),
+         std::abs(gf.ellipse.a - gr.ellipse.a), std::abs(gf.ellipse.b - gr.ellipse.b)});
+    EXPECT_NEAR(gf.rms, gr.rms, 1e-7);
+    EXPECT_EQ(gf.inlier_ratio, gr.inlier_ratio);
+    itsRef += gr.iterations;
+    itsFold += gf.iterations;
+    ++compared;
+  }
+  std::printf(
+      "folded elimination: %d fits compared, %d / %d iterations, worst difference %.2g px\n",
+      compared, itsFold, itsRef, worst);
+  EXPECT_GT(compared, 200);
+}
+
+// The placement pass's stop (steps < 0.01 px) ends near the full fit (half and full arcs with
+// edge-like noise: worst 0.037 px, on a half arc's flat valley; the next pass's points move the
+// ellipse by 0.1-0.3 px) and never takes more iterations.
+TEST(EllipseFit, PlacementStopEndsNearTheOptimum) {
+  std::mt19937 rng(29);
+  std::uniform_real_distribution<double> U(0, 1);
+  int its = 0, itsFull = 0, fits = 0;
+  double worst = 0;
+  for (int t = 0; t < 200; ++t) {
+    const Ellipse e = E(640, 360, 30 + 120 * U(rng), 12 + 40 * U(rng), 3 * U(rng));
+    const double span = (0.8 + 1.2 * U(rng)) * CV_PI;
+    auto pts = arc(e, 6 * U(rng), span, 100 + static_cast<int>(200 * U(rng)), 0.1, rng);
+    RansacResult r;
+    if (!ransacEllipse(pts, RansacParams(), rng, r))
+      continue;
+    GeometricParams place;
+    place.stop_step_px = 0.01;
+    GeometricResult gp, gfull;
+    ASSERT_TRUE(refineEllipseGeometric(pts, r.ellipse, place, gp));
+    ASSERT_TRUE(refineEllipseGeometric(pts, r.ellipse, GeometricParams(), gfull));
+    EXPECT_LE(gp.iterations, gfull.iterations);
+    const double d = std::max(
+        {std::hypot(gp.ellipse.cx - gfull.ellipse.cx, gp.ellipse.cy - gfull.ellipse.cy),
+         std::abs(gp.ellipse.a - gfull.ellipse.a), std::abs(gp.ellipse.b - gfull.ellipse.b)});
+    worst = std::max(worst, d);
+    EXPECT_LT(d, 0.05) << "trial " << t;
+    its += gp.iterations;
+    itsFull += gfull.iterations;
+    ++fits;
+  }
+  std::printf("placement stop: %d fits, %.2f vs %.2f iterations, worst difference %.2g px\n", fits,
+              double(its) / fits, double(itsFull) / fits, worst);
+  EXPECT_GT(fits, 180);
+  EXPECT_LT(its, itsFull);
 }
 
 namespace {
