@@ -378,6 +378,9 @@ double madScale(const double *d2, int n, std::vector<double> &tmp, double floor)
 
 } // namespace
 
+// Bound on C in |next Newton step| ~ C |step|^2 (px^-1), for the quadratic stop below.
+constexpr double kQuadraticStopPerPx = 1000;
+
 // Why this form: re-estimating the Tukey scale every iteration (the former IRLS) never settled
 // (3 in 4 detector calls stopped at the iteration cap of 12 with the scale still moving), so the
 // result depended on the start, the iteration count and the point set. Now, as in the band fit:
@@ -625,8 +628,14 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
         improved = true;
         // Converged (scale frozen) when the step moves the ellipse by less than stop_step_px
         // (1e-5 px: far below the 0.1 px goal of full arcs) or the cost stalls.
-        converged = frozen && ((dx.head<4>().cwiseAbs().maxCoeff() < p.stop_step_px &&
-                                std::abs(dx(4)) * std::max(x(2), x(3)) < p.stop_step_px) ||
+        // A Newton step converges quadratically: the next step is ~C step^2 with C up to ~90
+        // px^-1 measured on the benchmark's edges, so a Newton step below
+        // sqrt(stop_step_px / 1000 px^-1) leaves less than stop_step_px (speed7: saves the
+        // iteration that only confirmed it).
+        const double moved =
+            std::max(dx.head<4>().cwiseAbs().maxCoeff(), std::abs(dx(4)) * std::max(x(2), x(3)));
+        converged = frozen && (moved < p.stop_step_px ||
+                               (newton && moved * moved * kQuadraticStopPerPx < p.stop_step_px) ||
                                c1 > (1 - 1e-10) * c0);
       } else if (newton) {
         newton = false; // the IRLS step at the same damping first

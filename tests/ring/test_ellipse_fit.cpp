@@ -513,6 +513,42 @@ TEST(EllipseFit, PlacementStopEndsNearTheOptimum) {
   EXPECT_LT(its, itsFull);
 }
 
+// The quadratic stop (a Newton step below sqrt(stop / 1000 px^-1) ends the fit) ends at the
+// stop tolerance's level from a fit run to a 1e-12 px step (measured worst 1.1e-5 px for the
+// 1e-5 px stop), on half and full arcs with edge-like noise and outliers.
+TEST(EllipseFit, QuadraticStopEndsWithinTheTolerance) {
+  std::mt19937 rng(31);
+  std::uniform_real_distribution<double> U(0, 1);
+  double worst = 0;
+  int fits = 0, its = 0, itsTight = 0;
+  for (int t = 0; t < 200; ++t) {
+    const Ellipse e = E(640, 360, 30 + 120 * U(rng), 12 + 40 * U(rng), 3 * U(rng));
+    auto pts = arc(e, 6 * U(rng), (0.8 + 1.2 * U(rng)) * CV_PI,
+                   100 + static_cast<int>(200 * U(rng)), 0.1, rng);
+    for (size_t j = 0; j < pts.size(); j += 13)
+      pts[j] += e.normal(0.1 * j) * 2.0;
+    RansacResult r;
+    if (!ransacEllipse(pts, RansacParams(), rng, r))
+      continue;
+    GeometricParams tight;
+    tight.stop_step_px = 1e-12;
+    GeometricResult g, gt;
+    ASSERT_TRUE(refineEllipseGeometric(pts, r.ellipse, GeometricParams(), g));
+    ASSERT_TRUE(refineEllipseGeometric(pts, r.ellipse, tight, gt));
+    const double d =
+        std::max({std::hypot(g.ellipse.cx - gt.ellipse.cx, g.ellipse.cy - gt.ellipse.cy),
+                  std::abs(g.ellipse.a - gt.ellipse.a), std::abs(g.ellipse.b - gt.ellipse.b)});
+    worst = std::max(worst, d);
+    EXPECT_LT(d, 3e-5) << "trial " << t;
+    its += g.iterations;
+    itsTight += gt.iterations;
+    ++fits;
+  }
+  std::printf("quadratic stop: %d fits, %.2f iterations (%.2f to 1e-12 px), worst %.2g px\n", fits,
+              double(its) / fits, double(itsTight) / fits, worst);
+  EXPECT_GT(fits, 180);
+}
+
 namespace {
 
 // Eberly's foot point with Newton from the left end of the bracket (the former start), phase by
