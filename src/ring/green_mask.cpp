@@ -23,6 +23,9 @@ GreenTest::GreenTest(const GreenThresholds &t) {
   hl_val =
       t.highlight_val >= 255.0 ? 256 : static_cast<int>(std::ceil(std::max(0.0, t.highlight_val)));
   hl_sat_num = static_cast<int>(std::lround(std::clamp(t.highlight_sat, 0.0, 1.0) * 256.0));
+  dark_margin4 = static_cast<int>(std::ceil(4.0 * std::clamp(t.dark_margin, 0.0, 255.0)));
+  // Sums of green below 256 keep every product of the 16-bit SIMD form in range (greenDarkRun).
+  dark_max4 = dark_margin4 > 0 ? 4 * std::min(val_min, 64) : 0;
 }
 
 namespace {
@@ -205,38 +208,112 @@ __attribute__((target("avx2"))) void greenRunAvx2(const GreenTest &t, const std:
   greenRun(t, r + i, g + i, b + i, n - i, out + i);
 }
 
+// The dark rule (GreenTest::dark) on n 2x2-block sums given as planes, 16 at a time in 16-bit
+// lanes (SSE2); out[i] |= 255 where it passes, bit-identical to the scalar rule (tested). Sums of
+// green at or above dark_max4 (<= 256) fail first, so where a block can pass every product fits
+// 16 bits (c <= 255, |60 (b - r)| <= 15300); elsewhere the wrapped products are masked out.
+} // namespace
+
+void greenDarkRun(const GreenTest &t, const std::uint16_t *r, const std::uint16_t *g,
+                  const std::uint16_t *b, int n, std::uint8_t *out) {
+  int i = 0;
+  const __m128i ones = _mm_set1_epi16(-1);
+  const __m128i dmax = _mm_set1_epi16(static_cast<short>(t.dark_max4));
+  const __m128i m4 = _mm_set1_epi16(static_cast<short>(t.dark_margin4));
+  const __m128i hlo = _mm_set1_epi16(static_cast<short>(t.hue_lo));
+  const __m128i hhi = _mm_set1_epi16(static_cast<short>(t.hue_hi));
+  const __m128i k60 = _mm_set1_epi16(60);
+  auto eight = [&](const std::uint16_t *pr, const std::uint16_t *pg, const std::uint16_t *pb) {
+    const __m128i R = _mm_loadu_si128(reinterpret_cast<const __m128i *>(pr));
+    const __m128i G = _mm_loadu_si128(reinterpret_cast<const __m128i *>(pg));
+    const __m128i B = _mm_loadu_si128(reinterpret_cast<const __m128i *>(pb));
+    const __m128i dark = _mm_cmplt_epi16(G, dmax);
+    const __m128i margin =
+        _mm_xor_si128(_mm_cmplt_epi16(_mm_sub_epi16(G, _mm_max_epi16(R, B)), m4), ones);
+    const __m128i c = _mm_sub_epi16(G, _mm_min_epi16(R, B));
+    const __m128i h = _mm_mullo_epi16(k60, _mm_sub_epi16(B, R));
+    const __m128i loOk = _mm_xor_si128(_mm_cmplt_epi16(h, _mm_mullo_epi16(hlo, c)), ones);
+    const __m128i hiOk = _mm_xor_si128(_mm_cmpgt_epi16(h, _mm_mullo_epi16(hhi, c)), ones);
+    return _mm_and_si128(_mm_and_si128(dark, margin), _mm_and_si128(loOk, hiOk));
+  };
+  for (; i + 16 <= n; i += 16) {
+    const __m128i lo = eight(r + i, g + i, b + i), hi = eight(r + i + 8, g + i + 8, b + i + 8);
+    __m128i *o = reinterpret_cast<__m128i *>(out + i);
+    _mm_storeu_si128(o, _mm_or_si128(_mm_loadu_si128(o), _mm_packs_epi16(lo, hi)));
+  }
+  for (; i < n; ++i)
+    if (t.dark(r[i], g[i], b[i]))
+      out[i] = 255;
+}
+
+namespace {
+
+// m samples (every step-th pixel from p, pixel last at most: the frame's last column) into the
+// three planes; AVX2 gathers where allowed (vec) and the 4 bytes read at each sample lie inside
+// the row (rowEnd).
+template <int BPP, int R, int G, int B>
+void samplePlanes(const std::uint8_t *p, const std::uint8_t *last, const std::uint8_t *rowEnd,
+                  int m, int step, bool vec, std::uint8_t *pr, std::uint8_t *pg, std::uint8_t *pb) {
+  const size_t span = static_cast<size_t>(15) * step * BPP + 4;
+  int i = 0;
+  if (vec)
+    for (; i + 16 <= m && p + span <= rowEnd; i += 16, p += 16 * step * BPP)
+      gather16<BPP, R, G, B>(p, step, pr + i, pg + i, pb + i);
+  for (; i < m; ++i, p += step * BPP) {
+    const std::uint8_t *q = p > last ? last : p;
+    pr[i] = q[R];
+    pg[i] = q[G];
+    pb[i] = q[B];
+  }
+}
+
 template <int BPP, int R, int G, int B>
 void maskRgb(const ImageView &img, const GreenTest &test, const cv::Rect &roi, int step,
              cv::Mat &mask, bool simd) {
   // Sampled pixels are copied into planes in chunks (on the stack), then tested 16 at a time.
   constexpr int kChunk = 256;
   alignas(16) std::uint8_t pr[kChunk], pg[kChunk], pb[kChunk];
+  alignas(16) std::uint8_t qr[kChunk], qg[kChunk], qb[kChunk];
+  alignas(16) std::uint16_t sr[kChunk], sg[kChunk], sb[kChunk];
   const bool vec = simd && cpuHasAvx2();
-  // The gathers read 4 bytes at each sample: the last one's must end inside the row's pixels.
-  const size_t span = static_cast<size_t>(15) * step * BPP + 4;
+  const bool dark = test.dark_max4 > 0;
+  auto rowAt = [&](int y) { return img.plane[0] + static_cast<size_t>(y) * img.stride[0]; };
   for (int j = 0; j < mask.rows; ++j) {
-    const std::uint8_t *row =
-        img.plane[0] + static_cast<size_t>(roi.y + j * step) * img.stride[0] + roi.x * BPP;
-    const std::uint8_t *rowEnd = img.plane[0] +
-                                 static_cast<size_t>(roi.y + j * step) * img.stride[0] +
-                                 static_cast<size_t>(img.width) * BPP;
+    const int y = roi.y + j * step, y1 = std::min(y + 1, img.height - 1);
+    const std::uint8_t *row = rowAt(y) + roi.x * BPP;
+    const std::uint8_t *rowEnd = rowAt(y) + static_cast<size_t>(img.width) * BPP;
+    const std::uint8_t *row1 = rowAt(y1) + roi.x * BPP;
+    const std::uint8_t *rowEnd1 = rowAt(y1) + static_cast<size_t>(img.width) * BPP;
     std::uint8_t *out = mask.ptr<std::uint8_t>(j);
     for (int i0 = 0; i0 < mask.cols; i0 += kChunk) {
       const int m = std::min(kChunk, mask.cols - i0);
-      const std::uint8_t *p = row + static_cast<size_t>(i0) * step * BPP;
-      int i = 0;
-      if (vec)
-        for (; i + 16 <= m && p + span <= rowEnd; i += 16, p += 16 * step * BPP)
-          gather16<BPP, R, G, B>(p, step, pr + i, pg + i, pb + i);
-      for (; i < m; ++i, p += step * BPP) {
-        pr[i] = p[R];
-        pg[i] = p[G];
-        pb[i] = p[B];
-      }
+      const size_t off = static_cast<size_t>(i0) * step * BPP;
+      samplePlanes<BPP, R, G, B>(row + off, rowEnd - BPP, rowEnd, m, step, vec, pr, pg, pb);
       if (vec)
         greenRunAvx2(test, pr, pg, pb, m, out + i0);
       else
         greenRun(test, pr, pg, pb, m, out + i0);
+      if (!dark)
+        continue;
+      // 2x2 block sums: the sample, its right neighbour (the sample itself in the last column),
+      // the row below (the same row in the last one) and its right neighbour.
+      for (int i = 0; i < m; ++i) {
+        sr[i] = pr[i];
+        sg[i] = pg[i];
+        sb[i] = pb[i];
+      }
+      const std::uint8_t *starts[3] = {row + off + BPP, row1 + off, row1 + off + BPP};
+      const std::uint8_t *lasts[3] = {rowEnd - BPP, rowEnd1 - BPP, rowEnd1 - BPP};
+      const std::uint8_t *ends[3] = {rowEnd, rowEnd1, rowEnd1};
+      for (int k = 0; k < 3; ++k) {
+        samplePlanes<BPP, R, G, B>(starts[k], lasts[k], ends[k], m, step, vec, qr, qg, qb);
+        for (int i = 0; i < m; ++i) {
+          sr[i] = static_cast<std::uint16_t>(sr[i] + qr[i]);
+          sg[i] = static_cast<std::uint16_t>(sg[i] + qg[i]);
+          sb[i] = static_cast<std::uint16_t>(sb[i] + qb[i]);
+        }
+      }
+      greenDarkRun(test, sr, sg, sb, m, out + i0);
     }
   }
 }
@@ -279,13 +356,27 @@ void maskYuv(const ImageView &img, const GreenTest &test, const cv::Rect &roi, i
              cv::Mat &mask) {
   const YuvMatrix m(img.bt709);
   for (int j = 0; j < mask.rows; ++j) {
-    const int y = roi.y + j * step;
+    const int y = roi.y + j * step, y1 = std::min(y + 1, img.height - 1);
     std::uint8_t *out = mask.ptr<std::uint8_t>(j);
     for (int i = 0; i < mask.cols; ++i) {
+      const int x = roi.x + i * step, x1 = std::min(x + 1, img.width - 1);
       int yv, u, v, r, g, b;
-      chromaNearest(img, roi.x + i * step, y, yv, u, v);
+      chromaNearest(img, x, y, yv, u, v);
       m.rgb(yv, u, v, r, g, b);
-      out[i] = test(r, g, b) ? 255 : 0;
+      bool green = test(r, g, b);
+      if (!green && test.dark_max4 > 0) { // the dark rule on the 2x2 block (as maskRgb)
+        int rs = r, gs = g, bs = b;
+        const int xs[3] = {x1, x, x1}, ys[3] = {y, y1, y1};
+        for (int k = 0; k < 3; ++k) {
+          chromaNearest(img, xs[k], ys[k], yv, u, v);
+          m.rgb(yv, u, v, r, g, b);
+          rs += r;
+          gs += g;
+          bs += b;
+        }
+        green = test.dark(rs, gs, bs);
+      }
+      out[i] = green ? 255 : 0;
     }
   }
 }

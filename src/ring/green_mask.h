@@ -19,6 +19,15 @@ namespace ring {
 // towards cyan; pixels brighter than highlight_val with at least highlight_sat saturation, green
 // largest and hue in [hue_min, 180] count as band too, so that a highlight does not cut the band
 // in two. White tissue highlights are reddish (red is their largest channel) and stay out.
+// Dark pixels (value below val_min) are judged on the mean of the 2x2 pixels at the sample (the
+// sample and its right, lower and lower-right neighbours; clamped at the frame border): green
+// when that mean's green exceeds both its red and its blue by dark_margin DN and its hue lies in
+// [hue_min, hue_max]. An absolute value threshold cannot tell a dark band from dark tissue at 2 DN
+// of sensor noise, a margin of several noise sigmas over the other channels can: a near-frontal
+// band at 86-95 mm is G ~ 8-14 DN with R and B ~ 1-4 DN, grey tube and reddish tissue have no green
+// excess. The noise sigma of the 2x2 mean's G - R is sigma * sqrt(2) / 2 (1.41 DN at 2 DN noise).
+// The rule covers means below min(val_min, 64) DN (above, the value test is reliable anyway);
+// dark_margin 0 turns it off.
 struct GreenThresholds {
   double hue_min = 75.0;        // degrees
   double hue_max = 165.0;       // degrees
@@ -26,6 +35,7 @@ struct GreenThresholds {
   double val_min = 35.0;        // 0..255
   double highlight_val = 200.0; // 0..255 (255 disables the highlight rule)
   double highlight_sat = 0.10;  // 0..1
+  double dark_margin = 0.0;     // DN of the 2x2 mean (0: off)
 };
 
 // Fixed-point form of the thresholds used by the per-pixel test.
@@ -35,6 +45,8 @@ struct GreenTest {
   int sat_num;        // sat_min * 256
   int val_min;
   int hl_val, hl_sat_num;
+  int dark_margin4; // dark_margin * 4 (sums of 4 pixels), 0 = off
+  int dark_max4;    // sums of green below this are dark: 4 * min(val_min, 64)
   inline bool operator()(int r, int g, int b) const {
     if (g < r || g < b || g < val_min)
       return false;
@@ -49,12 +61,28 @@ struct GreenTest {
     // towards cyan, so the upper hue limit is 180 deg there.
     return g >= hl_val && c * 256 >= hl_sat_num * g && h >= hue_lo * c && h <= 60 * c;
   }
+  // The dark rule on the sums (rs, gs, bs) of a 2x2 block (each 0..1020).
+  inline bool dark(int rs, int gs, int bs) const {
+    if (gs >= dark_max4)
+      return false;
+    const int mx = rs > bs ? rs : bs, mn = rs < bs ? rs : bs;
+    if (gs - mx < dark_margin4)
+      return false;
+    const int c = gs - mn, h = 60 * (bs - rs);
+    return h >= hue_lo * c && h <= hue_hi * c;
+  }
 };
 
+// The dark rule on n 2x2-block sums given as planes (SSE2, 16 at a time): out[i] = 255 where
+// GreenTest::dark passes, out[i] unchanged elsewhere; bit-identical to the scalar rule.
+void greenDarkRun(const GreenTest &t, const std::uint16_t *r, const std::uint16_t *g,
+                  const std::uint16_t *b, int n, std::uint8_t *out);
+
 // Mask of green pixels at 1/step resolution: mask(j, i) = 255 when frame pixel
-// (roi.x + i*step, roi.y + j*step) is green. roi is clipped to the frame; mask is reallocated
-// only when its size changes. simd: the sample gather of packed RGB layouts uses AVX2 gathers
-// where the CPU has them (false: the portable loop; same mask).
+// (roi.x + i*step, roi.y + j*step) is green (or, with dark_margin, its 2x2 block is). roi is
+// clipped to the frame; mask is reallocated only when its size changes. simd: the sample gather of
+// packed RGB layouts uses AVX2 gathers where the CPU has them (false: the portable loop; same
+// mask).
 void greenMask(const ImageView &img, const GreenThresholds &t, const cv::Rect &roi, int step,
                cv::Mat &mask, bool simd = true);
 

@@ -251,6 +251,57 @@ double medianDistance(const Ellipse &e, const std::vector<cv::Point2d> &pts) {
 
 } // namespace
 
+// Candidate ci segmented again with the dark rule (GreenThresholds::dark_margin) in a box around
+// it (grown by its longer side, on the mask's sample grid): the region that holds it replaces it
+// when it is at least dark_retry_min_growth x larger and lies inside the box (or meets only the
+// frame border), and its edges are fitted; the candidate's former edge fits are dropped.
+bool RingDetector::retryDark(const ImageView &img, size_t ci) {
+  const RingDetectorParams &P = params_;
+  const int step = std::max(1, P.coarse_step);
+  const cv::Rect frame(0, 0, img.width, img.height);
+  const cv::Rect bb = cands_[ci].bbox;
+  const int g = std::max(bb.width, bb.height);
+  cv::Rect roi = cv::Rect(bb.x - g, bb.y - g, bb.width + 2 * g, bb.height + 2 * g) & frame;
+  const int x0 = roi.x - roi.x % step, y0 = roi.y - roi.y % step;
+  roi = cv::Rect(x0, y0, roi.br().x - x0, roi.br().y - y0);
+  if (roi.width < 4 * step || roi.height < 4 * step)
+    return false;
+  greenMask(img, P.colour, roi, step, dark_mask_);
+  findBandCandidates(dark_mask_, step, roi.tl(), P.rules, dark_cands_);
+  int best = -1, bestOverlap = 0;
+  for (size_t k = 0; k < dark_cands_.size(); ++k) {
+    const int o = (dark_cands_[k].bbox & bb).area();
+    if (o > bestOverlap) {
+      bestOverlap = o;
+      best = static_cast<int>(k);
+    }
+  }
+  if (best < 0 || dark_cands_[best].area < P.dark_retry_min_growth * cands_[ci].area)
+    return false;
+  // A region cut by the box (not by the frame) is not whole: its contour runs along the box.
+  const cv::Rect &nb = dark_cands_[best].bbox;
+  if ((nb.x <= roi.x && roi.x > 0) || (nb.y <= roi.y && roi.y > 0) ||
+      (nb.br().x >= roi.br().x - step && roi.br().x < img.width) ||
+      (nb.br().y >= roi.br().y - step && roi.br().y < img.height))
+    return false;
+  stats_.dark_retries++;
+  cands_[ci] = std::move(dark_cands_[best]);
+  for (size_t i = 0; i < n_work_; ++i)
+    if (work_[i].cand == static_cast<int>(ci))
+      work_[i].pts.clear(); // dropped: merging and ring assembly skip edges without points
+  for (int k = 0; k < 2; ++k) {
+    if (work_.size() <= n_work_)
+      work_.emplace_back();
+    EdgeWork &w = work_[n_work_];
+    w.fit = EdgeFit();
+    w.pts.clear();
+    w.cand = static_cast<int>(ci);
+    if (fitEdge(img, cands_[ci].edge[k], cands_[ci].closed[k], w))
+      ++n_work_;
+  }
+  return true;
+}
+
 // A highlight can cut one band into pieces: edges of different pieces that lie on one ellipse
 // are the same edge; their points are pooled and refitted.
 void RingDetector::mergeEdges() {
@@ -891,8 +942,11 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
   img_ = &img;
   blurred_.reset(); // a new frame: no greenness to reuse
   const int step = std::max(1, P.coarse_step);
-  // Coarse to fine: the mask at 1/step only in tiles near green (speed; same mask).
-  greenMaskTiled(img, P.colour, step, 64, mask_, mask_coarse_, mask_tiles_);
+  // Coarse to fine: the mask at 1/step only in tiles near green (speed; same mask). Without the
+  // dark rule: it only re-segments candidates whose edges failed (retryDark).
+  GreenThresholds bright = P.colour;
+  bright.dark_margin = 0;
+  greenMaskTiled(img, bright, step, 64, mask_, mask_coarse_, mask_tiles_);
   findBandCandidates(mask_, step, cv::Point(0, 0), P.rules, cands_, &stats_.rejects);
   stats_.candidates = static_cast<int>(cands_.size());
   // Fit every edge of every candidate, then pool the edges of bands cut into pieces.
@@ -907,6 +961,16 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
       w.cand = static_cast<int>(ci);
       if (fitEdge(img, cands_[ci].edge[k], cands_[ci].closed[k], w))
         ++n_work_;
+    }
+  // Candidates with fewer than two accepted edges: again with the dark rule (after every other
+  // fit, so that no other edge's RANSAC draws change).
+  if (P.colour.dark_margin > 0)
+    for (size_t ci = 0, nc = cands_.size(); ci < nc; ++ci) {
+      int acc = 0;
+      for (size_t i = 0; i < n_work_; ++i)
+        acc += work_[i].cand == static_cast<int>(ci) && accepted(work_[i].fit);
+      if (acc < 2)
+        retryDark(img, ci);
     }
   mergeEdges();
   // Rings: candidates that share an edge are one band.

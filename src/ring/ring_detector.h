@@ -28,12 +28,22 @@ namespace ring {
 struct RingDetectorParams {
   // Value threshold 15 (not GreenThresholds' 35): far rings under the endoscope's point light are
   // dark (G ~ 20-35 DN at 90-170 mm when exposed for 40-60 mm) yet clearly green at 2 DN noise.
+  // Below it the dark rule (green_mask.h; 4 DN of the 2x2 mean is 2.8 sigma at 2 DN sensor
+  // noise) can re-segment a band whose edges failed (dark_retry_min_growth): the shaded ends of
+  // near-frontal bands at 86-95 mm are G ~ 8-14 DN. Off by default (dark_margin 0), see there.
   GreenThresholds colour = [] {
     GreenThresholds t;
     t.val_min = 15.0;
     return t;
   }();
   BandRules rules;
+  // A band candidate with fewer than two accepted edge fits is segmented again with the dark rule
+  // of colour (dark_margin > 0) around it, and its edges are fitted afresh when the region grew
+  // by at least this factor in area: a near-frontal band whose bright part is a short arc (edge
+  // fits 17 % small or failed) gets its shaded ends back. Only then: with the dark rule in the
+  // whole mask, the shaded, thinning ends of such crescents also moved fits that had been right
+  // (benchmark: a 95 mm ring 0.42 -> 1.85 mm off, one edge 12.8 px).
+  double dark_retry_min_growth = 1.1;
   RansacParams ransac;
   GeometricParams geometric;
   EdgeSearchParams edges;
@@ -180,6 +190,7 @@ struct DetectorStats {
   int alt_fits = 0;              // other-branch band fits run (refineBand)
   int alt_fits_carried = 0;      // other-branch band fits carried from last frame instead
   int carried_swaps = 0;         // branch swaps of rings whose other branch was carried
+  int dark_retries = 0;          // candidates re-segmented with the dark rule and refitted
   BandRejects rejects;
 };
 
@@ -241,6 +252,9 @@ private:
   BlurredGreenness blurred_; // green_blur_ is a view of it
   std::vector<std::uint8_t> mask_tiles_;
   std::vector<BandCandidate> cands_;
+  cv::Mat dark_mask_;                     // the dark rule's mask around a failed candidate
+  std::vector<BandCandidate> dark_cands_; // its regions
+  bool retryDark(const ImageView &img, size_t ci);
   std::vector<cv::Point2d> und_, sub_;
   std::vector<double> phases_;
   RansacResult ransac_;

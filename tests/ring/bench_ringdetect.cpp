@@ -16,7 +16,8 @@
 // specular light, noise, motion and wobble; with DIAG, EDGEX lines give each half-arc edge's
 // size and centre error along its axes, DISC lines the size error on the rendered discs;
 // RING_BENCH_HALFARC=1 prints the half-arc diagnosis table of bench_halfarc_diag.h after part A
-// (and the arm scenes' NEES), RING_BEND_ASYM the band fit's bend-asymmetry prior (0: symmetric).
+// (and the arm scenes' NEES), RING_BEND_ASYM the band fit's bend-asymmetry prior (0: symmetric),
+// RING_DARK_MARGIN the mask's dark rule (DN, 0: off).
 #include "bench_halfarc_diag.h"
 #include "bench_scenes.h"
 #include "ring_scene.h"
@@ -145,6 +146,9 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
   // symmetric model).
   if (const char *v = std::getenv("RING_BEND_ASYM"))
     p.band_fit.bend_asym_prior_rad = std::atof(v);
+  // Diagnosis of the mask: RING_DARK_MARGIN the dark rule's margin (DN, 0: off; green_mask.h).
+  if (const char *v = std::getenv("RING_DARK_MARGIN"))
+    p.colour.dark_margin = std::atof(v);
   return p;
 }
 

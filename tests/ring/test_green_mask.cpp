@@ -4,8 +4,10 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "bench_scenes.h"
 #include "ring/green_mask.h"
 #include "ring_scene.h"
+#include "synth/scene_renderer.h"
 
 using namespace sf::ring;
 
@@ -350,4 +352,190 @@ TEST(GreenMask, BlurredGreennessIsIndependentOfTheComputedArea) {
   cached.over(img, cv::Rect(60, 50, 10, 10));
   EXPECT_FALSE(cached.reused());
   EXPECT_TRUE(cached.over(img, cv::Rect(400, 10, 10, 10)).empty());
+}
+
+// The dark rule's SSE2 kernel agrees with the scalar GreenTest::dark on every block sum that can
+// pass (green 0..299, red and blue 0..299: with the margin both stay below green < 256) and on
+// random sums up to 1020 (where the 16-bit products wrap and must be masked out), for the
+// detector's thresholds, the extremes and random ones; the run length leaves a scalar tail.
+TEST(GreenMask, DarkRuleSimdMatchesScalarOnEveryBlockSum) {
+  std::vector<GreenThresholds> ts(4);
+  ts[0].val_min = 15;
+  ts[0].dark_margin = 4;
+  ts[1] = GreenThresholds{60.0, 180.0, 0.0, 255.0, 255.0, 0.0, 0.25}; // val capped at 64
+  ts[2] = GreenThresholds{100.0, 130.0, 0.9, 40.0, 0.0, 1.0, 1.0};
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> U(0, 1);
+  ts[3] = GreenThresholds{60 + 60 * U(rng), 120 + 60 * U(rng), U(rng), 64 * U(rng), 200, 0.1,
+                          10 * U(rng)};
+  const int n = 300 * 300 + 7;
+  std::vector<std::uint16_t> r(n), g(n), b(n);
+  std::vector<std::uint8_t> out(n);
+  std::uniform_int_distribution<int> big(0, 1020);
+  for (const auto &t : ts) {
+    const GreenTest test(t);
+    int bad = 0, passed = 0;
+    for (int gs = 0; gs < 300; ++gs) {
+      for (int i = 0; i < n; ++i) {
+        const bool random = i >= 300 * 300;
+        r[i] = static_cast<std::uint16_t>(random ? big(rng) : i / 300);
+        b[i] = static_cast<std::uint16_t>(random ? big(rng) : i % 300);
+        g[i] = static_cast<std::uint16_t>(random ? big(rng) : gs);
+      }
+      std::fill(out.begin(), out.end(), 0);
+      greenDarkRun(test, r.data(), g.data(), b.data(), n, out.data());
+      for (int i = 0; i < n; ++i) {
+        const bool want = test.dark(r[i], g[i], b[i]);
+        bad += (out[i] != 0) != want;
+        passed += want;
+      }
+    }
+    EXPECT_EQ(bad, 0) << "val " << t.val_min << " margin " << t.dark_margin;
+    EXPECT_GT(passed, 1000);
+  }
+  // Off (margin 0): nothing passes.
+  const GreenTest off(GreenThresholds{});
+  EXPECT_FALSE(off.dark(0, 40, 0));
+}
+
+// The mask with the dark rule is, sample by sample, the colour test of the sample or the dark
+// rule on its 2x2 block (clamped at the frame's last column and row), on dark random colours,
+// for every packed layout, steps 1, 2 and 4, ROIs at odd columns, odd widths and 1x1, with and
+// without the SIMD gathers; the tiled mask equals the full one.
+TEST(GreenMask, DarkRuleMaskIsTheBlockRuleOnEveryLayout) {
+  GreenThresholds t;
+  t.val_min = 15;
+  t.dark_margin = 4;
+  const GreenTest test(t);
+  std::mt19937 rng(5);
+  std::uniform_int_distribution<int> u(0, 255);
+  for (const int width : {1920, 321, 37, 1}) {
+    const int height = width == 1 ? 1 : 61;
+    cv::Mat rgb(height, width, CV_8UC3);
+    for (int j = 0; j < height; ++j)
+      for (int i = 0; i < width; ++i) {
+        // Dark, green-biased colours around the rule's boundary (G 0..24, R and B below it).
+        const int g = u(rng) % 25;
+        rgb.at<cv::Vec3b>(j, i) = cv::Vec3b(static_cast<uchar>(u(rng) % (g / 2 + 4)), g,
+                                            static_cast<uchar>(u(rng) % (g / 2 + 6)));
+      }
+    cv::Mat bgr, rgbx, bgrx, xrgb, xbgr;
+    cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+    cv::cvtColor(rgb, rgbx, cv::COLOR_RGB2RGBA);
+    cv::cvtColor(rgb, bgrx, cv::COLOR_RGB2BGRA);
+    const int fromTo1[] = {0, 1, 1, 2, 2, 3};
+    xrgb = cv::Mat::zeros(rgb.size(), CV_8UC4);
+    cv::mixChannels(&rgb, 1, &xrgb, 1, fromTo1, 3);
+    const int fromTo2[] = {0, 3, 1, 2, 2, 1};
+    xbgr = cv::Mat::zeros(rgb.size(), CV_8UC4);
+    cv::mixChannels(&rgb, 1, &xbgr, 1, fromTo2, 3);
+    const std::pair<const cv::Mat *, PixelLayout> cases[] = {
+        {&rgb, PixelLayout::RGB},   {&bgr, PixelLayout::BGR},   {&rgbx, PixelLayout::RGBx},
+        {&bgrx, PixelLayout::BGRx}, {&xrgb, PixelLayout::xRGB}, {&xbgr, PixelLayout::xBGR}};
+    int darkOnly = 0;
+    for (const auto &c : cases)
+      for (const int step : {1, 2, 4})
+        for (const int x0 : {0, 1, 3})
+          for (const bool simd : {false, true}) {
+            const cv::Rect roi(x0, 0, std::max(0, width - x0), height);
+            cv::Mat m;
+            greenMask(viewOf(*c.first, c.second), t, roi, step, m, simd);
+            int bad = 0;
+            for (int j = 0; j < m.rows; ++j)
+              for (int i = 0; i < m.cols; ++i) {
+                const int x = x0 + i * step, y = j * step;
+                int rs = 0, gs = 0, bs = 0;
+                for (const int yy : {y, std::min(y + 1, height - 1)})
+                  for (const int xx : {x, std::min(x + 1, width - 1)}) {
+                    const cv::Vec3b p = rgb.at<cv::Vec3b>(yy, xx);
+                    rs += p[0];
+                    gs += p[1];
+                    bs += p[2];
+                  }
+                const cv::Vec3b p = rgb.at<cv::Vec3b>(y, x);
+                const bool one = test(p[0], p[1], p[2]), want = one || test.dark(rs, gs, bs);
+                darkOnly += want && !one;
+                bad += (m.at<std::uint8_t>(j, i) != 0) != want;
+              }
+            EXPECT_EQ(bad, 0) << "layout " << static_cast<int>(c.second) << " step " << step
+                              << " x0 " << x0 << " width " << width << " simd " << simd;
+          }
+    if (width > 1) {
+      EXPECT_GT(darkOnly, 0) << width; // the rule decides somewhere
+    }
+    cv::Mat full, tiled, coarse;
+    std::vector<std::uint8_t> tiles;
+    greenMask(viewOf(bgr, PixelLayout::BGR), t, cv::Rect(0, 0, width, height), 2, full);
+    greenMaskTiled(viewOf(bgr, PixelLayout::BGR), t, 2, 64, tiled, coarse, tiles);
+    EXPECT_EQ(cv::countNonZero(full != tiled), 0) << "tiled, width " << width;
+  }
+}
+
+// Against exact rendered truth (the benchmark's arm scene 60 mm / 3, frame 0, src/synth with its
+// label image): the near-frontal band at 95 mm (the ring the benchmark missed) is G ~ 8-14 DN at
+// its shaded ends, below val-min 15. With the dark rule (4 DN) the half-resolution mask covers
+// nearly all of the band's samples whose 2x2 block lies inside the band, without it a third of
+// them are missing; outside the arm's bands the rule adds no region a ring could come from: no
+// 8-connected region of 12 mask pixels (the numbering's green-region size, far below the band
+// rules' 60 px^2) that does not touch a band.
+TEST(GreenMask, DarkRuleFindsTheShadedBandAgainstRenderedTruth) {
+  const sf::synth::Scene s = sftest::benchArmScene(60, 3);
+  sf::synth::SceneRenderer ren;
+  sf::synth::RenderedFrame fr;
+  sf::synth::RenderOptions ro;
+  ro.mask = false;
+  ro.labels = true;
+  ren.configure(s, 1920, 1080);
+  ren.render(0, 0.4 * 3, fr, ro);
+  const ImageView v = viewOf(fr.bgr, PixelLayout::BGR);
+  GreenThresholds on;
+  on.val_min = 15;
+  on.dark_margin = 4;
+  GreenThresholds off = on;
+  off.dark_margin = 0;
+  cv::Mat mOn, mOff, coarse;
+  std::vector<std::uint8_t> tiles;
+  greenMaskTiled(v, on, 2, 64, mOn, coarse, tiles);
+  greenMaskTiled(v, off, 2, 64, mOff, coarse, tiles);
+  const int band = sf::synth::kLabelRingBase + 1;
+  int inside = 0, foundOn = 0, foundOff = 0;
+  cv::Mat bandSamples(mOn.size(), CV_8UC1, cv::Scalar(0));
+  for (int j = 0; j < mOn.rows; ++j)
+    for (int i = 0; i < mOn.cols; ++i) {
+      const int x = 2 * i, y = 2 * j;
+      bool all = x + 1 < fr.labels.cols && y + 1 < fr.labels.rows;
+      bool any = false;
+      for (int dy = 0; dy < 2 && y + dy < fr.labels.rows; ++dy)
+        for (int dx = 0; dx < 2 && x + dx < fr.labels.cols; ++dx) {
+          const int l = fr.labels.at<std::uint8_t>(y + dy, x + dx);
+          all = all && l == band;
+          any = any || (l >= sf::synth::kLabelRingBase && l < sf::synth::kLabelInstrument);
+        }
+      bandSamples.at<std::uint8_t>(j, i) = any ? 255 : 0;
+      if (!all)
+        continue;
+      ++inside;
+      foundOn += mOn.at<std::uint8_t>(j, i) != 0;
+      foundOff += mOff.at<std::uint8_t>(j, i) != 0;
+    }
+  ASSERT_GT(inside, 600);
+  EXPECT_GE(foundOn, 0.85 * inside) << foundOn << "/" << inside;
+  EXPECT_LT(foundOff, 0.7 * inside) << foundOff << "/" << inside;
+  std::printf("dark band samples found %d / %d with the rule, %d without\n", foundOn, inside,
+              foundOff);
+  // Regions of mask pixels that touch no band sample (grown by one mask pixel).
+  cv::Mat near;
+  cv::dilate(bandSamples, near, cv::Mat::ones(3, 3, CV_8UC1));
+  cv::Mat labels, stats, centroids;
+  const int nl = cv::connectedComponentsWithStats(mOn, labels, stats, centroids, 8);
+  int falseRegions = 0, largest = 0;
+  for (int l = 1; l < nl; ++l) {
+    const cv::Mat region = labels == l;
+    if (cv::countNonZero(region & near) > 0)
+      continue;
+    const int a = stats.at<int>(l, cv::CC_STAT_AREA);
+    largest = std::max(largest, a);
+    falseRegions += a >= 12;
+  }
+  EXPECT_EQ(falseRegions, 0) << "largest " << largest;
 }
