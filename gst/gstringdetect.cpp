@@ -71,6 +71,7 @@ enum {
   PROP_HUE_MAX,
   PROP_SAT_MIN,
   PROP_VAL_MIN,
+  PROP_DARK_MARGIN,
   PROP_MIN_SIZE,
   PROP_MAX_SIZE,
   PROP_RANSAC_ITERATIONS,
@@ -89,6 +90,7 @@ enum {
 #define DEFAULT_HUE_MAX 165.0
 #define DEFAULT_SAT_MIN 0.30
 #define DEFAULT_VAL_MIN 15.0
+#define DEFAULT_DARK_MARGIN 4.0 /* 2.8 sigma of the 2x2 mean's G - R at 2 DN sensor noise */
 #define DEFAULT_MIN_SIZE 16.0
 #define DEFAULT_MAX_SIZE 1800.0
 #define DEFAULT_RANSAC_ITERATIONS 64
@@ -113,7 +115,7 @@ struct _GstRingDetect {
   /* properties (object lock) */
   gchar *calibration_file;
   gdouble ring_diameter, band_width;
-  gdouble hue_min, hue_max, sat_min, val_min;
+  gdouble hue_min, hue_max, sat_min, val_min, dark_margin;
   gdouble min_size, max_size;
   gint ransac_iterations;
   gdouble sample_fraction, max_residual;
@@ -224,6 +226,9 @@ static void gst_ring_detect_set_property(GObject *object, guint prop_id, const G
   case PROP_VAL_MIN:
     self->val_min = g_value_get_double(value);
     break;
+  case PROP_DARK_MARGIN:
+    self->dark_margin = g_value_get_double(value);
+    break;
   case PROP_MIN_SIZE:
     self->min_size = g_value_get_double(value);
     break;
@@ -287,6 +292,9 @@ static void gst_ring_detect_get_property(GObject *object, guint prop_id, GValue 
     break;
   case PROP_VAL_MIN:
     g_value_set_double(value, self->val_min);
+    break;
+  case PROP_DARK_MARGIN:
+    g_value_set_double(value, self->dark_margin);
     break;
   case PROP_MIN_SIZE:
     g_value_set_double(value, self->min_size);
@@ -434,6 +442,7 @@ static GstFlowReturn gst_ring_detect_transform_ip(GstBaseTransform *trans, GstBu
   p.colour.hue_max = self->hue_max;
   p.colour.sat_min = self->sat_min;
   p.colour.val_min = self->val_min;
+  p.colour.dark_margin = self->dark_margin;
   p.rules.min_size = self->min_size;
   p.rules.max_size = MAX(self->max_size, self->min_size);
   p.ransac.iterations = self->ransac_iterations;
@@ -569,6 +578,15 @@ static void gst_ring_detect_class_init(GstRingDetectClass *klass) {
                           "Lowest HSV value (largest channel) counted as marker green (0..255)",
                           0.0, 255.0, DEFAULT_VAL_MIN, RW_PLAYING));
   g_object_class_install_property(
+      gobject_class, PROP_DARK_MARGIN,
+      g_param_spec_double(
+          "dark-margin", "Dark margin",
+          "Pixels darker than val-min count as marker green when, averaged over 2x2 pixels, green "
+          "exceeds both red and blue by this many DN (about 3 noise sigmas of that mean: 4 at 2 "
+          "DN sensor noise); used to re-segment band candidates whose edges failed and to find "
+          "bands in shade throughout. 0 turns the dark rule off",
+          0.0, 255.0, DEFAULT_DARK_MARGIN, RW_PLAYING));
+  g_object_class_install_property(
       gobject_class, PROP_MIN_SIZE,
       g_param_spec_double("min-size", "Minimum size",
                           "Smallest extent of a ring band in the image (px)", 4.0, 10000.0,
@@ -664,6 +682,7 @@ static void gst_ring_detect_init(GstRingDetect *self) {
   self->hue_max = DEFAULT_HUE_MAX;
   self->sat_min = DEFAULT_SAT_MIN;
   self->val_min = DEFAULT_VAL_MIN;
+  self->dark_margin = DEFAULT_DARK_MARGIN;
   self->min_size = DEFAULT_MIN_SIZE;
   self->max_size = DEFAULT_MAX_SIZE;
   self->ransac_iterations = DEFAULT_RANSAC_ITERATIONS;

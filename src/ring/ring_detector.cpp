@@ -963,7 +963,9 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
         ++n_work_;
     }
   // Candidates with fewer than two accepted edges: again with the dark rule (after every other
-  // fit, so that no other edge's RANSAC draws change).
+  // fit, with the dark generator swapped in: no other edge's RANSAC draws change).
+  dark_rng_.seed(seed_ ^ 0x9e3779b9u);
+  std::swap(rng_, dark_rng_);
   if (P.colour.dark_margin > 0)
     for (size_t ci = 0, nc = cands_.size(); ci < nc; ++ci) {
       int acc = 0;
@@ -972,6 +974,38 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
       if (acc < 2)
         retryDark(img, ci);
     }
+  // Bands in shade throughout: regions of the dark rule's mask that meet no ordinary candidate,
+  // fitted with the dark sub-pixel levels.
+  if (P.colour.dark_margin > 0 && P.dark_candidates) {
+    greenMaskTiled(img, P.colour, step, 64, dark_full_, dark_coarse_, dark_tiles_);
+    findBandCandidates(dark_full_, step, cv::Point(0, 0), P.rules, dark_cands_);
+    const size_t nc = cands_.size();
+    for (BandCandidate &dc : dark_cands_) {
+      bool meets = false;
+      for (size_t ci = 0; ci < nc && !meets; ++ci)
+        meets = (cands_[ci].bbox & dc.bbox).area() > 0;
+      if (meets)
+        continue;
+      stats_.dark_only++;
+      cands_.push_back(std::move(dc));
+      const size_t ci = cands_.size() - 1;
+      const EdgeSearchParams ordinary = params_.edges;
+      params_.edges.min_band_level = P.dark_min_band_level;
+      params_.edges.min_contrast = P.dark_min_contrast;
+      for (int k = 0; k < 2; ++k) {
+        if (work_.size() <= n_work_)
+          work_.emplace_back();
+        EdgeWork &w = work_[n_work_];
+        w.fit = EdgeFit();
+        w.pts.clear();
+        w.cand = static_cast<int>(ci);
+        if (fitEdge(img, cands_[ci].edge[k], cands_[ci].closed[k], w))
+          ++n_work_;
+      }
+      params_.edges = ordinary;
+    }
+  }
+  std::swap(rng_, dark_rng_);
   mergeEdges();
   // Rings: candidates that share an edge are one band.
   std::vector<int> candGroup(cands_.size());

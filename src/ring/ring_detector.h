@@ -34,6 +34,7 @@ struct RingDetectorParams {
   GreenThresholds colour = [] {
     GreenThresholds t;
     t.val_min = 15.0;
+    t.dark_margin = 4.0;
     return t;
   }();
   BandRules rules;
@@ -44,6 +45,15 @@ struct RingDetectorParams {
   // whole mask, the shaded, thinning ends of such crescents also moved fits that had been right
   // (benchmark: a 95 mm ring 0.42 -> 1.85 mm off, one edge 12.8 px).
   double dark_retry_min_growth = 1.1;
+  // Regions of the dark rule's mask (the whole frame, coarse to fine) that meet no candidate of
+  // the ordinary mask are bands in shade throughout (a near-frontal band at 86 mm, G ~ 8-13 DN,
+  // R and B ~ 1-4 DN): candidates of their own, fitted after all others with dark_edges, the
+  // sub-pixel search's levels for them: the greenness of such a band is ~15 (the ordinary
+  // min_band_level 20 drops it); after the sigma-0.8 blur the greenness noise at 2 DN sensor
+  // noise is ~1.7, so a band level of 8 and a contrast of 10 are still > 4 sigma.
+  bool dark_candidates = true;
+  double dark_min_band_level = 8.0;
+  double dark_min_contrast = 10.0;
   RansacParams ransac;
   GeometricParams geometric;
   EdgeSearchParams edges;
@@ -191,6 +201,7 @@ struct DetectorStats {
   int alt_fits_carried = 0;      // other-branch band fits carried from last frame instead
   int carried_swaps = 0;         // branch swaps of rings whose other branch was carried
   int dark_retries = 0;          // candidates re-segmented with the dark rule and refitted
+  int dark_only = 0;             // candidates only the dark rule's mask has
   BandRejects rejects;
 };
 
@@ -252,8 +263,14 @@ private:
   BlurredGreenness blurred_; // green_blur_ is a view of it
   std::vector<std::uint8_t> mask_tiles_;
   std::vector<BandCandidate> cands_;
-  cv::Mat dark_mask_;                     // the dark rule's mask around a failed candidate
-  std::vector<BandCandidate> dark_cands_; // its regions
+  // The dark rule's mask around a failed candidate (retryDark) and over the frame
+  // (dark_candidates), and its regions.
+  cv::Mat dark_mask_, dark_full_, dark_coarse_;
+  std::vector<std::uint8_t> dark_tiles_;
+  std::vector<BandCandidate> dark_cands_;
+  // The dark-rule fits draw from their own generator, re-seeded every frame: they change no other
+  // edge's RANSAC draws, in this frame or later ones, and depend on this frame only.
+  std::mt19937 dark_rng_;
   bool retryDark(const ImageView &img, size_t ci);
   std::vector<cv::Point2d> und_, sub_;
   std::vector<double> phases_;

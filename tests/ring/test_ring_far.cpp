@@ -61,6 +61,41 @@ std::vector<FrameRing> run(double dist, int k, int ring, const RingDetectorParam
   return out;
 }
 
+// The same, every truth ring of every frame: out[frame][ring index].
+std::vector<std::vector<FrameRing>> runAll(double dist, int k, const RingDetectorParams &base) {
+  const sf::synth::Scene s = sftest::benchArmScene(dist, k);
+  sf::synth::SceneRenderer ren;
+  sf::synth::RenderedFrame fr;
+  sf::synth::RenderOptions ro;
+  ro.mask = false;
+  ren.configure(s, 1920, 1080);
+  RingDetector rd;
+  rd.setCamera(&ren.camera());
+  RingDetectorParams p = base;
+  p.ring_diameter_mm = s.arm.diameter;
+  p.band_width_mm = s.arm.ring_width;
+  rd.setParams(p);
+  std::vector<RingDetection> det;
+  std::vector<std::vector<FrameRing>> out(3);
+  for (int f = 0; f < 3; ++f) {
+    ren.render(f, 0.4 * k + 0.04 * f, fr, ro);
+    rd.detect(sftest::packedView(fr.bgr, PixelLayout::BGR), det);
+    for (const auto &t : fr.truth.rings) {
+      FrameRing r;
+      r.z_mm = cv::norm(t.center);
+      for (const auto &d : det)
+        if (cv::norm(d.image_center - t.projected_center) < 15) {
+          r.found = true;
+          r.has_pose = d.has_pose;
+          r.indeterminate = d.pose_indeterminate;
+          r.err_mm = d.has_pose ? cv::norm(d.center - t.center) : 0;
+        }
+      out[f].push_back(r);
+    }
+  }
+  return out;
+}
+
 } // namespace
 
 // The tip ring at 155 mm (b/a 0.76) in a corner of the image, its visible arcs only 0.2-0.28 of
@@ -150,4 +185,52 @@ TEST(RingFar, BandFitThatExplainsTooFewPointsGivesNoPose) {
   const std::vector<FrameRing> off = run(40, 2, 2, p, 101);
   EXPECT_TRUE(off[0].found && off[0].has_pose);
   EXPECT_GT(off[0].err_mm, 3.0);
+}
+
+// Near-frontal bands in shade (the benchmark's last two misses): the 95 mm band of scene 60/3,
+// frame 0, whose bright part is a short arc (its edge fits 17 % small or failed; the dark rule
+// around the candidate gives its shaded ends back: retryDark), and the 86 mm band of scene 50/3,
+// frame 2, at the right image border, G ~ 8-13 DN with R and B ~ 1-4 DN throughout (no region of
+// the ordinary mask: a candidate of the dark rule's own mask, fitted with the dark sub-pixel
+// levels). Both are found with a pose right to 1 % of the distance (as above); each rule off
+// loses its ring.
+TEST(RingFar, DarkNearFrontalBandsAreFound) {
+  struct Case {
+    double dist;
+    int k, ring, frame;
+    double z;
+  } cases[] = {{60, 3, 1, 0, 95.0}, {50, 3, 1, 2, 86.4}};
+  RingDetectorParams off;
+  off.colour.dark_margin = 0;
+  for (const Case &c : cases) {
+    const std::vector<std::vector<FrameRing>> on = runAll(c.dist, c.k, RingDetectorParams());
+    const std::vector<std::vector<FrameRing>> without = runAll(c.dist, c.k, off);
+    ASSERT_EQ(on.size(), 3u);
+    const FrameRing &r = on[c.frame][c.ring];
+    EXPECT_NEAR(r.z_mm, c.z, 0.5);
+    EXPECT_TRUE(r.found && r.has_pose) << "scene " << c.dist << "/" << c.k;
+    EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << "scene " << c.dist << "/" << c.k;
+    EXPECT_FALSE(without[c.frame][c.ring].found) << "scene " << c.dist;
+    // The dark-rule fits draw from their own generator: every other ring of the scene comes out
+    // exactly as without the dark rule, in every frame (also after the one with the dark band).
+    for (int f = 0; f < 3; ++f)
+      for (size_t i = 0; i < on[f].size(); ++i) {
+        if (f == c.frame && static_cast<int>(i) == c.ring)
+          continue;
+        EXPECT_EQ(on[f][i].found, without[f][i].found) << c.dist << " frame " << f << " ring " << i;
+        EXPECT_EQ(on[f][i].has_pose, without[f][i].has_pose) << c.dist << " frame " << f;
+        EXPECT_EQ(on[f][i].err_mm, without[f][i].err_mm)
+            << c.dist << " frame " << f << " ring " << i;
+      }
+  }
+  RingDetectorParams noRetry;
+  noRetry.dark_retry_min_growth = 1e9;
+  EXPECT_FALSE(run(60, 3, 1, noRetry)[0].found);
+  RingDetectorParams noDarkCandidates;
+  noDarkCandidates.dark_candidates = false;
+  EXPECT_FALSE(run(50, 3, 1, noDarkCandidates)[2].found);
+  RingDetectorParams ordinaryLevels;
+  ordinaryLevels.dark_min_band_level = ordinaryLevels.edges.min_band_level;
+  ordinaryLevels.dark_min_contrast = ordinaryLevels.edges.min_contrast;
+  EXPECT_FALSE(run(50, 3, 1, ordinaryLevels)[2].found);
 }
