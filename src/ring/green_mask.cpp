@@ -473,7 +473,6 @@ void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, in
   mask.create(rows, cols, CV_8UC1);
   if (rows == 0 || cols == 0 || !img.valid())
     return;
-  mask.setTo(0);
   const int cstep = 2 * step;
   const int T = std::max(cstep, tile_px / cstep * cstep); // tiles align with both grids
   greenMask(img, t, full, cstep, coarse, simd);
@@ -498,13 +497,32 @@ void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, in
       if (c[i])
         trow[i / per] = 1;
   }
+  greenMaskInTiles(img, t, step, tile_px, tiles, mask, simd);
+}
+
+void greenMaskInTiles(const ImageView &img, const GreenThresholds &t, int step, int tile_px,
+                      const std::vector<std::uint8_t> &tiles, cv::Mat &mask, bool simd,
+                      bool neighbours) {
+  const int reach = neighbours ? 1 : 0;
+  step = std::max(1, step);
+  const cv::Rect full(0, 0, std::max(0, img.width), std::max(0, img.height));
+  const int cols = (full.width + step - 1) / step, rows = (full.height + step - 1) / step;
+  mask.create(rows, cols, CV_8UC1);
+  if (rows == 0 || cols == 0 || !img.valid())
+    return;
+  mask.setTo(0);
+  const int cstep = 2 * step;
+  const int T = std::max(cstep, tile_px / cstep * cstep);
+  const int tw = (full.width + T - 1) / T, th = (full.height + T - 1) / T;
+  if (tiles.size() != static_cast<size_t>(tw) * th)
+    return;
   // Tiles to compute: marked ones and their 8 neighbours, as runs along each tile row.
   for (int ty = 0; ty < th; ++ty) {
     int tx = 0;
     while (tx < tw) {
       auto need = [&](int x) {
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dx = -1; dx <= 1; ++dx) {
+        for (int dy = -reach; dy <= reach; ++dy)
+          for (int dx = -reach; dx <= reach; ++dx) {
             const int yy = ty + dy, xx = x + dx;
             if (yy >= 0 && yy < th && xx >= 0 && xx < tw &&
                 tiles[static_cast<size_t>(yy) * tw + xx])

@@ -97,6 +97,13 @@ void greenMaskTiled(const ImageView &img, const GreenThresholds &t, int step, in
                     cv::Mat &mask, cv::Mat &coarse, std::vector<std::uint8_t> &tiles,
                     bool simd = true);
 
+// The second half of greenMaskTiled: the mask at 1/step in the tiles marked in `tiles` (as
+// greenMaskTiled leaves it, for the same step and tile_px) and, with neighbours, their 8
+// neighbours; 0 elsewhere. The detector's dark rule runs in the ordinary mask's marked tiles.
+void greenMaskInTiles(const ImageView &img, const GreenThresholds &t, int step, int tile_px,
+                      const std::vector<std::uint8_t> &tiles, cv::Mat &mask, bool simd = true,
+                      bool neighbours = true);
+
 // "Greenness" 2G - R - B (float, full resolution) over roi: linear in the pixel colour, so an
 // anti-aliased edge crosses the mid-level between band and background exactly at the edge. For
 // YUV input it is computed from the chroma planes, bilinearly interpolated at each luma sample

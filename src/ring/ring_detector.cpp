@@ -251,41 +251,25 @@ double medianDistance(const Ellipse &e, const std::vector<cv::Point2d> &pts) {
 
 } // namespace
 
-// Candidate ci segmented again with the dark rule (GreenThresholds::dark_margin) in a box around
-// it (grown by its longer side, on the mask's sample grid): the region that holds it replaces it
-// when it is at least dark_retry_min_growth x larger and lies inside the box (or meets only the
-// frame border), and its edges are fitted; the candidate's former edge fits are dropped.
+// Candidate ci with the dark rule (GreenThresholds::dark_margin): the region of the dark mask
+// (dark_cands_) that overlaps it most replaces it when it is at least dark_retry_min_growth x
+// larger, and its edges are fitted; the candidate's former edge fits are dropped.
 bool RingDetector::retryDark(const ImageView &img, size_t ci) {
   const RingDetectorParams &P = params_;
-  const int step = std::max(1, P.coarse_step);
-  const cv::Rect frame(0, 0, img.width, img.height);
   const cv::Rect bb = cands_[ci].bbox;
-  const int g = std::max(bb.width, bb.height);
-  cv::Rect roi = cv::Rect(bb.x - g, bb.y - g, bb.width + 2 * g, bb.height + 2 * g) & frame;
-  const int x0 = roi.x - roi.x % step, y0 = roi.y - roi.y % step;
-  roi = cv::Rect(x0, y0, roi.br().x - x0, roi.br().y - y0);
-  if (roi.width < 4 * step || roi.height < 4 * step)
-    return false;
-  greenMask(img, P.colour, roi, step, dark_mask_);
-  findBandCandidates(dark_mask_, step, roi.tl(), P.rules, dark_cands_);
   int best = -1, bestOverlap = 0;
   for (size_t k = 0; k < dark_cands_.size(); ++k) {
     const int o = (dark_cands_[k].bbox & bb).area();
-    if (o > bestOverlap) {
+    if (!dark_used_[k] && o > bestOverlap) {
       bestOverlap = o;
       best = static_cast<int>(k);
     }
   }
   if (best < 0 || dark_cands_[best].area < P.dark_retry_min_growth * cands_[ci].area)
     return false;
-  // A region cut by the box (not by the frame) is not whole: its contour runs along the box.
-  const cv::Rect &nb = dark_cands_[best].bbox;
-  if ((nb.x <= roi.x && roi.x > 0) || (nb.y <= roi.y && roi.y > 0) ||
-      (nb.br().x >= roi.br().x - step && roi.br().x < img.width) ||
-      (nb.br().y >= roi.br().y - step && roi.br().y < img.height))
-    return false;
   stats_.dark_retries++;
-  cands_[ci] = std::move(dark_cands_[best]);
+  dark_used_[best] = 1;
+  cands_[ci] = dark_cands_[best];
   for (size_t i = 0; i < n_work_; ++i)
     if (work_[i].cand == static_cast<int>(ci))
       work_[i].pts.clear(); // dropped: merging and ring assembly skip edges without points
@@ -962,32 +946,32 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
       if (fitEdge(img, cands_[ci].edge[k], cands_[ci].closed[k], w))
         ++n_work_;
     }
-  // Candidates with fewer than two accepted edges: again with the dark rule (after every other
-  // fit, with the dark generator swapped in: no other edge's RANSAC draws change).
+  // The dark rule's mask in the tiles the ordinary coarse pass marked. Candidates with fewer than
+  // two accepted edges take its region over theirs (retryDark); its regions that meet no ordinary
+  // candidate are bands in shade throughout, fitted with the dark sub-pixel levels. After every
+  // other fit, with the dark generator swapped in: no other edge's RANSAC draws change.
   dark_rng_.seed(seed_ ^ 0x9e3779b9u);
   std::swap(rng_, dark_rng_);
-  if (P.colour.dark_margin > 0)
-    for (size_t ci = 0, nc = cands_.size(); ci < nc; ++ci) {
+  if (P.colour.dark_margin > 0) {
+    greenMaskInTiles(img, P.colour, step, 64, mask_tiles_, dark_full_, true, false);
+    findBandCandidates(dark_full_, step, cv::Point(0, 0), P.rules, dark_cands_);
+    dark_used_.assign(dark_cands_.size(), 0);
+    const size_t nc = cands_.size();
+    for (size_t ci = 0; ci < nc; ++ci) {
       int acc = 0;
       for (size_t i = 0; i < n_work_; ++i)
         acc += work_[i].cand == static_cast<int>(ci) && accepted(work_[i].fit);
       if (acc < 2)
         retryDark(img, ci);
     }
-  // Bands in shade throughout: regions of the dark rule's mask that meet no ordinary candidate,
-  // fitted with the dark sub-pixel levels.
-  if (P.colour.dark_margin > 0 && P.dark_candidates) {
-    greenMaskTiled(img, P.colour, step, 64, dark_full_, dark_coarse_, dark_tiles_);
-    findBandCandidates(dark_full_, step, cv::Point(0, 0), P.rules, dark_cands_);
-    const size_t nc = cands_.size();
-    for (BandCandidate &dc : dark_cands_) {
-      bool meets = false;
+    for (size_t d = 0; d < dark_cands_.size() && P.dark_candidates; ++d) {
+      bool meets = dark_used_[d] != 0;
       for (size_t ci = 0; ci < nc && !meets; ++ci)
-        meets = (cands_[ci].bbox & dc.bbox).area() > 0;
+        meets = (cands_[ci].bbox & dark_cands_[d].bbox).area() > 0;
       if (meets)
         continue;
       stats_.dark_only++;
-      cands_.push_back(std::move(dc));
+      cands_.push_back(dark_cands_[d]);
       const size_t ci = cands_.size() - 1;
       const EdgeSearchParams ordinary = params_.edges;
       params_.edges.min_band_level = P.dark_min_band_level;

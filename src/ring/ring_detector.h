@@ -38,17 +38,17 @@ struct RingDetectorParams {
     return t;
   }();
   BandRules rules;
-  // A band candidate with fewer than two accepted edge fits is segmented again with the dark rule
-  // of colour (dark_margin > 0) around it, and its edges are fitted afresh when the region grew
-  // by at least this factor in area: a near-frontal band whose bright part is a short arc (edge
-  // fits 17 % small or failed) gets its shaded ends back. Only then: with the dark rule in the
-  // whole mask, the shaded, thinning ends of such crescents also moved fits that had been right
-  // (benchmark: a 95 mm ring 0.42 -> 1.85 mm off, one edge 12.8 px).
+  // A band candidate with fewer than two accepted edge fits takes the region of the dark rule's
+  // mask (colour, dark_margin > 0) that holds it, and its edges are fitted afresh, when that
+  // region is at least this factor larger in area: a near-frontal band whose bright part is a
+  // short arc (edge fits 17 % small or failed) gets its shaded ends back. Only then: with the
+  // dark rule in the whole mask, the shaded, thinning ends of such crescents also moved fits that
+  // had been right (benchmark: a 95 mm ring 0.42 -> 1.85 mm off, one edge 12.8 px).
   double dark_retry_min_growth = 1.1;
-  // Regions of the dark rule's mask (the whole frame, coarse to fine) that meet no candidate of
-  // the ordinary mask are bands in shade throughout (a near-frontal band at 86 mm, G ~ 8-13 DN,
-  // R and B ~ 1-4 DN): candidates of their own, fitted after all others with dark_edges, the
-  // sub-pixel search's levels for them: the greenness of such a band is ~15 (the ordinary
+  // Regions of the dark rule's mask (computed in the tiles marked by the ordinary mask's coarse
+  // pass) that meet no ordinary candidate are bands in shade throughout (a near-frontal band at
+  // 86 mm, G ~ 8-13 DN, R and B ~ 1-4 DN): candidates of their own, fitted after all others with
+  // the sub-pixel levels below: the greenness of such a band is ~15 (the ordinary
   // min_band_level 20 drops it); after the sigma-0.8 blur the greenness noise at 2 DN sensor
   // noise is ~1.7, so a band level of 8 and a contrast of 10 are still > 4 sigma.
   bool dark_candidates = true;
@@ -263,11 +263,11 @@ private:
   BlurredGreenness blurred_; // green_blur_ is a view of it
   std::vector<std::uint8_t> mask_tiles_;
   std::vector<BandCandidate> cands_;
-  // The dark rule's mask around a failed candidate (retryDark) and over the frame
-  // (dark_candidates), and its regions.
-  cv::Mat dark_mask_, dark_full_, dark_coarse_;
-  std::vector<std::uint8_t> dark_tiles_;
+  // The dark rule's mask (in the ordinary mask's tiles), its regions and which of them a
+  // candidate took over (retryDark).
+  cv::Mat dark_full_;
   std::vector<BandCandidate> dark_cands_;
+  std::vector<std::uint8_t> dark_used_;
   // The dark-rule fits draw from their own generator, re-seeded every frame: they change no other
   // edge's RANSAC draws, in this frame or later ones, and depend on this frame only.
   std::mt19937 dark_rng_;
