@@ -286,6 +286,41 @@ double medianDistance(const Ellipse &e, const std::vector<cv::Point2d> &pts) {
 
 } // namespace
 
+// Candidate ci with the dark rule (GreenThresholds::dark_margin): the region of the dark mask
+// (dark_cands_) that overlaps it most replaces it when it is at least dark_retry_min_growth x
+// larger, and its edges are fitted; the candidate's former edge fits are dropped.
+bool RingDetector::retryDark(const ImageView &img, size_t ci) {
+  const RingDetectorParams &P = params_;
+  const cv::Rect bb = cands_[ci].bbox;
+  int best = -1, bestOverlap = 0;
+  for (size_t k = 0; k < dark_cands_.size(); ++k) {
+    const int o = (dark_cands_[k].bbox & bb).area();
+    if (!dark_used_[k] && o > bestOverlap) {
+      bestOverlap = o;
+      best = static_cast<int>(k);
+    }
+  }
+  if (best < 0 || dark_cands_[best].area < P.dark_retry_min_growth * cands_[ci].area)
+    return false;
+  stats_.dark_retries++;
+  dark_used_[best] = 1;
+  cands_[ci] = dark_cands_[best];
+  for (size_t i = 0; i < n_work_; ++i)
+    if (work_[i].cand == static_cast<int>(ci))
+      work_[i].pts.clear(); // dropped: merging and ring assembly skip edges without points
+  for (int k = 0; k < 2; ++k) {
+    if (work_.size() <= n_work_)
+      work_.emplace_back();
+    EdgeWork &w = work_[n_work_];
+    w.fit = EdgeFit();
+    w.pts.clear();
+    w.cand = static_cast<int>(ci);
+    if (fitEdge(img, cands_[ci].edge[k], cands_[ci].closed[k], w))
+      ++n_work_;
+  }
+  return true;
+}
+
 // A highlight can cut one band into pieces: edges of different pieces that lie on one ellipse
 // are the same edge; their points are pooled and refitted.
 void RingDetector::mergeEdges() {
@@ -926,8 +961,11 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
   img_ = &img;
   blurred_.reset(); // a new frame: no greenness to reuse
   const int step = std::max(1, P.coarse_step);
-  // Coarse to fine: the mask at 1/step only in tiles near green (speed; same mask).
-  greenMaskTiled(img, P.colour, step, 64, mask_, mask_coarse_, mask_tiles_);
+  // Coarse to fine: the mask at 1/step only in tiles near green (speed; same mask). Without the
+  // dark rule: it only re-segments candidates whose edges failed (retryDark).
+  GreenThresholds bright = P.colour;
+  bright.dark_margin = 0;
+  greenMaskTiled(img, bright, step, 64, mask_, mask_coarse_, mask_tiles_);
   findBandCandidates(mask_, step, cv::Point(0, 0), P.rules, cands_, &stats_.rejects);
   stats_.candidates = static_cast<int>(cands_.size());
   // Fit every edge of every candidate, then pool the edges of bands cut into pieces.
@@ -943,6 +981,50 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
       if (fitEdge(img, cands_[ci].edge[k], cands_[ci].closed[k], w))
         ++n_work_;
     }
+  // The dark rule's mask in the tiles the ordinary coarse pass marked. Candidates with fewer than
+  // two accepted edges take its region over theirs (retryDark); its regions that meet no ordinary
+  // candidate are bands in shade throughout, fitted with the dark sub-pixel levels. After every
+  // other fit, with the dark generator swapped in: no other edge's RANSAC draws change.
+  dark_rng_.seed(seed_ ^ 0x9e3779b9u);
+  std::swap(rng_, dark_rng_);
+  if (P.colour.dark_margin > 0) {
+    greenMaskInTiles(img, P.colour, step, 64, mask_tiles_, dark_full_, true, false);
+    findBandCandidates(dark_full_, step, cv::Point(0, 0), P.rules, dark_cands_);
+    dark_used_.assign(dark_cands_.size(), 0);
+    const size_t nc = cands_.size();
+    for (size_t ci = 0; ci < nc; ++ci) {
+      int acc = 0;
+      for (size_t i = 0; i < n_work_; ++i)
+        acc += work_[i].cand == static_cast<int>(ci) && accepted(work_[i].fit);
+      if (acc < 2)
+        retryDark(img, ci);
+    }
+    for (size_t d = 0; d < dark_cands_.size() && P.dark_candidates; ++d) {
+      bool meets = dark_used_[d] != 0;
+      for (size_t ci = 0; ci < nc && !meets; ++ci)
+        meets = (cands_[ci].bbox & dark_cands_[d].bbox).area() > 0;
+      if (meets)
+        continue;
+      stats_.dark_only++;
+      cands_.push_back(dark_cands_[d]);
+      const size_t ci = cands_.size() - 1;
+      const EdgeSearchParams ordinary = params_.edges;
+      params_.edges.min_band_level = P.dark_min_band_level;
+      params_.edges.min_contrast = P.dark_min_contrast;
+      for (int k = 0; k < 2; ++k) {
+        if (work_.size() <= n_work_)
+          work_.emplace_back();
+        EdgeWork &w = work_[n_work_];
+        w.fit = EdgeFit();
+        w.pts.clear();
+        w.cand = static_cast<int>(ci);
+        if (fitEdge(img, cands_[ci].edge[k], cands_[ci].closed[k], w))
+          ++n_work_;
+      }
+      params_.edges = ordinary;
+    }
+  }
+  std::swap(rng_, dark_rng_);
   mergeEdges();
   // Rings: candidates that share an edge are one band.
   std::vector<int> candGroup(cands_.size());

@@ -28,12 +28,32 @@ namespace ring {
 struct RingDetectorParams {
   // Value threshold 15 (not GreenThresholds' 35): far rings under the endoscope's point light are
   // dark (G ~ 20-35 DN at 90-170 mm when exposed for 40-60 mm) yet clearly green at 2 DN noise.
+  // Below it the dark rule (green_mask.h; 4 DN of the 2x2 mean is 2.8 sigma at 2 DN sensor
+  // noise) can re-segment a band whose edges failed (dark_retry_min_growth): the shaded ends of
+  // near-frontal bands at 86-95 mm are G ~ 8-14 DN. Off by default (dark_margin 0), see there.
   GreenThresholds colour = [] {
     GreenThresholds t;
     t.val_min = 15.0;
+    t.dark_margin = 4.0;
     return t;
   }();
   BandRules rules;
+  // A band candidate with fewer than two accepted edge fits takes the region of the dark rule's
+  // mask (colour, dark_margin > 0) that holds it, and its edges are fitted afresh, when that
+  // region is at least this factor larger in area: a near-frontal band whose bright part is a
+  // short arc (edge fits 17 % small or failed) gets its shaded ends back. Only then: with the
+  // dark rule in the whole mask, the shaded, thinning ends of such crescents also moved fits that
+  // had been right (benchmark: a 95 mm ring 0.42 -> 1.85 mm off, one edge 12.8 px).
+  double dark_retry_min_growth = 1.1;
+  // Regions of the dark rule's mask (computed in the tiles marked by the ordinary mask's coarse
+  // pass) that meet no ordinary candidate are bands in shade throughout (a near-frontal band at
+  // 86 mm, G ~ 8-13 DN, R and B ~ 1-4 DN): candidates of their own, fitted after all others with
+  // the sub-pixel levels below: the greenness of such a band is ~15 (the ordinary
+  // min_band_level 20 drops it); after the sigma-0.8 blur the greenness noise at 2 DN sensor
+  // noise is ~1.7, so a band level of 8 and a contrast of 10 are still > 4 sigma.
+  bool dark_candidates = true;
+  double dark_min_band_level = 8.0;
+  double dark_min_contrast = 10.0;
   RansacParams ransac;
   GeometricParams geometric;
   EdgeSearchParams edges;
@@ -188,6 +208,8 @@ struct DetectorStats {
   int alt_fits = 0;              // other-branch band fits run (refineBand)
   int alt_fits_carried = 0;      // other-branch band fits carried from last frame instead
   int carried_swaps = 0;         // branch swaps of rings whose other branch was carried
+  int dark_retries = 0;          // candidates re-segmented with the dark rule and refitted
+  int dark_only = 0;             // candidates only the dark rule's mask has
   BandRejects rejects;
 };
 
@@ -250,6 +272,15 @@ private:
   BlurredGreenness blurred_; // green_blur_ is a view of it
   std::vector<std::uint8_t> mask_tiles_;
   std::vector<BandCandidate> cands_;
+  // The dark rule's mask (in the ordinary mask's tiles), its regions and which of them a
+  // candidate took over (retryDark).
+  cv::Mat dark_full_;
+  std::vector<BandCandidate> dark_cands_;
+  std::vector<std::uint8_t> dark_used_;
+  // The dark-rule fits draw from their own generator, re-seeded every frame: they change no other
+  // edge's RANSAC draws, in this frame or later ones, and depend on this frame only.
+  std::mt19937 dark_rng_;
+  bool retryDark(const ImageView &img, size_t ci);
   std::vector<cv::Point2d> und_, sub_;
   std::vector<double> phases_;
   RansacResult ransac_;

@@ -22,7 +22,8 @@
 // with it RING_BENCH_PROFILES=1 prints a PROF line (greenness profile across the true edge,
 // background to band, -4..+4 px at 0.5 px) for each point within 3 px of the tube's outline;
 // RING_MAX_POINTS, RING_EDGE_SPACING, RING_SHIFT_SMOOTH override the band fit's points per edge,
-// the sub-pixel point spacing and the plateau-shift averaging.
+// the sub-pixel point spacing and the plateau-shift averaging; RING_DARK_MARGIN the mask's dark
+// rule (DN, 0: off).
 #include "bench_halfarc_diag.h"
 #include "bench_scenes.h"
 #include "ring_scene.h"
@@ -160,6 +161,9 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
     p.edges.spacing = std::atof(v);
   if (const char *v = std::getenv("RING_SHIFT_SMOOTH"))
     p.edges.shift_smoothing = std::atoi(v);
+  // Diagnosis of the mask: RING_DARK_MARGIN the dark rule's margin (DN, 0: off; green_mask.h).
+  if (const char *v = std::getenv("RING_DARK_MARGIN"))
+    p.colour.dark_margin = std::atof(v);
   return p;
 }
 
