@@ -984,9 +984,7 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
   // The dark rule's mask in the tiles the ordinary coarse pass marked. Candidates with fewer than
   // two accepted edges take its region over theirs (retryDark); its regions that meet no ordinary
   // candidate are bands in shade throughout, fitted with the dark sub-pixel levels. After every
-  // other fit, with the dark generator swapped in: no other edge's RANSAC draws change.
-  dark_rng_.seed(seed_ ^ 0x9e3779b9u);
-  std::swap(rng_, dark_rng_);
+  // other fit; each edge's draws come from its own contour (fitEdge), so no other edge's change.
   if (P.colour.dark_margin > 0) {
     greenMaskInTiles(img, P.colour, step, 64, mask_tiles_, dark_full_, true, false);
     findBandCandidates(dark_full_, step, cv::Point(0, 0), P.rules, dark_cands_);
@@ -1024,7 +1022,6 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
       params_.edges = ordinary;
     }
   }
-  std::swap(rng_, dark_rng_);
   mergeEdges();
   // Rings: candidates that share an edge are one band.
   std::vector<int> candGroup(cands_.size());

@@ -277,9 +277,6 @@ private:
   cv::Mat dark_full_;
   std::vector<BandCandidate> dark_cands_;
   std::vector<std::uint8_t> dark_used_;
-  // The dark-rule fits draw from their own generator, re-seeded every frame: they change no other
-  // edge's RANSAC draws, in this frame or later ones, and depend on this frame only.
-  std::mt19937 dark_rng_;
   bool retryDark(const ImageView &img, size_t ci);
   std::vector<cv::Point2d> und_, sub_;
   std::vector<double> phases_;
