@@ -308,6 +308,12 @@ bool RingDetector::retryDark(const ImageView &img, size_t ci) {
   for (size_t i = 0; i < n_work_; ++i)
     if (work_[i].cand == static_cast<int>(ci))
       work_[i].pts.clear(); // dropped: merging and ring assembly skip edges without points
+  fitCandidateEdges(img, ci);
+  return true;
+}
+
+// Both edges of candidate ci, appended to work_ (those whose fit succeeds).
+void RingDetector::fitCandidateEdges(const ImageView &img, size_t ci) {
   for (int k = 0; k < 2; ++k) {
     if (work_.size() <= n_work_)
       work_.emplace_back();
@@ -318,7 +324,6 @@ bool RingDetector::retryDark(const ImageView &img, size_t ci) {
     if (fitEdge(img, cands_[ci].edge[k], cands_[ci].closed[k], w))
       ++n_work_;
   }
-  return true;
 }
 
 // A highlight can cut one band into pieces: edges of different pieces that lie on one ellipse
@@ -971,16 +976,7 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
   // Fit every edge of every candidate, then pool the edges of bands cut into pieces.
   n_work_ = 0;
   for (size_t ci = 0; ci < cands_.size(); ++ci)
-    for (int k = 0; k < 2; ++k) {
-      if (work_.size() <= n_work_)
-        work_.emplace_back();
-      EdgeWork &w = work_[n_work_];
-      w.fit = EdgeFit();
-      w.pts.clear();
-      w.cand = static_cast<int>(ci);
-      if (fitEdge(img, cands_[ci].edge[k], cands_[ci].closed[k], w))
-        ++n_work_;
-    }
+    fitCandidateEdges(img, ci);
   // The dark rule's mask in the tiles the ordinary coarse pass marked. Candidates with fewer than
   // two accepted edges take its region over theirs (retryDark); its regions that meet no ordinary
   // candidate are bands in shade throughout, fitted with the dark sub-pixel levels. After every
@@ -1009,16 +1005,7 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
       const EdgeSearchParams ordinary = params_.edges;
       params_.edges.min_band_level = P.dark_min_band_level;
       params_.edges.min_contrast = P.dark_min_contrast;
-      for (int k = 0; k < 2; ++k) {
-        if (work_.size() <= n_work_)
-          work_.emplace_back();
-        EdgeWork &w = work_[n_work_];
-        w.fit = EdgeFit();
-        w.pts.clear();
-        w.cand = static_cast<int>(ci);
-        if (fitEdge(img, cands_[ci].edge[k], cands_[ci].closed[k], w))
-          ++n_work_;
-      }
+      fitCandidateEdges(img, ci);
       params_.edges = ordinary;
     }
   }

@@ -278,6 +278,7 @@ private:
   std::vector<BandCandidate> dark_cands_;
   std::vector<std::uint8_t> dark_used_;
   bool retryDark(const ImageView &img, size_t ci);
+  void fitCandidateEdges(const ImageView &img, size_t ci);
   std::vector<cv::Point2d> und_, sub_;
   std::vector<double> phases_;
   RansacResult ransac_;
