@@ -68,7 +68,8 @@ std::vector<FrameRing> run(double dist, int k, int ring, const RingDetectorParam
 }
 
 // The same, every truth ring of every frame: out[frame][ring index].
-std::vector<std::vector<FrameRing>> runAll(double dist, int k, const RingDetectorParams &base) {
+std::vector<std::vector<FrameRing>> runAll(double dist, int k, const RingDetectorParams &base,
+                                           std::uint32_t seed = 0) {
   const sf::synth::Scene s = sftest::benchArmScene(dist, k);
   sf::synth::SceneRenderer ren;
   sf::synth::RenderedFrame fr;
@@ -76,6 +77,8 @@ std::vector<std::vector<FrameRing>> runAll(double dist, int k, const RingDetecto
   ro.mask = false;
   ren.configure(s, 1920, 1080);
   RingDetector rd;
+  if (seed)
+    rd.setSeed(seed);
   rd.setCamera(&ren.camera());
   RingDetectorParams p = base;
   p.ring_diameter_mm = s.arm.diameter;
@@ -207,7 +210,7 @@ TEST(RingFar, EdgeOnBandGivesNoConfidentWrongPose) {
 // levels). Both are found with a pose right to 1 % of the distance (as above); each rule off
 // loses its ring. (The 95 mm band was lost without the dark rule while one random sequence ran
 // through the frames; with per-edge draws its own edges fit in frame 0, so only the 86 mm band
-// still needs the rule, and the retry has no case here that needs it.)
+// still needs the rule; the retry's case is the next test.)
 TEST(RingFar, DarkNearFrontalBandsAreFound) {
   struct Case {
     double dist;
@@ -247,4 +250,23 @@ TEST(RingFar, DarkNearFrontalBandsAreFound) {
   ordinaryLevels.dark_min_band_level = ordinaryLevels.edges.min_band_level;
   ordinaryLevels.dark_min_contrast = ordinaryLevels.edges.min_contrast;
   EXPECT_FALSE(run(50, 3, 1, ordinaryLevels)[2].found);
+}
+
+// The dark retry (a candidate with fewer than two accepted edges re-segmented with the dark
+// rule): the tip ring at 79 mm running into the top image border (scene 40/4, frame 1) gets its
+// pose from it, 0.05 mm off; without the retry it is reported without a pose. (Over 5 scenes x 8
+// seeds the retry gave 4 rings a pose or a detection and took one away: scene 40/4, seed 202,
+// frame 0.)
+TEST(RingFar, DarkRetryGivesTheBorderRingItsPose) {
+  const std::vector<std::vector<FrameRing>> on = runAll(40, 4, RingDetectorParams());
+  RingDetectorParams noRetry;
+  noRetry.dark_retry_min_growth = 1e9;
+  const std::vector<std::vector<FrameRing>> off = runAll(40, 4, noRetry);
+  ASSERT_EQ(on.size(), 3u);
+  ASSERT_GE(on[1].size(), 3u);
+  const FrameRing &r = on[1][2];
+  EXPECT_NEAR(r.z_mm, 79.4, 1.0);
+  EXPECT_TRUE(r.found && r.has_pose);
+  EXPECT_LT(r.err_mm, 0.01 * r.z_mm);
+  EXPECT_FALSE(off[1][2].has_pose);
 }
