@@ -20,54 +20,11 @@ struct FrameRing {
   bool found = false, has_pose = false, indeterminate = false;
   double err_mm = 0, z_mm = 0;
   double sigma_max_mm = 0; // largest standard deviation of the reported centre (0: no covariance)
+  int index = -1;          // the truth ring's index along the arm
 };
 
-// Runs one detector over the benchmark's three frames of the scene and returns ring `ring`.
-std::vector<FrameRing> run(double dist, int k, int ring, const RingDetectorParams &base,
-                           std::uint32_t seed = 0) {
-  const sf::synth::Scene s = sftest::benchArmScene(dist, k);
-  sf::synth::SceneRenderer ren;
-  sf::synth::RenderedFrame fr;
-  sf::synth::RenderOptions ro;
-  ro.mask = false;
-  ren.configure(s, 1920, 1080);
-  RingDetector rd;
-  if (seed)
-    rd.setSeed(seed);
-  rd.setCamera(&ren.camera());
-  RingDetectorParams p = base;
-  p.ring_diameter_mm = s.arm.diameter;
-  p.band_width_mm = s.arm.ring_width;
-  rd.setParams(p);
-  std::vector<RingDetection> det;
-  std::vector<FrameRing> out;
-  for (int f = 0; f < 3; ++f) {
-    ren.render(f, 0.4 * k + 0.04 * f, fr, ro);
-    rd.detect(sftest::packedView(fr.bgr, PixelLayout::BGR), det);
-    FrameRing r;
-    for (const auto &t : fr.truth.rings) {
-      if (t.index != ring)
-        continue;
-      r.z_mm = cv::norm(t.center);
-      for (const auto &d : det)
-        if (cv::norm(d.image_center - t.projected_center) < 15) {
-          r.found = true;
-          r.has_pose = d.has_pose;
-          r.indeterminate = d.pose_indeterminate;
-          r.err_mm = d.has_pose ? cv::norm(d.center - t.center) : 0;
-          if (d.has_pose && d.has_cov) {
-            cv::Mat ev;
-            cv::eigen(cv::Mat(d.center_cov), ev);
-            r.sigma_max_mm = std::sqrt(std::max(0.0, ev.at<double>(0)));
-          }
-        }
-    }
-    out.push_back(r);
-  }
-  return out;
-}
-
-// The same, every truth ring of every frame: out[frame][ring index].
+// Runs one detector over the benchmark's three frames of the scene: every truth ring of every
+// frame, out[frame][i] for truth ring i.
 std::vector<std::vector<FrameRing>> runAll(double dist, int k, const RingDetectorParams &base,
                                            std::uint32_t seed = 0) {
   const sf::synth::Scene s = sftest::benchArmScene(dist, k);
@@ -91,6 +48,7 @@ std::vector<std::vector<FrameRing>> runAll(double dist, int k, const RingDetecto
     rd.detect(sftest::packedView(fr.bgr, PixelLayout::BGR), det);
     for (const auto &t : fr.truth.rings) {
       FrameRing r;
+      r.index = t.index;
       r.z_mm = cv::norm(t.center);
       for (const auto &d : det)
         if (cv::norm(d.image_center - t.projected_center) < 15) {
@@ -98,10 +56,27 @@ std::vector<std::vector<FrameRing>> runAll(double dist, int k, const RingDetecto
           r.has_pose = d.has_pose;
           r.indeterminate = d.pose_indeterminate;
           r.err_mm = d.has_pose ? cv::norm(d.center - t.center) : 0;
+          if (d.has_pose && d.has_cov) {
+            cv::Mat ev;
+            cv::eigen(cv::Mat(d.center_cov), ev);
+            r.sigma_max_mm = std::sqrt(std::max(0.0, ev.at<double>(0)));
+          }
         }
       out[f].push_back(r);
     }
   }
+  return out;
+}
+
+// The same, truth ring `ring` (by its index along the arm) of each frame.
+std::vector<FrameRing> run(double dist, int k, int ring, const RingDetectorParams &base,
+                           std::uint32_t seed = 0) {
+  std::vector<FrameRing> out(3);
+  const std::vector<std::vector<FrameRing>> all = runAll(dist, k, base, seed);
+  for (int f = 0; f < 3; ++f)
+    for (const FrameRing &r : all[f])
+      if (r.index == ring)
+        out[f] = r;
   return out;
 }
 
