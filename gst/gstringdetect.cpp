@@ -642,9 +642,10 @@ static void gst_ring_detect_class_init(GstRingDetectClass *klass) {
           "track-edges", "Track edges",
           "Start the fit of an edge that a ring of the previous frame (with a pose) explains "
           "from that edge, moved onto this frame's contour, instead of a RANSAC search, and "
-          "refine it in one sub-pixel pass instead of two (two for thin, edge-on ellipses): "
-          "about 30 % less CPU on video. Only rings whose centre is known to 1 mm (standard "
-          "deviation) seed the next frame; new rings are still searched in every frame, an edge "
+          "refine it in one sub-pixel pass instead of two: about 20 % less CPU on video. Only "
+          "rings whose centre is known to 1 mm (standard deviation) seed the next frame, and not "
+          "their thin, edge-on edges (b/a < 0.15); new rings are still searched in every frame, an "
+          "edge "
           "the prediction does not fit falls back to the full search, and the prediction is "
           "dropped at a discontinuity. Off: every edge is searched afresh in every frame (see "
           "docs/ringdetect.md)",
