@@ -34,6 +34,14 @@ if gir_dep.found()
     symbol_prefix : 'gst_sf',
     includes : ['Gst-1.0', 'GstVideo-1.0'],
     header : 'gst/stiffflop/stiffflop.h',
-    extra_args : ['--accept-unprefixed', '--quiet'],
+    # The scanner's dump program calls every *_get_type(); the meta API types register tags
+    # with GStreamer, which needs gst_init() first (without it: GLib-GObject-CRITICAL
+    # g_type_set_qdata quark != 0 in every build log). No registry or plugins are loaded.
+    extra_args : ['--accept-unprefixed', '--quiet',
+      '--add-init-section=extern void gst_init(gint*,gchar**);' +
+      'g_setenv("GST_REGISTRY_1.0", "/nonexistent/gst-stiffflop-gir.reg", TRUE);' +
+      'g_setenv("GST_PLUGIN_PATH_1_0", "", TRUE);' +
+      'g_setenv("GST_PLUGIN_SYSTEM_PATH_1_0", "", TRUE);' +
+      'gst_init(NULL,NULL);'],
     install : true)
 endif

@@ -10,7 +10,11 @@
 #include <cmath>
 #include <cstring>
 
-G_DEFINE_QUARK(gst - sf - json - error - quark, gst_sf_json_error)
+// The quark's name is the error domain users see (GLib.Error.domain): clang-format would put
+// spaces into the dashed name, which G_DEFINE_QUARK stringifies.
+// clang-format off
+G_DEFINE_QUARK(gst-sf-json-error-quark, gst_sf_json_error)
+// clang-format on
 
 namespace {
 

@@ -47,8 +47,8 @@ gchar *gst_sf_truth_meta_to_json(const GstSfTruthMeta *meta);
  * @json: one frame object as written by gst_sf_buffer_to_json()
  * @error: return location for a #GError
  *
- * Parses @json and adds the detection meta (and the truth meta, when the object has one) to
- * @buffer: the inverse of gst_sf_buffer_to_json(). Masks and diffuse images are not in JSON.
+ * Parses @json and adds the detection meta (and the truth meta, when the object has one) to the
+ * buffer; the inverse of gst_sf_buffer_to_json(). Masks and diffuse images are not in JSON.
  *
  * Returns: %TRUE on success
  */
