@@ -211,6 +211,8 @@ GST_START_TEST(test_json_errors) {
                      "{\"cols\": 2, \"rows\": 2, \"scores\": [1]}}]}}",
                      "scores");
   expect_parse_error("{\"schema_version\": 1, \"detections\": {\"width\": \"wide\"}}", "width");
+  // The error domain's name is what bindings show (GLib.Error.domain).
+  fail_unless_equals_string(g_quark_to_string(GST_SF_JSON_ERROR), "gst-sf-json-error-quark");
 }
 GST_END_TEST;
 
