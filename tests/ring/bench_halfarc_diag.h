@@ -56,6 +56,13 @@ struct HalfArcDiag {
   // with the detector's thinning (200 points per edge) and with every point; for all the
   // offsets and for their high-frequency part.
   Acc crb_var[2][2];
+  // Per half-arc edge: the reported centre error, the prediction above (all the offsets, <= 200
+  // points per edge) and the ring's b/a, to see which edges carry the table's RMS.
+  struct EdgeRecord {
+    double reported, predicted, ba;
+  };
+  std::vector<EdgeRecord> records;
+  double last_pred[2] = {NAN, NAN};
   sf::ring::CenterCovarianceEstimator cov_est;
   std::vector<cv::Point2d> part[3][2];
   // offsets by image distance from the tube's silhouette, and fits without the points near it
@@ -141,8 +148,11 @@ struct HalfArcDiag {
           G(0, j) = (e[0].cx - e[1].cx) / (2 * h);
           G(1, j) = (e[0].cy - e[1].cy) / (2 * h);
         }
-        if (ok)
+        if (ok) {
           crb_var[which][all].add((G * S * G.transpose()).trace());
+          if (which == 0 && all == 0)
+            last_pred[q] = std::sqrt((G * S * G.transpose()).trace());
+        }
       }
     }
   }
@@ -210,6 +220,8 @@ struct HalfArcDiag {
       have[q] = true;
     }
     // Reported edges against the truth: along / across the arm axis.
+    double rep_err[2] = {NAN, NAN};
+    last_pred[0] = last_pred[1] = NAN;
     for (int e = 0; e < d.n_edges; ++e) {
       int bq = 0;
       double best = 1e9;
@@ -236,6 +248,8 @@ struct HalfArcDiag {
         along_vis.add(sv * err.dot(ax));
       }
       total.add(cv::norm(err));
+      if (e < 2)
+        rep_err[e] = cv::norm(err);
     }
     if (!have[0] || !have[1])
       return;
@@ -443,13 +457,18 @@ struct HalfArcDiag {
           predictEdgeVariance(ps, cam, R, w, f, P.band_fit, k == 0 ? 0 : 1);
       }
     }
+    // The edges' own predictions (both edges of the model); NAN when the fit above failed.
+    const double pred = std::max(last_pred[0], last_pred[1]);
+    for (int e = 0; e < std::min(2, d.n_edges); ++e)
+      records.push_back({rep_err[e], pred, t.edges[0].b / t.edges[0].a});
     if (verbose)
       std::printf("HALFARC ring=%d z=%.1f b/a=%.3f arc=%zu/%zu exact-fit edge err %.3f %.3f px "
                   "subpx-fit %.3f %.3f px point bias %.3f %.3f px reported centre err %.3f mm "
-                  "normal %.2f deg\n",
+                  "normal %.2f deg predicted edge sigma %.3f %.3f px\n",
                   t.index, cv::norm(t.center), t.edges[0].b / t.edges[0].a, exact[0].size(),
                   exact[1].size(), ex_e[0], ex_e[1], sb_e[0], sb_e[1], pt_mean[0], pt_mean[1],
-                  cv::norm(d.center - t.center), axisAngleDeg(d.normal, t.normal));
+                  cv::norm(d.center - t.center), axisAngleDeg(d.normal, t.normal), last_pred[0],
+                  last_pred[1]);
   }
 
   void print() const {
@@ -513,6 +532,40 @@ struct HalfArcDiag {
                     "the silhouette",
                     2 * b, 2 * b + 2);
       row(name, sil_bins[b]);
+    }
+    // Which edges carry the reported RMS: split by the ring's own predicted edge sigma (its point
+    // offsets through the band fit's normal equations) and by how end-on the ring is seen.
+    {
+      Acc lo, hi, nopred, face, side, pred_hi;
+      for (const EdgeRecord &r : records) {
+        (r.ba >= 0.9 ? face : side).add(r.reported);
+        if (!(r.predicted >= 0))
+          nopred.add(r.reported);
+        else if (r.predicted <= 0.3)
+          lo.add(r.reported);
+        else {
+          hi.add(r.reported);
+          pred_hi.add(r.predicted);
+        }
+      }
+      row("reported edge centre error, edges whose ring predicts sigma <= 0.3 px (px)", lo);
+      row("reported edge centre error, edges whose ring predicts sigma > 0.3 px (px)", hi);
+      row("  their predicted sigma (px)", pred_hi);
+      row("reported edge centre error, edges without a prediction (px)", nopred);
+      row("reported edge centre error, rings seen end-on (b/a >= 0.9) (px)", face);
+      row("reported edge centre error, rings seen from the side (b/a < 0.9) (px)", side);
+      std::vector<double> sq;
+      double sum = 0;
+      for (const EdgeRecord &r : records) {
+        sq.push_back(r.reported * r.reported);
+        sum += sq.back();
+      }
+      std::sort(sq.rbegin(), sq.rend());
+      double top = 0;
+      for (size_t i = 0; i < std::min<size_t>(10, sq.size()); ++i)
+        top += sq[i];
+      std::printf("| share of the reported sum of squares in the 10 worst edges | %.3f | | %zu |\n",
+                  sum > 0 ? top / sum : NAN, sq.size());
     }
     row("point offset towards the band (px), all", pt_all);
     for (int b = 0; b < 5; ++b) {
