@@ -201,6 +201,29 @@ struct PlateauLine {
   }
 };
 
+// Least-squares line through n profile values linearly interpolated at equal steps from t0 to
+// t1 px (prof[k] at (k - mid) * step, valid for k in [-ext, count + ext)), read at t px.
+double followedLine(const float *prof, int count, int mid, int ext, double step, double t0,
+                    double t1, int n, double t) {
+  const double umin = -ext, umax = count + ext - 1.000001;
+  double sx = 0, sv = 0, sxx = 0, sxv = 0;
+  for (int j = 0; j < n; ++j) {
+    const double x = n > 1 ? t0 + (t1 - t0) * j / (n - 1) : t0;
+    const double u = std::clamp(x / step + mid, umin, umax);
+    const int k = static_cast<int>(std::floor(u));
+    const double v = prof[k] + (u - k) * (prof[k + 1] - prof[k]);
+    sx += x;
+    sv += v;
+    sxx += x * x;
+    sxv += x * v;
+  }
+  const double det = n * sxx - sx * sx;
+  if (!(std::abs(det) > 1e-12))
+    return sv / std::max(1, n);
+  const double slope = (n * sxv - sx * sv) / det;
+  return (sv - slope * sx) / n + slope * t;
+}
+
 // Nearest crossing of `level` (rising, k -> k + 1) to the centre, in px; 1e9 when none. Ties
 // go to the lower k. Scanned outwards from the centre, stopping once no farther interval can
 // hold a nearer crossing (the profile is searched up to four times per edge point).
@@ -245,7 +268,12 @@ bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const Edg
   const int m = static_cast<int>(std::ceil(p.half_window / p.step));
   const int count = std::min(2 * m + 1, 255);
   const int mid = count / 2;
-  float prof[256];
+  // The second pass samples `ext` more on each side so that the plateau windows can follow
+  // the crossing (follow_crossing).
+  const bool follow = p.sloped_plateaus && p.follow_crossing;
+  const int ext = follow ? std::min(static_cast<int>(std::ceil(p.follow_margin / p.step)), 64) : 0;
+  float buf[256 + 128];
+  float *prof = buf + 64; // the central count samples; buf[64 - ext .. 64 + count + ext)
   // Two passes: the second re-centres the profile on the first crossing, so that both plateaus
   // (band and background) lie inside the window and the mid-level is unbiased.
   cv::Point2d c = q;
@@ -256,7 +284,10 @@ bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const Edg
   const PlateauLine low(mid - k_out, mid - k_in, mid, p.step),
       high(mid + k_in, mid + k_out, mid, p.step);
   for (int pass = 0; pass < 2; ++pass) {
-    sampleProfile(G, c, dir, p.step, count, mid, prof);
+    if (pass == 1 && ext > 0)
+      sampleProfile(G, c, dir, p.step, count + 2 * ext, mid + ext, prof - ext);
+    else
+      sampleProfile(G, c, dir, p.step, count, mid, prof);
     float lo = 1e30f, hi = -1e30f;
     for (int k = 0; k < count; ++k) {
       lo = std::min(lo, prof[k]);
@@ -274,14 +305,26 @@ bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const Edg
       best = nearestCrossing(prof, count, mid, p.step, 0.5 * (prof[mid - off] + prof[mid + off]));
       if (p.sloped_plateaus && k_out - k_in >= 2 && std::abs(best) < 1e8) {
         // A blurred step between two sloped plateaus L(t) (t < 0) and H(t) (t > 0) crosses
-        // (L(-2m) + H(2m)) / 2 at the edge, m = E[u | u > 0] of the blur kernel: exact to
-        // first order in the slopes, where flat levels read 2 px away are off by (1 - m) x
-        // the slope difference. (sigma / sqrt(2 pi) for a Gaussian gives 2m ~ 0.7 px; the
-        // bilinear samples of the detector's sigma 0.8 measure 0.5 px, test_subpixel_edges.)
+        // (L(-m) + H(m)) / 2 at the edge, m = E|u| of the blur kernel (0.8 sigma for a Gaussian;
+        // checked on exact blurred profiles, halfarc8): exact to first order in the slopes, where
+        // flat levels read 2 px away are off by the slope difference. level_offset 0.5 px was
+        // chosen on the benchmark with the fixed windows, whose tails shift the optimum.
         double t = best;
-        for (int it = 0; it < 2 && std::abs(t) < 1e8; ++it) {
-          const double level =
-              0.5 * (low.at(prof, t - p.level_offset) + high.at(prof, t + p.level_offset));
+        for (int it = 0; it < (follow ? p.follow_iterations : 2) && std::abs(t) < 1e8; ++it) {
+          double level;
+          if (follow) {
+            // The windows 2-3 px from the current crossing, not from the profile's centre: the
+            // blur's tails reach into them, so lines fitted at a fixed place relative to the
+            // first pass's (slope-biased) crossing moved the result with it.
+            const int n = k_out - k_in + 1;
+            const double o = p.level_offset;
+            level = 0.5 * (followedLine(prof, count, mid, ext, p.step, t - p.plateau_to,
+                                        t - p.plateau_from, n, t - o) +
+                           followedLine(prof, count, mid, ext, p.step, t + p.plateau_from,
+                                        t + p.plateau_to, n, t + o));
+          } else {
+            level = 0.5 * (low.at(prof, t - p.level_offset) + high.at(prof, t + p.level_offset));
+          }
           t = nearestCrossing(prof, count, mid, p.step, level);
         }
         if (std::abs(t) <= p.half_window - p.step)

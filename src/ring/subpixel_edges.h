@@ -32,6 +32,16 @@ struct EdgeSearchParams {
   double plateau_from = 2.0;
   double plateau_to = 3.0;
   double level_offset = 0.5;
+  // The plateau windows sit 2-3 px from the profile's centre (the first crossing), and the blur's
+  // tails reach into them: the result moves with where the second pass started (0.1 px over
+  // starts 1 px apart on a sloped step, test_subpixel_edges). follow_crossing places them 2-3 px
+  // from the current crossing instead (a profile sampled follow_margin px wider, the lines
+  // through interpolated samples, follow_iterations level/crossing updates). Off by default:
+  // on the benchmark it lowers the 3-D centre error (0.077 -> 0.057 mm) but not the half-arc
+  // figure and raises the normal error (docs/ringdetect.md, "Eighth session, halfarc8").
+  bool follow_crossing = false;
+  double follow_margin = 1.0;
+  int follow_iterations = 2;
   // Along an ellipse the per-point shifts of the plateau-line rule are averaged over this many
   // neighbours either side (~1 px of arc apart): the slopes are noisy per point (2 DN sensor
   // noise), the shading varies slowly along the edge. On the benchmark's static 60-mm scene

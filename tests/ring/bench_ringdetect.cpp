@@ -148,6 +148,11 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
     p.edges.sloped_plateaus = false;
   if (const char *v = std::getenv("RING_LEVEL_OFFSET"))
     p.edges.level_offset = std::atof(v);
+  // RING_FOLLOW_WINDOWS=N: plateau windows that follow the crossing, N level updates (0: off).
+  if (const char *v = std::getenv("RING_FOLLOW_WINDOWS")) {
+    p.edges.follow_crossing = std::atoi(v) > 0;
+    p.edges.follow_iterations = std::max(1, std::atoi(v));
+  }
   // Diagnosis of the band model: RING_BEND_ASYM the prior of the bend asymmetry (rad, 0: the
   // symmetric model).
   if (const char *v = std::getenv("RING_BEND_ASYM"))

@@ -164,6 +164,47 @@ TEST(SubpixelEdges, SlopedPlateausFromShading) {
   }
 }
 
+// The plateau windows of the fixed rule sit 2-3 px from where the second pass started (the first
+// crossing, itself moved by the slopes), and the blur's tails reach 2 px: on a sloped step the
+// result then moves with the start. Windows that follow the crossing do not (to the sample
+// grid's ripple). The step: exact Gaussian-blurred (sigma 1 px) profile between plateaus 0 and
+// 100 with a band-side slope of -/+8 per px, sampled at the pixel centres.
+TEST(SubpixelEdges, FollowedWindowsDoNotDependOnTheStart) {
+  auto Phi = [](double z) { return 0.5 * std::erfc(-z / std::sqrt(2.0)); };
+  auto phi = [](double z) { return std::exp(-0.5 * z * z) / std::sqrt(2 * CV_PI); };
+  const double sigma = 1.0, edge = 11.3;
+  for (const double s : {-8.0, 8.0}) {
+    cv::Mat G(20, 24, CV_32F);
+    for (int i = 0; i < G.cols; ++i) {
+      const double t = i + 0.5 - edge, z = t / sigma;
+      const float v = static_cast<float>(100 * Phi(z) + s * (t * Phi(z) + sigma * phi(z)));
+      for (int j = 0; j < G.rows; ++j)
+        G.at<float>(j, i) = v;
+    }
+    auto spread = [&](const EdgeSearchParams &p) {
+      double lo = 1e9, hi = -1e9;
+      for (int k = -4; k <= 4; ++k) {
+        cv::Point2d out;
+        EXPECT_TRUE(refineEdgePoint(G, {edge + 0.25 * k, 10.5}, {1, 0}, p, out));
+        lo = std::min(lo, out.x - edge);
+        hi = std::max(hi, out.x - edge);
+      }
+      return hi - lo;
+    };
+    EdgeSearchParams fixed, follow;
+    follow.follow_crossing = true;
+    follow.follow_iterations = 6;
+    const double sf = spread(fixed), sw = spread(follow);
+    std::printf("band slope %+.0f/px: result over starts edge -1..+1 px: fixed windows spread "
+                "%.4f px, followed windows %.4f px\n",
+                s, sf, sw);
+    EXPECT_LT(sw, 0.02) << s;
+    if (s > 0) {
+      EXPECT_GT(sf, 0.05) << "the fixed windows must show the start dependence";
+    }
+  }
+}
+
 namespace {
 
 // The straightforward edge search the optimised one must reproduce: every sample through the
