@@ -59,10 +59,10 @@ struct HalfArcDiag {
   // Per half-arc edge: the reported centre error, the prediction above (all the offsets, <= 200
   // points per edge) and the ring's b/a, to see which edges carry the table's RMS.
   struct EdgeRecord {
-    double reported, predicted, ba;
+    double reported, predicted, predicted_hf, ba;
   };
   std::vector<EdgeRecord> records;
-  double last_pred[2] = {NAN, NAN};
+  double last_pred[2] = {NAN, NAN}, last_pred_hf[2] = {NAN, NAN};
   sf::ring::CenterCovarianceEstimator cov_est;
   std::vector<cv::Point2d> part[3][2];
   // offsets by image distance from the tube's silhouette, and fits without the points near it
@@ -150,8 +150,8 @@ struct HalfArcDiag {
         }
         if (ok) {
           crb_var[which][all].add((G * S * G.transpose()).trace());
-          if (which == 0 && all == 0)
-            last_pred[q] = std::sqrt((G * S * G.transpose()).trace());
+          if (all == 0)
+            (which == 0 ? last_pred : last_pred_hf)[q] = std::sqrt((G * S * G.transpose()).trace());
         }
       }
     }
@@ -221,7 +221,7 @@ struct HalfArcDiag {
     }
     // Reported edges against the truth: along / across the arm axis.
     double rep_err[2] = {NAN, NAN};
-    last_pred[0] = last_pred[1] = NAN;
+    last_pred[0] = last_pred[1] = last_pred_hf[0] = last_pred_hf[1] = NAN;
     for (int e = 0; e < d.n_edges; ++e) {
       int bq = 0;
       double best = 1e9;
@@ -458,9 +458,10 @@ struct HalfArcDiag {
       }
     }
     // The edges' own predictions (both edges of the model); NAN when the fit above failed.
-    const double pred = std::max(last_pred[0], last_pred[1]);
+    const double pred = std::max(last_pred[0], last_pred[1]),
+                 pred_hf = std::max(last_pred_hf[0], last_pred_hf[1]);
     for (int e = 0; e < std::min(2, d.n_edges); ++e)
-      records.push_back({rep_err[e], pred, t.edges[0].b / t.edges[0].a});
+      records.push_back({rep_err[e], pred, pred_hf, t.edges[0].b / t.edges[0].a});
     if (verbose)
       std::printf("HALFARC ring=%d z=%.1f b/a=%.3f arc=%zu/%zu exact-fit edge err %.3f %.3f px "
                   "subpx-fit %.3f %.3f px point bias %.3f %.3f px reported centre err %.3f mm "
@@ -536,21 +537,27 @@ struct HalfArcDiag {
     // Which edges carry the reported RMS: split by the ring's own predicted edge sigma (its point
     // offsets through the band fit's normal equations) and by how end-on the ring is seen.
     {
-      Acc lo, hi, nopred, face, side, pred_hi;
+      Acc lo, hi, nopred, face, side, pred_hi, pred_hi_hf, pred_lo, pred_lo_hf;
       for (const EdgeRecord &r : records) {
         (r.ba >= 0.9 ? face : side).add(r.reported);
         if (!(r.predicted >= 0))
           nopred.add(r.reported);
-        else if (r.predicted <= 0.3)
+        else if (r.predicted <= 0.3) {
           lo.add(r.reported);
-        else {
+          pred_lo.add(r.predicted);
+          pred_lo_hf.add(r.predicted_hf);
+        } else {
           hi.add(r.reported);
           pred_hi.add(r.predicted);
+          pred_hi_hf.add(r.predicted_hf);
         }
       }
       row("reported edge centre error, edges whose ring predicts sigma <= 0.3 px (px)", lo);
+      row("  their predicted sigma (px)", pred_lo);
+      row("  their predicted sigma from the high-frequency part (px)", pred_lo_hf);
       row("reported edge centre error, edges whose ring predicts sigma > 0.3 px (px)", hi);
       row("  their predicted sigma (px)", pred_hi);
+      row("  their predicted sigma from the high-frequency part (px)", pred_hi_hf);
       row("reported edge centre error, edges without a prediction (px)", nopred);
       row("reported edge centre error, rings seen end-on (b/a >= 0.9) (px)", face);
       row("reported edge centre error, rings seen from the side (b/a < 0.9) (px)", side);
