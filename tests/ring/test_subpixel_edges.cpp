@@ -203,6 +203,20 @@ TEST(SubpixelEdges, FollowedWindowsDoNotDependOnTheStart) {
       EXPECT_GT(sf, 0.05) << "the fixed windows must show the start dependence";
     }
   }
+  // The wider second-pass profile near and beyond tiny images' borders: clamped samples, no
+  // crossing without contrast.
+  EdgeSearchParams follow;
+  follow.follow_crossing = true;
+  follow.follow_margin = 100; // more than the buffer holds: clamped
+  for (const cv::Size sz : {cv::Size(1, 1), cv::Size(2, 2), cv::Size(321, 3)}) {
+    cv::Mat G(sz, CV_32F, cv::Scalar(40));
+    cv::Point2d out;
+    EXPECT_FALSE(refineEdgePoint(G, {0.5, 0.5}, {1, 0}, follow, out)) << sz;
+    cv::Mat S(sz, CV_32F);
+    for (int i = 0; i < sz.width; ++i)
+      S.col(i).setTo(i >= sz.width / 2 ? 200 : 0);
+    refineEdgePoint(S, {sz.width / 2.0, 0.5}, {1, 0}, follow, out); // must not crash
+  }
 }
 
 namespace {
