@@ -7,6 +7,7 @@
 #include <cstring>
 
 #include <Eigen/Dense>
+#include <immintrin.h>
 
 #include "ring/circle_pose.h"
 
@@ -98,14 +99,12 @@ inline bool planePhase(const Cam &k, const EdgeGeom &g, double px, double py, do
   return true;
 }
 
-// Foot point of (px, py) on the projected circle, starting from psi (Gauss-Newton in the phase).
+// Gauss-Newton steps of the foot-point search from the current foot (x, y) with tangent
+// (dx, dy) and squared distance d2 of (px, py) (footResidual after its first image point).
 // Returns the signed distance (cross product with the tangent).
-inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py, double &cs,
-                           double &sn, int steps, double tol2) {
-  double x = 0, y = 0, dx = 0, dy = 0;
-  if (!imagePoint(k, g, cs, sn, x, y, &dx, &dy))
-    return 1e9;
-  double d2 = (px - x) * (px - x) + (py - y) * (py - y);
+inline double footSteps(const Cam &k, const EdgeGeom &g, double px, double py, double &cs,
+                        double &sn, double x, double y, double dx, double dy, double d2, int steps,
+                        double tol2) {
   for (int s = 0; s < steps; ++s) {
     const double t2 = dx * dx + dy * dy;
     if (!(t2 > 1e-18))
@@ -140,6 +139,173 @@ inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py
   // bound of the orthogonal distance when the phase has not fully converged.
   const double cr = (px - x) * dy - (py - y) * dx;
   return cr >= 0 ? std::sqrt(d2) : -std::sqrt(d2);
+}
+
+// Foot point of (px, py) on the projected circle, starting from psi (Gauss-Newton in the phase).
+// Returns the signed distance (cross product with the tangent).
+inline double footResidual(const Cam &k, const EdgeGeom &g, double px, double py, double &cs,
+                           double &sn, int steps, double tol2) {
+  double x = 0, y = 0, dx = 0, dy = 0;
+  if (!imagePoint(k, g, cs, sn, x, y, &dx, &dy))
+    return 1e9;
+  const double d2 = (px - x) * (px - x) + (py - y) * (py - y);
+  return footSteps(k, g, px, py, cs, sn, x, y, dx, dy, d2, steps, tol2);
+}
+
+// imagePoint's arithmetic on 4 phases (c, s) of one edge circle (its constants broadcast in G:
+// centre, a, b by component, then fx, fy, ox, oy). Returns the lanes in front of the camera.
+struct FootConstsAvx2 {
+  __m256d c0, c1, c2, a0, a1, a2, b0, b1, b2, fx, fy, ox, oy;
+};
+__attribute__((target("avx2"), always_inline)) inline __m256d
+projectAvx2(const FootConstsAvx2 &G, __m256d c, __m256d s, __m256d &x, __m256d &y, __m256d &dx,
+            __m256d &dy) {
+  const __m256d X0 =
+      _mm256_add_pd(_mm256_add_pd(G.c0, _mm256_mul_pd(c, G.a0)), _mm256_mul_pd(s, G.b0));
+  const __m256d X1 =
+      _mm256_add_pd(_mm256_add_pd(G.c1, _mm256_mul_pd(c, G.a1)), _mm256_mul_pd(s, G.b1));
+  const __m256d X2 =
+      _mm256_add_pd(_mm256_add_pd(G.c2, _mm256_mul_pd(c, G.a2)), _mm256_mul_pd(s, G.b2));
+  const __m256d front = _mm256_cmp_pd(X2, _mm256_set1_pd(1e-6), _CMP_GT_OQ);
+  const __m256d iz = _mm256_div_pd(_mm256_set1_pd(1.0), X2);
+  x = _mm256_add_pd(_mm256_mul_pd(_mm256_mul_pd(G.fx, X0), iz), G.ox);
+  y = _mm256_add_pd(_mm256_mul_pd(_mm256_mul_pd(G.fy, X1), iz), G.oy);
+  const __m256d ns = _mm256_xor_pd(s, _mm256_set1_pd(-0.0));
+  const __m256d D0 = _mm256_add_pd(_mm256_mul_pd(ns, G.a0), _mm256_mul_pd(c, G.b0));
+  const __m256d D1 = _mm256_add_pd(_mm256_mul_pd(ns, G.a1), _mm256_mul_pd(c, G.b1));
+  const __m256d D2 = _mm256_add_pd(_mm256_mul_pd(ns, G.a2), _mm256_mul_pd(c, G.b2));
+  dx = _mm256_mul_pd(
+      _mm256_mul_pd(G.fx, _mm256_sub_pd(D0, _mm256_mul_pd(_mm256_mul_pd(X0, iz), D2))), iz);
+  dy = _mm256_mul_pd(
+      _mm256_mul_pd(G.fy, _mm256_sub_pd(D1, _mm256_mul_pd(_mm256_mul_pd(X1, iz), D2))), iz);
+  return front;
+}
+
+// footResidual for the points q[0..n) of one edge, 4 at a time in AVX2 (no FMA: every operation
+// is the scalar code's, in its order, so the results are bit-identical; test_band_fit). A lane
+// whose full Gauss-Newton step does not get closer (the halving case, near the tips of a thin
+// ellipse) or that meets a degenerate tangent or a point behind the camera is handed to the
+// scalar steps from where it stands; it then continues exactly as footResidual would.
+template <class Point>
+__attribute__((target("avx2"))) bool footResidualsAvx2(const Cam &k, const EdgeGeom &g, Point *q,
+                                                       int n, double *r, int steps, double tol2) {
+  bool ok = true;
+  FootConstsAvx2 G;
+  G.c0 = _mm256_set1_pd(g.c[0]);
+  G.c1 = _mm256_set1_pd(g.c[1]);
+  G.c2 = _mm256_set1_pd(g.c[2]);
+  G.a0 = _mm256_set1_pd(g.a[0]);
+  G.a1 = _mm256_set1_pd(g.a[1]);
+  G.a2 = _mm256_set1_pd(g.a[2]);
+  G.b0 = _mm256_set1_pd(g.b[0]);
+  G.b1 = _mm256_set1_pd(g.b[1]);
+  G.b2 = _mm256_set1_pd(g.b[2]);
+  G.fx = _mm256_set1_pd(k.fx);
+  G.fy = _mm256_set1_pd(k.fy);
+  G.ox = _mm256_set1_pd(k.ox);
+  G.oy = _mm256_set1_pd(k.oy);
+  const __m256d one = _mm256_set1_pd(1.0), tmin = _mm256_set1_pd(1e-18), lim = _mm256_set1_pd(0.3),
+                nlim = _mm256_set1_pd(-0.3), vtol = _mm256_set1_pd(tol2),
+                sign = _mm256_set1_pd(-0.0);
+  int i = 0;
+  for (; i + 4 <= n; i += 4) {
+    Point *p = q + i;
+    const __m256d px = _mm256_set_pd(p[3].x, p[2].x, p[1].x, p[0].x);
+    const __m256d py = _mm256_set_pd(p[3].y, p[2].y, p[1].y, p[0].y);
+    __m256d cs = _mm256_set_pd(p[3].cs, p[2].cs, p[1].cs, p[0].cs);
+    __m256d sn = _mm256_set_pd(p[3].sn, p[2].sn, p[1].sn, p[0].sn);
+    __m256d x, y, dx, dy;
+    if (_mm256_movemask_pd(projectAvx2(G, cs, sn, x, y, dx, dy)) != 0xF) {
+      for (int j = 0; j < 4; ++j) { // a point behind the camera: the scalar search for all four
+        r[i + j] = footResidual(k, g, p[j].x, p[j].y, p[j].cs, p[j].sn, steps, tol2);
+        ok = ok && !(std::abs(r[i + j]) > 1e8);
+      }
+      continue;
+    }
+    __m256d ex = _mm256_sub_pd(px, x), ey = _mm256_sub_pd(py, y);
+    __m256d d2 = _mm256_add_pd(_mm256_mul_pd(ex, ex), _mm256_mul_pd(ey, ey));
+    int active = 0xF, hand = 0; // lanes still stepping; lanes handed to the scalar steps
+    alignas(32) double hx[4], hy[4], hdx[4], hdy[4], hd2[4], hc[4], hs[4];
+    for (int s = 0; s < steps && active; ++s) {
+      const __m256d t2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+      int toHand = active & ~_mm256_movemask_pd(_mm256_cmp_pd(t2, tmin, _CMP_GT_OQ));
+      const __m256d num = _mm256_add_pd(_mm256_mul_pd(ex, dx), _mm256_mul_pd(ey, dy));
+      const __m256d dpsi = _mm256_max_pd(_mm256_min_pd(_mm256_div_pd(num, t2), lim), nlim);
+      const int done = _mm256_movemask_pd(_mm256_cmp_pd(
+                           _mm256_mul_pd(_mm256_mul_pd(dpsi, dpsi), t2), vtol, _CMP_LT_OQ)) &
+                       active & ~toHand;
+      active &= ~done;
+      const int trying = active & ~toHand;
+      if (trying) {
+        __m256d c2 = _mm256_sub_pd(cs, _mm256_mul_pd(sn, dpsi));
+        __m256d s2 = _mm256_add_pd(sn, _mm256_mul_pd(cs, dpsi));
+        const __m256d l = _mm256_div_pd(
+            one, _mm256_sqrt_pd(_mm256_add_pd(_mm256_mul_pd(c2, c2), _mm256_mul_pd(s2, s2))));
+        c2 = _mm256_mul_pd(c2, l);
+        s2 = _mm256_mul_pd(s2, l);
+        __m256d x2, y2, dx2, dy2;
+        const __m256d front = projectAvx2(G, c2, s2, x2, y2, dx2, dy2);
+        const __m256d ex2 = _mm256_sub_pd(px, x2), ey2 = _mm256_sub_pd(py, y2);
+        const __m256d e2 = _mm256_add_pd(_mm256_mul_pd(ex2, ex2), _mm256_mul_pd(ey2, ey2));
+        const int acc =
+            _mm256_movemask_pd(_mm256_and_pd(front, _mm256_cmp_pd(e2, d2, _CMP_LE_OQ))) & trying;
+        toHand |= trying & ~acc;
+        if (acc) {
+          const __m256d m = _mm256_castsi256_pd(_mm256_set_epi64x(
+              (acc & 8) ? -1 : 0, (acc & 4) ? -1 : 0, (acc & 2) ? -1 : 0, (acc & 1) ? -1 : 0));
+          cs = _mm256_blendv_pd(cs, c2, m);
+          sn = _mm256_blendv_pd(sn, s2, m);
+          x = _mm256_blendv_pd(x, x2, m);
+          y = _mm256_blendv_pd(y, y2, m);
+          dx = _mm256_blendv_pd(dx, dx2, m);
+          dy = _mm256_blendv_pd(dy, dy2, m);
+          d2 = _mm256_blendv_pd(d2, e2, m);
+          ex = _mm256_blendv_pd(ex, ex2, m);
+          ey = _mm256_blendv_pd(ey, ey2, m);
+        }
+      }
+      if (toHand) {
+        // Their state at the start of this step (a rejected try changed nothing).
+        _mm256_store_pd(hx, x);
+        _mm256_store_pd(hy, y);
+        _mm256_store_pd(hdx, dx);
+        _mm256_store_pd(hdy, dy);
+        _mm256_store_pd(hd2, d2);
+        _mm256_store_pd(hc, cs);
+        _mm256_store_pd(hs, sn);
+        for (int j = 0; j < 4; ++j)
+          if (toHand & (1 << j)) {
+            double c = hc[j], sv = hs[j];
+            r[i + j] = footSteps(k, g, p[j].x, p[j].y, c, sv, hx[j], hy[j], hdx[j], hdy[j], hd2[j],
+                                 steps - s, tol2);
+            p[j].cs = c;
+            p[j].sn = sv;
+          }
+        hand |= toHand;
+        active &= ~toHand;
+      }
+    }
+    alignas(32) double rc[4], rs[4], rr[4];
+    const __m256d cr = _mm256_sub_pd(_mm256_mul_pd(ex, dy), _mm256_mul_pd(ey, dx));
+    const __m256d dist = _mm256_sqrt_pd(d2);
+    const __m256d neg = _mm256_cmp_pd(cr, _mm256_setzero_pd(), _CMP_GE_OQ);
+    _mm256_store_pd(rr, _mm256_blendv_pd(_mm256_xor_pd(dist, sign), dist, neg));
+    _mm256_store_pd(rc, cs);
+    _mm256_store_pd(rs, sn);
+    for (int j = 0; j < 4; ++j) {
+      if (!(hand & (1 << j))) {
+        r[i + j] = rr[j];
+        p[j].cs = rc[j];
+        p[j].sn = rs[j];
+      }
+      ok = ok && !(std::abs(r[i + j]) > 1e8);
+    }
+  }
+  for (; i < n; ++i) {
+    r[i] = footResidual(k, g, q[i].x, q[i].y, q[i].cs, q[i].sn, steps, tol2);
+    ok = ok && !(std::abs(r[i]) > 1e8);
+  }
+  return ok;
 }
 
 // Index of the sample nearest to (px, py) (the first of equals, as a scan in index order finds
@@ -435,6 +601,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
                0.0); // no slide, no basin test before the first iteration
 
   const double tol2 = P.foot_tol_px * P.foot_tol_px;
+  const bool footSimd = P.simd_foot && cpuHasAvx2();
   auto edgeGeoms = [&](const BandModel &mm, EdgeGeom g[2]) {
     for (int k = 0; k < 2; ++k)
       if (have[k])
@@ -445,6 +612,16 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     EdgeGeom g[2];
     edgeGeoms(mm, g);
     bool ok = true;
+    if (footSimd) {
+      for (int k = 0; k < 2; ++k) {
+        const int b = edge_begin[k];
+        if (edge_begin[k + 1] > b)
+          ok = footResidualsAvx2(K, g[k], pts_.data() + b, edge_begin[k + 1] - b, r.data() + b,
+                                 steps, tol2) &&
+               ok;
+      }
+      return ok;
+    }
     for (int i = 0; i < n; ++i) {
       Pt &q = pts_[i];
       r[i] = footResidual(K, g[q.edge], q.x, q.y, q.cs, q.sn, steps, tol2);

@@ -75,6 +75,9 @@ struct BandFitParams {
   // Start each inlier's foot search in a try where the first-order slide along its curve puts it.
   bool predict_slide = true;
   bool simd = true; // AVX2 + FMA kernels where the CPU has them (false: portable code)
+  // The foot-point searches 4 points at a time in AVX2 where the CPU has it; bit-identical to
+  // the portable search (no FMA, the same operations in the same order; test_band_fit).
+  bool simd_foot = true;
 };
 
 struct BandFitResult {

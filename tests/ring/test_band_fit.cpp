@@ -334,6 +334,53 @@ TEST(BandFit, SimdAndPortableNormalEquationsAgree) {
   }
 }
 
+// The AVX2 foot-point search (4 points at a time, lanes that need the step halving handed to the
+// scalar steps) gives the portable search's fit bit for bit: every model component, cost, rms
+// and iteration count equal. Thin (grazing) and round bands, exact and noisy points with
+// outliers, starts close to and far from the optimum (far starts halve steps near the tips of
+// thin ellipses), two-edge and one-edge fits, edges whose point counts are not multiples of 4.
+TEST(BandFit, SimdFootSearchIsBitIdenticalToPortable) {
+  const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
+  std::mt19937 rng(29);
+  BandFitter fitter;
+  BandFitParams vec, portable;
+  vec.simd = portable.simd = false; // the normal equations the same on both sides
+  portable.simd_foot = false;
+  int fits = 0;
+  for (int t = 0; t < 40; ++t) {
+    const BandModel truth = randomBand(rng, 40, 120, 0.025 * (t % 3));
+    std::vector<cv::Point2d> pts[2];
+    bandPoints(cam, truth, pts, t % 2 ? 0.1 : 0, rng, t % 2 ? 0.05 : 0);
+    if (pts[0].size() < 20 || pts[1].size() < 20)
+      continue;
+    pts[0].resize(pts[0].size() - t % 4); // tails of 0-3 points
+    const std::vector<cv::Point2d> *pp[2] = {&pts[0], &pts[1]};
+    const std::vector<cv::Point2d> *one[2] = {&pts[0], nullptr};
+    const int side[2] = {-1, 1};
+    const BandModel start = perturbed(truth, rng, t % 4 < 2 ? 0.3 : 2.0, t % 4 < 2 ? 0.035 : 0.2);
+    for (int edges = 1; edges <= 2; ++edges) {
+      BandFitResult a, b;
+      const bool oa = fitter.fit(edges == 2 ? pp : one, side, cam, kR, kW, start, vec, a);
+      const bool ob = fitter.fit(edges == 2 ? pp : one, side, cam, kR, kW, start, portable, b);
+      ASSERT_EQ(oa, ob) << "trial " << t << " edges " << edges;
+      if (!oa)
+        continue;
+      ++fits;
+      for (int q = 0; q < 3; ++q) {
+        EXPECT_EQ(a.model.center[q], b.model.center[q]) << "trial " << t;
+        EXPECT_EQ(a.model.normal[q], b.model.normal[q]) << "trial " << t;
+        EXPECT_EQ(a.model.half_bend[q], b.model.half_bend[q]) << "trial " << t;
+        EXPECT_EQ(a.model.bend_asym[q], b.model.bend_asym[q]) << "trial " << t;
+      }
+      EXPECT_EQ(a.cost, b.cost) << "trial " << t;
+      EXPECT_EQ(a.rms_px, b.rms_px) << "trial " << t;
+      EXPECT_EQ(a.inlier_ratio, b.inlier_ratio) << "trial " << t;
+      EXPECT_EQ(a.iterations, b.iterations) << "trial " << t;
+    }
+  }
+  EXPECT_GT(fits, 40);
+}
+
 // A band on a connector between pieces of different curvature (the synthetic arm's rings: a
 // straight mount or segment on one side, a bent segment on the other). Exact half arcs: the
 // symmetric bend model cannot follow them (its normal is off by about half the difference of
