@@ -1,6 +1,8 @@
 #include "ring/ellipse_fit.h"
 #include "ring/sym5.h"
 
+#include "common/cpu_features.h"
+
 #include <algorithm>
 #include <climits>
 #include <cmath>
@@ -9,6 +11,7 @@
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #include <Eigen/Dense>
+#include <immintrin.h>
 
 namespace sf {
 namespace ring {
@@ -376,6 +379,251 @@ double madScale(const double *d2, int n, std::vector<double> &tmp, double floor)
   return std::max(floor, 1.4826 * std::sqrt(tmp[n / 2]));
 }
 
+// Sums of one main pass of refineEllipseGeometric (see there): the parameter block U (and its
+// Newton part UN), the gradient, the Tukey cost (in units of cut^2 / 6) and the Schur sums of
+// the weights the first try uses.
+struct GeometricPassSums {
+  Sym5 U, UN, S;
+  double gp[5] = {0, 0, 0, 0, 0}, diag[5] = {0, 0, 0, 0, 0}, r[5] = {0, 0, 0, 0, 0};
+  double c0 = 0;
+};
+
+// Index of (a, b), a <= b, in Sym5's upper triangle.
+constexpr int sym5Index(int a, int b) {
+  return a * 5 - a * (a - 1) / 2 + (b - a);
+}
+
+__attribute__((target("avx2,fma"))) inline double hsum(__m256d v) {
+  const __m128d lo = _mm256_castpd256_pd128(v), hi = _mm256_extractf128_pd(v, 1);
+  const __m128d s = _mm_add_pd(lo, hi);
+  return _mm_cvtsd_f64(_mm_add_sd(s, _mm_unpackhi_pd(s, s)));
+}
+
+// Schur sums of the row W with the weight iv: S += iv W W^T, r += W gphi iv (per lane).
+__attribute__((target("avx2,fma"), always_inline)) inline void
+schurAddAvx2(__m256d *aS, __m256d *ar, const __m256d *W, __m256d iv, __m256d gphi) {
+  const __m256d f = _mm256_mul_pd(gphi, iv);
+  for (int a = 0; a < 5; ++a) {
+    const __m256d fa = _mm256_mul_pd(iv, W[a]);
+    for (int b = a; b < 5; ++b)
+      aS[sym5Index(a, b)] = _mm256_fmadd_pd(fa, W[b], aS[sym5Index(a, b)]);
+    ar[a] = _mm256_fmadd_pd(W[a], f, ar[a]);
+  }
+}
+
+// The main pass of an iteration, 4 points at a time (AVX2 + FMA): the same quantities as the
+// scalar loop (per-point phase weights Vi, ViN, gphi and the rows Wi, WiN, stored by component:
+// W[k * n + i]) and its sums, accumulated per lane and added at the end (so they differ from the
+// scalar sums by rounding only; test_ellipse_fit). Returns the number of points done (a
+// multiple of 4); the caller does the rest.
+__attribute__((target("avx2,fma"))) int
+geometricMainPassAvx2(const cv::Point2d *pts, const double *cs, const double *sn, int n,
+                      const double *xp, double c, double s, double ic2, bool frozen, bool fold,
+                      double *Vi, double *ViN, double *gphiOut, double *Wi, double *WiN,
+                      GeometricPassSums &out) {
+  const int n4 = n & ~3;
+  if (n4 == 0)
+    return 0;
+  const __m256d C = _mm256_set1_pd(c), S = _mm256_set1_pd(s), X0 = _mm256_set1_pd(xp[0]),
+                X1 = _mm256_set1_pd(xp[1]), X2 = _mm256_set1_pd(xp[2]), X3 = _mm256_set1_pd(xp[3]),
+                IC2 = _mm256_set1_pd(ic2);
+  const __m256d one = _mm256_set1_pd(1.0), five = _mm256_set1_pd(5.0), wmin = _mm256_set1_pd(1e-6),
+                vtiny = _mm256_set1_pd(1e-12), dtiny = _mm256_set1_pd(1e-24),
+                tenth = _mm256_set1_pd(0.1), sign = _mm256_set1_pd(-0.0);
+  const __m256d cx2 = _mm256_mul_pd(C, X2), sx3 = _mm256_mul_pd(S, X3), sx2 = _mm256_mul_pd(S, X2),
+                cx3 = _mm256_mul_pd(C, X3);
+  __m256d aU[15], aUN[15], aS[15], agp[5], ar[5], ac0 = _mm256_setzero_pd();
+  for (int k = 0; k < 15; ++k)
+    aU[k] = aUN[k] = aS[k] = _mm256_setzero_pd();
+  for (int k = 0; k < 5; ++k)
+    agp[k] = ar[k] = _mm256_setzero_pd();
+  for (int i = 0; i < n4; i += 4) {
+    const __m256d p01 = _mm256_loadu_pd(&pts[i].x), p23 = _mm256_loadu_pd(&pts[i + 2].x);
+    const __m256d px = _mm256_permute4x64_pd(_mm256_unpacklo_pd(p01, p23), 0xD8);
+    const __m256d py = _mm256_permute4x64_pd(_mm256_unpackhi_pd(p01, p23), 0xD8);
+    const __m256d cp = _mm256_loadu_pd(cs + i), sp = _mm256_loadu_pd(sn + i);
+    const __m256d u = _mm256_mul_pd(X2, cp), v = _mm256_mul_pd(X3, sp);
+    const __m256d ex = _mm256_sub_pd(px, _mm256_fnmadd_pd(S, v, _mm256_fmadd_pd(C, u, X0)));
+    const __m256d ey = _mm256_sub_pd(py, _mm256_fmadd_pd(C, v, _mm256_fmadd_pd(S, u, X1)));
+    const __m256d d2 = _mm256_fmadd_pd(ex, ex, _mm256_mul_pd(ey, ey));
+    const __m256d u2 = _mm256_mul_pd(d2, IC2);
+    const __m256d in = _mm256_cmp_pd(u2, one, _CMP_LT_OQ);
+    const __m256d t = _mm256_sub_pd(one, u2), tt = _mm256_mul_pd(t, t);
+    const __m256d w = _mm256_and_pd(in, tt);
+    const __m256d h =
+        frozen ? _mm256_and_pd(in, _mm256_mul_pd(t, _mm256_fnmadd_pd(five, u2, one))) : w;
+    ac0 = _mm256_add_pd(ac0, _mm256_sub_pd(one, _mm256_and_pd(in, _mm256_mul_pd(tt, t))));
+    const __m256d ax[5] = {one, _mm256_setzero_pd(), _mm256_mul_pd(C, cp),
+                           _mm256_xor_pd(_mm256_mul_pd(S, sp), sign),
+                           _mm256_xor_pd(_mm256_fmadd_pd(S, u, _mm256_mul_pd(C, v)), sign)};
+    const __m256d ay[5] = {_mm256_setzero_pd(), one, _mm256_mul_pd(S, cp), _mm256_mul_pd(C, sp),
+                           _mm256_fmsub_pd(C, u, _mm256_mul_pd(S, v))};
+    const __m256d bx = _mm256_xor_pd(_mm256_fmadd_pd(cx2, sp, _mm256_mul_pd(sx3, cp)), sign);
+    const __m256d by = _mm256_fmsub_pd(cx3, cp, _mm256_mul_pd(sx2, sp));
+    const __m256d wi = _mm256_max_pd(w, wmin);
+    // U (addUnitPair of ax, ay with weight wi).
+    aU[0] = _mm256_add_pd(aU[0], wi);
+    __m256d f[5], g[5];
+    for (int k = 2; k < 5; ++k) {
+      f[k] = _mm256_mul_pd(wi, ax[k]);
+      g[k] = _mm256_mul_pd(wi, ay[k]);
+      aU[k] = _mm256_add_pd(aU[k], f[k]);
+      aU[3 + k + 1] = _mm256_add_pd(aU[3 + k + 1], g[k]); // v[6], v[7], v[8]
+    }
+    for (int a = 2; a < 5; ++a)
+      for (int b = a; b < 5; ++b)
+        aU[sym5Index(a, b)] =
+            _mm256_fmadd_pd(g[a], ay[b], _mm256_fmadd_pd(f[a], ax[b], aU[sym5Index(a, b)]));
+    const __m256d Viv = _mm256_mul_pd(wi, _mm256_fmadd_pd(bx, bx, _mm256_mul_pd(by, by)));
+    agp[0] = _mm256_fmadd_pd(w, ex, agp[0]);
+    agp[1] = _mm256_fmadd_pd(w, ey, agp[1]);
+    __m256d W[5];
+    W[0] = _mm256_mul_pd(wi, bx);
+    W[1] = _mm256_mul_pd(wi, by);
+    for (int k = 2; k < 5; ++k) {
+      agp[k] = _mm256_fmadd_pd(w, _mm256_fmadd_pd(ax[k], ex, _mm256_mul_pd(ay[k], ey)), agp[k]);
+      W[k] = _mm256_mul_pd(wi, _mm256_fmadd_pd(ax[k], bx, _mm256_mul_pd(ay[k], by)));
+    }
+    for (int k = 0; k < 5; ++k)
+      _mm256_storeu_pd(Wi + static_cast<size_t>(k) * n + i, W[k]);
+    _mm256_storeu_pd(Vi + i, Viv);
+    const __m256d gphi = _mm256_mul_pd(w, _mm256_fmadd_pd(bx, ex, _mm256_mul_pd(by, ey)));
+    _mm256_storeu_pd(gphiOut + i, gphi);
+    if (frozen) {
+      // Newton: H = w I + (h - w) n n^T with n the unit residual direction.
+      __m256d WN[5] = {W[0], W[1], W[2], W[3], W[4]};
+      __m256d ViNv = Viv;
+      const __m256d cond =
+          _mm256_and_pd(_mm256_cmp_pd(h, w, _CMP_NEQ_UQ), _mm256_cmp_pd(d2, dtiny, _CMP_GT_OQ));
+      if (_mm256_movemask_pd(cond)) {
+        const __m256d ir = _mm256_div_pd(one, _mm256_sqrt_pd(_mm256_blendv_pd(one, d2, cond)));
+        const __m256d nx = _mm256_and_pd(cond, _mm256_mul_pd(ex, ir));
+        const __m256d ny = _mm256_and_pd(cond, _mm256_mul_pd(ey, ir));
+        __m256d an[5] = {nx, ny, _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd()};
+        for (int k = 2; k < 5; ++k)
+          an[k] = _mm256_fmadd_pd(nx, ax[k], _mm256_mul_pd(ny, ay[k]));
+        const __m256d nb = _mm256_fmadd_pd(nx, bx, _mm256_mul_pd(ny, by));
+        const __m256d dh = _mm256_and_pd(cond, _mm256_sub_pd(h, w));
+        for (int a = 0; a < 5; ++a) {
+          const __m256d fa = _mm256_mul_pd(dh, an[a]);
+          for (int b = a; b < 5; ++b)
+            aUN[sym5Index(a, b)] = _mm256_fmadd_pd(fa, an[b], aUN[sym5Index(a, b)]);
+          WN[a] = _mm256_fmadd_pd(fa, nb, WN[a]);
+        }
+        ViNv = _mm256_blendv_pd(Viv,
+                                _mm256_max_pd(_mm256_fmadd_pd(_mm256_mul_pd(dh, nb), nb, Viv),
+                                              _mm256_mul_pd(tenth, Viv)),
+                                cond);
+      }
+      for (int k = 0; k < 5; ++k)
+        _mm256_storeu_pd(WiN + static_cast<size_t>(k) * n + i, WN[k]);
+      _mm256_storeu_pd(ViN + i, ViNv);
+      if (fold)
+        schurAddAvx2(aS, ar, WN,
+                     _mm256_xor_pd(_mm256_div_pd(one, _mm256_add_pd(ViNv, vtiny)), sign), gphi);
+    } else if (fold) {
+      schurAddAvx2(aS, ar, W, _mm256_xor_pd(_mm256_div_pd(one, _mm256_add_pd(Viv, vtiny)), sign),
+                   gphi);
+    }
+  }
+  for (int k = 0; k < 15; ++k) {
+    out.U.v[k] += hsum(aU[k]);
+    out.UN.v[k] += hsum(aUN[k]);
+    out.S.v[k] += hsum(aS[k]);
+  }
+  // v[1] is zero (ax, ay are unit rows there) and v[5] is the sum of the weights as v[0].
+  out.U.v[5] = out.U.v[0];
+  out.diag[0] += out.U.v[0];
+  out.diag[1] += out.U.v[0];
+  out.diag[2] += out.U.v[9];
+  out.diag[3] += out.U.v[12];
+  out.diag[4] += out.U.v[14];
+  for (int k = 0; k < 5; ++k) {
+    out.gp[k] += hsum(agp[k]);
+    out.r[k] += hsum(ar[k]);
+  }
+  out.c0 += hsum(ac0);
+  return n4;
+}
+
+// The trial pass of a try with the folded elimination, 4 points at a time (AVX2 + FMA): the
+// phases rotated by their eliminated steps (rotateBy; a group with a step >= 0.05 rad computes
+// its rotations lane by lane) and the trial cost at xn. Returns the number of points done (a
+// multiple of 4), their cost sum (in units of cut^2 / 6) in c1.
+__attribute__((target("avx2,fma"))) int
+geometricTrialPassAvx2(const cv::Point2d *pts, const double *cs, const double *sn, int n,
+                       const double *W, const double *V, const double *gphi, const double *dx,
+                       double il, const double *xn, double cn, double snn, double ic2,
+                       double *csNew, double *snNew, double *d2New, double &c1) {
+  const int n4 = n & ~3;
+  const __m256d one = _mm256_set1_pd(1.0), IL = _mm256_set1_pd(il), vtiny = _mm256_set1_pd(1e-12),
+                small = _mm256_set1_pd(0.05),
+                absMask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffffLL));
+  const __m256d D0 = _mm256_set1_pd(dx[0]), D1 = _mm256_set1_pd(dx[1]), D2 = _mm256_set1_pd(dx[2]),
+                D3 = _mm256_set1_pd(dx[3]), D4 = _mm256_set1_pd(dx[4]);
+  const __m256d N0 = _mm256_set1_pd(xn[0]), N1 = _mm256_set1_pd(xn[1]), N2 = _mm256_set1_pd(xn[2]),
+                N3 = _mm256_set1_pd(xn[3]), CN = _mm256_set1_pd(cn), SN = _mm256_set1_pd(snn),
+                IC2 = _mm256_set1_pd(ic2);
+  __m256d acc = _mm256_setzero_pd();
+  for (int i = 0; i < n4; i += 4) {
+    __m256d wd = _mm256_mul_pd(_mm256_loadu_pd(W + i), D0);
+    wd = _mm256_fmadd_pd(_mm256_loadu_pd(W + static_cast<size_t>(n) + i), D1, wd);
+    wd = _mm256_fmadd_pd(_mm256_loadu_pd(W + 2 * static_cast<size_t>(n) + i), D2, wd);
+    wd = _mm256_fmadd_pd(_mm256_loadu_pd(W + 3 * static_cast<size_t>(n) + i), D3, wd);
+    wd = _mm256_fmadd_pd(_mm256_loadu_pd(W + 4 * static_cast<size_t>(n) + i), D4, wd);
+    const __m256d d = _mm256_div_pd(_mm256_mul_pd(_mm256_sub_pd(_mm256_loadu_pd(gphi + i), wd), IL),
+                                    _mm256_add_pd(_mm256_loadu_pd(V + i), vtiny));
+    __m256d cd, sd;
+    if (_mm256_movemask_pd(_mm256_cmp_pd(_mm256_and_pd(d, absMask), small, _CMP_LT_OQ)) == 0xF) {
+      // rotateBy's Taylor series.
+      const __m256d q = _mm256_mul_pd(d, d);
+      cd = _mm256_fnmadd_pd(
+          q,
+          _mm256_fnmadd_pd(q,
+                           _mm256_fnmadd_pd(q, _mm256_set1_pd(1.0 / 720), _mm256_set1_pd(1.0 / 24)),
+                           _mm256_set1_pd(0.5)),
+          one);
+      sd = _mm256_mul_pd(
+          d, _mm256_fnmadd_pd(q,
+                              _mm256_fnmadd_pd(q,
+                                               _mm256_fnmadd_pd(q, _mm256_set1_pd(1.0 / 5040),
+                                                                _mm256_set1_pd(1.0 / 120)),
+                                               _mm256_set1_pd(1.0 / 6)),
+                              one));
+    } else {
+      alignas(32) double dd[4], c4[4], s4[4];
+      _mm256_store_pd(dd, d);
+      for (int j = 0; j < 4; ++j) {
+        c4[j] = 1;
+        s4[j] = 0;
+        rotateBy(dd[j], c4[j], s4[j]);
+      }
+      cd = _mm256_load_pd(c4);
+      sd = _mm256_load_pd(s4);
+    }
+    const __m256d cp = _mm256_loadu_pd(cs + i), sp = _mm256_loadu_pd(sn + i);
+    const __m256d c2 = _mm256_fmsub_pd(cp, cd, _mm256_mul_pd(sp, sd));
+    const __m256d s2 = _mm256_fmadd_pd(sp, cd, _mm256_mul_pd(cp, sd));
+    _mm256_storeu_pd(csNew + i, c2);
+    _mm256_storeu_pd(snNew + i, s2);
+    const __m256d p01 = _mm256_loadu_pd(&pts[i].x), p23 = _mm256_loadu_pd(&pts[i + 2].x);
+    const __m256d px = _mm256_permute4x64_pd(_mm256_unpacklo_pd(p01, p23), 0xD8);
+    const __m256d py = _mm256_permute4x64_pd(_mm256_unpackhi_pd(p01, p23), 0xD8);
+    const __m256d u = _mm256_mul_pd(N2, c2), v = _mm256_mul_pd(N3, s2);
+    const __m256d ex = _mm256_sub_pd(px, _mm256_fnmadd_pd(SN, v, _mm256_fmadd_pd(CN, u, N0)));
+    const __m256d ey = _mm256_sub_pd(py, _mm256_fmadd_pd(CN, v, _mm256_fmadd_pd(SN, u, N1)));
+    const __m256d e2 = _mm256_fmadd_pd(ex, ex, _mm256_mul_pd(ey, ey));
+    _mm256_storeu_pd(d2New + i, e2);
+    const __m256d u2 = _mm256_mul_pd(e2, IC2);
+    const __m256d t = _mm256_sub_pd(one, u2);
+    acc = _mm256_add_pd(acc,
+                        _mm256_sub_pd(one, _mm256_and_pd(_mm256_cmp_pd(u2, one, _CMP_LT_OQ),
+                                                         _mm256_mul_pd(_mm256_mul_pd(t, t), t))));
+  }
+  c1 += hsum(acc);
+  return n4;
+}
+
 } // namespace
 
 // Bound on C in |next Newton step| ~ C |step|^2 (px^-1), for the quadratic stop below.
@@ -400,6 +648,7 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
   if (n < 6 || !init.valid())
     return false;
   thread_local GeometricScratch G;
+  const bool simd = p.simd && !p.reference && cpuHasAvx2Fma();
   G.cs.resize(n);
   G.sn.resize(n);
   G.csNew.resize(n);
@@ -473,7 +722,29 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
     const bool fold = !p.reference;
     SchurSums &first = schur[frozen ? 1 : 0];
     first.have = fold;
-    for (int i = 0; i < n; ++i) {
+    // The rows W_i are stored by component (W[k * n + i]), for the 4-wide passes.
+    auto row = [n](const double *W, int i, double *out5) {
+      for (int k = 0; k < 5; ++k)
+        out5[k] = W[static_cast<size_t>(k) * n + i];
+    };
+    int i0 = 0;
+    if (simd) {
+      GeometricPassSums ps;
+      const double xp[5] = {x(0), x(1), x(2), x(3), x(4)};
+      i0 = geometricMainPassAvx2(pts.data(), G.cs.data(), G.sn.data(), n, xp, c, s, ic2, frozen,
+                                 fold, G.Vi.data(), G.ViN.data(), G.gphi.data(), G.Wi.data(),
+                                 G.WiN.data(), ps);
+      U = ps.U;
+      UN = ps.UN;
+      for (int k = 0; k < 5; ++k) {
+        gp(k) = ps.gp[k];
+        diag[k] = ps.diag[k];
+        first.r[k] = ps.r[k];
+      }
+      first.S = ps.S;
+      c0 = ps.c0;
+    }
+    for (int i = i0; i < n; ++i) {
       const double cp = G.cs[i], sp = G.sn[i];
       const double u = x(2) * cp, v = x(3) * sp;
       const double ex = pts[i].x - (x(0) + c * u - s * v), ey = pts[i].y - (x(1) + s * u + c * v);
@@ -496,7 +767,7 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
       const double bx = -c * x(2) * sp - s * x(3) * cp, by = -s * x(2) * sp + c * x(3) * cp;
       const double wi = std::max(w, 1e-6); // keep every phase well-posed
       U.addUnitPair(ax, ay, wi);
-      double *Wi = &G.Wi[5 * static_cast<size_t>(i)];
+      double Wi[5];
       double Vi = wi * (bx * bx + by * by);
       gp(0) += w * ex;
       gp(1) += w * ey;
@@ -514,7 +785,7 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
       G.gphi[i] = gphi;
       if (frozen) {
         // Newton: H = w I + (h - w) n n^T with n the unit residual direction.
-        double *WiN = &G.WiN[5 * static_cast<size_t>(i)];
+        double WiN[5];
         for (int k = 0; k < 5; ++k)
           WiN[k] = Wi[k];
         G.ViN[i] = Vi;
@@ -529,11 +800,15 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
             WiN[k] += dh * an[k] * nb;
           G.ViN[i] = std::max(Vi + dh * nb * nb, 0.1 * Vi);
         }
+        for (int k = 0; k < 5; ++k)
+          G.WiN[static_cast<size_t>(k) * n + i] = WiN[k];
         if (fold)
           first.add(WiN, -1.0 / (G.ViN[i] + 1e-12), gphi);
       } else if (fold) {
         first.add(Wi, -1.0 / (Vi + 1e-12), gphi);
       }
+      for (int k = 0; k < 5; ++k)
+        G.Wi[static_cast<size_t>(k) * n + i] = Wi[k];
     }
     c0 *= cut * cut / 6;
     bool improved = false, converged = false;
@@ -554,8 +829,11 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
       if (fold) {
         SchurSums &sums = schur[newton ? 1 : 0];
         if (!sums.have) {
-          for (int i = 0; i < n; ++i)
-            sums.add(&WiA[5 * static_cast<size_t>(i)], -1.0 / (ViA[i] + 1e-12), G.gphi[i]);
+          for (int i = 0; i < n; ++i) {
+            double Wi[5];
+            row(WiA, i, Wi);
+            sums.add(Wi, -1.0 / (ViA[i] + 1e-12), G.gphi[i]);
+          }
           sums.have = true;
         }
         for (int k = 0; k < 15; ++k)
@@ -565,7 +843,8 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
       } else {
         for (int i = 0; i < n; ++i) {
           const double iv = 1.0 / (ViA[i] * (1 + lambda) + 1e-12);
-          const double *Wi = &WiA[5 * static_cast<size_t>(i)];
+          double Wi[5];
+          row(WiA, i, Wi);
           Ss.addOuter(Wi, -iv);
           for (int k = 0; k < 5; ++k)
             rhs(k) -= Wi[k] * (G.gphi[i] * iv);
@@ -587,8 +866,17 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
       const bool positive = xn(2) > 0 && xn(3) > 0;
       const double cn = std::cos(xn(4)), sn = std::sin(xn(4));
       double c1 = 0;
-      for (int i = 0; i < n; ++i) {
-        const double *Wi = &WiA[5 * static_cast<size_t>(i)];
+      int j0 = 0;
+      if (simd && fold && positive) {
+        const double dxp[5] = {dx(0), dx(1), dx(2), dx(3), dx(4)};
+        const double xnp[5] = {xn(0), xn(1), xn(2), xn(3), xn(4)};
+        j0 = geometricTrialPassAvx2(pts.data(), G.cs.data(), G.sn.data(), n, WiA, ViA,
+                                    G.gphi.data(), dxp, il, xnp, cn, sn, ic2, G.csNew.data(),
+                                    G.snNew.data(), G.d2New.data(), c1);
+      }
+      for (int i = j0; i < n; ++i) {
+        double Wi[5];
+        row(WiA, i, Wi);
         double wd = 0;
         for (int k = 0; k < 5; ++k)
           wd += Wi[k] * dx(k);

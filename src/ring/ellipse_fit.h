@@ -90,6 +90,9 @@ struct GeometricParams {
   // cost in its own pass), for tests: the default folds both into the iteration's passes (the
   // same step up to rounding).
   bool reference = false;
+  // The iteration's main and trial passes 4 points at a time in AVX2 + FMA where the CPU has
+  // them (false: the portable loops); the same steps up to rounding (test_ellipse_fit).
+  bool simd = true;
   EllipseLimits limits;
 };
 

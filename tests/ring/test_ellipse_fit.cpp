@@ -477,6 +477,65 @@ TEST(EllipseFit, FoldedEliminationMatchesReference) {
   EXPECT_GT(compared, 200);
 }
 
+// The 4-wide AVX2 main and trial passes (GeometricParams::simd) take the portable loops' steps:
+// the same iteration count and the same ellipse to rounding (< 1e-6 px, as the folded
+// elimination against the reference), on full and half arcs with noise and outliers, point
+// counts that are not multiples of 4 (the scalar tail), far starts (IRLS steps, indefinite
+// Newton systems and phase steps >= 0.05 rad, rotated lane by lane) and the placement stop.
+TEST(EllipseFit, SimdPassesMatchPortable) {
+  std::mt19937 rng(31);
+  std::uniform_real_distribution<double> U(0, 1);
+  int compared = 0, its = 0;
+  double worst = 0;
+  for (int t = 0; t < 240; ++t) {
+    const Ellipse e = E(640, 360, 30 + 120 * U(rng), 12 + 40 * U(rng), 3 * U(rng));
+    const double span = (0.4 + 1.6 * U(rng)) * CV_PI;
+    const int n = 7 + static_cast<int>(300 * U(rng));
+    auto pts = arc(e, 6 * U(rng), span, n, 0.05 + 0.3 * U(rng), rng);
+    for (int j = 0; j < n; j += 9 + t % 7)
+      pts[j] += e.normal(0.3 * j) * (1 + 3 * U(rng)); // outliers
+    Ellipse init = e;
+    if (t % 3 == 0) { // far start
+      init.cx += 6 * U(rng) - 3;
+      init.a *= 0.9;
+      init.theta += 0.1;
+    } else {
+      RansacResult r;
+      if (!ransacEllipse(pts, RansacParams(), rng, r))
+        continue;
+      init = r.ellipse;
+    }
+    GeometricParams vec, portable;
+    portable.simd = false;
+    if (t % 4 == 1)
+      vec.stop_step_px = portable.stop_step_px = 0.01;
+    GeometricResult gv, gp;
+    const bool okV = refineEllipseGeometric(pts, init, vec, gv);
+    const bool okP = refineEllipseGeometric(pts, init, portable, gp);
+    ASSERT_EQ(okV, okP) << "trial " << t;
+    if (!okV)
+      continue;
+    EXPECT_EQ(gv.iterations, gp.iterations) << "trial " << t;
+    EXPECT_EQ(gv.converged, gp.converged) << "trial " << t;
+    EXPECT_NEAR(gv.sigma, gp.sigma, 1e-12) << "trial " << t;
+    EXPECT_NEAR(gv.ellipse.cx, gp.ellipse.cx, 1e-6) << "trial " << t;
+    EXPECT_NEAR(gv.ellipse.cy, gp.ellipse.cy, 1e-6) << "trial " << t;
+    EXPECT_NEAR(gv.ellipse.a, gp.ellipse.a, 1e-6) << "trial " << t;
+    EXPECT_NEAR(gv.ellipse.b, gp.ellipse.b, 1e-6) << "trial " << t;
+    EXPECT_NEAR(angDiff(gv.ellipse.theta, gp.ellipse.theta) * gv.ellipse.a, 0, 1e-6);
+    worst = std::max(
+        {worst, std::abs(gv.ellipse.cx - gp.ellipse.cx), std::abs(gv.ellipse.cy - gp.ellipse.cy),
+         std::abs(gv.ellipse.a - gp.ellipse.a), std::abs(gv.ellipse.b - gp.ellipse.b)});
+    EXPECT_NEAR(gv.rms, gp.rms, 1e-7);
+    EXPECT_EQ(gv.inlier_ratio, gp.inlier_ratio);
+    its += gv.iterations;
+    ++compared;
+  }
+  std::printf("AVX2 passes: %d fits compared, %d iterations, worst difference %.2g px\n", compared,
+              its, worst);
+  EXPECT_GT(compared, 200);
+}
+
 // The placement pass's stop (steps < 0.01 px) ends near the full fit (half and full arcs with
 // edge-like noise: worst 0.037 px, on a half arc's flat valley; the next pass's points move the
 // ellipse by 0.1-0.3 px) and never takes more iterations.
