@@ -378,6 +378,68 @@ int nearestSample(const SampleRing &s, double px, double py, int hint) {
   return bj;
 }
 
+// The predicted slide of the foot phases (see fit) for the points q[0..n) of one edge, 4 at a
+// time in AVX2, bit-identical to the scalar loop (no FMA, its operations in its order). tang: 8
+// per point; saved: 3 per point, the residual before the try at [2]. Returns the number of
+// points done (a multiple of 4).
+template <class Point>
+__attribute__((target("avx2"))) int slidePhasesAvx2(Point *q, const double *tang,
+                                                    const double *saved, int n, const double *d,
+                                                    int nj, bool asym, int side) {
+  const int n4 = n & ~3;
+  const __m256d absMask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffffLL));
+  const __m256d maxRes = _mm256_set1_pd(kPredictMaxResidualPx),
+                maxSlide = _mm256_set1_pd(kPredictMaxSlidePx), one = _mm256_set1_pd(1.0),
+                zero = _mm256_setzero_pd(), sd = _mm256_set1_pd(static_cast<double>(side));
+  for (int i = 0; i < n4; i += 4) {
+    const double *T = tang + 8 * static_cast<size_t>(i);
+    // Columns of the 4 points' slide rows (4x4 transposes of both halves).
+    __m256d col[8];
+    for (int h = 0; h < 2; ++h) {
+      const __m256d r0 = _mm256_loadu_pd(T + 4 * h), r1 = _mm256_loadu_pd(T + 8 + 4 * h),
+                    r2 = _mm256_loadu_pd(T + 16 + 4 * h), r3 = _mm256_loadu_pd(T + 24 + 4 * h);
+      const __m256d t0 = _mm256_unpacklo_pd(r0, r1), t1 = _mm256_unpackhi_pd(r0, r1),
+                    t2 = _mm256_unpacklo_pd(r2, r3), t3 = _mm256_unpackhi_pd(r2, r3);
+      col[4 * h + 0] = _mm256_permute2f128_pd(t0, t2, 0x20);
+      col[4 * h + 1] = _mm256_permute2f128_pd(t1, t3, 0x20);
+      col[4 * h + 2] = _mm256_permute2f128_pd(t0, t2, 0x31);
+      col[4 * h + 3] = _mm256_permute2f128_pd(t1, t3, 0x31);
+    }
+    __m256d dpsi = zero;
+    for (int j = 0; j < nj; ++j)
+      dpsi = _mm256_sub_pd(dpsi, _mm256_mul_pd(col[j], _mm256_set1_pd(d[j])));
+    if (asym)
+      dpsi = _mm256_sub_pd(
+          dpsi, _mm256_mul_pd(sd, _mm256_add_pd(_mm256_mul_pd(col[5], _mm256_set1_pd(d[7])),
+                                                _mm256_mul_pd(col[6], _mm256_set1_pd(d[8])))));
+    const __m256d res = _mm256_set_pd(saved[3 * (i + 3) + 2], saved[3 * (i + 2) + 2],
+                                      saved[3 * (i + 1) + 2], saved[3 * i + 2]);
+    const __m256d use = _mm256_and_pd(
+        _mm256_and_pd(_mm256_cmp_pd(dpsi, zero, _CMP_NEQ_UQ),
+                      _mm256_cmp_pd(_mm256_and_pd(res, absMask), maxRes, _CMP_LT_OQ)),
+        _mm256_cmp_pd(_mm256_mul_pd(_mm256_and_pd(dpsi, absMask), col[7]), maxSlide, _CMP_LT_OQ));
+    const int m = _mm256_movemask_pd(use);
+    if (!m)
+      continue;
+    Point *p = q + i;
+    const __m256d cs = _mm256_set_pd(p[3].cs, p[2].cs, p[1].cs, p[0].cs);
+    const __m256d sn = _mm256_set_pd(p[3].sn, p[2].sn, p[1].sn, p[0].sn);
+    const __m256d c2 = _mm256_sub_pd(cs, _mm256_mul_pd(sn, dpsi));
+    const __m256d s2 = _mm256_add_pd(sn, _mm256_mul_pd(cs, dpsi));
+    const __m256d l = _mm256_div_pd(
+        one, _mm256_sqrt_pd(_mm256_add_pd(_mm256_mul_pd(c2, c2), _mm256_mul_pd(s2, s2))));
+    alignas(32) double oc[4], os[4];
+    _mm256_store_pd(oc, _mm256_mul_pd(c2, l));
+    _mm256_store_pd(os, _mm256_mul_pd(s2, l));
+    for (int j = 0; j < 4; ++j)
+      if (m & (1 << j)) {
+        p[j].cs = oc[j];
+        p[j].sn = os[j];
+      }
+  }
+  return n4;
+}
+
 // Up to 9 parameters (the bend asymmetry's two need no lanes of their own: see fit); rows of
 // the normal equations run over 8 lanes, the last lane of a point's slide row holds |tangent|.
 constexpr int kMaxNP = 9, kLanes = 8;
@@ -479,13 +541,158 @@ bool normalEquationsPortable(const Cam &K, const EdgeGeom g0[2], const EdgeDeriv
   return normalEquationsImpl<NP>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
 }
 
-// The same code compiled for AVX2 + FMA (4 lanes, fused multiply-add), chosen at run time.
+// normalEquationsImpl with 4 points in the vector lanes (AVX2 + FMA) instead of the parameters,
+// for points of one edge (e): the per-point projection is then done 4 at a time too, and each
+// of the NP(NP + 1)/2 sums is one fused multiply-add per 4 points. The points after the last
+// multiple of 4 go through normalEquationsImpl. The same sums up to rounding (test_band_fit).
 template <int NP, class Point>
 __attribute__((target("avx2,fma"))) bool
-normalEquationsAvx2(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, const Point *pts,
-                    const double *h, const double *res, int n, double A[kMaxNP][kMaxNP],
-                    double gv[kMaxNP], double diag[kMaxNP], double *tang) {
-  return normalEquationsImpl<NP>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
+normalEquationsByPoints(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D, int e,
+                        const Point *pts, const double *h, const double *res, int n,
+                        double A[kMaxNP][kMaxNP], double gv[kMaxNP], double diag[kMaxNP],
+                        double *tang) {
+  constexpr int L = kLanes;
+  const EdgeGeom &a = g0[e];
+  const __m256d ac0 = _mm256_set1_pd(a.c[0]), ac1 = _mm256_set1_pd(a.c[1]),
+                ac2 = _mm256_set1_pd(a.c[2]), aa0 = _mm256_set1_pd(a.a[0]),
+                aa1 = _mm256_set1_pd(a.a[1]), aa2 = _mm256_set1_pd(a.a[2]),
+                ab0 = _mm256_set1_pd(a.b[0]), ab1 = _mm256_set1_pd(a.b[1]),
+                ab2 = _mm256_set1_pd(a.b[2]);
+  const __m256d fx = _mm256_set1_pd(K.fx), fy = _mm256_set1_pd(K.fy), one = _mm256_set1_pd(1.0),
+                zmin = _mm256_set1_pd(1e-6), tmin = _mm256_set1_pd(1e-24),
+                zero = _mm256_setzero_pd(), sign = _mm256_set1_pd(-0.0);
+  __m256d aA[NP * (NP + 1) / 2], ag[NP], ad[NP];
+  for (int k = 0; k < NP * (NP + 1) / 2; ++k)
+    aA[k] = zero;
+  for (int k = 0; k < NP; ++k)
+    ag[k] = ad[k] = zero;
+  const int n4 = n & ~3;
+  for (int i = 0; i < n4; i += 4) {
+    const Point *p = pts + i;
+    const __m256d c = _mm256_set_pd(p[3].cs, p[2].cs, p[1].cs, p[0].cs);
+    const __m256d s = _mm256_set_pd(p[3].sn, p[2].sn, p[1].sn, p[0].sn);
+    const __m256d wi = _mm256_set_pd(p[3].w, p[2].w, p[1].w, p[0].w);
+    const __m256d X0 = _mm256_fmadd_pd(s, ab0, _mm256_fmadd_pd(c, aa0, ac0));
+    const __m256d X1 = _mm256_fmadd_pd(s, ab1, _mm256_fmadd_pd(c, aa1, ac1));
+    const __m256d X2 = _mm256_fmadd_pd(s, ab2, _mm256_fmadd_pd(c, aa2, ac2));
+    if (_mm256_movemask_pd(_mm256_cmp_pd(X2, zmin, _CMP_GT_OQ)) != 0xF)
+      return false;
+    // Outliers (w <= 0) add nothing and get a zero slide row.
+    const __m256d live = _mm256_cmp_pd(wi, zero, _CMP_GT_OQ);
+    const __m256d w = _mm256_and_pd(live, wi);
+    const __m256d hi = _mm256_and_pd(live, _mm256_loadu_pd(h + i));
+    const __m256d wr = _mm256_mul_pd(w, _mm256_loadu_pd(res + i));
+    const __m256d ns = _mm256_xor_pd(s, sign);
+    const __m256d D0 = _mm256_fmadd_pd(c, ab0, _mm256_mul_pd(ns, aa0));
+    const __m256d D1 = _mm256_fmadd_pd(c, ab1, _mm256_mul_pd(ns, aa1));
+    const __m256d D2 = _mm256_fmadd_pd(c, ab2, _mm256_mul_pd(ns, aa2));
+    const __m256d iz = _mm256_div_pd(one, X2), x = _mm256_mul_pd(X0, iz), y = _mm256_mul_pd(X1, iz);
+    const __m256d dx = _mm256_mul_pd(_mm256_mul_pd(fx, _mm256_fnmadd_pd(x, D2, D0)), iz);
+    const __m256d dy = _mm256_mul_pd(_mm256_mul_pd(fy, _mm256_fnmadd_pd(y, D2, D1)), iz);
+    const __m256d t2 = _mm256_max_pd(tmin, _mm256_fmadd_pd(dx, dx, _mm256_mul_pd(dy, dy)));
+    const __m256d it2 = _mm256_div_pd(one, t2), itl = _mm256_sqrt_pd(it2);
+    const __m256d fxz = _mm256_mul_pd(fx, iz), fyz = _mm256_mul_pd(fy, iz);
+    const __m256d sx = _mm256_xor_pd(_mm256_mul_pd(_mm256_mul_pd(fxz, dy), itl), sign);
+    const __m256d sy = _mm256_mul_pd(_mm256_mul_pd(fyz, dx), itl);
+    const __m256d tx = _mm256_mul_pd(_mm256_mul_pd(fxz, dx), it2);
+    const __m256d ty = _mm256_mul_pd(_mm256_mul_pd(fyz, dy), it2);
+    const __m256d tl = _mm256_mul_pd(t2, itl);
+    __m256d J[NP], T[8];
+    for (int j = 0; j < NP; ++j) {
+      const __m256d dX0 = _mm256_fmadd_pd(
+          s, _mm256_set1_pd(D.m[e][0][2][j]),
+          _mm256_fmadd_pd(c, _mm256_set1_pd(D.m[e][0][1][j]), _mm256_set1_pd(D.m[e][0][0][j])));
+      const __m256d dX1 = _mm256_fmadd_pd(
+          s, _mm256_set1_pd(D.m[e][1][2][j]),
+          _mm256_fmadd_pd(c, _mm256_set1_pd(D.m[e][1][1][j]), _mm256_set1_pd(D.m[e][1][0][j])));
+      const __m256d dX2 = _mm256_fmadd_pd(
+          s, _mm256_set1_pd(D.m[e][2][2][j]),
+          _mm256_fmadd_pd(c, _mm256_set1_pd(D.m[e][2][1][j]), _mm256_set1_pd(D.m[e][2][0][j])));
+      const __m256d ex = _mm256_fnmadd_pd(x, dX2, dX0), ey = _mm256_fnmadd_pd(y, dX2, dX1);
+      J[j] = _mm256_fmadd_pd(sx, ex, _mm256_mul_pd(sy, ey));
+      T[j] = _mm256_and_pd(live, _mm256_fmadd_pd(tx, ex, _mm256_mul_pd(ty, ey)));
+    }
+    for (int j = NP; j < 7; ++j)
+      T[j] = zero;
+    T[7] = _mm256_and_pd(live, tl);
+    // The 4 points' slide rows (two 4x4 transposes).
+    double *Tr = tang + L * static_cast<size_t>(i);
+    for (int hh = 0; hh < 2; ++hh) {
+      const __m256d t0 = _mm256_unpacklo_pd(T[4 * hh], T[4 * hh + 1]),
+                    t1 = _mm256_unpackhi_pd(T[4 * hh], T[4 * hh + 1]),
+                    t2r = _mm256_unpacklo_pd(T[4 * hh + 2], T[4 * hh + 3]),
+                    t3 = _mm256_unpackhi_pd(T[4 * hh + 2], T[4 * hh + 3]);
+      _mm256_storeu_pd(Tr + 4 * hh, _mm256_permute2f128_pd(t0, t2r, 0x20));
+      _mm256_storeu_pd(Tr + L + 4 * hh, _mm256_permute2f128_pd(t1, t3, 0x20));
+      _mm256_storeu_pd(Tr + 2 * L + 4 * hh, _mm256_permute2f128_pd(t0, t2r, 0x31));
+      _mm256_storeu_pd(Tr + 3 * L + 4 * hh, _mm256_permute2f128_pd(t1, t3, 0x31));
+    }
+    int q = 0;
+    for (int j = 0; j < NP; ++j) {
+      ag[j] = _mm256_fmadd_pd(wr, J[j], ag[j]);
+      const __m256d wj = _mm256_mul_pd(w, J[j]);
+      ad[j] = _mm256_fmadd_pd(wj, J[j], ad[j]);
+      const __m256d hj = _mm256_mul_pd(hi, J[j]);
+      for (int k = j; k < NP; ++k, ++q)
+        aA[q] = _mm256_fmadd_pd(hj, J[k], aA[q]);
+    }
+  }
+  auto hsum = [](const double *v) { return (v[0] + v[1]) + (v[2] + v[3]); };
+  alignas(32) double buf[4];
+  int q = 0;
+  for (int j = 0; j < NP; ++j) {
+    _mm256_store_pd(buf, ag[j]);
+    gv[j] = hsum(buf);
+    _mm256_store_pd(buf, ad[j]);
+    diag[j] = hsum(buf);
+    for (int k = 0; k < NP; ++k)
+      A[j][k] = 0;
+    for (int k = j; k < NP; ++k, ++q) {
+      _mm256_store_pd(buf, aA[q]);
+      A[j][k] = hsum(buf);
+    }
+  }
+  if (n4 < n) {
+    double At[kMaxNP][kMaxNP], gt[kMaxNP], dt[kMaxNP];
+    if (!normalEquationsImpl<NP>(K, g0, D, pts + n4, h + n4, res + n4, n - n4, At, gt, dt,
+                                 tang + L * static_cast<size_t>(n4)))
+      return false;
+    for (int j = 0; j < NP; ++j) {
+      gv[j] += gt[j];
+      diag[j] += dt[j];
+      for (int k = j; k < NP; ++k)
+        A[j][k] += At[j][k];
+    }
+  }
+  return true;
+}
+
+// Points sorted by edge: each edge's run by normalEquationsByPoints, the sums added.
+template <int NP, class Point>
+bool normalEquationsByEdge(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D,
+                           const Point *pts, const double *h, const double *res, int n,
+                           double A[kMaxNP][kMaxNP], double gv[kMaxNP], double diag[kMaxNP],
+                           double *tang) {
+  int split = 0;
+  while (split < n && pts[split].edge == pts[0].edge)
+    ++split;
+  if (!normalEquationsByPoints<NP>(K, g0, D, n > 0 ? pts[0].edge : 0, pts, h, res, split, A, gv,
+                                   diag, tang))
+    return false;
+  if (split == n)
+    return true;
+  double A2[kMaxNP][kMaxNP], g2[kMaxNP], d2[kMaxNP];
+  if (!normalEquationsByPoints<NP>(K, g0, D, pts[split].edge, pts + split, h + split, res + split,
+                                   n - split, A2, g2, d2,
+                                   tang + kLanes * static_cast<size_t>(split)))
+    return false;
+  for (int j = 0; j < NP; ++j) {
+    gv[j] += g2[j];
+    diag[j] += d2[j];
+    for (int k = j; k < NP; ++k)
+      A[j][k] += A2[j][k];
+  }
+  return true;
 }
 
 template <class Point>
@@ -494,8 +701,8 @@ bool normalEquations(int np, bool simd, const Cam &K, const EdgeGeom g0[2], cons
                      double A[kMaxNP][kMaxNP], double gv[kMaxNP], double diag[kMaxNP],
                      double *tang) {
   if (simd && cpuHasAvx2Fma())
-    return np == 7 ? normalEquationsAvx2<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
-                   : normalEquationsAvx2<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
+    return np == 7 ? normalEquationsByEdge<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
+                   : normalEquationsByEdge<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
   return np == 7 ? normalEquationsPortable<7>(K, g0, D, pts, h, res, n, A, gv, diag, tang)
                  : normalEquationsPortable<5>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
 }
@@ -635,6 +842,8 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
   auto reseedPhases = [&](const BandModel &mm, int steps, std::vector<double> &r) {
     EdgeGeom g[2];
     edgeGeoms(mm, g);
+    seeds_.clear();
+    seed_idx_.clear();
     for (int i = 0; i < n; ++i) {
       Pt &q = pts_[i];
       double c2, s2;
@@ -647,12 +856,39 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
         const double dpsi = std::abs(q.cs * s2 - q.sn * c2); // sin of the phase difference
         if (tl > 0 && dpsi * tl < kSameFootPx && q.cs * c2 + q.sn * s2 > 0)
           continue;
+        if (footSimd) { // searched below, 4 at a time
+          seeds_.push_back({q.x, q.y, q.w, c2, s2, q.edge});
+          seed_idx_.push_back(i);
+          continue;
+        }
         const double r2 = footResidual(K, g[q.edge], q.x, q.y, c2, s2, steps, tol2);
         if (std::abs(r2) < std::abs(r[i])) {
           r[i] = r2;
           q.cs = c2;
           q.sn = s2;
         }
+      }
+    }
+    if (seeds_.empty())
+      return;
+    // The same searches from the seeds (edge by edge: the seeds are in point order), then the
+    // same choice.
+    const int ns = static_cast<int>(seeds_.size());
+    seed_res_.resize(ns);
+    int split = 0;
+    while (split < ns && seeds_[split].edge == 0)
+      ++split;
+    if (split > 0)
+      footResidualsAvx2(K, g[0], seeds_.data(), split, seed_res_.data(), steps, tol2);
+    if (split < ns)
+      footResidualsAvx2(K, g[1], seeds_.data() + split, ns - split, seed_res_.data() + split, steps,
+                        tol2);
+    for (int j = 0; j < ns; ++j) {
+      const int i = seed_idx_[j];
+      if (std::abs(seed_res_[j]) < std::abs(r[i])) {
+        r[i] = seed_res_[j];
+        pts_[i].cs = seeds_[j].cs;
+        pts_[i].sn = seeds_[j].sn;
       }
     }
   };
@@ -865,7 +1101,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
       // slides, where the first-order prediction holds: far from a thin ellipse's tip it can
       // start a point in another basin (seen on a fit with a 1 px scale that then crept to the
       // cap along a worse valley).
-      for (int i = 0; i < n; ++i) {
+      auto slideOne = [&](int i) {
         const double *T = &tang_[L * static_cast<size_t>(i)];
         double dpsi = 0;
         for (int j = 0; j < std::min(np, 7); ++j)
@@ -875,12 +1111,27 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
         if (!P.predict_slide || dpsi == 0 ||
             !(std::abs(scratch_[3 * i + 2]) < kPredictMaxResidualPx) ||
             !(std::abs(dpsi) * T[L - 1] < kPredictMaxSlidePx))
-          continue;
+          return;
         Pt &q = pts_[i];
         double c2 = q.cs - q.sn * dpsi, s2 = q.sn + q.cs * dpsi;
         const double l = 1.0 / std::sqrt(c2 * c2 + s2 * s2);
         q.cs = c2 * l;
         q.sn = s2 * l;
+      };
+      if (footSimd && P.predict_slide) { // 4 at a time per edge, the rest one by one
+        const double dd[kMaxNP] = {d(0), d(1), d(2), d(3), d(4), d(5), d(6), d(7), d(8)};
+        for (int k = 0; k < 2; ++k) {
+          const int b = edge_begin[k], e = edge_begin[k + 1];
+          const int done =
+              slidePhasesAvx2(pts_.data() + b, tang_.data() + L * static_cast<size_t>(b),
+                              scratch_.data() + 3 * static_cast<size_t>(b), e - b, dd,
+                              std::min(np, 7), np == 9, side[k]);
+          for (int i = b + done; i < e; ++i)
+            slideOne(i);
+        }
+      } else {
+        for (int i = 0; i < n; ++i)
+          slideOne(i);
       }
       if (m2.center[2] > 1e-3 && residuals(m2, 6, res_)) {
         const double c2 = tukeyCost(res_, m2, cut);

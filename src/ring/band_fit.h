@@ -75,8 +75,9 @@ struct BandFitParams {
   // Start each inlier's foot search in a try where the first-order slide along its curve puts it.
   bool predict_slide = true;
   bool simd = true; // AVX2 + FMA kernels where the CPU has them (false: portable code)
-  // The foot-point searches 4 points at a time in AVX2 where the CPU has it; bit-identical to
-  // the portable search (no FMA, the same operations in the same order; test_band_fit).
+  // The foot-point searches (also the re-seeding ones) and the predicted slides 4 points at a
+  // time in AVX2 where the CPU has it; bit-identical to the portable loops (no FMA, the same
+  // operations in the same order; test_band_fit).
   bool simd_foot = true;
 };
 
@@ -111,6 +112,9 @@ private:
   std::vector<double> res_, scratch_;
   std::vector<double> hess_; // curvature weights of the normal equations
   std::vector<double> tang_; // 8 per point: foot-phase slide per unit step of each parameter
+  std::vector<Pt> seeds_;    // the re-seeded points' plane phases, searched 4 at a time
+  std::vector<int> seed_idx_;
+  std::vector<double> seed_res_;
 };
 
 } // namespace ring

@@ -308,8 +308,10 @@ TEST(BandFit, SpeedSettingsFindThePlainSearchOptimum) {
               same, n, thin, round, worst);
 }
 
-// The AVX2 normal equations and the portable ones give the same fit up to rounding.
+// The AVX2 normal equations (4 points at a time) and the portable ones give the same fit up to
+// rounding: the same iterations, the same optimum.
 TEST(BandFit, SimdAndPortableNormalEquationsAgree) {
+  int compared = 0;
   const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
   std::mt19937 rng(23);
   BandFitter fitter;
@@ -331,7 +333,14 @@ TEST(BandFit, SimdAndPortableNormalEquationsAgree) {
       continue;
     EXPECT_LT(cv::norm(a.model.center - b.model.center), 1e-4) << "trial " << t;
     EXPECT_LT(axisAngleDeg(a.model.normal, b.model.normal), 1e-4) << "trial " << t;
+    // The same steps up to rounding (the 4-points-at-a-time sums, fused multiply-adds): the
+    // same iteration count, costs within 1e-6 (both stop at steps < 0.1 um, not at one point).
+    EXPECT_EQ(a.iterations, b.iterations) << "trial " << t;
+    EXPECT_NEAR(a.cost, b.cost, 1e-6 * b.cost) << "trial " << t;
+    EXPECT_NEAR(a.rms_px, b.rms_px, 1e-6) << "trial " << t;
+    ++compared;
   }
+  EXPECT_GE(compared, 10);
 }
 
 // The AVX2 foot-point search (4 points at a time, lanes that need the step halving handed to the
