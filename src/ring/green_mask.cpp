@@ -267,6 +267,34 @@ void samplePlanes(const std::uint8_t *p, const std::uint8_t *last, const std::ui
   }
 }
 
+// The dark rule's 2x2 block sums of m samples (step px apart) read straight from the rows: p is
+// the first sample in row y, p1 the same column in row y1 (the sample's row in the last one),
+// last / last1 the rows' last pixels (a sample there is its own right neighbour). Each block's
+// four pixels are adjacent in memory, so no gathers; the same integer sums as the sampled planes.
+template <int BPP, int R, int G, int B>
+void blockSumsFromRows(const std::uint8_t *p, const std::uint8_t *p1, const std::uint8_t *last,
+                       const std::uint8_t *last1, int m, int step, std::uint16_t *sr,
+                       std::uint16_t *sg, std::uint16_t *sb) {
+  const size_t st = static_cast<size_t>(step) * BPP;
+  // Samples whose right neighbour lies in the row: all but possibly the last one.
+  const std::ptrdiff_t room = last - p - BPP; // bytes from the first right neighbour to last
+  const int inside = room < 0 ? 0
+                              : static_cast<int>(std::min<std::ptrdiff_t>(
+                                    m, room / static_cast<std::ptrdiff_t>(st) + 1));
+  for (int i = 0; i < inside; ++i, p += st, p1 += st) {
+    sr[i] = static_cast<std::uint16_t>(p[R] + p[BPP + R] + p1[R] + p1[BPP + R]);
+    sg[i] = static_cast<std::uint16_t>(p[G] + p[BPP + G] + p1[G] + p1[BPP + G]);
+    sb[i] = static_cast<std::uint16_t>(p[B] + p[BPP + B] + p1[B] + p1[BPP + B]);
+  }
+  for (int i = inside; i < m; ++i, p += st, p1 += st) {
+    const std::uint8_t *q = p + BPP > last ? last : p + BPP;
+    const std::uint8_t *q1 = p1 + BPP > last1 ? last1 : p1 + BPP;
+    sr[i] = static_cast<std::uint16_t>(p[R] + q[R] + p1[R] + q1[R]);
+    sg[i] = static_cast<std::uint16_t>(p[G] + q[G] + p1[G] + q1[G]);
+    sb[i] = static_cast<std::uint16_t>(p[B] + q[B] + p1[B] + q1[B]);
+  }
+}
+
 template <int BPP, int R, int G, int B>
 void maskRgb(const ImageView &img, const GreenTest &test, const cv::Rect &roi, int step,
              cv::Mat &mask, bool simd) {
@@ -297,6 +325,12 @@ void maskRgb(const ImageView &img, const GreenTest &test, const cv::Rect &roi, i
         continue;
       // 2x2 block sums: the sample, its right neighbour (the sample itself in the last column),
       // the row below (the same row in the last one) and its right neighbour.
+      if (simd) { // read straight from the two rows (integer sums: the same values)
+        blockSumsFromRows<BPP, R, G, B>(row + off, row1 + off, rowEnd - BPP, rowEnd1 - BPP, m, step,
+                                        sr, sg, sb);
+        greenDarkRun(test, sr, sg, sb, m, out + i0);
+        continue;
+      }
       for (int i = 0; i < m; ++i) {
         sr[i] = pr[i];
         sg[i] = pg[i];

@@ -471,6 +471,50 @@ TEST(GreenMask, DarkRuleMaskIsTheBlockRuleOnEveryLayout) {
   }
 }
 
+// The dark pass's block sums read straight from the rows (the SIMD path) against the sampled
+// planes (portable): the same mask bit for bit, on padded strides (a view into a wider image),
+// odd widths and every packed layout, at the detector's step 2 and at steps 1 and 3.
+TEST(GreenMask, DarkBlockSumsFromRowsMatchSampledPlanes) {
+  GreenThresholds t;
+  t.val_min = 15;
+  t.dark_margin = 4;
+  std::mt19937 rng(9);
+  std::uniform_int_distribution<int> u(0, 255);
+  for (const int width : {1920, 321, 38, 2}) {
+    const int height = 23;
+    cv::Mat wide3(height, width + 7, CV_8UC3), wide4(height, width + 5, CV_8UC4);
+    for (int j = 0; j < height; ++j) {
+      for (int i = 0; i < wide3.cols; ++i) {
+        const int g = u(rng) % 30;
+        wide3.at<cv::Vec3b>(j, i) = cv::Vec3b(static_cast<uchar>(u(rng) % (g / 2 + 4)), g,
+                                              static_cast<uchar>(u(rng) % (g / 2 + 6)));
+      }
+      for (int i = 0; i < wide4.cols; ++i) {
+        const int g = u(rng) % 30;
+        wide4.at<cv::Vec4b>(j, i) =
+            cv::Vec4b(static_cast<uchar>(u(rng) % (g / 2 + 4)), g,
+                      static_cast<uchar>(u(rng) % (g / 2 + 6)), static_cast<uchar>(u(rng)));
+      }
+    }
+    const cv::Mat img3 = wide3(cv::Rect(0, 0, width, height));
+    const cv::Mat img4 = wide4(cv::Rect(0, 0, width, height));
+    const std::pair<const cv::Mat *, PixelLayout> cases[] = {
+        {&img3, PixelLayout::RGB},  {&img3, PixelLayout::BGR},  {&img4, PixelLayout::RGBx},
+        {&img4, PixelLayout::BGRx}, {&img4, PixelLayout::xRGB}, {&img4, PixelLayout::xBGR}};
+    for (const auto &c : cases)
+      for (const int step : {1, 2, 3})
+        for (const int x0 : {0, 1}) {
+          const cv::Rect roi(x0, 0, width - x0, height);
+          cv::Mat a, b;
+          greenMask(viewOf(*c.first, c.second), t, roi, step, a, true);
+          greenMask(viewOf(*c.first, c.second), t, roi, step, b, false);
+          EXPECT_EQ(cv::countNonZero(a != b), 0)
+              << "layout " << static_cast<int>(c.second) << " step " << step << " x0 " << x0
+              << " width " << width;
+        }
+  }
+}
+
 // Against exact rendered truth (the benchmark's arm scene 60 mm / 3, frame 0, src/synth with its
 // label image): the near-frontal band at 95 mm (the ring the benchmark missed) is G ~ 8-14 DN at
 // its shaded ends, below val-min 15. With the dark rule (4 DN) the half-resolution mask covers
