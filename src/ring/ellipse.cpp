@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <cmath>
 
+#include <immintrin.h>
+
+#include "common/cpu_features.h"
+
 namespace sf {
 namespace ring {
 
@@ -186,6 +190,123 @@ double EllipseDistance::operator()(const cv::Point2d &p, double *cos_phi, double
     *sin_phi = l > 0 ? sv / l : 0;
   }
   return outside ? dist : -dist;
+}
+
+namespace {
+
+// EllipseDistance::operator() on 4 points (see there) in AVX2 without FMA: the same operations in
+// the same order, so bit-identical. Returns false (nothing written) when a point needs one of
+// the special cases (on an axis of the ellipse frame, or exactly on the ellipse).
+__attribute__((target("avx2"))) bool distance4Avx2(const cv::Point2d *p, double cx, double cy,
+                                                   double c, double s, double ea, double eb,
+                                                   double *d, double *cos_phi, double *sin_phi) {
+  double a = ea, b = eb;
+  const bool swapped = b > a;
+  if (swapped)
+    std::swap(a, b);
+  const __m256d p01 = _mm256_loadu_pd(&p[0].x), p23 = _mm256_loadu_pd(&p[2].x);
+  const __m256d px = _mm256_permute4x64_pd(_mm256_unpacklo_pd(p01, p23), 0xD8);
+  const __m256d py = _mm256_permute4x64_pd(_mm256_unpackhi_pd(p01, p23), 0xD8);
+  const __m256d dx = _mm256_sub_pd(px, _mm256_set1_pd(cx)),
+                dy = _mm256_sub_pd(py, _mm256_set1_pd(cy));
+  const __m256d C = _mm256_set1_pd(c), S = _mm256_set1_pd(s), NS = _mm256_set1_pd(-s);
+  __m256d u = _mm256_add_pd(_mm256_mul_pd(C, dx), _mm256_mul_pd(S, dy));
+  __m256d v = _mm256_add_pd(_mm256_mul_pd(NS, dx), _mm256_mul_pd(C, dy));
+  if (swapped)
+    std::swap(u, v);
+  const __m256d absMask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffffLL));
+  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0), A = _mm256_set1_pd(a),
+                B = _mm256_set1_pd(b);
+  const __m256d y0 = _mm256_and_pd(u, absMask);
+  const __m256d av = _mm256_and_pd(v, absMask);
+  const __m256d y1 =
+      _mm256_andnot_pd(_mm256_cmp_pd(av, _mm256_mul_pd(_mm256_set1_pd(1e-10), B), _CMP_LT_OQ), av);
+  const __m256d z0 = _mm256_div_pd(y0, A), z1 = _mm256_div_pd(y1, B);
+  const __m256d g = _mm256_sub_pd(_mm256_add_pd(_mm256_mul_pd(z0, z0), _mm256_mul_pd(z1, z1)), one);
+  const __m256d regular = _mm256_and_pd(
+      _mm256_and_pd(_mm256_cmp_pd(y1, zero, _CMP_GT_OQ), _mm256_cmp_pd(y0, zero, _CMP_GT_OQ)),
+      _mm256_cmp_pd(g, zero, _CMP_NEQ_UQ));
+  if (_mm256_movemask_pd(regular) != 0xF)
+    return false;
+  const double ab = a / b, r0s = ab * ab;
+  const __m256d r0 = _mm256_set1_pd(r0s), n0 = _mm256_mul_pd(r0, z0);
+  __m256d s0 = _mm256_sub_pd(z1, one);
+  alignas(32) double hn[4], hz[4], hh[4];
+  _mm256_store_pd(hn, n0);
+  _mm256_store_pd(hz, z1);
+  for (int j = 0; j < 4; ++j)
+    hh[j] = std::hypot(hn[j], hz[j]) - 1;
+  __m256d s1 = _mm256_blendv_pd(_mm256_load_pd(hh), zero, _mm256_cmp_pd(g, zero, _CMP_LT_OQ));
+  // std::clamp(0, s0, s1): 0 < s0 ? s0 : s1 < 0 ? s1 : 0.
+  __m256d sm = _mm256_blendv_pd(_mm256_blendv_pd(zero, s1, _mm256_cmp_pd(s1, zero, _CMP_LT_OQ)), s0,
+                                _mm256_cmp_pd(zero, s0, _CMP_LT_OQ));
+  const __m256d half = _mm256_set1_pd(0.5), m2 = _mm256_set1_pd(-2.0), eps = _mm256_set1_pd(1e-15);
+  __m256d active = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+  for (int it = 0; it < 100 && _mm256_movemask_pd(active); ++it) {
+    const __m256d d0 = _mm256_add_pd(sm, r0), d1 = _mm256_add_pd(sm, one);
+    const __m256d q0 = _mm256_div_pd(n0, d0), q1 = _mm256_div_pd(z1, d1);
+    const __m256d q00 = _mm256_mul_pd(q0, q0), q11 = _mm256_mul_pd(q1, q1);
+    const __m256d gg = _mm256_sub_pd(_mm256_add_pd(q00, q11), one);
+    const __m256d gt = _mm256_and_pd(active, _mm256_cmp_pd(gg, zero, _CMP_GT_OQ));
+    const __m256d lt = _mm256_and_pd(active, _mm256_cmp_pd(gg, zero, _CMP_LT_OQ));
+    s0 = _mm256_blendv_pd(s0, sm, gt);
+    s1 = _mm256_blendv_pd(s1, sm, lt);
+    active = _mm256_or_pd(gt, lt); // gg == 0 (or NaN): at the root
+    const __m256d dg =
+        _mm256_mul_pd(m2, _mm256_add_pd(_mm256_div_pd(q00, d0), _mm256_div_pd(q11, d1)));
+    const __m256d mid = _mm256_mul_pd(half, _mm256_add_pd(s0, s1));
+    __m256d sn = _mm256_blendv_pd(mid, _mm256_sub_pd(sm, _mm256_div_pd(gg, dg)),
+                                  _mm256_cmp_pd(dg, zero, _CMP_LT_OQ));
+    sn = _mm256_blendv_pd(
+        mid, sn,
+        _mm256_and_pd(_mm256_cmp_pd(sn, s0, _CMP_GT_OQ), _mm256_cmp_pd(sn, s1, _CMP_LT_OQ)));
+    const __m256d stop = _mm256_or_pd(
+        _mm256_cmp_pd(_mm256_and_pd(_mm256_sub_pd(sn, sm), absMask),
+                      _mm256_mul_pd(eps, _mm256_add_pd(one, _mm256_and_pd(sm, absMask))),
+                      _CMP_LE_OQ),
+        _mm256_or_pd(_mm256_cmp_pd(sn, s0, _CMP_EQ_OQ), _mm256_cmp_pd(sn, s1, _CMP_EQ_OQ)));
+    active = _mm256_andnot_pd(stop, active);
+    sm = _mm256_blendv_pd(sm, sn, active);
+  }
+  const __m256d x0 = _mm256_div_pd(_mm256_mul_pd(r0, y0), _mm256_add_pd(sm, r0));
+  const __m256d x1 = _mm256_div_pd(y1, _mm256_add_pd(sm, one));
+  const __m256d ex = _mm256_sub_pd(x0, y0), ey = _mm256_sub_pd(x1, y1);
+  const __m256d dist = _mm256_sqrt_pd(_mm256_add_pd(_mm256_mul_pd(ex, ex), _mm256_mul_pd(ey, ey)));
+  const __m256d outside =
+      _mm256_cmp_pd(_mm256_add_pd(_mm256_div_pd(_mm256_mul_pd(y0, y0), _mm256_set1_pd(a * a)),
+                                  _mm256_div_pd(_mm256_mul_pd(y1, y1), _mm256_set1_pd(b * b))),
+                    one, _CMP_GT_OQ);
+  const __m256d sign = _mm256_set1_pd(-0.0);
+  _mm256_storeu_pd(d, _mm256_blendv_pd(_mm256_xor_pd(dist, sign), dist, outside));
+  if (cos_phi && sin_phi) {
+    __m256d fu = _mm256_blendv_pd(x0, _mm256_xor_pd(x0, sign), _mm256_cmp_pd(u, zero, _CMP_LT_OQ));
+    __m256d fv = _mm256_blendv_pd(x1, _mm256_xor_pd(x1, sign), _mm256_cmp_pd(v, zero, _CMP_LT_OQ));
+    if (swapped)
+      std::swap(fu, fv);
+    const __m256d cu = _mm256_div_pd(fu, _mm256_set1_pd(ea)),
+                  sv = _mm256_div_pd(fv, _mm256_set1_pd(eb));
+    const __m256d l = _mm256_sqrt_pd(_mm256_add_pd(_mm256_mul_pd(cu, cu), _mm256_mul_pd(sv, sv)));
+    const __m256d pos = _mm256_cmp_pd(l, zero, _CMP_GT_OQ);
+    _mm256_storeu_pd(cos_phi, _mm256_blendv_pd(one, _mm256_div_pd(cu, l), pos));
+    _mm256_storeu_pd(sin_phi, _mm256_blendv_pd(zero, _mm256_div_pd(sv, l), pos));
+  }
+  return true;
+}
+
+} // namespace
+
+void EllipseDistance::many(const cv::Point2d *p, int n, double *d, double *cos_phi, double *sin_phi,
+                           bool simd) const {
+  const bool phase = cos_phi && sin_phi;
+  int i = 0;
+  if (simd && cpuHasAvx2())
+    for (; i + 4 <= n; i += 4)
+      if (!distance4Avx2(p + i, e_.cx, e_.cy, c_, s_, e_.a, e_.b, d + i,
+                         phase ? cos_phi + i : nullptr, phase ? sin_phi + i : nullptr))
+        for (int j = i; j < i + 4; ++j)
+          d[j] = (*this)(p[j], phase ? cos_phi + j : nullptr, phase ? sin_phi + j : nullptr);
+  for (; i < n; ++i)
+    d[i] = (*this)(p[i], phase ? cos_phi + i : nullptr, phase ? sin_phi + i : nullptr);
 }
 
 double orthogonalDistance(const Ellipse &e, const cv::Point2d &p, double *phase) {

@@ -49,6 +49,12 @@ public:
       : e_(e), c_(std::cos(e.theta)), s_(std::sin(e.theta)) {}
   double operator()(const cv::Point2d &p, double *cos_phi = nullptr,
                     double *sin_phi = nullptr) const;
+  // operator() for p[0..n): d[i] and the foot phases (cos_phi, sin_phi: both or neither). With
+  // simd, 4 points at a time in AVX2 where the CPU has it (no FMA, operator()'s operations in
+  // its order: bit-identical; a group with a point on an axis or on the ellipse goes through
+  // operator()).
+  void many(const cv::Point2d *p, int n, double *d, double *cos_phi, double *sin_phi,
+            bool simd = true) const;
 
 private:
   Ellipse e_;

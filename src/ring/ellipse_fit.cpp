@@ -662,8 +662,7 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
   G.WiN.resize(5 * static_cast<size_t>(n));
   // Start at the foot points on the initial ellipse (their phases as unit vectors directly).
   const EllipseDistance initDistance(init);
-  for (int i = 0; i < n; ++i)
-    initDistance(pts[i], &G.cs[i], &G.sn[i]);
+  initDistance.many(pts.data(), n, G.d2.data(), G.cs.data(), G.sn.data(), p.simd);
   // Parameters (cx, cy, a, b, theta).
   Eigen::Matrix<double, 5, 1> x;
   x << init.cx, init.cy, init.a, init.b, init.theta;
@@ -963,10 +962,9 @@ bool refineEllipseGeometric(const std::vector<cv::Point2d> &pts, const Ellipse &
   int ni = 0;
   double ss = 0;
   const EllipseDistance distance(e);
+  distance.many(pts.data(), n, out.residual.data(), G.csNew.data(), G.snNew.data(), p.simd);
   for (int i = 0; i < n; ++i) {
-    double cp, sp;
-    out.residual[i] = distance(pts[i], &cp, &sp);
-    out.phase[i] = std::atan2(sp, cp);
+    out.phase[i] = std::atan2(G.snNew[i], G.csNew[i]);
     if (std::abs(out.residual[i]) < p.inlier_threshold) {
       use[i] = 1;
       ++ni;

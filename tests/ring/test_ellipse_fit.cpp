@@ -701,6 +701,46 @@ TEST(Ellipse, WarmStartedDistanceMatchesBisection) {
 
 // The geometric fit's update for the Jacobian rows ax = (1, 0, ...) and ay = (0, 1, ...) gives
 // exactly the two full rank-1 updates it replaces.
+// EllipseDistance::many (4 points at a time in AVX2) equals operator() bit for bit: distances
+// and foot phases of points inside, outside, near and on the ellipse, on its axes (the special
+// cases, done by operator()), for thin, round and b > a ellipses, odd counts (the tail).
+TEST(Ellipse, BatchDistanceIsBitIdenticalToSingle) {
+  std::mt19937 rng(37);
+  std::uniform_real_distribution<double> U(0, 1);
+  int special = 0;
+  for (int t = 0; t < 300; ++t) {
+    const double a = 3 + 200 * U(rng), b = a * (t % 3 == 0 ? 0.03 + 0.2 * U(rng) : U(rng) * 1.5);
+    const Ellipse e = E(640 * U(rng), 360 * U(rng), a, std::max(b, 0.5), 6 * U(rng) - 3);
+    const int n = 1 + static_cast<int>(80 * U(rng));
+    std::vector<cv::Point2d> pts(n);
+    for (int i = 0; i < n; ++i) {
+      const double phi = 2 * CV_PI * U(rng), r = (i % 5 == 0) ? 1.0 : 2 * U(rng);
+      cv::Point2d q = e.point(phi);
+      pts[i] = cv::Point2d(e.cx, e.cy) + r * (q - cv::Point2d(e.cx, e.cy));
+      if (i % 11 == 3) { // on an axis of the ellipse frame
+        pts[i] = cv::Point2d(e.cx, e.cy) +
+                 1.7 * U(rng) * a * cv::Point2d(std::cos(e.theta), std::sin(e.theta));
+        ++special;
+      }
+      if (i % 13 == 7)
+        pts[i] = cv::Point2d(e.cx, e.cy); // the centre
+    }
+    const EllipseDistance dist(e);
+    std::vector<double> d(n), c(n), sn(n), d2(n);
+    dist.many(pts.data(), n, d.data(), c.data(), sn.data());
+    dist.many(pts.data(), n, d2.data(), nullptr, nullptr);
+    for (int i = 0; i < n; ++i) {
+      double cc, ss;
+      const double r = dist(pts[i], &cc, &ss);
+      EXPECT_EQ(d[i], r) << "trial " << t << " point " << i;
+      EXPECT_EQ(d2[i], r) << "trial " << t << " point " << i;
+      EXPECT_EQ(c[i], cc) << "trial " << t << " point " << i;
+      EXPECT_EQ(sn[i], ss) << "trial " << t << " point " << i;
+    }
+  }
+  EXPECT_GT(special, 100);
+}
+
 TEST(EllipseFit, UnitPairUpdateMatchesTwoOuterProducts) {
   std::mt19937 gen(3);
   std::normal_distribution<double> N(0, 10);
