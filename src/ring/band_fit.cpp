@@ -349,7 +349,22 @@ void buildSampleRing(SampleRing &s) {
 
 // hint: a sample index to start from (the previous point's, points being ordered along the
 // edge), or -1.
-int nearestSample(const SampleRing &s, double px, double py, int hint) {
+// Squared distances of (px, py) to the run centres, 4 at a time in AVX2 (no FMA: the scalar
+// expression's operations in its order, bit-identical).
+__attribute__((target("avx2"))) void runDistancesAvx2(const SampleRing &s, double px, double py,
+                                                      double *dc2) {
+  const __m256d X = _mm256_set1_pd(px), Y = _mm256_set1_pd(py);
+  int g = 0;
+  for (; g + 4 <= kGroups; g += 4) {
+    const __m256d ex = _mm256_sub_pd(X, _mm256_loadu_pd(s.gx + g));
+    const __m256d ey = _mm256_sub_pd(Y, _mm256_loadu_pd(s.gy + g));
+    _mm256_storeu_pd(dc2 + g, _mm256_add_pd(_mm256_mul_pd(ex, ex), _mm256_mul_pd(ey, ey)));
+  }
+  for (; g < kGroups; ++g)
+    dc2[g] = (px - s.gx[g]) * (px - s.gx[g]) + (py - s.gy[g]) * (py - s.gy[g]);
+}
+
+int nearestSample(const SampleRing &s, double px, double py, int hint, bool simd) {
   double best = 1e300;
   int bj = -1;
   if (hint >= 0 && s.ok[hint]) {
@@ -357,10 +372,14 @@ int nearestSample(const SampleRing &s, double px, double py, int hint) {
     bj = hint;
   }
   double sb = std::sqrt(best);
+  double runD2[kGroups];
+  if (simd)
+    runDistancesAvx2(s, px, py, runD2);
   for (int g = 0; g < kGroups; ++g) {
     if (s.gr[g] < 0)
       continue;
-    const double dc2 = (px - s.gx[g]) * (px - s.gx[g]) + (py - s.gy[g]) * (py - s.gy[g]);
+    const double dc2 =
+        simd ? runD2[g] : (px - s.gx[g]) * (px - s.gx[g]) + (py - s.gy[g]) * (py - s.gy[g]);
     const double reach = s.gr[g] + sb;
     if (bj >= 0 && dc2 > reach * reach * (1 + 1e-9))
       continue; // every sample of the run is farther than the best
@@ -760,7 +779,8 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     m.half_bend = cv::Vec3d(0, 0, 0);
   if (np < 9)
     m.bend_asym = cv::Vec3d(0, 0, 0);
-  const int L = kLanes; // tang_ row length
+  const int L = kLanes;                              // tang_ row length
+  const bool footSimd = P.simd_foot && cpuHasAvx2(); // the bit-identical AVX2 kernels
   const cv::Vec3d ref = std::abs(m.normal[0]) < 0.9 ? cv::Vec3d(1, 0, 0) : cv::Vec3d(0, 1, 0);
 
   // Points and their starting phases: nearest of 180 samples of the projected circle. The
@@ -790,7 +810,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     int hint = -1;
     for (size_t ii = 0; ii < use; ++ii) {
       const cv::Point2d &p = (*pts[k])[(ii * m_k) / use];
-      const int bj = nearestSample(ring, p.x, p.y, hint);
+      const int bj = nearestSample(ring, p.x, p.y, hint, footSimd);
       if (bj < 0)
         return false;
       hint = bj;
@@ -808,7 +828,6 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
                0.0); // no slide, no basin test before the first iteration
 
   const double tol2 = P.foot_tol_px * P.foot_tol_px;
-  const bool footSimd = P.simd_foot && cpuHasAvx2();
   auto edgeGeoms = [&](const BandModel &mm, EdgeGeom g[2]) {
     for (int k = 0; k < 2; ++k)
       if (have[k])

@@ -75,9 +75,9 @@ struct BandFitParams {
   // Start each inlier's foot search in a try where the first-order slide along its curve puts it.
   bool predict_slide = true;
   bool simd = true; // AVX2 + FMA kernels where the CPU has them (false: portable code)
-  // The foot-point searches (also the re-seeding ones) and the predicted slides 4 points at a
-  // time in AVX2 where the CPU has it; bit-identical to the portable loops (no FMA, the same
-  // operations in the same order; test_band_fit).
+  // The foot-point searches (also the re-seeding ones), the predicted slides and the start's
+  // nearest-sample distances 4 at a time in AVX2 where the CPU has it; bit-identical to the
+  // portable loops (no FMA, the same operations in the same order; test_band_fit).
   bool simd_foot = true;
 };
 

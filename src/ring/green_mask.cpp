@@ -281,7 +281,36 @@ void blockSumsFromRows(const std::uint8_t *p, const std::uint8_t *p1, const std:
   const int inside = room < 0 ? 0
                               : static_cast<int>(std::min<std::ptrdiff_t>(
                                     m, room / static_cast<std::ptrdiff_t>(st) + 1));
-  for (int i = 0; i < inside; ++i, p += st, p1 += st) {
+  int i = 0;
+  if (step == 2 && inside > 0) {
+    // The samples' blocks tile the two rows: the column sums first (16 bytes at a time, SSE2),
+    // then each block adds its two columns.
+    constexpr int kMaxBytes = 2 * 256 * 4; // maskRgb's chunk of 256 samples
+    alignas(16) std::uint16_t col[kMaxBytes + 16];
+    const int bytes = std::min(inside * 2 * BPP, kMaxBytes);
+    int k = 0;
+    const __m128i zero = _mm_setzero_si128();
+    for (; k + 16 <= bytes; k += 16) {
+      const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i *>(p + k));
+      const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i *>(p1 + k));
+      _mm_store_si128(reinterpret_cast<__m128i *>(col + k),
+                      _mm_add_epi16(_mm_unpacklo_epi8(a, zero), _mm_unpacklo_epi8(b, zero)));
+      _mm_store_si128(reinterpret_cast<__m128i *>(col + k + 8),
+                      _mm_add_epi16(_mm_unpackhi_epi8(a, zero), _mm_unpackhi_epi8(b, zero)));
+    }
+    for (; k < bytes; ++k)
+      col[k] = static_cast<std::uint16_t>(p[k] + p1[k]);
+    const int n = bytes / (2 * BPP);
+    for (; i < n; ++i) {
+      const std::uint16_t *c = col + 2 * BPP * i;
+      sr[i] = static_cast<std::uint16_t>(c[R] + c[BPP + R]);
+      sg[i] = static_cast<std::uint16_t>(c[G] + c[BPP + G]);
+      sb[i] = static_cast<std::uint16_t>(c[B] + c[BPP + B]);
+    }
+    p += n * st;
+    p1 += n * st;
+  }
+  for (; i < inside; ++i, p += st, p1 += st) {
     sr[i] = static_cast<std::uint16_t>(p[R] + p[BPP + R] + p1[R] + p1[BPP + R]);
     sg[i] = static_cast<std::uint16_t>(p[G] + p[BPP + G] + p1[G] + p1[BPP + G]);
     sb[i] = static_cast<std::uint16_t>(p[B] + p[BPP + B] + p1[B] + p1[BPP + B]);
