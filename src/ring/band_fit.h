@@ -75,6 +75,10 @@ struct BandFitParams {
   // Start each inlier's foot search in a try where the first-order slide along its curve puts it.
   bool predict_slide = true;
   bool simd = true; // AVX2 + FMA kernels where the CPU has them (false: portable code)
+  // The foot-point searches (also the re-seeding ones), the predicted slides and the start's
+  // nearest-sample distances 4 at a time in AVX2 where the CPU has it; bit-identical to the
+  // portable loops (no FMA, the same operations in the same order; test_band_fit).
+  bool simd_foot = true;
 };
 
 struct BandFitResult {
@@ -108,6 +112,9 @@ private:
   std::vector<double> res_, scratch_;
   std::vector<double> hess_; // curvature weights of the normal equations
   std::vector<double> tang_; // 8 per point: foot-phase slide per unit step of each parameter
+  std::vector<Pt> seeds_;    // the re-seeded points' plane phases, searched 4 at a time
+  std::vector<int> seed_idx_;
+  std::vector<double> seed_res_;
 };
 
 } // namespace ring

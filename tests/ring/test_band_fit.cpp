@@ -308,8 +308,10 @@ TEST(BandFit, SpeedSettingsFindThePlainSearchOptimum) {
               same, n, thin, round, worst);
 }
 
-// The AVX2 normal equations and the portable ones give the same fit up to rounding.
+// The AVX2 normal equations (4 points at a time) and the portable ones give the same fit up to
+// rounding: the same iterations, the same optimum.
 TEST(BandFit, SimdAndPortableNormalEquationsAgree) {
+  int compared = 0;
   const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
   std::mt19937 rng(23);
   BandFitter fitter;
@@ -331,7 +333,61 @@ TEST(BandFit, SimdAndPortableNormalEquationsAgree) {
       continue;
     EXPECT_LT(cv::norm(a.model.center - b.model.center), 1e-4) << "trial " << t;
     EXPECT_LT(axisAngleDeg(a.model.normal, b.model.normal), 1e-4) << "trial " << t;
+    // The same steps up to rounding (the 4-points-at-a-time sums, fused multiply-adds): the
+    // same iteration count, costs within 1e-6 (both stop at steps < 0.1 um, not at one point).
+    EXPECT_EQ(a.iterations, b.iterations) << "trial " << t;
+    EXPECT_NEAR(a.cost, b.cost, 1e-6 * b.cost) << "trial " << t;
+    EXPECT_NEAR(a.rms_px, b.rms_px, 1e-6) << "trial " << t;
+    ++compared;
   }
+  EXPECT_GE(compared, 10);
+}
+
+// The AVX2 foot-point search (4 points at a time, lanes that need the step halving handed to the
+// scalar steps) gives the portable search's fit bit for bit: every model component, cost, rms
+// and iteration count equal. Thin (grazing) and round bands, exact and noisy points with
+// outliers, starts close to and far from the optimum (far starts halve steps near the tips of
+// thin ellipses), two-edge and one-edge fits, edges whose point counts are not multiples of 4.
+TEST(BandFit, SimdFootSearchIsBitIdenticalToPortable) {
+  const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
+  std::mt19937 rng(29);
+  BandFitter fitter;
+  BandFitParams vec, portable;
+  vec.simd = portable.simd = false; // the normal equations the same on both sides
+  portable.simd_foot = false;
+  int fits = 0;
+  for (int t = 0; t < 40; ++t) {
+    const BandModel truth = randomBand(rng, 40, 120, 0.025 * (t % 3));
+    std::vector<cv::Point2d> pts[2];
+    bandPoints(cam, truth, pts, t % 2 ? 0.1 : 0, rng, t % 2 ? 0.05 : 0);
+    if (pts[0].size() < 20 || pts[1].size() < 20)
+      continue;
+    pts[0].resize(pts[0].size() - t % 4); // tails of 0-3 points
+    const std::vector<cv::Point2d> *pp[2] = {&pts[0], &pts[1]};
+    const std::vector<cv::Point2d> *one[2] = {&pts[0], nullptr};
+    const int side[2] = {-1, 1};
+    const BandModel start = perturbed(truth, rng, t % 4 < 2 ? 0.3 : 2.0, t % 4 < 2 ? 0.035 : 0.2);
+    for (int edges = 1; edges <= 2; ++edges) {
+      BandFitResult a, b;
+      const bool oa = fitter.fit(edges == 2 ? pp : one, side, cam, kR, kW, start, vec, a);
+      const bool ob = fitter.fit(edges == 2 ? pp : one, side, cam, kR, kW, start, portable, b);
+      ASSERT_EQ(oa, ob) << "trial " << t << " edges " << edges;
+      if (!oa)
+        continue;
+      ++fits;
+      for (int q = 0; q < 3; ++q) {
+        EXPECT_EQ(a.model.center[q], b.model.center[q]) << "trial " << t;
+        EXPECT_EQ(a.model.normal[q], b.model.normal[q]) << "trial " << t;
+        EXPECT_EQ(a.model.half_bend[q], b.model.half_bend[q]) << "trial " << t;
+        EXPECT_EQ(a.model.bend_asym[q], b.model.bend_asym[q]) << "trial " << t;
+      }
+      EXPECT_EQ(a.cost, b.cost) << "trial " << t;
+      EXPECT_EQ(a.rms_px, b.rms_px) << "trial " << t;
+      EXPECT_EQ(a.inlier_ratio, b.inlier_ratio) << "trial " << t;
+      EXPECT_EQ(a.iterations, b.iterations) << "trial " << t;
+    }
+  }
+  EXPECT_GT(fits, 40);
 }
 
 // A band on a connector between pieces of different curvature (the synthetic arm's rings: a

@@ -477,6 +477,65 @@ TEST(EllipseFit, FoldedEliminationMatchesReference) {
   EXPECT_GT(compared, 200);
 }
 
+// The 4-wide AVX2 main and trial passes (GeometricParams::simd) take the portable loops' steps:
+// the same iteration count and the same ellipse to rounding (< 1e-6 px, as the folded
+// elimination against the reference), on full and half arcs with noise and outliers, point
+// counts that are not multiples of 4 (the scalar tail), far starts (IRLS steps, indefinite
+// Newton systems and phase steps >= 0.05 rad, rotated lane by lane) and the placement stop.
+TEST(EllipseFit, SimdPassesMatchPortable) {
+  std::mt19937 rng(31);
+  std::uniform_real_distribution<double> U(0, 1);
+  int compared = 0, its = 0;
+  double worst = 0;
+  for (int t = 0; t < 240; ++t) {
+    const Ellipse e = E(640, 360, 30 + 120 * U(rng), 12 + 40 * U(rng), 3 * U(rng));
+    const double span = (0.4 + 1.6 * U(rng)) * CV_PI;
+    const int n = 7 + static_cast<int>(300 * U(rng));
+    auto pts = arc(e, 6 * U(rng), span, n, 0.05 + 0.3 * U(rng), rng);
+    for (int j = 0; j < n; j += 9 + t % 7)
+      pts[j] += e.normal(0.3 * j) * (1 + 3 * U(rng)); // outliers
+    Ellipse init = e;
+    if (t % 3 == 0) { // far start
+      init.cx += 6 * U(rng) - 3;
+      init.a *= 0.9;
+      init.theta += 0.1;
+    } else {
+      RansacResult r;
+      if (!ransacEllipse(pts, RansacParams(), rng, r))
+        continue;
+      init = r.ellipse;
+    }
+    GeometricParams vec, portable;
+    portable.simd = false;
+    if (t % 4 == 1)
+      vec.stop_step_px = portable.stop_step_px = 0.01;
+    GeometricResult gv, gp;
+    const bool okV = refineEllipseGeometric(pts, init, vec, gv);
+    const bool okP = refineEllipseGeometric(pts, init, portable, gp);
+    ASSERT_EQ(okV, okP) << "trial " << t;
+    if (!okV)
+      continue;
+    EXPECT_EQ(gv.iterations, gp.iterations) << "trial " << t;
+    EXPECT_EQ(gv.converged, gp.converged) << "trial " << t;
+    EXPECT_NEAR(gv.sigma, gp.sigma, 1e-12) << "trial " << t;
+    EXPECT_NEAR(gv.ellipse.cx, gp.ellipse.cx, 1e-6) << "trial " << t;
+    EXPECT_NEAR(gv.ellipse.cy, gp.ellipse.cy, 1e-6) << "trial " << t;
+    EXPECT_NEAR(gv.ellipse.a, gp.ellipse.a, 1e-6) << "trial " << t;
+    EXPECT_NEAR(gv.ellipse.b, gp.ellipse.b, 1e-6) << "trial " << t;
+    EXPECT_NEAR(angDiff(gv.ellipse.theta, gp.ellipse.theta) * gv.ellipse.a, 0, 1e-6);
+    worst = std::max(
+        {worst, std::abs(gv.ellipse.cx - gp.ellipse.cx), std::abs(gv.ellipse.cy - gp.ellipse.cy),
+         std::abs(gv.ellipse.a - gp.ellipse.a), std::abs(gv.ellipse.b - gp.ellipse.b)});
+    EXPECT_NEAR(gv.rms, gp.rms, 1e-7);
+    EXPECT_EQ(gv.inlier_ratio, gp.inlier_ratio);
+    its += gv.iterations;
+    ++compared;
+  }
+  std::printf("AVX2 passes: %d fits compared, %d iterations, worst difference %.2g px\n", compared,
+              its, worst);
+  EXPECT_GT(compared, 200);
+}
+
 // The placement pass's stop (steps < 0.01 px) ends near the full fit (half and full arcs with
 // edge-like noise: worst 0.037 px, on a half arc's flat valley; the next pass's points move the
 // ellipse by 0.1-0.3 px) and never takes more iterations.
@@ -642,6 +701,46 @@ TEST(Ellipse, WarmStartedDistanceMatchesBisection) {
 
 // The geometric fit's update for the Jacobian rows ax = (1, 0, ...) and ay = (0, 1, ...) gives
 // exactly the two full rank-1 updates it replaces.
+// EllipseDistance::many (4 points at a time in AVX2) equals operator() bit for bit: distances
+// and foot phases of points inside, outside, near and on the ellipse, on its axes (the special
+// cases, done by operator()), for thin, round and b > a ellipses, odd counts (the tail).
+TEST(Ellipse, BatchDistanceIsBitIdenticalToSingle) {
+  std::mt19937 rng(37);
+  std::uniform_real_distribution<double> U(0, 1);
+  int special = 0;
+  for (int t = 0; t < 300; ++t) {
+    const double a = 3 + 200 * U(rng), b = a * (t % 3 == 0 ? 0.03 + 0.2 * U(rng) : U(rng) * 1.5);
+    const Ellipse e = E(640 * U(rng), 360 * U(rng), a, std::max(b, 0.5), 6 * U(rng) - 3);
+    const int n = 1 + static_cast<int>(80 * U(rng));
+    std::vector<cv::Point2d> pts(n);
+    for (int i = 0; i < n; ++i) {
+      const double phi = 2 * CV_PI * U(rng), r = (i % 5 == 0) ? 1.0 : 2 * U(rng);
+      cv::Point2d q = e.point(phi);
+      pts[i] = cv::Point2d(e.cx, e.cy) + r * (q - cv::Point2d(e.cx, e.cy));
+      if (i % 11 == 3) { // on an axis of the ellipse frame
+        pts[i] = cv::Point2d(e.cx, e.cy) +
+                 1.7 * U(rng) * a * cv::Point2d(std::cos(e.theta), std::sin(e.theta));
+        ++special;
+      }
+      if (i % 13 == 7)
+        pts[i] = cv::Point2d(e.cx, e.cy); // the centre
+    }
+    const EllipseDistance dist(e);
+    std::vector<double> d(n), c(n), sn(n), d2(n);
+    dist.many(pts.data(), n, d.data(), c.data(), sn.data());
+    dist.many(pts.data(), n, d2.data(), nullptr, nullptr);
+    for (int i = 0; i < n; ++i) {
+      double cc, ss;
+      const double r = dist(pts[i], &cc, &ss);
+      EXPECT_EQ(d[i], r) << "trial " << t << " point " << i;
+      EXPECT_EQ(d2[i], r) << "trial " << t << " point " << i;
+      EXPECT_EQ(c[i], cc) << "trial " << t << " point " << i;
+      EXPECT_EQ(sn[i], ss) << "trial " << t << " point " << i;
+    }
+  }
+  EXPECT_GT(special, 100);
+}
+
 TEST(EllipseFit, UnitPairUpdateMatchesTwoOuterProducts) {
   std::mt19937 gen(3);
   std::normal_distribution<double> N(0, 10);
