@@ -240,10 +240,71 @@ int hypothesesNeeded(double w, int k, double confidence) {
   return need < INT_MAX ? std::max(1, static_cast<int>(need)) : INT_MAX;
 }
 
+// Keeps e (truncated Sampson cost c) among the p.alternatives + 1 best distinct hypotheses in
+// out.alternatives (sorted by cost): a hypothesis within p.alternative_separation of a kept one
+// replaces it only when it scores better; the list holds one more than asked for, the winner.
+void keepDistinct(const Ellipse &e, double c, const RansacParams &p, RansacResult &out) {
+  auto &alt = out.alternatives;
+  auto &cost = out.alternative_cost;
+  const size_t cap = static_cast<size_t>(std::max(0, p.alternatives)) + 1;
+  auto near = [&p](const Ellipse &u, const Ellipse &v) {
+    const double tol = p.alternative_separation * std::max(u.a, v.a);
+    return std::hypot(u.cx - v.cx, u.cy - v.cy) <= tol && std::abs(u.a - v.a) <= tol &&
+           std::abs(u.b - v.b) <= tol;
+  };
+  for (size_t i = 0; i < alt.size(); ++i)
+    if (near(alt[i], e)) {
+      if (!(c < cost[i]))
+        return;
+      alt.erase(alt.begin() + static_cast<long>(i));
+      cost.erase(cost.begin() + static_cast<long>(i));
+      break;
+    }
+  size_t at = 0;
+  while (at < alt.size() && cost[at] <= c)
+    ++at;
+  if (at >= cap)
+    return;
+  alt.insert(alt.begin() + static_cast<long>(at), e);
+  cost.insert(cost.begin() + static_cast<long>(at), c);
+  if (alt.size() > cap) {
+    alt.pop_back();
+    cost.pop_back();
+  }
+}
+
+// One round of ransacEllipse (below).
+bool ransacRound(const std::vector<cv::Point2d> &pts, const RansacParams &p, std::mt19937 &rng,
+                 RansacResult &out);
+
 } // namespace
 
 bool ransacEllipse(const std::vector<cv::Point2d> &pts, const RansacParams &p, std::mt19937 &rng,
                    RansacResult &out) {
+  if (ransacRound(pts, p, rng, out))
+    return true;
+  // No hypothesis was an acceptable ellipse: rounds with larger samples (retry_sample_fraction,
+  // then twice that), each drawn only while the previous one had none.
+  RansacParams q = p;
+  int drawn = out.hypotheses;
+  for (int round = 0; round < 2 && out.valid_hypotheses == 0 && out.hypotheses > 0; ++round) {
+    const double f = std::min(1.0, p.retry_sample_fraction * (round + 1));
+    if (!(f > q.sample_fraction))
+      break;
+    q.sample_fraction = f;
+    const bool ok = ransacRound(pts, q, rng, out);
+    drawn += out.hypotheses;
+    out.hypotheses = drawn;
+    if (ok)
+      return true;
+  }
+  return false;
+}
+
+namespace {
+
+bool ransacRound(const std::vector<cv::Point2d> &pts, const RansacParams &p, std::mt19937 &rng,
+                 RansacResult &out) {
   out = RansacResult();
   const int n = static_cast<int>(pts.size());
   const int k =
@@ -279,8 +340,11 @@ bool ransacEllipse(const std::vector<cv::Point2d> &pts, const RansacParams &p, s
     ++out.hypotheses;
     if (!fitEllipseTaubin(sample.data(), k, nullptr, e) || !p.limits.accept(e))
       continue;
+    ++out.valid_hypotheses;
     int inliers = 0;
     const double c = msacCost(pts, e.conic(), t2, &inliers);
+    if (p.alternatives > 0)
+      keepDistinct(e, c, p, out);
     if (c < best) {
       best = c;
       bestE = e;
@@ -290,6 +354,10 @@ bool ransacEllipse(const std::vector<cv::Point2d> &pts, const RansacParams &p, s
   }
   if (best >= 1e300)
     return false;
+  if (!out.alternatives.empty()) { // the winner (lowest cost) heads the list
+    out.alternatives.erase(out.alternatives.begin());
+    out.alternative_cost.erase(out.alternative_cost.begin());
+  }
   // Local optimisation: refit on the inliers while the cost drops.
   for (int lo = 0; lo < 3; ++lo) {
     const Conic q = bestE.conic();
@@ -324,6 +392,8 @@ bool ransacEllipse(const std::vector<cv::Point2d> &pts, const RansacParams &p, s
   out.ok = ni >= 5;
   return out.ok;
 }
+
+} // namespace
 
 double arcCoverage(const std::vector<double> &phases, const std::vector<std::uint8_t> *use) {
   bool bins[360] = {};

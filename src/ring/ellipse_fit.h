@@ -61,6 +61,19 @@ struct RansacParams {
   // more than `iterations`. 0 (or >= 1): always `iterations` (default: at 0.999 the benchmark
   // lost 2 of 116 rings and the half-arc centre RMS rose 0.447 -> 0.467 px, docs/ringdetect.md).
   double confidence = 0;
+  // Up to this many runner-up hypotheses are kept in RansacResult::alternatives: the best by
+  // score that differ from the winner and from each other by more than alternative_separation
+  // (of the larger semi-axis, in centre or either semi-axis). On a short or contaminated arc the
+  // winner is often not the basin of the edge's ellipse, and which hypothesis wins depends on
+  // the draw; a caller whose refinement of the winner is rejected refines these instead.
+  int alternatives = 3;
+  double alternative_separation = 0.1;
+  // A round in which no hypothesis is an acceptable ellipse is drawn again with samples of this
+  // fraction, and if that one has none either, of twice it: on the thin edge of an edge-on band
+  // (b/a 0.04, b ~ 6 px) the integer contour points make most 10 % samples' conics hyperbolas,
+  // and some draws had none of 64 left (the benchmark's 65 and 75 mm edge-on bands, each lost
+  // by one of five seeds); larger samples average the quantisation out. 0: no further round.
+  double retry_sample_fraction = 0.3;
   EllipseLimits limits;
 };
 
@@ -68,9 +81,14 @@ struct RansacResult {
   bool ok = false;
   Ellipse ellipse;
   double inlier_ratio = 0;
-  double rms = 0;     // RMS Sampson distance of the inliers (px)
-  int hypotheses = 0; // drawn (adaptive stopping may end before RansacParams::iterations)
+  double rms = 0;           // RMS Sampson distance of the inliers (px)
+  int hypotheses = 0;       // drawn (adaptive stopping may end before RansacParams::iterations)
+  int valid_hypotheses = 0; // of the last round: those whose fit is an acceptable ellipse
   std::vector<std::uint8_t> inlier;
+  // Distinct runner-up hypotheses, best score first (RansacParams::alternatives), as drawn (not
+  // refitted on their inliers), with their truncated Sampson costs; the winner is not among them.
+  std::vector<Ellipse> alternatives;
+  std::vector<double> alternative_cost;
 };
 
 // pts must be ordered along the arc (contour order). rng is the caller's, so runs are repeatable.

@@ -142,19 +142,70 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
   }
   RansacParams rp = P.ransac;
   rp.limits = edgeLimits(P.ransac.limits);
+  if (!P.other_starts)
+    rp.alternatives = 0;
   // The draws come from the edge's own contour: its fit does not depend on which other edges
   // were fitted before it, in this frame or earlier ones (another green object in view, a
   // temporal start of another edge, the frame count since reset()).
   rng_.seed(edgeSeed(seed_, pts));
-  if (!ransacEllipse(und_, rp, rng_, ransac_))
-    return false;
-  stats_.edges_fitted++;
-  const Ellipse e = ransac_.ellipse;
-  phases_.clear();
-  for (size_t i = 0; i < und_.size(); ++i)
-    if (ransac_.inlier[i])
-      phases_.push_back(e.phaseOf(und_[i]));
-  return refineEdge(img, pts, closed, e, P.refine_twice ? 2 : 1, w);
+  const bool drawn = ransacEllipse(und_, rp, rng_, ransac_);
+  if (drawn) {
+    stats_.edges_fitted++;
+    const Ellipse e = ransac_.ellipse;
+    phases_.clear();
+    for (size_t i = 0; i < und_.size(); ++i)
+      if (ransac_.inlier[i])
+        phases_.push_back(e.phaseOf(und_[i]));
+    if (refineEdge(img, pts, closed, e, P.refine_twice ? 2 : 1, w) && accepted(w.fit))
+      return true;
+  }
+  const bool have = drawn && !w.pts.empty();
+  return P.other_starts ? refitFromOtherStarts(img, pts, closed, have, w) : have;
+}
+
+// The winning RANSAC hypothesis gave no accepted fit (or RANSAC none at all): on a short arc,
+// an arc with a run of border or corner points, or an edge-on band whose integer contour points
+// make most samples hyperbolas, which hypothesis wins depends on the draw, and the geometric
+// refinement ends in the basin it starts in. The distinct runner-up hypotheses and one start
+// that does not depend on the draw (the Taubin fit of all the contour points) are refined too;
+// of the accepted fits the one that explains most of the edge's points (inlier ratio x sub-pixel
+// points, i.e. arc length: not phase, which favours too small ellipses) is kept, the
+// lower residual breaking ties. have: w holds the winner's (rejected) fit, kept when no other
+// start is accepted.
+bool RingDetector::refitFromOtherStarts(const ImageView &img, const std::vector<cv::Point2d> &pts,
+                                        bool closed, bool have, EdgeWork &w) {
+  const RingDetectorParams &P = params_;
+  starts_.assign(ransac_.alternatives.begin(), ransac_.alternatives.end());
+  RansacParams rp = P.ransac;
+  rp.limits = edgeLimits(P.ransac.limits);
+  Ellipse all;
+  if (fitEllipseTaubin(und_, all) && rp.limits.accept(all))
+    starts_.push_back(all);
+  bool found = false;
+  double bestScore = -1, bestRms = 0;
+  for (const Ellipse &e : starts_) {
+    const Conic q = e.conic();
+    phases_.clear();
+    for (const cv::Point2d &p : und_)
+      if (std::abs(sampsonDistance(q, p.x, p.y)) < rp.inlier_threshold)
+        phases_.push_back(e.phaseOf(p));
+    alt_work_.cand = w.cand;
+    alt_work_.pts.clear();
+    stats_.edges_restarted++;
+    const bool okA = refineEdge(img, pts, closed, e, P.refine_twice ? 2 : 1, alt_work_);
+    if (!okA || !accepted(alt_work_.fit))
+      continue;
+    const double score = alt_work_.fit.inlier_ratio * alt_work_.fit.points;
+    if (found && (score < bestScore || (score == bestScore && alt_work_.fit.rms >= bestRms)))
+      continue;
+    found = true;
+    bestScore = score;
+    bestRms = alt_work_.fit.rms;
+    w.fit = alt_work_.fit;
+    w.pts.swap(alt_work_.pts);
+    w.closed = alt_work_.closed;
+  }
+  return found || have;
 }
 
 // Convergence step of the geometric fit of a placement pass (px; the final pass keeps its own).

@@ -54,6 +54,9 @@ struct RingDetectorParams {
   bool dark_candidates = true;
   double dark_min_band_level = 8.0;
   double dark_min_contrast = 10.0;
+  // An edge whose RANSAC winner gives no accepted fit is refined from the runner-up hypotheses
+  // and the Taubin fit of all its points too (refitFromOtherStarts).
+  bool other_starts = false;
   RansacParams ransac;
   GeometricParams geometric;
   EdgeSearchParams edges;
@@ -200,6 +203,7 @@ struct RingDetection {
 struct DetectorStats {
   int candidates = 0;
   int edges_fitted = 0;
+  int edges_restarted = 0; // other starts refined after the RANSAC winner's fit was rejected
   int edges_accepted = 0;
   int rings = 0;
   int indeterminate = 0;         // rings reported without a pose: pose_indeterminate
@@ -248,6 +252,8 @@ private:
                EdgeWork &out);
   bool refineEdge(const ImageView &img, const std::vector<cv::Point2d> &pts, bool closed, Ellipse e,
                   int passes, EdgeWork &out);
+  bool refitFromOtherStarts(const ImageView &img, const std::vector<cv::Point2d> &pts, bool closed,
+                            bool have, EdgeWork &w);
   EllipseLimits edgeLimits(EllipseLimits base) const;
   bool accepted(const EdgeFit &f) const;
   void mergeEdges();
@@ -282,6 +288,8 @@ private:
   std::vector<cv::Point2d> und_, sub_;
   std::vector<double> phases_;
   RansacResult ransac_;
+  std::vector<Ellipse> starts_; // refitFromOtherStarts
+  EdgeWork alt_work_;
   GeometricResult geo_;
   std::vector<IdentityItem> items_;
   std::vector<EdgeWork> work_;

@@ -656,3 +656,45 @@ TEST(EllipseFit, UnitPairUpdateMatchesTwoOuterProducts) {
   for (int k = 0; k < 15; ++k)
     EXPECT_EQ(full.v[k], pair.v[k]) << k;
 }
+
+// The thin edge of an edge-on band (b/a 0.04, b = 6 px) as contour points of the half-resolution
+// mask (a 2 px grid): most 10 % samples of these points give a hyperbola or a needle below the
+// axis-ratio limit, and 28 of 60 draws have no acceptable hypothesis among 64 (two of the
+// benchmark's edge-on bands were lost so, each by one of five seeds). The rounds with 30 % and
+// 60 % samples (retry_sample_fraction), drawn only after a round without any ellipse, average
+// the quantisation out: every draw then gives an ellipse, within 3 px of the arc's middle (the
+// sub-pixel search's reach).
+TEST(EllipseFit, RansacRetriesThinQuantisedEdgesWithLargerSamples) {
+  const Ellipse e = E(655.3, 554.1, 154, 6.06, -0.79);
+  std::vector<cv::Point2d> pts;
+  cv::Point2d last(-1e9, -1e9);
+  for (double phi = -0.15; phi < CV_PI + 0.15; phi += 0.002) {
+    const cv::Point2d p = e.point(phi);
+    const cv::Point2d q(2 * std::floor(p.x / 2) + 0.5, 2 * std::floor(p.y / 2) + 0.5);
+    if (q != last)
+      pts.push_back(q);
+    last = q;
+  }
+  RansacParams once, twice;
+  once.retry_sample_fraction = 0;
+  once.limits.min_semi_axis = twice.limits.min_semi_axis = 4;
+  int failedOnce = 0, failedTwice = 0, retried = 0;
+  double worst = 0;
+  for (std::uint32_t seed = 1; seed <= 60; ++seed) {
+    std::mt19937 r1(seed), r2(seed);
+    RansacResult a, b;
+    failedOnce += !ransacEllipse(pts, once, r1, a);
+    const bool ok = ransacEllipse(pts, twice, r2, b);
+    failedTwice += !ok;
+    retried += b.hypotheses > twice.iterations;
+    if (ok)
+      worst = std::max(worst, std::abs(orthogonalDistance(b.ellipse, e.point(CV_PI / 2))));
+  }
+  std::printf("thin edge, %zu points: failed %d/60 with one round, %d/60 with the retry (%d "
+              "retried), worst distance at the arc's middle %.2f px\n",
+              pts.size(), failedOnce, failedTwice, retried, worst);
+  EXPECT_GT(failedOnce, 0);
+  EXPECT_EQ(failedTwice, 0);
+  EXPECT_EQ(retried, failedOnce);
+  EXPECT_LT(worst, 3.0);
+}

@@ -245,3 +245,27 @@ TEST(RingFar, DarkRetryGivesTheBorderRingItsPose) {
   EXPECT_LT(r.err_mm, 0.01 * r.z_mm);
   EXPECT_FALSE(off[1][2].has_pose);
 }
+
+// Edge-on bands whose thin edge (b/a 0.04-0.06) RANSAC could not fit with some seeds: its
+// integer contour points made every one of the 64 10 % samples a hyperbola or a needle (scene
+// 40/2 frame 0 at 65 mm with seed 202, scene 50/2 frame 0 at 75 mm with seed 101; the band was
+// then missed, one edge alone is no ring). With the rounds of larger samples that follow a round
+// without any ellipse (RansacParams::retry_sample_fraction) both are found with a pose right to
+// 1 % of the distance; without them they are lost.
+TEST(RingFar, EdgeOnBandsThinEdgeIsFittedWithEveryDraw) {
+  struct Case {
+    double dist;
+    int k;
+    std::uint32_t seed;
+    double z;
+  } cases[] = {{40, 2, 202, 65.0}, {50, 2, 101, 74.8}};
+  for (const Case &c : cases) {
+    const FrameRing r = run(c.dist, c.k, 2, RingDetectorParams(), c.seed)[0];
+    EXPECT_NEAR(r.z_mm, c.z, 1.0);
+    EXPECT_TRUE(r.found && r.has_pose) << "scene " << c.dist << "/" << c.k;
+    EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << "scene " << c.dist << "/" << c.k;
+    RingDetectorParams once;
+    once.ransac.retry_sample_fraction = 0;
+    EXPECT_FALSE(run(c.dist, c.k, 2, once, c.seed)[0].found) << "scene " << c.dist << "/" << c.k;
+  }
+}
