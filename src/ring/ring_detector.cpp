@@ -363,6 +363,24 @@ bool RingDetector::retryDark(const ImageView &img, size_t ci) {
   return true;
 }
 
+// Two edges are one band's only when their sizes agree (min_edge_size_ratio) and the green lies
+// inside one's ellipse and outside the other's (a filled green blob's outline has it inside
+// both).
+bool RingDetector::edgesPair(const EdgeFit &a, const EdgeFit &b) const {
+  const double ra = a.ellipse.a / b.ellipse.a, r = params_.min_edge_size_ratio;
+  return ra >= r && ra <= 1.0 / r && a.band_inside != b.band_inside;
+}
+
+// Candidate ci has two accepted edge fits that can be one band's two edges.
+bool RingDetector::hasEdgePair(size_t ci) const {
+  for (size_t i = 0; i < n_work_; ++i)
+    for (size_t j = i + 1; j < n_work_; ++j)
+      if (work_[i].cand == static_cast<int>(ci) && work_[j].cand == static_cast<int>(ci) &&
+          accepted(work_[i].fit) && accepted(work_[j].fit) && edgesPair(work_[i].fit, work_[j].fit))
+        return true;
+  return false;
+}
+
 // Both edges of candidate ci, appended to work_ (those whose fit succeeds).
 void RingDetector::fitCandidateEdges(const ImageView &img, size_t ci) {
   for (int k = 0; k < 2; ++k) {
@@ -1037,13 +1055,9 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
     findBandCandidates(dark_full_, step, cv::Point(0, 0), P.rules, dark_cands_);
     dark_used_.assign(dark_cands_.size(), 0);
     const size_t nc = cands_.size();
-    for (size_t ci = 0; ci < nc; ++ci) {
-      int acc = 0;
-      for (size_t i = 0; i < n_work_; ++i)
-        acc += work_[i].cand == static_cast<int>(ci) && accepted(work_[i].fit);
-      if (acc < 2)
+    for (size_t ci = 0; ci < nc; ++ci)
+      if (!hasEdgePair(ci))
         retryDark(img, ci);
-    }
     for (size_t d = 0; d < dark_cands_.size() && P.dark_candidates; ++d) {
       bool meets = dark_used_[d] != 0;
       for (size_t ci = 0; ci < nc && !meets; ++ci)
@@ -1096,11 +1110,10 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
     if (r.n_edges == 0)
       continue;
     if (r.n_edges == 2) {
-      const double ra = r.edges[0].ellipse.a / r.edges[1].ellipse.a;
       // Not two edges of one band: sizes far apart, or the green on the same side of both (a
       // band lies inside one edge's ellipse and outside the other's; both halves of a filled
       // green blob's outline have it inside). Keep the longer arc.
-      if (ra < 0.6 || ra > 1.0 / 0.6 || r.edges[0].band_inside == r.edges[1].band_inside) {
+      if (!edgesPair(r.edges[0], r.edges[1])) {
         if (r.edges[1].arc_fraction * r.edges[1].inlier_ratio >
             r.edges[0].arc_fraction * r.edges[0].inlier_ratio)
           r.edges[0] = r.edges[1];

@@ -55,8 +55,16 @@ struct RingDetectorParams {
   double dark_min_band_level = 8.0;
   double dark_min_contrast = 10.0;
   // An edge whose RANSAC winner gives no accepted fit is refined from the runner-up hypotheses
-  // and the Taubin fit of all its points too (refitFromOtherStarts).
-  bool other_starts = false;
+  // and the Taubin fit of all its points too (refitFromOtherStarts). Benchmark, five seeds:
+  // detection 115/114/114/113/115 -> 116/115/115/113/116 of 116; ring-free frames cost more
+  // (the green-ish instrument's long outlines get refits: 49 -> 73 M instructions per frame).
+  bool other_starts = true;
+  // Two edges are one band's only when their semi-major axes are within this ratio: a band's two
+  // edge circles are the band width w apart in depth at most, so their images' ratio is >=
+  // z / (z + w), above 0.8 down to z = 4 w (12 mm for the default 3 mm band). A candidate
+  // without such a pair takes the dark retry; 0.6 let a wrong pair (0.69) block it and lost a
+  // 95 mm border band.
+  double min_edge_size_ratio = 0.8;
   RansacParams ransac;
   GeometricParams geometric;
   EdgeSearchParams edges;
@@ -256,6 +264,8 @@ private:
                             bool have, EdgeWork &w);
   EllipseLimits edgeLimits(EllipseLimits base) const;
   bool accepted(const EdgeFit &f) const;
+  bool edgesPair(const EdgeFit &a, const EdgeFit &b) const;
+  bool hasEdgePair(size_t ci) const;
   void mergeEdges();
   bool refitMerged(EdgeWork &w);
   void poseOf(RingDetection &r);

@@ -169,6 +169,12 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
   // Diagnosis of the mask: RING_DARK_MARGIN the dark rule's margin (DN, 0: off; green_mask.h).
   if (const char *v = std::getenv("RING_DARK_MARGIN"))
     p.colour.dark_margin = std::atof(v);
+  // Diagnosis of the detection rules: RING_OTHER_STARTS=0/1 the runner-up restarts of failed
+  // edges, RING_MIN_EDGE_RATIO the size ratio two edges of one band need.
+  if (const char *v = std::getenv("RING_OTHER_STARTS"))
+    p.other_starts = std::atoi(v) != 0;
+  if (const char *v = std::getenv("RING_MIN_EDGE_RATIO"))
+    p.min_edge_size_ratio = std::atof(v);
   return p;
 }
 

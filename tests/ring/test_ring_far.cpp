@@ -208,10 +208,18 @@ TEST(RingFar, DarkNearFrontalBandsAreFound) {
     }
     // The dark-rule fits draw from their own generator: every other ring of the scene comes out
     // exactly as without the dark rule, in every frame (also after the one with the dark band).
+    // The band itself may take the dark retry in its other frames too (since the eighth session
+    // the retry also runs where a candidate's two accepted edges cannot be one band's: the 95 mm
+    // band in frame 1, 0.34 -> 0.24 mm): there it must keep a pose right to 1 %.
     for (int f = 0; f < 3; ++f)
       for (size_t i = 0; i < on[f].size(); ++i) {
-        if (f == c.frame && static_cast<int>(i) == c.ring)
+        if (static_cast<int>(i) == c.ring) {
+          if (f != c.frame && without[f][i].has_pose) {
+            EXPECT_TRUE(on[f][i].has_pose) << c.dist << " frame " << f;
+            EXPECT_LT(on[f][i].err_mm, 0.01 * on[f][i].z_mm) << c.dist << " frame " << f;
+          }
           continue;
+        }
         EXPECT_EQ(on[f][i].found, without[f][i].found) << c.dist << " frame " << f << " ring " << i;
         EXPECT_EQ(on[f][i].has_pose, without[f][i].has_pose) << c.dist << " frame " << f;
         EXPECT_EQ(on[f][i].err_mm, without[f][i].err_mm)
@@ -267,5 +275,35 @@ TEST(RingFar, EdgeOnBandsThinEdgeIsFittedWithEveryDraw) {
     RingDetectorParams once;
     once.ransac.retry_sample_fraction = 0;
     EXPECT_FALSE(run(c.dist, c.k, 2, once, c.seed)[0].found) << "scene " << c.dist << "/" << c.k;
+  }
+}
+
+// Near-frontal bands at the image border (b/a 0.9-0.95, 40 % visible, 86-95 mm) that the
+// defaults of the ninth session find and the earlier rules lost (bench_ringdetect --cases):
+//  - scene 50/3 frame 2 at 86 mm with seed 404: the RANSAC winner of one edge refines to a fit
+//    that is not accepted; a runner-up hypothesis (other_starts) gives the accepted edge;
+//  - scene 60/3 frame 1 at 95 mm (seed 0): two accepted edges 0.6-0.8 apart in size are no band's
+//    two edges (min_edge_size_ratio 0.8), so the candidate takes the dark retry, which finds the
+//    pair; with 0.6 the wrong pair blocked it.
+// Each is found with a pose right to 1 % of the distance, and lost with the former rule.
+TEST(RingFar, BorderBandsNeedRunnerUpStartsAndTheSizeRule) {
+  {
+    const FrameRing r = run(50, 3, 1, RingDetectorParams(), 404)[2];
+    EXPECT_NEAR(r.z_mm, 86.4, 1.0);
+    EXPECT_TRUE(r.found && r.has_pose);
+    EXPECT_LT(r.err_mm, 0.01 * r.z_mm);
+    RingDetectorParams off;
+    off.other_starts = false;
+    EXPECT_FALSE(run(50, 3, 1, off, 404)[2].found);
+  }
+  {
+    const FrameRing r = run(60, 3, 1, RingDetectorParams())[1];
+    EXPECT_NEAR(r.z_mm, 95.1, 1.0);
+    EXPECT_TRUE(r.found && r.has_pose);
+    EXPECT_LT(r.err_mm, 0.01 * r.z_mm);
+    RingDetectorParams loose;
+    loose.other_starts = false;
+    loose.min_edge_size_ratio = 0.6;
+    EXPECT_FALSE(run(60, 3, 1, loose)[1].found);
   }
 }
