@@ -524,6 +524,8 @@ int main(int argc, char **argv) {
   // ---- A. accuracy and detection over scenes at 40..80 mm
   std::map<int, std::vector<double>> cErr, nErr; // by 10-mm bin of the ring's distance
   std::vector<double> cAll, nAll, eHalf;
+  // Half arcs of rings at 40-80 mm / beyond 80 mm; the pose-less rings' edges at 40-80 mm.
+  std::vector<double> eHalfWork, eHalfFar, eNoPoseWork;
   std::vector<double> eNoPose; // half-arc edges of rings reported without a pose (indeterminate)
   int noPose = 0;
   NeesStats neesA;
@@ -573,11 +575,15 @@ int main(int argc, char **argv) {
           numA.add(*d, t.index);
           if (t.visible_fraction >= 0.4 && d->pose_indeterminate) {
             ++noPose;
-            for (int e = 0; e < d->n_edges; ++e)
+            const double zt = cv::norm(t.center);
+            for (int e = 0; e < d->n_edges; ++e) {
               eNoPose.push_back(std::min(std::hypot(d->edges[e].ellipse.cx - t.edges[0].cx,
                                                     d->edges[e].ellipse.cy - t.edges[0].cy),
                                          std::hypot(d->edges[e].ellipse.cx - t.edges[1].cx,
                                                     d->edges[e].ellipse.cy - t.edges[1].cy)));
+              if (zt >= 40 && zt <= 80)
+                eNoPoseWork.push_back(eNoPose.back());
+            }
             if (diag)
               std::printf("NOPOSE dist=%.0f scene=%d frame=%d ring=%d z=%.1f b/a=%.3f\n", dist, k,
                           f, t.index, cv::norm(t.center), t.edges[0].b / t.edges[0].a);
@@ -616,6 +622,7 @@ int main(int argc, char **argv) {
                           -dx * std::sin(th) + dy * std::cos(th), z);
             }
             eHalf.push_back(best);
+            (z >= 40 && z <= 80 ? eHalfWork : eHalfFar).push_back(best);
             edgeOffset.push_back(0.5 * (d->edges[e].ellipse.a - t.edges[bq].a +
                                         d->edges[e].ellipse.b - t.edges[bq].b));
             if (diag && best > 0.5)
@@ -661,9 +668,11 @@ int main(int argc, char **argv) {
     double worst = 0;
     for (double c : cAll)
       worst = std::max(worst, c);
-    std::printf("| %u | %.3f (n=%zu) | %.3f | %.2f | %.3f (n=%zu) | %d/%d | %d | %d/%d | %d |\n",
-                g_seed, rms(cAll), cAll.size(), worst, rms(nAll), rms(eHalf), eHalf.size(), h40,
-                v40, noPose, numA.wrong, numA.wrong + numA.right, falseInScenes);
+    std::printf("| %u | %.3f (n=%zu) | %.3f | %.2f | %.3f (n=%zu) | %.3f (n=%zu) | %d/%d | %d | "
+                "%d/%d | %d |\n",
+                g_seed, rms(cAll), cAll.size(), worst, rms(nAll), rms(eHalf), eHalf.size(),
+                rms(eHalfWork), eHalfWork.size(), h40, v40, noPose, numA.wrong,
+                numA.wrong + numA.right, falseInScenes);
     return 0;
   }
 
@@ -958,6 +967,15 @@ int main(int argc, char **argv) {
   std::printf("| edge-ellipse centre error RMS, half arcs (bands on the arm, n=%zu) | %.3f px | <= "
               "0.3 px |\n",
               eHalf.size(), rms(eHalf));
+  {
+    std::vector<double> w(eHalfWork);
+    w.insert(w.end(), eNoPoseWork.begin(), eNoPoseWork.end());
+    std::printf(
+        "|   rings at 40-80 mm, the 3-D goal's working distance (n=%zu) | %.3f px (%.3f px, "
+        "n=%zu, with the edges of pose-less rings there) | |\n",
+        eHalfWork.size(), rms(eHalfWork), rms(w), w.size());
+  }
+  std::printf("|   rings beyond 80 mm (n=%zu) | %.3f px | |\n", eHalfFar.size(), rms(eHalfFar));
   {
     std::vector<double> all(eHalf);
     all.insert(all.end(), eNoPose.begin(), eNoPose.end());

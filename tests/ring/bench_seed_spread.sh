@@ -12,8 +12,8 @@ for mode in "${modes[@]}"; do
   echo
   echo "ringdetect arm scenes by RANSAC seed${mode:+, track-edges off} (0: the detector's default seed):"
   echo
-  echo "| seed | 3-D centre RMS 40-80 mm (mm) | worst 40-80 mm (mm) | normal RMS (deg) | half arcs RMS (px) | detected >= 40 % visible | without a pose | wrong numbers | unmatched detections |"
-  echo "|---|---|---|---|---|---|---|---|---|"
+  echo "| seed | 3-D centre RMS 40-80 mm (mm) | worst 40-80 mm (mm) | normal RMS (deg) | half arcs RMS (px) | half arcs 40-80 mm (px) | detected >= 40 % visible | without a pose | wrong numbers | unmatched detections |"
+  echo "|---|---|---|---|---|---|---|---|---|---|"
   for seed in 0 101 202 303 404; do
     args=(--arm-only)
     [ "$seed" != 0 ] && args+=(--seed "$seed")
