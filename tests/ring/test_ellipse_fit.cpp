@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <random>
 
@@ -416,61 +418,88 @@ TEST(EllipseFit, GeometricRefinementIgnoresOutliers) {
   EXPECT_LT(g.inlier_ratio, 0.95);
 }
 
-// The default geometric fit (the Schur complement and the trial cost folded into the
-// iteration's passes) takes the reference's steps: the same iteration count and the same
-// ellipse to rounding (amplified along the flat valley of half arcs: < 1e-6 px), from RANSAC starts
-// on full and half arcs with noise and outliers, from a far start (IRLS steps and indefinite Newton
-// systems), and with the placement pass's stop.
-TEST(EllipseFit, FoldedEliminationMatchesReference) {
-  std::mt19937 rng(23);
+namespace {
+
+// Trials of two geometric-fit configurations that must take the same steps: full and half arcs
+// with noise and outliers, from RANSAC starts and (every third trial) a far start moved by up to
+// far_shift px in x, scaled by far_scale in a and turned by far_turn rad (IRLS steps, indefinite
+// Newton systems); every fourth trial with the placement pass's stop. Each fit pair must agree in
+// iterations and convergence and in the ellipse to 1e-6 px; returns the fits compared (itsA, itsB:
+// the iterations each configuration took).
+struct FitPairTrials {
+  std::uint32_t seed;
+  int min_points;
+  double far_shift, far_scale, far_turn;
+};
+
+int compareGeometricFits(const FitPairTrials &T, GeometricParams a, GeometricParams b, int &itsA,
+                         int &itsB, double &worst) {
+  std::mt19937 rng(T.seed);
   std::uniform_real_distribution<double> U(0, 1);
-  int compared = 0, itsRef = 0, itsFold = 0;
-  double worst = 0;
+  int compared = 0;
+  itsA = itsB = 0;
+  worst = 0;
   for (int t = 0; t < 240; ++t) {
     const Ellipse e = E(640, 360, 30 + 120 * U(rng), 12 + 40 * U(rng), 3 * U(rng));
     const double span = (0.4 + 1.6 * U(rng)) * CV_PI;
-    const int n = 60 + static_cast<int>(300 * U(rng));
+    const int n = T.min_points + static_cast<int>(300 * U(rng));
     auto pts = arc(e, 6 * U(rng), span, n, 0.05 + 0.3 * U(rng), rng);
     for (int j = 0; j < n; j += 9 + t % 7)
       pts[j] += e.normal(0.3 * j) * (1 + 3 * U(rng)); // outliers
     Ellipse init = e;
     if (t % 3 == 0) { // far start
-      init.cx += 3 * U(rng) - 1.5;
-      init.a *= 0.95;
-      init.theta += 0.05;
+      init.cx += 2 * T.far_shift * U(rng) - T.far_shift;
+      init.a *= T.far_scale;
+      init.theta += T.far_turn;
     } else {
       RansacResult r;
       if (!ransacEllipse(pts, RansacParams(), rng, r))
         continue;
       init = r.ellipse;
     }
-    GeometricParams fold, ref;
-    ref.reference = true;
+    GeometricParams pa = a, pb = b;
     if (t % 4 == 1)
-      fold.stop_step_px = ref.stop_step_px = 0.01;
-    GeometricResult gf, gr;
-    const bool okF = refineEllipseGeometric(pts, init, fold, gf);
-    const bool okR = refineEllipseGeometric(pts, init, ref, gr);
-    ASSERT_EQ(okF, okR) << "trial " << t;
-    if (!okF)
+      pa.stop_step_px = pb.stop_step_px = 0.01;
+    GeometricResult ga, gb;
+    const bool okA = refineEllipseGeometric(pts, init, pa, ga);
+    const bool okB = refineEllipseGeometric(pts, init, pb, gb);
+    EXPECT_EQ(okA, okB) << "trial " << t;
+    if (!okA || !okB)
       continue;
-    EXPECT_EQ(gf.iterations, gr.iterations) << "trial " << t;
-    EXPECT_EQ(gf.converged, gr.converged) << "trial " << t;
-    EXPECT_NEAR(gf.sigma, gr.sigma, 1e-12) << "trial " << t;
-    EXPECT_NEAR(gf.ellipse.cx, gr.ellipse.cx, 1e-6) << "trial " << t;
-    EXPECT_NEAR(gf.ellipse.cy, gr.ellipse.cy, 1e-6) << "trial " << t;
-    EXPECT_NEAR(gf.ellipse.a, gr.ellipse.a, 1e-6) << "trial " << t;
-    EXPECT_NEAR(gf.ellipse.b, gr.ellipse.b, 1e-6) << "trial " << t;
-    EXPECT_NEAR(angDiff(gf.ellipse.theta, gr.ellipse.theta) * gf.ellipse.a, 0, 1e-6);
+    EXPECT_EQ(ga.iterations, gb.iterations) << "trial " << t;
+    EXPECT_EQ(ga.converged, gb.converged) << "trial " << t;
+    EXPECT_NEAR(ga.sigma, gb.sigma, 1e-12) << "trial " << t;
+    EXPECT_NEAR(ga.ellipse.cx, gb.ellipse.cx, 1e-6) << "trial " << t;
+    EXPECT_NEAR(ga.ellipse.cy, gb.ellipse.cy, 1e-6) << "trial " << t;
+    EXPECT_NEAR(ga.ellipse.a, gb.ellipse.a, 1e-6) << "trial " << t;
+    EXPECT_NEAR(ga.ellipse.b, gb.ellipse.b, 1e-6) << "trial " << t;
+    EXPECT_NEAR(angDiff(ga.ellipse.theta, gb.ellipse.theta) * ga.ellipse.a, 0, 1e-6);
     worst = std::max(
-        {worst, std::abs(gf.ellipse.cx - gr.ellipse.cx), std::abs(gf.ellipse.cy - gr.ellipse.cy),
-         std::abs(gf.ellipse.a - gr.ellipse.a), std::abs(gf.ellipse.b - gr.ellipse.b)});
-    EXPECT_NEAR(gf.rms, gr.rms, 1e-7);
-    EXPECT_EQ(gf.inlier_ratio, gr.inlier_ratio);
-    itsRef += gr.iterations;
-    itsFold += gf.iterations;
+        {worst, std::abs(ga.ellipse.cx - gb.ellipse.cx), std::abs(ga.ellipse.cy - gb.ellipse.cy),
+         std::abs(ga.ellipse.a - gb.ellipse.a), std::abs(ga.ellipse.b - gb.ellipse.b)});
+    EXPECT_NEAR(ga.rms, gb.rms, 1e-7);
+    EXPECT_EQ(ga.inlier_ratio, gb.inlier_ratio);
+    itsA += ga.iterations;
+    itsB += gb.iterations;
     ++compared;
   }
+  return compared;
+}
+
+} // namespace
+
+// The default geometric fit (the Schur complement and the trial cost folded into the
+// iteration's passes) takes the reference's steps: the same iteration count and the same
+// ellipse to rounding (amplified along the flat valley of half arcs: < 1e-6 px), from RANSAC starts
+// on full and half arcs with noise and outliers, from a far start (IRLS steps and indefinite Newton
+// systems), and with the placement pass's stop.
+TEST(EllipseFit, FoldedEliminationMatchesReference) {
+  GeometricParams fold, ref;
+  ref.reference = true;
+  int itsFold = 0, itsRef = 0;
+  double worst = 0;
+  const int compared =
+      compareGeometricFits({23, 60, 1.5, 0.95, 0.05}, fold, ref, itsFold, itsRef, worst);
   std::printf(
       "folded elimination: %d fits compared, %d / %d iterations, worst difference %.2g px\n",
       compared, itsFold, itsRef, worst);
@@ -483,54 +512,12 @@ TEST(EllipseFit, FoldedEliminationMatchesReference) {
 // counts that are not multiples of 4 (the scalar tail), far starts (IRLS steps, indefinite
 // Newton systems and phase steps >= 0.05 rad, rotated lane by lane) and the placement stop.
 TEST(EllipseFit, SimdPassesMatchPortable) {
-  std::mt19937 rng(31);
-  std::uniform_real_distribution<double> U(0, 1);
-  int compared = 0, its = 0;
+  GeometricParams vec, portable;
+  portable.simd = false;
+  int its = 0, itsPortable = 0;
   double worst = 0;
-  for (int t = 0; t < 240; ++t) {
-    const Ellipse e = E(640, 360, 30 + 120 * U(rng), 12 + 40 * U(rng), 3 * U(rng));
-    const double span = (0.4 + 1.6 * U(rng)) * CV_PI;
-    const int n = 7 + static_cast<int>(300 * U(rng));
-    auto pts = arc(e, 6 * U(rng), span, n, 0.05 + 0.3 * U(rng), rng);
-    for (int j = 0; j < n; j += 9 + t % 7)
-      pts[j] += e.normal(0.3 * j) * (1 + 3 * U(rng)); // outliers
-    Ellipse init = e;
-    if (t % 3 == 0) { // far start
-      init.cx += 6 * U(rng) - 3;
-      init.a *= 0.9;
-      init.theta += 0.1;
-    } else {
-      RansacResult r;
-      if (!ransacEllipse(pts, RansacParams(), rng, r))
-        continue;
-      init = r.ellipse;
-    }
-    GeometricParams vec, portable;
-    portable.simd = false;
-    if (t % 4 == 1)
-      vec.stop_step_px = portable.stop_step_px = 0.01;
-    GeometricResult gv, gp;
-    const bool okV = refineEllipseGeometric(pts, init, vec, gv);
-    const bool okP = refineEllipseGeometric(pts, init, portable, gp);
-    ASSERT_EQ(okV, okP) << "trial " << t;
-    if (!okV)
-      continue;
-    EXPECT_EQ(gv.iterations, gp.iterations) << "trial " << t;
-    EXPECT_EQ(gv.converged, gp.converged) << "trial " << t;
-    EXPECT_NEAR(gv.sigma, gp.sigma, 1e-12) << "trial " << t;
-    EXPECT_NEAR(gv.ellipse.cx, gp.ellipse.cx, 1e-6) << "trial " << t;
-    EXPECT_NEAR(gv.ellipse.cy, gp.ellipse.cy, 1e-6) << "trial " << t;
-    EXPECT_NEAR(gv.ellipse.a, gp.ellipse.a, 1e-6) << "trial " << t;
-    EXPECT_NEAR(gv.ellipse.b, gp.ellipse.b, 1e-6) << "trial " << t;
-    EXPECT_NEAR(angDiff(gv.ellipse.theta, gp.ellipse.theta) * gv.ellipse.a, 0, 1e-6);
-    worst = std::max(
-        {worst, std::abs(gv.ellipse.cx - gp.ellipse.cx), std::abs(gv.ellipse.cy - gp.ellipse.cy),
-         std::abs(gv.ellipse.a - gp.ellipse.a), std::abs(gv.ellipse.b - gp.ellipse.b)});
-    EXPECT_NEAR(gv.rms, gp.rms, 1e-7);
-    EXPECT_EQ(gv.inlier_ratio, gp.inlier_ratio);
-    its += gv.iterations;
-    ++compared;
-  }
+  const int compared =
+      compareGeometricFits({31, 7, 3.0, 0.9, 0.1}, vec, portable, its, itsPortable, worst);
   std::printf("AVX2 passes: %d fits compared, %d iterations, worst difference %.2g px\n", compared,
               its, worst);
   EXPECT_GT(compared, 200);
