@@ -240,15 +240,51 @@ GstSfDetectionMeta *gst_buffer_get_or_add_sf_detection_meta(GstBuffer *buffer, g
 
 /* Initialises a ring entry to "nothing known" (index -1, no pose, not registered). */
 void gst_sf_ring_init(GstSfRing *ring);
-/* Copies @ring into the meta; returns the stored entry (valid until the next add). */
+/**
+ * gst_sf_detection_meta_add_ring: (skip)
+ * @meta: the detection meta
+ * @ring: the entry to copy in
+ *
+ * Copies @ring into the meta. C only: bindings read rings through gst_sf_buffer_to_json() and
+ * gst_sf_buffer_get_ring_center().
+ *
+ * Returns: the stored entry, valid until the next add
+ */
 GstSfRing *gst_sf_detection_meta_add_ring(GstSfDetectionMeta *meta, const GstSfRing *ring);
 guint gst_sf_detection_meta_get_n_rings(const GstSfDetectionMeta *meta);
+/**
+ * gst_sf_detection_meta_get_ring: (skip)
+ * @meta: the detection meta
+ * @i: the entry's position, below gst_sf_detection_meta_get_n_rings()
+ *
+ * C only, as gst_sf_detection_meta_add_ring().
+ *
+ * Returns: the entry (%NULL, with a critical warning, when @i is out of range)
+ */
 GstSfRing *gst_sf_detection_meta_get_ring(const GstSfDetectionMeta *meta, guint i);
 void gst_sf_detection_meta_clear_rings(GstSfDetectionMeta *meta);
 
-/* Adds an arm; arrays of @arm are copied (n_points and grid sizes say how long they are). */
+/**
+ * gst_sf_detection_meta_add_arm: (skip)
+ * @meta: the detection meta
+ * @arm: the entry to copy in
+ *
+ * Adds an arm; the arrays of @arm are copied (n_points and the grid sizes say how long they
+ * are). C only: bindings read arms through gst_sf_buffer_to_json().
+ *
+ * Returns: the stored entry, valid until the next add
+ */
 GstSfArm *gst_sf_detection_meta_add_arm(GstSfDetectionMeta *meta, const GstSfArm *arm);
 guint gst_sf_detection_meta_get_n_arms(const GstSfDetectionMeta *meta);
+/**
+ * gst_sf_detection_meta_get_arm: (skip)
+ * @meta: the detection meta
+ * @i: the entry's position, below gst_sf_detection_meta_get_n_arms()
+ *
+ * C only, as gst_sf_detection_meta_add_arm().
+ *
+ * Returns: the entry (%NULL, with a critical warning, when @i is out of range)
+ */
 GstSfArm *gst_sf_detection_meta_get_arm(const GstSfDetectionMeta *meta, guint i);
 /* Allocates (or frees, with NULL) the registered centre line of an arm held by the meta. */
 gdouble *gst_sf_arm_alloc_centerline_target(GstSfArm *arm);
@@ -263,9 +299,26 @@ void gst_sf_detection_meta_set_registration(GstSfDetectionMeta *meta,
 const gchar *gst_sf_registration_status_to_string(GstSfRegistrationStatus status);
 gboolean gst_sf_registration_status_from_string(const gchar *str, GstSfRegistrationStatus *status);
 
-/* Adds the GstVideoRegionOfInterestMeta of one detection (roi type "ring-marker" / "arm") with a
- * parameter structure of the same name carrying the key numbers, so generic consumers see it. */
+/**
+ * gst_sf_buffer_add_ring_roi: (skip)
+ * @buffer: a writable buffer
+ * @ring: the detection
+ *
+ * Adds the GstVideoRegionOfInterestMeta of one ring (roi type "ring-marker") with a parameter
+ * structure of the same name carrying the key numbers, so generic consumers see it. C only.
+ *
+ * Returns: the added meta
+ */
 GstVideoRegionOfInterestMeta *gst_sf_buffer_add_ring_roi(GstBuffer *buffer, const GstSfRing *ring);
+/**
+ * gst_sf_buffer_add_arm_roi: (skip)
+ * @buffer: a writable buffer
+ * @arm: the detection
+ *
+ * As gst_sf_buffer_add_ring_roi(), for an arm (roi type "arm").
+ *
+ * Returns: the added meta
+ */
 GstVideoRegionOfInterestMeta *gst_sf_buffer_add_arm_roi(GstBuffer *buffer, const GstSfArm *arm);
 
 G_END_DECLS
