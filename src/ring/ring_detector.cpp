@@ -89,6 +89,28 @@ EllipseLimits RingDetector::edgeLimits(EllipseLimits base) const {
   return base;
 }
 
+// Mean image width (px) of the band that edge ellipse e bounds, along the arc of the phases in
+// phases_ (contour points: by arc length). The other edge circle is the band width w along the
+// ring's normal; its image is e moved by (w / R) a sin(tilt) along e's minor axis (a = f R / z,
+// b / a = cos(tilt)) and scaled by z / (z + w cos(tilt)). The band's width across the edge at
+// phase phi is that move's component normal to e, (w / R) a sin(tilt) |a sin phi| / |e'(phi)|
+// (0 at the ends of the major axis, the full move along the flanks of a thin ellipse); the
+// scaling only widens the visible half and is left out, so this is a lower bound.
+double RingDetector::bandWidthPx(const Ellipse &e) const {
+  if (phases_.empty())
+    return 0;
+  const double c = std::min(1.0, e.b / e.a);
+  const double move = params_.band_width_mm / (0.5 * params_.ring_diameter_mm) * e.a *
+                      std::sqrt(std::max(0.0, 1 - c * c));
+  double sum = 0;
+  for (double ph : phases_) {
+    const double s = std::abs(std::sin(ph)), k = std::cos(ph);
+    const double t = std::sqrt(s * s + c * c * k * k);
+    sum += t > 0 ? s / t : 0;
+  }
+  return move * sum / static_cast<double>(phases_.size());
+}
+
 bool RingDetector::accepted(const EdgeFit &f) const {
   return f.rms <= params_.max_residual_px && f.inlier_ratio >= params_.min_inlier_ratio &&
          f.arc_fraction >= params_.min_arc_fraction;
@@ -227,6 +249,16 @@ bool RingDetector::refineEdge(const ImageView &img, const std::vector<cv::Point2
   // Visible arc of the inliers.
   if (phases_.size() < 5)
     return false;
+  // Cheap rejection before the sub-pixel passes, open or closed: a band edge of this size and
+  // tilt bounds a band region of the width bandWidthPx gives; a much thinner region is no such
+  // band (a green-ish instrument's outline or fringe under a needle start, b/a 0.03-0.07 at
+  // a 400-1000 px: its region is 2-15 % of that width; min_band_thickness_fraction).
+  if (P.min_band_thickness_fraction > 0 && w.cand >= 0 &&
+      w.cand < static_cast<int>(cands_.size()) &&
+      cands_[w.cand].thickness < P.min_band_thickness_fraction * bandWidthPx(e)) {
+    stats_.starts_thin_region++;
+    return false;
+  }
   double phi0, phi1;
   if (closed) {
     phi0 = 0;
@@ -249,6 +281,7 @@ bool RingDetector::refineEdge(const ImageView &img, const std::vector<cv::Point2
         other = pointsBox(e);
   if (other.area() > 0)
     other = cv::Rect(other.x - m, other.y - m, other.width + 2 * m, other.height + 2 * m);
+  stats_.starts_refined++;
   green_blur_ = blurred_.over(img, bb, other);
   GeometricParams gp = P.geometric;
   gp.limits = edgeLimits(P.ransac.limits); // as RANSAC's, which placed the start

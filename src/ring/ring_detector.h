@@ -76,6 +76,16 @@ struct RingDetectorParams {
   // Speed: a closed edge (region with a hole) whose RANSAC ellipse has b/a below this is
   // dropped before the sub-pixel passes (the green-ish instrument's outlines; see fitEdge).
   double min_closed_axis_ratio = 0.07;
+  // Speed: an edge start (RANSAC's winner, a runner-up, last frame's edge) is dropped before the
+  // sub-pixel passes when its candidate's mean thickness (2 area / perimeter, band_contours.h) is
+  // below this fraction of the width of the band such an edge bounds (RingDetector::bandWidthPx,
+  // from ring_diameter_mm and band_width_mm). Across its width a band has one surface normal
+  // (no shading there), and the facing half of a convex band is not hidden by its own tube, so a
+  // band piece at least as long as wide has a mean thickness of at least half its mean width;
+  // 0.25 leaves a factor 2 for the coarse mask and the start's size. The green-ish instrument's
+  // outlines and fringes under needle starts (a 400-1000 px, b/a 0.03-0.07) are at 0.02-0.16.
+  // 0: off.
+  double min_band_thickness_fraction = 0.25;
   double ring_diameter_mm = 15.0;
   double band_width_mm = 3.0;
   double max_band_score = 25.0; // two-edge consistency limit (deg-equivalent, see band_pose.h)
@@ -211,7 +221,9 @@ struct RingDetection {
 struct DetectorStats {
   int candidates = 0;
   int edges_fitted = 0;
-  int edges_restarted = 0; // other starts refined after the RANSAC winner's fit was rejected
+  int edges_restarted = 0;    // other starts refined after the RANSAC winner's fit was rejected
+  int starts_refined = 0;     // edge starts given the sub-pixel passes (refineEdge)
+  int starts_thin_region = 0; // edge starts dropped by the band-thickness rule before them
   int edges_accepted = 0;
   int rings = 0;
   int indeterminate = 0;         // rings reported without a pose: pose_indeterminate
@@ -264,6 +276,7 @@ private:
                             bool have, EdgeWork &w);
   EllipseLimits edgeLimits(EllipseLimits base) const;
   bool accepted(const EdgeFit &f) const;
+  double bandWidthPx(const Ellipse &e) const; // over phases_
   bool edgesPair(const EdgeFit &a, const EdgeFit &b) const;
   bool hasEdgePair(size_t ci) const;
   void mergeEdges();

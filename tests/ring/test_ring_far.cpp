@@ -304,6 +304,77 @@ TEST(RingFar, BorderBandsNeedRunnerUpStartsAndTheSizeRule) {
     RingDetectorParams loose;
     loose.other_starts = false;
     loose.min_edge_size_ratio = 0.6;
+    // The band-thickness rule (min_band_thickness_fraction) alone drops the wrong pair's edge
+    // and finds the ring as well: off here, to show the loss of the former rules.
+    loose.min_band_thickness_fraction = 0;
     EXPECT_FALSE(run(60, 3, 1, loose)[1].found);
   }
+}
+
+// The green-ish instrument of the benchmark's ring-free views (bench_ringdetect part C: looking
+// away from the arm, one frame of each view): its long outlines and fringes (500-1000 contour
+// points, regions 4-55 px thick) take needle starts (a 400-1000 px, b/a 0.03-0.07) whose refits
+// cost ~12 M instructions each, and half of them were accepted as edges. A band edge of that size
+// bounds a band 170-440 px wide in the image: the band-thickness rule
+// (min_band_thickness_fraction) drops every such start before the sub-pixel passes; without it
+// they are refined (RANSAC winners and runner-up starts). The thin edge of an edge-on band (b/a
+// 0.04, scene 40/2 at 65 mm, seed 202) lies on a region as thick as its band and is still found.
+TEST(RingFar, InstrumentOutlinesAreNoBandEdges) {
+  const struct {
+    cv::Vec3d target, position, tip, dir, albedo;
+    double light;
+  } views[4] = {
+      {{0, 200, 60}, {-60, 160, 0}, {-10, 200, 55}, {-0.2, 0.9, -0.3}, {0.25, 0.45, 0.28}, 1.0},
+      {{40, 180, 90}, {10, 120, 40}, {30, 175, 80}, {0.5, 0.6, -0.4}, {0.20, 0.50, 0.35}, 0.5},
+      {{-60, 220, 20},
+       {-120, 200, -30},
+       {-70, 215, 15},
+       {0.1, -0.8, -0.5},
+       {0.30, 0.42, 0.20},
+       2.0},
+      {{20, 260, 120}, {0, 190, 60}, {15, 250, 110}, {-0.7, 0.2, -0.6}, {0.18, 0.40, 0.30}, 0.3}};
+  int refined[2] = {0, 0}, dropped[2] = {0, 0}, rings[2] = {0, 0};
+  for (int rule = 0; rule < 2; ++rule)
+    for (int f = 0; f < 4; ++f) {
+      const auto &v = views[f];
+      sf::synth::Scene s;
+      s.seed = 77 + f;
+      s.sensor.noise_sigma = 2.0;
+      s.camera.target = v.target;
+      s.camera.position = v.position;
+      s.instrument.enabled = true;
+      s.instrument.tip = v.tip;
+      s.instrument.direction = v.dir;
+      s.instrument.albedo = v.albedo;
+      s.light.intensity = v.light;
+      sf::synth::SceneRenderer ren;
+      sf::synth::RenderedFrame fr;
+      sf::synth::RenderOptions ro;
+      ro.mask = false;
+      ren.configure(s, 1920, 1080);
+      ren.render(f, 0.24 * f, fr, ro);
+      RingDetector rd;
+      rd.setCamera(&ren.camera());
+      RingDetectorParams p;
+      p.ring_diameter_mm = s.arm.diameter;
+      p.band_width_mm = s.arm.ring_width;
+      if (!rule)
+        p.min_band_thickness_fraction = 0;
+      rd.setParams(p);
+      std::vector<RingDetection> det;
+      rd.detect(sftest::packedView(fr.bgr, PixelLayout::BGR), det);
+      refined[rule] += rd.stats().starts_refined;
+      dropped[rule] += rd.stats().starts_thin_region;
+      rings[rule] += static_cast<int>(det.size());
+    }
+  EXPECT_GE(refined[0], 10);
+  EXPECT_EQ(dropped[0], 0);
+  EXPECT_EQ(refined[1], 0);
+  EXPECT_GT(dropped[1], 0);
+  EXPECT_EQ(rings[0], 0);
+  EXPECT_EQ(rings[1], 0);
+  const FrameRing r = run(40, 2, 2, RingDetectorParams(), 202)[0];
+  EXPECT_NEAR(r.z_mm, 65.0, 1.0);
+  EXPECT_TRUE(r.found && r.has_pose);
+  EXPECT_LT(r.err_mm, 0.01 * r.z_mm);
 }

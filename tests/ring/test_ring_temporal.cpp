@@ -226,8 +226,9 @@ TEST(RingTemporal, ARingsFitDoesNotDependOnOtherEdgesOrEarlierFrames) {
 namespace {
 
 // Edge-centre errors (px, against the nearer true edge) of ring `ring` in frames 1 and 2 of
-// benchmark scene (dist, k), the frames where the temporal start applies.
-std::vector<double> edgeErrors(double dist, int k, int ring, const RingDetectorParams &base) {
+// benchmark scene (dist, k), the frames where the temporal start applies: err[f - 1].
+std::vector<std::vector<double>> edgeErrors(double dist, int k, int ring,
+                                            const RingDetectorParams &base) {
   const sf::synth::Scene s = sftest::benchArmScene(dist, k);
   sf::synth::SceneRenderer ren;
   sf::synth::RenderedFrame fr;
@@ -241,7 +242,7 @@ std::vector<double> edgeErrors(double dist, int k, int ring, const RingDetectorP
   p.band_width_mm = s.arm.ring_width;
   rd.setParams(p);
   std::vector<RingDetection> det;
-  std::vector<double> err;
+  std::vector<std::vector<double>> err(2);
   for (int f = 0; f < 3; ++f) {
     ren.render(f, 0.4 * k + 0.04 * f, fr, ro);
     rd.detect(sftest::packedView(fr.bgr, PixelLayout::BGR), det);
@@ -252,10 +253,10 @@ std::vector<double> edgeErrors(double dist, int k, int ring, const RingDetectorP
         for (const auto &d : det)
           if (cv::norm(d.image_center - t.projected_center) < 15 && d.has_pose)
             for (int e = 0; e < d.n_edges; ++e)
-              err.push_back(std::min(std::hypot(d.edges[e].ellipse.cx - t.edges[0].cx,
-                                                d.edges[e].ellipse.cy - t.edges[0].cy),
-                                     std::hypot(d.edges[e].ellipse.cx - t.edges[1].cx,
-                                                d.edges[e].ellipse.cy - t.edges[1].cy)));
+              err[f - 1].push_back(std::min(std::hypot(d.edges[e].ellipse.cx - t.edges[0].cx,
+                                                       d.edges[e].ellipse.cy - t.edges[0].cy),
+                                            std::hypot(d.edges[e].ellipse.cx - t.edges[1].cx,
+                                                       d.edges[e].ellipse.cy - t.edges[1].cy)));
   }
   return err;
 }
@@ -284,13 +285,26 @@ TEST(RingTemporal, TrackedEdgesAreAsGoodAsSearchedOnes) {
     full.temporal_start = false;
     RingDetectorParams tracked;
     tracked.temporal_start = true;
-    const std::vector<double> ef = edgeErrors(c.dist, c.k, c.ring, full);
-    const std::vector<double> et = edgeErrors(c.dist, c.k, c.ring, tracked);
-    const double maxF = ef.empty() ? 0 : *std::max_element(ef.begin(), ef.end());
-    const double maxT = et.empty() ? 0 : *std::max_element(et.begin(), et.end());
+    const std::vector<std::vector<double>> ff = edgeErrors(c.dist, c.k, c.ring, full);
+    const std::vector<std::vector<double>> ft = edgeErrors(c.dist, c.k, c.ring, tracked);
+    // The RMS compares the frames in which both find the ring (a frame only the tracked start
+    // finds has no searched edges to compare with); the largest error covers every frame.
+    std::vector<double> ef, et, efAll, etAll;
+    for (int f = 0; f < 2; ++f) {
+      efAll.insert(efAll.end(), ff[f].begin(), ff[f].end());
+      etAll.insert(etAll.end(), ft[f].begin(), ft[f].end());
+      if (!ff[f].empty() && !ft[f].empty()) {
+        ef.insert(ef.end(), ff[f].begin(), ff[f].end());
+        et.insert(et.end(), ft[f].begin(), ft[f].end());
+      }
+      EXPECT_TRUE(ff[f].empty() || !ft[f].empty()) << "scene " << c.dist << "/" << c.k;
+    }
+    const double maxF = efAll.empty() ? 0 : *std::max_element(efAll.begin(), efAll.end());
+    const double maxT = etAll.empty() ? 0 : *std::max_element(etAll.begin(), etAll.end());
     std::printf("scene %.0f/%d ring %d: searched RMS %.3f max %.3f px (%zu edges), tracked RMS "
-                "%.3f max %.3f px (%zu edges)\n",
-                c.dist, c.k, c.ring, rmsOf(ef), maxF, ef.size(), rmsOf(et), maxT, et.size());
+                "%.3f max %.3f px (%zu edges); RMS over %zu edges of the frames both find\n",
+                c.dist, c.k, c.ring, rmsOf(efAll), maxF, efAll.size(), rmsOf(etAll), maxT,
+                etAll.size(), ef.size());
     EXPECT_LE(maxT, std::max(maxF, 0.5) + 0.5) << "scene " << c.dist << "/" << c.k;
     if (!ef.empty()) {
       EXPECT_LE(rmsOf(et), rmsOf(ef) + 0.15) << "scene " << c.dist << "/" << c.k;
