@@ -111,6 +111,24 @@ double RingDetector::bandWidthPx(const Ellipse &e) const {
   return move * sum / static_cast<double>(phases_.size());
 }
 
+// The retry rounds of RANSAC (RansacParams::retry_sample_fraction) are for the thin edge of an
+// edge-on band, whose integer contour points make the small samples' conics hyperbolas. Such an
+// edge's band is (w / R) a wide along its flanks, a >= half the longest side of the contour's box,
+// so its region is at least ~0.8 x (w / R) x that thick (a strip of that width and the contour's
+// length; measured: 0.9-1.0). A region thinner than min_retry_thickness_fraction of it holds no
+// such edge: no retry rounds there (the green-ish instrument's outlines: 0.04-0.25).
+bool RingDetector::thinRegionForRetry(const std::vector<cv::Point2d> &pts,
+                                      const EdgeWork &w) const {
+  const RingDetectorParams &P = params_;
+  if (!(P.min_retry_thickness_fraction > 0) || w.cand < 0 ||
+      w.cand >= static_cast<int>(cands_.size()))
+    return false;
+  const cv::Rect box = pointsBox(pts);
+  const double halfSpan = 0.5 * std::max(box.width, box.height); // <= a of any ellipse through pts
+  return cands_[w.cand].thickness <
+         P.min_retry_thickness_fraction * P.band_width_mm / (0.5 * P.ring_diameter_mm) * halfSpan;
+}
+
 bool RingDetector::accepted(const EdgeFit &f) const {
   return f.rms <= params_.max_residual_px && f.inlier_ratio >= params_.min_inlier_ratio &&
          f.arc_fraction >= params_.min_arc_fraction;
@@ -166,11 +184,14 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
   rp.limits = edgeLimits(P.ransac.limits);
   if (!P.other_starts)
     rp.alternatives = 0;
+  if (thinRegionForRetry(pts, w))
+    rp.retry_sample_fraction = 0;
   // The draws come from the edge's own contour: its fit does not depend on which other edges
   // were fitted before it, in this frame or earlier ones (another green object in view, a
   // temporal start of another edge, the frame count since reset()).
   rng_.seed(edgeSeed(seed_, pts));
   const bool drawn = ransacEllipse(und_, rp, rng_, ransac_);
+  stats_.hypotheses += ransac_.hypotheses;
   if (drawn) {
     stats_.edges_fitted++;
     const Ellipse e = ransac_.ellipse;

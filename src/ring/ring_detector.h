@@ -86,6 +86,11 @@ struct RingDetectorParams {
   // outlines and fringes under needle starts (a 400-1000 px, b/a 0.03-0.07) are at 0.02-0.16.
   // 0: off.
   double min_band_thickness_fraction = 0.25;
+  // Speed: nor does RANSAC draw its retry rounds (RansacParams::retry_sample_fraction) for an edge
+  // whose candidate is thinner than this fraction of (w / R) x half the longest side of the
+  // edge's box: the rounds are for the thin edges of edge-on bands, whose regions are as thick as
+  // that (RingDetector::thinRegionForRetry). 0: off.
+  double min_retry_thickness_fraction = 0.5;
   double ring_diameter_mm = 15.0;
   double band_width_mm = 3.0;
   double max_band_score = 25.0; // two-edge consistency limit (deg-equivalent, see band_pose.h)
@@ -224,6 +229,7 @@ struct DetectorStats {
   int edges_restarted = 0;    // other starts refined after the RANSAC winner's fit was rejected
   int starts_refined = 0;     // edge starts given the sub-pixel passes (refineEdge)
   int starts_thin_region = 0; // edge starts dropped by the band-thickness rule before them
+  int hypotheses = 0;         // RANSAC hypotheses drawn, retry rounds included
   int edges_accepted = 0;
   int rings = 0;
   int indeterminate = 0;         // rings reported without a pose: pose_indeterminate
@@ -277,6 +283,7 @@ private:
   EllipseLimits edgeLimits(EllipseLimits base) const;
   bool accepted(const EdgeFit &f) const;
   double bandWidthPx(const Ellipse &e) const; // over phases_
+  bool thinRegionForRetry(const std::vector<cv::Point2d> &pts, const EdgeWork &w) const;
   bool edgesPair(const EdgeFit &a, const EdgeFit &b) const;
   bool hasEdgePair(size_t ci) const;
   void mergeEdges();

@@ -175,9 +175,12 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
     p.other_starts = std::atoi(v) != 0;
   if (const char *v = std::getenv("RING_MIN_EDGE_RATIO"))
     p.min_edge_size_ratio = std::atof(v);
-  // RING_MIN_BAND_THICKNESS the band-thickness rule's fraction (0: off).
+  // RING_MIN_BAND_THICKNESS, RING_MIN_RETRY_THICKNESS the band-thickness rules' fractions (0:
+  // off).
   if (const char *v = std::getenv("RING_MIN_BAND_THICKNESS"))
     p.min_band_thickness_fraction = std::atof(v);
+  if (const char *v = std::getenv("RING_MIN_RETRY_THICKNESS"))
+    p.min_retry_thickness_fraction = std::atof(v);
   return p;
 }
 

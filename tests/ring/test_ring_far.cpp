@@ -333,7 +333,7 @@ TEST(RingFar, InstrumentOutlinesAreNoBandEdges) {
        {0.30, 0.42, 0.20},
        2.0},
       {{20, 260, 120}, {0, 190, 60}, {15, 250, 110}, {-0.7, 0.2, -0.6}, {0.18, 0.40, 0.30}, 0.3}};
-  int refined[2] = {0, 0}, dropped[2] = {0, 0}, rings[2] = {0, 0};
+  int refined[2] = {0, 0}, dropped[2] = {0, 0}, rings[2] = {0, 0}, drawn[2] = {0, 0};
   for (int rule = 0; rule < 2; ++rule)
     for (int f = 0; f < 4; ++f) {
       const auto &v = views[f];
@@ -358,19 +358,26 @@ TEST(RingFar, InstrumentOutlinesAreNoBandEdges) {
       RingDetectorParams p;
       p.ring_diameter_mm = s.arm.diameter;
       p.band_width_mm = s.arm.ring_width;
-      if (!rule)
+      if (!rule) {
         p.min_band_thickness_fraction = 0;
+        p.min_retry_thickness_fraction = 0;
+      }
       rd.setParams(p);
       std::vector<RingDetection> det;
       rd.detect(sftest::packedView(fr.bgr, PixelLayout::BGR), det);
       refined[rule] += rd.stats().starts_refined;
       dropped[rule] += rd.stats().starts_thin_region;
+      drawn[rule] += rd.stats().hypotheses;
       rings[rule] += static_cast<int>(det.size());
     }
   EXPECT_GE(refined[0], 10);
   EXPECT_EQ(dropped[0], 0);
   EXPECT_EQ(refined[1], 0);
   EXPECT_GT(dropped[1], 0);
+  // Nor are RANSAC's retry rounds drawn on them (min_retry_thickness_fraction): without the rule
+  // they are, with samples of 30 % and 60 % of these long contours.
+  EXPECT_GT(drawn[0], 2 * drawn[1]);
+  EXPECT_EQ(drawn[1] % RansacParams().iterations, 0); // first rounds only
   EXPECT_EQ(rings[0], 0);
   EXPECT_EQ(rings[1], 0);
   const FrameRing r = run(40, 2, 2, RingDetectorParams(), 202)[0];
