@@ -82,9 +82,9 @@ struct RingDetectorParams {
   // from ring_diameter_mm and band_width_mm). Across its width a band has one surface normal
   // (no shading there), and the facing half of a convex band is not hidden by its own tube, so a
   // band piece at least as long as wide has a mean thickness of at least half its mean width;
-  // 0.25 leaves a factor 2 for the coarse mask and the start's size. The green-ish instrument's
-  // outlines and fringes under needle starts (a 400-1000 px, b/a 0.03-0.07) are at 0.02-0.16.
-  // 0: off.
+  // the coarse mask and the start's size leave true pieces as low as 0.25-0.35 of it (0.35 lost
+  // a ring on the benchmark), the green-ish instrument's outlines and fringes under needle starts
+  // (a 400-1000 px, b/a 0.03-0.07) are at 0.02-0.16: 0.25 lies between. 0: off.
   double min_band_thickness_fraction = 0.25;
   // Speed: nor does RANSAC draw its retry rounds (RansacParams::retry_sample_fraction) for an edge
   // whose candidate is thinner than this fraction of (w / R) x half the longest side of the
