@@ -1,5 +1,5 @@
-// The arm scenes of bench_ringdetect (src/synth, exact truth), shared with the tests that check
-// single benchmark cases, so that both always render the same views.
+// The arm scenes and the ring-free views of bench_ringdetect (src/synth, exact truth), shared
+// with the tests that check single benchmark cases, so that both always render the same views.
 #pragma once
 
 #include <cmath>
@@ -33,6 +33,36 @@ inline sf::synth::Scene benchSceneAt(double dist, int k, int aim) {
 inline sf::synth::Scene benchArmScene(double dist, int k) {
   sf::synth::Scene s = benchSceneAt(dist, k, k % 3);
   s.instrument.enabled = (k % 3 == 2);
+  return s;
+}
+
+// Ring-free view v (0..3) of the false-ring measurement: looking away from the arm, each with a
+// differently coloured, swaying green-ish instrument at its own distance and exposure.
+inline sf::synth::Scene backgroundScene(int v) {
+  struct View {
+    cv::Vec3d target, position, tip, dir, albedo;
+    double light;
+  };
+  const View views[4] = {
+      {{0, 200, 60}, {-60, 160, 0}, {-10, 200, 55}, {-0.2, 0.9, -0.3}, {0.25, 0.45, 0.28}, 1.0},
+      {{40, 180, 90}, {10, 120, 40}, {30, 175, 80}, {0.5, 0.6, -0.4}, {0.20, 0.50, 0.35}, 0.5},
+      {{-60, 220, 20},
+       {-120, 200, -30},
+       {-70, 215, 15},
+       {0.1, -0.8, -0.5},
+       {0.30, 0.42, 0.20},
+       2.0},
+      {{20, 260, 120}, {0, 190, 60}, {15, 250, 110}, {-0.7, 0.2, -0.6}, {0.18, 0.40, 0.30}, 0.3}};
+  sf::synth::Scene s;
+  s.seed = 77 + v;
+  s.sensor.noise_sigma = 2.0;
+  s.camera.target = views[v].target; // looking away from the arm
+  s.camera.position = views[v].position;
+  s.instrument.enabled = true;
+  s.instrument.tip = views[v].tip;
+  s.instrument.direction = views[v].dir;
+  s.instrument.albedo = views[v].albedo; // green-ish
+  s.light.intensity = views[v].light;
   return s;
 }
 

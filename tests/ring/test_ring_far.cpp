@@ -320,33 +320,10 @@ TEST(RingFar, BorderBandsNeedRunnerUpStartsAndTheSizeRule) {
 // they are refined (RANSAC winners and runner-up starts). The thin edge of an edge-on band (b/a
 // 0.04, scene 40/2 at 65 mm, seed 202) lies on a region as thick as its band and is still found.
 TEST(RingFar, InstrumentOutlinesAreNoBandEdges) {
-  const struct {
-    cv::Vec3d target, position, tip, dir, albedo;
-    double light;
-  } views[4] = {
-      {{0, 200, 60}, {-60, 160, 0}, {-10, 200, 55}, {-0.2, 0.9, -0.3}, {0.25, 0.45, 0.28}, 1.0},
-      {{40, 180, 90}, {10, 120, 40}, {30, 175, 80}, {0.5, 0.6, -0.4}, {0.20, 0.50, 0.35}, 0.5},
-      {{-60, 220, 20},
-       {-120, 200, -30},
-       {-70, 215, 15},
-       {0.1, -0.8, -0.5},
-       {0.30, 0.42, 0.20},
-       2.0},
-      {{20, 260, 120}, {0, 190, 60}, {15, 250, 110}, {-0.7, 0.2, -0.6}, {0.18, 0.40, 0.30}, 0.3}};
   int refined[2] = {0, 0}, dropped[2] = {0, 0}, rings[2] = {0, 0}, drawn[2] = {0, 0};
   for (int rule = 0; rule < 2; ++rule)
     for (int f = 0; f < 4; ++f) {
-      const auto &v = views[f];
-      sf::synth::Scene s;
-      s.seed = 77 + f;
-      s.sensor.noise_sigma = 2.0;
-      s.camera.target = v.target;
-      s.camera.position = v.position;
-      s.instrument.enabled = true;
-      s.instrument.tip = v.tip;
-      s.instrument.direction = v.dir;
-      s.instrument.albedo = v.albedo;
-      s.light.intensity = v.light;
+      const sf::synth::Scene s = sftest::backgroundScene(f);
       sf::synth::SceneRenderer ren;
       sf::synth::RenderedFrame fr;
       sf::synth::RenderOptions ro;
