@@ -560,6 +560,19 @@ bool normalEquationsPortable(const Cam &K, const EdgeGeom g0[2], const EdgeDeriv
   return normalEquationsImpl<NP>(K, g0, D, pts, h, res, n, A, gv, diag, tang);
 }
 
+// A, gv, diag += the sums of another run of points (A: upper triangle).
+template <int NP>
+inline void addNormalSums(const double As[kMaxNP][kMaxNP], const double gs[kMaxNP],
+                          const double ds[kMaxNP], double A[kMaxNP][kMaxNP], double gv[kMaxNP],
+                          double diag[kMaxNP]) {
+  for (int j = 0; j < NP; ++j) {
+    gv[j] += gs[j];
+    diag[j] += ds[j];
+    for (int k = j; k < NP; ++k)
+      A[j][k] += As[j][k];
+  }
+}
+
 // normalEquationsImpl with 4 points in the vector lanes (AVX2 + FMA) instead of the parameters,
 // for points of one edge (e): the per-point projection is then done 4 at a time too, and each
 // of the NP(NP + 1)/2 sums is one fused multiply-add per 4 points. The points after the last
@@ -676,12 +689,7 @@ normalEquationsByPoints(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs &D,
     if (!normalEquationsImpl<NP>(K, g0, D, pts + n4, h + n4, res + n4, n - n4, At, gt, dt,
                                  tang + L * static_cast<size_t>(n4)))
       return false;
-    for (int j = 0; j < NP; ++j) {
-      gv[j] += gt[j];
-      diag[j] += dt[j];
-      for (int k = j; k < NP; ++k)
-        A[j][k] += At[j][k];
-    }
+    addNormalSums<NP>(At, gt, dt, A, gv, diag);
   }
   return true;
 }
@@ -705,12 +713,7 @@ bool normalEquationsByEdge(const Cam &K, const EdgeGeom g0[2], const EdgeDerivs 
                                    n - split, A2, g2, d2,
                                    tang + kLanes * static_cast<size_t>(split)))
     return false;
-  for (int j = 0; j < NP; ++j) {
-    gv[j] += g2[j];
-    diag[j] += d2[j];
-    for (int k = j; k < NP; ++k)
-      A[j][k] += A2[j][k];
-  }
+  addNormalSums<NP>(A2, g2, d2, A, gv, diag);
   return true;
 }
 

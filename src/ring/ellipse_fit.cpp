@@ -308,7 +308,7 @@ namespace {
 
 bool ransacRound(const std::vector<cv::Point2d> &pts, const RansacParams &p, std::mt19937 &rng,
                  RansacResult &out) {
-  out = RansacResult();
+  out.reset();
   const int n = static_cast<int>(pts.size());
   const int k =
       std::min(n, std::max(p.min_sample, static_cast<int>(std::lround(p.sample_fraction * n))));
@@ -397,6 +397,16 @@ bool ransacRound(const std::vector<cv::Point2d> &pts, const RansacParams &p, std
 }
 
 } // namespace
+
+void RansacResult::reset() {
+  ok = false;
+  ellipse = Ellipse();
+  inlier_ratio = rms = 0;
+  hypotheses = valid_hypotheses = 0;
+  inlier.clear();
+  alternatives.clear();
+  alternative_cost.clear();
+}
 
 double arcCoverage(const std::vector<double> &phases, const std::vector<std::uint8_t> *use) {
   bool bins[360] = {};

@@ -89,6 +89,9 @@ struct RansacResult {
   // refitted on their inliers), with their truncated Sampson costs; the winner is not among them.
   std::vector<Ellipse> alternatives;
   std::vector<double> alternative_cost;
+  // Back to a default-constructed result, keeping the vectors' storage (the detector reuses one
+  // result for every edge of every frame). Every field above is reset here.
+  void reset();
 };
 
 // pts must be ordered along the arc (contour order). rng is the caller's, so runs are repeatable.

@@ -129,6 +129,16 @@ bool RingDetector::thinRegionForRetry(const std::vector<cv::Point2d> &pts,
          P.min_retry_thickness_fraction * P.band_width_mm / (0.5 * P.ring_diameter_mm) * halfSpan;
 }
 
+// Phases on e of the edge's undistorted contour points (und_) within thr px (Sampson distance)
+// of it, into phases_: the inliers of a start that RANSAC did not score.
+void RingDetector::phasesNear(const Ellipse &e, double thr) {
+  const Conic q = e.conic();
+  phases_.clear();
+  for (const cv::Point2d &p : und_)
+    if (std::abs(sampsonDistance(q, p.x, p.y)) < thr)
+      phases_.push_back(e.phaseOf(p));
+}
+
 bool RingDetector::accepted(const EdgeFit &f) const {
   return f.rms <= params_.max_residual_px && f.inlier_ratio >= params_.min_inlier_ratio &&
          f.arc_fraction >= params_.min_arc_fraction;
@@ -170,11 +180,7 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
   if (P.temporal_start && !prev_edges_.empty() &&
       predictEdge(prev_edges_, und_, P.prediction, prediction_)) {
     const Ellipse &e = prediction_.ellipse;
-    const Conic q = e.conic();
-    phases_.clear();
-    for (const cv::Point2d &p : und_)
-      if (std::abs(sampsonDistance(q, p.x, p.y)) < P.prediction.inlier_px)
-        phases_.push_back(e.phaseOf(p));
+    phasesNear(e, P.prediction.inlier_px);
     if (refineEdge(img, pts, closed, e, P.predicted_passes, w)) {
       stats_.edges_predicted_start++;
       return true;
@@ -227,11 +233,7 @@ bool RingDetector::refitFromOtherStarts(const ImageView &img, const std::vector<
   bool found = false;
   double bestScore = -1, bestRms = 0;
   for (const Ellipse &e : starts_) {
-    const Conic q = e.conic();
-    phases_.clear();
-    for (const cv::Point2d &p : und_)
-      if (std::abs(sampsonDistance(q, p.x, p.y)) < rp.inlier_threshold)
-        phases_.push_back(e.phaseOf(p));
+    phasesNear(e, rp.inlier_threshold);
     alt_work_.cand = w.cand;
     alt_work_.pts.clear();
     stats_.edges_restarted++;

@@ -56,8 +56,9 @@ struct RingDetectorParams {
   double dark_min_contrast = 10.0;
   // An edge whose RANSAC winner gives no accepted fit is refined from the runner-up hypotheses
   // and the Taubin fit of all its points too (refitFromOtherStarts). Benchmark, five seeds:
-  // detection 115/114/114/113/115 -> 116/115/115/113/116 of 116; ring-free frames cost more
-  // (the green-ish instrument's long outlines get refits: 49 -> 73 M instructions per frame).
+  // detection 115/114/114/113/115 -> 116/115/115/113/116 of 116. Alone it made ring-free frames
+  // dearer (the green-ish instrument's outlines got refits: 49 -> 73 M instructions per frame);
+  // the band-thickness rule below keeps such starts out (14 M with both rules).
   bool other_starts = true;
   // Two edges are one band's only when their semi-major axes are within this ratio: a band's two
   // edge circles are the band width w apart in depth at most, so their images' ratio is >=
@@ -283,6 +284,7 @@ private:
   EllipseLimits edgeLimits(EllipseLimits base) const;
   bool accepted(const EdgeFit &f) const;
   double bandWidthPx(const Ellipse &e) const; // over phases_
+  void phasesNear(const Ellipse &e, double thr);
   bool thinRegionForRetry(const std::vector<cv::Point2d> &pts, const EdgeWork &w) const;
   bool edgesPair(const EdgeFit &a, const EdgeFit &b) const;
   bool hasEdgePair(size_t ci) const;
