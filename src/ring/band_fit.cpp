@@ -758,9 +758,39 @@ BandModel applyBandStep(const BandModel &m, const double *d, int np) {
   return o;
 }
 
+void bandPointWeights(const std::vector<cv::Point2d> *const pts[2], const bool use[2],
+                      const std::vector<float> *const contrast[2], const BandFitParams &P,
+                      std::vector<double> &out) {
+  out.clear();
+  bool weighted = P.contrast_weight_power > 0 && contrast;
+  for (int k = 0; k < 2 && weighted; ++k)
+    if (use[k] && (!contrast[k] || contrast[k]->size() != pts[k]->size()))
+      weighted = false;
+  for (int k = 0; k < 2; ++k) {
+    if (!use[k])
+      continue;
+    const size_t m_k = pts[k]->size();
+    const size_t n_use = std::min(m_k, static_cast<size_t>(std::max(8, P.max_points_per_edge)));
+    for (size_t ii = 0; ii < n_use; ++ii)
+      out.push_back(
+          weighted ? std::max(0.0, static_cast<double>((*contrast[k])[(ii * m_k) / n_use])) : 1.0);
+  }
+  if (!weighted || out.empty())
+    return;
+  thread_local std::vector<double> tmp;
+  tmp = out;
+  std::nth_element(tmp.begin(), tmp.begin() + tmp.size() / 2, tmp.end());
+  const double med = tmp[tmp.size() / 2]; // of the band: its edges' noise is compared too
+  for (double &v : out)
+    v = med > 0 ? std::clamp(std::pow(v / med, P.contrast_weight_power), P.min_point_weight,
+                             P.max_point_weight)
+                : 1.0;
+}
+
 bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
                      const CameraModel &cam, double R, double w, const BandModel &init,
-                     const BandFitParams &P, BandFitResult &out) {
+                     const BandFitParams &P, BandFitResult &out,
+                     const std::vector<float> *const contrast[2]) {
   out = BandFitResult();
   if (!cam.valid || !(R > 0) || !(w > 0) || !(cv::norm(init.normal) > 0))
     return false;
@@ -821,6 +851,12 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     }
   }
   const int n = static_cast<int>(pts_.size());
+  bandPointWeights(pts, have, contrast, P, prec_);
+  if (static_cast<int>(prec_.size()) != n)
+    return false;
+  sqp_.resize(n);
+  for (int i = 0; i < n; ++i)
+    sqp_[i] = std::sqrt(prec_[i]);
   int edge_begin[3] = {0, 0, n}; // the points of edge k are [edge_begin[k], edge_begin[k + 1])
   while (edge_begin[1] < n && pts_[edge_begin[1]].edge == 0)
     ++edge_begin[1];
@@ -966,7 +1002,7 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
     const double c6 = cut * cut / 6;
     double c = 0;
     for (int i = 0; i < n; ++i) {
-      const double u = r[i] / cut;
+      const double u = r[i] * sqp_[i] / cut;
       if (std::abs(u) < 1) {
         const double v = 1 - u * u;
         c += c6 * (1 - v * v * v);
@@ -979,19 +1015,20 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
   for (; it < P.iterations; ++it) {
     if (!frozen) {
       for (int i = 0; i < n; ++i)
-        scratch_[i] = std::abs(res_[i]);
+        scratch_[i] = std::abs(res_[i]) * sqp_[i];
       const double s2 = std::max(P.min_sigma_px, 1.4826 * medianOf(scratch_, n));
       frozen = s2 > 0.9 * sigma || s2 <= P.min_sigma_px;
       sigma = std::min(sigma, s2);
     }
     const double cut = P.tukey_c * sigma;
-    // Gradient weights w = psi(r)/r; curvature weights rho''(r) once the scale is frozen.
+    // Gradient weights w = psi(r)/r; curvature weights rho''(r) once the scale is frozen (of
+    // the weighted residual sqrt(p) r: both times p).
     for (int i = 0; i < n; ++i) {
-      const double u = res_[i] / cut;
+      const double u = res_[i] * sqp_[i] / cut;
       if (std::abs(u) < 1) {
         const double v = 1 - u * u;
-        pts_[i].w = v * v;
-        hess_[i] = frozen ? v * (1 - 5 * u * u) : v * v;
+        pts_[i].w = prec_[i] * v * v;
+        hess_[i] = prec_[i] * (frozen ? v * (1 - 5 * u * u) : v * v);
       } else {
         pts_[i].w = 0;
         hess_[i] = 0;
@@ -1209,8 +1246,8 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
   out.iterations = it;
   double cost = 0;
   for (int i = 0; i < n; ++i) {
-    const double u = res_[i] / (P.tukey_c * sigma);
-    cost += std::abs(u) < 1 ? res_[i] * res_[i] : P.tukey_c * P.tukey_c * sigma * sigma;
+    const double u = res_[i] * sqp_[i] / (P.tukey_c * sigma);
+    cost += std::abs(u) < 1 ? prec_[i] * res_[i] * res_[i] : P.tukey_c * P.tukey_c * sigma * sigma;
   }
   out.cost = cost;
   for (int k = 0; k < 2; ++k) {

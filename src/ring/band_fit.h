@@ -74,6 +74,15 @@ struct BandFitParams {
   double reseed_px = 0.25;
   // Start each inlier's foot search in a try where the first-order slide along its curve puts it.
   bool predict_slide = true;
+  // Per-point weights from the edge locator's contrast: a mid-level crossing's position noise is
+  // the image noise over the profile's slope, i.e. ~1 / contrast at a fixed blur, so the maximum-
+  // likelihood fit weighs each point by (contrast / the band's median contrast)^power, clamped
+  // to [min_point_weight, max_point_weight]. The dim ends of a band's half arc (grazing light
+  // near the tube's outline, the shaded far side of an end-on band) then count for less. 0: equal
+  // weights (also without contrasts).
+  double contrast_weight_power = 2.0;
+  double min_point_weight = 0.05;
+  double max_point_weight = 4.0;
   bool simd = true; // AVX2 + FMA kernels where the CPU has them (false: portable code)
   // The foot-point searches (also the re-seeding ones), the predicted slides and the start's
   // nearest-sample distances 4 at a time in AVX2 where the CPU has it; bit-identical to the
@@ -91,6 +100,14 @@ struct BandFitResult {
   Ellipse edges[2]; // projections of the fitted edge circles (undistorted px)
 };
 
+// The fit's per-point weights (BandFitParams::contrast_weight_power) in the fit's point order:
+// edge 0 then edge 1, each of those with use[k] evenly thinned to max_points_per_edge. All 1
+// without contrasts (or a contrast vector whose size is not its edge's). Shared with the centre
+// covariance, which must weigh the points as the fit did.
+void bandPointWeights(const std::vector<cv::Point2d> *const pts[2], const bool use[2],
+                      const std::vector<float> *const contrast[2], const BandFitParams &p,
+                      std::vector<double> &out);
+
 // Holds the per-point scratch, so a fit allocates nothing once sizes are stable.
 class BandFitter {
 public:
@@ -98,9 +115,11 @@ public:
   // normal); either may be null or empty (one-edge fit: the half-bend is then held at zero).
   // init: start (e.g. from the closed-form circle poses). Returns false when the fit fails
   // (degenerate geometry, too few points, no convergence).
+  // contrast (optional, either may be null): per point of pts, the edge locator's contrast
+  // (subpixelEdgesAlongEllipse), for the weights of BandFitParams::contrast_weight_power.
   bool fit(const std::vector<cv::Point2d> *pts[2], const int side[2], const CameraModel &cam,
            double radius, double band_width, const BandModel &init, const BandFitParams &p,
-           BandFitResult &out);
+           BandFitResult &out, const std::vector<float> *const contrast[2] = nullptr);
 
 private:
   struct Pt {
@@ -110,9 +129,10 @@ private:
   };
   std::vector<Pt> pts_;
   std::vector<double> res_, scratch_;
-  std::vector<double> hess_; // curvature weights of the normal equations
-  std::vector<double> tang_; // 8 per point: foot-phase slide per unit step of each parameter
-  std::vector<Pt> seeds_;    // the re-seeded points' plane phases, searched 4 at a time
+  std::vector<double> prec_, sqp_; // per point: weight, its square root
+  std::vector<double> hess_;       // curvature weights of the normal equations
+  std::vector<double> tang_;       // 8 per point: foot-phase slide per unit step of each parameter
+  std::vector<Pt> seeds_;          // the re-seeded points' plane phases, searched 4 at a time
   std::vector<int> seed_idx_;
   std::vector<double> seed_res_;
 };

@@ -136,15 +136,16 @@ bool CenterCovarianceEstimator::weigh(const BandFitParams &fp, int np, int max_l
   if (n < np + 6)
     return false;
   scratch_.resize(n);
+  // Residuals in the fit's weighted units (sqrt(p) r; p = 1 without contrast weights).
   for (int i = 0; i < n; ++i)
-    scratch_[i] = std::abs(pts_[i].r);
+    scratch_[i] = std::abs(pts_[i].r) * std::sqrt(pts_[i].p);
   const double mad = 1.4826 * medianAbs(scratch_);
-  // The fit's weights: Tukey at its (floored) scale.
+  // The fit's weights: Tukey at its (floored) scale, times the point's own weight.
   const double cut = fp.tukey_c * std::max(fp.min_sigma_px, mad);
   int inl = 0;
   for (auto &p : pts_) {
-    const double u = p.r / cut;
-    p.w = std::abs(u) < 1 ? (1 - u * u) * (1 - u * u) : 0.0;
+    const double u = p.r * std::sqrt(p.p) / cut;
+    p.w = std::abs(u) < 1 ? p.p * (1 - u * u) * (1 - u * u) : 0.0;
     inl += p.w > 0;
   }
   if (inl < np + 6)
@@ -158,7 +159,7 @@ bool CenterCovarianceEstimator::weigh(const BandFitParams &fp, int np, int max_l
     scratch_.clear();
     for (const auto &p : pts_)
       if (p.edge == e && p.w > 0)
-        scratch_.push_back(p.r);
+        scratch_.push_back(p.r * std::sqrt(p.p));
     const int m = static_cast<int>(scratch_.size());
     if (m < 8)
       continue;
@@ -195,7 +196,8 @@ bool CenterCovarianceEstimator::weigh(const BandFitParams &fp, int np, int max_l
 bool CenterCovarianceEstimator::bandFit(const std::vector<cv::Point2d> *pts[2],
                                         const CameraModel &cam, double R, double w,
                                         const BandFitResult &fit, const BandFitParams &fp,
-                                        const CovarianceParams &cp, CenterCovariance &out) {
+                                        const CovarianceParams &cp, CenterCovariance &out,
+                                        const std::vector<float> *const contrast[2]) {
   out = CenterCovariance();
   if (!cp.enabled || !fit.ok || !cam.valid)
     return false;
@@ -253,6 +255,11 @@ bool CenterCovarianceEstimator::bandFit(const std::vector<cv::Point2d> *pts[2],
       pts_.push_back({p.x, p.y, orthogonalDistance(es[side[k]], p), 0.0, k});
     }
   }
+  bandPointWeights(pts, have, contrast, fp, prec_);
+  if (prec_.size() != pts_.size())
+    return false;
+  for (size_t i = 0; i < pts_.size(); ++i)
+    pts_[i].p = prec_[i];
   if (!weigh(fp, np, cp.max_lag))
     return false;
   const int n = static_cast<int>(pts_.size());

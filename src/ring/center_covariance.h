@@ -67,9 +67,11 @@ class CenterCovarianceEstimator {
 public:
   // Centre covariance of a converged band fit. pts as given to BandFitter::fit (either may be
   // null); each edge's side is taken from the data (the fitted edge circle its points lie on).
+  // contrast: as given to the fit (its per-point weights, BandFitParams::contrast_weight_power).
   bool bandFit(const std::vector<cv::Point2d> *pts[2], const CameraModel &cam, double radius,
                double band_width, const BandFitResult &fit, const BandFitParams &fp,
-               const CovarianceParams &cp, CenterCovariance &out);
+               const CovarianceParams &cp, CenterCovariance &out,
+               const std::vector<float> *const contrast[2] = nullptr);
 
   // After a successful bandFit: the noise part of the covariance of all the fit's parameters,
   // tau s^2 (J^T W J + P)^-1 (in applyBandStep's local step: centre mm, normal and bends rad;
@@ -91,13 +93,14 @@ private:
   struct Pt {
     double x, y, r, w;
     int edge;
+    double p = 1; // the fit's weight of the point (contrast), before the Tukey weight
   };
   template <int NP>
   static void accumulateNormal(const std::vector<Pt> &pts, const Conic qs[2], const int side[2],
                                const double dq[2][7][6], Eigen::Matrix<double, 7, 7> A[2],
                                Eigen::Matrix<double, 7, 1> g[2]);
   std::vector<Pt> pts_;
-  std::vector<double> scratch_;
+  std::vector<double> scratch_, prec_;
   double sigma_ = 0, tau_ = 1;
   Eigen::Matrix<double, 9, 9> param_noise_ = Eigen::Matrix<double, 9, 9>::Zero();
   int np_ = 0;

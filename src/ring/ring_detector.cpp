@@ -236,6 +236,7 @@ bool RingDetector::refitFromOtherStarts(const ImageView &img, const std::vector<
     phasesNear(e, rp.inlier_threshold);
     alt_work_.cand = w.cand;
     alt_work_.pts.clear();
+    alt_work_.contrast.clear();
     stats_.edges_restarted++;
     const bool okA = refineEdge(img, pts, closed, e, P.refine_twice ? 2 : 1, alt_work_);
     if (!okA || !accepted(alt_work_.fit))
@@ -248,6 +249,7 @@ bool RingDetector::refitFromOtherStarts(const ImageView &img, const std::vector<
     bestRms = alt_work_.fit.rms;
     w.fit = alt_work_.fit;
     w.pts.swap(alt_work_.pts);
+    w.contrast.swap(alt_work_.contrast);
     w.closed = alt_work_.closed;
   }
   return found || have;
@@ -312,13 +314,15 @@ bool RingDetector::refineEdge(const ImageView &img, const std::vector<cv::Point2
   int inside = 0;
   for (int pass = 0; pass < passes; ++pass) {
     sub_.clear();
+    sub_contrast_.clear();
     inside = 0;
     // Speed: the first of two passes only places the ellipse for the second, so it samples
     // the arc more sparsely (the final fit uses every point).
     EdgeSearchParams ep = P.edges;
     if (pass + 1 < passes)
       ep.spacing = std::max(ep.spacing, P.first_pass_spacing);
-    subpixelEdgesAlongEllipse(green_blur_, bb.tl(), e, phi0, phi1, cam, ep, sub_, nullptr, &inside);
+    subpixelEdgesAlongEllipse(green_blur_, bb.tl(), e, phi0, phi1, cam, ep, sub_, nullptr, &inside,
+                              &sub_contrast_);
     // The placement pass stops at 0.01 px steps: the next pass's points move its ellipse by
     // ~0.1-0.3 px anyway, and its search lines do not feel 0.01 px (speed7: the last 1-2
     // quadratically converging iterations of that fit saved).
@@ -347,6 +351,7 @@ bool RingDetector::refineEdge(const ImageView &img, const std::vector<cv::Point2
   out.band_inside = 2 * inside > static_cast<int>(sub_.size());
   out.mid_phase = 0.5 * (phi0 + phi1);
   w.pts = sub_;
+  w.contrast = sub_contrast_;
   w.closed = closed;
   return true;
 }
@@ -413,8 +418,10 @@ bool RingDetector::retryDark(const ImageView &img, size_t ci) {
   dark_used_[best] = 1;
   cands_[ci] = dark_cands_[best];
   for (size_t i = 0; i < n_work_; ++i)
-    if (work_[i].cand == static_cast<int>(ci))
+    if (work_[i].cand == static_cast<int>(ci)) {
       work_[i].pts.clear(); // dropped: merging and ring assembly skip edges without points
+      work_[i].contrast.clear();
+    }
   fitCandidateEdges(img, ci);
   return true;
 }
@@ -445,6 +452,7 @@ void RingDetector::fitCandidateEdges(const ImageView &img, size_t ci) {
     EdgeWork &w = work_[n_work_];
     w.fit = EdgeFit();
     w.pts.clear();
+    w.contrast.clear();
     w.cand = static_cast<int>(ci);
     if (fitEdge(img, cands_[ci].edge[k], cands_[ci].closed[k], w))
       ++n_work_;
@@ -482,14 +490,18 @@ void RingDetector::mergeEdges() {
     if (w.pts.size() > root.pts.size())
       root.fit.ellipse = w.fit.ellipse;
     root.pts.insert(root.pts.end(), w.pts.begin(), w.pts.end());
+    root.contrast.insert(root.contrast.end(), w.contrast.begin(), w.contrast.end());
     root.fit.band_inside = root.fit.band_inside || w.fit.band_inside;
     w.pts.clear();
+    w.contrast.clear();
   }
   for (int i = 0; i < n; ++i)
     if (findRoot(edge_group_, i) == i &&
         work_[i].fit.points != static_cast<int>(work_[i].pts.size()))
-      if (!refitMerged(work_[i]))
+      if (!refitMerged(work_[i])) {
         work_[i].pts.clear();
+        work_[i].contrast.clear();
+      }
 }
 
 // Joint band fit from both ambiguity branches; the better-fitting branch wins when it is
@@ -529,7 +541,7 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     }
     if (side[0] == side[1])
       continue;
-    ok[b] = fitter_.fit(edge_pts_, side, cam_, R, w, m, P.band_fit, fit[b]);
+    ok[b] = fitter_.fit(edge_pts_, side, cam_, R, w, m, P.band_fit, fit[b], edge_contrast_);
     stats_.alt_fits += b;
     if (ok[b] && b == 1)
       alt_minimum = n_minima;
@@ -558,7 +570,7 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
           m.normal = sgn * s.normal;
           m.center = s.center - side0[k] * 0.5 * w * m.normal;
           BandFitResult f;
-          if (!fitter_.fit(edge_pts_, side0, cam_, R, w, m, P.band_fit, f))
+          if (!fitter_.fit(edge_pts_, side0, cam_, R, w, m, P.band_fit, f, edge_contrast_))
             continue;
           keepMinimum(f);
           if (cv::norm(f.model.center - m.center) > 0.05 * cv::norm(m.center) + 1.0 ||
@@ -609,10 +621,24 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
   r.alt_minimum_near = alt_minimum >= 0 && alt_minimum < n_minima &&
                        axisAngleDeg(minima[alt_minimum].normal, f.model.normal) < 15.0;
   // Centre covariances of the fitted branches (an unfitted one gets the closed form's: poseOf).
-  r.has_cov = cov_est_.bandFit(edge_pts_, cam_, R, w, f, P.band_fit, P.covariance, cov_tmp_);
+  r.has_cov = cov_est_.bandFit(edge_pts_, cam_, R, w, f, P.band_fit, P.covariance, cov_tmp_,
+                               edge_contrast_);
   r.center_cov = cov_tmp_.cov;
+  // Nor when the fit's own centre covariance (before any inflation for the branch ambiguity,
+  // which is a discrete choice, not this fit's spread) leaves the centre unknown to more than
+  // band_max_sigma_fraction of the distance: a single minimum that the points hardly fix (the
+  // 155 mm tip ring with its 0.2-0.28 arcs, sigma 4.3 mm, 2.0 mm off).
+  if (r.has_cov && P.band_max_sigma_fraction > 0) {
+    cv::Matx31d ev;
+    cv::eigen(r.center_cov, ev);
+    const double lim = P.band_max_sigma_fraction * cv::norm(f.model.center);
+    if (ev(0) > lim * lim && !band_indeterminate_) {
+      band_indeterminate_ = true;
+      stats_.uncertain++;
+    }
+  }
   r.alt_has_cov = ok[1 - use] && cov_est_.bandFit(edge_pts_, cam_, R, w, fit[1 - use], P.band_fit,
-                                                  P.covariance, cov_tmp_);
+                                                  P.covariance, cov_tmp_, edge_contrast_);
   r.alt_center_cov = cov_tmp_.cov;
   const cv::Vec3d n0 = bp.normal;
   bp.center = f.model.center;
@@ -828,10 +854,13 @@ bool RingDetector::predictOtherEdge(RingDetection &r, const CirclePose s[2], con
   const EdgeFit &ef = r.edges[0];
   // The lone edge's points: whichever edge point set lies on its ellipse.
   const std::vector<cv::Point2d> *own = nullptr;
+  const std::vector<float> *own_contrast = nullptr;
   for (int k = 0; k < 2; ++k)
     if (edge_pts_[k] && edge_pts_[k]->size() >= 8 &&
-        (!own || medianDistance(ef.ellipse, *edge_pts_[k]) < medianDistance(ef.ellipse, *own)))
+        (!own || medianDistance(ef.ellipse, *edge_pts_[k]) < medianDistance(ef.ellipse, *own))) {
       own = edge_pts_[k];
+      own_contrast = edge_contrast_[k];
+    }
   if (!own || medianDistance(ef.ellipse, *own) > 1.0)
     return false;
   const double R = 0.5 * P.ring_diameter_mm, w = P.band_width_mm;
@@ -839,6 +868,7 @@ bool RingDetector::predictOtherEdge(RingDetection &r, const CirclePose s[2], con
   Ellipse pred[2];
   for (int k = 0; k < 2; ++k) {
     predicted_[k].clear();
+    predicted_contrast_[k].clear();
     if (!projectCircle(cam_, s[k].center + side[k] * w * s[k].normal, s[k].normal, R, pred[k]) ||
         !pred[k].valid())
       continue;
@@ -863,8 +893,10 @@ bool RingDetector::predictOtherEdge(RingDetection &r, const CirclePose s[2], con
       continue;
     green_blur_ = blurred_.over(*img_, bb);
     sub_.clear();
+    sub_contrast_.clear();
     subpixelEdgesAlongEllipse(green_blur_, bb.tl(), pred[k], phi0, phi1,
-                              have_cam_ ? &cam_ : nullptr, P.edges, sub_);
+                              have_cam_ ? &cam_ : nullptr, P.edges, sub_, nullptr, nullptr,
+                              &sub_contrast_);
     // Samples expected: the predicted arc's length inside the image (a band running out of the
     // image is not missing there).
     double inside = 0;
@@ -876,9 +908,11 @@ bool RingDetector::predictOtherEdge(RingDetection &r, const CirclePose s[2], con
       prev = q;
     }
     const double expected = std::max(8.0, inside / P.edges.spacing);
-    for (const auto &q : sub_)
-      if (std::abs(orthogonalDistance(pred[k], q)) < P.predict_tolerance_px)
-        predicted_[k].push_back(q);
+    for (size_t i = 0; i < sub_.size(); ++i)
+      if (std::abs(orthogonalDistance(pred[k], sub_[i])) < P.predict_tolerance_px) {
+        predicted_[k].push_back(sub_[i]);
+        predicted_contrast_[k].push_back(sub_contrast_[i]);
+      }
     score[k] = predicted_[k].size() / expected;
   }
   const int b = score[1] > score[0] ? 1 : 0;
@@ -910,6 +944,8 @@ bool RingDetector::predictOtherEdge(RingDetection &r, const CirclePose s[2], con
   r.n_edges = 2;
   edge_pts_[0] = own;
   edge_pts_[1] = &predicted_[b];
+  edge_contrast_[0] = own_contrast;
+  edge_contrast_[1] = &predicted_contrast_[b];
   return true;
 }
 
@@ -1192,6 +1228,8 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
       r.own_edges[k] = r.edges[k].ellipse;
     edge_pts_[0] = best[0] >= 0 ? &work_[best[0]].pts : nullptr;
     edge_pts_[1] = best[1] >= 0 ? &work_[best[1]].pts : nullptr;
+    edge_contrast_[0] = best[0] >= 0 ? &work_[best[0]].contrast : nullptr;
+    edge_contrast_[1] = best[1] >= 0 ? &work_[best[1]].contrast : nullptr;
     if (have_cam_) {
       poseOf(r);
       if (!r.has_pose)

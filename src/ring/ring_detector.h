@@ -146,10 +146,17 @@ struct RingDetectorParams {
   // band_indeterminate_spread x the distance apart with costs within
   // band_indeterminate_cost_ratio of the best is not determined by its edge points: no pose is
   // given (the ring is reported in pixels only, has_pose false and pose_indeterminate true). On the
-  // benchmark: a far ring at 155 mm (arcs 0.2-0.28), minima 5 mm apart, cost ratio 1.15, both
-  // 2.5-3 mm off.
+  // benchmark: a far ring at 155 mm (arcs 0.2-0.28), minima 4-7 mm apart, cost ratios
+  // 1.15-1.35 (with the band fit's contrast weights), both 2.5-3 mm off. 1.4 (was 1.5 before the
+  // contrast weights): the border ring at 79 mm whose pose is right (0.07 mm) has its second
+  // minimum at cost ratio 1.49 with the weights (1.58 without).
   double band_indeterminate_spread = 0.01;
-  double band_indeterminate_cost_ratio = 1.5;
+  double band_indeterminate_cost_ratio = 1.4;
+  // Nor when the fit's own centre covariance (before the branch ambiguity's inflation) has a
+  // largest standard deviation above this fraction of the distance (0: off): one minimum the
+  // points hardly fix (the 155 mm tip ring: sigma 4.3 mm = 2.8 %, 2.0 mm off). Rings that keep
+  // their pose on the benchmark have <= 1.9 % (the 79 mm border ring, 1.5 mm).
+  double band_max_sigma_fraction = 0.025;
   // Nor is it when the best fit leaves more than 1 - min_band_inlier_ratio of the points more
   // than BandFitParams::inlier_px from the model (the points are not one band's two edges).
   double min_band_inlier_ratio = 0.9;
@@ -234,6 +241,7 @@ struct DetectorStats {
   int edges_accepted = 0;
   int rings = 0;
   int indeterminate = 0;         // rings reported without a pose: pose_indeterminate
+  int uncertain = 0;             // of those: the covariance rule (band_max_sigma_fraction)
   int edges_predicted = 0;       // second edges predicted from the band width and found
   int edges_predicted_start = 0; // edges refined from last frame's edge (temporal_start)
   int alt_fits = 0;              // other-branch band fits run (refineBand)
@@ -272,6 +280,7 @@ private:
   struct EdgeWork {
     EdgeFit fit;
     std::vector<cv::Point2d> pts; // sub-pixel edge points (undistorted)
+    std::vector<float> contrast;  // per point: the edge locator's contrast (band-fit weights)
     int cand = -1;
     bool closed = false;
   };
@@ -318,6 +327,7 @@ private:
   bool retryDark(const ImageView &img, size_t ci);
   void fitCandidateEdges(const ImageView &img, size_t ci);
   std::vector<cv::Point2d> und_, sub_;
+  std::vector<float> sub_contrast_;
   std::vector<double> phases_;
   RansacResult ransac_;
   std::vector<Ellipse> starts_; // refitFromOtherStarts
@@ -328,11 +338,13 @@ private:
   size_t n_work_ = 0;
   std::vector<int> edge_group_;
   const std::vector<cv::Point2d> *edge_pts_[2] = {nullptr, nullptr}; // of the ring in poseOf
+  const std::vector<float> *edge_contrast_[2] = {nullptr, nullptr};  // beside edge_pts_
   bool band_indeterminate_ = false;                                  // set by refineBand
   bool predictOtherEdge(RingDetection &r, const CirclePose s[2], const int side[2]);
   const ImageView *img_ = nullptr; // the frame being detected
   bool predicting_ = false;
   std::vector<cv::Point2d> predicted_[2];
+  std::vector<float> predicted_contrast_[2];
   std::vector<Ellipse> prev_edges_; // edges of last frame's rings (temporal_start)
   // Last frame's band-fitted rings, for carrying the other branch's fit (alt_refit_frames).
   struct PrevBand {

@@ -254,7 +254,8 @@ double nearestCrossing(const float *prof, int count, int mid, double step, doubl
 } // namespace
 
 bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const EdgeSearchParams &p,
-                     cv::Point2d &out, double *slope_shift, cv::Point2d *out_dir) {
+                     cv::Point2d &out, double *slope_shift, cv::Point2d *out_dir,
+                     double *out_contrast) {
   // Prefer the local gradient direction; keep the predicted one when the gradient is weak or
   // points the other way (e.g. inside a highlight).
   const double gx = sampleFast(G, q.x + 1, q.y) - sampleFast(G, q.x - 1, q.y);
@@ -303,6 +304,8 @@ bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const Edg
       best = nearestCrossing(prof, count, mid, p.step, 0.5 * (lo + hi));
     } else {
       best = nearestCrossing(prof, count, mid, p.step, 0.5 * (prof[mid - off] + prof[mid + off]));
+      if (out_contrast)
+        *out_contrast = prof[mid + off] - prof[mid - off];
       if (p.sloped_plateaus && k_out - k_in >= 2 && std::abs(best) < 1e8) {
         // A blurred step between two sloped plateaus L(t) (t < 0) and H(t) (t > 0) crosses
         // (L(-m) + H(m)) / 2 at the edge, m = E|u| of the blur kernel (0.8 sigma for a Gaussian;
@@ -355,7 +358,7 @@ bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const Edg
 int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse &e, double phi0,
                               double phi1, const CameraModel *cam, const EdgeSearchParams &p,
                               std::vector<cv::Point2d> &out, std::vector<double> *out_phase,
-                              int *inside_votes) {
+                              int *inside_votes, std::vector<float> *out_contrast) {
   if (G.empty() || !e.valid() || !(phi1 > phi0))
     return 0;
   const bool distort = cam && cam->valid && cam->hasDistortion();
@@ -371,9 +374,10 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
   phs.clear();
   found.reserve(n);
   // Scratch of the slope shifts (per thread: the detector may run in several elements).
-  thread_local std::vector<double> shifts, smooth;
+  thread_local std::vector<double> shifts, smooth, contrasts;
   thread_local std::vector<cv::Point2d> dirs;
   shifts.clear();
+  contrasts.clear();
   dirs.clear();
   // Ellipse::point and normal, with the rotation's and the phase's sines computed once each.
   const double ct = std::cos(e.theta), st = std::sin(e.theta);
@@ -404,12 +408,14 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
     const double gx = sampleFast(G, local.x + dir.x, local.y + dir.y) -
                       sampleFast(G, local.x - dir.x, local.y - dir.y);
     const cv::Point2d d = gx >= 0 ? dir : -dir;
-    double shift = 0;
+    double shift = 0, contrast = 0;
     cv::Point2d rd;
-    if (!refineEdgePoint(G, local, d, p, r, &shift, &rd))
+    if (!refineEdgePoint(G, local, d, p, r, &shift, &rd, out_contrast ? &contrast : nullptr))
       continue;
     found.emplace_back(r.x + origin.x, r.y + origin.y);
     shifts.push_back(shift);
+    if (out_contrast)
+      contrasts.push_back(contrast);
     dirs.push_back(rd);
     if (inside_votes && gx < 0)
       ++*inside_votes;
@@ -429,6 +435,18 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
   }
   for (int i = 0; i < ns; ++i)
     found[i] += smooth[i] * dirs[i];
+  if (out_contrast) { // the same running mean over the contrasts
+    run = 0;
+    lo = 0;
+    hi = -1;
+    for (int i = 0; i < ns; ++i) {
+      while (hi < std::min(ns - 1, i + hw))
+        run += contrasts[++hi];
+      while (lo < i - hw)
+        run -= contrasts[lo++];
+      out_contrast->push_back(static_cast<float>(run / (hi - lo + 1)));
+    }
+  }
   if (distort)
     undistortEdgePixels(*cam, found);
   for (size_t i = 0; i < found.size(); ++i) {

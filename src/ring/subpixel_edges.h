@@ -69,12 +69,15 @@ bool sampleProfileUsesAvx2();
 // distortion). Phases phi0 -> phi1 (phi1 > phi0) are sampled. Appends to out (undistorted
 // coordinates) and to out_phase (the ellipse phase each search started from). Returns the number
 // of points found. inside_votes (optional) counts the points where the band was on the inner
-// side of the ellipse.
+// side of the ellipse. out_contrast (optional) gets each point's band-to-background contrast
+// (greenness units, the levels 2 px either side of the crossing), averaged over the same
+// +-shift_smoothing neighbours as the shifts: a crossing's position noise is the image noise over
+// the profile's slope, i.e. inversely proportional to it, and the band fit weighs its points by it.
 int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse &e, double phi0,
                               double phi1, const CameraModel *cam, const EdgeSearchParams &p,
                               std::vector<cv::Point2d> &out,
-                              std::vector<double> *out_phase = nullptr,
-                              int *inside_votes = nullptr);
+                              std::vector<double> *out_phase = nullptr, int *inside_votes = nullptr,
+                              std::vector<float> *out_contrast = nullptr);
 
 // Undistorts edge-based pixels (in place) with enough iterations for strong endoscope barrel
 // distortion (cv::undistortPoints stops after 5, which leaves ~0.1 px at the corners).
@@ -84,9 +87,11 @@ void undistortEdgePixels(const CameraModel &cam, std::vector<cv::Point2d> &pts);
 // mid-level crossing. Returns false when no crossing with enough contrast is found. With
 // slope_shift, out_local is the crossing of the flat levels and *slope_shift the move (px, along
 // *out_dir) that the plateau-line rule adds, for the caller to smooth; else it is applied.
+// out_contrast: the second pass's level difference 2 px either side of the first crossing.
 bool refineEdgePoint(const cv::Mat &G, cv::Point2d p_local, cv::Point2d dir,
                      const EdgeSearchParams &p, cv::Point2d &out_local,
-                     double *slope_shift = nullptr, cv::Point2d *out_dir = nullptr);
+                     double *slope_shift = nullptr, cv::Point2d *out_dir = nullptr,
+                     double *out_contrast = nullptr);
 
 } // namespace ring
 } // namespace sf

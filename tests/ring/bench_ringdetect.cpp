@@ -153,6 +153,18 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
     p.min_band_thickness_fraction = std::atof(v);
   if (const char *v = std::getenv("RING_MIN_RETRY_THICKNESS"))
     p.min_retry_thickness_fraction = std::atof(v);
+  // RING_CONTRAST_POWER, RING_MIN_POINT_WEIGHT, RING_MAX_POINT_WEIGHT: the band fit's contrast
+  // weights (power 0: equal weights).
+  if (const char *v = std::getenv("RING_CONTRAST_POWER"))
+    p.band_fit.contrast_weight_power = std::atof(v);
+  if (const char *v = std::getenv("RING_MIN_POINT_WEIGHT"))
+    p.band_fit.min_point_weight = std::atof(v);
+  if (const char *v = std::getenv("RING_MAX_POINT_WEIGHT"))
+    p.band_fit.max_point_weight = std::atof(v);
+  if (const char *v = std::getenv("RING_INDET_COST_RATIO"))
+    p.band_indeterminate_cost_ratio = std::atof(v);
+  if (const char *v = std::getenv("RING_MAX_SIGMA_FRACTION"))
+    p.band_max_sigma_fraction = std::atof(v);
   return p;
 }
 
@@ -603,6 +615,33 @@ int main(int argc, char **argv) {
             (z >= 40 && z <= 80 ? eHalfWork : eHalfFar).push_back(best);
             edgeOffset.push_back(0.5 * (d->edges[e].ellipse.a - t.edges[bq].a +
                                         d->edges[e].ellipse.b - t.edges[bq].b));
+            if (diag && best > 1.5 && std::getenv("RING_BENCH_DUMP")) {
+              // The frame around the ring, 4x: true edges magenta, reported green.
+              const auto &te = t.edges[bq];
+              const int hw = static_cast<int>(te.a) + 20;
+              const cv::Rect roi = cv::Rect(static_cast<int>(te.cx) - hw,
+                                            static_cast<int>(te.cy) - hw, 2 * hw, 2 * hw) &
+                                   cv::Rect(0, 0, fr.bgr.cols, fr.bgr.rows);
+              cv::Mat big;
+              cv::resize(fr.bgr(roi), big, cv::Size(), 4, 4, cv::INTER_NEAREST);
+              auto draw = [&](double cx, double cy, double a, double b, double ang,
+                              cv::Scalar col) {
+                cv::ellipse(big,
+                            cv::Point2d(4 * (cx - 0.5 - roi.x) + 1.5, 4 * (cy - 0.5 - roi.y) + 1.5),
+                            cv::Size2d(4 * a, 4 * b), ang, 0, 360, col, 1);
+              };
+              for (int q = 0; q < 2; ++q)
+                draw(t.edges[q].cx, t.edges[q].cy, t.edges[q].a, t.edges[q].b, t.edges[q].angle_deg,
+                     cv::Scalar(255, 0, 255));
+              for (int q = 0; q < d->n_edges; ++q)
+                draw(d->edges[q].ellipse.cx, d->edges[q].ellipse.cy, d->edges[q].ellipse.a,
+                     d->edges[q].ellipse.b, d->edges[q].ellipse.theta * 180 / CV_PI,
+                     cv::Scalar(0, 255, 0));
+              char name[512];
+              std::snprintf(name, sizeof name, "%s/edge_d%.0f_s%d_f%d_r%d_e%d.png",
+                            std::getenv("RING_BENCH_DUMP"), dist, k, f, t.index, e);
+              cv::imwrite(name, big);
+            }
             if (diag && best > 0.5)
               std::printf("EDGE dist=%.0f scene=%d frame=%d ring=%d z=%.1f b/a=%.3f a=%.0f "
                           "err=%.2f px centre err %.3f mm cue %s\n",

@@ -445,3 +445,103 @@ TEST(BandFit, AsymmetricBendOfAConnectorIsFittedExactly) {
   EXPECT_GT(std::sqrt(symNormal / n), 0.3);
   EXPECT_GT(std::sqrt(symEdge / (2 * n)), 0.1);
 }
+
+// The contrast weights (BandFitParams::contrast_weight_power): a mid-level crossing's position
+// noise is the image noise over the profile's slope, so where the band is dim (grazing light at
+// the ends of a half arc, the tube's outline) its points are noisier. Here the contrast falls
+// from 1 in the middle of each half arc to 0.2 at its ends and each point's noise is 0.06 px /
+// contrast (0.3 px at the ends, as the benchmark measures next to the outline): the weighted fit
+// must be clearly better than equal weights (maximum likelihood against least squares), and
+// without contrasts (or with a contrast vector that does not match its edge) it must be the
+// equal-weight fit exactly.
+TEST(BandFit, ContrastWeightsFollowTheEdgeLocatorsNoise) {
+  const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 70);
+  std::mt19937 rng(11);
+  std::normal_distribution<double> N(0, 1);
+  BandFitter fitter;
+  BandFitParams weighted, equal;
+  equal.contrast_weight_power = 0;
+  double se[2] = {0, 0}, sc[2] = {0, 0};
+  int n = 0, ne = 0;
+  for (int t = 0; t < 60; ++t) {
+    const BandModel truth = randomBand(rng, 50, 80, 0.025 * (t % 3));
+    std::vector<cv::Point2d> pts[2];
+    bandPoints(cam, truth, pts, 0, rng);
+    if (pts[0].size() < 50 || pts[1].size() < 50)
+      continue;
+    std::vector<float> con[2];
+    for (int k = 0; k < 2; ++k) {
+      const std::vector<cv::Point2d> exact = pts[k];
+      const size_t m = exact.size();
+      for (size_t i = 0; i < m; ++i) {
+        // Along the point order (which starts at phase 0: where the visible half wraps round
+        // it, the dim part lies mid-arc; the weighting is tested either way).
+        const double s = static_cast<double>(i) / (m - 1);
+        const double c = 0.2 + 0.8 * std::sin(CV_PI * s);
+        const cv::Point2d tg = exact[std::min(m - 1, i + 1)] - exact[i > 0 ? i - 1 : 0];
+        const cv::Point2d nrm(-tg.y / std::hypot(tg.x, tg.y), tg.x / std::hypot(tg.x, tg.y));
+        pts[k][i] = exact[i] + (0.06 / c) * N(rng) * nrm;
+        con[k].push_back(static_cast<float>(40 * c)); // greenness units: only ratios matter
+      }
+    }
+    const std::vector<cv::Point2d> *pp[2] = {&pts[0], &pts[1]};
+    const std::vector<float> *cc[2] = {&con[0], &con[1]};
+    const int side[2] = {-1, 1};
+    const BandModel start = perturbed(truth, rng, 0.3, 0.035);
+    BandFitResult r[2], plain, mismatched;
+    ASSERT_TRUE(fitter.fit(pp, side, cam, kR, kW, start, weighted, r[0], cc));
+    ASSERT_TRUE(fitter.fit(pp, side, cam, kR, kW, start, equal, r[1], cc));
+    // No contrasts, or a vector of the wrong size: equal weights.
+    ASSERT_TRUE(fitter.fit(pp, side, cam, kR, kW, start, weighted, plain));
+    std::vector<float> short_con(con[1].begin(), con[1].end() - 1);
+    const std::vector<float> *bad[2] = {&con[0], &short_con};
+    ASSERT_TRUE(fitter.fit(pp, side, cam, kR, kW, start, weighted, mismatched, bad));
+    EXPECT_EQ(plain.model.center, r[1].model.center);
+    EXPECT_EQ(mismatched.model.center, r[1].model.center);
+    ++n;
+    for (int w = 0; w < 2; ++w) {
+      sc[w] += std::pow(cv::norm(r[w].model.center - truth.center), 2);
+      for (int k = 0; k < 2; ++k) {
+        cv::Vec3d c, nk;
+        bandEdgeCircle(truth, kW, k == 0 ? -1 : 1, c, nk);
+        Ellipse e;
+        ASSERT_TRUE(projectCircle(cam, c, nk, kR, e));
+        se[w] += std::pow(centreErr(r[w].edges[k], e), 2);
+        ne += w == 0;
+      }
+    }
+  }
+  ASSERT_GT(n, 40);
+  const double e_w = std::sqrt(se[0] / ne), e_eq = std::sqrt(se[1] / ne);
+  const double c_w = std::sqrt(sc[0] / n), c_eq = std::sqrt(sc[1] / n);
+  std::printf("edge centre RMS weighted %.3f px, equal %.3f px; 3-D centre %.4f / %.4f mm\n", e_w,
+              e_eq, c_w, c_eq);
+  EXPECT_LT(e_w, 0.8 * e_eq);
+  EXPECT_LT(c_w, 0.8 * c_eq);
+}
+
+// The weights themselves: (c / median)^power clamped to [min, max], in the fit's thinned order.
+TEST(BandFit, ContrastWeightsAreNormalisedAndClamped) {
+  std::vector<cv::Point2d> pts[2] = {std::vector<cv::Point2d>(5), std::vector<cv::Point2d>(3)};
+  std::vector<float> con[2] = {{10, 20, 40, 80, 160}, {40, 40, 1}};
+  const std::vector<cv::Point2d> *pp[2] = {&pts[0], &pts[1]};
+  const std::vector<float> *cc[2] = {&con[0], &con[1]};
+  const bool use[2] = {true, true};
+  BandFitParams p; // power 2, [0.05, 4]
+  std::vector<double> w;
+  bandPointWeights(pp, use, cc, p, w);
+  ASSERT_EQ(w.size(), 8u);
+  // Median of {10, 20, 40, 80, 160, 40, 40, 1} (the upper of the two middle values): 40.
+  const double expect[8] = {0.0625, 0.25, 1, 4, 4, 1, 1, 0.05};
+  for (int i = 0; i < 8; ++i)
+    EXPECT_NEAR(w[i], expect[i], 1e-12) << i;
+  const bool only1[2] = {false, true};
+  bandPointWeights(pp, only1, cc, p, w);
+  ASSERT_EQ(w.size(), 3u);
+  EXPECT_NEAR(w[0], 1, 1e-12); // median of edge 1 alone: 40
+  EXPECT_NEAR(w[2], 0.05, 1e-12);
+  p.contrast_weight_power = 0;
+  bandPointWeights(pp, use, cc, p, w);
+  for (double v : w)
+    EXPECT_EQ(v, 1.0);
+}

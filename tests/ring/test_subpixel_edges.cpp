@@ -384,3 +384,49 @@ TEST(SubpixelEdges, FastSearchMatchesStraightforward) {
   std::printf("edge searches compared: %d, found: %d\n", total, found);
   EXPECT_GT(found, total / 3); // the comparison must cover found points, not only rejections
 }
+
+// Each point's contrast (the band fit's weights): the levels 2 px either side of the crossing,
+// i.e. the step's height on a blurred step, and along an edge it follows the band's brightness
+// (averaged over the same +-shift_smoothing neighbours as the shifts). A ring rendered at two
+// brightnesses: the contrasts scale with it; one point per edge point found.
+TEST(SubpixelEdges, ContrastOfEachPointIsTheStepHeight) {
+  {
+    cv::Mat G(20, 24, CV_32F), Gb;
+    for (int j = 0; j < 20; ++j)
+      for (int i = 0; i < 24; ++i)
+        G.at<float>(j, i) = i < 10 ? -20.f : (i == 10 ? 40.f : 100.f); // step of 120 at x = 10.5
+    cv::GaussianBlur(G, Gb, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+    cv::Point2d out;
+    double shift = 0, contrast = 0;
+    ASSERT_TRUE(refineEdgePoint(Gb, {9.0, 10.5}, {1, 0}, EdgeSearchParams(), out, &shift, nullptr,
+                                &contrast));
+    // Read 2 px from the crossing: the blur (sigma 0.8) and the half-covered pixel reach that far
+    // (116 of 120 measured); 5 %.
+    EXPECT_NEAR(contrast, 120, 120 * 0.05);
+  }
+  double mean[2] = {0, 0};
+  for (int b = 0; b < 2; ++b) {
+    sftest::SceneParams p;
+    p.cam = sf::CameraModel::fromFov(640, 480, 60);
+    p.rings = {{cv::Vec3d(3, 2, 55), cv::normalize(cv::Vec3d(1, 0.2, 0.4))}};
+    p.noise_sigma = 0;
+    p.specular = 0;
+    if (b == 1)
+      p.band_rgb = cv::Vec3b(20, 88, 38); // the same band at half the brightness
+    std::vector<sftest::RingTruth> truth;
+    const cv::Mat rgb = sftest::renderScene(p, &truth);
+    cv::Mat G, Gb;
+    greenness(viewOf(rgb), cv::Rect(0, 0, rgb.cols, rgb.rows), G);
+    cv::GaussianBlur(G, Gb, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+    std::vector<cv::Point2d> pts;
+    std::vector<float> con;
+    subpixelEdgesAlongEllipse(Gb, {0, 0}, truth[0].edges[0], 0, 2 * CV_PI, &p.cam,
+                              EdgeSearchParams(), pts, nullptr, nullptr, &con);
+    ASSERT_GT(pts.size(), 100u);
+    ASSERT_EQ(con.size(), pts.size());
+    for (float c : con)
+      mean[b] += c / con.size();
+  }
+  EXPECT_GT(mean[1], 0);
+  EXPECT_NEAR(mean[1] / mean[0], 0.5, 0.1);
+}
