@@ -631,8 +631,10 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
   if (r.has_cov && P.band_max_sigma_fraction > 0) {
     cv::Matx31d ev;
     cv::eigen(r.center_cov, ev);
+    // On the model's covariance (without the calibration factor, which is re-measured on the
+    // benchmark whenever the fit changes; the rule should not move with it).
     const double lim = P.band_max_sigma_fraction * cv::norm(f.model.center);
-    if (ev(0) > lim * lim && !band_indeterminate_) {
+    if (ev(0) > lim * lim * std::max(1e-9, P.covariance.calibration) && !band_indeterminate_) {
       band_indeterminate_ = true;
       stats_.uncertain++;
     }

@@ -152,11 +152,12 @@ struct RingDetectorParams {
   // minimum at cost ratio 1.49 with the weights (1.58 without).
   double band_indeterminate_spread = 0.01;
   double band_indeterminate_cost_ratio = 1.4;
-  // Nor when the fit's own centre covariance (before the branch ambiguity's inflation) has a
-  // largest standard deviation above this fraction of the distance (0: off): one minimum the
-  // points hardly fix (the 155 mm tip ring: sigma 4.3 mm = 2.8 %, 2.0 mm off). Rings that keep
-  // their pose on the benchmark have <= 1.9 % (the 79 mm border ring, 1.5 mm).
-  double band_max_sigma_fraction = 0.025;
+  // Nor when the fit's own centre covariance (the model's, i.e. without CovarianceParams::
+  // calibration, and before the branch ambiguity's inflation) has a largest standard deviation
+  // above this fraction of the distance (0: off): one minimum the points hardly fix (the 155 mm
+  // tip ring: 2.9 mm = 1.9 %, 2.0 mm off). Rings that keep their pose on the benchmark have
+  // <= 1.3 % (the 79 mm border ring at the image border, 1.0 mm).
+  double band_max_sigma_fraction = 0.015;
   // Nor is it when the best fit leaves more than 1 - min_band_inlier_ratio of the points more
   // than BandFitParams::inlier_px from the model (the points are not one band's two edges).
   double min_band_inlier_ratio = 0.9;

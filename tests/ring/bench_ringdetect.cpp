@@ -161,6 +161,12 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
     p.band_fit.min_point_weight = std::atof(v);
   if (const char *v = std::getenv("RING_MAX_POINT_WEIGHT"))
     p.band_fit.max_point_weight = std::atof(v);
+  // RING_COV_CALIBRATION, RING_EDGE_OFFSET_PX: the centre covariance's calibration factor and
+  // per-edge offset term.
+  if (const char *v = std::getenv("RING_COV_CALIBRATION"))
+    p.covariance.calibration = std::atof(v);
+  if (const char *v = std::getenv("RING_EDGE_OFFSET_PX"))
+    p.covariance.edge_offset_px = std::atof(v);
   if (const char *v = std::getenv("RING_INDET_COST_RATIO"))
     p.band_indeterminate_cost_ratio = std::atof(v);
   if (const char *v = std::getenv("RING_MAX_SIGMA_FRACTION"))
