@@ -781,10 +781,12 @@ void bandPointWeights(const std::vector<cv::Point2d> *const pts[2], const bool u
   tmp = out;
   std::nth_element(tmp.begin(), tmp.begin() + tmp.size() / 2, tmp.end());
   const double med = tmp[tmp.size() / 2]; // of the band: its edges' noise is compared too
-  for (double &v : out)
-    v = med > 0 ? std::clamp(std::pow(v / med, P.contrast_weight_power), P.min_point_weight,
-                             P.max_point_weight)
-                : 1.0;
+  const bool square = P.contrast_weight_power == 2.0; // the default: no pow per point
+  for (double &v : out) {
+    const double x = med > 0 ? v / med : 1.0;
+    v = std::clamp(square ? x * x : std::pow(x, P.contrast_weight_power), P.min_point_weight,
+                   P.max_point_weight);
+  }
 }
 
 bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
@@ -1231,18 +1233,23 @@ bool BandFitter::fit(const std::vector<cv::Point2d> *pts[2], const int side[2],
   // Final phases, residuals and statistics.
   if (!residuals(m, 3, res_))
     return false;
-  double ss = 0;
+  double ss = 0, w_in = 0, w_all = 0;
   int inl = 0;
-  for (int i = 0; i < n; ++i)
+  for (int i = 0; i < n; ++i) {
+    w_all += prec_[i];
     if (std::abs(res_[i]) < P.inlier_px) {
       ss += res_[i] * res_[i];
+      w_in += prec_[i];
       ++inl;
     }
+  }
   if (inl < 6)
     return false;
   out.model = m;
   out.rms_px = std::sqrt(ss / inl);
-  out.inlier_ratio = static_cast<double>(inl) / n;
+  // The share of the fit's weight that the model explains (of the points, with equal weights):
+  // a dim point more than inlier_px off is what the weights expect, not a sign of a wrong band.
+  out.inlier_ratio = w_all > 0 ? w_in / w_all : 0.0;
   out.iterations = it;
   double cost = 0;
   for (int i = 0; i < n; ++i) {

@@ -79,8 +79,8 @@ struct BandFitParams {
   // likelihood fit weighs each point by (contrast / the band's median contrast)^power, clamped
   // to [min_point_weight, max_point_weight]. The dim ends of a band's half arc (grazing light
   // near the tube's outline, the shaded far side of an end-on band) then count for less. 0: equal
-  // weights (also without contrasts).
-  double contrast_weight_power = 2.0;
+  // weights (also without contrasts; the default, see contrastWeighted() in ring_detector.h).
+  double contrast_weight_power = 0.0;
   double min_point_weight = 0.05;
   double max_point_weight = 4.0;
   bool simd = true; // AVX2 + FMA kernels where the CPU has them (false: portable code)

@@ -605,15 +605,6 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
   // with 79 % inliers on the benchmark; good fits have >= 97 %). Reported without a pose.
   if (f.inlier_ratio < P.min_band_inlier_ratio)
     band_indeterminate_ = true;
-  // Another minimum on the same branch, nearly as good (or better) and far from this one: the
-  // data do not fix the pose (far rings with short arcs: two minima 5 mm apart at 155 mm, both
-  // wrong by 2.5-3 mm, cost ratio 1.15). No confident pose can be given.
-  for (int i = 0; i < n_minima; ++i)
-    if (axisAngleDeg(minima[i].normal, f.model.normal) < 15.0 &&
-        minima[i].cost < P.band_indeterminate_cost_ratio * f.cost &&
-        cv::norm(minima[i].center - f.model.center) >
-            P.band_indeterminate_spread * cv::norm(f.model.center))
-      band_indeterminate_ = true;
   r.branch_cost = f.cost;
   r.alt_branch_cost = ok[1 - use] ? fit[1 - use].cost : -1;
   r.alt_tried = alt;
@@ -622,12 +613,31 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
                        axisAngleDeg(minima[alt_minimum].normal, f.model.normal) < 15.0;
   // Centre covariances of the fitted branches (an unfitted one gets the closed form's: poseOf).
   r.has_cov = cov_est_.bandFit(edge_pts_, cam_, R, w, f, P.band_fit, P.covariance, cov_tmp_,
-                               edge_contrast_);
+                               P.covariance_weights ? edge_contrast_ : nullptr);
   r.center_cov = cov_tmp_.cov;
+  // Another minimum on the same branch, nearly as good (or better) and far from this one: the
+  // data do not fix the pose (far rings with short arcs: two minima 5 mm apart at 155 mm, both
+  // wrong by 2.5-3 mm, cost ratio 1.15). No confident pose can be given. With
+  // band_indeterminate_chi2 only when it also lies outside the fit's own uncertainty (the
+  // calibrated centre covariance's ellipsoid): inside it is what the covariance already reports
+  // (with the contrast weights, the tip ring at 178 mm of the alarm-delay scene: minima 2.9 mm
+  // apart, sigma_max 1.6 mm; withholding its pose delayed an alarm).
+  cv::Matx33d cov_inv;
+  const bool mahalanobis = P.band_indeterminate_chi2 > 0 && r.has_cov &&
+                           cv::invert(r.center_cov, cov_inv, cv::DECOMP_CHOLESKY) != 0;
+  for (int i = 0; i < n_minima; ++i) {
+    const cv::Vec3d d = minima[i].center - f.model.center;
+    if (axisAngleDeg(minima[i].normal, f.model.normal) < 15.0 &&
+        minima[i].cost < P.band_indeterminate_cost_ratio * f.cost &&
+        cv::norm(d) > P.band_indeterminate_spread * cv::norm(f.model.center) &&
+        (!mahalanobis || d.dot(cov_inv * d) > P.band_indeterminate_chi2))
+      band_indeterminate_ = true;
+  }
   // Nor when the fit's own centre covariance (before any inflation for the branch ambiguity,
   // which is a discrete choice, not this fit's spread) leaves the centre unknown to more than
   // band_max_sigma_fraction of the distance: a single minimum that the points hardly fix (the
-  // 155 mm tip ring with its 0.2-0.28 arcs, sigma 4.3 mm, 2.0 mm off).
+  // 155 mm tip ring with its 0.2-0.28 arcs under the contrast weights: model sigma 2.9 mm = 1.9 %,
+  // 2.0 mm off; rings that keep their pose have <= 1.3 %, the 79 mm border ring 1.0 mm).
   if (r.has_cov && P.band_max_sigma_fraction > 0) {
     cv::Matx31d ev;
     cv::eigen(r.center_cov, ev);
@@ -639,8 +649,9 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
       stats_.uncertain++;
     }
   }
-  r.alt_has_cov = ok[1 - use] && cov_est_.bandFit(edge_pts_, cam_, R, w, fit[1 - use], P.band_fit,
-                                                  P.covariance, cov_tmp_, edge_contrast_);
+  r.alt_has_cov =
+      ok[1 - use] && cov_est_.bandFit(edge_pts_, cam_, R, w, fit[1 - use], P.band_fit, P.covariance,
+                                      cov_tmp_, P.covariance_weights ? edge_contrast_ : nullptr);
   r.alt_center_cov = cov_tmp_.cov;
   const cv::Vec3d n0 = bp.normal;
   bp.center = f.model.center;

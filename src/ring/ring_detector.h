@@ -146,18 +146,21 @@ struct RingDetectorParams {
   // band_indeterminate_spread x the distance apart with costs within
   // band_indeterminate_cost_ratio of the best is not determined by its edge points: no pose is
   // given (the ring is reported in pixels only, has_pose false and pose_indeterminate true). On the
-  // benchmark: a far ring at 155 mm (arcs 0.2-0.28), minima 4-7 mm apart, cost ratios
-  // 1.15-1.35 (with the band fit's contrast weights), both 2.5-3 mm off. 1.4 (was 1.5 before the
-  // contrast weights): the border ring at 79 mm whose pose is right (0.07 mm) has its second
-  // minimum at cost ratio 1.49 with the weights (1.58 without).
+  // benchmark: a far ring at 155 mm (arcs 0.2-0.28), minima 5 mm apart, cost ratio 1.15, both
+  // 2.5-3 mm off.
   double band_indeterminate_spread = 0.01;
-  double band_indeterminate_cost_ratio = 1.4;
-  // Nor when the fit's own centre covariance (the model's, i.e. without CovarianceParams::
+  double band_indeterminate_cost_ratio = 1.5;
+  // > 0: such a minimum counts only when it also lies outside the fit's chi^2_3 ellipsoid of this
+  // squared Mahalanobis distance (11.34: 99 %) of the calibrated centre covariance, i.e. where
+  // the covariance does not already report the spread (0: distance alone, the default).
+  double band_indeterminate_chi2 = 0;
+  // > 0: nor when the fit's own centre covariance (the model's, without CovarianceParams::
   // calibration, and before the branch ambiguity's inflation) has a largest standard deviation
-  // above this fraction of the distance (0: off): one minimum the points hardly fix (the 155 mm
-  // tip ring: 2.9 mm = 1.9 %, 2.0 mm off). Rings that keep their pose on the benchmark have
-  // <= 1.3 % (the 79 mm border ring at the image border, 1.0 mm).
-  double band_max_sigma_fraction = 0.015;
+  // above this fraction of the distance: one minimum the points hardly fix.
+  double band_max_sigma_fraction = 0;
+  // The centre covariance of a contrast-weighted band fit with the fit's weights (true) or with
+  // equal weights at the weighted fit's optimum (false).
+  bool covariance_weights = false;
   // Nor is it when the best fit leaves more than 1 - min_band_inlier_ratio of the points more
   // than BandFitParams::inlier_px from the model (the points are not one band's two edges).
   double min_band_inlier_ratio = 0.9;
@@ -187,6 +190,21 @@ struct RingDetectorParams {
   // out 0.95-1.2 px off after one pass from it, 0.75 px after two, 0.5-0.7 px searched afresh).
   double predict_min_axis_ratio = 0.15;
 };
+
+// The contrast-weighted band fit (BandFitParams::contrast_weight_power 2) with the pose rules
+// that go with it: the indeterminate-minima rule in the covariance's terms (chi^2 11.34, cost
+// ratio 1.4) and the covariance rule (1.5 % of the distance). Not the default: on the benchmark
+// it lowers the half-arc and 3-D centre errors (docs/ringdetect.md, tenth session), but in the
+// whole chain's alarm-delay benchmark one smoothed alarm comes a frame later, and a centre
+// covariance calibrated to the weighted fit (factor 1.5) leaves an edge-on band's outlier pose at
+// 4.7 sigma; see there.
+inline RingDetectorParams contrastWeighted(RingDetectorParams p) {
+  p.band_fit.contrast_weight_power = 2.0;
+  p.band_indeterminate_cost_ratio = 1.4;
+  p.band_indeterminate_chi2 = 11.34;
+  p.band_max_sigma_fraction = 0.015;
+  return p;
+}
 
 struct EdgeFit {
   Ellipse ellipse; // undistorted, edge-based pixels

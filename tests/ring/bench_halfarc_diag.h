@@ -324,6 +324,20 @@ struct HalfArcDiag {
           if (ds >= kSilCut[k])
             silcut[k][q].push_back(sub[q][i]);
       }
+      if (std::getenv("RING_BENCH_OFFBINS") && off.size() > 20) {
+        // Temporary: mean offset in 12 bins along the arc (point order), per edge.
+        std::printf("OFFBINS z=%.1f edge %d n=%zu:", cv::norm(t.center), q, off.size());
+        for (int bn = 0; bn < 12; ++bn) {
+          double sm = 0;
+          int cn = 0;
+          for (size_t i = bn * off.size() / 12; i < (bn + 1) * off.size() / 12; ++i) {
+            sm += off[i];
+            ++cn;
+          }
+          std::printf(" %+.3f", cn ? sm / cn : 0.0);
+        }
+        std::printf("\n");
+      }
       const int hwin = 15;
       for (size_t i = 0; i < off.size(); ++i) {
         double sm = 0;

@@ -153,6 +153,11 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
     p.min_band_thickness_fraction = std::atof(v);
   if (const char *v = std::getenv("RING_MIN_RETRY_THICKNESS"))
     p.min_retry_thickness_fraction = std::atof(v);
+  // RING_CONTRAST_WEIGHTS=1: the contrast-weighted band fit and its pose rules
+  // (contrastWeighted()); the variables below override single settings after it.
+  if (const char *v = std::getenv("RING_CONTRAST_WEIGHTS"))
+    if (std::atoi(v) != 0)
+      p = sf::ring::contrastWeighted(p);
   // RING_CONTRAST_POWER, RING_MIN_POINT_WEIGHT, RING_MAX_POINT_WEIGHT: the band fit's contrast
   // weights (power 0: equal weights).
   if (const char *v = std::getenv("RING_CONTRAST_POWER"))
@@ -163,6 +168,8 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
     p.band_fit.max_point_weight = std::atof(v);
   // RING_COV_CALIBRATION, RING_EDGE_OFFSET_PX: the centre covariance's calibration factor and
   // per-edge offset term.
+  if (const char *v = std::getenv("RING_COV_WEIGHTS"))
+    p.covariance_weights = std::atoi(v) != 0;
   if (const char *v = std::getenv("RING_COV_CALIBRATION"))
     p.covariance.calibration = std::atof(v);
   if (const char *v = std::getenv("RING_EDGE_OFFSET_PX"))

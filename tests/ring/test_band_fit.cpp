@@ -460,6 +460,7 @@ TEST(BandFit, ContrastWeightsFollowTheEdgeLocatorsNoise) {
   std::normal_distribution<double> N(0, 1);
   BandFitter fitter;
   BandFitParams weighted, equal;
+  weighted.contrast_weight_power = 2; // the default is 0 (equal weights)
   equal.contrast_weight_power = 0;
   double se[2] = {0, 0}, sc[2] = {0, 0};
   int n = 0, ne = 0;
@@ -527,7 +528,8 @@ TEST(BandFit, ContrastWeightsAreNormalisedAndClamped) {
   const std::vector<cv::Point2d> *pp[2] = {&pts[0], &pts[1]};
   const std::vector<float> *cc[2] = {&con[0], &con[1]};
   const bool use[2] = {true, true};
-  BandFitParams p; // power 2, [0.05, 4]
+  BandFitParams p;
+  p.contrast_weight_power = 2; // in [0.05, 4]
   std::vector<double> w;
   bandPointWeights(pp, use, cc, p, w);
   ASSERT_EQ(w.size(), 8u);

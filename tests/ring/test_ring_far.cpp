@@ -83,44 +83,51 @@ std::vector<FrameRing> run(double dist, int k, int ring, const RingDetectorParam
 } // namespace
 
 // The tip ring at 155 mm (b/a 0.76) in a corner of the image, its visible arcs only 0.2-0.28 of
-// the edges: the joint fit from the per-edge closed-form starts ends in minima 2-7 mm apart at
-// cost ratios 1.15-1.35, both 1.7-3.6 mm off, or (frame 2, with the contrast weights) in one
-// minimum 2.0 mm off whose centre covariance says 4.3 mm (2.8 % of the distance). The ring stays
-// detected but without a pose; with the rules off the detector gives poses that far off, and
-// the covariance rule (band_max_sigma_fraction) is needed for frame 2.
+// the edges: the joint fit from the per-edge closed-form starts ends in minima 2-5 mm apart at
+// cost ratios 1.15-1.2, both 1.7-3.6 mm off. The ring stays detected but without a pose; with
+// the rule off the detector gives confident poses that far off. With the contrast weights
+// (contrastWeighted()) the minima are 4-7 mm apart at cost ratios 1.15-1.35, or (frame 2) all
+// starts end in one minimum 2.0 mm off whose model covariance says 2.9 mm (1.9 % of the
+// distance): the covariance rule (band_max_sigma_fraction) is then what withholds it.
 TEST(RingFar, IndeterminateBandFitGivesNoPose) {
-  RingDetectorParams p;
-  const std::vector<FrameRing> on = run(80, 3, 2, p);
-  int withheld = 0;
-  for (const auto &r : on) {
-    EXPECT_TRUE(r.found);
-    EXPECT_NEAR(r.z_mm, 155, 2);
-    // A pose, when given, is right to 1 % of the distance (the goal's 0.3 mm at 40-80 mm
-    // scaled to the distance would be 0.6-1.2 mm; 1 % leaves room for the far arcs' noise).
-    if (r.has_pose) {
-      EXPECT_LT(r.err_mm, 0.01 * r.z_mm);
-    } else {
-      EXPECT_TRUE(r.indeterminate);
+  for (bool weighted : {false, true}) {
+    const RingDetectorParams p0 =
+        weighted ? sf::ring::contrastWeighted(RingDetectorParams()) : RingDetectorParams();
+    const std::vector<FrameRing> on = run(80, 3, 2, p0);
+    int withheld = 0;
+    for (const auto &r : on) {
+      EXPECT_TRUE(r.found) << weighted;
+      EXPECT_NEAR(r.z_mm, 155, 2);
+      // A pose, when given, is right to 1 % of the distance (the goal's 0.3 mm at 40-80 mm
+      // scaled to the distance would be 0.6-1.2 mm; 1 % leaves room for the far arcs' noise).
+      if (r.has_pose) {
+        EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << weighted;
+      } else {
+        EXPECT_TRUE(r.indeterminate) << weighted;
+      }
+      withheld += !r.has_pose;
     }
-    withheld += !r.has_pose;
+    EXPECT_GE(withheld, 1) << weighted;
+    RingDetectorParams p = p0;
+    if (weighted) {
+      RingDetectorParams minimaOnly = p0;
+      minimaOnly.band_max_sigma_fraction = 0; // the covariance rule off
+      double worstMinimaOnly = 0;
+      for (const auto &r : run(80, 3, 2, minimaOnly))
+        if (r.has_pose)
+          worstMinimaOnly = std::max(worstMinimaOnly, r.err_mm);
+      EXPECT_GT(worstMinimaOnly, 0.01 * 155);
+    }
+    p.band_indeterminate_spread = 1e9; // both rules off
+    p.band_max_sigma_fraction = 0;
+    const std::vector<FrameRing> off = run(80, 3, 2, p);
+    double worst = 0;
+    for (const auto &r : off) {
+      EXPECT_TRUE(r.found && r.has_pose && !r.indeterminate) << weighted;
+      worst = std::max(worst, r.err_mm);
+    }
+    EXPECT_GT(worst, 0.015 * 155) << weighted; // what the rules keep out
   }
-  EXPECT_GE(withheld, 1);
-  RingDetectorParams minimaOnly;
-  minimaOnly.band_max_sigma_fraction = 0; // the covariance rule off
-  double worstMinimaOnly = 0;
-  for (const auto &r : run(80, 3, 2, minimaOnly))
-    if (r.has_pose)
-      worstMinimaOnly = std::max(worstMinimaOnly, r.err_mm);
-  EXPECT_GT(worstMinimaOnly, 0.01 * 155);
-  p.band_indeterminate_spread = 1e9; // both rules off
-  p.band_max_sigma_fraction = 0;
-  const std::vector<FrameRing> off = run(80, 3, 2, p);
-  double worst = 0;
-  for (const auto &r : off) {
-    EXPECT_TRUE(r.found && r.has_pose && !r.indeterminate);
-    worst = std::max(worst, r.err_mm);
-  }
-  EXPECT_GT(worst, 0.015 * 155); // what the rules keep out
 }
 
 // A crescent seen end-on (b/a 0.99 at 104 mm) whose shaded far end has gaps in the mask: found
@@ -247,23 +254,32 @@ TEST(RingFar, DarkNearFrontalBandsAreFound) {
 
 // The dark retry (a candidate with fewer than two accepted edges re-segmented with the dark
 // rule): the tip ring at 79 mm running into the top image border (scene 40/4, frame 1) gets its
-// pose from it, 0.16 mm off; without the retry it has no pose right to 1 % of the distance
-// (none before the contrast weights; with them one 1.03 mm off, its branch not separated). (Over 5
+// pose from it, 0.05 mm off; without the retry it is reported without a pose. (With the
+// contrast weights, contrastWeighted(), 0.16 mm off, and without the retry 1.03 mm off with its
+// branch not separated: no pose right to 1 % of the distance.) (Over 5
 // scenes x 8 seeds the retry gave 4 rings a pose or a detection and took one away: scene 40/4, seed
 // 202, frame 0.)
 TEST(RingFar, DarkRetryGivesTheBorderRingItsPose) {
-  const std::vector<std::vector<FrameRing>> on = runAll(40, 4, RingDetectorParams());
-  RingDetectorParams noRetry;
-  noRetry.dark_retry_min_growth = 1e9;
-  const std::vector<std::vector<FrameRing>> off = runAll(40, 4, noRetry);
-  ASSERT_EQ(on.size(), 3u);
-  ASSERT_GE(on[1].size(), 3u);
-  const FrameRing &r = on[1][2];
-  EXPECT_NEAR(r.z_mm, 79.4, 1.0);
-  EXPECT_TRUE(r.found && r.has_pose);
-  EXPECT_LT(r.err_mm, 0.01 * r.z_mm);
-  EXPECT_FALSE(off[1][2].has_pose && off[1][2].err_mm < 0.01 * off[1][2].z_mm)
-      << off[1][2].err_mm << " mm";
+  for (bool weighted : {false, true}) {
+    const RingDetectorParams p =
+        weighted ? sf::ring::contrastWeighted(RingDetectorParams()) : RingDetectorParams();
+    const std::vector<std::vector<FrameRing>> on = runAll(40, 4, p);
+    RingDetectorParams noRetry = p;
+    noRetry.dark_retry_min_growth = 1e9;
+    const std::vector<std::vector<FrameRing>> off = runAll(40, 4, noRetry);
+    ASSERT_EQ(on.size(), 3u);
+    ASSERT_GE(on[1].size(), 3u);
+    const FrameRing &r = on[1][2];
+    EXPECT_NEAR(r.z_mm, 79.4, 1.0);
+    EXPECT_TRUE(r.found && r.has_pose) << weighted;
+    EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << weighted;
+    if (weighted) {
+      EXPECT_FALSE(off[1][2].has_pose && off[1][2].err_mm < 0.01 * off[1][2].z_mm)
+          << off[1][2].err_mm << " mm";
+    } else {
+      EXPECT_FALSE(off[1][2].has_pose);
+    }
+  }
 }
 
 // Edge-on bands whose thin edge (b/a 0.04-0.06) RANSAC could not fit with some seeds: its
