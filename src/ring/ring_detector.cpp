@@ -527,7 +527,8 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
   band_indeterminate_ = false;
   const bool alt =
       !(bp.cue == AmbiguityCue::BandEdges && bp.margin_deg >= P.alt_fit_max_margin_deg);
-  const PrevBand *carry = nullptr; // the other branch carried from last frame (settledBand)
+  const PrevBand *carry = nullptr;         // the other branch carried from last frame (settledBand)
+  int fit_side[2][2] = {{-1, 1}, {-1, 1}}; // the edges' sides of fit[b]
   for (int b = 0; b < (alt ? 2 : 1); ++b) {
     if (b == 1 && ok[0] && (carry = settledBand(fit[0])) != nullptr)
       break;
@@ -542,6 +543,8 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     if (side[0] == side[1])
       continue;
     ok[b] = fitter_.fit(edge_pts_, side, cam_, R, w, m, P.band_fit, fit[b], edge_contrast_);
+    fit_side[b][0] = side[0];
+    fit_side[b][1] = side[1];
     stats_.alt_fits += b;
     if (ok[b] && b == 1)
       alt_minimum = n_minima;
@@ -583,6 +586,8 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
           if (!ok[b] || f.cost < fit[b].cost) {
             fit[b] = f;
             ok[b] = true;
+            fit_side[b][0] = side0[0];
+            fit_side[b][1] = side0[1];
           }
         }
     }
@@ -612,7 +617,18 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
   r.alt_minimum_near = alt_minimum >= 0 && alt_minimum < n_minima &&
                        axisAngleDeg(minima[alt_minimum].normal, f.model.normal) < 15.0;
   // Centre covariances of the fitted branches (an unfitted one gets the closed form's: poseOf).
-  r.has_cov = cov_est_.bandFit(edge_pts_, cam_, R, w, f, P.band_fit, P.covariance, cov_tmp_,
+  // With contrast weights and covariance_from_equal_fit, the covariance is the equal-weight
+  // fit's, at its own optimum (refitted from the weighted one): the estimator the calibration
+  // was measured for (the weighted fit leaves the biased, dim arc ends' residuals correlated by
+  // design, which the covariance's correlation factor reads as noise).
+  const BandFitResult *fc = &f;
+  if (P.band_fit.contrast_weight_power > 0 && P.covariance_from_equal_fit) {
+    BandFitParams eq = P.band_fit;
+    eq.contrast_weight_power = 0;
+    if (fitter_.fit(edge_pts_, fit_side[use], cam_, R, w, f.model, eq, equal_fit_))
+      fc = &equal_fit_;
+  }
+  r.has_cov = cov_est_.bandFit(edge_pts_, cam_, R, w, *fc, P.band_fit, P.covariance, cov_tmp_,
                                P.covariance_weights ? edge_contrast_ : nullptr);
   r.center_cov = cov_tmp_.cov;
   // Another minimum on the same branch, nearly as good (or better) and far from this one: the

@@ -161,6 +161,9 @@ struct RingDetectorParams {
   // The centre covariance of a contrast-weighted band fit with the fit's weights (true) or with
   // equal weights at the weighted fit's optimum (false).
   bool covariance_weights = false;
+  // With the contrast weights: the reported centre covariance is that of an equal-weight fit
+  // refitted from the weighted one (see refineBand).
+  bool covariance_from_equal_fit = false;
   // Nor is it when the best fit leaves more than 1 - min_band_inlier_ratio of the points more
   // than BandFitParams::inlier_px from the model (the points are not one band's two edges).
   double min_band_inlier_ratio = 0.9;
@@ -203,6 +206,7 @@ inline RingDetectorParams contrastWeighted(RingDetectorParams p) {
   p.band_indeterminate_cost_ratio = 1.4;
   p.band_indeterminate_chi2 = 11.34;
   p.band_max_sigma_fraction = 0.015;
+  p.covariance_from_equal_fit = true;
   return p;
 }
 
@@ -324,6 +328,7 @@ private:
   void resolveAndNumber(std::vector<RingDetection> &rings, int width, int height);
 
   RingDetectorParams params_;
+  BandFitResult equal_fit_; // covariance_from_equal_fit
   CameraModel cam_;
   bool have_cam_ = false;
   std::uint32_t seed_ = 12345u;

@@ -325,7 +325,8 @@ struct HalfArcDiag {
             silcut[k][q].push_back(sub[q][i]);
       }
       if (std::getenv("RING_BENCH_OFFBINS") && off.size() > 20) {
-        // Temporary: mean offset in 12 bins along the arc (point order), per edge.
+        // RING_BENCH_OFFBINS=1: each edge's mean point offset (px, + outside the true ellipse) in
+        // 12 bins along its visible arc (point order): where along the arc the bias sits.
         std::printf("OFFBINS z=%.1f edge %d n=%zu:", cv::norm(t.center), q, off.size());
         for (int bn = 0; bn < 12; ++bn) {
           double sm = 0;
