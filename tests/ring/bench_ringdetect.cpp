@@ -18,9 +18,10 @@
 // specular light, noise, motion and wobble; with DIAG, EDGEX lines give each half-arc edge's
 // size and centre error along its axes, DISC lines the size error on the rendered discs;
 // RING_BENCH_HALFARC=1 prints the half-arc diagnosis table of bench_halfarc_diag.h after part A
-// (with RING_BENCH_OFFBINS=1 also each edge's point offsets in 12 bins along its arc; with DIAG
-// and DUMP each edge off by > 1.5 px is written as a 4x crop, true edges magenta, reported green)
-// (and the arm scenes' NEES), RING_BEND_ASYM the band fit's bend-asymmetry prior (0: symmetric);
+// (and the arm scenes' NEES; with RING_BENCH_OFFBINS=1 also each edge's point offsets in 12 bins
+// along its arc); with DIAG and DUMP each half-arc edge off by > 1.5 px is written as a 4x crop
+// (true edges magenta, reported green); RING_CONTRAST_WEIGHTS=1 runs contrastWeighted();
+// RING_BEND_ASYM the band fit's bend-asymmetry prior (0: symmetric);
 // with it RING_BENCH_PROFILES=1 prints a PROF line (greenness profile across the true edge,
 // background to band, -4..+4 px at 0.5 px) for each point within 3 px of the tube's outline;
 // RING_MAX_POINTS, RING_EDGE_SPACING, RING_SHIFT_SMOOTH override the band fit's points per edge,
