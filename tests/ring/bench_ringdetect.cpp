@@ -109,6 +109,16 @@ struct Match {
   const RingDetection *d = nullptr;
 };
 
+// Diagnosis overrides: the variable's value, when it is set, replaces the setting.
+template <class T> void envNumber(const char *name, T &setting) {
+  if (const char *v = std::getenv(name))
+    setting = static_cast<T>(std::atof(v));
+}
+void envFlag(const char *name, bool &setting) {
+  if (const char *v = std::getenv(name))
+    setting = std::atoi(v) != 0;
+}
+
 // The detector's defaults for a scene's arm (ring diameter and band width).
 RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing) {
   RingDetectorParams p;
@@ -121,8 +131,7 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
   // RING_LEVEL_OFFSET the px at which the plateau lines are read.
   if (std::getenv("RING_FLAT_LEVELS"))
     p.edges.sloped_plateaus = false;
-  if (const char *v = std::getenv("RING_LEVEL_OFFSET"))
-    p.edges.level_offset = std::atof(v);
+  envNumber("RING_LEVEL_OFFSET", p.edges.level_offset);
   // RING_FOLLOW_WINDOWS=N: plateau windows that follow the crossing, N level updates (0: off).
   if (const char *v = std::getenv("RING_FOLLOW_WINDOWS")) {
     p.edges.follow_crossing = std::atoi(v) > 0;
@@ -130,32 +139,23 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
   }
   // Diagnosis of the band model: RING_BEND_ASYM the prior of the bend asymmetry (rad, 0: the
   // symmetric model).
-  if (const char *v = std::getenv("RING_BEND_ASYM"))
-    p.band_fit.bend_asym_prior_rad = std::atof(v);
+  envNumber("RING_BEND_ASYM", p.band_fit.bend_asym_prior_rad);
   // Diagnosis of the point information: RING_MAX_POINTS the band fit's points per edge,
   // RING_EDGE_SPACING the px of arc between sub-pixel points, RING_SHIFT_SMOOTH the plateau
   // shifts' averaging (points either side).
-  if (const char *v = std::getenv("RING_MAX_POINTS"))
-    p.band_fit.max_points_per_edge = std::atoi(v);
-  if (const char *v = std::getenv("RING_EDGE_SPACING"))
-    p.edges.spacing = std::atof(v);
-  if (const char *v = std::getenv("RING_SHIFT_SMOOTH"))
-    p.edges.shift_smoothing = std::atoi(v);
+  envNumber("RING_MAX_POINTS", p.band_fit.max_points_per_edge);
+  envNumber("RING_EDGE_SPACING", p.edges.spacing);
+  envNumber("RING_SHIFT_SMOOTH", p.edges.shift_smoothing);
   // Diagnosis of the mask: RING_DARK_MARGIN the dark rule's margin (DN, 0: off; green_mask.h).
-  if (const char *v = std::getenv("RING_DARK_MARGIN"))
-    p.colour.dark_margin = std::atof(v);
+  envNumber("RING_DARK_MARGIN", p.colour.dark_margin);
   // Diagnosis of the detection rules: RING_OTHER_STARTS=0/1 the runner-up restarts of failed
   // edges, RING_MIN_EDGE_RATIO the size ratio two edges of one band need.
-  if (const char *v = std::getenv("RING_OTHER_STARTS"))
-    p.other_starts = std::atoi(v) != 0;
-  if (const char *v = std::getenv("RING_MIN_EDGE_RATIO"))
-    p.min_edge_size_ratio = std::atof(v);
+  envFlag("RING_OTHER_STARTS", p.other_starts);
+  envNumber("RING_MIN_EDGE_RATIO", p.min_edge_size_ratio);
   // RING_MIN_BAND_THICKNESS, RING_MIN_RETRY_THICKNESS the band-thickness rules' fractions (0:
   // off).
-  if (const char *v = std::getenv("RING_MIN_BAND_THICKNESS"))
-    p.min_band_thickness_fraction = std::atof(v);
-  if (const char *v = std::getenv("RING_MIN_RETRY_THICKNESS"))
-    p.min_retry_thickness_fraction = std::atof(v);
+  envNumber("RING_MIN_BAND_THICKNESS", p.min_band_thickness_fraction);
+  envNumber("RING_MIN_RETRY_THICKNESS", p.min_retry_thickness_fraction);
   // RING_CONTRAST_WEIGHTS=1: the contrast-weighted band fit and its pose rules
   // (contrastWeighted()); the variables below override single settings after it.
   if (const char *v = std::getenv("RING_CONTRAST_WEIGHTS"))
@@ -163,24 +163,17 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
       p = sf::ring::contrastWeighted(p);
   // RING_CONTRAST_POWER, RING_MIN_POINT_WEIGHT, RING_MAX_POINT_WEIGHT: the band fit's contrast
   // weights (power 0: equal weights).
-  if (const char *v = std::getenv("RING_CONTRAST_POWER"))
-    p.band_fit.contrast_weight_power = std::atof(v);
-  if (const char *v = std::getenv("RING_MIN_POINT_WEIGHT"))
-    p.band_fit.min_point_weight = std::atof(v);
-  if (const char *v = std::getenv("RING_MAX_POINT_WEIGHT"))
-    p.band_fit.max_point_weight = std::atof(v);
-  // RING_COV_CALIBRATION, RING_EDGE_OFFSET_PX: the centre covariance's calibration factor and
-  // per-edge offset term.
-  if (const char *v = std::getenv("RING_COV_WEIGHTS"))
-    p.covariance_weights = std::atoi(v) != 0;
-  if (const char *v = std::getenv("RING_COV_CALIBRATION"))
-    p.covariance.calibration = std::atof(v);
-  if (const char *v = std::getenv("RING_EDGE_OFFSET_PX"))
-    p.covariance.edge_offset_px = std::atof(v);
-  if (const char *v = std::getenv("RING_INDET_COST_RATIO"))
-    p.band_indeterminate_cost_ratio = std::atof(v);
-  if (const char *v = std::getenv("RING_MAX_SIGMA_FRACTION"))
-    p.band_max_sigma_fraction = std::atof(v);
+  envNumber("RING_CONTRAST_POWER", p.band_fit.contrast_weight_power);
+  envNumber("RING_MIN_POINT_WEIGHT", p.band_fit.min_point_weight);
+  envNumber("RING_MAX_POINT_WEIGHT", p.band_fit.max_point_weight);
+  // RING_COV_WEIGHTS=1 a weighted fit's covariance with its weights; RING_COV_CALIBRATION,
+  // RING_EDGE_OFFSET_PX the centre covariance's calibration factor and per-edge offset term;
+  // RING_INDET_COST_RATIO, RING_MAX_SIGMA_FRACTION the pose rules' cost ratio and sigma limit.
+  envFlag("RING_COV_WEIGHTS", p.covariance_weights);
+  envNumber("RING_COV_CALIBRATION", p.covariance.calibration);
+  envNumber("RING_EDGE_OFFSET_PX", p.covariance.edge_offset_px);
+  envNumber("RING_INDET_COST_RATIO", p.band_indeterminate_cost_ratio);
+  envNumber("RING_MAX_SIGMA_FRACTION", p.band_max_sigma_fraction);
   return p;
 }
 
