@@ -41,11 +41,11 @@ struct CovarianceParams {
   double edge_offset_px = 0.18;
   // Variance factor on noise + systematic, measured on bench_ringdetect's arm scenes (median
   // NEES 5.23 of 109 rings without it / 2.366, the median of chi^2_3: 2.2). What the model
-  // still misses there (see docs/ringdetect.md, uncertainty): 1 is the model alone. Kept since the
-  // band fit's contrast weights, which made the fits more accurate than this assumes (arm-scene
-  // NEES median 0.96, mean 1.56, none beyond chi^2_3's 99 % bound): 1.5 would match that bound's
-  // 1 % tail but leaves an edge-on band's pose (b/a 0.03, 1.03 mm off) at 4.5 sigma
-  // (test_ring_far EdgeOnBandGivesNoConfidentWrongPose); one factor fits both only this way.
+  // still misses there (see docs/ringdetect.md, uncertainty): 1 is the model alone. For the
+  // equal-weight band fit (the default). With contrastWeighted() (ring_detector.h) the same
+  // factor gives arm-scene NEES mean 2.95; 1.5 would match that fit's median but leaves an
+  // edge-on band's outlier pose (b/a 0.04, 1.03 mm off) at 4.7 sigma (test_ring_far
+  // EdgeOnBandGivesNoConfidentWrongPose allows 4): docs/ringdetect.md, tenth session.
   double calibration = 2.2;
   int max_lag = 60;           // autocorrelation lags (points) for tau
   double branch_weight = 0.5; // ambiguity: + this x d d^T (d: difference of the branches)
