@@ -15,7 +15,10 @@
 // RING_BENCH_DEMO=1 instead runs the demo's scene (1280x720, 12 mm perturbation) and prints each
 // ring's error (RING_BENCH_NOFIT=1: without the joint band fit; RING_VAL_MIN, RING_BAND_LEVEL,
 // RING_CONTRAST override the thresholds); RING_BENCH_PLAIN=1 renders the arm scenes without
-// specular light, noise, motion and wobble; with DIAG, EDGEX lines give each half-arc edge's
+// specular light, noise, motion and wobble (=noise, =specular or =blur: only that one off, the
+// same scenes otherwise); RING_BENCH_NOISE=sigma another sensor noise (DN) in the arm scenes;
+// RING_PLATEAU_FROM, RING_PLATEAU_TO, RING_HALF_WINDOW the sub-pixel locator's plateau windows
+// and search half-width (px); with DIAG, EDGEX lines give each half-arc edge's
 // size and centre error along its axes, DISC lines the size error on the rendered discs;
 // RING_BENCH_HALFARC=1 prints the half-arc diagnosis table of bench_halfarc_diag.h after part A
 // (and the arm scenes' NEES; with RING_BENCH_OFFBINS=1 also each edge's point offsets in 12 bins
@@ -132,6 +135,9 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
   if (std::getenv("RING_FLAT_LEVELS"))
     p.edges.sloped_plateaus = false;
   envNumber("RING_LEVEL_OFFSET", p.edges.level_offset);
+  envNumber("RING_PLATEAU_FROM", p.edges.plateau_from);
+  envNumber("RING_PLATEAU_TO", p.edges.plateau_to);
+  envNumber("RING_HALF_WINDOW", p.edges.half_window);
   // RING_FOLLOW_WINDOWS=N: plateau windows that follow the crossing, N level updates (0: off).
   if (const char *v = std::getenv("RING_FOLLOW_WINDOWS")) {
     p.edges.follow_crossing = std::atoi(v) > 0;
@@ -538,13 +544,24 @@ int main(int argc, char **argv) {
   for (double dist : {40.0, 50.0, 60.0, 70.0, 80.0})
     for (int k = 0; k < perDist; ++k) {
       sf::synth::Scene s = sftest::benchArmScene(dist, k); // instrument in every third scene
-      if (std::getenv("RING_BENCH_PLAIN")) { // diagnosis: no specular light, no noise, no blur
-        s.light.specular = 0;
-        s.sensor.noise_sigma = 0;
-        s.sensor.motion_blur = 1; // one sub-frame: off
-        s.animate = false;
-        s.camera.wobble_mm = 0;
+      if (const char *plain = std::getenv("RING_BENCH_PLAIN")) {
+        // diagnosis: no specular light, no noise, no blur; "noise", "specular" or "blur": only
+        // that one off (the scenes' motion unchanged, so the same rings are measured)
+        const std::string only = plain;
+        const bool all = only != "noise" && only != "specular" && only != "blur";
+        if (all || only == "specular")
+          s.light.specular = 0;
+        if (all || only == "noise")
+          s.sensor.noise_sigma = 0;
+        if (all || only == "blur")
+          s.sensor.motion_blur = 1; // one sub-frame: off
+        if (all) {
+          s.animate = false;
+          s.camera.wobble_mm = 0;
+        }
       }
+      if (const char *v = std::getenv("RING_BENCH_NOISE")) // diagnosis: another sensor noise
+        s.sensor.noise_sigma = std::atof(v);
       ren.configure(s, W, H);
       RingDetector rd;
       seeded(rd);

@@ -27,3 +27,7 @@ benchmark('ring_bench_ringdetect', bench_ringdetect, env : sf_test_env, suite : 
 benchmark('ring_bench_seed_spread', find_program('bench_seed_spread.sh'),
   args : [bench_ringdetect.full_path(), '--track-edges'], depends : [bench_ringdetect],
   env : sf_test_env, suite : 'ring', timeout : 1800)
+bench_edge_efficiency = executable('bench_edge_efficiency', 'bench_edge_efficiency.cpp',
+  dependencies : [sf_algos_dep, dependency('opencv4')])
+benchmark('ring_bench_edge_efficiency', bench_edge_efficiency, env : sf_test_env,
+  suite : 'ring', timeout : 600)
