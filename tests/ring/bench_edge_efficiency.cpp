@@ -90,6 +90,10 @@ struct Measured {
 
 constexpr int kPhases = 8; // sub-pixel positions of the step, one image in turn each
 
+double stepPosition(int phase) {
+  return 30.1 + static_cast<double>(phase) / kPhases;
+}
+
 Measured measure(double C, double psf, const EdgeSearchParams &P, int reps, double noise,
                  unsigned seed) {
   const int W = 64, H = 400;
@@ -104,7 +108,7 @@ Measured measure(double C, double psf, const EdgeSearchParams &P, int reps, doub
   std::vector<cv::Point2d> pts;
   for (int r = 0; r < reps; ++r) {
     const int ph = r % kPhases;
-    const double x0 = 30.1 + static_cast<double>(ph) / kPhases;
+    const double x0 = stepPosition(ph);
     for (int j = 0; j < W; ++j) {
       const float v = static_cast<float>(10 + C * pixelValue(j, x0, psf));
       for (int y = 0; y < H; ++y)
@@ -174,8 +178,15 @@ int main(int argc, char **argv) {
   std::printf("|---|---|---|---|---|---|---|---|---|\n");
   for (double psf : {0.0, 0.5})
     for (double C : {15.0, 20.0, 30.0, 60.0}) {
-      // The bound at the middle phase of the measured set (it varies by a few % with it).
-      const Bounds b = cramerRao(C, psf, 30.3, 64, noise);
+      // The bound as the measured variances are: the mean of its variance over the phases.
+      Bounds b{};
+      for (int ph = 0; ph < kPhases; ++ph) {
+        const Bounds q = cramerRao(C, psf, stepPosition(ph), 64, noise);
+        b.known += q.known * q.known / kPhases;
+        b.flat += q.flat * q.flat / kPhases;
+        b.sloped += q.sloped * q.sloped / kPhases;
+      }
+      b = {std::sqrt(b.known), std::sqrt(b.flat), std::sqrt(b.sloped)};
       struct Rule {
         const char *name;
         bool sloped;
