@@ -672,8 +672,12 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
   const cv::Vec3d n0 = bp.normal;
   bp.center = f.model.center;
   bp.normal = f.model.normal.dot(n0) >= 0 ? f.model.normal : -f.model.normal;
+  r.has_alt_edges = false;
   if (ok[1 - use]) {
     const BandFitResult &g = fit[1 - use];
+    for (int k = 0; k < 2; ++k)
+      r.alt_edges[k] = g.edges[k];
+    r.has_alt_edges = true;
     bp.alt_center = g.model.center;
     bp.alt_normal = g.model.normal.dot(bp.alt_normal) >= 0 ? g.model.normal : -g.model.normal;
   }
@@ -685,6 +689,7 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     r.alt_age = carry->alt_age + 1;
     r.alt_minimum_near = carry->alt_minimum_near;
     if (carry->alt_cost > 0) {
+      r.has_alt_edges = false; // the carried branch's edges were not projected in this frame
       r.alt_branch_cost = f.cost * (carry->alt_cost / carry->cost);
       bp.alt_center = f.model.center + (carry->alt_center - carry->center);
       bp.alt_normal =
@@ -1029,12 +1034,17 @@ void RingDetector::resolveAndNumber(std::vector<RingDetection> &rings, int width
       stats_.carried_swaps += r.alt_age > 0;
       std::swap(r.center_cov, r.alt_center_cov);
       std::swap(r.has_cov, r.alt_has_cov);
+      if (r.has_alt_edges && r.n_edges == 2)
+        for (int k = 0; k < 2; ++k)
+          std::swap(r.edges[k].ellipse, r.alt_edges[k]);
     }
     r.center = bp.center;
     r.normal = bp.normal;
     r.alt_center = bp.alt_center;
     r.alt_normal = bp.alt_normal;
     r.cue = cue;
+    if (swapped)
+      r.image_center = projectUndistorted(cam_, r.center);
     return swapped;
   };
   const RingDetectorParams &P = params_;

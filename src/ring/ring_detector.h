@@ -242,6 +242,11 @@ struct RingDetection {
   // (the start of next frame's edge fits: temporal_start).
   Ellipse own_edges[2];
   int n_own_edges = 0;
+  // The other branch's reported edges (the projections of its fitted edge circles, when its
+  // band fit ran in this frame), so that a later change of branch (previous frame, chain
+  // neighbours) reports the edges and image_center that go with the pose.
+  Ellipse alt_edges[2];
+  bool has_alt_edges = false;
   // Covariance of center and of alt_center (mm^2, camera frame; center_covariance.h): from
   // the band fit, else from the closed form. center_cov includes the ambiguity inflation when
   // the branches are not clearly separated (branch_inflated).

@@ -187,6 +187,18 @@ struct PlateauLine {
     }
     det = s0 * s2 - s1 * s1;
   }
+  // Mean and slope of the line; the mean is its value at centre().
+  void fit(const float *prof, double &mean, double &slope) const {
+    double sv = 0, stv = 0;
+    for (int k = k0; k <= k1; ++k) {
+      const double x = (k - mid) * step;
+      sv += prof[k];
+      stv += x * prof[k];
+    }
+    mean = sv / std::max(1.0, s0);
+    slope = std::abs(det) > 1e-12 ? (s0 * stv - s1 * sv) / det : 0.0;
+  }
+  double centre() const { return s1 / std::max(1.0, s0); }
   double at(const float *prof, double t) const {
     double sv = 0, stv = 0;
     for (int k = k0; k <= k1; ++k) {
@@ -255,7 +267,9 @@ double nearestCrossing(const float *prof, int count, int mid, double step, doubl
 
 bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const EdgeSearchParams &p,
                      cv::Point2d &out, double *slope_shift, cv::Point2d *out_dir,
-                     double *out_contrast) {
+                     double *out_contrast, PlateauReadings *readings) {
+  if (readings)
+    readings->valid = false;
   // Prefer the local gradient direction; keep the predicted one when the gradient is weak or
   // points the other way (e.g. inside a highlight).
   const double gx = sampleFast(G, q.x + 1, q.y) - sampleFast(G, q.x - 1, q.y);
@@ -303,9 +317,28 @@ bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const Edg
     if (pass == 0) {
       best = nearestCrossing(prof, count, mid, p.step, 0.5 * (lo + hi));
     } else {
-      best = nearestCrossing(prof, count, mid, p.step, 0.5 * (prof[mid - off] + prof[mid + off]));
+      const double flat_level = 0.5 * (prof[mid - off] + prof[mid + off]);
+      best = nearestCrossing(prof, count, mid, p.step, flat_level);
       if (out_contrast)
         *out_contrast = prof[mid + off] - prof[mid - off];
+      if (readings && slope_shift && p.sloped_plateaus && k_out - k_in >= 2 &&
+          std::abs(best) <= p.half_window - p.step) {
+        PlateauReadings &r = *readings;
+        low.fit(prof, r.low_mean, r.low_slope);
+        high.fit(prof, r.high_mean, r.high_slope);
+        r.low_at = low.centre();
+        r.high_at = high.centre();
+        r.crossing = best;
+        r.flat_level = flat_level;
+        // The profile's slope over the interval that holds the crossing.
+        const int kc = std::clamp(static_cast<int>(std::floor(best / p.step)) + mid, 0, count - 2);
+        r.crossing_slope = (prof[kc + 1] - prof[kc]) / p.step;
+        // A profile that leaves the image reads clamped (replicated) samples: no slopes there.
+        const double t0 = -mid * p.step, t1 = (count - 1 - mid) * p.step;
+        r.valid = r.crossing_slope > 1e-6 &&
+                  interior(G, c.x + t0 * dir.x - 0.5, c.y + t0 * dir.y - 0.5) &&
+                  interior(G, c.x + t1 * dir.x - 0.5, c.y + t1 * dir.y - 0.5);
+      }
       if (p.sloped_plateaus && k_out - k_in >= 2 && std::abs(best) < 1e8) {
         // A blurred step between two sloped plateaus L(t) (t < 0) and H(t) (t > 0) crosses
         // (L(-m) + H(m)) / 2 at the edge, m = E|u| of the blur kernel (0.8 sigma for a Gaussian;
@@ -355,6 +388,49 @@ bool refineEdgePoint(const cv::Mat &G, cv::Point2d q, cv::Point2d dir, const Edg
   return true;
 }
 
+namespace {
+
+// The shifts of EdgeSearchParams::proportional_shading, replacing the independent rule's where a
+// point has readings. Per point i, with contrast C = H - L of its windows:
+//   low slope = kappa_i L + tau C,  high slope = kappa_i H + tau C,
+// kappa_i the shading, tau the blurred step's own tails (one per edge). For a given tau, kappa_i
+// is the least-squares value a_i - tau b_i; tau then minimises the remaining residuals over the
+// edge (a linear least-squares problem in one unknown).
+void proportionalShadingShifts(const std::vector<PlateauReadings> &pl, const EdgeSearchParams &p,
+                               std::vector<double> &shifts) {
+  double num = 0, den = 0;
+  for (const PlateauReadings &r : pl) {
+    if (!r.valid)
+      continue;
+    const double L = r.low_mean, H = r.high_mean, C = H - L, D = L * L + H * H;
+    if (!(D > 1e-9))
+      continue;
+    const double a = (L * r.low_slope + H * r.high_slope) / D, b = C * (L + H) / D;
+    const double u1 = r.low_slope - a * L, w1 = C - b * L;
+    const double u2 = r.high_slope - a * H, w2 = C - b * H;
+    num += u1 * w1 + u2 * w2;
+    den += w1 * w1 + w2 * w2;
+  }
+  const double tau = den > 1e-12 ? num / den : 0.0;
+  const double o = p.level_offset;
+  for (size_t i = 0; i < pl.size(); ++i) {
+    const PlateauReadings &r = pl[i];
+    if (!r.valid)
+      continue;
+    const double L = r.low_mean, H = r.high_mean, C = H - L, D = L * L + H * H;
+    if (!(D > 1e-9))
+      continue;
+    const double kappa = (L * (r.low_slope - tau * C) + H * (r.high_slope - tau * C)) / D;
+    const double t = r.crossing;
+    const double level =
+        0.5 * (L * (1 + kappa * (t - o - r.low_at)) + H * (1 + kappa * (t + o - r.high_at)));
+    const double s = (level - r.flat_level) / r.crossing_slope;
+    shifts[i] = std::abs(t + s) <= p.half_window - p.step ? s : 0.0;
+  }
+}
+
+} // namespace
+
 int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse &e, double phi0,
                               double phi1, const CameraModel *cam, const EdgeSearchParams &p,
                               std::vector<cv::Point2d> &out, std::vector<double> *out_phase,
@@ -376,9 +452,12 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
   // Scratch of the slope shifts (per thread: the detector may run in several elements).
   thread_local std::vector<double> shifts, smooth, contrasts;
   thread_local std::vector<cv::Point2d> dirs;
+  thread_local std::vector<PlateauReadings> plateaus;
   shifts.clear();
   contrasts.clear();
   dirs.clear();
+  plateaus.clear();
+  const bool proportional = p.sloped_plateaus && p.proportional_shading;
   // Ellipse::point and normal, with the rotation's and the phase's sines computed once each.
   const double ct = std::cos(e.theta), st = std::sin(e.theta);
   for (int i = 0; i < n; ++i) {
@@ -410,10 +489,14 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
     const cv::Point2d d = gx >= 0 ? dir : -dir;
     double shift = 0, contrast = 0;
     cv::Point2d rd;
-    if (!refineEdgePoint(G, local, d, p, r, &shift, &rd, out_contrast ? &contrast : nullptr))
+    PlateauReadings pr;
+    if (!refineEdgePoint(G, local, d, p, r, &shift, &rd, out_contrast ? &contrast : nullptr,
+                         proportional ? &pr : nullptr))
       continue;
     found.emplace_back(r.x + origin.x, r.y + origin.y);
     shifts.push_back(shift);
+    if (proportional)
+      plateaus.push_back(pr);
     if (out_contrast)
       contrasts.push_back(contrast);
     dirs.push_back(rd);
@@ -421,6 +504,8 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
       ++*inside_votes;
     phs.push_back(phi);
   }
+  if (proportional)
+    proportionalShadingShifts(plateaus, p, shifts);
   // The plateau-slope shifts, averaged over +-shift_smoothing neighbours along the edge.
   const int ns = static_cast<int>(found.size()), hw = std::max(0, p.shift_smoothing);
   smooth.assign(ns, 0.0);

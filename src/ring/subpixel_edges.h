@@ -48,6 +48,26 @@ struct EdgeSearchParams {
   // (jitter of the 3-D centre / centre error): flat rule 0.0391 / 0.197 mm, plateau lines per
   // point 0.0522 / 0.070 mm, averaged over +-12: 0.0435 / 0.076 mm, +-50: 0.0407 / 0.134 mm.
   int shift_smoothing = 12;
+  // How the plateau lines give the shift along an edge (subpixelEdgesAlongEllipse; a single
+  // refineEdgePoint call always reads them independently). false: each side's line on its own.
+  // true: one shading factor for both sides. Greenness is linear in the colour and white light
+  // has none, so a band painted on the tube and the tube next to it share the relative shading
+  // slope kappa: L(t) = L (1 + kappa t), H(t) = H (1 + kappa t). Each point's kappa is the least-
+  // squares fit of both windows' slopes, after the slope that the blurred step's own tails put
+  // into the windows (tau x contrast, the same on both sides, fitted once per edge) is taken
+  // out. The dark side's slope counts for little where it is nearly grey: its slope is mostly
+  // noise, or the tube's outline near the silhouette.
+  bool proportional_shading = true;
+};
+
+// One point's plateau readings (refineEdgePoint's second pass), in px along its profile from the
+// profile's centre: each window's mean and slope, where its mean sits, the flat rule's crossing
+// and level, and the profile's slope there (greenness per px).
+struct PlateauReadings {
+  double low_mean = 0, low_slope = 0, low_at = 0;
+  double high_mean = 0, high_slope = 0, high_at = 0;
+  double crossing = 0, flat_level = 0, crossing_slope = 0;
+  bool valid = false;
 };
 
 // Bilinear sample of a CV_32F image at continuous, edge-based coordinates (x, y) relative to
@@ -88,10 +108,12 @@ void undistortEdgePixels(const CameraModel &cam, std::vector<cv::Point2d> &pts);
 // slope_shift, out_local is the crossing of the flat levels and *slope_shift the move (px, along
 // *out_dir) that the plateau-line rule adds, for the caller to smooth; else it is applied.
 // out_contrast: the second pass's level difference 2 px either side of the first crossing.
+// readings: the second pass's plateau readings (with slope_shift; *slope_shift is then the
+// independent rule's shift, the caller may replace it).
 bool refineEdgePoint(const cv::Mat &G, cv::Point2d p_local, cv::Point2d dir,
                      const EdgeSearchParams &p, cv::Point2d &out_local,
                      double *slope_shift = nullptr, cv::Point2d *out_dir = nullptr,
-                     double *out_contrast = nullptr);
+                     double *out_contrast = nullptr, PlateauReadings *readings = nullptr);
 
 } // namespace ring
 } // namespace sf

@@ -191,13 +191,16 @@ int main(int argc, char **argv) {
         const char *name;
         bool sloped;
         int smoothing;
-      } rules[] = {{"flat levels 2 px off", false, 12},
-                   {"plateau lines, per point", true, 0},
-                   {"plateau lines, shifts averaged +-12 (default)", true, 12}};
+        bool proportional;
+      } rules[] = {{"flat levels 2 px off", false, 12, false},
+                   {"plateau lines, per point", true, 0, false},
+                   {"plateau lines, shifts averaged +-12 (default)", true, 12, false},
+                   {"one shading factor, shifts averaged +-12", true, 12, true}};
       for (const Rule &rule : rules) {
         EdgeSearchParams P;
         P.sloped_plateaus = rule.sloped;
         P.shift_smoothing = rule.smoothing;
+        P.proportional_shading = rule.proportional;
         const Measured m = measure(C, psf, P, reps, noise, 7);
         const double ve = m.effective * m.effective;
         std::printf(

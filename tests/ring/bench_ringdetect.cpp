@@ -138,6 +138,7 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
   envNumber("RING_PLATEAU_FROM", p.edges.plateau_from);
   envNumber("RING_PLATEAU_TO", p.edges.plateau_to);
   envNumber("RING_HALF_WINDOW", p.edges.half_window);
+  envFlag("RING_PROP_SHADING", p.edges.proportional_shading);
   // RING_FOLLOW_WINDOWS=N: plateau windows that follow the crossing, N level updates (0: off).
   if (const char *v = std::getenv("RING_FOLLOW_WINDOWS")) {
     p.edges.follow_crossing = std::atoi(v) > 0;

@@ -271,7 +271,9 @@ TEST(RingFar, DarkRetryGivesTheBorderRingItsPose) {
     ASSERT_GE(on[1].size(), 3u);
     const FrameRing &r = on[1][2];
     EXPECT_NEAR(r.z_mm, 79.4, 1.0);
-    EXPECT_TRUE(r.found && r.has_pose) << weighted;
+    EXPECT_TRUE(r.found && r.has_pose)
+        << weighted << " found " << r.found << " pose " << r.has_pose << " indet "
+        << r.indeterminate << " err " << r.err_mm << " sigma " << r.sigma_max_mm;
     EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << weighted;
     if (weighted) {
       EXPECT_FALSE(off[1][2].has_pose && off[1][2].err_mm < 0.01 * off[1][2].z_mm)
@@ -313,29 +315,50 @@ TEST(RingFar, EdgeOnBandsThinEdgeIsFittedWithEveryDraw) {
 //  - scene 60/3 frame 1 at 95 mm (seed 0): two accepted edges 0.6-0.8 apart in size are no band's
 //    two edges (min_edge_size_ratio 0.8), so the candidate takes the dark retry, which finds the
 //    pair; with 0.6 the wrong pair blocked it.
-// Each is found with a pose right to 1 % of the distance, and lost with the former rule.
+// Each is found with a pose right to 1 % of the distance, and lost with the former rule when the
+// locator reads the plateau lines independently; with one shading factor per point (the
+// default since the eleventh session) the edges are accepted without the rules as well.
 TEST(RingFar, BorderBandsNeedRunnerUpStartsAndTheSizeRule) {
-  {
-    const FrameRing r = run(50, 3, 1, RingDetectorParams(), 404)[2];
-    EXPECT_NEAR(r.z_mm, 86.4, 1.0);
-    EXPECT_TRUE(r.found && r.has_pose);
-    EXPECT_LT(r.err_mm, 0.01 * r.z_mm);
-    RingDetectorParams off;
-    off.other_starts = false;
-    EXPECT_FALSE(run(50, 3, 1, off, 404)[2].found);
-  }
-  {
-    const FrameRing r = run(60, 3, 1, RingDetectorParams())[1];
-    EXPECT_NEAR(r.z_mm, 95.1, 1.0);
-    EXPECT_TRUE(r.found && r.has_pose);
-    EXPECT_LT(r.err_mm, 0.01 * r.z_mm);
-    RingDetectorParams loose;
-    loose.other_starts = false;
-    loose.min_edge_size_ratio = 0.6;
-    // The band-thickness rule (min_band_thickness_fraction) alone drops the wrong pair's edge
-    // and finds the ring as well: off here, to show the loss of the former rules.
-    loose.min_band_thickness_fraction = 0;
-    EXPECT_FALSE(run(60, 3, 1, loose)[1].found);
+  // Both with the default locator (one shading factor per edge point, proportional_shading) and
+  // with the independent plateau lines it replaced; the rules are needed with the latter, the
+  // former finds both rings without them too (and right to 1 % as well).
+  for (bool proportional : {true, false}) {
+    RingDetectorParams base;
+    base.edges.proportional_shading = proportional;
+    {
+      const FrameRing r = run(50, 3, 1, base, 404)[2];
+      EXPECT_NEAR(r.z_mm, 86.4, 1.0);
+      EXPECT_TRUE(r.found && r.has_pose) << proportional;
+      EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << proportional;
+      RingDetectorParams off = base;
+      off.other_starts = false;
+      const FrameRing o = run(50, 3, 1, off, 404)[2];
+      if (proportional) {
+        EXPECT_TRUE(o.found && o.has_pose);
+        EXPECT_LT(o.err_mm, 0.01 * o.z_mm);
+      } else {
+        EXPECT_FALSE(o.found);
+      }
+    }
+    {
+      const FrameRing r = run(60, 3, 1, base)[1];
+      EXPECT_NEAR(r.z_mm, 95.1, 1.0);
+      EXPECT_TRUE(r.found && r.has_pose) << proportional;
+      EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << proportional;
+      RingDetectorParams loose = base;
+      loose.other_starts = false;
+      loose.min_edge_size_ratio = 0.6;
+      // The band-thickness rule (min_band_thickness_fraction) alone drops the wrong pair's edge
+      // and finds the ring as well: off here, to show the loss of the former rules.
+      loose.min_band_thickness_fraction = 0;
+      const FrameRing o = run(60, 3, 1, loose)[1];
+      if (proportional) {
+        EXPECT_TRUE(o.found && o.has_pose);
+        EXPECT_LT(o.err_mm, 0.01 * o.z_mm);
+      } else {
+        EXPECT_FALSE(o.found);
+      }
+    }
   }
 }
 
