@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 
+#include "ring/circle_pose.h"
 #include "ring/ring_detector.h"
 #include "bench_scenes.h"
 #include "ring_scene.h"
@@ -46,6 +47,13 @@ std::vector<std::vector<FrameRing>> runAll(double dist, int k, const RingDetecto
   for (int f = 0; f < 3; ++f) {
     ren.render(f, 0.4 * k + 0.04 * f, fr, ro);
     rd.detect(sftest::packedView(fr.bgr, PixelLayout::BGR), det);
+    // Whatever decided the branch (band edges, previous frame, chain neighbours), the reported
+    // image centre is the projection of the reported 3-D centre.
+    for (const auto &d : det)
+      if (d.has_pose) {
+        EXPECT_LT(cv::norm(d.image_center - projectUndistorted(ren.camera(), d.center)), 1e-6)
+            << "scene " << dist << "/" << k << " frame " << f;
+      }
     for (const auto &t : fr.truth.rings) {
       FrameRing r;
       r.index = t.index;

@@ -430,3 +430,77 @@ TEST(SubpixelEdges, ContrastOfEachPointIsTheStepHeight) {
   EXPECT_GT(mean[1], 0);
   EXPECT_NEAR(mean[1] / mean[0], 0.5, 0.1);
 }
+
+namespace {
+
+// A straight edge down a 400-row image, slanted by 1 px over its height so that its points see
+// every sub-pixel phase: tube (greenness L) left of x0(y) = 15.1 + y / 400, band (H) right of
+// it, both under one shading ramp 1 + kappa (x - x0) (greenness is linear in the colour: a band
+// painted on the tube is shaded like the tube next to it). Each pixel the exact mean over its
+// area; blurred like the detector's greenness. Returns the mean offset (px, + towards the band)
+// of the points subpixelEdgesAlongEllipse finds from a start 0.4 px off.
+double shadedEdgeBias(double L, double H, double kappa, const EdgeSearchParams &p) {
+  const int rows = 400, cols = 32, sub = 16;
+  auto x0 = [&](double y) { return 15.1 + y / rows; };
+  cv::Mat G(rows, cols, CV_32F);
+  for (int j = 0; j < rows; ++j)
+    for (int i = 0; i < cols; ++i) {
+      double s = 0;
+      for (int a = 0; a < sub; ++a)
+        for (int b = 0; b < sub; ++b) {
+          const double x = i + (a + 0.5) / sub, y = j + (b + 0.5) / sub, e = x0(y);
+          s += (x < e ? L : H) * (1 + kappa * (x - e));
+        }
+      G.at<float>(j, i) = static_cast<float>(s / (sub * sub));
+    }
+  cv::Mat Gb;
+  cv::GaussianBlur(G, Gb, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+  // A circle of radius 1e5 px: straight over the rows used; its normal points into the band.
+  const double R = 1e5, yc = rows / 2.0;
+  const Ellipse e{x0(yc) + 0.4 - R, yc, R, R, 0.0};
+  std::vector<cv::Point2d> pts;
+  subpixelEdgesAlongEllipse(Gb, {0, 0}, e, -170.0 / R, 170.0 / R, nullptr, p, pts);
+  EXPECT_GT(pts.size(), 300u);
+  double sum = 0;
+  for (const auto &q : pts)
+    sum += q.x - x0(q.y);
+  return pts.empty() ? 1e9 : sum / pts.size();
+}
+
+} // namespace
+
+// One shading factor for both sides (proportional_shading, the default): on a step under a
+// shading ramp of 6-8 % of the level per px, the flat 2-px levels are off by > 0.1 px. With the
+// shading factor the mean offset must stay within 0.06 px and below half the flat rule's. Why
+// 0.06: at the ends of a half arc a smooth point offset moves the edge centre by 2-4x its size
+// (the flat rule's 0.1-0.4 px there made the half-arc ellipses 0.45 px small), so 0.06 px keeps
+// that part of the 0.3 px goal to about 0.2 px. Measured: +0.004..+0.027 px where the shading
+// falls into the band, +0.045/+0.055 px where it rises (the independent lines: +0.033/+0.037;
+// they keep test SlopedPlateausFromShading's 0.04). On an unshaded step the blurred step's own
+// tails put a slope into both windows (about 1 % of the contrast per px); the fitted tail term
+// must take it out, so that the result matches the unshaded truth as closely as the flat rule.
+TEST(SubpixelEdges, OneShadingFactorForBothSidesOfTheEdge) {
+  EdgeSearchParams flat, independent, proportional;
+  flat.sloped_plateaus = false;
+  independent.proportional_shading = false;
+  ASSERT_TRUE(proportional.proportional_shading) << "the default";
+  for (const double kappa : {-0.08, -0.06, 0.06}) {
+    for (const double L : {2.0, 30.0}) { // a grey tube (greenness ~0) and a greenish one
+      const double bf = shadedEdgeBias(L, 100, kappa, flat),
+                   bi = shadedEdgeBias(L, 100, kappa, independent),
+                   bp = shadedEdgeBias(L, 100, kappa, proportional);
+      std::printf("shading %+.2f/px, tube %.0f, band 100: mean offset flat %+.3f, independent "
+                  "%+.3f, one factor %+.3f px\n",
+                  kappa, L, bf, bi, bp);
+      if (std::abs(kappa) >= 0.08) {
+        EXPECT_GT(std::abs(bf), 0.1) << "the flat rule must show the bias this test is about";
+      }
+      EXPECT_LT(std::abs(bp), 0.06) << kappa << " " << L;
+      EXPECT_LT(std::abs(bp), 0.5 * std::abs(bf)) << kappa << " " << L;
+      (void)bi; // printed for the comparison
+    }
+  }
+  const double f0 = shadedEdgeBias(2, 100, 0, flat), p0 = shadedEdgeBias(2, 100, 0, proportional);
+  std::printf("unshaded step: flat %+.3f, one factor %+.3f px\n", f0, p0);
+  EXPECT_LT(std::abs(p0), std::abs(f0) + 0.02);
+}
