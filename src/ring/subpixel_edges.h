@@ -56,8 +56,12 @@ struct EdgeSearchParams {
   // squares fit of both windows' slopes, after the slope that the blurred step's own tails put
   // into the windows (tau x contrast, the same on both sides, fitted once per edge) is taken
   // out. The dark side's slope counts for little where it is nearly grey: its slope is mostly
-  // noise, or the tube's outline near the silhouette.
-  bool proportional_shading = true;
+  // noise, or the tube's outline near the silhouette. Opt-in (docs/ringdetect.md, eleventh
+  // session): on the benchmark the 3-D centre error at 40-80 mm goes from 0.077 to 0.051 mm,
+  // the half arcs at 40-80 mm from 0.285 to 0.227 px and the jitter from 0.048 to 0.036 mm. But
+  // the whole chain's fusion-false-alarms then has one smoothed alarm (2 frames, the tip ring
+  // at ~180 mm > 3 mm off), and two of five RANSAC seeds give an end-on band a wrong pose.
+  bool proportional_shading = false;
 };
 
 // One point's plateau readings (refineEdgePoint's second pass), in px along its profile from the

@@ -324,12 +324,12 @@ TEST(RingFar, EdgeOnBandsThinEdgeIsFittedWithEveryDraw) {
 //    two edges (min_edge_size_ratio 0.8), so the candidate takes the dark retry, which finds the
 //    pair; with 0.6 the wrong pair blocked it.
 // Each is found with a pose right to 1 % of the distance, and lost with the former rule when the
-// locator reads the plateau lines independently; with one shading factor per point (the
-// default since the eleventh session) the edges are accepted without the rules as well.
+// locator reads the plateau lines independently (the default); with one shading factor per point
+// (proportional_shading, opt-in since the eleventh session) they are accepted without the rules.
 TEST(RingFar, BorderBandsNeedRunnerUpStartsAndTheSizeRule) {
-  // Both with the default locator (one shading factor per edge point, proportional_shading) and
-  // with the independent plateau lines it replaced; the rules are needed with the latter, the
-  // former finds both rings without them too (and right to 1 % as well).
+  // Both with the default locator (independent plateau lines) and with one shading factor per
+  // edge point (proportional_shading, opt-in): the rules are needed with the former, the latter
+  // finds both rings without them too (and right to 1 % as well).
   for (bool proportional : {true, false}) {
     RingDetectorParams base;
     base.edges.proportional_shading = proportional;

@@ -469,7 +469,7 @@ double shadedEdgeBias(double L, double H, double kappa, const EdgeSearchParams &
 
 } // namespace
 
-// One shading factor for both sides (proportional_shading, the default): on a step under a
+// One shading factor for both sides (proportional_shading, opt-in): on a step under a
 // shading ramp of 6-8 % of the level per px, the flat 2-px levels are off by > 0.1 px. With the
 // shading factor the mean offset must stay within 0.06 px and below half the flat rule's. Why
 // 0.06: at the ends of a half arc a smooth point offset moves the edge centre by 2-4x its size
@@ -483,7 +483,7 @@ TEST(SubpixelEdges, OneShadingFactorForBothSidesOfTheEdge) {
   EdgeSearchParams flat, independent, proportional;
   flat.sloped_plateaus = false;
   independent.proportional_shading = false;
-  ASSERT_TRUE(proportional.proportional_shading) << "the default";
+  proportional.proportional_shading = true;
   for (const double kappa : {-0.08, -0.06, 0.06}) {
     for (const double L : {2.0, 30.0}) { // a grey tube (greenness ~0) and a greenish one
       const double bf = shadedEdgeBias(L, 100, kappa, flat),
