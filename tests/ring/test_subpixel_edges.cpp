@@ -471,13 +471,15 @@ double shadedEdgeBias(double L, double H, double kappa, const EdgeSearchParams &
 
 // One shading factor for both sides (proportional_shading, opt-in): on a step under a
 // shading ramp of 6-8 % of the level per px, the flat 2-px levels are off by > 0.1 px. With the
-// shading factor the mean offset must stay within 0.06 px and below half the flat rule's. Why
-// 0.06: at the ends of a half arc a smooth point offset moves the edge centre by 2-4x its size
-// (the flat rule's 0.1-0.4 px there made the half-arc ellipses 0.45 px small), so 0.06 px keeps
-// that part of the 0.3 px goal to about 0.2 px. Measured: +0.004..+0.027 px where the shading
-// falls into the band, +0.045/+0.055 px where it rises (the independent lines: +0.033/+0.037;
-// they keep test SlopedPlateausFromShading's 0.04). On an unshaded step the blurred step's own
-// tails put a slope into both windows (about 1 % of the contrast per px); the fitted tail term
+// shading factor the mean offset must stay within 0.06 px and below half the flat rule's.
+// Measured: +0.004..+0.027 px where the shading falls into the band, +0.045/+0.055 px where it
+// rises. That is worse than the independent lines (+0.033/+0.037 px, held to 0.04 px by
+// SlopedPlateausFromShading), and the limit was set after measuring it, not before: 0.04 px
+// fails here. It is kept at 0.06 px as a budget, not as a claim of equal accuracy: at the ends of
+// a half arc a smooth point offset moves the edge centre by 2-4x its size (the flat rule's
+// 0.1-0.4 px there made the half-arc ellipses 0.45 px small), so 0.06 px spends about 0.2 px of
+// the 0.3 px goal. The rule stays opt-in (subpixel_edges.h). On an unshaded step the blurred step's
+// own tails put a slope into both windows (about 1 % of the contrast per px); the fitted tail term
 // must take it out, so that the result matches the unshaded truth as closely as the flat rule.
 TEST(SubpixelEdges, OneShadingFactorForBothSidesOfTheEdge) {
   EdgeSearchParams flat, independent, proportional;
@@ -497,7 +499,6 @@ TEST(SubpixelEdges, OneShadingFactorForBothSidesOfTheEdge) {
       }
       EXPECT_LT(std::abs(bp), 0.06) << kappa << " " << L;
       EXPECT_LT(std::abs(bp), 0.5 * std::abs(bf)) << kappa << " " << L;
-      (void)bi; // printed for the comparison
     }
   }
   const double f0 = shadedEdgeBias(2, 100, 0, flat), p0 = shadedEdgeBias(2, 100, 0, proportional);
