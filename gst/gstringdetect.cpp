@@ -72,6 +72,7 @@ enum {
   PROP_SAT_MIN,
   PROP_VAL_MIN,
   PROP_DARK_MARGIN,
+  PROP_EDGE_LUMA_WEIGHT,
   PROP_MIN_SIZE,
   PROP_MAX_SIZE,
   PROP_RANSAC_ITERATIONS,
@@ -90,7 +91,8 @@ enum {
 #define DEFAULT_HUE_MAX 165.0
 #define DEFAULT_SAT_MIN 0.30
 #define DEFAULT_VAL_MIN 15.0
-#define DEFAULT_DARK_MARGIN 4.0 /* 2.8 sigma of the 2x2 mean's G - R at 2 DN sensor noise */
+#define DEFAULT_DARK_MARGIN 4.0      /* 2.8 sigma of the 2x2 mean's G - R at 2 DN sensor noise */
+#define DEFAULT_EDGE_LUMA_WEIGHT 2.0 /* edge image: greenness + 2 x darkness */
 #define DEFAULT_MIN_SIZE 16.0
 #define DEFAULT_MAX_SIZE 1800.0
 #define DEFAULT_RANSAC_ITERATIONS 64
@@ -115,7 +117,7 @@ struct _GstRingDetect {
   /* properties (object lock) */
   gchar *calibration_file;
   gdouble ring_diameter, band_width;
-  gdouble hue_min, hue_max, sat_min, val_min, dark_margin;
+  gdouble hue_min, hue_max, sat_min, val_min, dark_margin, edge_luma_weight;
   gdouble min_size, max_size;
   gint ransac_iterations;
   gdouble sample_fraction, max_residual;
@@ -229,6 +231,9 @@ static void gst_ring_detect_set_property(GObject *object, guint prop_id, const G
   case PROP_DARK_MARGIN:
     self->dark_margin = g_value_get_double(value);
     break;
+  case PROP_EDGE_LUMA_WEIGHT:
+    self->edge_luma_weight = g_value_get_double(value);
+    break;
   case PROP_MIN_SIZE:
     self->min_size = g_value_get_double(value);
     break;
@@ -295,6 +300,9 @@ static void gst_ring_detect_get_property(GObject *object, guint prop_id, GValue 
     break;
   case PROP_DARK_MARGIN:
     g_value_set_double(value, self->dark_margin);
+    break;
+  case PROP_EDGE_LUMA_WEIGHT:
+    g_value_set_double(value, self->edge_luma_weight);
     break;
   case PROP_MIN_SIZE:
     g_value_set_double(value, self->min_size);
@@ -443,6 +451,7 @@ static GstFlowReturn gst_ring_detect_transform_ip(GstBaseTransform *trans, GstBu
   p.colour.sat_min = self->sat_min;
   p.colour.val_min = self->val_min;
   p.colour.dark_margin = self->dark_margin;
+  p.edge_luma_weight = self->edge_luma_weight;
   p.rules.min_size = self->min_size;
   p.rules.max_size = MAX(self->max_size, self->min_size);
   p.ransac.iterations = self->ransac_iterations;
@@ -587,6 +596,17 @@ static void gst_ring_detect_class_init(GstRingDetectClass *klass) {
           "bands in shade throughout. 0 turns the dark rule off",
           0.0, 255.0, DEFAULT_DARK_MARGIN, RW_PLAYING));
   g_object_class_install_property(
+      gobject_class, PROP_EDGE_LUMA_WEIGHT,
+      g_param_spec_double(
+          "edge-luma-weight", "Edge luma weight",
+          "Weight of the darkness 255 - (R+G+B)/3 added to the greenness 2G-R-B in the image "
+          "where the band edges are located to sub-pixel precision: bands darker than a light "
+          "sleeve give a brightness step as well as a colour step (2: ~1.7x the signal to noise "
+          "of greenness alone on the default arm's colours). 0 locates the edges on greenness "
+          "alone (for bands as bright as the sleeve, or a sleeve with strong highlights). The "
+          "colour mask does not use it",
+          0.0, 8.0, DEFAULT_EDGE_LUMA_WEIGHT, RW_PLAYING));
+  g_object_class_install_property(
       gobject_class, PROP_MIN_SIZE,
       g_param_spec_double("min-size", "Minimum size",
                           "Smallest extent of a ring band in the image (px)", 4.0, 10000.0,
@@ -685,6 +705,7 @@ static void gst_ring_detect_init(GstRingDetect *self) {
   self->sat_min = DEFAULT_SAT_MIN;
   self->val_min = DEFAULT_VAL_MIN;
   self->dark_margin = DEFAULT_DARK_MARGIN;
+  self->edge_luma_weight = DEFAULT_EDGE_LUMA_WEIGHT;
   self->min_size = DEFAULT_MIN_SIZE;
   self->max_size = DEFAULT_MAX_SIZE;
   self->ransac_iterations = DEFAULT_RANSAC_ITERATIONS;

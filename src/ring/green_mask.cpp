@@ -666,6 +666,79 @@ void greenness(const ImageView &img, const cv::Rect &roi_in, cv::Mat &out) {
   }
 }
 
+namespace {
+
+template <int BPP, int R, int G, int B>
+void addDarknessRgb(const ImageView &img, const cv::Rect &roi, float w, cv::Mat &out) {
+  const float k = w / 3.0f, base = 255.0f * w;
+  for (int j = 0; j < roi.height; ++j) {
+    const std::uint8_t *p =
+        img.plane[0] + static_cast<size_t>(roi.y + j) * img.stride[0] + roi.x * BPP;
+    float *q = out.ptr<float>(j);
+    for (int i = 0; i < roi.width; ++i, p += BPP)
+      q[i] += base - k * static_cast<float>(p[R] + p[G] + p[B]);
+  }
+}
+
+// Luma sample (x, y) of a YUV view.
+inline int lumaAt(const ImageView &img, int x, int y) {
+  const std::uint8_t *row = img.plane[0] + static_cast<size_t>(y) * img.stride[0];
+  switch (img.layout) {
+  case PixelLayout::UYVY:
+    return row[x * 2 + 1];
+  case PixelLayout::YUY2:
+    return row[x * 2];
+  default: // I420, NV12: a full-resolution luma plane
+    return row[x];
+  }
+}
+
+} // namespace
+
+void edgeImage(const ImageView &img, const cv::Rect &roi_in, double luma_weight, cv::Mat &out) {
+  greenness(img, roi_in, out);
+  const cv::Rect roi = roi_in & cv::Rect(0, 0, img.width, img.height);
+  if (luma_weight == 0 || roi.area() <= 0 || !img.valid() || out.empty())
+    return;
+  const float w = static_cast<float>(luma_weight);
+  if (!img.isYuv()) {
+    switch (img.layout) {
+    case PixelLayout::RGB:
+      return addDarknessRgb<3, 0, 1, 2>(img, roi, w, out);
+    case PixelLayout::BGR:
+      return addDarknessRgb<3, 2, 1, 0>(img, roi, w, out);
+    case PixelLayout::RGBx:
+      return addDarknessRgb<4, 0, 1, 2>(img, roi, w, out);
+    case PixelLayout::BGRx:
+      return addDarknessRgb<4, 2, 1, 0>(img, roi, w, out);
+    case PixelLayout::xRGB:
+      return addDarknessRgb<4, 1, 2, 3>(img, roi, w, out);
+    case PixelLayout::xBGR:
+      return addDarknessRgb<4, 3, 2, 1>(img, roi, w, out);
+    default:
+      return;
+    }
+  }
+  // (R + G + B) / 3 of YuvMatrix (limited range), with the chroma sampled as greenness samples
+  // it, so that the two terms see the same chroma.
+  const YuvMatrix m(img.bt709);
+  const double ky = m.ky / 1024.0, ku = (m.gu + m.bu) / (3 * 1024.0),
+               kv = (m.rv + m.gv) / (3 * 1024.0);
+  const ChromaSampler cs(img);
+  const bool v_sub = !(img.layout == PixelLayout::UYVY || img.layout == PixelLayout::YUY2);
+  for (int j = 0; j < roi.height; ++j) {
+    const int y = roi.y + j;
+    const double fy = v_sub ? (y - 0.5) * 0.5 : y;
+    float *q = out.ptr<float>(j);
+    for (int i = 0; i < roi.width; ++i) {
+      double u, v;
+      cs.bilinear((roi.x + i) * 0.5, fy, u, v);
+      const double mean = ky * (lumaAt(img, roi.x + i, y) - 16) + ku * (u - 128) + kv * (v - 128);
+      q[i] += static_cast<float>(luma_weight * (255.0 - mean));
+    }
+  }
+}
+
 const cv::Mat &BlurredGreenness::over(const ImageView &img, const cv::Rect &box_in,
                                       const cv::Rect &also) {
   const cv::Rect frame(0, 0, std::max(0, img.width), std::max(0, img.height));
@@ -677,7 +750,7 @@ const cv::Mat &BlurredGreenness::over(const ImageView &img, const cv::Rect &box_
   reused_ = box.area() > 0 && !area_.empty() && (need & area_) == need;
   if (!reused_) {
     area_ = also.area() > 0 ? need | grown(also & frame) : need;
-    greenness(img, area_, green_);
+    edgeImage(img, area_, luma_weight_, green_);
     if (green_.empty())
       blur_.release();
     else

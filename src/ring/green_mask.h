@@ -110,7 +110,20 @@ void greenMaskInTiles(const ImageView &img, const GreenThresholds &t, int step, 
 // with the layout's chroma siting.
 void greenness(const ImageView &img, const cv::Rect &roi, cv::Mat &out);
 
-// The sub-pixel edge search's image: greenness blurred with the 5x5 sigma-0.8 Gaussian
+// The sub-pixel edge search's image before the blur: greenness plus luma_weight x the darkness
+// 255 - (R + G + B) / 3 (float, over roi; YUV through the same matrix as pixelRgb, unclamped).
+// Why: the arm's sleeve is light grey and its ring bands are darker than it (0.78/0.76/0.72
+// against 0.10/0.62/0.22 linear albedo in src/synth), so a band edge is a step in brightness as
+// well as in colour. Greenness alone keeps the colour step and throws the brightness step away:
+// per unit of sensor noise the combined step is ~1.7x as large at weight 2 (2 DN noise per
+// channel: greenness noise 4.9, the weight-2 image's 5.4 for a step 1.9x as high). Still linear
+// in the pixel colour, so an anti-aliased edge still crosses the mid-level at the edge. 0: the
+// greenness alone. The colour mask does not use it (white highlights have no greenness but
+// are bright).
+void edgeImage(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &out);
+
+// The sub-pixel edge search's image: edgeImage (greenness and luma_weight x darkness) blurred
+// with the 5x5 sigma-0.8 Gaussian
 // (BORDER_REPLICATE) over a box of raw pixels. It is computed over the box grown by 2 px (the
 // blur's reach; clipped to the frame, where the frame's own border is replicated), so that no
 // value inside the box depends on where the computed area ends; a box that lies inside the area
@@ -119,6 +132,13 @@ void greenness(const ImageView &img, const cv::Rect &roi, cv::Mat &out);
 class BlurredGreenness {
 public:
   void reset() { area_ = cv::Rect(); }
+  // edgeImage's luma_weight; a change drops what was computed.
+  void setLumaWeight(double w) {
+    if (w != luma_weight_) {
+      luma_weight_ = w;
+      reset();
+    }
+  }
   // View of the blurred greenness over box (clipped to the frame), valid until the next call.
   // When it must be computed, it is computed over box | also (the box of a later call, e.g. the
   // band's other edge).
@@ -127,6 +147,7 @@ public:
 private:
   cv::Rect area_;
   cv::Mat green_, blur_, view_;
+  double luma_weight_ = 0.0;
   bool reused_ = false;
 };
 

@@ -1166,6 +1166,7 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
   const RingDetectorParams &P = params_;
   img_ = &img;
   blurred_.reset(); // a new frame: no greenness to reuse
+  blurred_.setLumaWeight(P.edge_luma_weight);
   const int step = std::max(1, P.coarse_step);
   // Coarse to fine: the mask at 1/step only in tiles near green (speed; same mask). Without the
   // dark rule: it only re-segments candidates whose edges failed (retryDark).

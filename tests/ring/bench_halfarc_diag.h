@@ -278,7 +278,7 @@ struct HalfArcDiag {
       bb &= cv::Rect(0, 0, W, H);
       if (bb.width < 8 || bb.height < 8)
         continue;
-      greenness(img, bb, green);
+      sf::ring::edgeImage(img, bb, P.edge_luma_weight, green);
       cv::GaussianBlur(green, blur, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
       phase.clear();
       subpixelEdgesAlongEllipse(blur, bb.tl(), te, phi_range[q][0], phi_range[q][1], nullptr,
@@ -402,7 +402,7 @@ struct HalfArcDiag {
         bb &= cv::Rect(0, 0, W, H);
         if (bb.width < 8 || bb.height < 8)
           continue;
-        greenness(img, bb, green);
+        sf::ring::edgeImage(img, bb, P.edge_luma_weight, green);
         cv::GaussianBlur(green, blur, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
         // Both ellipses are parametrised the same way round, so the run maps to p0 -> p1.
         const double p0 = re.phaseOf(te.point(phi_range[q][0])),

@@ -139,6 +139,7 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
   envNumber("RING_PLATEAU_TO", p.edges.plateau_to);
   envNumber("RING_HALF_WINDOW", p.edges.half_window);
   envFlag("RING_PROP_SHADING", p.edges.proportional_shading);
+  envNumber("RING_LUMA_WEIGHT", p.edge_luma_weight);
   // RING_FOLLOW_WINDOWS=N: plateau windows that follow the crossing, N level updates (0: off).
   if (const char *v = std::getenv("RING_FOLLOW_WINDOWS")) {
     p.edges.follow_crossing = std::atoi(v) > 0;
@@ -751,7 +752,8 @@ int main(int argc, char **argv) {
                                               cv::saturate_cast<uchar>(c[2] + N(rng)));
         }
       cv::Mat G, Gb;
-      greenness(viewOf(img), cv::Rect(0, 0, img.cols, img.rows), G);
+      edgeImage(viewOf(img), cv::Rect(0, 0, img.cols, img.rows),
+                RingDetectorParams().edge_luma_weight, G);
       cv::GaussianBlur(G, Gb, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
       Ellipse start = e;
       start.cx += 0.8;

@@ -151,7 +151,48 @@ TEST(GreenMask, YuvLayoutsMatchRgb) {
     cv::Mat diff = cv::abs(g - gref);
     const double meanInterior = cv::mean(diff, interior)[0];
     EXPECT_LT(meanInterior, 12.0) << static_cast<int>(vv.layout); // of ~300 contrast
+    // The edge image's darkness term through the YUV matrix agrees with the RGB one there too
+    // (the same bound relative to its ~2 x 90 darkness step; 8-bit rounding of YUV).
+    cv::Mat e, eref;
+    edgeImage(vv, cv::Rect(0, 0, 640, 480), 2.0, e);
+    edgeImage(viewOf(rgb, PixelLayout::RGB), cv::Rect(0, 0, 640, 480), 2.0, eref);
+    EXPECT_LT(cv::mean(cv::abs((e - g) - (eref - gref)), interior)[0], 6.0)
+        << static_cast<int>(vv.layout);
+    EXPECT_LT(cv::mean(cv::abs((e - g) - (eref - gref)), exterior)[0], 6.0)
+        << static_cast<int>(vv.layout);
   }
+}
+
+// The sub-pixel edge search's image: greenness + w x (255 - (R + G + B) / 3) in every RGB
+// layout, exactly the greenness at w = 0, clipped ROIs like greenness.
+TEST(GreenMask, EdgeImageIsGreennessPlusWeightedDarkness) {
+  const cv::Mat rgb = sftest::renderScene(smallScene(), nullptr);
+  cv::Mat bgr, rgbx;
+  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  cv::cvtColor(rgb, rgbx, cv::COLOR_RGB2RGBA);
+  const cv::Rect roi(10, 20, 300, 200);
+  cv::Mat g, e0;
+  greenness(viewOf(rgb, PixelLayout::RGB), roi, g);
+  edgeImage(viewOf(rgb, PixelLayout::RGB), roi, 0.0, e0);
+  EXPECT_EQ(cv::norm(g, e0, cv::NORM_INF), 0.0);
+  const std::pair<const cv::Mat *, PixelLayout> cases[] = {
+      {&rgb, PixelLayout::RGB}, {&bgr, PixelLayout::BGR}, {&rgbx, PixelLayout::RGBx}};
+  for (const auto &c : cases) {
+    cv::Mat e;
+    edgeImage(viewOf(*c.first, c.second), roi, 2.5, e);
+    ASSERT_EQ(e.size(), roi.size());
+    double worst = 0;
+    for (int j = 0; j < roi.height; ++j)
+      for (int i = 0; i < roi.width; ++i) {
+        const cv::Vec3b p = rgb.at<cv::Vec3b>(roi.y + j, roi.x + i);
+        const double want = 2.0 * p[1] - p[0] - p[2] + 2.5 * (255.0 - (p[0] + p[1] + p[2]) / 3.0);
+        worst = std::max(worst, std::abs(e.at<float>(j, i) - want));
+      }
+    EXPECT_LT(worst, 1e-3) << static_cast<int>(c.second);
+  }
+  cv::Mat clipped;
+  edgeImage(viewOf(rgb, PixelLayout::RGB), cv::Rect(630, 470, 20, 20), 2.0, clipped);
+  EXPECT_EQ(clipped.size(), cv::Size(10, 10));
 }
 
 TEST(GreenMask, OddWidthPaddedStrideAndTinyFrames) {

@@ -73,27 +73,39 @@ BranchCount runSequence(const RingDetectorParams &base, int frames, int late_fro
 
 TEST(RingBranch, TrackedRingsKeepTheRightBranch) {
   const int frames = 40, late = 12;
-  RingDetectorParams off;
+  // On the greenness edge image (edge_luma_weight 0) the frame-by-frame rule shows the problem
+  // in this scene; with the default image (the band's brightness step too) its poses are good
+  // enough that it rarely does (2 late wrong branches), so the rules are shown on the former
+  // and the default is held to the same result.
+  RingDetectorParams greenOnly;
+  greenOnly.edge_luma_weight = 0;
+  RingDetectorParams off = greenOnly;
   off.max_normal_jump_deg = 180;     // no jump test
   off.overwhelming_cost_ratio = 1e9; // no evidence over frames
   off.max_chord_angle_deg = 180;     // no chord plausibility
   off.temporal_start = false;        // each frame's edges fitted from scratch
   const BranchCount before = runSequence(off, frames, late);
-  const BranchCount after = runSequence(RingDetectorParams(), frames, late);
+  const BranchCount after = runSequence(greenOnly, frames, late);
+  const BranchCount dflt = runSequence(RingDetectorParams(), frames, late);
   std::printf("frame-by-frame rule: %d of %d ring poses on the wrong branch (%d from frame %d), "
               "%d centres > 2 mm off\n",
               before.wrong, before.rings, before.wrong_late, late, before.big);
   std::printf("temporal rule:       %d of %d ring poses on the wrong branch (%d from frame %d), "
               "%d centres > 2 mm off\n",
               after.wrong, after.rings, after.wrong_late, late, after.big);
+  std::printf("temporal rule, default edge image: %d of %d on the wrong branch (%d late), %d "
+              "centres > 2 mm off\n",
+              dflt.wrong, dflt.rings, dflt.wrong_late, dflt.big);
   // The scene must show the problem, else this test proves nothing (18 late wrong branches
   // before the per-edge restarts of the band fit, 5 with them).
   EXPECT_GT(before.wrong_late, 3);
-  ASSERT_GT(after.rings, 2 * frames); // at least two rings per frame on average are measured
-  // The evidence needs a few frames (the base ring's cost ratio is 0.6-0.9): none after that.
-  EXPECT_EQ(after.wrong_late, 0);
-  EXPECT_LE(after.wrong, late);
-  EXPECT_LE(after.big, before.big);
+  for (const BranchCount *c : {&after, &dflt}) {
+    ASSERT_GT(c->rings, 2 * frames); // at least two rings per frame on average are measured
+    // The evidence needs a few frames (the base ring's cost ratio is 0.6-0.9): none after that.
+    EXPECT_EQ(c->wrong_late, 0);
+    EXPECT_LE(c->wrong, late);
+    EXPECT_LE(c->big, before.big);
+  }
 }
 
 // Speed (alt_refit_frames): a settled track fits the other branch only every third frame and

@@ -97,10 +97,30 @@ std::vector<FrameRing> run(double dist, int k, int ring, const RingDetectorParam
 // (contrastWeighted()) the minima are 4-7 mm apart at cost ratios 1.15-1.35, or (frame 2) all
 // starts end in one minimum 2.0 mm off whose model covariance says 2.9 mm (1.9 % of the
 // distance): the covariance rule (band_max_sigma_fraction) is then what withholds it.
-TEST(RingFar, IndeterminateBandFitGivesNoPose) {
+// These scenes were found as hard cases of the greenness edge image (edge_luma_weight 0), where
+// the rules are shown; with the default image (twelfth session) every pose the detector gives
+// here is right to 1 % with the rules on (checked below), and the rules off reach 0.9-1.0 %.
+TEST(RingFar, IndeterminateBandFitGivesNoPoseByDefault) {
   for (bool weighted : {false, true}) {
     const RingDetectorParams p0 =
         weighted ? sf::ring::contrastWeighted(RingDetectorParams()) : RingDetectorParams();
+    for (const auto &r : run(80, 3, 2, p0)) {
+      EXPECT_TRUE(r.found) << weighted;
+      EXPECT_NEAR(r.z_mm, 155, 2);
+      if (r.has_pose) {
+        EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << weighted;
+      } else {
+        EXPECT_TRUE(r.indeterminate) << weighted;
+      }
+    }
+  }
+}
+
+TEST(RingFar, IndeterminateBandFitGivesNoPose) {
+  for (bool weighted : {false, true}) {
+    RingDetectorParams green;
+    green.edge_luma_weight = 0;
+    const RingDetectorParams p0 = weighted ? sf::ring::contrastWeighted(green) : green;
     const std::vector<FrameRing> on = run(80, 3, 2, p0);
     int withheld = 0;
     for (const auto &r : on) {
@@ -267,10 +287,15 @@ TEST(RingFar, DarkNearFrontalBandsAreFound) {
 // branch not separated: no pose right to 1 % of the distance.) (Over 5
 // scenes x 8 seeds the retry gave 4 rings a pose or a detection and took one away: scene 40/4, seed
 // 202, frame 0.)
+// The default edge image poses this ring right without the dark retry as well (twelfth session);
+// the retry is shown on the greenness edge image (edge_luma_weight 0), where it is needed.
 TEST(RingFar, DarkRetryGivesTheBorderRingItsPose) {
-  for (bool weighted : {false, true}) {
-    const RingDetectorParams p =
-        weighted ? sf::ring::contrastWeighted(RingDetectorParams()) : RingDetectorParams();
+  for (int image = 0; image < 3; ++image) {
+    const bool weighted = image == 1, dflt = image == 2;
+    RingDetectorParams base;
+    if (!dflt)
+      base.edge_luma_weight = 0;
+    const RingDetectorParams p = weighted ? sf::ring::contrastWeighted(base) : base;
     const std::vector<std::vector<FrameRing>> on = runAll(40, 4, p);
     RingDetectorParams noRetry = p;
     noRetry.dark_retry_min_growth = 1e9;
@@ -283,7 +308,10 @@ TEST(RingFar, DarkRetryGivesTheBorderRingItsPose) {
         << weighted << " found " << r.found << " pose " << r.has_pose << " indet "
         << r.indeterminate << " err " << r.err_mm << " sigma " << r.sigma_max_mm;
     EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << weighted;
-    if (weighted) {
+    if (dflt) {
+      EXPECT_TRUE(off[1][2].has_pose && off[1][2].err_mm < 0.01 * off[1][2].z_mm)
+          << off[1][2].err_mm << " mm";
+    } else if (weighted) {
       EXPECT_FALSE(off[1][2].has_pose && off[1][2].err_mm < 0.01 * off[1][2].z_mm)
           << off[1][2].err_mm << " mm";
     } else {
@@ -330,18 +358,24 @@ TEST(RingFar, BorderBandsNeedRunnerUpStartsAndTheSizeRule) {
   // Both with the default locator (independent plateau lines) and with one shading factor per
   // edge point (proportional_shading, opt-in): the rules are needed with the former, the latter
   // finds both rings without them too (and right to 1 % as well).
-  for (bool proportional : {true, false}) {
+  // The scenes are hard cases of the greenness edge image (edge_luma_weight 0); the default
+  // image (twelfth session) finds both rings right without the rules as well (last pass).
+  for (int locator = 0; locator < 3; ++locator) {
+    const bool dflt = locator == 2, withoutRules = locator == 0 || dflt;
     RingDetectorParams base;
-    base.edges.proportional_shading = proportional;
+    if (!dflt) {
+      base.edge_luma_weight = 0;
+      base.edges.proportional_shading = locator == 0;
+    }
     {
       const FrameRing r = run(50, 3, 1, base, 404)[2];
       EXPECT_NEAR(r.z_mm, 86.4, 1.0);
-      EXPECT_TRUE(r.found && r.has_pose) << proportional;
-      EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << proportional;
+      EXPECT_TRUE(r.found && r.has_pose) << locator;
+      EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << locator;
       RingDetectorParams off = base;
       off.other_starts = false;
       const FrameRing o = run(50, 3, 1, off, 404)[2];
-      if (proportional) {
+      if (withoutRules) {
         EXPECT_TRUE(o.found && o.has_pose);
         EXPECT_LT(o.err_mm, 0.01 * o.z_mm);
       } else {
@@ -351,8 +385,8 @@ TEST(RingFar, BorderBandsNeedRunnerUpStartsAndTheSizeRule) {
     {
       const FrameRing r = run(60, 3, 1, base)[1];
       EXPECT_NEAR(r.z_mm, 95.1, 1.0);
-      EXPECT_TRUE(r.found && r.has_pose) << proportional;
-      EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << proportional;
+      EXPECT_TRUE(r.found && r.has_pose) << locator;
+      EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << locator;
       RingDetectorParams loose = base;
       loose.other_starts = false;
       loose.min_edge_size_ratio = 0.6;
@@ -360,7 +394,7 @@ TEST(RingFar, BorderBandsNeedRunnerUpStartsAndTheSizeRule) {
       // and finds the ring as well: off here, to show the loss of the former rules.
       loose.min_band_thickness_fraction = 0;
       const FrameRing o = run(60, 3, 1, loose)[1];
-      if (proportional) {
+      if (withoutRules) {
         EXPECT_TRUE(o.found && o.has_pose);
         EXPECT_LT(o.err_mm, 0.01 * o.z_mm);
       } else {

@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <random>
+
 #include <opencv2/imgproc.hpp>
 
 #include "ring/green_mask.h"
@@ -504,4 +507,58 @@ TEST(SubpixelEdges, OneShadingFactorForBothSidesOfTheEdge) {
   const double f0 = shadedEdgeBias(2, 100, 0, flat), p0 = shadedEdgeBias(2, 100, 0, proportional);
   std::printf("unshaded step: flat %+.3f, one factor %+.3f px\n", f0, p0);
   EXPECT_LT(std::abs(p0), std::abs(f0) + 0.02);
+}
+
+// A band darker than the light sleeve (the default arm: 0.10/0.62/0.22 against 0.78/0.76/0.72
+// linear albedo) is a brightness step as well as a colour step. On this straight anti-aliased
+// step (sleeve 60/60/58, band 16/48/24 DN, 2 DN noise per channel) the greenness step is 54 at
+// noise 2 sqrt(6) = 4.90; greenness + 2 x darkness steps 54 + 2 x 30 = 114 at noise
+// 2 sqrt((5/3)^2 x 2 + (4/3)^2) = 5.42: 1.91x the signal to noise, so the points' scatter must
+// shrink by about that factor (the locator is linear in the noise at this contrast), and both
+// stay unbiased (the image is linear in the colour).
+TEST(SubpixelEdges, DarknessInTheEdgeImageCutsThePointScatter) {
+  const int W = 80, H = 400;
+  const double x0 = 40.3, R = 1e5;
+  const cv::Vec3d sleeve(60, 60, 58), band(16, 48, 24);
+  std::normal_distribution<double> N(0, 2.0);
+  double sd[2] = {0, 0}, mean[2] = {0, 0};
+  for (int wi = 0; wi < 2; ++wi) {
+    std::mt19937 r2(11); // the same noise for both images
+    double s = 0, s2 = 0;
+    long n = 0;
+    for (int rep = 0; rep < 12; ++rep) {
+      cv::Mat rgb(H, W, CV_8UC3);
+      for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+          const double a = std::clamp(x + 1 - x0, 0.0, 1.0);
+          const cv::Vec3d c = a * band + (1 - a) * sleeve;
+          for (int k = 0; k < 3; ++k)
+            rgb.at<cv::Vec3b>(y, x)[k] = cv::saturate_cast<uchar>(c[k] + N(r2));
+        }
+      cv::Mat E, Eb;
+      edgeImage(viewOf(rgb), cv::Rect(0, 0, W, H), wi == 0 ? 0.0 : 2.0, E);
+      cv::GaussianBlur(E, Eb, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+      const Ellipse e{x0 + 0.4 - R, H / 2.0, R, R, 0.0};
+      std::vector<cv::Point2d> pts;
+      subpixelEdgesAlongEllipse(Eb, {0, 0}, e, -180.0 / R, 180.0 / R, nullptr, EdgeSearchParams(),
+                                pts);
+      ASSERT_GT(pts.size(), 300u) << wi;
+      for (const auto &q : pts) {
+        s += q.x - x0;
+        s2 += (q.x - x0) * (q.x - x0);
+        ++n;
+      }
+    }
+    mean[wi] = s / n;
+    sd[wi] = std::sqrt(std::max(0.0, s2 / n - mean[wi] * mean[wi]));
+  }
+  std::printf("point scatter: greenness %.3f px, greenness + 2 x darkness %.3f px (ratio %.2f); "
+              "mean offsets %+.3f / %+.3f px\n",
+              sd[0], sd[1], sd[0] / sd[1], mean[0], mean[1]);
+  EXPECT_GT(sd[0] / sd[1], 1.91 * 0.8);
+  EXPECT_LT(sd[0] / sd[1], 1.91 * 1.25);
+  // The phase bias of the locator at this sub-pixel position (bench_edge_efficiency: up to
+  // ~0.1 px over positions) is the same for both images.
+  EXPECT_NEAR(mean[0], mean[1], 0.03);
+  EXPECT_LT(std::abs(mean[1]), 0.1);
 }
