@@ -695,8 +695,12 @@ inline int lumaAt(const ImageView &img, int x, int y) {
 
 } // namespace
 
-void edgeImage(const ImageView &img, const cv::Rect &roi_in, double luma_weight, cv::Mat &out) {
-  greenness(img, roi_in, out);
+void edgeImage(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &out) {
+  greenness(img, roi, out);
+  addDarkness(img, roi, luma_weight, out);
+}
+
+void addDarkness(const ImageView &img, const cv::Rect &roi_in, double luma_weight, cv::Mat &out) {
   const cv::Rect roi = roi_in & cv::Rect(0, 0, img.width, img.height);
   if (luma_weight == 0 || roi.area() <= 0 || !img.valid() || out.empty())
     return;
@@ -750,17 +754,29 @@ const cv::Mat &BlurredGreenness::over(const ImageView &img, const cv::Rect &box_
   reused_ = box.area() > 0 && !area_.empty() && (need & area_) == need;
   if (!reused_) {
     area_ = also.area() > 0 ? need | grown(also & frame) : need;
-    edgeImage(img, area_, luma_weight_, green_);
-    if (green_.empty())
+    greenness(img, area_, green_);
+    if (green_.empty()) {
       blur_.release();
-    else
+      blur_g_.release();
+    } else if (luma_weight_ > 0) {
+      // The greenness alone, blurred, too: the edge search's test that the band side is green
+      // (the darkness term makes the arm's outline against dark tissue a step as well).
+      cv::GaussianBlur(green_, blur_g_, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+      addDarkness(img, area_, luma_weight_, green_);
       cv::GaussianBlur(green_, blur_, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+    } else {
+      blur_g_.release();
+      cv::GaussianBlur(green_, blur_, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
+    }
   }
   if (box.area() <= 0 || blur_.empty()) {
     view_ = cv::Mat();
+    view_g_ = cv::Mat();
     return view_;
   }
-  view_ = blur_(cv::Rect(box.x - area_.x, box.y - area_.y, box.width, box.height));
+  const cv::Rect r(box.x - area_.x, box.y - area_.y, box.width, box.height);
+  view_ = blur_(r);
+  view_g_ = blur_g_.empty() ? cv::Mat() : blur_g_(r);
   return view_;
 }
 

@@ -121,6 +121,8 @@ void greenness(const ImageView &img, const cv::Rect &roi, cv::Mat &out);
 // greenness alone. The colour mask does not use it (white highlights have no greenness but
 // are bright).
 void edgeImage(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &out);
+// Adds luma_weight x darkness to out (CV_32F over roi clipped to the frame, e.g. a greenness).
+void addDarkness(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &out);
 
 // The sub-pixel edge search's image: edgeImage (greenness and luma_weight x darkness) blurred
 // with the 5x5 sigma-0.8 Gaussian
@@ -143,10 +145,13 @@ public:
   // When it must be computed, it is computed over box | also (the box of a later call, e.g. the
   // band's other edge).
   const cv::Mat &over(const ImageView &img, const cv::Rect &box, const cv::Rect &also = cv::Rect());
+  // With a luma weight > 0: the blurred greenness alone over the same box (empty at weight 0,
+  // where the view is the greenness).
+  const cv::Mat &greennessView() const { return view_g_; }
   bool reused() const { return reused_; } // the last call reused the previous area
 private:
   cv::Rect area_;
-  cv::Mat green_, blur_, view_;
+  cv::Mat green_, blur_, view_, blur_g_, view_g_;
   double luma_weight_ = 0.0;
   bool reused_ = false;
 };

@@ -322,7 +322,8 @@ bool RingDetector::refineEdge(const ImageView &img, const std::vector<cv::Point2
     if (pass + 1 < passes)
       ep.spacing = std::max(ep.spacing, P.first_pass_spacing);
     subpixelEdgesAlongEllipse(green_blur_, bb.tl(), e, phi0, phi1, cam, ep, sub_, nullptr, &inside,
-                              P.band_fit.contrast_weight_power > 0 ? &sub_contrast_ : nullptr);
+                              P.band_fit.contrast_weight_power > 0 ? &sub_contrast_ : nullptr,
+                              &blurred_.greennessView());
     // The placement pass stops at 0.01 px steps: the next pass's points move its ellipse by
     // ~0.1-0.3 px anyway, and its search lines do not feel 0.01 px (speed7: the last 1-2
     // quadratically converging iterations of that fit saved).
@@ -930,7 +931,8 @@ bool RingDetector::predictOtherEdge(RingDetection &r, const CirclePose s[2], con
     sub_contrast_.clear();
     subpixelEdgesAlongEllipse(green_blur_, bb.tl(), pred[k], phi0, phi1,
                               have_cam_ ? &cam_ : nullptr, P.edges, sub_, nullptr, nullptr,
-                              P.band_fit.contrast_weight_power > 0 ? &sub_contrast_ : nullptr);
+                              P.band_fit.contrast_weight_power > 0 ? &sub_contrast_ : nullptr,
+                              &blurred_.greennessView());
     // Samples expected: the predicted arc's length inside the image (a band running out of the
     // image is not missing there).
     double inside = 0;

@@ -434,7 +434,8 @@ void proportionalShadingShifts(const std::vector<PlateauReadings> &pl, const Edg
 int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse &e, double phi0,
                               double phi1, const CameraModel *cam, const EdgeSearchParams &p,
                               std::vector<cv::Point2d> &out, std::vector<double> *out_phase,
-                              int *inside_votes, std::vector<float> *out_contrast) {
+                              int *inside_votes, std::vector<float> *out_contrast,
+                              const cv::Mat *band_check) {
   if (G.empty() || !e.valid() || !(phi1 > phi0))
     return 0;
   const bool distort = cam && cam->valid && cam->hasDistortion();
@@ -458,6 +459,7 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
   dirs.clear();
   plateaus.clear();
   const bool proportional = p.sloped_plateaus && p.proportional_shading;
+  const bool check = band_check && !band_check->empty() && band_check->size() == G.size();
   // Ellipse::point and normal, with the rotation's and the phase's sines computed once each.
   const double ct = std::cos(e.theta), st = std::sin(e.theta);
   for (int i = 0; i < n; ++i) {
@@ -493,6 +495,19 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
     if (!refineEdgePoint(G, local, d, p, r, &shift, &rd, out_contrast ? &contrast : nullptr,
                          proportional ? &pr : nullptr))
       continue;
+    if (check) {
+      // refineEdgePoint's tests on the greenness, over the same +-half_window profile.
+      const int m = std::max(1, static_cast<int>(std::ceil(p.half_window / 0.5)));
+      float lo = 1e30f, hi = -1e30f;
+      for (int k = -m; k <= m; ++k) {
+        const double t = k * p.half_window / m;
+        const float v = sampleFast(*band_check, r.x + t * rd.x, r.y + t * rd.y);
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+      }
+      if (hi - lo < p.min_contrast || hi < p.min_band_level)
+        continue;
+    }
     found.emplace_back(r.x + origin.x, r.y + origin.y);
     shifts.push_back(shift);
     if (proportional)

@@ -97,11 +97,16 @@ bool sampleProfileUsesAvx2();
 // (greenness units, the levels 2 px either side of the crossing), averaged over the same
 // +-shift_smoothing neighbours as the shifts: a crossing's position noise is the image noise over
 // the profile's slope, i.e. inversely proportional to it, and the band fit weighs its points by it.
+// band_check (optional, G's geometry): the blurred greenness, when G is another image (the
+// detector's greenness + darkness). refineEdgePoint's contrast and band-level tests are then
+// also applied to it along each point's profile, so that a step of the other image alone (the
+// arm's outline against dark tissue, a shadow on the sleeve) gives no point.
 int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse &e, double phi0,
                               double phi1, const CameraModel *cam, const EdgeSearchParams &p,
                               std::vector<cv::Point2d> &out,
                               std::vector<double> *out_phase = nullptr, int *inside_votes = nullptr,
-                              std::vector<float> *out_contrast = nullptr);
+                              std::vector<float> *out_contrast = nullptr,
+                              const cv::Mat *band_check = nullptr);
 
 // Undistorts edge-based pixels (in place) with enough iterations for strong endoscope barrel
 // distortion (cv::undistortPoints stops after 5, which leaves ~0.1 px at the corners).
