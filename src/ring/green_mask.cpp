@@ -680,6 +680,24 @@ void addDarknessRgb(const ImageView &img, const cv::Rect &roi, float w, cv::Mat 
   }
 }
 
+// Greenness and greenness + w x darkness in one pass over the pixels (the edge search needs
+// both; reading the frame once saves the second pass of addDarknessRgb).
+template <int BPP, int R, int G, int B>
+void greennessAndDarknessRgb(const ImageView &img, const cv::Rect &roi, float w, cv::Mat &green,
+                             cv::Mat &edge) {
+  const float k = w / 3.0f, base = 255.0f * w;
+  for (int j = 0; j < roi.height; ++j) {
+    const std::uint8_t *p =
+        img.plane[0] + static_cast<size_t>(roi.y + j) * img.stride[0] + roi.x * BPP;
+    float *qg = green.ptr<float>(j), *qe = edge.ptr<float>(j);
+    for (int i = 0; i < roi.width; ++i, p += BPP) {
+      const float g = static_cast<float>(2 * p[G] - p[R] - p[B]);
+      qg[i] = g;
+      qe[i] = g + (base - k * static_cast<float>(p[R] + p[G] + p[B]));
+    }
+  }
+}
+
 // Luma sample (x, y) of a YUV view.
 inline int lumaAt(const ImageView &img, int x, int y) {
   const std::uint8_t *row = img.plane[0] + static_cast<size_t>(y) * img.stride[0];
@@ -743,6 +761,38 @@ void addDarkness(const ImageView &img, const cv::Rect &roi_in, double luma_weigh
   }
 }
 
+void greennessAndEdgeImage(const ImageView &img, const cv::Rect &roi_in, double luma_weight,
+                           cv::Mat &green, cv::Mat &edge) {
+  const cv::Rect roi = roi_in & cv::Rect(0, 0, img.width, img.height);
+  if (img.isYuv() || !img.valid() || roi.area() <= 0) {
+    greenness(img, roi_in, green);
+    green.copyTo(edge);
+    addDarkness(img, roi_in, luma_weight, edge);
+    return;
+  }
+  green.create(roi.height, roi.width, CV_32FC1);
+  edge.create(roi.height, roi.width, CV_32FC1);
+  const float w = static_cast<float>(luma_weight);
+  switch (img.layout) {
+  case PixelLayout::RGB:
+    return greennessAndDarknessRgb<3, 0, 1, 2>(img, roi, w, green, edge);
+  case PixelLayout::BGR:
+    return greennessAndDarknessRgb<3, 2, 1, 0>(img, roi, w, green, edge);
+  case PixelLayout::RGBx:
+    return greennessAndDarknessRgb<4, 0, 1, 2>(img, roi, w, green, edge);
+  case PixelLayout::BGRx:
+    return greennessAndDarknessRgb<4, 2, 1, 0>(img, roi, w, green, edge);
+  case PixelLayout::xRGB:
+    return greennessAndDarknessRgb<4, 1, 2, 3>(img, roi, w, green, edge);
+  case PixelLayout::xBGR:
+    return greennessAndDarknessRgb<4, 3, 2, 1>(img, roi, w, green, edge);
+  default:
+    green.setTo(0);
+    edge.setTo(0);
+    return;
+  }
+}
+
 const cv::Mat &BlurredGreenness::over(const ImageView &img, const cv::Rect &box_in,
                                       const cv::Rect &also) {
   const cv::Rect frame(0, 0, std::max(0, img.width), std::max(0, img.height));
@@ -754,15 +804,17 @@ const cv::Mat &BlurredGreenness::over(const ImageView &img, const cv::Rect &box_
   reused_ = box.area() > 0 && !area_.empty() && (need & area_) == need;
   if (!reused_) {
     area_ = also.area() > 0 ? need | grown(also & frame) : need;
-    greenness(img, area_, green_);
+    if (luma_weight_ > 0)
+      greennessAndEdgeImage(img, area_, luma_weight_, green_g_, green_);
+    else
+      greenness(img, area_, green_);
     if (green_.empty()) {
       blur_.release();
       blur_g_.release();
     } else if (luma_weight_ > 0) {
       // The greenness alone, blurred, too: the edge search's test that the band side is green
       // (the darkness term makes the arm's outline against dark tissue a step as well).
-      cv::GaussianBlur(green_, blur_g_, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
-      addDarkness(img, area_, luma_weight_, green_);
+      cv::GaussianBlur(green_g_, blur_g_, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
       cv::GaussianBlur(green_, blur_, cv::Size(5, 5), 0.8, 0.8, cv::BORDER_REPLICATE);
     } else {
       blur_g_.release();

@@ -123,6 +123,9 @@ void greenness(const ImageView &img, const cv::Rect &roi, cv::Mat &out);
 void edgeImage(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &out);
 // Adds luma_weight x darkness to out (CV_32F over roi clipped to the frame, e.g. a greenness).
 void addDarkness(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &out);
+// greenness and edgeImage over the same roi at once (one pass over RGB pixels).
+void greennessAndEdgeImage(const ImageView &img, const cv::Rect &roi, double luma_weight,
+                           cv::Mat &green, cv::Mat &edge);
 
 // The sub-pixel edge search's image: edgeImage (greenness and luma_weight x darkness) blurred
 // with the 5x5 sigma-0.8 Gaussian
@@ -151,7 +154,7 @@ public:
   bool reused() const { return reused_; } // the last call reused the previous area
 private:
   cv::Rect area_;
-  cv::Mat green_, blur_, view_, blur_g_, view_g_;
+  cv::Mat green_, green_g_, blur_, view_, blur_g_, view_g_;
   double luma_weight_ = 0.0;
   bool reused_ = false;
 };

@@ -160,6 +160,10 @@ TEST(GreenMask, YuvLayoutsMatchRgb) {
         << static_cast<int>(vv.layout);
     EXPECT_LT(cv::mean(cv::abs((e - g) - (eref - gref)), exterior)[0], 6.0)
         << static_cast<int>(vv.layout);
+    cv::Mat g2, e2;
+    greennessAndEdgeImage(vv, cv::Rect(0, 0, 640, 480), 2.0, g2, e2);
+    EXPECT_EQ(cv::norm(g, g2, cv::NORM_INF), 0.0) << static_cast<int>(vv.layout);
+    EXPECT_EQ(cv::norm(e, e2, cv::NORM_INF), 0.0) << static_cast<int>(vv.layout);
   }
 }
 
@@ -193,6 +197,15 @@ TEST(GreenMask, EdgeImageIsGreennessPlusWeightedDarkness) {
   cv::Mat clipped;
   edgeImage(viewOf(rgb, PixelLayout::RGB), cv::Rect(630, 470, 20, 20), 2.0, clipped);
   EXPECT_EQ(clipped.size(), cv::Size(10, 10));
+  // The one-pass pair (BlurredGreenness's) gives exactly the two images.
+  for (const auto &c : cases) {
+    cv::Mat g1, e1, g2, e2;
+    greenness(viewOf(*c.first, c.second), roi, g1);
+    edgeImage(viewOf(*c.first, c.second), roi, 2.0, e1);
+    greennessAndEdgeImage(viewOf(*c.first, c.second), roi, 2.0, g2, e2);
+    EXPECT_EQ(cv::norm(g1, g2, cv::NORM_INF), 0.0) << static_cast<int>(c.second);
+    EXPECT_EQ(cv::norm(e1, e2, cv::NORM_INF), 0.0) << static_cast<int>(c.second);
+  }
 }
 
 TEST(GreenMask, OddWidthPaddedStrideAndTinyFrames) {
