@@ -668,18 +668,6 @@ void greenness(const ImageView &img, const cv::Rect &roi_in, cv::Mat &out) {
 
 namespace {
 
-template <int BPP, int R, int G, int B>
-void addDarknessRgb(const ImageView &img, const cv::Rect &roi, float w, cv::Mat &out) {
-  const float k = w / 3.0f, base = 255.0f * w;
-  for (int j = 0; j < roi.height; ++j) {
-    const std::uint8_t *p =
-        img.plane[0] + static_cast<size_t>(roi.y + j) * img.stride[0] + roi.x * BPP;
-    float *q = out.ptr<float>(j);
-    for (int i = 0; i < roi.width; ++i, p += BPP)
-      q[i] += base - k * static_cast<float>(p[R] + p[G] + p[B]);
-  }
-}
-
 // Greenness and greenness + w x darkness in one pass over the pixels (the edge search needs
 // both; reading the frame once saves the second pass of addDarknessRgb).
 template <int BPP, int R, int G, int B>
@@ -714,33 +702,22 @@ inline int lumaAt(const ImageView &img, int x, int y) {
 } // namespace
 
 void edgeImage(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &out) {
-  greenness(img, roi, out);
-  addDarkness(img, roi, luma_weight, out);
+  if (luma_weight == 0) {
+    greenness(img, roi, out);
+    return;
+  }
+  thread_local cv::Mat green; // the pair's other half, not wanted here
+  greennessAndEdgeImage(img, roi, luma_weight, green, out);
 }
 
-void addDarkness(const ImageView &img, const cv::Rect &roi_in, double luma_weight, cv::Mat &out) {
+namespace {
+
+// Adds luma_weight x darkness to out (the greenness over roi of a YUV view).
+void addDarknessYuv(const ImageView &img, const cv::Rect &roi_in, double luma_weight,
+                    cv::Mat &out) {
   const cv::Rect roi = roi_in & cv::Rect(0, 0, img.width, img.height);
   if (luma_weight == 0 || roi.area() <= 0 || !img.valid() || out.empty())
     return;
-  const float w = static_cast<float>(luma_weight);
-  if (!img.isYuv()) {
-    switch (img.layout) {
-    case PixelLayout::RGB:
-      return addDarknessRgb<3, 0, 1, 2>(img, roi, w, out);
-    case PixelLayout::BGR:
-      return addDarknessRgb<3, 2, 1, 0>(img, roi, w, out);
-    case PixelLayout::RGBx:
-      return addDarknessRgb<4, 0, 1, 2>(img, roi, w, out);
-    case PixelLayout::BGRx:
-      return addDarknessRgb<4, 2, 1, 0>(img, roi, w, out);
-    case PixelLayout::xRGB:
-      return addDarknessRgb<4, 1, 2, 3>(img, roi, w, out);
-    case PixelLayout::xBGR:
-      return addDarknessRgb<4, 3, 2, 1>(img, roi, w, out);
-    default:
-      return;
-    }
-  }
   // (R + G + B) / 3 of YuvMatrix (limited range), with the chroma sampled as greenness samples
   // it, so that the two terms see the same chroma.
   const YuvMatrix m(img.bt709);
@@ -761,13 +738,15 @@ void addDarkness(const ImageView &img, const cv::Rect &roi_in, double luma_weigh
   }
 }
 
+} // namespace
+
 void greennessAndEdgeImage(const ImageView &img, const cv::Rect &roi_in, double luma_weight,
                            cv::Mat &green, cv::Mat &edge) {
   const cv::Rect roi = roi_in & cv::Rect(0, 0, img.width, img.height);
   if (img.isYuv() || !img.valid() || roi.area() <= 0) {
     greenness(img, roi_in, green);
     green.copyTo(edge);
-    addDarkness(img, roi_in, luma_weight, edge);
+    addDarknessYuv(img, roi_in, luma_weight, edge);
     return;
   }
   green.create(roi.height, roi.width, CV_32FC1);

@@ -121,8 +121,6 @@ void greenness(const ImageView &img, const cv::Rect &roi, cv::Mat &out);
 // greenness alone. The colour mask does not use it (white highlights have no greenness but
 // are bright).
 void edgeImage(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &out);
-// Adds luma_weight x darkness to out (CV_32F over roi clipped to the frame, e.g. a greenness).
-void addDarkness(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &out);
 // greenness and edgeImage over the same roi at once (one pass over RGB pixels).
 void greennessAndEdgeImage(const ImageView &img, const cv::Rect &roi, double luma_weight,
                            cv::Mat &green, cv::Mat &edge);

@@ -97,6 +97,19 @@ std::vector<FrameRing> run(double dist, int k, int ring, const RingDetectorParam
 // (contrastWeighted()) the minima are 4-7 mm apart at cost ratios 1.15-1.35, or (frame 2) all
 // starts end in one minimum 2.0 mm off whose model covariance says 2.9 mm (1.9 % of the
 // distance): the covariance rule (band_max_sigma_fraction) is then what withholds it.
+// The 155 mm ring of scene 80/3: found; a pose, when given, is right to 1 % of the distance (the
+// goal's 0.3 mm at 40-80 mm scaled to the distance would be 0.6-1.2 mm; 1 % leaves room for the
+// far arcs' noise), else it is withheld as indeterminate.
+void expectFarRingRightOrWithheld(const FrameRing &r, bool weighted) {
+  EXPECT_TRUE(r.found) << weighted;
+  EXPECT_NEAR(r.z_mm, 155, 2);
+  if (r.has_pose) {
+    EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << weighted;
+  } else {
+    EXPECT_TRUE(r.indeterminate) << weighted;
+  }
+}
+
 // These scenes were found as hard cases of the greenness edge image (edge_luma_weight 0), where
 // the rules are shown; with the default image (twelfth session) every pose the detector gives
 // here is right to 1 % with the rules on (checked below), and the rules off reach 0.9-1.0 %.
@@ -104,15 +117,8 @@ TEST(RingFar, IndeterminateBandFitGivesNoPoseByDefault) {
   for (bool weighted : {false, true}) {
     const RingDetectorParams p0 =
         weighted ? sf::ring::contrastWeighted(RingDetectorParams()) : RingDetectorParams();
-    for (const auto &r : run(80, 3, 2, p0)) {
-      EXPECT_TRUE(r.found) << weighted;
-      EXPECT_NEAR(r.z_mm, 155, 2);
-      if (r.has_pose) {
-        EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << weighted;
-      } else {
-        EXPECT_TRUE(r.indeterminate) << weighted;
-      }
-    }
+    for (const auto &r : run(80, 3, 2, p0))
+      expectFarRingRightOrWithheld(r, weighted);
   }
 }
 
@@ -124,15 +130,7 @@ TEST(RingFar, IndeterminateBandFitGivesNoPose) {
     const std::vector<FrameRing> on = run(80, 3, 2, p0);
     int withheld = 0;
     for (const auto &r : on) {
-      EXPECT_TRUE(r.found) << weighted;
-      EXPECT_NEAR(r.z_mm, 155, 2);
-      // A pose, when given, is right to 1 % of the distance (the goal's 0.3 mm at 40-80 mm
-      // scaled to the distance would be 0.6-1.2 mm; 1 % leaves room for the far arcs' noise).
-      if (r.has_pose) {
-        EXPECT_LT(r.err_mm, 0.01 * r.z_mm) << weighted;
-      } else {
-        EXPECT_TRUE(r.indeterminate) << weighted;
-      }
+      expectFarRingRightOrWithheld(r, weighted);
       withheld += !r.has_pose;
     }
     EXPECT_GE(withheld, 1) << weighted;
