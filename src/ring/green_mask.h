@@ -142,7 +142,7 @@ public:
       reset();
     }
   }
-  // View of the blurred greenness over box (clipped to the frame), valid until the next call.
+  // View of the blurred edge image over box (clipped to the frame), valid until the next call.
   // When it must be computed, it is computed over box | also (the box of a later call, e.g. the
   // band's other edge).
   const cv::Mat &over(const ImageView &img, const cv::Rect &box, const cv::Rect &also = cv::Rect());

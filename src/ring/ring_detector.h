@@ -70,11 +70,12 @@ struct RingDetectorParams {
   GeometricParams geometric;
   EdgeSearchParams edges;
   // The sub-pixel edge search's image is greenness + edge_luma_weight x darkness (edgeImage in
-  // green_mask.h): the band edge's brightness step joins its colour step. Benchmark (twelfth
-  // session, arm scenes; weight 0 / 1 / 2 / 3): half arcs over the whole set 0.447 / 0.305 /
-  // 0.296 / 0.305 px, at 40-80 mm 0.285 / 0.202 / 0.231 / 0.231 px, 3-D centre 0.077 / 0.059 /
-  // 0.069 / 0.067 mm, jitter 35.5x / 49.8x / 54.7x / 61.0x; weight 1 posed two rings fewer,
-  // weight 3 gave a false ring on the ring-free frames. 0: greenness alone (the former image).
+  // green_mask.h): the band edge's brightness step joins its colour step; each point must still
+  // have a green band side in the greenness (subpixelEdgesAlongEllipse's band_check). Benchmark
+  // (twelfth session, arm scenes, half arcs over the whole set, five RANSAC seeds): weight 0
+  // 0.388-0.447 px, 2 0.278-0.315 px, 2.5 and 3 up to 0.93-0.95 px (one band's pose wrong with
+  // two seeds); 3-D centre at 40-80 mm 0.075-0.078 -> 0.042-0.044 mm (docs/ringdetect.md).
+  // 0: greenness alone (the former image).
   double edge_luma_weight = 2.0;
   IdentityParams identity;
   int coarse_step = 2;            // the mask and contours run at 1/coarse_step resolution
