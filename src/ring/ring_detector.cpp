@@ -979,6 +979,8 @@ bool RingDetector::predictOtherEdge(RingDetection &r, const CirclePose s[2], con
   e2.mid_phase = ef.mid_phase;
   e2.band_inside = !ef.band_inside;
   r.n_edges = 2;
+  r.fitted_center = 0.5 * (cv::Point2d(ef.ellipse.cx, ef.ellipse.cy) +
+                           cv::Point2d(e2.ellipse.cx, e2.ellipse.cy));
   edge_pts_[0] = own;
   edge_pts_[1] = &predicted_[b];
   edge_contrast_[0] = own_contrast;
@@ -1266,6 +1268,7 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
     for (int k = 0; k < r.n_edges; ++k)
       r.image_center +=
           cv::Point2d(r.edges[k].ellipse.cx, r.edges[k].ellipse.cy) * (1.0 / r.n_edges);
+    r.fitted_center = r.image_center;
     r.n_own_edges = r.n_edges;
     for (int k = 0; k < r.n_edges; ++k)
       r.own_edges[k] = r.edges[k].ellipse;
@@ -1313,6 +1316,9 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
   for (auto &r : out)
     if (r.pose_indeterminate) {
       r.has_pose = false;
+      // Pixels only: the edges' own centre, not the projection of a rough pose the data did
+      // not fix (a border band's was 48 px off, test_ring_far).
+      r.image_center = r.fitted_center;
       r.has_cov = r.alt_has_cov = false; // no pose, no covariance of it
       stats_.indeterminate++;
     }

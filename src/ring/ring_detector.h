@@ -240,6 +240,9 @@ struct RingDetection {
   cv::Vec3d center, normal, alt_center, alt_normal;
   AmbiguityCue cue = AmbiguityCue::None;
   cv::Point2d image_center; // projection of the 3-D centre (with pose), else mean ellipse centre
+  // Mean centre of the edge ellipses as fitted to their own points (a predicted edge's too):
+  // image_center of a ring without a pose, also when its band fit ran and was indeterminate.
+  cv::Point2d fitted_center;
   // Joint band-fit cost of the chosen and the other ambiguity branch (-1: not fitted), and the
   // closed-form two-edge margin (deg, 0 when the edges did not decide).
   double branch_cost = -1, alt_branch_cost = -1, branch_margin_deg = 0;

@@ -49,9 +49,14 @@ std::vector<std::vector<FrameRing>> runAll(double dist, int k, const RingDetecto
     rd.detect(sftest::packedView(fr.bgr, PixelLayout::BGR), det);
     // Whatever decided the branch (band edges, previous frame, chain neighbours), the reported
     // image centre is the projection of the reported 3-D centre.
+    // A ring without a pose (band fit indeterminate) is reported in pixels: its edges' own
+    // centre, not the projection of a rough pose (a border band's was 48 px off before).
     for (const auto &d : det)
       if (d.has_pose) {
         EXPECT_LT(cv::norm(d.image_center - projectUndistorted(ren.camera(), d.center)), 1e-6)
+            << "scene " << dist << "/" << k << " frame " << f;
+      } else {
+        EXPECT_EQ(d.image_center, d.fitted_center)
             << "scene " << dist << "/" << k << " frame " << f;
       }
     for (const auto &t : fr.truth.rings) {
@@ -187,9 +192,10 @@ TEST(RingFar, LostEdgeIsPredictedFromTheBandWidthAndFound) {
   for (const Case &c : cases) {
     // The predicted edge of the 79 mm band is a ~100 px run at the image's top border. With the
     // default edge image (greenness + darkness) its band fit has two minima of one branch: the
-    // pose is withheld (pose_indeterminate), and the ring's image centre, projected from the
-    // rough pose, lies ~48 px off, so it counts as missed here (bench_seed_spread.sh: missed
-    // with four of five RANSAC seeds, 0.45 mm off with seed 0). What must hold by default: no
+    // pose is withheld (pose_indeterminate), and the ring's image centre, the mean of its two
+    // edge ellipses' centres, lies 15 px from the projected ring centre, so it counts as missed
+    // here (bench_seed_spread.sh: missed with four of five RANSAC seeds, 0.45 mm off with seed
+    // 0). What must hold by default: no
     // confident wrong pose. The prediction itself is shown on the greenness edge image
     // (edge_luma_weight 0), where this pose is determined.
     {
@@ -417,7 +423,8 @@ TEST(RingFar, BorderBandsNeedRunnerUpStartsAndTheSizeRule) {
         EXPECT_TRUE(o.found && o.has_pose);
         EXPECT_LT(o.err_mm, 0.01 * o.z_mm);
       } else {
-        EXPECT_FALSE(o.found);
+        // Lost, or (since pose-less rings report their edges' centre) seen without a pose.
+        EXPECT_FALSE(o.found && o.has_pose);
       }
     }
   }
