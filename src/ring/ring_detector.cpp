@@ -979,8 +979,8 @@ bool RingDetector::predictOtherEdge(RingDetection &r, const CirclePose s[2], con
   e2.mid_phase = ef.mid_phase;
   e2.band_inside = !ef.band_inside;
   r.n_edges = 2;
-  r.fitted_center = 0.5 * (cv::Point2d(ef.ellipse.cx, ef.ellipse.cy) +
-                           cv::Point2d(e2.ellipse.cx, e2.ellipse.cy));
+  r.fitted_center =
+      0.5 * (cv::Point2d(ef.ellipse.cx, ef.ellipse.cy) + cv::Point2d(e2.ellipse.cx, e2.ellipse.cy));
   edge_pts_[0] = own;
   edge_pts_[1] = &predicted_[b];
   edge_contrast_[0] = own_contrast;
