@@ -601,8 +601,9 @@ static void gst_ring_detect_class_init(GstRingDetectClass *klass) {
           "edge-luma-weight", "Edge luma weight",
           "Weight of the darkness 255 - (R+G+B)/3 added to the greenness 2G-R-B in the image "
           "where the band edges are located to sub-pixel precision: bands darker than a light "
-          "sleeve give a brightness step as well as a colour step (2: ~1.7x the signal to noise "
-          "of greenness alone on the default arm's colours). 0 locates the edges on greenness "
+          "sleeve give a brightness step as well as a colour step (2: edge points scattered 1.9x "
+          "less than on greenness alone on a step of the default arm's colours). 0 locates the "
+          "edges on greenness "
           "alone (for bands as bright as the sleeve, or a sleeve with strong highlights). The "
           "colour mask does not use it",
           0.0, 8.0, DEFAULT_EDGE_LUMA_WEIGHT, RW_PLAYING));

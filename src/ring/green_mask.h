@@ -115,8 +115,9 @@ void greenness(const ImageView &img, const cv::Rect &roi, cv::Mat &out);
 // Why: the arm's sleeve is light grey and its ring bands are darker than it (0.78/0.76/0.72
 // against 0.10/0.62/0.22 linear albedo in src/synth), so a band edge is a step in brightness as
 // well as in colour. Greenness alone keeps the colour step and throws the brightness step away:
-// per unit of sensor noise the combined step is ~1.7x as large at weight 2 (2 DN noise per
-// channel: greenness noise 4.9, the weight-2 image's 5.4 for a step 1.9x as high). Still linear
+// with the same noise in each channel the weight-2 image's noise is 1.106x the greenness's, its
+// step on the benchmark's colours in shade 2.1x as high (test_subpixel_edges,
+// DarknessInTheEdgeImageCutsThePointScatter: the points' scatter 1.91x lower). Still linear
 // in the pixel colour, so an anti-aliased edge still crosses the mid-level at the edge. 0: the
 // greenness alone. The colour mask does not use it (white highlights have no greenness but
 // are bright).

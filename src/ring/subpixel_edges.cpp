@@ -496,7 +496,8 @@ int subpixelEdgesAlongEllipse(const cv::Mat &G, cv::Point origin, const Ellipse 
                          proportional ? &pr : nullptr))
       continue;
     if (check) {
-      // refineEdgePoint's tests on the greenness, over the same +-half_window profile.
+      // refineEdgePoint's tests on the greenness, over +-half_window along the found point's
+      // profile (0.5 px apart: these are level tests, not the crossing).
       const int m = std::max(1, static_cast<int>(std::ceil(p.half_window / 0.5)));
       float lo = 1e30f, hi = -1e30f;
       for (int k = -m; k <= m; ++k) {

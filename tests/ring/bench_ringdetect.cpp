@@ -18,7 +18,9 @@
 // specular light, noise, motion and wobble (=noise, =specular or =blur: only that one off, the
 // same scenes otherwise); RING_BENCH_NOISE=sigma another sensor noise (DN) in the arm scenes;
 // RING_PLATEAU_FROM, RING_PLATEAU_TO, RING_HALF_WINDOW the sub-pixel locator's plateau windows
-// and search half-width (px); with DIAG, EDGEX lines give each half-arc edge's
+// and search half-width (px); RING_PROP_SHADING=1 one shading factor per edge point;
+// RING_LUMA_WEIGHT the edge image's darkness weight (0: greenness alone); with DIAG, EDGEX lines
+// give each half-arc edge's
 // size and centre error along its axes, DISC lines the size error on the rendered discs;
 // RING_BENCH_HALFARC=1 prints the half-arc diagnosis table of bench_halfarc_diag.h after part A
 // (and the arm scenes' NEES; with RING_BENCH_OFFBINS=1 also each edge's point offsets in 12 bins

@@ -151,14 +151,16 @@ TEST(GreenMask, YuvLayoutsMatchRgb) {
     cv::Mat diff = cv::abs(g - gref);
     const double meanInterior = cv::mean(diff, interior)[0];
     EXPECT_LT(meanInterior, 12.0) << static_cast<int>(vv.layout); // of ~300 contrast
-    // The edge image's darkness term through the YUV matrix agrees with the RGB one there too
-    // (the same bound relative to its ~2 x 90 darkness step; 8-bit rounding of YUV).
+    // The edge image's darkness term through the YUV matrix agrees with the RGB one there too.
+    // Its difference comes from the 8-bit rounding of Y, U and V (mean absolute rounding error
+    // 0.25 DN per plane, x 1.16 for Y and x 2 for the weight: ~0.6 from Y alone); measured
+    // 1.04-1.13. The limit 3 leaves room for the chroma siting; it is not derived more tightly.
     cv::Mat e, eref;
     edgeImage(vv, cv::Rect(0, 0, 640, 480), 2.0, e);
     edgeImage(viewOf(rgb, PixelLayout::RGB), cv::Rect(0, 0, 640, 480), 2.0, eref);
-    EXPECT_LT(cv::mean(cv::abs((e - g) - (eref - gref)), interior)[0], 6.0)
+    EXPECT_LT(cv::mean(cv::abs((e - g) - (eref - gref)), interior)[0], 3.0)
         << static_cast<int>(vv.layout);
-    EXPECT_LT(cv::mean(cv::abs((e - g) - (eref - gref)), exterior)[0], 6.0)
+    EXPECT_LT(cv::mean(cv::abs((e - g) - (eref - gref)), exterior)[0], 3.0)
         << static_cast<int>(vv.layout);
     cv::Mat g2, e2;
     greennessAndEdgeImage(vv, cv::Rect(0, 0, 640, 480), 2.0, g2, e2);

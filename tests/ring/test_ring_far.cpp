@@ -117,7 +117,7 @@ void expectFarRingRightOrWithheld(const FrameRing &r, bool weighted) {
 
 // These scenes were found as hard cases of the greenness edge image (edge_luma_weight 0), where
 // the rules are shown; with the default image (twelfth session) every pose the detector gives
-// here is right to 1 % with the rules on (checked below), and the rules off reach 0.9-1.0 %.
+// here is right to 1 % with the rules on (checked below), and the rules off reach 0.86-0.96 %.
 TEST(RingFar, IndeterminateBandFitGivesNoPoseByDefault) {
   for (bool weighted : {false, true}) {
     const RingDetectorParams p0 =
