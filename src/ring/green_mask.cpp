@@ -415,88 +415,223 @@ inline void chromaNearest(const ImageView &img, int x, int y, int &yv, int &u, i
   }
 }
 
+// Where a YUV layout keeps a row's samples: luma and chroma as byte offset + element stride
+// from a row start, so that the per-pixel loops need no layout switch.
+struct YuvRows {
+  const std::uint8_t *y_plane, *u_plane, *v_plane;
+  int y_stride, c_stride_u, c_stride_v;
+  int y_off, y_es;       // luma byte of pixel x: y_off + x * y_es
+  int u_off, v_off, ces; // chroma of chroma column c: u_off / v_off + c * ces
+  bool v_sub;            // chroma rows at half vertical resolution (4:2:0)
+  explicit YuvRows(const ImageView &img) {
+    y_plane = img.plane[0];
+    y_stride = img.stride[0];
+    switch (img.layout) {
+    case PixelLayout::UYVY:
+    case PixelLayout::YUY2: {
+      const bool uyvy = img.layout == PixelLayout::UYVY;
+      u_plane = v_plane = img.plane[0];
+      c_stride_u = c_stride_v = img.stride[0];
+      y_off = uyvy ? 1 : 0;
+      y_es = 2;
+      u_off = uyvy ? 0 : 1;
+      v_off = uyvy ? 2 : 3;
+      ces = 4;
+      v_sub = false;
+      return;
+    }
+    case PixelLayout::NV12:
+      u_plane = v_plane = img.plane[1];
+      c_stride_u = c_stride_v = img.stride[1];
+      y_off = 0;
+      y_es = 1;
+      u_off = 0;
+      v_off = 1;
+      ces = 2;
+      v_sub = true;
+      return;
+    default: // I420
+      u_plane = img.plane[1];
+      v_plane = img.plane[2];
+      c_stride_u = img.stride[1];
+      c_stride_v = img.stride[2];
+      y_off = 0;
+      y_es = 1;
+      u_off = v_off = 0;
+      ces = 1;
+      v_sub = true;
+      return;
+    }
+  }
+  const std::uint8_t *lumaRow(int y) const {
+    return y_plane + static_cast<size_t>(y) * y_stride + y_off;
+  }
+  const std::uint8_t *uRow(int cy) const {
+    return u_plane + static_cast<size_t>(cy) * c_stride_u + u_off;
+  }
+  const std::uint8_t *vRow(int cy) const {
+    return v_plane + static_cast<size_t>(cy) * c_stride_v + v_off;
+  }
+};
+
+// n samples of luma row y at x = min(x0 + i * step, x_max), nearest chroma (as chromaNearest),
+// converted with m into the three planes. The conversion runs 8 samples at a time in SSE2
+// (part of the x86-64 baseline): _mm_madd_epi16 forms the same 32-bit sums as YuvMatrix::rgb,
+// the arithmetic shift and the saturating packs give its >> 10 and clamp, so the planes are
+// bit-identical to it (test_green_mask).
+void yuvSamplesRgb(const YuvRows &rows, const YuvMatrix &m, int y, int x0, int step, int x_max,
+                   int n, std::uint8_t *pr, std::uint8_t *pg, std::uint8_t *pb) {
+  const std::uint8_t *ly = rows.lumaRow(y);
+  const int cy = rows.v_sub ? y >> 1 : y;
+  const std::uint8_t *cu = rows.uRow(cy), *cv = rows.vRow(cy);
+  alignas(16) std::int16_t sy[8], su[8], sv[8];
+  // Coefficient pairs as 32-bit lanes (low 16 bits: the first factor's coefficient).
+  auto pair = [](int lo, int hi) {
+    return _mm_set1_epi32(static_cast<int>((static_cast<unsigned>(hi) << 16) |
+                                           (static_cast<unsigned>(lo) & 0xffffu)));
+  };
+  const __m128i kY = pair(m.ky, 512); // (Y - 16, 1) . (ky, 512)
+  const __m128i kR = pair(0, m.rv);   // (U - 128, V - 128) . (0, rv)
+  const __m128i kG = pair(m.gu, m.gv);
+  const __m128i kB = pair(m.bu, 0);
+  const __m128i one = _mm_set1_epi16(1);
+  int i = 0;
+  for (; i + 8 <= n; i += 8) {
+    for (int k = 0; k < 8; ++k) {
+      const int x = std::min(x0 + (i + k) * step, x_max);
+      const int c = (x >> 1) * rows.ces;
+      sy[k] = static_cast<std::int16_t>(ly[x * rows.y_es] - 16);
+      su[k] = static_cast<std::int16_t>(cu[c] - 128);
+      sv[k] = static_cast<std::int16_t>(cv[c] - 128);
+    }
+    const __m128i Y = _mm_load_si128(reinterpret_cast<const __m128i *>(sy));
+    const __m128i U = _mm_load_si128(reinterpret_cast<const __m128i *>(su));
+    const __m128i V = _mm_load_si128(reinterpret_cast<const __m128i *>(sv));
+    __m128i out[3][2];
+    for (int h = 0; h < 2; ++h) {
+      const __m128i y1 = h ? _mm_unpackhi_epi16(Y, one) : _mm_unpacklo_epi16(Y, one);
+      const __m128i uv = h ? _mm_unpackhi_epi16(U, V) : _mm_unpacklo_epi16(U, V);
+      const __m128i yy = _mm_madd_epi16(y1, kY);
+      out[0][h] = _mm_srai_epi32(_mm_add_epi32(yy, _mm_madd_epi16(uv, kR)), 10);
+      out[1][h] = _mm_srai_epi32(_mm_add_epi32(yy, _mm_madd_epi16(uv, kG)), 10);
+      out[2][h] = _mm_srai_epi32(_mm_add_epi32(yy, _mm_madd_epi16(uv, kB)), 10);
+    }
+    std::uint8_t *dst[3] = {pr + i, pg + i, pb + i};
+    for (int q = 0; q < 3; ++q) {
+      const __m128i w = _mm_packs_epi32(out[q][0], out[q][1]); // |value| < 2^15: exact
+      _mm_storel_epi64(reinterpret_cast<__m128i *>(dst[q]), _mm_packus_epi16(w, w));
+    }
+  }
+  for (; i < n; ++i) {
+    const int x = std::min(x0 + i * step, x_max);
+    const int c = (x >> 1) * rows.ces;
+    int r, g, b;
+    m.rgb(ly[x * rows.y_es], cu[c], cv[c], r, g, b);
+    pr[i] = static_cast<std::uint8_t>(r);
+    pg[i] = static_cast<std::uint8_t>(g);
+    pb[i] = static_cast<std::uint8_t>(b);
+  }
+}
+
+// The mask of a YUV view: each sampled pixel converted to RGB (YuvMatrix, nearest chroma) into
+// planes, then the same SIMD tests as maskRgb (the colour test, and the dark rule on the 2x2
+// block sums). The same mask as testing each pixel's pixelRgb colour (test_green_mask).
 void maskYuv(const ImageView &img, const GreenTest &test, const cv::Rect &roi, int step,
-             cv::Mat &mask) {
+             cv::Mat &mask, bool simd) {
+  constexpr int kChunk = 256;
+  alignas(16) std::uint8_t pr[kChunk], pg[kChunk], pb[kChunk];
+  alignas(16) std::uint8_t qr[kChunk], qg[kChunk], qb[kChunk];
+  alignas(16) std::uint16_t sr[kChunk], sg[kChunk], sb[kChunk];
+  const bool vec = simd && cpuHasAvx2();
+  const bool dark = test.dark_max4 > 0;
   const YuvMatrix m(img.bt709);
+  const YuvRows rows(img);
+  const int x_max = img.width - 1;
   for (int j = 0; j < mask.rows; ++j) {
     const int y = roi.y + j * step, y1 = std::min(y + 1, img.height - 1);
     std::uint8_t *out = mask.ptr<std::uint8_t>(j);
-    for (int i = 0; i < mask.cols; ++i) {
-      const int x = roi.x + i * step, x1 = std::min(x + 1, img.width - 1);
-      int yv, u, v, r, g, b;
-      chromaNearest(img, x, y, yv, u, v);
-      m.rgb(yv, u, v, r, g, b);
-      bool green = test(r, g, b);
-      if (!green && test.dark_max4 > 0) { // the dark rule on the 2x2 block (as maskRgb)
-        int rs = r, gs = g, bs = b;
-        const int xs[3] = {x1, x, x1}, ys[3] = {y, y1, y1};
-        for (int k = 0; k < 3; ++k) {
-          chromaNearest(img, xs[k], ys[k], yv, u, v);
-          m.rgb(yv, u, v, r, g, b);
-          rs += r;
-          gs += g;
-          bs += b;
-        }
-        green = test.dark(rs, gs, bs);
+    for (int i0 = 0; i0 < mask.cols; i0 += kChunk) {
+      const int n = std::min(kChunk, mask.cols - i0);
+      const int x0 = roi.x + i0 * step;
+      yuvSamplesRgb(rows, m, y, x0, step, x_max, n, pr, pg, pb);
+      if (vec)
+        greenRunAvx2(test, pr, pg, pb, n, out + i0);
+      else
+        greenRun(test, pr, pg, pb, n, out + i0);
+      if (!dark)
+        continue;
+      for (int i = 0; i < n; ++i) {
+        sr[i] = pr[i];
+        sg[i] = pg[i];
+        sb[i] = pb[i];
       }
-      out[i] = green ? 255 : 0;
+      const int ys[3] = {y, y1, y1}, dx[3] = {1, 0, 1};
+      for (int k = 0; k < 3; ++k) {
+        yuvSamplesRgb(rows, m, ys[k], x0 + dx[k], step, x_max, n, qr, qg, qb);
+        for (int i = 0; i < n; ++i) {
+          sr[i] = static_cast<std::uint16_t>(sr[i] + qr[i]);
+          sg[i] = static_cast<std::uint16_t>(sg[i] + qg[i]);
+          sb[i] = static_cast<std::uint16_t>(sb[i] + qb[i]);
+        }
+      }
+      greenDarkRun(test, sr, sg, sb, n, out + i0);
     }
   }
 }
 
-// Chroma planes as (U, V) at continuous chroma-grid coordinates, bilinear, clamped.
-struct ChromaSampler {
-  const ImageView &img;
-  int cw, ch;
-  explicit ChromaSampler(const ImageView &i) : img(i) {
-    cw = (img.width + 1) / 2;
-    ch = (img.layout == PixelLayout::UYVY || img.layout == PixelLayout::YUY2)
-             ? img.height
-             : (img.height + 1) / 2;
+// Greenness (and, with edge, greenness + luma_weight x darkness) of a YUV view over roi: the
+// chroma bilinearly interpolated at each luma sample (co-sited with even luma columns; 4:2:0
+// chroma rows between luma rows), clamped at the chroma plane's borders. One pass computes the
+// chroma once for both images, row pointers instead of a layout switch per sample.
+void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &green,
+                  cv::Mat *edge) {
+  // 2G - R - B of the YUV -> RGB matrix: the luma terms cancel, only chroma is left.
+  const double ku = img.bt709 ? -(2 * 0.2132 + 2.1124) : -(2 * 0.3918 + 2.0172);
+  const double kv = img.bt709 ? -(2 * 0.5329 + 1.7927) : -(2 * 0.8130 + 1.5960);
+  // (R + G + B) / 3 of YuvMatrix (limited range), with the chroma sampled as greenness samples
+  // it, so that the two terms see the same chroma.
+  const YuvMatrix m(img.bt709);
+  const double my = m.ky / 1024.0, mu = (m.gu + m.bu) / (3 * 1024.0),
+               mv = (m.rv + m.gv) / (3 * 1024.0);
+  const YuvRows rows(img);
+  const int cw = (img.width + 1) / 2, ch = rows.v_sub ? (img.height + 1) / 2 : img.height;
+  for (int j = 0; j < roi.height; ++j) {
+    const int y = roi.y + j;
+    const double fy =
+        std::clamp(rows.v_sub ? (y - 0.5) * 0.5 : static_cast<double>(y), 0.0, double(ch - 1));
+    const int y0 = static_cast<int>(fy), y1 = std::min(y0 + 1, ch - 1);
+    const double ay = fy - y0;
+    const std::uint8_t *u0 = rows.uRow(y0), *u1 = rows.uRow(y1);
+    const std::uint8_t *v0 = rows.vRow(y0), *v1 = rows.vRow(y1);
+    const std::uint8_t *ly = rows.lumaRow(y);
+    float *qg = green.ptr<float>(j);
+    float *qe = edge ? edge->ptr<float>(j) : nullptr;
+    for (int i = 0; i < roi.width; ++i) {
+      const double fx = std::clamp((roi.x + i) * 0.5, 0.0, double(cw - 1));
+      const int x0 = static_cast<int>(fx), x1 = std::min(x0 + 1, cw - 1);
+      const double ax = fx - x0;
+      const int c0 = x0 * rows.ces, c1 = x1 * rows.ces;
+      // fx is a multiple of 0.5, so ax is 0 or 0.5: (1 - ax) a + ax b is then exactly a or
+      // (a + b) / 2 (small integers), and the rows' weights give the bilinear value.
+      double hu0 = u0[c0], hu1 = u1[c0], hv0 = v0[c0], hv1 = v1[c0];
+      if (ax != 0) {
+        hu0 = 0.5 * (u0[c0] + u0[c1]);
+        hu1 = 0.5 * (u1[c0] + u1[c1]);
+        hv0 = 0.5 * (v0[c0] + v0[c1]);
+        hv1 = 0.5 * (v1[c0] + v1[c1]);
+      }
+      const double u = (1 - ay) * hu0 + ay * hu1;
+      const double v = (1 - ay) * hv0 + ay * hv1;
+      const float g = static_cast<float>(ku * (u - 128.0) + kv * (v - 128.0));
+      qg[i] = g;
+      if (qe) {
+        const double mean =
+            my * (ly[(roi.x + i) * rows.y_es] - 16) + mu * (u - 128) + mv * (v - 128);
+        qe[i] = g + static_cast<float>(luma_weight * (255.0 - mean));
+      }
+    }
   }
-  inline void at(int cx, int cy, int &u, int &v) const {
-    switch (img.layout) {
-    case PixelLayout::UYVY: {
-      const std::uint8_t *p = img.plane[0] + static_cast<size_t>(cy) * img.stride[0] + cx * 4;
-      u = p[0];
-      v = p[2];
-      return;
-    }
-    case PixelLayout::YUY2: {
-      const std::uint8_t *p = img.plane[0] + static_cast<size_t>(cy) * img.stride[0] + cx * 4;
-      u = p[1];
-      v = p[3];
-      return;
-    }
-    case PixelLayout::I420:
-      u = img.plane[1][static_cast<size_t>(cy) * img.stride[1] + cx];
-      v = img.plane[2][static_cast<size_t>(cy) * img.stride[2] + cx];
-      return;
-    case PixelLayout::NV12: {
-      const std::uint8_t *p = img.plane[1] + static_cast<size_t>(cy) * img.stride[1] + cx * 2;
-      u = p[0];
-      v = p[1];
-      return;
-    }
-    default:
-      u = v = 128;
-    }
-  }
-  inline void bilinear(double fx, double fy, double &u, double &v) const {
-    fx = std::clamp(fx, 0.0, double(cw - 1));
-    fy = std::clamp(fy, 0.0, double(ch - 1));
-    const int x0 = static_cast<int>(fx), y0 = static_cast<int>(fy);
-    const int x1 = std::min(x0 + 1, cw - 1), y1 = std::min(y0 + 1, ch - 1);
-    const double ax = fx - x0, ay = fy - y0;
-    int u00, v00, u10, v10, u01, v01, u11, v11;
-    at(x0, y0, u00, v00);
-    at(x1, y0, u10, v10);
-    at(x0, y1, u01, v01);
-    at(x1, y1, u11, v11);
-    u = (1 - ay) * ((1 - ax) * u00 + ax * u10) + ay * ((1 - ax) * u01 + ax * u11);
-    v = (1 - ay) * ((1 - ax) * v00 + ax * v10) + ay * ((1 - ax) * v01 + ax * v11);
-  }
-};
+}
 
 } // namespace
 
@@ -524,7 +659,7 @@ void greenMask(const ImageView &img, const GreenThresholds &t, const cv::Rect &r
   case PixelLayout::xBGR:
     return maskRgb<4, 3, 2, 1>(img, test, roi, step, mask, simd);
   default:
-    return maskYuv(img, test, roi, step, mask);
+    return maskYuv(img, test, roi, step, mask, simd);
   }
 }
 
@@ -648,22 +783,7 @@ void greenness(const ImageView &img, const cv::Rect &roi_in, cv::Mat &out) {
       return;
     }
   }
-  // 2G - R - B of the YUV -> RGB matrix: the luma terms cancel, only chroma is left.
-  const double ku = img.bt709 ? -(2 * 0.2132 + 2.1124) : -(2 * 0.3918 + 2.0172);
-  const double kv = img.bt709 ? -(2 * 0.5329 + 1.7927) : -(2 * 0.8130 + 1.5960);
-  const double scale = 1.0; // chroma units are already 8-bit
-  const ChromaSampler cs(img);
-  const bool v_sub = !(img.layout == PixelLayout::UYVY || img.layout == PixelLayout::YUY2);
-  for (int j = 0; j < roi.height; ++j) {
-    const int y = roi.y + j;
-    const double fy = v_sub ? (y - 0.5) * 0.5 : y; // 4:2:0 chroma rows sit between luma rows
-    float *q = out.ptr<float>(j);
-    for (int i = 0; i < roi.width; ++i) {
-      double u, v;
-      cs.bilinear((roi.x + i) * 0.5, fy, u, v); // chroma co-sited with even luma columns
-      q[i] = static_cast<float>(scale * (ku * (u - 128.0) + kv * (v - 128.0)));
-    }
-  }
+  greennessYuv(img, roi, 0, out, nullptr);
 }
 
 namespace {
@@ -686,19 +806,6 @@ void greennessAndDarknessRgb(const ImageView &img, const cv::Rect &roi, float w,
   }
 }
 
-// Luma sample (x, y) of a YUV view.
-inline int lumaAt(const ImageView &img, int x, int y) {
-  const std::uint8_t *row = img.plane[0] + static_cast<size_t>(y) * img.stride[0];
-  switch (img.layout) {
-  case PixelLayout::UYVY:
-    return row[x * 2 + 1];
-  case PixelLayout::YUY2:
-    return row[x * 2];
-  default: // I420, NV12: a full-resolution luma plane
-    return row[x];
-  }
-}
-
 } // namespace
 
 void edgeImage(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &out) {
@@ -710,43 +817,17 @@ void edgeImage(const ImageView &img, const cv::Rect &roi, double luma_weight, cv
   greennessAndEdgeImage(img, roi, luma_weight, green, out);
 }
 
-namespace {
-
-// Adds luma_weight x darkness to out (the greenness over roi of a YUV view).
-void addDarknessYuv(const ImageView &img, const cv::Rect &roi_in, double luma_weight,
-                    cv::Mat &out) {
-  const cv::Rect roi = roi_in & cv::Rect(0, 0, img.width, img.height);
-  if (luma_weight == 0 || roi.area() <= 0 || !img.valid() || out.empty())
-    return;
-  // (R + G + B) / 3 of YuvMatrix (limited range), with the chroma sampled as greenness samples
-  // it, so that the two terms see the same chroma.
-  const YuvMatrix m(img.bt709);
-  const double ky = m.ky / 1024.0, ku = (m.gu + m.bu) / (3 * 1024.0),
-               kv = (m.rv + m.gv) / (3 * 1024.0);
-  const ChromaSampler cs(img);
-  const bool v_sub = !(img.layout == PixelLayout::UYVY || img.layout == PixelLayout::YUY2);
-  for (int j = 0; j < roi.height; ++j) {
-    const int y = roi.y + j;
-    const double fy = v_sub ? (y - 0.5) * 0.5 : y;
-    float *q = out.ptr<float>(j);
-    for (int i = 0; i < roi.width; ++i) {
-      double u, v;
-      cs.bilinear((roi.x + i) * 0.5, fy, u, v);
-      const double mean = ky * (lumaAt(img, roi.x + i, y) - 16) + ku * (u - 128) + kv * (v - 128);
-      q[i] += static_cast<float>(luma_weight * (255.0 - mean));
-    }
-  }
-}
-
-} // namespace
-
 void greennessAndEdgeImage(const ImageView &img, const cv::Rect &roi_in, double luma_weight,
                            cv::Mat &green, cv::Mat &edge) {
   const cv::Rect roi = roi_in & cv::Rect(0, 0, img.width, img.height);
-  if (img.isYuv() || !img.valid() || roi.area() <= 0) {
+  if (img.isYuv() && img.valid() && roi.area() > 0) {
+    green.create(roi.height, roi.width, CV_32FC1);
+    edge.create(roi.height, roi.width, CV_32FC1);
+    return greennessYuv(img, roi, luma_weight, green, &edge);
+  }
+  if (!img.valid() || roi.area() <= 0) {
     greenness(img, roi_in, green);
     green.copyTo(edge);
-    addDarknessYuv(img, roi_in, luma_weight, edge);
     return;
   }
   green.create(roi.height, roi.width, CV_32FC1);

@@ -410,6 +410,7 @@ int main(int argc, char **argv) {
   bool profileBackground = false;
   double profileStep = 0.24;   // s between profiled frames (0.04: consecutive frames at 25 Hz)
   bool profileTemporal = true; // --profile-no-track-edges: temporal_start (track-edges) off
+  bool profileUyvy = false;    // --profile-uyvy: the frames as UYVY (DeckLink), read in place
   for (int i = 1; i < argc; ++i) {
     quick = quick || std::strcmp(argv[i], "--quick") == 0;
     cases = cases || std::strcmp(argv[i], "--cases") == 0;
@@ -420,6 +421,8 @@ int main(int argc, char **argv) {
       profileFrames = std::atoi(argv[++i]);
     if (std::strcmp(argv[i], "--profile-no-track-edges") == 0)
       profileTemporal = false;
+    if (std::strcmp(argv[i], "--profile-uyvy") == 0)
+      profileUyvy = true;
     if (std::strcmp(argv[i], "--seed") == 0 && i + 1 < argc)
       g_seed = static_cast<std::uint32_t>(std::strtoul(argv[++i], nullptr, 10));
     if (std::strcmp(argv[i], "--profile-step") == 0 && i + 1 < argc)
@@ -456,9 +459,20 @@ int main(int argc, char **argv) {
     std::vector<RingDetection> det;
     size_t rings = 0;
     int fitted = 0, predicted = 0, altFits = 0, altCarried = 0;
+    std::vector<std::vector<std::uint8_t>> uyvy;
+    if (profileUyvy)
+      for (const cv::Mat &m : frames)
+        uyvy.push_back(sftest::toUyvy(m, m.cols * 2));
     const double t0 = cpuMs();
-    for (const cv::Mat &m : frames) {
-      rd.detect(viewOf(m), det);
+    for (size_t fi = 0; fi < frames.size(); ++fi) {
+      const cv::Mat &m = frames[fi];
+      ImageView v = viewOf(m);
+      if (profileUyvy) {
+        v.layout = PixelLayout::UYVY;
+        v.plane[0] = uyvy[fi].data();
+        v.stride[0] = m.cols * 2;
+      }
+      rd.detect(v, det);
       rings += det.size();
       fitted += rd.stats().edges_fitted;
       predicted += rd.stats().edges_predicted_start;
@@ -1000,6 +1014,76 @@ int main(int argc, char **argv) {
     }
   }
 
+  // ---- G. camera formats read in place (DeckLink UYVY, V4L2 NV12 / I420): the default
+  // scene's frames converted once (outside the timing), each format through its own detector,
+  // in turn on the same frames. Chroma at half resolution changes the edges a little, so each
+  // format also reports what it finds and how far off its centres are.
+  struct FormatRun {
+    const char *name;
+    PixelLayout layout;
+    Times t;
+    int found = 0, expected = 0;
+    std::vector<double> err;
+  } fmt[4] = {{"BGR", PixelLayout::BGR, {}, 0, 0, {}},
+              {"UYVY", PixelLayout::UYVY, {}, 0, 0, {}},
+              {"I420", PixelLayout::I420, {}, 0, 0, {}},
+              {"NV12", PixelLayout::NV12, {}, 0, 0, {}}};
+  {
+    sf::synth::Scene s;
+    s.seed = 500;
+    s.sensor.noise_sigma = 2.0;
+    ren.configure(s, W, H);
+    RingDetector rds[4];
+    for (auto &rd : rds) {
+      seeded(rd);
+      rd.setCamera(&ren.camera());
+      rd.setParams(paramsFor(s, firstPassSpacing));
+    }
+    std::vector<std::uint8_t> uyvy, i420, nv12;
+    for (int f = 0; f < (quick ? 10 : 60); ++f) {
+      ren.render(f, 0.04 * f, fr, ro);
+      uyvy = sftest::toUyvy(fr.bgr, W * 2);
+      int ys = 0, cs = 0, ys2 = 0, cs2 = 0;
+      i420 = sftest::toI420(fr.bgr, ys, cs);
+      nv12 = sftest::toNv12(fr.bgr, ys2, cs2);
+      ImageView v[4];
+      v[0] = viewOf(fr.bgr);
+      v[1].layout = PixelLayout::UYVY;
+      v[1].plane[0] = uyvy.data();
+      v[1].stride[0] = W * 2;
+      v[2].layout = PixelLayout::I420;
+      v[2].plane[0] = i420.data();
+      v[2].stride[0] = ys;
+      v[2].plane[1] = i420.data() + static_cast<size_t>(ys) * H;
+      v[2].stride[1] = cs;
+      v[2].plane[2] = v[2].plane[1] + static_cast<size_t>(cs) * ((H + 1) / 2);
+      v[2].stride[2] = cs;
+      v[3].layout = PixelLayout::NV12;
+      v[3].plane[0] = nv12.data();
+      v[3].stride[0] = ys2;
+      v[3].plane[1] = nv12.data() + static_cast<size_t>(ys2) * H;
+      v[3].stride[1] = cs2;
+      for (int k = 1; k < 4; ++k) {
+        v[k].width = W;
+        v[k].height = H;
+      }
+      for (int k = 0; k < 4; ++k) {
+        const double t0 = cpuMs();
+        rds[k].detect(v[k], det);
+        fmt[k].t.add(cpuMs() - t0);
+        for (const auto &t : fr.truth.rings)
+          if (t.in_view && t.visible_fraction >= 0.4) {
+            ++fmt[k].expected;
+            if (const RingDetection *d = match(det, t)) {
+              ++fmt[k].found;
+              if (d->has_pose)
+                fmt[k].err.push_back(cv::norm(d->center - t.center));
+            }
+          }
+      }
+    }
+  }
+
   // ---- report
   std::printf("ringdetect benchmark: synthetic scenes of src/synth (armsynthsrc's renderer), "
               "1920x1080, sensor noise 2 DN, specular highlights, one core\n\n");
@@ -1106,6 +1190,14 @@ int main(int argc, char **argv) {
   row("ringdetect, static scene at 60 mm (1 ring, jitter scene)", tOurs);
   row("naive HSV + inRange + contours + fitEllipse", tBase);
   row("EDCircles (ximgproc::EdgeDrawing::detectEllipses)", tEd);
+  std::printf("\nCamera formats read in place, default scene (%zu frames, the same frames in "
+              "each format, converted before the timing), thread CPU ms per frame:\n\n",
+              fmt[0].t.v.size());
+  std::printf("| format | best | median | median / BGR | rings >= 40 %% visible found | 3-D "
+              "centre error RMS (mm) |\n|---|---|---|---|---|---|\n");
+  for (const auto &q : fmt)
+    std::printf("| %s | %.2f | %.2f | %.2f | %d/%d | %.3f |\n", q.name, q.t.best(), q.t.median(),
+                q.t.median() / fmt[0].t.median(), q.found, q.expected, rms(q.err));
   std::printf("\ntrack-edges (default) on the default scene: %d edges started from the last "
               "frame, %d searched by RANSAC; rings >= 40 %% visible found %d (track-edges=false "
               "%d)\n",

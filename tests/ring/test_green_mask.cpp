@@ -169,6 +169,218 @@ TEST(GreenMask, YuvLayoutsMatchRgb) {
   }
 }
 
+namespace {
+
+// A YUV frame of random bytes in one of the camera layouts, with padded strides. Half of the
+// rows (pairs 0-1, 4-5, ...) are dark and green-leaning (low Y, U and V below 128), where the
+// dark rule decides.
+struct YuvFrame {
+  std::vector<std::uint8_t> buf;
+  ImageView view;
+  YuvFrame(PixelLayout l, int w, int h, std::mt19937 &rng) {
+    std::uniform_int_distribution<int> any(0, 255), dark(16, 30), low(96, 128);
+    const int cw = (w + 1) / 2, ch = (h + 1) / 2;
+    view.layout = l;
+    view.width = w;
+    view.height = h;
+    int ys = 0, cs = 0, crows = 0, cplanes = 0;
+    if (l == PixelLayout::UYVY || l == PixelLayout::YUY2) {
+      ys = cw * 4 + 12;
+    } else if (l == PixelLayout::I420) {
+      ys = w + 5;
+      cs = cw + 3;
+      crows = ch;
+      cplanes = 2;
+    } else { // NV12
+      ys = w + 7;
+      cs = cw * 2 + 5;
+      crows = ch;
+      cplanes = 1;
+    }
+    buf.resize(static_cast<size_t>(ys) * h + static_cast<size_t>(cs) * crows * cplanes);
+    for (size_t k = 0; k < buf.size(); ++k)
+      buf[k] = static_cast<std::uint8_t>(any(rng));
+    view.plane[0] = buf.data();
+    view.stride[0] = ys;
+    if (cplanes > 0) {
+      view.plane[1] = buf.data() + static_cast<size_t>(ys) * h;
+      view.stride[1] = cs;
+    }
+    if (cplanes == 2) {
+      view.plane[2] = view.plane[1] + static_cast<size_t>(cs) * ch;
+      view.stride[2] = cs;
+    }
+    // Dark green-leaning row pairs (the dark rule sums 2x2 blocks): luma low, chroma below
+    // neutral.
+    for (int y = 0; y < h; ++y) {
+      if (y % 4 >= 2)
+        continue;
+      std::uint8_t *row = buf.data() + static_cast<size_t>(y) * ys;
+      if (l == PixelLayout::UYVY || l == PixelLayout::YUY2) {
+        for (int c = 0; c < cw; ++c) {
+          std::uint8_t *p = row + c * 4;
+          const bool uyvy = l == PixelLayout::UYVY;
+          p[uyvy ? 1 : 0] = static_cast<std::uint8_t>(dark(rng));
+          p[uyvy ? 3 : 2] = static_cast<std::uint8_t>(dark(rng));
+          p[uyvy ? 0 : 1] = static_cast<std::uint8_t>(low(rng));
+          p[uyvy ? 2 : 3] = static_cast<std::uint8_t>(low(rng));
+        }
+      } else {
+        for (int x = 0; x < w; ++x)
+          row[x] = static_cast<std::uint8_t>(dark(rng));
+        std::uint8_t *crow =
+            buf.data() + static_cast<size_t>(ys) * h + static_cast<size_t>(y / 2) * cs;
+        for (int c = 0; c < (l == PixelLayout::NV12 ? 2 * cw : cw); ++c)
+          crow[c] = static_cast<std::uint8_t>(low(rng));
+        if (cplanes == 2) {
+          std::uint8_t *vrow =
+              buf.data() + static_cast<size_t>(ys) * h + static_cast<size_t>(cs) * (ch + y / 2);
+          for (int c = 0; c < cw; ++c)
+            vrow[c] = static_cast<std::uint8_t>(low(rng));
+        }
+      }
+    }
+  }
+};
+
+// Chroma at continuous chroma-grid coordinates, bilinear, clamped: the reference arithmetic.
+void chromaBilinearRef(const ImageView &v, double fx, double fy, double &u, double &vv) {
+  const bool packed = v.layout == PixelLayout::UYVY || v.layout == PixelLayout::YUY2;
+  const int cw = (v.width + 1) / 2, ch = packed ? v.height : (v.height + 1) / 2;
+  fx = std::clamp(fx, 0.0, double(cw - 1));
+  fy = std::clamp(fy, 0.0, double(ch - 1));
+  const int x0 = static_cast<int>(fx), y0 = static_cast<int>(fy);
+  const int x1 = std::min(x0 + 1, cw - 1), y1 = std::min(y0 + 1, ch - 1);
+  const double ax = fx - x0, ay = fy - y0;
+  auto at = [&](int cx, int cy, int &cu, int &cv) {
+    switch (v.layout) {
+    case PixelLayout::UYVY:
+    case PixelLayout::YUY2: {
+      const std::uint8_t *p = v.plane[0] + static_cast<size_t>(cy) * v.stride[0] + cx * 4;
+      const int o = v.layout == PixelLayout::UYVY ? 0 : 1;
+      cu = p[o];
+      cv = p[o + 2];
+      return;
+    }
+    case PixelLayout::I420:
+      cu = v.plane[1][static_cast<size_t>(cy) * v.stride[1] + cx];
+      cv = v.plane[2][static_cast<size_t>(cy) * v.stride[2] + cx];
+      return;
+    default: {
+      const std::uint8_t *p = v.plane[1] + static_cast<size_t>(cy) * v.stride[1] + cx * 2;
+      cu = p[0];
+      cv = p[1];
+    }
+    }
+  };
+  int u00, v00, u10, v10, u01, v01, u11, v11;
+  at(x0, y0, u00, v00);
+  at(x1, y0, u10, v10);
+  at(x0, y1, u01, v01);
+  at(x1, y1, u11, v11);
+  u = (1 - ay) * ((1 - ax) * u00 + ax * u10) + ay * ((1 - ax) * u01 + ax * u11);
+  vv = (1 - ay) * ((1 - ax) * v00 + ax * v10) + ay * ((1 - ax) * v01 + ax * v11);
+}
+
+int lumaRef(const ImageView &v, int x, int y) {
+  const std::uint8_t *row = v.plane[0] + static_cast<size_t>(y) * v.stride[0];
+  if (v.layout == PixelLayout::UYVY)
+    return row[2 * x + 1];
+  if (v.layout == PixelLayout::YUY2)
+    return row[2 * x];
+  return row[x];
+}
+
+} // namespace
+
+// The YUV layouts' mask (row planes converted in SSE2, then the RGB layouts' SIMD tests) is
+// the colour test and the dark rule on each sample's pixelRgb colour, bit for bit; their
+// greenness and edge image are the bilinear chroma reference, exactly. On random frames with
+// padded strides, odd and tiny widths, ROI offsets, every step and with SIMD on and off.
+TEST(GreenMask, YuvLayoutsMatchThePerPixelReference) {
+  std::mt19937 rng(11);
+  GreenThresholds dark_t;
+  dark_t.val_min = 15;
+  dark_t.dark_margin = 4;
+  GreenThresholds plain_t;
+  for (const PixelLayout l :
+       {PixelLayout::UYVY, PixelLayout::YUY2, PixelLayout::I420, PixelLayout::NV12})
+    for (const int width : {1920, 321, 37, 2, 1}) {
+      const int height = width <= 2 ? width : 41;
+      YuvFrame f(l, width, height, rng);
+      const ImageView &v = f.view;
+      int green = 0, darkOnly = 0, samples = 0;
+      for (const GreenThresholds *t : {&plain_t, &dark_t}) {
+        const GreenTest test(*t);
+        for (const int step : {1, 2, 4})
+          for (const int x0 : {0, 1, 3})
+            for (const bool simd : {false, true}) {
+              const cv::Rect roi(x0, 0, std::max(0, width - x0), height);
+              if (roi.width == 0)
+                continue;
+              cv::Mat m;
+              greenMask(v, *t, roi, step, m, simd);
+              int bad = 0;
+              for (int j = 0; j < m.rows; ++j)
+                for (int i = 0; i < m.cols; ++i) {
+                  const int x = x0 + i * step, y = j * step;
+                  int r, g, b, rs = 0, gs = 0, bs = 0;
+                  for (const int yy : {y, std::min(y + 1, height - 1)})
+                    for (const int xx : {x, std::min(x + 1, width - 1)}) {
+                      pixelRgb(v, xx, yy, r, g, b);
+                      rs += r;
+                      gs += g;
+                      bs += b;
+                    }
+                  pixelRgb(v, x, y, r, g, b);
+                  const bool one = test(r, g, b);
+                  const bool want = one || (test.dark_max4 > 0 && test.dark(rs, gs, bs));
+                  green += want;
+                  darkOnly += want && !one;
+                  ++samples;
+                  bad += (m.at<std::uint8_t>(j, i) != 0) != want;
+                }
+              EXPECT_EQ(bad, 0) << "layout " << static_cast<int>(l) << " width " << width
+                                << " step " << step << " x0 " << x0 << " simd " << simd << " dark "
+                                << (t == &dark_t);
+            }
+      }
+      if (width >= 37) { // both outcomes and the dark rule occur
+        EXPECT_GT(green, 0) << width;
+        EXPECT_LT(green, samples) << width;
+        EXPECT_GT(darkOnly, 0) << width;
+      }
+      // Greenness and edge image against the reference arithmetic, over an offset ROI.
+      const bool v_sub = !(l == PixelLayout::UYVY || l == PixelLayout::YUY2);
+      const bool bt709 = false;
+      const double ku = -(2 * 0.3918 + 2.0172), kv = -(2 * 0.8130 + 1.5960);
+      const double my = 1192 / 1024.0, mu = (-401 + 2066) / (3 * 1024.0),
+                   mv = (1634 - 832) / (3 * 1024.0);
+      ASSERT_EQ(v.bt709, bt709);
+      const cv::Rect roi(std::min(3, width - 1), std::min(2, height - 1),
+                         width - std::min(3, width - 1), height - std::min(2, height - 1));
+      cv::Mat g, e, g2, e2;
+      greenness(v, roi, g);
+      edgeImage(v, roi, 2.0, e);
+      greennessAndEdgeImage(v, roi, 2.0, g2, e2);
+      ASSERT_EQ(g.size(), roi.size());
+      int gbad = 0, ebad = 0;
+      for (int j = 0; j < roi.height; ++j)
+        for (int i = 0; i < roi.width; ++i) {
+          const int x = roi.x + i, y = roi.y + j;
+          double u, vv;
+          chromaBilinearRef(v, x * 0.5, v_sub ? (y - 0.5) * 0.5 : y, u, vv);
+          const float gr = static_cast<float>(ku * (u - 128.0) + kv * (vv - 128.0));
+          const double mean = my * (lumaRef(v, x, y) - 16) + mu * (u - 128) + mv * (vv - 128);
+          const float er = gr + static_cast<float>(2.0 * (255.0 - mean));
+          gbad += g.at<float>(j, i) != gr || g2.at<float>(j, i) != gr;
+          ebad += e.at<float>(j, i) != er || e2.at<float>(j, i) != er;
+        }
+      EXPECT_EQ(gbad, 0) << "layout " << static_cast<int>(l) << " width " << width;
+      EXPECT_EQ(ebad, 0) << "layout " << static_cast<int>(l) << " width " << width;
+    }
+}
+
 // The sub-pixel edge search's image: greenness + w x (255 - (R + G + B) / 3) in every RGB
 // layout, exactly the greenness at w = 0, clipped ROIs like greenness.
 TEST(GreenMask, EdgeImageIsGreennessPlusWeightedDarkness) {
