@@ -481,10 +481,35 @@ struct YuvRows {
 // bit-identical to it (test_green_mask).
 void yuvSamplesRgb(const YuvRows &rows, const YuvMatrix &m, int y, int x0, int step, int x_max,
                    int n, std::uint8_t *pr, std::uint8_t *pg, std::uint8_t *pb) {
+  constexpr int kMax = 256; // maskYuv's chunk
+  alignas(16) std::uint8_t gy[kMax], gu[kMax], gv[kMax];
+  n = std::min(n, kMax);
   const std::uint8_t *ly = rows.lumaRow(y);
   const int cy = rows.v_sub ? y >> 1 : y;
   const std::uint8_t *cu = rows.uRow(cy), *cv = rows.vRow(cy);
-  alignas(16) std::int16_t sy[8], su[8], sv[8];
+  // Gather the samples' bytes. With an even step the chroma column advances by step / 2 per
+  // sample, so pointers walk the row; samples past the last column repeat it.
+  int i = 0;
+  if (step % 2 == 0 && x0 <= x_max) {
+    const int safe = std::min(n, (x_max - x0) / step + 1);
+    const std::uint8_t *py = ly + static_cast<size_t>(x0) * rows.y_es;
+    const size_t c0 = static_cast<size_t>(x0 >> 1) * rows.ces;
+    const std::uint8_t *pu = cu + c0, *pv = cv + c0;
+    const size_t sy = static_cast<size_t>(step) * rows.y_es,
+                 sc = static_cast<size_t>(step / 2) * rows.ces;
+    for (; i < safe; ++i, py += sy, pu += sc, pv += sc) {
+      gy[i] = *py;
+      gu[i] = *pu;
+      gv[i] = *pv;
+    }
+  }
+  for (; i < n; ++i) {
+    const int x = std::min(x0 + i * step, x_max);
+    const int c = (x >> 1) * rows.ces;
+    gy[i] = ly[x * rows.y_es];
+    gu[i] = cu[c];
+    gv[i] = cv[c];
+  }
   // Coefficient pairs as 32-bit lanes (low 16 bits: the first factor's coefficient).
   auto pair = [](int lo, int hi) {
     return _mm_set1_epi32(static_cast<int>((static_cast<unsigned>(hi) << 16) |
@@ -494,19 +519,16 @@ void yuvSamplesRgb(const YuvRows &rows, const YuvMatrix &m, int y, int x0, int s
   const __m128i kR = pair(0, m.rv);   // (U - 128, V - 128) . (0, rv)
   const __m128i kG = pair(m.gu, m.gv);
   const __m128i kB = pair(m.bu, 0);
-  const __m128i one = _mm_set1_epi16(1);
-  int i = 0;
+  const __m128i one = _mm_set1_epi16(1), z = _mm_setzero_si128();
+  const __m128i k16 = _mm_set1_epi16(16), k128 = _mm_set1_epi16(128);
+  i = 0;
   for (; i + 8 <= n; i += 8) {
-    for (int k = 0; k < 8; ++k) {
-      const int x = std::min(x0 + (i + k) * step, x_max);
-      const int c = (x >> 1) * rows.ces;
-      sy[k] = static_cast<std::int16_t>(ly[x * rows.y_es] - 16);
-      su[k] = static_cast<std::int16_t>(cu[c] - 128);
-      sv[k] = static_cast<std::int16_t>(cv[c] - 128);
-    }
-    const __m128i Y = _mm_load_si128(reinterpret_cast<const __m128i *>(sy));
-    const __m128i U = _mm_load_si128(reinterpret_cast<const __m128i *>(su));
-    const __m128i V = _mm_load_si128(reinterpret_cast<const __m128i *>(sv));
+    const __m128i Y = _mm_sub_epi16(
+        _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i *>(gy + i)), z), k16);
+    const __m128i U = _mm_sub_epi16(
+        _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i *>(gu + i)), z), k128);
+    const __m128i V = _mm_sub_epi16(
+        _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i *>(gv + i)), z), k128);
     __m128i out[3][2];
     for (int h = 0; h < 2; ++h) {
       const __m128i y1 = h ? _mm_unpackhi_epi16(Y, one) : _mm_unpacklo_epi16(Y, one);
@@ -523,10 +545,8 @@ void yuvSamplesRgb(const YuvRows &rows, const YuvMatrix &m, int y, int x0, int s
     }
   }
   for (; i < n; ++i) {
-    const int x = std::min(x0 + i * step, x_max);
-    const int c = (x >> 1) * rows.ces;
     int r, g, b;
-    m.rgb(ly[x * rows.y_es], cu[c], cv[c], r, g, b);
+    m.rgb(gy[i], gu[i], gv[i], r, g, b);
     pr[i] = static_cast<std::uint8_t>(r);
     pg[i] = static_cast<std::uint8_t>(g);
     pb[i] = static_cast<std::uint8_t>(b);
@@ -606,22 +626,8 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
     const std::uint8_t *ly = rows.lumaRow(y);
     float *qg = green.ptr<float>(j);
     float *qe = edge ? edge->ptr<float>(j) : nullptr;
-    for (int i = 0; i < roi.width; ++i) {
-      const double fx = std::clamp((roi.x + i) * 0.5, 0.0, double(cw - 1));
-      const int x0 = static_cast<int>(fx), x1 = std::min(x0 + 1, cw - 1);
-      const double ax = fx - x0;
-      const int c0 = x0 * rows.ces, c1 = x1 * rows.ces;
-      // fx is a multiple of 0.5, so ax is 0 or 0.5: (1 - ax) a + ax b is then exactly a or
-      // (a + b) / 2 (small integers), and the rows' weights give the bilinear value.
-      double hu0 = u0[c0], hu1 = u1[c0], hv0 = v0[c0], hv1 = v1[c0];
-      if (ax != 0) {
-        hu0 = 0.5 * (u0[c0] + u0[c1]);
-        hu1 = 0.5 * (u1[c0] + u1[c1]);
-        hv0 = 0.5 * (v0[c0] + v0[c1]);
-        hv1 = 0.5 * (v1[c0] + v1[c1]);
-      }
-      const double u = (1 - ay) * hu0 + ay * hu1;
-      const double v = (1 - ay) * hv0 + ay * hv1;
+    const double wa = 1 - ay;
+    auto store = [&](int i, double u, double v) {
       const float g = static_cast<float>(ku * (u - 128.0) + kv * (v - 128.0));
       qg[i] = g;
       if (qe) {
@@ -629,7 +635,36 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
             my * (ly[(roi.x + i) * rows.y_es] - 16) + mu * (u - 128) + mv * (v - 128);
         qe[i] = g + static_cast<float>(luma_weight * (255.0 - mean));
       }
+    };
+    // Pixel i in general: fx is a multiple of 0.5, so ax is 0 or 0.5, and (1 - ax) a + ax b is
+    // exactly a or (a + b) / 2 (small integers); the rows' weights then give the bilinear value.
+    auto pixel = [&](int i) {
+      const double fx = std::clamp((roi.x + i) * 0.5, 0.0, double(cw - 1));
+      const int x0 = static_cast<int>(fx), x1 = std::min(x0 + 1, cw - 1);
+      const int c0 = x0 * rows.ces, c1 = x1 * rows.ces;
+      double hu0 = u0[c0], hu1 = u1[c0], hv0 = v0[c0], hv1 = v1[c0];
+      if (fx != x0) {
+        hu0 = 0.5 * (u0[c0] + u0[c1]);
+        hu1 = 0.5 * (u1[c0] + u1[c1]);
+        hv0 = 0.5 * (v0[c0] + v0[c1]);
+        hv1 = 0.5 * (v1[c0] + v1[c1]);
+      }
+      store(i, wa * hu0 + ay * hu1, wa * hv0 + ay * hv1);
+    };
+    // The same values two pixels at a time where an even pixel and the odd one after it lie
+    // inside the chroma plane (chroma column c and c + 1): no clamps, no branch.
+    int i = 0;
+    if (roi.x % 2 != 0)
+      pixel(i++);
+    for (; i + 1 < roi.width && (roi.x + i) / 2 + 1 <= cw - 1; i += 2) {
+      const int c0 = (roi.x + i) / 2 * rows.ces, c1 = c0 + rows.ces;
+      const int a0 = u0[c0], a1 = u1[c0], b0 = v0[c0], b1 = v1[c0];
+      store(i, wa * a0 + ay * a1, wa * b0 + ay * b1);
+      store(i + 1, wa * (0.5 * (a0 + u0[c1])) + ay * (0.5 * (a1 + u1[c1])),
+            wa * (0.5 * (b0 + v0[c1])) + ay * (0.5 * (b1 + v1[c1])));
     }
+    for (; i < roi.width; ++i)
+      pixel(i);
   }
 }
 
