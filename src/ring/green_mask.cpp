@@ -423,6 +423,7 @@ struct YuvRows {
   int y_off, y_es;       // luma byte of pixel x: y_off + x * y_es
   int u_off, v_off, ces; // chroma of chroma column c: u_off / v_off + c * ces
   bool v_sub;            // chroma rows at half vertical resolution (4:2:0)
+  bool packed = false;   // 4:2:2 in one plane: a 4-byte macropixel per two luma columns
   explicit YuvRows(const ImageView &img) {
     y_plane = img.plane[0];
     y_stride = img.stride[0];
@@ -438,6 +439,7 @@ struct YuvRows {
       v_off = uyvy ? 2 : 3;
       ces = 4;
       v_sub = false;
+      packed = true;
       return;
     }
     case PixelLayout::NV12:
@@ -474,11 +476,44 @@ struct YuvRows {
   }
 };
 
+// YuvMatrix::rgb on 8 samples in SSE2 (part of the x86-64 baseline), given as 16-bit Y - 16,
+// U - 128 and V - 128: _mm_madd_epi16 forms the same 32-bit sums, the arithmetic shift and the
+// saturating packs give its >> 10 and clamp, so the bytes are bit-identical (test_green_mask).
+struct YuvToRgb8 {
+  __m128i kY, kR, kG, kB, one;
+  explicit YuvToRgb8(const YuvMatrix &m) {
+    // Coefficient pairs as 32-bit lanes (low 16 bits: the first factor's coefficient).
+    auto pair = [](int lo, int hi) {
+      return _mm_set1_epi32(static_cast<int>((static_cast<unsigned>(hi) << 16) |
+                                             (static_cast<unsigned>(lo) & 0xffffu)));
+    };
+    kY = pair(m.ky, 512); // (Y - 16, 1) . (ky, 512)
+    kR = pair(0, m.rv);   // (U - 128, V - 128) . (0, rv)
+    kG = pair(m.gu, m.gv);
+    kB = pair(m.bu, 0);
+    one = _mm_set1_epi16(1);
+  }
+  inline void operator()(__m128i Y, __m128i U, __m128i V, std::uint8_t *r, std::uint8_t *g,
+                         std::uint8_t *b) const {
+    __m128i out[3][2];
+    for (int h = 0; h < 2; ++h) {
+      const __m128i y1 = h ? _mm_unpackhi_epi16(Y, one) : _mm_unpacklo_epi16(Y, one);
+      const __m128i uv = h ? _mm_unpackhi_epi16(U, V) : _mm_unpacklo_epi16(U, V);
+      const __m128i yy = _mm_madd_epi16(y1, kY);
+      out[0][h] = _mm_srai_epi32(_mm_add_epi32(yy, _mm_madd_epi16(uv, kR)), 10);
+      out[1][h] = _mm_srai_epi32(_mm_add_epi32(yy, _mm_madd_epi16(uv, kG)), 10);
+      out[2][h] = _mm_srai_epi32(_mm_add_epi32(yy, _mm_madd_epi16(uv, kB)), 10);
+    }
+    std::uint8_t *dst[3] = {r, g, b};
+    for (int q = 0; q < 3; ++q) {
+      const __m128i w = _mm_packs_epi32(out[q][0], out[q][1]); // |value| < 2^15: exact
+      _mm_storel_epi64(reinterpret_cast<__m128i *>(dst[q]), _mm_packus_epi16(w, w));
+    }
+  }
+};
+
 // n samples of luma row y at x = min(x0 + i * step, x_max), nearest chroma (as chromaNearest),
-// converted with m into the three planes. The conversion runs 8 samples at a time in SSE2
-// (part of the x86-64 baseline): _mm_madd_epi16 forms the same 32-bit sums as YuvMatrix::rgb,
-// the arithmetic shift and the saturating packs give its >> 10 and clamp, so the planes are
-// bit-identical to it (test_green_mask).
+// converted with m into the three planes (YuvToRgb8, 8 at a time).
 void yuvSamplesRgb(const YuvRows &rows, const YuvMatrix &m, int y, int x0, int step, int x_max,
                    int n, std::uint8_t *pr, std::uint8_t *pg, std::uint8_t *pb) {
   constexpr int kMax = 256; // maskYuv's chunk
@@ -510,18 +545,10 @@ void yuvSamplesRgb(const YuvRows &rows, const YuvMatrix &m, int y, int x0, int s
     gu[i] = cu[c];
     gv[i] = cv[c];
   }
-  // Coefficient pairs as 32-bit lanes (low 16 bits: the first factor's coefficient).
-  auto pair = [](int lo, int hi) {
-    return _mm_set1_epi32(static_cast<int>((static_cast<unsigned>(hi) << 16) |
-                                           (static_cast<unsigned>(lo) & 0xffffu)));
-  };
-  const __m128i kY = pair(m.ky, 512); // (Y - 16, 1) . (ky, 512)
-  const __m128i kR = pair(0, m.rv);   // (U - 128, V - 128) . (0, rv)
-  const __m128i kG = pair(m.gu, m.gv);
-  const __m128i kB = pair(m.bu, 0);
-  const __m128i one = _mm_set1_epi16(1), z = _mm_setzero_si128();
-  const __m128i k16 = _mm_set1_epi16(16), k128 = _mm_set1_epi16(128);
+  const YuvToRgb8 conv(m);
   i = 0;
+  const __m128i z = _mm_setzero_si128();
+  const __m128i k16 = _mm_set1_epi16(16), k128 = _mm_set1_epi16(128);
   for (; i + 8 <= n; i += 8) {
     const __m128i Y = _mm_sub_epi16(
         _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i *>(gy + i)), z), k16);
@@ -529,20 +556,7 @@ void yuvSamplesRgb(const YuvRows &rows, const YuvMatrix &m, int y, int x0, int s
         _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i *>(gu + i)), z), k128);
     const __m128i V = _mm_sub_epi16(
         _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i *>(gv + i)), z), k128);
-    __m128i out[3][2];
-    for (int h = 0; h < 2; ++h) {
-      const __m128i y1 = h ? _mm_unpackhi_epi16(Y, one) : _mm_unpacklo_epi16(Y, one);
-      const __m128i uv = h ? _mm_unpackhi_epi16(U, V) : _mm_unpacklo_epi16(U, V);
-      const __m128i yy = _mm_madd_epi16(y1, kY);
-      out[0][h] = _mm_srai_epi32(_mm_add_epi32(yy, _mm_madd_epi16(uv, kR)), 10);
-      out[1][h] = _mm_srai_epi32(_mm_add_epi32(yy, _mm_madd_epi16(uv, kG)), 10);
-      out[2][h] = _mm_srai_epi32(_mm_add_epi32(yy, _mm_madd_epi16(uv, kB)), 10);
-    }
-    std::uint8_t *dst[3] = {pr + i, pg + i, pb + i};
-    for (int q = 0; q < 3; ++q) {
-      const __m128i w = _mm_packs_epi32(out[q][0], out[q][1]); // |value| < 2^15: exact
-      _mm_storel_epi64(reinterpret_cast<__m128i *>(dst[q]), _mm_packus_epi16(w, w));
-    }
+    conv(Y, U, V, pr + i, pg + i, pb + i);
   }
   for (; i < n; ++i) {
     int r, g, b;
@@ -553,46 +567,107 @@ void yuvSamplesRgb(const YuvRows &rows, const YuvMatrix &m, int y, int x0, int s
   }
 }
 
+// Packed 4:2:2 (UYVY, YUY2) sampled at an even step <= 4 from an even x0: sample x's
+// macropixel holds its luma, its right neighbour's (x + 1) and their shared chroma, so one load
+// gives both. Fills p (at x) and q (at x + 1) for the first samples, in groups of 8, whose
+// x + 1 lies in the row (and, at step 4, whose 16-byte loads do), and returns how many.
+int packedPairRgb(const YuvRows &rows, const YuvToRgb8 &conv, int y, int x0, int step, int width,
+                  int n, std::uint8_t *const p[3], std::uint8_t *const q[3]) {
+  const int k = step / 2; // macropixels per sample
+  const int cw = (width + 1) / 2;
+  // Sample i is macropixel x0 / 2 + k i; x + 1 <= width - 1, and at step 4 the group's last
+  // load reaches one macropixel further.
+  auto count = [](int span, int per) { return span >= 0 ? span / per + 1 : 0; };
+  int safe = std::min(n, count(width - 2 - x0, step));
+  if (k == 2)
+    safe = std::min(safe, count(cw - 2 - x0 / 2, 2));
+  const std::uint8_t *base =
+      rows.y_plane + static_cast<size_t>(y) * rows.y_stride + static_cast<size_t>(x0 / 2) * 4;
+  const int y0_off = rows.y_off, y1_off = rows.y_off + 2, u_off = rows.u_off, v_off = rows.v_off;
+  const __m128i sY0 = _mm_cvtsi32_si128(8 * y0_off), sY1 = _mm_cvtsi32_si128(8 * y1_off);
+  const __m128i sU = _mm_cvtsi32_si128(8 * u_off), sV = _mm_cvtsi32_si128(8 * v_off);
+  const __m128i ff = _mm_set1_epi32(0xff);
+  const __m128i k16 = _mm_set1_epi16(16), k128 = _mm_set1_epi16(128);
+  auto field = [&](__m128i a, __m128i b, __m128i sh) {
+    return _mm_packs_epi32(_mm_and_si128(_mm_srl_epi32(a, sh), ff),
+                           _mm_and_si128(_mm_srl_epi32(b, sh), ff));
+  };
+  int i = 0;
+  for (; i + 8 <= safe; i += 8) {
+    const std::uint8_t *g = base + static_cast<size_t>(i) * k * 4;
+    __m128i a, b;
+    if (k == 1) {
+      a = _mm_loadu_si128(reinterpret_cast<const __m128i *>(g));
+      b = _mm_loadu_si128(reinterpret_cast<const __m128i *>(g + 16));
+    } else { // every other macropixel: lanes 0 and 2 of each load
+      auto even = [](const std::uint8_t *s0, const std::uint8_t *s1) {
+        const __m128i v0 = _mm_shuffle_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i *>(s0)),
+                                             _MM_SHUFFLE(3, 1, 2, 0));
+        const __m128i v1 = _mm_shuffle_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i *>(s1)),
+                                             _MM_SHUFFLE(3, 1, 2, 0));
+        return _mm_unpacklo_epi64(v0, v1);
+      };
+      a = even(g, g + 16);
+      b = even(g + 32, g + 48);
+    }
+    const __m128i U = _mm_sub_epi16(field(a, b, sU), k128);
+    const __m128i V = _mm_sub_epi16(field(a, b, sV), k128);
+    conv(_mm_sub_epi16(field(a, b, sY0), k16), U, V, p[0] + i, p[1] + i, p[2] + i);
+    conv(_mm_sub_epi16(field(a, b, sY1), k16), U, V, q[0] + i, q[1] + i, q[2] + i);
+  }
+  return i;
+}
+
 // The mask of a YUV view: each sampled pixel converted to RGB (YuvMatrix, nearest chroma) into
 // planes, then the same SIMD tests as maskRgb (the colour test, and the dark rule on the 2x2
 // block sums). The same mask as testing each pixel's pixelRgb colour (test_green_mask).
 void maskYuv(const ImageView &img, const GreenTest &test, const cv::Rect &roi, int step,
              cv::Mat &mask, bool simd) {
   constexpr int kChunk = 256;
-  alignas(16) std::uint8_t pr[kChunk], pg[kChunk], pb[kChunk];
-  alignas(16) std::uint8_t qr[kChunk], qg[kChunk], qb[kChunk];
+  // Planes of the samples (x, y), (x + 1, y), (x, y1), (x + 1, y1).
+  alignas(16) std::uint8_t planes[4][3][kChunk];
   alignas(16) std::uint16_t sr[kChunk], sg[kChunk], sb[kChunk];
   const bool vec = simd && cpuHasAvx2();
   const bool dark = test.dark_max4 > 0;
   const YuvMatrix m(img.bt709);
+  const YuvToRgb8 conv(m);
   const YuvRows rows(img);
   const int x_max = img.width - 1;
+  const bool pairs = simd && rows.packed && (step == 2 || step == 4) && roi.x % 2 == 0;
+  // Row yy's samples at x (into P) and, with right, at x + 1 (into Q).
+  auto rowPlanes = [&](int yy, int x0, int n, int P, int Q, bool right) {
+    std::uint8_t *p[3] = {planes[P][0], planes[P][1], planes[P][2]};
+    std::uint8_t *q[3] = {planes[Q][0], planes[Q][1], planes[Q][2]};
+    int done = pairs ? packedPairRgb(rows, conv, yy, x0, step, img.width, n, p, q) : 0;
+    if (done < n) {
+      yuvSamplesRgb(rows, m, yy, x0 + done * step, step, x_max, n - done, p[0] + done, p[1] + done,
+                    p[2] + done);
+      if (right)
+        yuvSamplesRgb(rows, m, yy, x0 + done * step + 1, step, x_max, n - done, q[0] + done,
+                      q[1] + done, q[2] + done);
+    }
+  };
   for (int j = 0; j < mask.rows; ++j) {
     const int y = roi.y + j * step, y1 = std::min(y + 1, img.height - 1);
     std::uint8_t *out = mask.ptr<std::uint8_t>(j);
     for (int i0 = 0; i0 < mask.cols; i0 += kChunk) {
       const int n = std::min(kChunk, mask.cols - i0);
       const int x0 = roi.x + i0 * step;
-      yuvSamplesRgb(rows, m, y, x0, step, x_max, n, pr, pg, pb);
+      rowPlanes(y, x0, n, 0, 1, dark);
       if (vec)
-        greenRunAvx2(test, pr, pg, pb, n, out + i0);
+        greenRunAvx2(test, planes[0][0], planes[0][1], planes[0][2], n, out + i0);
       else
-        greenRun(test, pr, pg, pb, n, out + i0);
+        greenRun(test, planes[0][0], planes[0][1], planes[0][2], n, out + i0);
       if (!dark)
         continue;
+      rowPlanes(y1, x0, n, 2, 3, true);
       for (int i = 0; i < n; ++i) {
-        sr[i] = pr[i];
-        sg[i] = pg[i];
-        sb[i] = pb[i];
-      }
-      const int ys[3] = {y, y1, y1}, dx[3] = {1, 0, 1};
-      for (int k = 0; k < 3; ++k) {
-        yuvSamplesRgb(rows, m, ys[k], x0 + dx[k], step, x_max, n, qr, qg, qb);
-        for (int i = 0; i < n; ++i) {
-          sr[i] = static_cast<std::uint16_t>(sr[i] + qr[i]);
-          sg[i] = static_cast<std::uint16_t>(sg[i] + qg[i]);
-          sb[i] = static_cast<std::uint16_t>(sb[i] + qb[i]);
-        }
+        sr[i] = static_cast<std::uint16_t>(planes[0][0][i] + planes[1][0][i] + planes[2][0][i] +
+                                           planes[3][0][i]);
+        sg[i] = static_cast<std::uint16_t>(planes[0][1][i] + planes[1][1][i] + planes[2][1][i] +
+                                           planes[3][1][i]);
+        sb[i] = static_cast<std::uint16_t>(planes[0][2][i] + planes[1][2][i] + planes[2][2][i] +
+                                           planes[3][2][i]);
       }
       greenDarkRun(test, sr, sg, sb, n, out + i0);
     }

@@ -56,8 +56,36 @@ using namespace sf::ring;
 
 namespace {
 
+// RING_BENCH_FORMAT=uyvy|i420|nv12 (diagnosis): every detector of the run reads its frames in
+// that camera format, converted from the rendered BGR (the conversion then counts in the
+// timing tables; the accuracy tables are what matters in such a run).
+PixelLayout g_format = PixelLayout::BGR;
 ImageView viewOf(const cv::Mat &m) {
-  return sftest::packedView(m, PixelLayout::BGR);
+  if (g_format == PixelLayout::BGR || m.type() != CV_8UC3)
+    return sftest::packedView(m, PixelLayout::BGR);
+  // The view lives until the next call (each detect() call reads its frame before the next).
+  static thread_local std::vector<std::uint8_t> buf;
+  ImageView v;
+  v.layout = g_format;
+  v.width = m.cols;
+  v.height = m.rows;
+  if (g_format == PixelLayout::UYVY) {
+    buf = sftest::toUyvy(m, m.cols * 2);
+    v.plane[0] = buf.data();
+    v.stride[0] = m.cols * 2;
+    return v;
+  }
+  int ys = 0, cs = 0;
+  buf = g_format == PixelLayout::I420 ? sftest::toI420(m, ys, cs) : sftest::toNv12(m, ys, cs);
+  v.plane[0] = buf.data();
+  v.stride[0] = ys;
+  v.plane[1] = buf.data() + static_cast<size_t>(ys) * m.rows;
+  v.stride[1] = cs;
+  if (g_format == PixelLayout::I420) {
+    v.plane[2] = v.plane[1] + static_cast<size_t>(cs) * ((m.rows + 1) / 2);
+    v.stride[2] = cs;
+  }
+  return v;
 }
 
 // --seed N: the RANSAC seed of every detector of the run (the detector's default otherwise).
@@ -431,6 +459,18 @@ int main(int argc, char **argv) {
       profileFrames = std::atoi(argv[++i]);
       profileBackground = true;
     }
+  }
+  if (const char *f = std::getenv("RING_BENCH_FORMAT")) {
+    if (std::strcmp(f, "uyvy") == 0)
+      g_format = PixelLayout::UYVY;
+    else if (std::strcmp(f, "i420") == 0)
+      g_format = PixelLayout::I420;
+    else if (std::strcmp(f, "nv12") == 0)
+      g_format = PixelLayout::NV12;
+    if (g_format != PixelLayout::BGR)
+      std::printf("RING_BENCH_FORMAT=%s: every frame converted to it before detection (the "
+                  "timing tables include the conversion)\n",
+                  f);
   }
   if (profileFrames > 0) {
     // Profiling (e.g. valgrind --tool=callgrind --toggle-collect='*RingDetector::detect*'):
@@ -1047,7 +1087,7 @@ int main(int argc, char **argv) {
       i420 = sftest::toI420(fr.bgr, ys, cs);
       nv12 = sftest::toNv12(fr.bgr, ys2, cs2);
       ImageView v[4];
-      v[0] = viewOf(fr.bgr);
+      v[0] = sftest::packedView(fr.bgr, PixelLayout::BGR);
       v[1].layout = PixelLayout::UYVY;
       v[1].plane[0] = uyvy.data();
       v[1].stride[0] = W * 2;

@@ -197,7 +197,11 @@ struct YuvFrame {
       crows = ch;
       cplanes = 1;
     }
-    buf.resize(static_cast<size_t>(ys) * h + static_cast<size_t>(cs) * crows * cplanes);
+    // A packed frame's buffer ends with its last macropixel (no padding after the last row), so
+    // that a read past a row's end shows under valgrind.
+    buf.resize(cplanes == 0
+                   ? static_cast<size_t>(ys) * (h - 1) + static_cast<size_t>(cw) * 4
+                   : static_cast<size_t>(ys) * h + static_cast<size_t>(cs) * crows * cplanes);
     for (size_t k = 0; k < buf.size(); ++k)
       buf[k] = static_cast<std::uint8_t>(any(rng));
     view.plane[0] = buf.data();
@@ -313,7 +317,7 @@ TEST(GreenMask, YuvLayoutsMatchThePerPixelReference) {
       for (const GreenThresholds *t : {&plain_t, &dark_t}) {
         const GreenTest test(*t);
         for (const int step : {1, 2, 4})
-          for (const int x0 : {0, 1, 3})
+          for (const int x0 : {0, 1, 2, 3})
             for (const bool simd : {false, true}) {
               const cv::Rect roi(x0, 0, std::max(0, width - x0), height);
               if (roi.width == 0)
