@@ -235,11 +235,13 @@ double rms(const std::vector<double> &v) {
   return v.empty() ? NAN : std::sqrt(s / v.size());
 }
 
-// Baseline: cv::fitEllipse on the raw (integer, full-resolution) contour of each band edge.
+// Baseline: cv::fitEllipse on the raw (integer, full-resolution) contour of each band edge (of
+// the BGR frame, also in a RING_BENCH_FORMAT run).
 bool baselineCentre(const cv::Mat &bgr, const sf::CameraModel &cam, double D, double w,
                     std::vector<cv::Vec3d> &centres, std::vector<cv::Point2d> &px) {
   cv::Mat mask;
-  greenMask(viewOf(bgr), GreenThresholds(), cv::Rect(0, 0, bgr.cols, bgr.rows), 1, mask);
+  greenMask(sftest::packedView(bgr, PixelLayout::BGR), GreenThresholds(),
+            cv::Rect(0, 0, bgr.cols, bgr.rows), 1, mask);
   std::vector<BandCandidate> c;
   findBandCandidates(mask, 1, {0, 0}, BandRules(), c);
   centres.clear();
