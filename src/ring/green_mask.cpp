@@ -674,10 +674,17 @@ void maskYuv(const ImageView &img, const GreenTest &test, const cv::Rect &roi, i
   }
 }
 
+// Smallest luma step (8-bit DN) across an odd 4:2:2 pixel that places its chroma (greennessYuv):
+// ~5x the noise of a difference of two luma samples at the benchmark's 2 DN sensor noise. Chosen
+// on the benchmark's arm scenes in UYVY over five RANSAC seeds from 4, 8, 16 and 32 DN and two
+// noise-weighted blends (docs/ringdetect.md, thirteenth session).
+constexpr int kGuideMinStep = 8;
+
 // Greenness (and, with edge, greenness + luma_weight x darkness) of a YUV view over roi: the
 // chroma bilinearly interpolated at each luma sample (co-sited with even luma columns; 4:2:0
-// chroma rows between luma rows), clamped at the chroma plane's borders. One pass computes the
-// chroma once for both images, row pointers instead of a layout switch per sample.
+// chroma rows between luma rows), clamped at the chroma plane's borders; in packed 4:2:2 the odd
+// columns' chroma placed by the luma step instead (below). One pass computes the chroma once for
+// both images, row pointers instead of a layout switch per sample.
 void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &green,
                   cv::Mat *edge) {
   // 2G - R - B of the YUV -> RGB matrix: the luma terms cancel, only chroma is left.
@@ -711,23 +718,37 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
         qe[i] = g + static_cast<float>(luma_weight * (255.0 - mean));
       }
     };
-    // Pixel i in general: fx is a multiple of 0.5, so ax is 0 or 0.5, and (1 - ax) a + ax b is
-    // exactly a or (a + b) / 2 (small integers); the rows' weights then give the bilinear value.
+    // Packed 4:2:2: chroma is horizontal only at half resolution, luma at full. Where two
+    // colours mix in odd pixel x (an edge between chroma columns c = x / 2 and c + 1), the luma
+    // tells how much of each: t = (Y(x) - Y(x-1)) / (Y(x+1) - Y(x-1)), and for a mix that is linear
+    // in the colour, chroma(c) + t (chroma(c+1) - chroma(c)) is the pixel's own chroma. Only where
+    // the luma step is clear of the noise (kGuideMinStep); elsewhere t = 1/2, the bilinear value.
+    const bool guide = rows.packed;
+    auto weight = [&](int x) { // x odd, x + 1 inside the row
+      const int yl = ly[(x - 1) * rows.y_es], ym = ly[x * rows.y_es], yr = ly[(x + 1) * rows.y_es];
+      if (!guide || std::abs(yr - yl) < kGuideMinStep)
+        return 0.5;
+      return std::clamp(static_cast<double>(ym - yl) / (yr - yl), 0.0, 1.0);
+    };
+    // Pixel i in general: fx is a multiple of 0.5, so ax is 0 or 0.5 and (1 - ax) a + ax b is
+    // exactly a or a + (b - a) / 2 (small integers); the rows' weights then give the bilinear
+    // value.
     auto pixel = [&](int i) {
       const double fx = std::clamp((roi.x + i) * 0.5, 0.0, double(cw - 1));
       const int x0 = static_cast<int>(fx), x1 = std::min(x0 + 1, cw - 1);
       const int c0 = x0 * rows.ces, c1 = x1 * rows.ces;
       double hu0 = u0[c0], hu1 = u1[c0], hv0 = v0[c0], hv1 = v1[c0];
       if (fx != x0) {
-        hu0 = 0.5 * (u0[c0] + u0[c1]);
-        hu1 = 0.5 * (u1[c0] + u1[c1]);
-        hv0 = 0.5 * (v0[c0] + v0[c1]);
-        hv1 = 0.5 * (v1[c0] + v1[c1]);
+        const double t = weight(roi.x + i);
+        hu0 += t * (u0[c1] - u0[c0]);
+        hu1 += t * (u1[c1] - u1[c0]);
+        hv0 += t * (v0[c1] - v0[c0]);
+        hv1 += t * (v1[c1] - v1[c0]);
       }
       store(i, wa * hu0 + ay * hu1, wa * hv0 + ay * hv1);
     };
     // The same values two pixels at a time where an even pixel and the odd one after it lie
-    // inside the chroma plane (chroma column c and c + 1): no clamps, no branch.
+    // inside the chroma plane (chroma column c and c + 1): no clamps.
     int i = 0;
     if (roi.x % 2 != 0)
       pixel(i++);
@@ -735,8 +756,9 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
       const int c0 = (roi.x + i) / 2 * rows.ces, c1 = c0 + rows.ces;
       const int a0 = u0[c0], a1 = u1[c0], b0 = v0[c0], b1 = v1[c0];
       store(i, wa * a0 + ay * a1, wa * b0 + ay * b1);
-      store(i + 1, wa * (0.5 * (a0 + u0[c1])) + ay * (0.5 * (a1 + u1[c1])),
-            wa * (0.5 * (b0 + v0[c1])) + ay * (0.5 * (b1 + v1[c1])));
+      const double t = weight(roi.x + i + 1);
+      store(i + 1, wa * (a0 + t * (u0[c1] - a0)) + ay * (a1 + t * (u1[c1] - a1)),
+            wa * (b0 + t * (v0[c1] - b0)) + ay * (b1 + t * (v1[c1] - b1)));
     }
     for (; i < roi.width; ++i)
       pixel(i);

@@ -247,8 +247,19 @@ struct YuvFrame {
   }
 };
 
-// Chroma at continuous chroma-grid coordinates, bilinear, clamped: the reference arithmetic.
-void chromaBilinearRef(const ImageView &v, double fx, double fy, double &u, double &vv) {
+int lumaRef(const ImageView &v, int x, int y) {
+  const std::uint8_t *row = v.plane[0] + static_cast<size_t>(y) * v.stride[0];
+  if (v.layout == PixelLayout::UYVY)
+    return row[2 * x + 1];
+  if (v.layout == PixelLayout::YUY2)
+    return row[2 * x];
+  return row[x];
+}
+
+// Chroma at continuous chroma-grid coordinates, bilinear, clamped (the reference arithmetic;
+// luma-placed at packed 4:2:2's odd columns).
+void chromaBilinearRef(const ImageView &v, double fx, double fy, double &u, double &vv,
+                       bool guide = true) {
   const bool packed = v.layout == PixelLayout::UYVY || v.layout == PixelLayout::YUY2;
   const int cw = (v.width + 1) / 2, ch = packed ? v.height : (v.height + 1) / 2;
   fx = std::clamp(fx, 0.0, double(cw - 1));
@@ -282,17 +293,20 @@ void chromaBilinearRef(const ImageView &v, double fx, double fy, double &u, doub
   at(x1, y0, u10, v10);
   at(x0, y1, u01, v01);
   at(x1, y1, u11, v11);
+  // Packed 4:2:2 at an odd column between two chroma columns: the luma step places the chroma
+  // (t, the odd pixel's share of the right-hand colour) where it is at least 8 DN.
+  double t = ax;
+  if (guide && packed && ax != 0) {
+    const int x = 2 * x0 + 1, y = static_cast<int>(fy);
+    const int yl = lumaRef(v, x - 1, y), ym = lumaRef(v, x, y), yr = lumaRef(v, x + 1, y);
+    if (std::abs(yr - yl) >= 8)
+      t = std::clamp(static_cast<double>(ym - yl) / (yr - yl), 0.0, 1.0);
+    u = (1 - ay) * (u00 + t * (u10 - u00)) + ay * (u01 + t * (u11 - u01));
+    vv = (1 - ay) * (v00 + t * (v10 - v00)) + ay * (v01 + t * (v11 - v01));
+    return;
+  }
   u = (1 - ay) * ((1 - ax) * u00 + ax * u10) + ay * ((1 - ax) * u01 + ax * u11);
   vv = (1 - ay) * ((1 - ax) * v00 + ax * v10) + ay * ((1 - ax) * v01 + ax * v11);
-}
-
-int lumaRef(const ImageView &v, int x, int y) {
-  const std::uint8_t *row = v.plane[0] + static_cast<size_t>(y) * v.stride[0];
-  if (v.layout == PixelLayout::UYVY)
-    return row[2 * x + 1];
-  if (v.layout == PixelLayout::YUY2)
-    return row[2 * x];
-  return row[x];
 }
 
 } // namespace
@@ -383,6 +397,51 @@ TEST(GreenMask, YuvLayoutsMatchThePerPixelReference) {
       EXPECT_EQ(gbad, 0) << "layout " << static_cast<int>(l) << " width " << width;
       EXPECT_EQ(ebad, 0) << "layout " << static_cast<int>(l) << " width " << width;
     }
+}
+
+// Packed 4:2:2 keeps chroma at every other column. Where a band edge falls between two chroma
+// columns, the odd pixel's chroma placed by its luma step (greennessYuv) is that pixel's own
+// mix of the two colours; bilinear interpolation gives it half of each whatever the mix. On a
+// rendered scene's band edges (UYVY from the RGB frame, chroma point-sampled at the even
+// columns) the placed greenness must be at least twice as close to the RGB greenness as the
+// bilinear one (exact for a two-colour mix up to the 8-bit rounding of Y, U and V).
+TEST(GreenMask, LumaPlacesThePacked422ChromaAtBandEdges) {
+  const cv::Mat rgb = sftest::renderScene(smallScene(), nullptr);
+  const int W = rgb.cols, H = rgb.rows;
+  cv::Mat ref, inner, outer;
+  greenMask(viewOf(rgb, PixelLayout::RGB), GreenThresholds(), cv::Rect(0, 0, W, H), 1, ref);
+  cv::erode(ref, inner, cv::Mat(), cv::Point(-1, -1), 2);
+  cv::dilate(ref, outer, cv::Mat(), cv::Point(-1, -1), 2);
+  const cv::Mat zone = outer & ~inner; // the band edges, 2 px either side
+  ASSERT_GT(cv::countNonZero(zone), 500);
+  std::vector<std::uint8_t> uyvy = sftest::toUyvy(rgb, W * 2);
+  ImageView v;
+  v.layout = PixelLayout::UYVY;
+  v.width = W;
+  v.height = H;
+  v.plane[0] = uyvy.data();
+  v.stride[0] = W * 2;
+  cv::Mat gref, g;
+  greenness(viewOf(rgb, PixelLayout::RGB), cv::Rect(0, 0, W, H), gref);
+  greenness(v, cv::Rect(0, 0, W, H), g);
+  const double ku = -(2 * 0.3918 + 2.0172), kv = -(2 * 0.8130 + 1.5960);
+  double placed = 0, bilinear = 0;
+  int n = 0;
+  for (int y = 0; y < H; ++y)
+    for (int x = 1; x + 1 < W; x += 2) { // the odd columns, where the two differ
+      if (!zone.at<std::uint8_t>(y, x))
+        continue;
+      double u, vv;
+      chromaBilinearRef(v, x * 0.5, y, u, vv, false);
+      const double gb = ku * (u - 128.0) + kv * (vv - 128.0);
+      placed += std::abs(g.at<float>(y, x) - gref.at<float>(y, x));
+      bilinear += std::abs(gb - gref.at<float>(y, x));
+      ++n;
+    }
+  ASSERT_GT(n, 200);
+  std::printf("odd band-edge pixels %d: mean |greenness - RGB| placed %.2f, bilinear %.2f\n", n,
+              placed / n, bilinear / n);
+  EXPECT_LT(placed, 0.5 * bilinear);
 }
 
 // The sub-pixel edge search's image: greenness + w x (255 - (R + G + B) / 3) in every RGB

@@ -140,9 +140,10 @@ GST_START_TEST(test_pixels_only_and_formats) {
     gst_harness_teardown(h);
   }
   {
-    /* UYVY straight from a capture card. KNOWN LIMITATION (docs/ringdetect.md): with chroma
-     * at half horizontal resolution the side-on base ring of this scene is lost, so only
-     * "at least all but one" is checked here. */
+    /* UYVY straight from a capture card (read in place, chroma at half horizontal resolution):
+     * the same rings as from RGB. (The first element lost the side-on base ring of this scene
+     * in UYVY and this checked "all but one"; the thirteenth session found all three, with and
+     * without greennessYuv's luma-placed chroma.) */
     GstHarness *h = gst_harness_new("ringdetect");
     gchar *caps = caps_string("UYVY", W, H);
     gst_harness_set_src_caps_str(h, caps);
@@ -152,8 +153,7 @@ GST_START_TEST(test_pixels_only_and_formats) {
     GstBuffer *out = gst_harness_push_and_pull(h, buf);
     GstSfDetectionMeta *m = gst_buffer_get_sf_detection_meta(out);
     fail_unless(m != NULL);
-    fail_unless(gst_sf_detection_meta_get_n_rings(m) + 1 >= n_rgb);
-    fail_unless(gst_sf_detection_meta_get_n_rings(m) <= n_rgb);
+    fail_unless_equals_int(gst_sf_detection_meta_get_n_rings(m), n_rgb);
     gst_buffer_unref(out);
     gst_harness_teardown(h);
   }
