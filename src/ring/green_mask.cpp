@@ -521,7 +521,7 @@ void yuvSamplesRgb(const YuvRows &rows, const YuvMatrix &m, int y, int x0, int s
   n = std::min(n, kMax);
   const std::uint8_t *ly = rows.lumaRow(y);
   const int cy = rows.v_sub ? y >> 1 : y;
-  const std::uint8_t *cu = rows.uRow(cy), *cv = rows.vRow(cy);
+  const std::uint8_t *row_u = rows.uRow(cy), *row_v = rows.vRow(cy);
   // Gather the samples' bytes. With an even step the chroma column advances by step / 2 per
   // sample, so pointers walk the row; samples past the last column repeat it.
   int i = 0;
@@ -529,7 +529,7 @@ void yuvSamplesRgb(const YuvRows &rows, const YuvMatrix &m, int y, int x0, int s
     const int safe = std::min(n, (x_max - x0) / step + 1);
     const std::uint8_t *py = ly + static_cast<size_t>(x0) * rows.y_es;
     const size_t c0 = static_cast<size_t>(x0 >> 1) * rows.ces;
-    const std::uint8_t *pu = cu + c0, *pv = cv + c0;
+    const std::uint8_t *pu = row_u + c0, *pv = row_v + c0;
     const size_t sy = static_cast<size_t>(step) * rows.y_es,
                  sc = static_cast<size_t>(step / 2) * rows.ces;
     for (; i < safe; ++i, py += sy, pu += sc, pv += sc) {
@@ -542,8 +542,8 @@ void yuvSamplesRgb(const YuvRows &rows, const YuvMatrix &m, int y, int x0, int s
     const int x = std::min(x0 + i * step, x_max);
     const int c = (x >> 1) * rows.ces;
     gy[i] = ly[x * rows.y_es];
-    gu[i] = cu[c];
-    gv[i] = cv[c];
+    gu[i] = row_u[c];
+    gv[i] = row_v[c];
   }
   const YuvToRgb8 conv(m);
   i = 0;

@@ -107,7 +107,9 @@ void greenMaskInTiles(const ImageView &img, const GreenThresholds &t, int step, 
 // "Greenness" 2G - R - B (float, full resolution) over roi: linear in the pixel colour, so an
 // anti-aliased edge crosses the mid-level between band and background exactly at the edge. For
 // YUV input it is computed from the chroma planes, bilinearly interpolated at each luma sample
-// with the layout's chroma siting.
+// with the layout's chroma siting; in packed 4:2:2 (UYVY, YUY2) an odd column's chroma is
+// instead placed between its two chroma samples by the luma step across the pixel, where that
+// step is at least 8 DN (an edge pixel's own mix of the two colours; green_mask.cpp).
 void greenness(const ImageView &img, const cv::Rect &roi, cv::Mat &out);
 
 // The sub-pixel edge search's image before the blur: greenness plus luma_weight x the darkness
