@@ -56,10 +56,11 @@ using namespace sf::ring;
 
 namespace {
 
-// RING_BENCH_FORMAT=uyvy|i420|nv12 (diagnosis): every detector of the run reads its frames in
-// that camera format, converted from the rendered BGR (the conversion then counts in the
+// RING_BENCH_FORMAT=uyvy|uyvy-filtered|i420|nv12 (diagnosis): every detector of the run reads its
+// frames in that camera format, converted from the rendered BGR (the conversion then counts in the
 // timing tables; the accuracy tables are what matters in such a run).
 PixelLayout g_format = PixelLayout::BGR;
+bool g_filtered = false; // uyvy-filtered: the chroma low-passed [1 2 1] / 4 before subsampling
 ImageView viewOf(const cv::Mat &m) {
   if (g_format == PixelLayout::BGR || m.type() != CV_8UC3)
     return sftest::packedView(m, PixelLayout::BGR);
@@ -70,7 +71,7 @@ ImageView viewOf(const cv::Mat &m) {
   v.width = m.cols;
   v.height = m.rows;
   if (g_format == PixelLayout::UYVY) {
-    buf = sftest::toUyvy(m, m.cols * 2);
+    buf = sftest::toUyvy(m, m.cols * 2, g_filtered);
     v.plane[0] = buf.data();
     v.stride[0] = m.cols * 2;
     return v;
@@ -463,7 +464,8 @@ int main(int argc, char **argv) {
     }
   }
   if (const char *f = std::getenv("RING_BENCH_FORMAT")) {
-    if (std::strcmp(f, "uyvy") == 0)
+    g_filtered = std::strcmp(f, "uyvy-filtered") == 0;
+    if (std::strcmp(f, "uyvy") == 0 || g_filtered)
       g_format = PixelLayout::UYVY;
     else if (std::strcmp(f, "i420") == 0)
       g_format = PixelLayout::I420;

@@ -319,7 +319,7 @@ inline std::uint8_t q8(double x) {
 }
 } // namespace
 
-std::vector<std::uint8_t> toUyvy(const cv::Mat &rgb, int stride) {
+std::vector<std::uint8_t> toUyvy(const cv::Mat &rgb, int stride, bool filter_chroma) {
   const int W = rgb.cols, H = rgb.rows;
   std::vector<std::uint8_t> buf(static_cast<size_t>(stride) * H, 0);
   for (int j = 0; j < H; ++j)
@@ -328,6 +328,13 @@ std::vector<std::uint8_t> toUyvy(const cv::Mat &rgb, int stride) {
       rgbToYuv(rgb.at<cv::Vec3b>(j, i), y0, u0, v0);
       if (i + 1 < W)
         rgbToYuv(rgb.at<cv::Vec3b>(j, i + 1), y1, u1, v1);
+      if (filter_chroma) { // [1 2 1] / 4 around the even sample, edges repeated
+        double yl, ul, vl, yr, ur, vr;
+        rgbToYuv(rgb.at<cv::Vec3b>(j, std::max(0, i - 1)), yl, ul, vl);
+        rgbToYuv(rgb.at<cv::Vec3b>(j, std::min(W - 1, i + 1)), yr, ur, vr);
+        u0 = 0.25 * ul + 0.5 * u0 + 0.25 * ur;
+        v0 = 0.25 * vl + 0.5 * v0 + 0.25 * vr;
+      }
       std::uint8_t *p = &buf[static_cast<size_t>(j) * stride + i * 2];
       p[0] = q8(u0); // co-sited with the even sample
       p[1] = q8(y0);

@@ -62,7 +62,10 @@ std::vector<SceneRing> armRings(const cv::Vec3d &base_center, const cv::Vec3d &d
                                 double spacing, double bend_deg, const cv::Vec3d &bend_axis);
 
 // Packs an RGB image into other layouts (for the colour-format tests).
-std::vector<std::uint8_t> toUyvy(const cv::Mat &rgb, int stride);
+// UYVY (BT.601, limited range) with the chroma of each even column: that pixel's own
+// (filter_chroma false) or [1 2 1] / 4 over it and its neighbours (as capture hardware
+// low-passes before subsampling).
+std::vector<std::uint8_t> toUyvy(const cv::Mat &rgb, int stride, bool filter_chroma = false);
 std::vector<std::uint8_t> toI420(const cv::Mat &rgb, int &ystride, int &cstride);
 std::vector<std::uint8_t> toNv12(const cv::Mat &rgb, int &ystride, int &cstride);
 

@@ -402,9 +402,9 @@ TEST(GreenMask, YuvLayoutsMatchThePerPixelReference) {
 // Packed 4:2:2 keeps chroma at every other column. Where a band edge falls between two chroma
 // columns, the odd pixel's chroma placed by its luma step (greennessYuv) is that pixel's own
 // mix of the two colours; bilinear interpolation gives it half of each whatever the mix. On a
-// rendered scene's band edges (UYVY from the RGB frame, chroma point-sampled at the even
-// columns) the placed greenness must be at least twice as close to the RGB greenness as the
-// bilinear one (exact for a two-colour mix up to the 8-bit rounding of Y, U and V).
+// rendered scene's band edges (UYVY from the RGB frame) the placed greenness must be at least
+// twice as close to the RGB greenness as the bilinear one (exact for a two-colour mix up to the
+// 8-bit rounding of Y, U and V).
 TEST(GreenMask, LumaPlacesThePacked422ChromaAtBandEdges) {
   const cv::Mat rgb = sftest::renderScene(smallScene(), nullptr);
   const int W = rgb.cols, H = rgb.rows;
@@ -414,34 +414,42 @@ TEST(GreenMask, LumaPlacesThePacked422ChromaAtBandEdges) {
   cv::dilate(ref, outer, cv::Mat(), cv::Point(-1, -1), 2);
   const cv::Mat zone = outer & ~inner; // the band edges, 2 px either side
   ASSERT_GT(cv::countNonZero(zone), 500);
-  std::vector<std::uint8_t> uyvy = sftest::toUyvy(rgb, W * 2);
-  ImageView v;
-  v.layout = PixelLayout::UYVY;
-  v.width = W;
-  v.height = H;
-  v.plane[0] = uyvy.data();
-  v.stride[0] = W * 2;
-  cv::Mat gref, g;
+  cv::Mat gref;
   greenness(viewOf(rgb, PixelLayout::RGB), cv::Rect(0, 0, W, H), gref);
-  greenness(v, cv::Rect(0, 0, W, H), g);
   const double ku = -(2 * 0.3918 + 2.0172), kv = -(2 * 0.8130 + 1.5960);
-  double placed = 0, bilinear = 0;
-  int n = 0;
-  for (int y = 0; y < H; ++y)
-    for (int x = 1; x + 1 < W; x += 2) { // the odd columns, where the two differ
-      if (!zone.at<std::uint8_t>(y, x))
-        continue;
-      double u, vv;
-      chromaBilinearRef(v, x * 0.5, y, u, vv, false);
-      const double gb = ku * (u - 128.0) + kv * (vv - 128.0);
-      placed += std::abs(g.at<float>(y, x) - gref.at<float>(y, x));
-      bilinear += std::abs(gb - gref.at<float>(y, x));
-      ++n;
-    }
-  ASSERT_GT(n, 200);
-  std::printf("odd band-edge pixels %d: mean |greenness - RGB| placed %.2f, bilinear %.2f\n", n,
-              placed / n, bilinear / n);
-  EXPECT_LT(placed, 0.5 * bilinear);
+  // Chroma point-sampled at the even columns, and low-passed [1 2 1] / 4 first (as capture
+  // hardware does): for an edge within the odd pixel, chroma(c) + t (chroma(c+1) - chroma(c))
+  // is its own chroma in both cases (the filter adds t/4 of the step to chroma(c) and takes
+  // (1 - t)/4 from chroma(c+1)).
+  for (const bool filtered : {false, true}) {
+    std::vector<std::uint8_t> uyvy = sftest::toUyvy(rgb, W * 2, filtered);
+    ImageView v;
+    v.layout = PixelLayout::UYVY;
+    v.width = W;
+    v.height = H;
+    v.plane[0] = uyvy.data();
+    v.stride[0] = W * 2;
+    cv::Mat g;
+    greenness(v, cv::Rect(0, 0, W, H), g);
+    double placed = 0, bilinear = 0;
+    int n = 0;
+    for (int y = 0; y < H; ++y)
+      for (int x = 1; x + 1 < W; x += 2) { // the odd columns, where the two differ
+        if (!zone.at<std::uint8_t>(y, x))
+          continue;
+        double u, vv;
+        chromaBilinearRef(v, x * 0.5, y, u, vv, false);
+        const double gb = ku * (u - 128.0) + kv * (vv - 128.0);
+        placed += std::abs(g.at<float>(y, x) - gref.at<float>(y, x));
+        bilinear += std::abs(gb - gref.at<float>(y, x));
+        ++n;
+      }
+    ASSERT_GT(n, 200);
+    std::printf("%s chroma, odd band-edge pixels %d: mean |greenness - RGB| placed %.2f, "
+                "bilinear %.2f\n",
+                filtered ? "filtered" : "point-sampled", n, placed / n, bilinear / n);
+    EXPECT_LT(placed, 0.5 * bilinear) << filtered;
+  }
 }
 
 // The sub-pixel edge search's image: greenness + w x (255 - (R + G + B) / 3) in every RGB
