@@ -61,32 +61,39 @@ namespace {
 // timing tables; the accuracy tables are what matters in such a run).
 PixelLayout g_format = PixelLayout::BGR;
 bool g_filtered = false; // uyvy-filtered: the chroma low-passed [1 2 1] / 4 before subsampling
-ImageView viewOf(const cv::Mat &m) {
-  if (g_format == PixelLayout::BGR || m.type() != CV_8UC3)
+
+// A view of the BGR frame m converted to layout (BGR: m itself), its bytes in buf.
+ImageView convertedView(const cv::Mat &m, PixelLayout layout, bool filtered,
+                        std::vector<std::uint8_t> &buf) {
+  if (layout == PixelLayout::BGR || m.type() != CV_8UC3)
     return sftest::packedView(m, PixelLayout::BGR);
-  // The view lives until the next call (each detect() call reads its frame before the next).
-  static thread_local std::vector<std::uint8_t> buf;
   ImageView v;
-  v.layout = g_format;
+  v.layout = layout;
   v.width = m.cols;
   v.height = m.rows;
-  if (g_format == PixelLayout::UYVY) {
-    buf = sftest::toUyvy(m, m.cols * 2, g_filtered);
+  if (layout == PixelLayout::UYVY) {
+    buf = sftest::toUyvy(m, m.cols * 2, filtered);
     v.plane[0] = buf.data();
     v.stride[0] = m.cols * 2;
     return v;
   }
   int ys = 0, cs = 0;
-  buf = g_format == PixelLayout::I420 ? sftest::toI420(m, ys, cs) : sftest::toNv12(m, ys, cs);
+  buf = layout == PixelLayout::I420 ? sftest::toI420(m, ys, cs) : sftest::toNv12(m, ys, cs);
   v.plane[0] = buf.data();
   v.stride[0] = ys;
   v.plane[1] = buf.data() + static_cast<size_t>(ys) * m.rows;
   v.stride[1] = cs;
-  if (g_format == PixelLayout::I420) {
+  if (layout == PixelLayout::I420) {
     v.plane[2] = v.plane[1] + static_cast<size_t>(cs) * ((m.rows + 1) / 2);
     v.stride[2] = cs;
   }
   return v;
+}
+
+ImageView viewOf(const cv::Mat &m) {
+  // The view lives until the next call (each detect() call reads its frame before the next).
+  static thread_local std::vector<std::uint8_t> buf;
+  return convertedView(m, g_format, g_filtered, buf);
 }
 
 // --seed N: the RANSAC seed of every detector of the run (the detector's default otherwise).
@@ -503,19 +510,13 @@ int main(int argc, char **argv) {
     std::vector<RingDetection> det;
     size_t rings = 0;
     int fitted = 0, predicted = 0, altFits = 0, altCarried = 0;
-    std::vector<std::vector<std::uint8_t>> uyvy;
-    if (profileUyvy)
-      for (const cv::Mat &m : frames)
-        uyvy.push_back(sftest::toUyvy(m, m.cols * 2));
+    std::vector<std::vector<std::uint8_t>> uyvy(frames.size());
+    std::vector<ImageView> views;
+    for (size_t fi = 0; fi < frames.size(); ++fi)
+      views.push_back(convertedView(frames[fi], profileUyvy ? PixelLayout::UYVY : PixelLayout::BGR,
+                                    false, uyvy[fi]));
     const double t0 = cpuMs();
-    for (size_t fi = 0; fi < frames.size(); ++fi) {
-      const cv::Mat &m = frames[fi];
-      ImageView v = viewOf(m);
-      if (profileUyvy) {
-        v.layout = PixelLayout::UYVY;
-        v.plane[0] = uyvy[fi].data();
-        v.stride[0] = m.cols * 2;
-      }
+    for (const ImageView &v : views) {
       rd.detect(v, det);
       rings += det.size();
       fitted += rd.stats().edges_fitted;
@@ -1083,34 +1084,12 @@ int main(int argc, char **argv) {
       rd.setCamera(&ren.camera());
       rd.setParams(paramsFor(s, firstPassSpacing));
     }
-    std::vector<std::uint8_t> uyvy, i420, nv12;
+    std::vector<std::uint8_t> bufs[4];
     for (int f = 0; f < (quick ? 10 : 60); ++f) {
       ren.render(f, 0.04 * f, fr, ro);
-      uyvy = sftest::toUyvy(fr.bgr, W * 2);
-      int ys = 0, cs = 0, ys2 = 0, cs2 = 0;
-      i420 = sftest::toI420(fr.bgr, ys, cs);
-      nv12 = sftest::toNv12(fr.bgr, ys2, cs2);
       ImageView v[4];
-      v[0] = sftest::packedView(fr.bgr, PixelLayout::BGR);
-      v[1].layout = PixelLayout::UYVY;
-      v[1].plane[0] = uyvy.data();
-      v[1].stride[0] = W * 2;
-      v[2].layout = PixelLayout::I420;
-      v[2].plane[0] = i420.data();
-      v[2].stride[0] = ys;
-      v[2].plane[1] = i420.data() + static_cast<size_t>(ys) * H;
-      v[2].stride[1] = cs;
-      v[2].plane[2] = v[2].plane[1] + static_cast<size_t>(cs) * ((H + 1) / 2);
-      v[2].stride[2] = cs;
-      v[3].layout = PixelLayout::NV12;
-      v[3].plane[0] = nv12.data();
-      v[3].stride[0] = ys2;
-      v[3].plane[1] = nv12.data() + static_cast<size_t>(ys2) * H;
-      v[3].stride[1] = cs2;
-      for (int k = 1; k < 4; ++k) {
-        v[k].width = W;
-        v[k].height = H;
-      }
+      for (int k = 0; k < 4; ++k)
+        v[k] = convertedView(fr.bgr, fmt[k].layout, false, bufs[k]);
       for (int k = 0; k < 4; ++k) {
         const double t0 = cpuMs();
         rds[k].detect(v[k], det);
