@@ -222,9 +222,12 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
 // lower residual breaking ties. have: w holds the winner's (rejected) fit, kept when no other
 // start is accepted.
 bool RingDetector::refitFromOtherStarts(const ImageView &img, const std::vector<cv::Point2d> &pts,
-                                        bool closed, bool have, EdgeWork &w) {
+                                        bool closed, bool have, EdgeWork &w,
+                                        const EdgeFit *partner) {
   const RingDetectorParams &P = params_;
   starts_.assign(ransac_.alternatives.begin(), ransac_.alternatives.end());
+  if (partner) // the fit to replace may have come from a temporal start, not the RANSAC winner
+    starts_.push_back(ransac_.ellipse);
   RansacParams rp = P.ransac;
   rp.limits = edgeLimits(P.ransac.limits);
   Ellipse all;
@@ -239,7 +242,7 @@ bool RingDetector::refitFromOtherStarts(const ImageView &img, const std::vector<
     alt_work_.contrast.clear();
     stats_.edges_restarted++;
     const bool okA = refineEdge(img, pts, closed, e, P.refine_twice ? 2 : 1, alt_work_);
-    if (!okA || !accepted(alt_work_.fit))
+    if (!okA || !accepted(alt_work_.fit) || (partner && !edgesPair(alt_work_.fit, *partner)))
       continue;
     const double score = alt_work_.fit.inlier_ratio * alt_work_.fit.points;
     if (found && (score < bestScore || (score == bestScore && alt_work_.fit.rms >= bestRms)))
@@ -253,6 +256,33 @@ bool RingDetector::refitFromOtherStarts(const ImageView &img, const std::vector<
     w.closed = alt_work_.closed;
   }
   return found || have;
+}
+
+// Edge w of a band whose other edge (partner) it does not pair with: its RANSAC drawn again (the
+// same draws: the seed comes from its contour) and every start refined; the best accepted fit
+// that pairs replaces w's. False (w unchanged) when none does.
+bool RingDetector::refitToPair(const ImageView &img, EdgeWork &w, const EdgeFit &partner) {
+  const RingDetectorParams &P = params_;
+  if (w.cand < 0 || w.k < 0)
+    return false;
+  const std::vector<cv::Point2d> &pts = cands_[w.cand].edge[w.k];
+  if (pts.size() < 8)
+    return false;
+  und_ = pts;
+  if (have_cam_)
+    undistortEdgePixels(cam_, und_);
+  RansacParams rp = P.ransac;
+  rp.limits = edgeLimits(P.ransac.limits);
+  if (thinRegionForRetry(pts, w))
+    rp.retry_sample_fraction = 0;
+  rng_.seed(edgeSeed(seed_, pts));
+  if (!ransacEllipse(und_, rp, rng_, ransac_))
+    return false;
+  stats_.hypotheses += ransac_.hypotheses;
+  if (!refitFromOtherStarts(img, pts, cands_[w.cand].closed[w.k], false, w, &partner))
+    return false;
+  stats_.pair_refits++;
+  return true;
 }
 
 // Convergence step of the geometric fit of a placement pass (px; the final pass keeps its own).
@@ -455,6 +485,7 @@ void RingDetector::fitCandidateEdges(const ImageView &img, size_t ci) {
     w.pts.clear();
     w.contrast.clear();
     w.cand = static_cast<int>(ci);
+    w.k = k;
     if (fitEdge(img, cands_[ci].edge[k], cands_[ci].closed[k], w))
       ++n_work_;
   }
@@ -1251,10 +1282,24 @@ void RingDetector::detect(const ImageView &img, std::vector<RingDetection> &out)
       // band lies inside one edge's ellipse and outside the other's; both halves of a filled
       // green blob's outline have it inside). Keep the longer arc.
       if (!edgesPair(r.edges[0], r.edges[1])) {
-        if (r.edges[1].arc_fraction * r.edges[1].inlier_ratio >
-            r.edges[0].arc_fraction * r.edges[0].inlier_ratio)
-          r.edges[0] = r.edges[1];
-        r.n_edges = 1;
+        const int worse = r.edges[1].arc_fraction * r.edges[1].inlier_ratio >
+                                  r.edges[0].arc_fraction * r.edges[0].inlier_ratio
+                              ? 0
+                              : 1;
+        // Refit the worse edge to pair (not an edge pooled from several pieces: its points are
+        // not one contour's).
+        bool pooled = false;
+        for (size_t i = 0; i < n_work_ && !pooled; ++i)
+          pooled = static_cast<int>(i) != best[worse] &&
+                   findRoot(edge_group_, static_cast<int>(i)) == best[worse];
+        if (P.pair_refit && P.other_starts && !pooled &&
+            refitToPair(img, work_[best[worse]], r.edges[1 - worse]))
+          r.edges[worse] = work_[best[worse]].fit;
+        else {
+          if (worse == 0)
+            r.edges[0] = r.edges[1];
+          r.n_edges = 1;
+        }
       }
     }
     // A lone edge may still become a band: its other edge predicted and found (poseOf).

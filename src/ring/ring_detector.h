@@ -60,6 +60,12 @@ struct RingDetectorParams {
   // dearer (the green-ish instrument's outlines got refits: 49 -> 73 M instructions per frame);
   // the band-thickness rule below keeps such starts out (14 M with both rules).
   bool other_starts = true;
+  // Two accepted edges of one band that do not pair (edgesPair: sizes too far apart, or the band
+  // on the same side of both): the worse one (shorter arc x inlier ratio) is refined from its
+  // other starts too, and a fit that pairs with the better edge replaces it. The case: an edge-on
+  // band (b/a 0.04) in UYVY with low-passed chroma whose thin edge's fit took a 0.20 arc of a
+  // 1.7x too large ellipse, and the band was lost.
+  bool pair_refit = true;
   // Two edges are one band's only when their semi-major axes are within this ratio: a band's two
   // edge circles are the band width w apart in depth at most, so their images' ratio is >=
   // z / (z + w), above 0.8 down to z = 4 w (12 mm for the default 3 mm band). A candidate
@@ -288,6 +294,7 @@ struct DetectorStats {
   int carried_swaps = 0;         // branch swaps of rings whose other branch was carried
   int dark_retries = 0;          // candidates re-segmented with the dark rule and refitted
   int dark_only = 0;             // candidates only the dark rule's mask has
+  int pair_refits = 0;           // edges refitted to pair with their band's other edge (won)
   BandRejects rejects;
 };
 
@@ -321,6 +328,7 @@ private:
     std::vector<cv::Point2d> pts; // sub-pixel edge points (undistorted)
     std::vector<float> contrast;  // per point: the edge locator's contrast (band-fit weights)
     int cand = -1;
+    int k = -1; // which of its candidate's two edge contours
     bool closed = false;
   };
   bool fitEdge(const ImageView &img, const std::vector<cv::Point2d> &pts, bool closed,
@@ -328,7 +336,8 @@ private:
   bool refineEdge(const ImageView &img, const std::vector<cv::Point2d> &pts, bool closed, Ellipse e,
                   int passes, EdgeWork &out);
   bool refitFromOtherStarts(const ImageView &img, const std::vector<cv::Point2d> &pts, bool closed,
-                            bool have, EdgeWork &w);
+                            bool have, EdgeWork &w, const EdgeFit *partner = nullptr);
+  bool refitToPair(const ImageView &img, EdgeWork &w, const EdgeFit &partner);
   EllipseLimits edgeLimits(EllipseLimits base) const;
   bool accepted(const EdgeFit &f) const;
   double bandWidthPx(const Ellipse &e) const; // over phases_

@@ -26,8 +26,10 @@ struct FrameRing {
 
 // Runs one detector over the benchmark's three frames of the scene: every truth ring of every
 // frame, out[frame][i] for truth ring i.
+// uyvy_filtered: each frame as UYVY with its chroma low-passed before subsampling (toUyvy), read
+// in place, as from a capture card.
 std::vector<std::vector<FrameRing>> runAll(double dist, int k, const RingDetectorParams &base,
-                                           std::uint32_t seed = 0) {
+                                           std::uint32_t seed = 0, bool uyvy_filtered = false) {
   const sf::synth::Scene s = sftest::benchArmScene(dist, k);
   sf::synth::SceneRenderer ren;
   sf::synth::RenderedFrame fr;
@@ -46,7 +48,15 @@ std::vector<std::vector<FrameRing>> runAll(double dist, int k, const RingDetecto
   std::vector<std::vector<FrameRing>> out(3);
   for (int f = 0; f < 3; ++f) {
     ren.render(f, 0.4 * k + 0.04 * f, fr, ro);
-    rd.detect(sftest::packedView(fr.bgr, PixelLayout::BGR), det);
+    ImageView view = sftest::packedView(fr.bgr, PixelLayout::BGR);
+    std::vector<std::uint8_t> uyvy;
+    if (uyvy_filtered) {
+      uyvy = sftest::toUyvy(fr.bgr, fr.bgr.cols * 2, true);
+      view.layout = PixelLayout::UYVY;
+      view.plane[0] = uyvy.data();
+      view.stride[0] = fr.bgr.cols * 2;
+    }
+    rd.detect(view, det);
     // Whatever decided the branch (band edges, previous frame, chain neighbours), the reported
     // image centre is the projection of the reported 3-D centre.
     // A ring without a pose (band fit indeterminate) is reported in pixels: its edges' own
@@ -83,9 +93,9 @@ std::vector<std::vector<FrameRing>> runAll(double dist, int k, const RingDetecto
 
 // The same, truth ring `ring` (by its index along the arm) of each frame.
 std::vector<FrameRing> run(double dist, int k, int ring, const RingDetectorParams &base,
-                           std::uint32_t seed = 0) {
+                           std::uint32_t seed = 0, bool uyvy_filtered = false) {
   std::vector<FrameRing> out(3);
-  const std::vector<std::vector<FrameRing>> all = runAll(dist, k, base, seed);
+  const std::vector<std::vector<FrameRing>> all = runAll(dist, k, base, seed, uyvy_filtered);
   for (int f = 0; f < 3; ++f)
     for (const FrameRing &r : all[f])
       if (r.index == ring)
@@ -367,6 +377,21 @@ TEST(RingFar, EdgeOnBandsThinEdgeIsFittedWithEveryDraw) {
     once.ransac.retry_sample_fraction = 0;
     EXPECT_FALSE(run(c.dist, c.k, 2, once, c.seed)[0].found) << "scene " << c.dist << "/" << c.k;
   }
+}
+
+// The edge-on band of scene 40/2 (b/a 0.04-0.07 at 65 mm) in UYVY with low-passed chroma, frame
+// 0: its thin edge's fit takes 0.20 of the arc of a 1.7x too large ellipse (a 263.6 px for
+// 153.9), which the edge rules accept but which is no partner of the other edge (size ratio).
+// Refitted from its other starts to pair (pair_refit), the band is found with a pose right to 1 %
+// of the distance; without the refit it is lost.
+TEST(RingFar, EdgeThatDoesNotPairIsRefittedToPair) {
+  const FrameRing r = run(40, 2, 2, RingDetectorParams(), 0, true)[0];
+  EXPECT_NEAR(r.z_mm, 65.0, 1.0);
+  EXPECT_TRUE(r.found && r.has_pose);
+  EXPECT_LT(r.err_mm, 0.01 * r.z_mm);
+  RingDetectorParams off;
+  off.pair_refit = false;
+  EXPECT_FALSE(run(40, 2, 2, off, 0, true)[0].found);
 }
 
 // Near-frontal bands at the image border (b/a 0.9-0.95, 40 % visible, 86-95 mm) that the
