@@ -186,18 +186,7 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
       return true;
     }
   }
-  RansacParams rp = P.ransac;
-  rp.limits = edgeLimits(P.ransac.limits);
-  if (!P.other_starts)
-    rp.alternatives = 0;
-  if (thinRegionForRetry(pts, w))
-    rp.retry_sample_fraction = 0;
-  // The draws come from the edge's own contour: its fit does not depend on which other edges
-  // were fitted before it, in this frame or earlier ones (another green object in view, a
-  // temporal start of another edge, the frame count since reset()).
-  rng_.seed(edgeSeed(seed_, pts));
-  const bool drawn = ransacEllipse(und_, rp, rng_, ransac_);
-  stats_.hypotheses += ransac_.hypotheses;
+  const bool drawn = drawEdge(pts, w);
   if (drawn) {
     stats_.edges_fitted++;
     const Ellipse e = ransac_.ellipse;
@@ -210,6 +199,25 @@ bool RingDetector::fitEdge(const ImageView &img, const std::vector<cv::Point2d> 
   }
   const bool have = drawn && !w.pts.empty();
   return P.other_starts ? refitFromOtherStarts(img, pts, closed, have, w) : have;
+}
+
+// RANSAC over und_ (the undistorted contour pts of edge w) into ransac_: the winner and, with
+// other_starts, the runner-ups.
+bool RingDetector::drawEdge(const std::vector<cv::Point2d> &pts, const EdgeWork &w) {
+  const RingDetectorParams &P = params_;
+  RansacParams rp = P.ransac;
+  rp.limits = edgeLimits(P.ransac.limits);
+  if (!P.other_starts)
+    rp.alternatives = 0;
+  if (thinRegionForRetry(pts, w))
+    rp.retry_sample_fraction = 0;
+  // The draws come from the edge's own contour: its fit does not depend on which other edges
+  // were fitted before it, in this frame or earlier ones (another green object in view, a
+  // temporal start of another edge, the frame count since reset()).
+  rng_.seed(edgeSeed(seed_, pts));
+  const bool drawn = ransacEllipse(und_, rp, rng_, ransac_);
+  stats_.hypotheses += ransac_.hypotheses;
+  return drawn;
 }
 
 // The winning RANSAC hypothesis gave no accepted fit (or RANSAC none at all): on a short arc,
@@ -262,7 +270,6 @@ bool RingDetector::refitFromOtherStarts(const ImageView &img, const std::vector<
 // same draws: the seed comes from its contour) and every start refined; the best accepted fit
 // that pairs replaces w's. False (w unchanged) when none does.
 bool RingDetector::refitToPair(const ImageView &img, EdgeWork &w, const EdgeFit &partner) {
-  const RingDetectorParams &P = params_;
   if (w.cand < 0 || w.k < 0)
     return false;
   const std::vector<cv::Point2d> &pts = cands_[w.cand].edge[w.k];
@@ -271,15 +278,8 @@ bool RingDetector::refitToPair(const ImageView &img, EdgeWork &w, const EdgeFit 
   und_ = pts;
   if (have_cam_)
     undistortEdgePixels(cam_, und_);
-  RansacParams rp = P.ransac;
-  rp.limits = edgeLimits(P.ransac.limits);
-  if (thinRegionForRetry(pts, w))
-    rp.retry_sample_fraction = 0;
-  rng_.seed(edgeSeed(seed_, pts));
-  if (!ransacEllipse(und_, rp, rng_, ransac_))
-    return false;
-  stats_.hypotheses += ransac_.hypotheses;
-  if (!refitFromOtherStarts(img, pts, cands_[w.cand].closed[w.k], false, w, &partner))
+  if (!drawEdge(pts, w) ||
+      !refitFromOtherStarts(img, pts, cands_[w.cand].closed[w.k], false, w, &partner))
     return false;
   stats_.pair_refits++;
   return true;

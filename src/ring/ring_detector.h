@@ -338,6 +338,7 @@ private:
   bool refitFromOtherStarts(const ImageView &img, const std::vector<cv::Point2d> &pts, bool closed,
                             bool have, EdgeWork &w, const EdgeFit *partner = nullptr);
   bool refitToPair(const ImageView &img, EdgeWork &w, const EdgeFit &partner);
+  bool drawEdge(const std::vector<cv::Point2d> &pts, const EdgeWork &w);
   EllipseLimits edgeLimits(EllipseLimits base) const;
   bool accepted(const EdgeFit &f) const;
   double bandWidthPx(const Ellipse &e) const; // over phases_
