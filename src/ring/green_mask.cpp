@@ -512,13 +512,14 @@ struct YuvToRgb8 {
   }
 };
 
-// n samples of luma row y at x = min(x0 + i * step, x_max), nearest chroma (as chromaNearest),
-// converted with m into the three planes (YuvToRgb8, 8 at a time).
+// Samples per call of the YUV row kernels (maskYuv's chunk).
+constexpr int kYuvChunk = 256;
+
+// n (<= kYuvChunk) samples of luma row y at x = min(x0 + i * step, x_max), nearest chroma (as
+// chromaNearest), converted with m into the three planes (YuvToRgb8, 8 at a time).
 void yuvSamplesRgb(const YuvRows &rows, const YuvMatrix &m, int y, int x0, int step, int x_max,
                    int n, std::uint8_t *pr, std::uint8_t *pg, std::uint8_t *pb) {
-  constexpr int kMax = 256; // maskYuv's chunk
-  alignas(16) std::uint8_t gy[kMax], gu[kMax], gv[kMax];
-  n = std::min(n, kMax);
+  alignas(16) std::uint8_t gy[kYuvChunk], gu[kYuvChunk], gv[kYuvChunk];
   const std::uint8_t *ly = rows.lumaRow(y);
   const int cy = rows.v_sub ? y >> 1 : y;
   const std::uint8_t *row_u = rows.uRow(cy), *row_v = rows.vRow(cy);
@@ -569,8 +570,8 @@ void yuvSamplesRgb(const YuvRows &rows, const YuvMatrix &m, int y, int x0, int s
 
 // Packed 4:2:2 (UYVY, YUY2) sampled at an even step <= 4 from an even x0: sample x's
 // macropixel holds its luma, its right neighbour's (x + 1) and their shared chroma, so one load
-// gives both. Fills p (at x) and q (at x + 1) for the first samples, in groups of 8, whose
-// x + 1 lies in the row (and, at step 4, whose 16-byte loads do), and returns how many.
+// gives both. Fills p (at x) and, unless q is null, q (at x + 1) for the first samples, in groups
+// of 8, whose x + 1 lies in the row (and, at step 4, whose 16-byte loads do); returns how many.
 int packedPairRgb(const YuvRows &rows, const YuvToRgb8 &conv, int y, int x0, int step, int width,
                   int n, std::uint8_t *const p[3], std::uint8_t *const q[3]) {
   const int k = step / 2; // macropixels per sample
@@ -613,7 +614,8 @@ int packedPairRgb(const YuvRows &rows, const YuvToRgb8 &conv, int y, int x0, int
     const __m128i U = _mm_sub_epi16(field(a, b, sU), k128);
     const __m128i V = _mm_sub_epi16(field(a, b, sV), k128);
     conv(_mm_sub_epi16(field(a, b, sY0), k16), U, V, p[0] + i, p[1] + i, p[2] + i);
-    conv(_mm_sub_epi16(field(a, b, sY1), k16), U, V, q[0] + i, q[1] + i, q[2] + i);
+    if (q)
+      conv(_mm_sub_epi16(field(a, b, sY1), k16), U, V, q[0] + i, q[1] + i, q[2] + i);
   }
   return i;
 }
@@ -623,7 +625,7 @@ int packedPairRgb(const YuvRows &rows, const YuvToRgb8 &conv, int y, int x0, int
 // block sums). The same mask as testing each pixel's pixelRgb colour (test_green_mask).
 void maskYuv(const ImageView &img, const GreenTest &test, const cv::Rect &roi, int step,
              cv::Mat &mask, bool simd) {
-  constexpr int kChunk = 256;
+  constexpr int kChunk = kYuvChunk;
   // Planes of the samples (x, y), (x + 1, y), (x, y1), (x + 1, y1).
   alignas(16) std::uint8_t planes[4][3][kChunk];
   alignas(16) std::uint16_t sr[kChunk], sg[kChunk], sb[kChunk];
@@ -638,7 +640,8 @@ void maskYuv(const ImageView &img, const GreenTest &test, const cv::Rect &roi, i
   auto rowPlanes = [&](int yy, int x0, int n, int P, int Q, bool right) {
     std::uint8_t *p[3] = {planes[P][0], planes[P][1], planes[P][2]};
     std::uint8_t *q[3] = {planes[Q][0], planes[Q][1], planes[Q][2]};
-    int done = pairs ? packedPairRgb(rows, conv, yy, x0, step, img.width, n, p, q) : 0;
+    int done =
+        pairs ? packedPairRgb(rows, conv, yy, x0, step, img.width, n, p, right ? q : nullptr) : 0;
     if (done < n) {
       yuvSamplesRgb(rows, m, yy, x0 + done * step, step, x_max, n - done, p[0] + done, p[1] + done,
                     p[2] + done);
@@ -701,8 +704,10 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
     const int y = roi.y + j;
     const double fy =
         std::clamp(rows.v_sub ? (y - 0.5) * 0.5 : static_cast<double>(y), 0.0, double(ch - 1));
-    const int y0 = static_cast<int>(fy), y1 = std::min(y0 + 1, ch - 1);
+    const int y0 = static_cast<int>(fy);
     const double ay = fy - y0;
+    // The row below only where it has weight (never in 4:2:2, whose chroma rows are the luma's).
+    const int y1 = ay == 0 ? y0 : std::min(y0 + 1, ch - 1);
     const std::uint8_t *u0 = rows.uRow(y0), *u1 = rows.uRow(y1);
     const std::uint8_t *v0 = rows.vRow(y0), *v1 = rows.vRow(y1);
     const std::uint8_t *ly = rows.lumaRow(y);

@@ -64,7 +64,7 @@ struct RingDetectorParams {
   // on the same side of both): the worse one (shorter arc x inlier ratio) is refined from its
   // other starts too, and a fit that pairs with the better edge replaces it. The case: an edge-on
   // band (b/a 0.04) in UYVY with low-passed chroma whose thin edge's fit took a 0.20 arc of a
-  // 1.7x too large ellipse, and the band was lost.
+  // 1.7x too large ellipse, and the band was lost. Needs other_starts.
   bool pair_refit = true;
   // Two edges are one band's only when their semi-major axes are within this ratio: a band's two
   // edge circles are the band width w apart in depth at most, so their images' ratio is >=
