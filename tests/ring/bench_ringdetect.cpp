@@ -33,6 +33,7 @@
 // the sub-pixel point spacing and the plateau-shift averaging; RING_DARK_MARGIN the mask's dark
 // rule (DN, 0: off).
 #include "bench_halfarc_diag.h"
+#include <gst/video/video.h>
 #include "bench_scenes.h"
 #include "ring_scene.h"
 #include <algorithm>
@@ -56,29 +57,80 @@ using namespace sf::ring;
 
 namespace {
 
-// RING_BENCH_FORMAT=uyvy|uyvy-filtered|i420|nv12 (diagnosis): every detector of the run reads its
-// frames in that camera format, converted from the rendered BGR (the conversion then counts in the
-// timing tables; the accuracy tables are what matters in such a run).
+// RING_BENCH_FORMAT=uyvy|uyvy-filtered|uyvy-videoconvert|i420|nv12 (diagnosis): every detector of
+// the run reads its frames in that camera format, converted from the rendered BGR (the conversion
+// then counts in the timing tables; the accuracy tables are what matters in such a run).
 PixelLayout g_format = PixelLayout::BGR;
 bool g_filtered = false; // uyvy-filtered: the chroma low-passed [1 2 1] / 4 before subsampling
+// uyvy-videoconvert: filtered UYVY converted back to BGR by GStreamer's own converter (what
+// videoconvert does with its default settings in the shipped pipelines, `videoconvert !
+// despecular ! ringdetect`): the detector then reads BGR, with the chroma upsampled by GStreamer.
+GstVideoConverter *g_videoconvert = nullptr;
+GstVideoInfo g_vc_in, g_vc_out;
+
+GstVideoConverter *makeVideoconvert(int w, int h) {
+  gst_init(nullptr, nullptr);
+  gst_video_info_set_format(&g_vc_in, GST_VIDEO_FORMAT_UYVY, w, h);
+  // The test converter's encoding: BT.601, 16-235.
+  gst_video_colorimetry_from_string(&g_vc_in.colorimetry, "bt601");
+  gst_video_info_set_format(&g_vc_out, GST_VIDEO_FORMAT_BGR, w, h);
+  // NULL config: the converter's defaults, which videoconvert's properties default to (linear
+  // chroma resampler, full chroma and matrix modes, no gamma or primaries conversion, 1 thread).
+  return gst_video_converter_new(&g_vc_in, &g_vc_out, nullptr);
+}
+
+// m (BGR) -> filtered UYVY -> BGR through GStreamer's converter, into out.
+void throughVideoconvert(const cv::Mat &m, cv::Mat &out) {
+  static thread_local std::vector<std::uint8_t> uyvy;
+  static thread_local cv::Mat rgb;
+  cv::cvtColor(m, rgb, cv::COLOR_BGR2RGB); // the test converters take RGB
+  uyvy = sftest::toUyvy(rgb, m.cols * 2, true);
+  out.create(m.rows, m.cols, CV_8UC3);
+  GstBuffer *bi = gst_buffer_new_wrapped_full(GST_MEMORY_FLAG_READONLY, uyvy.data(), uyvy.size(), 0,
+                                              uyvy.size(), nullptr, nullptr);
+  GstBuffer *bo =
+      gst_buffer_new_wrapped_full(GstMemoryFlags(0), out.data, out.total() * out.elemSize(), 0,
+                                  out.total() * out.elemSize(), nullptr, nullptr);
+  GstVideoFrame fi, fo;
+  if (gst_video_frame_map(&fi, &g_vc_in, bi, GST_MAP_READ)) {
+    if (gst_video_frame_map(&fo, &g_vc_out, bo, GST_MAP_WRITE)) {
+      gst_video_converter_frame(g_videoconvert, &fi, &fo);
+      gst_video_frame_unmap(&fo);
+    }
+    gst_video_frame_unmap(&fi);
+  }
+  gst_buffer_unref(bi);
+  gst_buffer_unref(bo);
+}
 
 // A view of the BGR frame m converted to layout (BGR: m itself), its bytes in buf.
 ImageView convertedView(const cv::Mat &m, PixelLayout layout, bool filtered,
                         std::vector<std::uint8_t> &buf) {
+  if (g_videoconvert && layout == PixelLayout::BGR && m.type() == CV_8UC3 &&
+      m.cols == g_vc_in.width && m.rows == g_vc_in.height) {
+    static thread_local cv::Mat converted;
+    throughVideoconvert(m, converted);
+    return sftest::packedView(converted, PixelLayout::BGR);
+  }
   if (layout == PixelLayout::BGR || m.type() != CV_8UC3)
     return sftest::packedView(m, PixelLayout::BGR);
   ImageView v;
   v.layout = layout;
   v.width = m.cols;
   v.height = m.rows;
+  // The test converters take RGB; the renderer's frames are BGR. (Before the fourteenth session
+  // they were encoded as they were, with red and blue swapped: the camera-format figures of the
+  // thirteenth session came from scenes with blue tissue and yellow-drifting band highlights.)
+  static thread_local cv::Mat rgb;
+  cv::cvtColor(m, rgb, cv::COLOR_BGR2RGB);
   if (layout == PixelLayout::UYVY) {
-    buf = sftest::toUyvy(m, m.cols * 2, filtered);
+    buf = sftest::toUyvy(rgb, m.cols * 2, filtered);
     v.plane[0] = buf.data();
     v.stride[0] = m.cols * 2;
     return v;
   }
   int ys = 0, cs = 0;
-  buf = layout == PixelLayout::I420 ? sftest::toI420(m, ys, cs) : sftest::toNv12(m, ys, cs);
+  buf = layout == PixelLayout::I420 ? sftest::toI420(rgb, ys, cs) : sftest::toNv12(rgb, ys, cs);
   v.plane[0] = buf.data();
   v.stride[0] = ys;
   v.plane[1] = buf.data() + static_cast<size_t>(ys) * m.rows;
@@ -197,6 +249,7 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
   // Diagnosis of the detection rules: RING_OTHER_STARTS=0/1 the runner-up restarts of failed
   // edges, RING_MIN_EDGE_RATIO the size ratio two edges of one band need.
   envFlag("RING_OTHER_STARTS", p.other_starts);
+  envFlag("RING_PAIR_REFIT", p.pair_refit);
   envNumber("RING_MIN_EDGE_RATIO", p.min_edge_size_ratio);
   // RING_MIN_BAND_THICKNESS, RING_MIN_RETRY_THICKNESS the band-thickness rules' fractions (0:
   // off).
@@ -478,7 +531,9 @@ int main(int argc, char **argv) {
       g_format = PixelLayout::I420;
     else if (std::strcmp(f, "nv12") == 0)
       g_format = PixelLayout::NV12;
-    if (g_format != PixelLayout::BGR)
+    else if (std::strcmp(f, "uyvy-videoconvert") == 0)
+      g_videoconvert = makeVideoconvert(1920, 1080); // the benchmark's frames
+    if (g_format != PixelLayout::BGR || g_videoconvert)
       std::printf("RING_BENCH_FORMAT=%s: every frame converted to it before detection (the "
                   "timing tables include the conversion)\n",
                   f);

@@ -21,7 +21,7 @@ if gst_check_dep.found()
 endif
 
 bench_ringdetect = executable('bench_ringdetect', 'bench_ringdetect.cpp',
-  dependencies : [ring_scene_dep, dependency('opencv4')])
+  dependencies : [ring_scene_dep, dependency('opencv4'), gst_video_dep])
 benchmark('ring_bench_ringdetect', bench_ringdetect, env : sf_test_env, suite : 'ring',
   timeout : 1800)
 benchmark('ring_bench_seed_spread', find_program('bench_seed_spread.sh'),
