@@ -12,10 +12,14 @@ SF_CALIBRATION=${SF_CALIBRATION:-$SF_TOP/pipelines/endoscope-1920x1080.yaml}
 SF_TREE=${SF_TREE:-$SF_TOP/pipelines/tree-live.json}
 SF_CONTROL=${SF_CONTROL:-udp://127.0.0.1:5006}
 
-# The analysis chain on RGB frames: specular removal, arm and ring detection, registration.
+# The analysis chain: ring detection on the camera's own frames, then specular removal and arm
+# detection on RGB, registration. ringdetect reads UYVY/YUY2/I420/NV12 in place (the first
+# videoconvert passes those through and converts anything else): on the benchmark that is more
+# accurate than after videoconvert's RGB conversion (docs/ringdetect.md, fourteenth session), and
+# despecular does not change which rings are found (docs/despecular.md).
 sf_analysis() {
-  printf '%s' "videoconvert ! despecular ! svmdetect calibration=$SF_CALIBRATION ! " \
-    "ringdetect calibration=$SF_CALIBRATION ! framexform config=$SF_TREE"
+  printf '%s' "videoconvert ! ringdetect calibration=$SF_CALIBRATION ! videoconvert ! " \
+    "despecular ! svmdetect calibration=$SF_CALIBRATION ! framexform config=$SF_TREE"
 }
 
 sf_run() {

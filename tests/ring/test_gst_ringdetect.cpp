@@ -154,6 +154,29 @@ GST_START_TEST(test_pixels_only_and_formats) {
     GstSfDetectionMeta *m = gst_buffer_get_sf_detection_meta(out);
     fail_unless(m != NULL);
     fail_unless_equals_int(gst_sf_detection_meta_get_n_rings(m), n_rgb);
+    std::vector<GstSfRing> alone;
+    for (guint i = 0; i < n_rgb; ++i)
+      alone.push_back(*gst_sf_detection_meta_get_ring(m, i));
+    gst_buffer_unref(out);
+    gst_harness_teardown(h);
+    /* The capture scripts' order (pipelines/lib.sh sf_analysis): ringdetect reads the camera's
+     * UYVY in place, then videoconvert, despecular (in place) and svmdetect run on RGB. The
+     * rings must reach the end of that chain unchanged, beside svmdetect's arm. */
+    h = gst_harness_new_parse(
+        "ringdetect ! videoconvert ! video/x-raw,format=RGB ! despecular ! svmdetect");
+    caps = caps_string("UYVY", W, H);
+    gst_harness_set_src_caps_str(h, caps);
+    g_free(caps);
+    out = gst_harness_push_and_pull(h, gst_buffer_new_memdup(uyvy.data(), uyvy.size()));
+    fail_unless(out != NULL);
+    m = gst_buffer_get_sf_detection_meta(out);
+    fail_unless(m != NULL);
+    fail_unless_equals_int(gst_sf_detection_meta_get_n_rings(m), n_rgb);
+    for (guint i = 0; i < n_rgb; ++i) {
+      const GstSfRing *r = gst_sf_detection_meta_get_ring(m, i);
+      fail_unless(r->n_edges == alone[i].n_edges && r->index == alone[i].index);
+      fail_unless(r->edges[0].cx == alone[i].edges[0].cx && r->edges[0].cy == alone[i].edges[0].cy);
+    }
     gst_buffer_unref(out);
     gst_harness_teardown(h);
   }
