@@ -57,21 +57,23 @@ using namespace sf::ring;
 
 namespace {
 
-// RING_BENCH_FORMAT=uyvy|uyvy-filtered|uyvy-videoconvert|i420|nv12 (diagnosis): every detector of
-// the run reads its frames in that camera format, converted from the rendered BGR (the conversion
-// then counts in the timing tables; the accuracy tables are what matters in such a run).
+// RING_BENCH_FORMAT=uyvy|uyvy-filtered|uyvy-videoconvert|i420|i420-videoconvert|nv12 (diagnosis):
+// every detector of the run reads its frames in that camera format, converted from the rendered BGR
+// (the conversion then counts in the timing tables; the accuracy tables are what matters in such a
+// run).
 PixelLayout g_format = PixelLayout::BGR;
 bool g_filtered = false; // uyvy-filtered: the chroma low-passed [1 2 1] / 4 before subsampling
-// uyvy-videoconvert: filtered UYVY converted back to BGR by GStreamer's own converter (what
-// videoconvert does with its default settings in the shipped pipelines, `videoconvert !
-// despecular ! ringdetect`): the detector then reads BGR, with the chroma upsampled by GStreamer.
+// uyvy-videoconvert, i420-videoconvert: filtered UYVY (a capture card) or I420 (a decoded
+// recording) converted back to BGR by GStreamer's own converter, as videoconvert does with its
+// default settings in front of an RGB-only element: the detector then reads BGR, with the chroma
+// upsampled by GStreamer.
 GstVideoConverter *g_videoconvert = nullptr;
 GstVideoInfo g_vc_in, g_vc_out;
 
-GstVideoConverter *makeVideoconvert(int w, int h) {
+GstVideoConverter *makeVideoconvert(GstVideoFormat from, int w, int h) {
   gst_init(nullptr, nullptr);
-  gst_video_info_set_format(&g_vc_in, GST_VIDEO_FORMAT_UYVY, w, h);
-  // The test converter's encoding: BT.601, 16-235.
+  gst_video_info_set_format(&g_vc_in, from, w, h);
+  // The test converters' encoding: BT.601, 16-235.
   gst_video_colorimetry_from_string(&g_vc_in.colorimetry, "bt601");
   gst_video_info_set_format(&g_vc_out, GST_VIDEO_FORMAT_BGR, w, h);
   // NULL config: the converter's defaults, which videoconvert's properties default to (linear
@@ -79,20 +81,31 @@ GstVideoConverter *makeVideoconvert(int w, int h) {
   return gst_video_converter_new(&g_vc_in, &g_vc_out, nullptr);
 }
 
-// m (BGR) -> filtered UYVY -> BGR through GStreamer's converter, into out.
+// m (BGR) -> filtered UYVY or I420 -> BGR through GStreamer's converter, into out.
 void throughVideoconvert(const cv::Mat &m, cv::Mat &out) {
-  static thread_local std::vector<std::uint8_t> uyvy;
+  static thread_local std::vector<std::uint8_t> yuv;
   static thread_local cv::Mat rgb;
   cv::cvtColor(m, rgb, cv::COLOR_BGR2RGB); // the test converters take RGB
-  uyvy = sftest::toUyvy(rgb, m.cols * 2, true);
+  GstVideoInfo in = g_vc_in;
+  if (GST_VIDEO_INFO_FORMAT(&in) == GST_VIDEO_FORMAT_UYVY) {
+    yuv = sftest::toUyvy(rgb, m.cols * 2, true);
+  } else {
+    int ys = 0, cs = 0;
+    yuv = sftest::toI420(rgb, ys, cs);
+    in.stride[0] = ys;
+    in.stride[1] = in.stride[2] = cs;
+    in.offset[1] = static_cast<gsize>(ys) * m.rows;
+    in.offset[2] = in.offset[1] + static_cast<gsize>(cs) * ((m.rows + 1) / 2);
+    in.size = yuv.size();
+  }
   out.create(m.rows, m.cols, CV_8UC3);
-  GstBuffer *bi = gst_buffer_new_wrapped_full(GST_MEMORY_FLAG_READONLY, uyvy.data(), uyvy.size(), 0,
-                                              uyvy.size(), nullptr, nullptr);
+  GstBuffer *bi = gst_buffer_new_wrapped_full(GST_MEMORY_FLAG_READONLY, yuv.data(), yuv.size(), 0,
+                                              yuv.size(), nullptr, nullptr);
   GstBuffer *bo =
       gst_buffer_new_wrapped_full(GstMemoryFlags(0), out.data, out.total() * out.elemSize(), 0,
                                   out.total() * out.elemSize(), nullptr, nullptr);
   GstVideoFrame fi, fo;
-  if (gst_video_frame_map(&fi, &g_vc_in, bi, GST_MAP_READ)) {
+  if (gst_video_frame_map(&fi, &in, bi, GST_MAP_READ)) {
     if (gst_video_frame_map(&fo, &g_vc_out, bo, GST_MAP_WRITE)) {
       gst_video_converter_frame(g_videoconvert, &fi, &fo);
       gst_video_frame_unmap(&fo);
@@ -531,8 +544,9 @@ int main(int argc, char **argv) {
       g_format = PixelLayout::I420;
     else if (std::strcmp(f, "nv12") == 0)
       g_format = PixelLayout::NV12;
-    else if (std::strcmp(f, "uyvy-videoconvert") == 0)
-      g_videoconvert = makeVideoconvert(1920, 1080); // the benchmark's frames
+    else if (std::strcmp(f, "uyvy-videoconvert") == 0 || std::strcmp(f, "i420-videoconvert") == 0)
+      g_videoconvert = makeVideoconvert(f[0] == 'u' ? GST_VIDEO_FORMAT_UYVY : GST_VIDEO_FORMAT_I420,
+                                        1920, 1080); // the benchmark's frames
     if (g_format != PixelLayout::BGR || g_videoconvert)
       std::printf("RING_BENCH_FORMAT=%s: every frame converted to it before detection (the "
                   "timing tables include the conversion)\n",
