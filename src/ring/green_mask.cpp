@@ -683,11 +683,32 @@ void maskYuv(const ImageView &img, const GreenTest &test, const cv::Rect &roi, i
 // noise-weighted blends (docs/ringdetect.md, thirteenth session).
 constexpr int kGuideMinStep = 8;
 
+// 4:2:0 chroma from luma (greennessYuv): the regression's denominator is the four chroma sites'
+// sum of squared luma deviations plus this (DN^2), so that where their luma hardly differs (no
+// edge: 4 DN RMS per site or less) the chroma stays near the bilinear value. Chosen on the
+// benchmark's arm scenes in NV12 over five RANSAC seeds from 16, 64, 256 and 1024
+// (docs/ringdetect.md, fourteenth session).
+constexpr double kChromaFromLumaEps = 64.0;
+
+// Luma averaged over 4:2:0 chroma site (c, r) as the converter is modelled to have filtered the
+// chroma there: [1 2 1] / 4 around luma column 2c, rows 2r and 2r + 1, clamped at the frame.
+double siteLuma(const YuvRows &rows, int width, int height, int c, int r) {
+  const int xl = std::max(0, 2 * c - 1), xm = std::min(2 * c, width - 1),
+            xr = std::min(2 * c + 1, width - 1);
+  double acc = 0;
+  for (int k = 0; k < 2; ++k) {
+    const std::uint8_t *l = rows.lumaRow(std::min(2 * r + k, height - 1));
+    acc += 0.25 * l[xl * rows.y_es] + 0.5 * l[xm * rows.y_es] + 0.25 * l[xr * rows.y_es];
+  }
+  return 0.5 * acc;
+}
+
 // Greenness (and, with edge, greenness + luma_weight x darkness) of a YUV view over roi: the
 // chroma bilinearly interpolated at each luma sample (co-sited with even luma columns; 4:2:0
 // chroma rows between luma rows), clamped at the chroma plane's borders; in packed 4:2:2 the odd
-// columns' chroma placed by the luma step instead (below). One pass computes the chroma once for
-// both images, row pointers instead of a layout switch per sample.
+// columns' chroma placed by the luma step instead, in 4:2:0 every pixel's chroma corrected by
+// its luma (below). One pass computes the chroma once for both images, row pointers instead of a
+// layout switch per sample.
 void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &green,
                   cv::Mat *edge) {
   // 2G - R - B of the YUV -> RGB matrix: the luma terms cancel, only chroma is left.
@@ -700,6 +721,25 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
                mv = (m.rv + m.gv) / (3 * 1024.0);
   const YuvRows rows(img);
   const int cw = (img.width + 1) / 2, ch = rows.v_sub ? (img.height + 1) / 2 : img.height;
+  // 4:2:0: the footprint luma of every chroma site the roi's pixels read (siteLuma), once each.
+  static thread_local std::vector<double> sites;
+  int c_lo = 0, c_n = 0, r_lo = 0;
+  if (rows.v_sub && roi.width > 0 && roi.height > 0) {
+    c_lo = std::clamp(roi.x / 2, 0, cw - 1);
+    c_n = std::min(cw - 1, (roi.x + roi.width - 1) / 2 + 1) - c_lo + 1;
+    r_lo = std::clamp((roi.y - 1) / 2, 0, ch - 1);
+    const int r_n = std::min(ch - 1, (roi.y + roi.height) / 2 + 1) - r_lo + 1;
+    sites.resize(static_cast<size_t>(c_n) * r_n);
+    for (int r = 0; r < r_n; ++r)
+      for (int c = 0; c < c_n; ++c)
+        sites[static_cast<size_t>(r) * c_n + c] =
+            siteLuma(rows, img.width, img.height, c_lo + c, r_lo + r);
+  }
+  auto siteRow = [&](int r) { return &sites[static_cast<size_t>(r - r_lo) * c_n]; };
+  static thread_local std::vector<double> slope_u, slope_v, col_u, col_v, col_y;
+  for (auto *b : {&slope_u, &slope_v, &col_u, &col_v, &col_y})
+    b->resize(c_n);
+  int slope_y0 = -1, slope_y1 = -1;
   for (int j = 0; j < roi.height; ++j) {
     const int y = roi.y + j;
     const double fy =
@@ -723,6 +763,132 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
         qe[i] = g + static_cast<float>(luma_weight * (255.0 - mean));
       }
     };
+    static const double cfl_eps = std::getenv("SF_CFL") ? std::atof(std::getenv("SF_CFL")) : -1;
+    if (rows.v_sub && cfl_eps >= 0) {
+      const int W = img.width, H = img.height;
+      auto lum = [&](int x, int yy) {
+        x = std::clamp(x, 0, W - 1);
+        yy = std::clamp(yy, 0, H - 1);
+        return static_cast<double>(rows.lumaRow(yy)[x * rows.y_es]);
+      };
+      // The luma filtered as the chroma was: [1 2 1] / 4 around column 2c, rows 2r and 2r + 1.
+      auto ybar = [&](int c, int r) {
+        double acc = 0;
+        for (int k = 0; k < 2; ++k) {
+          const int yy = 2 * r + k;
+          acc += 0.25 * lum(2 * c - 1, yy) + 0.5 * lum(2 * c, yy) + 0.25 * lum(2 * c + 1, yy);
+        }
+        return 0.5 * acc;
+      };
+      for (int i = 0; i < roi.width; ++i) {
+        const int x = roi.x + i;
+        const double fx = std::clamp(x * 0.5, 0.0, double(cw - 1));
+        const int x0 = static_cast<int>(fx), x1 = std::min(x0 + 1, cw - 1);
+        const double ax = fx - x0;
+        const int cs[2] = {x0, x1}, rs[2] = {y0, y1};
+        const std::uint8_t *ur[2] = {u0, u1}, *vr[2] = {v0, v1};
+        double Ub[2][2], Vb[2][2], Yb[2][2];
+        double mu_ = 0, mv_ = 0, my_ = 0;
+        for (int a = 0; a < 2; ++a)
+          for (int b = 0; b < 2; ++b) {
+            Ub[a][b] = ur[a][cs[b] * rows.ces];
+            Vb[a][b] = vr[a][cs[b] * rows.ces];
+            Yb[a][b] = ybar(cs[b], rs[a]);
+            mu_ += 0.25 * Ub[a][b];
+            mv_ += 0.25 * Vb[a][b];
+            my_ += 0.25 * Yb[a][b];
+          }
+        double suy = 0, svy = 0, syy = 0;
+        for (int a = 0; a < 2; ++a)
+          for (int b = 0; b < 2; ++b) {
+            const double dy = Yb[a][b] - my_;
+            suy += (Ub[a][b] - mu_) * dy;
+            svy += (Vb[a][b] - mv_) * dy;
+            syy += dy * dy;
+          }
+        const double bu = suy / (syy + cfl_eps), bv = svy / (syy + cfl_eps);
+        auto bil = [&](double q[2][2]) {
+          return (1 - ay) * ((1 - ax) * q[0][0] + ax * q[0][1]) +
+                 ay * ((1 - ax) * q[1][0] + ax * q[1][1]);
+        };
+        const double ybil = bil(Yb), yv = lum(x, y);
+        store(i, bil(Ub) + bu * (yv - ybil), bil(Vb) + bv * (yv - ybil));
+      }
+      continue;
+    }
+    if (rows.v_sub) {
+      // 4:2:0: a pixel's four chroma sites each hold the mean colour over their footprint, and
+      // near an edge between two colours both chroma and luma are the same mix of the two: the
+      // chroma is an affine function of the luma there. Its slope, fitted over the four sites
+      // (their chroma against their footprint's luma, siteLuma), carries the bilinear chroma
+      // from the sites' interpolated luma to the pixel's own: chroma = bilinear(C) + beta (Y -
+      // bilinear(Ybar)). Regularised by kChromaFromLumaEps, so flat regions keep the bilinear
+      // value. Why by hand: OpenCV's and GStreamer's conversions upsample chroma without the luma.
+      const double *yb0 = siteRow(y0), *yb1 = siteRow(y1);
+      // The slopes of chroma cell x0 (sites x0, x0 + 1 of chroma rows y0, y1), shared by the two
+      // pixels of the cell in a row and by the two rows that read the same chroma rows.
+      if (slope_y0 != y0 || slope_y1 != y1) {
+        slope_y0 = y0;
+        slope_y1 = y1;
+        for (int c = 0; c < c_n; ++c) {
+          const int x0 = c_lo + c, x1 = std::min(x0 + 1, cw - 1);
+          const double su[4] = {double(u0[x0 * rows.ces]), double(u0[x1 * rows.ces]),
+                                double(u1[x0 * rows.ces]), double(u1[x1 * rows.ces])};
+          const double sv[4] = {double(v0[x0 * rows.ces]), double(v0[x1 * rows.ces]),
+                                double(v1[x0 * rows.ces]), double(v1[x1 * rows.ces])};
+          const double sy[4] = {yb0[x0 - c_lo], yb0[x1 - c_lo], yb1[x0 - c_lo], yb1[x1 - c_lo]};
+          double mu_ = 0, mv_ = 0, my_ = 0;
+          for (int k = 0; k < 4; ++k) {
+            mu_ += 0.25 * su[k];
+            mv_ += 0.25 * sv[k];
+            my_ += 0.25 * sy[k];
+          }
+          double suy = 0, svy = 0, syy = 0;
+          for (int k = 0; k < 4; ++k) {
+            const double dy = sy[k] - my_;
+            suy += (su[k] - mu_) * dy;
+            svy += (sv[k] - mv_) * dy;
+            syy += dy * dy;
+          }
+          const double den = syy + kChromaFromLumaEps;
+          slope_u[c] = suy / den;
+          slope_v[c] = svy / den;
+        }
+      }
+      // This row's chroma and site luma interpolated between the two chroma rows, per column.
+      for (int c = 0; c < c_n; ++c) {
+        const int xc = (c_lo + c) * rows.ces;
+        col_u[c] = wa * u0[xc] + ay * u1[xc];
+        col_v[c] = wa * v0[xc] + ay * v1[xc];
+        col_y[c] = wa * yb0[c] + ay * yb1[c];
+      }
+      auto pixel420 = [&](int i) {
+        const int x = roi.x + i;
+        const double fx = std::clamp(x * 0.5, 0.0, double(cw - 1));
+        const int x0 = static_cast<int>(fx) - c_lo, x1 = std::min(x0 + c_lo + 1, cw - 1) - c_lo;
+        const double ax = fx - (x0 + c_lo), bx = 1 - ax;
+        const double d = ly[x * rows.y_es] - (bx * col_y[x0] + ax * col_y[x1]);
+        store(i, bx * col_u[x0] + ax * col_u[x1] + slope_u[x0] * d,
+              bx * col_v[x0] + ax * col_v[x1] + slope_v[x0] * d);
+      };
+      // The same values two pixels at a time where an even pixel and the odd one after it lie
+      // inside the chroma plane: the even one on its column (ax 0), the odd one halfway.
+      int i = 0;
+      if (roi.x % 2 != 0)
+        pixel420(i++);
+      for (; i + 1 < roi.width && (roi.x + i) / 2 + 1 <= cw - 1; i += 2) {
+        const int x = roi.x + i, c = x / 2 - c_lo;
+        const double su = slope_u[c], sv = slope_v[c];
+        const double d0 = ly[x * rows.y_es] - col_y[c];
+        store(i, col_u[c] + su * d0, col_v[c] + sv * d0);
+        const double d1 = ly[(x + 1) * rows.y_es] - (0.5 * col_y[c] + 0.5 * col_y[c + 1]);
+        store(i + 1, 0.5 * col_u[c] + 0.5 * col_u[c + 1] + su * d1,
+              0.5 * col_v[c] + 0.5 * col_v[c + 1] + sv * d1);
+      }
+      for (; i < roi.width; ++i)
+        pixel420(i);
+      continue;
+    }
     // Packed 4:2:2: chroma is horizontal only at half resolution, luma at full. Where two
     // colours mix in odd pixel x (an edge between chroma columns c = x / 2 and c + 1), the luma
     // tells how much of each: t = (Y(x) - Y(x-1)) / (Y(x+1) - Y(x-1)), and for a mix that is linear

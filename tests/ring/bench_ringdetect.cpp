@@ -7,18 +7,18 @@
 //   meson test -C build --benchmark --suite ring   (or run build/tests/ring/bench_ringdetect)
 // Options: --quick (fewer frames); --profile N: only detect() on N frames of the default scene
 // (rendered first), for callgrind (with the detector's default track-edges;
-// --profile-no-track-edges: without); --profile-bg N: the same on N ring-free frames (part C's
-// four views in turn); --seed S: another RANSAC seed. RING_NO_TRACK_EDGES=1: every table with
-// track-edges off. Diagnostics (environment): RING_BENCH_DIAG=1 prints a MISS
-// line per missed ring (the stage that lost it) and an EDGE line per half-arc edge off by
-// > 0.5 px; RING_BENCH_DUMP=dir writes those frames, their masks and the ring-free views;
-// RING_BENCH_DEMO=1 instead runs the demo's scene (1280x720, 12 mm perturbation) and prints each
-// ring's error (RING_BENCH_NOFIT=1: without the joint band fit; RING_VAL_MIN, RING_BAND_LEVEL,
-// RING_CONTRAST override the thresholds); RING_BENCH_PLAIN=1 renders the arm scenes without
-// specular light, noise, motion and wobble (=noise, =specular or =blur: only that one off, the
-// same scenes otherwise); RING_BENCH_NOISE=sigma another sensor noise (DN) in the arm scenes;
-// RING_PLATEAU_FROM, RING_PLATEAU_TO, RING_HALF_WINDOW the sub-pixel locator's plateau windows
-// and search half-width (px); RING_PROP_SHADING=1 one shading factor per edge point;
+// --profile-no-track-edges: without; --profile-uyvy, --profile-nv12: the frames in that format);
+// --profile-bg N: the same on N ring-free frames (part C's four views in turn); --seed S: another
+// RANSAC seed. RING_NO_TRACK_EDGES=1: every table with track-edges off. Diagnostics (environment):
+// RING_BENCH_DIAG=1 prints a MISS line per missed ring (the stage that lost it) and an EDGE line
+// per half-arc edge off by > 0.5 px; RING_BENCH_DUMP=dir writes those frames, their masks and the
+// ring-free views; RING_BENCH_DEMO=1 instead runs the demo's scene (1280x720, 12 mm perturbation)
+// and prints each ring's error (RING_BENCH_NOFIT=1: without the joint band fit; RING_VAL_MIN,
+// RING_BAND_LEVEL, RING_CONTRAST override the thresholds); RING_BENCH_PLAIN=1 renders the arm
+// scenes without specular light, noise, motion and wobble (=noise, =specular or =blur: only that
+// one off, the same scenes otherwise); RING_BENCH_NOISE=sigma another sensor noise (DN) in the arm
+// scenes; RING_PLATEAU_FROM, RING_PLATEAU_TO, RING_HALF_WINDOW the sub-pixel locator's plateau
+// windows and search half-width (px); RING_PROP_SHADING=1 one shading factor per edge point;
 // RING_LUMA_WEIGHT the edge image's darkness weight (0: greenness alone); with DIAG, EDGEX lines
 // give each half-arc edge's
 // size and centre error along its axes, DISC lines the size error on the rendered discs;
@@ -515,6 +515,7 @@ int main(int argc, char **argv) {
   double profileStep = 0.24;   // s between profiled frames (0.04: consecutive frames at 25 Hz)
   bool profileTemporal = true; // --profile-no-track-edges: temporal_start (track-edges) off
   bool profileUyvy = false;    // --profile-uyvy: the frames as UYVY (DeckLink), read in place
+  bool profileNv12 = false;    // --profile-nv12: the frames as NV12 (V4L2), read in place
   for (int i = 1; i < argc; ++i) {
     quick = quick || std::strcmp(argv[i], "--quick") == 0;
     cases = cases || std::strcmp(argv[i], "--cases") == 0;
@@ -527,6 +528,8 @@ int main(int argc, char **argv) {
       profileTemporal = false;
     if (std::strcmp(argv[i], "--profile-uyvy") == 0)
       profileUyvy = true;
+    if (std::strcmp(argv[i], "--profile-nv12") == 0)
+      profileNv12 = true;
     if (std::strcmp(argv[i], "--seed") == 0 && i + 1 < argc)
       g_seed = static_cast<std::uint32_t>(std::strtoul(argv[++i], nullptr, 10));
     if (std::strcmp(argv[i], "--profile-step") == 0 && i + 1 < argc)
@@ -582,7 +585,10 @@ int main(int argc, char **argv) {
     std::vector<std::vector<std::uint8_t>> uyvy(frames.size());
     std::vector<ImageView> views;
     for (size_t fi = 0; fi < frames.size(); ++fi)
-      views.push_back(convertedView(frames[fi], profileUyvy ? PixelLayout::UYVY : PixelLayout::BGR,
+      views.push_back(convertedView(frames[fi],
+                                    profileUyvy   ? PixelLayout::UYVY
+                                    : profileNv12 ? PixelLayout::NV12
+                                                  : PixelLayout::BGR,
                                     false, uyvy[fi]));
     const double t0 = cpuMs();
     for (const ImageView &v : views) {

@@ -256,10 +256,23 @@ int lumaRef(const ImageView &v, int x, int y) {
   return row[x];
 }
 
+// Luma of 4:2:0 chroma site (c, r)'s footprint: [1 2 1] / 4 around column 2c, rows 2r, 2r + 1.
+double siteLumaRef(const ImageView &v, int c, int r) {
+  double acc = 0;
+  for (int k = 0; k < 2; ++k) {
+    const int y = std::min(2 * r + k, v.height - 1);
+    acc += 0.25 * lumaRef(v, std::max(0, 2 * c - 1), y) +
+           0.5 * lumaRef(v, std::min(2 * c, v.width - 1), y) +
+           0.25 * lumaRef(v, std::min(2 * c + 1, v.width - 1), y);
+  }
+  return 0.5 * acc;
+}
+
 // Chroma at continuous chroma-grid coordinates, bilinear, clamped (the reference arithmetic;
-// luma-placed at packed 4:2:2's odd columns).
+// luma-placed at packed 4:2:2's odd columns; in 4:2:0 corrected by pixel (px, py)'s luma along
+// the four sites' chroma-luma slope).
 void chromaBilinearRef(const ImageView &v, double fx, double fy, double &u, double &vv,
-                       bool guide = true) {
+                       bool guide = true, int px = -1, int py = -1) {
   const bool packed = v.layout == PixelLayout::UYVY || v.layout == PixelLayout::YUY2;
   const int cw = (v.width + 1) / 2, ch = packed ? v.height : (v.height + 1) / 2;
   fx = std::clamp(fx, 0.0, double(cw - 1));
@@ -303,6 +316,40 @@ void chromaBilinearRef(const ImageView &v, double fx, double fy, double &u, doub
       t = std::clamp(static_cast<double>(ym - yl) / (yr - yl), 0.0, 1.0);
     u = (1 - ay) * (u00 + t * (u10 - u00)) + ay * (u01 + t * (u11 - u01));
     vv = (1 - ay) * (v00 + t * (v10 - v00)) + ay * (v01 + t * (v11 - v01));
+    return;
+  }
+  if (guide && !packed && px >= 0) {
+    // The four sites in the order (x0, y0), (x1, y0), (x0, y1), (x1, y1); the second chroma row
+    // only where it has weight.
+    const int r1 = ay == 0 ? y0 : y1;
+    int su[4], sv[4];
+    at(x0, y0, su[0], sv[0]);
+    at(x1, y0, su[1], sv[1]);
+    at(x0, r1, su[2], sv[2]);
+    at(x1, r1, su[3], sv[3]);
+    const double sy[4] = {siteLumaRef(v, x0, y0), siteLumaRef(v, x1, y0), siteLumaRef(v, x0, r1),
+                          siteLumaRef(v, x1, r1)};
+    double mu = 0, mv = 0, my = 0;
+    for (int k = 0; k < 4; ++k) {
+      mu += 0.25 * su[k];
+      mv += 0.25 * sv[k];
+      my += 0.25 * sy[k];
+    }
+    double suy = 0, svy = 0, syy = 0;
+    for (int k = 0; k < 4; ++k) {
+      const double dy = sy[k] - my;
+      suy += (su[k] - mu) * dy;
+      svy += (sv[k] - mv) * dy;
+      syy += dy * dy;
+    }
+    // Bilinear: between the rows first, then between the columns.
+    auto bil = [&](const double q0, const double q1, const double q2, const double q3) {
+      return (1 - ax) * ((1 - ay) * q0 + ay * q2) + ax * ((1 - ay) * q1 + ay * q3);
+    };
+    const double den = syy + 64.0;
+    const double d = lumaRef(v, px, py) - bil(sy[0], sy[1], sy[2], sy[3]);
+    u = bil(su[0], su[1], su[2], su[3]) + suy / den * d;
+    vv = bil(sv[0], sv[1], sv[2], sv[3]) + svy / den * d;
     return;
   }
   u = (1 - ay) * ((1 - ax) * u00 + ax * u10) + ay * ((1 - ax) * u01 + ax * u11);
@@ -387,7 +434,7 @@ TEST(GreenMask, YuvLayoutsMatchThePerPixelReference) {
         for (int i = 0; i < roi.width; ++i) {
           const int x = roi.x + i, y = roi.y + j;
           double u, vv;
-          chromaBilinearRef(v, x * 0.5, v_sub ? (y - 0.5) * 0.5 : y, u, vv);
+          chromaBilinearRef(v, x * 0.5, v_sub ? (y - 0.5) * 0.5 : y, u, vv, true, x, y);
           const float gr = static_cast<float>(ku * (u - 128.0) + kv * (vv - 128.0));
           const double mean = my * (lumaRef(v, x, y) - 16) + mu * (u - 128) + mv * (vv - 128);
           const float er = gr + static_cast<float>(2.0 * (255.0 - mean));
@@ -450,6 +497,55 @@ TEST(GreenMask, LumaPlacesThePacked422ChromaAtBandEdges) {
                 filtered ? "filtered" : "point-sampled", n, placed / n, bilinear / n);
     EXPECT_LT(placed, 0.5 * bilinear) << filtered;
   }
+}
+
+// 4:2:0 (I420 as a V4L2 camera or a decoded recording gives it) keeps one chroma sample per 2x2
+// pixels. At a band edge the four sites around a pixel hold different mixes of the band's and
+// the background's colour, and so does their footprints' luma: the chroma corrected along their
+// chroma-luma slope to the pixel's own luma (greennessYuv) must be closer to the RGB greenness
+// than the bilinear one, on a rendered scene's band edges (I420 from the RGB frame).
+TEST(GreenMask, LumaGuides420ChromaAtBandEdges) {
+  const cv::Mat rgb = sftest::renderScene(smallScene(), nullptr);
+  const int W = rgb.cols, H = rgb.rows;
+  cv::Mat ref, inner, outer;
+  greenMask(viewOf(rgb, PixelLayout::RGB), GreenThresholds(), cv::Rect(0, 0, W, H), 1, ref);
+  cv::erode(ref, inner, cv::Mat(), cv::Point(-1, -1), 2);
+  cv::dilate(ref, outer, cv::Mat(), cv::Point(-1, -1), 2);
+  const cv::Mat zone = outer & ~inner; // the band edges, 2 px either side
+  cv::Mat gref;
+  greenness(viewOf(rgb, PixelLayout::RGB), cv::Rect(0, 0, W, H), gref);
+  const double ku = -(2 * 0.3918 + 2.0172), kv = -(2 * 0.8130 + 1.5960);
+  int ys = 0, cs = 0;
+  std::vector<std::uint8_t> i420 = sftest::toI420(rgb, ys, cs);
+  ImageView v;
+  v.layout = PixelLayout::I420;
+  v.width = W;
+  v.height = H;
+  v.plane[0] = i420.data();
+  v.stride[0] = ys;
+  v.plane[1] = i420.data() + static_cast<size_t>(ys) * H;
+  v.stride[1] = cs;
+  v.plane[2] = v.plane[1] + static_cast<size_t>(cs) * ((H + 1) / 2);
+  v.stride[2] = cs;
+  cv::Mat g;
+  greenness(v, cv::Rect(0, 0, W, H), g);
+  double guided = 0, bilinear = 0;
+  int n = 0;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      if (!zone.at<std::uint8_t>(y, x))
+        continue;
+      double u, vv;
+      chromaBilinearRef(v, x * 0.5, (y - 0.5) * 0.5, u, vv, false);
+      const double gb = ku * (u - 128.0) + kv * (vv - 128.0);
+      guided += std::abs(g.at<float>(y, x) - gref.at<float>(y, x));
+      bilinear += std::abs(gb - gref.at<float>(y, x));
+      ++n;
+    }
+  ASSERT_GT(n, 500);
+  std::printf("I420, band-edge pixels %d: mean |greenness - RGB| luma-guided %.2f, bilinear %.2f\n",
+              n, guided / n, bilinear / n);
+  EXPECT_LT(guided, 0.5 * bilinear);
 }
 
 // The sub-pixel edge search's image: greenness + w x (255 - (R + G + B) / 3) in every RGB
