@@ -763,59 +763,6 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
         qe[i] = g + static_cast<float>(luma_weight * (255.0 - mean));
       }
     };
-    static const double cfl_eps = std::getenv("SF_CFL") ? std::atof(std::getenv("SF_CFL")) : -1;
-    if (rows.v_sub && cfl_eps >= 0) {
-      const int W = img.width, H = img.height;
-      auto lum = [&](int x, int yy) {
-        x = std::clamp(x, 0, W - 1);
-        yy = std::clamp(yy, 0, H - 1);
-        return static_cast<double>(rows.lumaRow(yy)[x * rows.y_es]);
-      };
-      // The luma filtered as the chroma was: [1 2 1] / 4 around column 2c, rows 2r and 2r + 1.
-      auto ybar = [&](int c, int r) {
-        double acc = 0;
-        for (int k = 0; k < 2; ++k) {
-          const int yy = 2 * r + k;
-          acc += 0.25 * lum(2 * c - 1, yy) + 0.5 * lum(2 * c, yy) + 0.25 * lum(2 * c + 1, yy);
-        }
-        return 0.5 * acc;
-      };
-      for (int i = 0; i < roi.width; ++i) {
-        const int x = roi.x + i;
-        const double fx = std::clamp(x * 0.5, 0.0, double(cw - 1));
-        const int x0 = static_cast<int>(fx), x1 = std::min(x0 + 1, cw - 1);
-        const double ax = fx - x0;
-        const int cs[2] = {x0, x1}, rs[2] = {y0, y1};
-        const std::uint8_t *ur[2] = {u0, u1}, *vr[2] = {v0, v1};
-        double Ub[2][2], Vb[2][2], Yb[2][2];
-        double mu_ = 0, mv_ = 0, my_ = 0;
-        for (int a = 0; a < 2; ++a)
-          for (int b = 0; b < 2; ++b) {
-            Ub[a][b] = ur[a][cs[b] * rows.ces];
-            Vb[a][b] = vr[a][cs[b] * rows.ces];
-            Yb[a][b] = ybar(cs[b], rs[a]);
-            mu_ += 0.25 * Ub[a][b];
-            mv_ += 0.25 * Vb[a][b];
-            my_ += 0.25 * Yb[a][b];
-          }
-        double suy = 0, svy = 0, syy = 0;
-        for (int a = 0; a < 2; ++a)
-          for (int b = 0; b < 2; ++b) {
-            const double dy = Yb[a][b] - my_;
-            suy += (Ub[a][b] - mu_) * dy;
-            svy += (Vb[a][b] - mv_) * dy;
-            syy += dy * dy;
-          }
-        const double bu = suy / (syy + cfl_eps), bv = svy / (syy + cfl_eps);
-        auto bil = [&](double q[2][2]) {
-          return (1 - ay) * ((1 - ax) * q[0][0] + ax * q[0][1]) +
-                 ay * ((1 - ax) * q[1][0] + ax * q[1][1]);
-        };
-        const double ybil = bil(Yb), yv = lum(x, y);
-        store(i, bil(Ub) + bu * (yv - ybil), bil(Vb) + bv * (yv - ybil));
-      }
-      continue;
-    }
     if (rows.v_sub) {
       // 4:2:0: a pixel's four chroma sites each hold the mean colour over their footprint, and
       // near an edge between two colours both chroma and luma are the same mix of the two: the
