@@ -719,12 +719,14 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
   const YuvMatrix m(img.bt709);
   const double my = m.ky / 1024.0, mu = (m.gu + m.bu) / (3 * 1024.0),
                mv = (m.rv + m.gv) / (3 * 1024.0);
+  if (roi.width <= 0 || roi.height <= 0)
+    return;
   const YuvRows rows(img);
   const int cw = (img.width + 1) / 2, ch = rows.v_sub ? (img.height + 1) / 2 : img.height;
   // 4:2:0: the footprint luma of every chroma site the roi's pixels read (siteLuma), once each.
   static thread_local std::vector<double> sites;
   int c_lo = 0, c_n = 0, r_lo = 0;
-  if (rows.v_sub && roi.width > 0 && roi.height > 0) {
+  if (rows.v_sub) {
     c_lo = std::clamp(roi.x / 2, 0, cw - 1);
     c_n = std::min(cw - 1, (roi.x + roi.width - 1) / 2 + 1) - c_lo + 1;
     r_lo = std::clamp((roi.y - 1) / 2, 0, ch - 1);
