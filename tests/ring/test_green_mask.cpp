@@ -446,6 +446,22 @@ TEST(GreenMask, YuvLayoutsMatchThePerPixelReference) {
     }
 }
 
+// The band-edge pixels of a rendered scene (2 px either side of its RGB mask's outline) and its
+// RGB greenness, for the chroma-placement tests.
+struct BandEdgeZone {
+  cv::Mat rgb, zone, gref;
+  BandEdgeZone() {
+    rgb = sftest::renderScene(smallScene(), nullptr);
+    const cv::Rect all(0, 0, rgb.cols, rgb.rows);
+    cv::Mat ref, inner, outer;
+    greenMask(viewOf(rgb, PixelLayout::RGB), GreenThresholds(), all, 1, ref);
+    cv::erode(ref, inner, cv::Mat(), cv::Point(-1, -1), 2);
+    cv::dilate(ref, outer, cv::Mat(), cv::Point(-1, -1), 2);
+    zone = outer & ~inner;
+    greenness(viewOf(rgb, PixelLayout::RGB), all, gref);
+  }
+};
+
 // Packed 4:2:2 keeps chroma at every other column. Where a band edge falls between two chroma
 // columns, the odd pixel's chroma placed by its luma step (greennessYuv) is that pixel's own
 // mix of the two colours; bilinear interpolation gives it half of each whatever the mix. On a
@@ -453,16 +469,10 @@ TEST(GreenMask, YuvLayoutsMatchThePerPixelReference) {
 // twice as close to the RGB greenness as the bilinear one (exact for a two-colour mix up to the
 // 8-bit rounding of Y, U and V).
 TEST(GreenMask, LumaPlacesThePacked422ChromaAtBandEdges) {
-  const cv::Mat rgb = sftest::renderScene(smallScene(), nullptr);
+  const BandEdgeZone bz;
+  const cv::Mat &rgb = bz.rgb, &zone = bz.zone, &gref = bz.gref;
   const int W = rgb.cols, H = rgb.rows;
-  cv::Mat ref, inner, outer;
-  greenMask(viewOf(rgb, PixelLayout::RGB), GreenThresholds(), cv::Rect(0, 0, W, H), 1, ref);
-  cv::erode(ref, inner, cv::Mat(), cv::Point(-1, -1), 2);
-  cv::dilate(ref, outer, cv::Mat(), cv::Point(-1, -1), 2);
-  const cv::Mat zone = outer & ~inner; // the band edges, 2 px either side
   ASSERT_GT(cv::countNonZero(zone), 500);
-  cv::Mat gref;
-  greenness(viewOf(rgb, PixelLayout::RGB), cv::Rect(0, 0, W, H), gref);
   const double ku = -(2 * 0.3918 + 2.0172), kv = -(2 * 0.8130 + 1.5960);
   // Chroma point-sampled at the even columns, and low-passed [1 2 1] / 4 first (as capture
   // hardware does): for an edge within the odd pixel, chroma(c) + t (chroma(c+1) - chroma(c))
@@ -505,15 +515,9 @@ TEST(GreenMask, LumaPlacesThePacked422ChromaAtBandEdges) {
 // chroma-luma slope to the pixel's own luma (greennessYuv) must be closer to the RGB greenness
 // than the bilinear one, on a rendered scene's band edges (I420 from the RGB frame).
 TEST(GreenMask, LumaGuides420ChromaAtBandEdges) {
-  const cv::Mat rgb = sftest::renderScene(smallScene(), nullptr);
+  const BandEdgeZone bz;
+  const cv::Mat &rgb = bz.rgb, &zone = bz.zone, &gref = bz.gref;
   const int W = rgb.cols, H = rgb.rows;
-  cv::Mat ref, inner, outer;
-  greenMask(viewOf(rgb, PixelLayout::RGB), GreenThresholds(), cv::Rect(0, 0, W, H), 1, ref);
-  cv::erode(ref, inner, cv::Mat(), cv::Point(-1, -1), 2);
-  cv::dilate(ref, outer, cv::Mat(), cv::Point(-1, -1), 2);
-  const cv::Mat zone = outer & ~inner; // the band edges, 2 px either side
-  cv::Mat gref;
-  greenness(viewOf(rgb, PixelLayout::RGB), cv::Rect(0, 0, W, H), gref);
   const double ku = -(2 * 0.3918 + 2.0172), kv = -(2 * 0.8130 + 1.5960);
   int ys = 0, cs = 0;
   std::vector<std::uint8_t> i420 = sftest::toI420(rgb, ys, cs);
