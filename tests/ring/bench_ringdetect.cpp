@@ -57,12 +57,15 @@ using namespace sf::ring;
 
 namespace {
 
-// RING_BENCH_FORMAT=uyvy|uyvy-filtered|uyvy-videoconvert|i420|i420-videoconvert|nv12 (diagnosis):
-// every detector of the run reads its frames in that camera format, converted from the rendered BGR
-// (the conversion then counts in the timing tables; the accuracy tables are what matters in such a
-// run).
+// RING_BENCH_FORMAT=uyvy|uyvy-filtered|uyvy-videoconvert|i420|i420-videoconvert|nv12|nv12-box|nv12-point
+// (diagnosis): every detector of the run reads its frames in that camera format, converted from the
+// rendered BGR (the conversion then counts in the timing tables; the accuracy tables are what
+// matters in such a run).
 PixelLayout g_format = PixelLayout::BGR;
 bool g_filtered = false; // uyvy-filtered: the chroma low-passed [1 2 1] / 4 before subsampling
+// nv12-box, nv12-point: 4:2:0 chroma as the 2x2 mean or the top-left pixel, sited otherwise
+// than the detector assumes (sftest::Chroma420).
+sftest::Chroma420 g_chroma420 = sftest::Chroma420::Mpeg2Filtered;
 // uyvy-videoconvert, i420-videoconvert: filtered UYVY (a capture card) or I420 (a decoded
 // recording) converted back to BGR by GStreamer's own converter, as videoconvert does with its
 // default settings in front of an RGB-only element: the detector then reads BGR, with the chroma
@@ -143,7 +146,8 @@ ImageView convertedView(const cv::Mat &m, PixelLayout layout, bool filtered,
     return v;
   }
   int ys = 0, cs = 0;
-  buf = layout == PixelLayout::I420 ? sftest::toI420(rgb, ys, cs) : sftest::toNv12(rgb, ys, cs);
+  buf = layout == PixelLayout::I420 ? sftest::toI420(rgb, ys, cs, g_chroma420)
+                                    : sftest::toNv12(rgb, ys, cs, g_chroma420);
   v.plane[0] = buf.data();
   v.stride[0] = ys;
   v.plane[1] = buf.data() + static_cast<size_t>(ys) * m.rows;
@@ -547,7 +551,10 @@ int main(int argc, char **argv) {
       g_format = PixelLayout::I420;
     else if (std::strcmp(f, "nv12") == 0)
       g_format = PixelLayout::NV12;
-    else if (std::strcmp(f, "uyvy-videoconvert") == 0 || std::strcmp(f, "i420-videoconvert") == 0)
+    else if (std::strcmp(f, "nv12-box") == 0 || std::strcmp(f, "nv12-point") == 0) {
+      g_format = PixelLayout::NV12;
+      g_chroma420 = f[5] == 'b' ? sftest::Chroma420::Box : sftest::Chroma420::Point;
+    } else if (std::strcmp(f, "uyvy-videoconvert") == 0 || std::strcmp(f, "i420-videoconvert") == 0)
       g_videoconvert = makeVideoconvert(f[0] == 'u' ? GST_VIDEO_FORMAT_UYVY : GST_VIDEO_FORMAT_I420,
                                         1920, 1080); // the benchmark's frames
     if (g_format != PixelLayout::BGR || g_videoconvert)

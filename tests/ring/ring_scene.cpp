@@ -344,7 +344,8 @@ std::vector<std::uint8_t> toUyvy(const cv::Mat &rgb, int stride, bool filter_chr
   return buf;
 }
 
-static std::vector<std::uint8_t> to420(const cv::Mat &rgb, int &ys, int &cs, bool nv12) {
+static std::vector<std::uint8_t> to420(const cv::Mat &rgb, int &ys, int &cs, bool nv12,
+                                       Chroma420 filter) {
   const int W = rgb.cols, H = rgb.rows, cw = (W + 1) / 2, ch = (H + 1) / 2;
   ys = (W + 3) & ~3;
   cs = nv12 ? ((2 * cw + 3) & ~3) : ((cw + 3) & ~3);
@@ -363,7 +364,20 @@ static std::vector<std::uint8_t> to420(const cv::Mat &rgb, int &ys, int &cs, boo
       // Co-sited horizontally (even column), centred vertically (rows 2cj, 2cj+1).
       double su = 0, sv = 0;
       int n = 0;
-      for (int dj = 0; dj < 2; ++dj) {
+      if (filter != Chroma420::Mpeg2Filtered) {
+        // Box: the 2x2 mean (centred on the cell); point: the cell's top-left pixel alone.
+        const int nd = filter == Chroma420::Box ? 2 : 1;
+        for (int dj = 0; dj < nd; ++dj)
+          for (int di = 0; di < nd; ++di) {
+            double y, u, v;
+            rgbToYuv(rgb.at<cv::Vec3b>(std::min(H - 1, 2 * cj + dj), std::min(W - 1, 2 * ci + di)),
+                     y, u, v);
+            su += u;
+            sv += v;
+            ++n;
+          }
+      }
+      for (int dj = 0; dj < 2 && filter == Chroma420::Mpeg2Filtered; ++dj) {
         const int j = std::min(H - 1, 2 * cj + dj), i = std::min(W - 1, 2 * ci);
         double y, u, v;
         rgbToYuv(rgb.at<cv::Vec3b>(j, i), y, u, v);
@@ -386,11 +400,11 @@ static std::vector<std::uint8_t> to420(const cv::Mat &rgb, int &ys, int &cs, boo
   return buf;
 }
 
-std::vector<std::uint8_t> toI420(const cv::Mat &rgb, int &ys, int &cs) {
-  return to420(rgb, ys, cs, false);
+std::vector<std::uint8_t> toI420(const cv::Mat &rgb, int &ys, int &cs, Chroma420 filter) {
+  return to420(rgb, ys, cs, false, filter);
 }
-std::vector<std::uint8_t> toNv12(const cv::Mat &rgb, int &ys, int &cs) {
-  return to420(rgb, ys, cs, true);
+std::vector<std::uint8_t> toNv12(const cv::Mat &rgb, int &ys, int &cs, Chroma420 filter) {
+  return to420(rgb, ys, cs, true, filter);
 }
 
 sf::ring::ImageView packedView(const cv::Mat &m, sf::ring::PixelLayout layout) {

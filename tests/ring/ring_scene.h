@@ -66,8 +66,15 @@ std::vector<SceneRing> armRings(const cv::Vec3d &base_center, const cv::Vec3d &d
 // (filter_chroma false) or [1 2 1] / 4 over it and its neighbours (as capture hardware
 // low-passes before subsampling).
 std::vector<std::uint8_t> toUyvy(const cv::Mat &rgb, int stride, bool filter_chroma = false);
-std::vector<std::uint8_t> toI420(const cv::Mat &rgb, int &ystride, int &cstride);
-std::vector<std::uint8_t> toNv12(const cv::Mat &rgb, int &ystride, int &cstride);
+// 4:2:0 chroma of each 2x2 cell: [1 2 1] / 4 around its even column over both rows (MPEG-2
+// siting, which the detector assumes; the default), or the cell's 2x2 mean (centred, as many
+// software encoders average), or its top-left pixel alone (both sited otherwise than the
+// detector assumes: a model mismatch, for the benchmark's robustness check).
+enum class Chroma420 { Mpeg2Filtered, Box, Point };
+std::vector<std::uint8_t> toI420(const cv::Mat &rgb, int &ystride, int &cstride,
+                                 Chroma420 filter = Chroma420::Mpeg2Filtered);
+std::vector<std::uint8_t> toNv12(const cv::Mat &rgb, int &ystride, int &cstride,
+                                 Chroma420 filter = Chroma420::Mpeg2Filtered);
 
 // A view of a packed 3- or 4-byte cv::Mat (no copy) in the given layout.
 sf::ring::ImageView packedView(const cv::Mat &m, sf::ring::PixelLayout layout);
