@@ -82,6 +82,7 @@ enum {
   PROP_MIN_EDGES,
   PROP_BASE_SIDE,
   PROP_TRACK_EDGES,
+  PROP_CHROMA_FROM_LUMA,
   PROP_DEBUG_MASK_LOCATION,
 };
 
@@ -102,6 +103,7 @@ enum {
 #define DEFAULT_MIN_EDGES 2
 #define DEFAULT_BASE_SIDE sf::ring::BaseSide::Auto
 #define DEFAULT_TRACK_EDGES TRUE
+#define DEFAULT_CHROMA_FROM_LUMA TRUE
 
 struct RingDetectImpl {
   sf::ring::RingDetector detector;
@@ -124,6 +126,7 @@ struct _GstRingDetect {
   gint expected_rings, min_edges;
   gint base_side;
   gboolean track_edges;
+  gboolean chroma_from_luma;
   gchar *debug_mask_location;
 
   /* streaming state */
@@ -261,6 +264,9 @@ static void gst_ring_detect_set_property(GObject *object, guint prop_id, const G
   case PROP_TRACK_EDGES:
     self->track_edges = g_value_get_boolean(value);
     break;
+  case PROP_CHROMA_FROM_LUMA:
+    self->chroma_from_luma = g_value_get_boolean(value);
+    break;
   case PROP_DEBUG_MASK_LOCATION:
     g_free(self->debug_mask_location);
     self->debug_mask_location = g_value_dup_string(value);
@@ -330,6 +336,9 @@ static void gst_ring_detect_get_property(GObject *object, guint prop_id, GValue 
     break;
   case PROP_TRACK_EDGES:
     g_value_set_boolean(value, self->track_edges);
+    break;
+  case PROP_CHROMA_FROM_LUMA:
+    g_value_set_boolean(value, self->chroma_from_luma);
     break;
   case PROP_DEBUG_MASK_LOCATION:
     g_value_set_string(value, self->debug_mask_location);
@@ -463,6 +472,7 @@ static GstFlowReturn gst_ring_detect_transform_ip(GstBaseTransform *trans, GstBu
   p.min_edges = self->min_edges;
   p.identity.base_side = (sf::ring::BaseSide)self->base_side;
   p.temporal_start = self->track_edges;
+  const bool chroma_from_luma = self->chroma_from_luma;
   gchar *mask_location = g_strdup(self->debug_mask_location);
   GST_OBJECT_UNLOCK(self);
 
@@ -482,6 +492,7 @@ static GstFlowReturn gst_ring_detect_transform_ip(GstBaseTransform *trans, GstBu
     view.stride[i] = GST_VIDEO_FRAME_PLANE_STRIDE(&frame, i);
   }
   view.bt709 = GST_VIDEO_INFO_COLORIMETRY(&self->info).matrix == GST_VIDEO_COLOR_MATRIX_BT709;
+  view.chroma_from_luma = chroma_from_luma;
 
   const gint w = view.width, h = view.height;
   try {
@@ -672,6 +683,19 @@ static void gst_ring_detect_class_init(GstRingDetectClass *klass) {
           "docs/ringdetect.md)",
           DEFAULT_TRACK_EDGES, RW_PLAYING));
   g_object_class_install_property(
+      gobject_class, PROP_CHROMA_FROM_LUMA,
+      g_param_spec_boolean(
+          "chroma-from-luma", "Chroma from luma",
+          "I420 and NV12 input, read in place: move each pixel's chroma along the chroma-luma "
+          "slope of its four chroma samples to its own luma, which places band edges better when "
+          "the source averaged the chroma over each 2x2 cell, as most encoders and cameras do "
+          "(on the benchmark's NV12 arm scenes: 3-D centre error 0.072-0.076 against "
+          "0.084-0.086 mm, half-arc edges 0.27-0.28 against 0.32-0.33 px at 40-80 mm). Off: "
+          "bilinear chroma, better for a source that drops "
+          "chroma samples without filtering. No effect on RGB and 4:2:2 input (see "
+          "docs/ringdetect.md)",
+          DEFAULT_CHROMA_FROM_LUMA, RW_PLAYING));
+  g_object_class_install_property(
       gobject_class, PROP_DEBUG_MASK_LOCATION,
       g_param_spec_string(
           "debug-mask-location", "Debug mask location",
@@ -714,6 +738,7 @@ static void gst_ring_detect_init(GstRingDetect *self) {
   self->max_residual = DEFAULT_MAX_RESIDUAL;
   self->expected_rings = DEFAULT_EXPECTED_RINGS;
   self->track_edges = DEFAULT_TRACK_EDGES;
+  self->chroma_from_luma = DEFAULT_CHROMA_FROM_LUMA;
   self->min_edges = DEFAULT_MIN_EDGES;
   self->base_side = (gint)DEFAULT_BASE_SIDE;
   self->debug_mask_location = NULL;

@@ -726,7 +726,8 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
   // 4:2:0: the footprint luma of every chroma site the roi's pixels read (siteLuma), once each.
   static thread_local std::vector<double> sites;
   int c_lo = 0, c_n = 0, r_lo = 0;
-  if (rows.v_sub) {
+  const bool from_luma = rows.v_sub && img.chroma_from_luma;
+  if (from_luma) {
     c_lo = std::clamp(roi.x / 2, 0, cw - 1);
     c_n = std::min(cw - 1, (roi.x + roi.width - 1) / 2 + 1) - c_lo + 1;
     r_lo = std::clamp((roi.y - 1) / 2, 0, ch - 1);
@@ -765,7 +766,7 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
         qe[i] = g + static_cast<float>(luma_weight * (255.0 - mean));
       }
     };
-    if (rows.v_sub) {
+    if (from_luma) {
       // 4:2:0: a pixel's four chroma sites each hold the mean colour over their footprint, and
       // near an edge between two colours both chroma and luma are the same mix of the two: the
       // chroma is an affine function of the luma there. Its slope, fitted over the four sites

@@ -27,6 +27,10 @@ struct ImageView {
   const std::uint8_t *plane[3] = {nullptr, nullptr, nullptr};
   int stride[3] = {0, 0, 0}; // bytes per row of each plane
   bool bt709 = false;        // YUV matrix: BT.709 instead of BT.601 (limited range in both)
+  // 4:2:0 (I420, NV12): each pixel's chroma placed by its luma (greenness, green_mask.h), as for
+  // an encoder that averages the chroma over each cell; false: bilinear chroma (for a source that
+  // drops chroma samples without filtering, where the luma model does worse).
+  bool chroma_from_luma = true;
 
   bool isYuv() const { return layout >= PixelLayout::UYVY; }
   bool valid() const { return width > 0 && height > 0 && plane[0] != nullptr; }

@@ -66,6 +66,8 @@ bool g_filtered = false; // uyvy-filtered: the chroma low-passed [1 2 1] / 4 bef
 // nv12-box, nv12-point: 4:2:0 chroma as the 2x2 mean or the top-left pixel, sited otherwise
 // than the detector assumes (sftest::Chroma420).
 sftest::Chroma420 g_chroma420 = sftest::Chroma420::Mpeg2Filtered;
+// RING_CHROMA_FROM_LUMA=0: 4:2:0 read with bilinear chroma (ImageView::chroma_from_luma).
+bool g_chroma_from_luma = true;
 // uyvy-videoconvert, i420-videoconvert: filtered UYVY (a capture card) or I420 (a decoded
 // recording) converted back to BGR by GStreamer's own converter, as videoconvert does with its
 // default settings in front of an RGB-only element: the detector then reads BGR, with the chroma
@@ -134,6 +136,7 @@ ImageView convertedView(const cv::Mat &m, PixelLayout layout, bool filtered,
   v.layout = layout;
   v.width = m.cols;
   v.height = m.rows;
+  v.chroma_from_luma = g_chroma_from_luma;
   // The test converters take RGB; the renderer's frames are BGR. (Before the fourteenth session
   // they were encoded as they were, with red and blue swapped: the camera-format figures of the
   // thirteenth session came from scenes with blue tissue and yellow-drifting band highlights.)
@@ -543,6 +546,8 @@ int main(int argc, char **argv) {
       profileBackground = true;
     }
   }
+  if (const char *c = std::getenv("RING_CHROMA_FROM_LUMA"))
+    g_chroma_from_luma = std::atoi(c) != 0;
   if (const char *f = std::getenv("RING_BENCH_FORMAT")) {
     g_filtered = std::strcmp(f, "uyvy-filtered") == 0;
     if (std::strcmp(f, "uyvy") == 0 || g_filtered)

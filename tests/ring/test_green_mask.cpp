@@ -424,25 +424,33 @@ TEST(GreenMask, YuvLayoutsMatchThePerPixelReference) {
       ASSERT_EQ(v.bt709, bt709);
       const cv::Rect roi(std::min(3, width - 1), std::min(2, height - 1),
                          width - std::min(3, width - 1), height - std::min(2, height - 1));
-      cv::Mat g, e, g2, e2;
-      greenness(v, roi, g);
-      edgeImage(v, roi, 2.0, e);
-      greennessAndEdgeImage(v, roi, 2.0, g2, e2);
-      ASSERT_EQ(g.size(), roi.size());
-      int gbad = 0, ebad = 0;
-      for (int j = 0; j < roi.height; ++j)
-        for (int i = 0; i < roi.width; ++i) {
-          const int x = roi.x + i, y = roi.y + j;
-          double u, vv;
-          chromaBilinearRef(v, x * 0.5, v_sub ? (y - 0.5) * 0.5 : y, u, vv, true, x, y);
-          const float gr = static_cast<float>(ku * (u - 128.0) + kv * (vv - 128.0));
-          const double mean = my * (lumaRef(v, x, y) - 16) + mu * (u - 128) + mv * (vv - 128);
-          const float er = gr + static_cast<float>(2.0 * (255.0 - mean));
-          gbad += g.at<float>(j, i) != gr || g2.at<float>(j, i) != gr;
-          ebad += e.at<float>(j, i) != er || e2.at<float>(j, i) != er;
-        }
-      EXPECT_EQ(gbad, 0) << "layout " << static_cast<int>(l) << " width " << width;
-      EXPECT_EQ(ebad, 0) << "layout " << static_cast<int>(l) << " width " << width;
+      // 4:2:0 with the chroma from luma (the default) and without (bilinear); no effect on 4:2:2.
+      for (const bool from_luma : {true, false}) {
+        ImageView vf = v;
+        vf.chroma_from_luma = from_luma;
+        cv::Mat g, e, g2, e2;
+        greenness(vf, roi, g);
+        edgeImage(vf, roi, 2.0, e);
+        greennessAndEdgeImage(vf, roi, 2.0, g2, e2);
+        ASSERT_EQ(g.size(), roi.size());
+        int gbad = 0, ebad = 0;
+        for (int j = 0; j < roi.height; ++j)
+          for (int i = 0; i < roi.width; ++i) {
+            const int x = roi.x + i, y = roi.y + j;
+            double u, vv;
+            chromaBilinearRef(vf, x * 0.5, v_sub ? (y - 0.5) * 0.5 : y, u, vv, !v_sub || from_luma,
+                              x, y);
+            const float gr = static_cast<float>(ku * (u - 128.0) + kv * (vv - 128.0));
+            const double mean = my * (lumaRef(vf, x, y) - 16) + mu * (u - 128) + mv * (vv - 128);
+            const float er = gr + static_cast<float>(2.0 * (255.0 - mean));
+            gbad += g.at<float>(j, i) != gr || g2.at<float>(j, i) != gr;
+            ebad += e.at<float>(j, i) != er || e2.at<float>(j, i) != er;
+          }
+        EXPECT_EQ(gbad, 0) << "layout " << static_cast<int>(l) << " width " << width
+                           << " chroma from luma " << from_luma;
+        EXPECT_EQ(ebad, 0) << "layout " << static_cast<int>(l) << " width " << width
+                           << " chroma from luma " << from_luma;
+      }
     }
 }
 

@@ -259,6 +259,9 @@ GST_START_TEST(test_pipeline_and_live_properties) {
   gboolean track = FALSE;
   g_object_get(rd, "track-edges", &track, NULL);
   fail_unless(track, "track-edges is on by default");
+  gboolean cfl = FALSE;
+  g_object_get(rd, "chroma-from-luma", &cfl, NULL);
+  fail_unless(cfl, "chroma-from-luma is on by default");
   gst_element_set_state(pipe, GST_STATE_PLAYING);
   /* Thresholds change while playing. */
   g_object_set(rd, "hue-min", 90.0, "sat-min", 0.4, "ransac-iterations", 32, "track-edges", FALSE,
@@ -273,6 +276,9 @@ GST_START_TEST(test_pipeline_and_live_properties) {
   fail_unless_equals_float(hue, 90.0);
   g_object_get(rd, "track-edges", &track, NULL);
   fail_unless(!track);
+  g_object_set(rd, "chroma-from-luma", FALSE, NULL);
+  g_object_get(rd, "chroma-from-luma", &cfl, NULL);
+  fail_unless(!cfl);
   gst_element_set_state(pipe, GST_STATE_NULL);
   gst_object_unref(rd);
   gst_object_unref(pipe);
