@@ -376,18 +376,19 @@ static std::vector<std::uint8_t> to420(const cv::Mat &rgb, int &ys, int &cs, boo
             sv += v;
             ++n;
           }
-      }
-      for (int dj = 0; dj < 2 && filter == Chroma420::Mpeg2Filtered; ++dj) {
-        const int j = std::min(H - 1, 2 * cj + dj), i = std::min(W - 1, 2 * ci);
-        double y, u, v;
-        rgbToYuv(rgb.at<cv::Vec3b>(j, i), y, u, v);
-        // [1 2 1] horizontal filter around the even column keeps the chroma centred on it.
-        double ul, vl, ur, vr;
-        rgbToYuv(rgb.at<cv::Vec3b>(j, std::max(0, i - 1)), y, ul, vl);
-        rgbToYuv(rgb.at<cv::Vec3b>(j, std::min(W - 1, i + 1)), y, ur, vr);
-        su += 0.25 * ul + 0.5 * u + 0.25 * ur;
-        sv += 0.25 * vl + 0.5 * v + 0.25 * vr;
-        ++n;
+      } else {
+        for (int dj = 0; dj < 2; ++dj) {
+          const int j = std::min(H - 1, 2 * cj + dj), i = std::min(W - 1, 2 * ci);
+          double y, u, v;
+          rgbToYuv(rgb.at<cv::Vec3b>(j, i), y, u, v);
+          // [1 2 1] horizontal filter around the even column keeps the chroma centred on it.
+          double ul, vl, ur, vr;
+          rgbToYuv(rgb.at<cv::Vec3b>(j, std::max(0, i - 1)), y, ul, vl);
+          rgbToYuv(rgb.at<cv::Vec3b>(j, std::min(W - 1, i + 1)), y, ur, vr);
+          su += 0.25 * ul + 0.5 * u + 0.25 * ur;
+          sv += 0.25 * vl + 0.5 * v + 0.25 * vr;
+          ++n;
+        }
       }
       if (nv12) {
         up[static_cast<size_t>(cj) * cs + 2 * ci] = q8(su / n);
