@@ -83,7 +83,45 @@ GstVideoConverter *makeVideoconvert(GstVideoFormat from, int w, int h) {
   gst_video_info_set_format(&g_vc_out, GST_VIDEO_FORMAT_BGR, w, h);
   // NULL config: the converter's defaults, which videoconvert's properties default to (linear
   // chroma resampler, full chroma and matrix modes, no gamma or primaries conversion, 1 thread).
-  return gst_video_converter_new(&g_vc_in, &g_vc_out, nullptr);
+  GstVideoConverter *conv = gst_video_converter_new(&g_vc_in, &g_vc_out, nullptr);
+  // Its response to flat grey (U = V = 128) at a few limited-range luma levels, against the
+  // exact 255 / 219 (Y - 16), on a small frame of the same format.
+  GstVideoInfo si, so;
+  gst_video_info_set_format(&si, from, 16, 2);
+  si.colorimetry = g_vc_in.colorimetry;
+  gst_video_info_set_format(&so, GST_VIDEO_FORMAT_BGR, 16, 2);
+  GstVideoConverter *small = gst_video_converter_new(&si, &so, nullptr);
+  std::printf("GStreamer converter, grey Y -> B,G,R (exact):");
+  for (const int y : {18, 30, 60, 126, 200, 235}) {
+    std::vector<std::uint8_t> in(GST_VIDEO_INFO_SIZE(&si), 128), out(GST_VIDEO_INFO_SIZE(&so));
+    GstBuffer *bi = gst_buffer_new_wrapped_full(GstMemoryFlags(0), in.data(), in.size(), 0,
+                                                in.size(), nullptr, nullptr);
+    GstBuffer *bo = gst_buffer_new_wrapped_full(GstMemoryFlags(0), out.data(), out.size(), 0,
+                                                out.size(), nullptr, nullptr);
+    GstVideoFrame fi, fo;
+    if (gst_video_frame_map(&fi, &si, bi, GST_MAP_WRITE)) {
+      // The luma samples: every other byte of UYVY from the second, the whole Y plane of I420.
+      for (int r = 0; r < 2; ++r) {
+        std::uint8_t *row = static_cast<std::uint8_t *>(GST_VIDEO_FRAME_PLANE_DATA(&fi, 0)) +
+                            r * GST_VIDEO_FRAME_PLANE_STRIDE(&fi, 0);
+        for (int x = 0; x < 16; ++x)
+          row[from == GST_VIDEO_FORMAT_UYVY ? 2 * x + 1 : x] = static_cast<std::uint8_t>(y);
+      }
+      if (gst_video_frame_map(&fo, &so, bo, GST_MAP_WRITE)) {
+        gst_video_converter_frame(small, &fi, &fo);
+        const std::uint8_t *p =
+            static_cast<const std::uint8_t *>(GST_VIDEO_FRAME_PLANE_DATA(&fo, 0));
+        std::printf(" %d -> %d,%d,%d (%.1f);", y, p[0], p[1], p[2], (y - 16) * 255.0 / 219.0);
+        gst_video_frame_unmap(&fo);
+      }
+      gst_video_frame_unmap(&fi);
+    }
+    gst_buffer_unref(bi);
+    gst_buffer_unref(bo);
+  }
+  std::printf("\n");
+  gst_video_converter_free(small);
+  return conv;
 }
 
 // m (BGR) -> filtered UYVY or I420 -> BGR through GStreamer's converter, into out.
@@ -121,15 +159,10 @@ void throughVideoconvert(const cv::Mat &m, cv::Mat &out) {
   gst_buffer_unref(bo);
 }
 
-// A view of the BGR frame m converted to layout (BGR: m itself), its bytes in buf.
+// A view of the BGR frame m converted to layout (BGR: m itself), its bytes in buf. The format
+// table and the profile read their formats through it; viewOf adds the run's videoconvert path.
 ImageView convertedView(const cv::Mat &m, PixelLayout layout, bool filtered,
                         std::vector<std::uint8_t> &buf) {
-  if (g_videoconvert && layout == PixelLayout::BGR && m.type() == CV_8UC3 &&
-      m.cols == g_vc_in.width && m.rows == g_vc_in.height) {
-    static thread_local cv::Mat converted;
-    throughVideoconvert(m, converted);
-    return sftest::packedView(converted, PixelLayout::BGR);
-  }
   if (layout == PixelLayout::BGR || m.type() != CV_8UC3)
     return sftest::packedView(m, PixelLayout::BGR);
   ImageView v;
@@ -165,6 +198,12 @@ ImageView convertedView(const cv::Mat &m, PixelLayout layout, bool filtered,
 ImageView viewOf(const cv::Mat &m) {
   // The view lives until the next call (each detect() call reads its frame before the next).
   static thread_local std::vector<std::uint8_t> buf;
+  if (g_videoconvert && m.type() == CV_8UC3 && m.cols == g_vc_in.width &&
+      m.rows == g_vc_in.height) {
+    static thread_local cv::Mat converted;
+    throughVideoconvert(m, converted);
+    return sftest::packedView(converted, PixelLayout::BGR);
+  }
   return convertedView(m, g_format, g_filtered, buf);
 }
 
