@@ -131,6 +131,7 @@ struct _GstRingDetect {
 
   /* streaming state */
   GstVideoInfo info;
+  gboolean chroma_h_cosited, chroma_v_cosited; /* the caps' chroma-site */
   RingDetectImpl *impl;
 };
 
@@ -401,6 +402,24 @@ static gboolean gst_ring_detect_set_caps(GstBaseTransform *trans, GstCaps *incap
   }
   g_free(calib);
   self->info = info;
+  /* Where the subsampled chroma sits. GStreamer 1.22.0's gst_video_info_from_caps replaces the
+   * caps' chroma-site with its default when the caps carry no colorimetry (measured: jpeg on
+   * 1080p NV12 comes back as mpeg2), so the field is read from the caps themselves. Unknown:
+   * MPEG-2, GStreamer's HD default. The DV alternate-line flag is not modelled. */
+  {
+    const gchar *site_str =
+        gst_structure_get_string(gst_caps_get_structure(incaps, 0), "chroma-site");
+    GstVideoChromaSite site =
+        site_str ? gst_video_chroma_site_from_string(site_str) : GST_VIDEO_INFO_CHROMA_SITE(&info);
+    if (site == GST_VIDEO_CHROMA_SITE_UNKNOWN)
+      site = GST_VIDEO_CHROMA_SITE_MPEG2;
+    self->chroma_h_cosited = (site & GST_VIDEO_CHROMA_SITE_H_COSITED) != 0;
+    self->chroma_v_cosited = (site & GST_VIDEO_CHROMA_SITE_V_COSITED) != 0;
+    if (GST_VIDEO_INFO_IS_YUV(&info))
+      GST_INFO_OBJECT(self, "chroma sited %s horizontally, %s vertically",
+                      self->chroma_h_cosited ? "on the even luma sample" : "between luma samples",
+                      self->chroma_v_cosited ? "on the even luma row" : "between luma rows");
+  }
   if (!self->impl)
     self->impl = new RingDetectImpl();
   self->impl->cam = cam;
@@ -493,6 +512,8 @@ static GstFlowReturn gst_ring_detect_transform_ip(GstBaseTransform *trans, GstBu
   }
   view.bt709 = GST_VIDEO_INFO_COLORIMETRY(&self->info).matrix == GST_VIDEO_COLOR_MATRIX_BT709;
   view.chroma_from_luma = chroma_from_luma;
+  view.chroma_h_cosited = self->chroma_h_cosited;
+  view.chroma_v_cosited = self->chroma_v_cosited;
 
   const gint w = view.width, h = view.height;
   try {
@@ -686,14 +707,13 @@ static void gst_ring_detect_class_init(GstRingDetectClass *klass) {
       gobject_class, PROP_CHROMA_FROM_LUMA,
       g_param_spec_boolean(
           "chroma-from-luma", "Chroma from luma",
-          "I420 and NV12 input, read in place: move each pixel's chroma along the chroma-luma "
-          "slope of its four chroma samples to its own luma, which places band edges better when "
-          "the source averaged the chroma over each 2x2 cell, as most encoders and cameras do "
-          "(on the benchmark's NV12 arm scenes: 3-D centre error 0.072-0.076 against "
-          "0.084-0.086 mm, half-arc edges 0.27-0.28 against 0.32-0.33 px at 40-80 mm). Off: "
-          "bilinear chroma, better for a source that drops "
-          "chroma samples without filtering. No effect on RGB and 4:2:2 input (see "
-          "docs/ringdetect.md)",
+          "I420 and NV12 input, and 4:2:2 whose caps say chroma-site=jpeg, read in place: move "
+          "each pixel's chroma along the chroma-luma slope of its nearest chroma samples to its "
+          "own luma, which places band edges better (on the benchmark's NV12 arm scenes: 3-D "
+          "centre error 0.072-0.076 against 0.084-0.086 mm, half-arc edges 0.27-0.28 against "
+          "0.32-0.33 px at 40-80 mm). Off: bilinear chroma. The chroma sits where the caps' "
+          "chroma-site says (MPEG-2 when they do not). No effect on RGB, and on co-sited 4:2:2 "
+          "(capture cards), whose chroma the luma step places (see docs/ringdetect.md)",
           DEFAULT_CHROMA_FROM_LUMA, RW_PLAYING));
   g_object_class_install_property(
       gobject_class, PROP_DEBUG_MASK_LOCATION,
@@ -739,6 +759,8 @@ static void gst_ring_detect_init(GstRingDetect *self) {
   self->expected_rings = DEFAULT_EXPECTED_RINGS;
   self->track_edges = DEFAULT_TRACK_EDGES;
   self->chroma_from_luma = DEFAULT_CHROMA_FROM_LUMA;
+  self->chroma_h_cosited = TRUE;
+  self->chroma_v_cosited = FALSE;
   self->min_edges = DEFAULT_MIN_EDGES;
   self->base_side = (gint)DEFAULT_BASE_SIDE;
   self->debug_mask_location = NULL;

@@ -690,24 +690,49 @@ constexpr int kGuideMinStep = 8;
 // (docs/ringdetect.md, fourteenth session).
 constexpr double kChromaFromLumaEps = 64.0;
 
-// Luma averaged over 4:2:0 chroma site (c, r) as the converter is modelled to have filtered the
-// chroma there: [1 2 1] / 4 around luma column 2c, rows 2r and 2r + 1, clamped at the frame.
-double siteLuma(const YuvRows &rows, int width, int height, int c, int r) {
-  const int xl = std::max(0, 2 * c - 1), xm = std::min(2 * c, width - 1),
-            xr = std::min(2 * c + 1, width - 1);
-  double acc = 0;
-  for (int k = 0; k < 2; ++k) {
-    const std::uint8_t *l = rows.lumaRow(std::min(2 * r + k, height - 1));
-    acc += 0.25 * l[xl * rows.y_es] + 0.5 * l[xm * rows.y_es] + 0.25 * l[xr * rows.y_es];
+// Luma averaged over chroma site (c, r) as the converter is modelled to have filtered the chroma
+// there: horizontally [1 2 1] / 4 around luma column 2c when the chroma is co-sited, the mean of
+// columns 2c and 2c + 1 when it is centred; 4:2:0 vertically the mean of rows 2r and 2r + 1
+// (centred) or [1 2 1] / 4 around row 2r (co-sited); 4:2:2 row r itself. Clamped at the frame.
+double siteLuma(const YuvRows &rows, const ImageView &img, int c, int r) {
+  const int W = img.width, H = img.height;
+  int xs[3], ys[3];
+  double wx[3], wy[3];
+  int nx, ny;
+  if (img.chroma_h_cosited) {
+    xs[0] = std::max(0, 2 * c - 1), xs[1] = std::min(2 * c, W - 1),
+    xs[2] = std::min(2 * c + 1, W - 1);
+    wx[0] = 0.25, wx[1] = 0.5, wx[2] = 0.25, nx = 3;
+  } else {
+    xs[0] = std::min(2 * c, W - 1), xs[1] = std::min(2 * c + 1, W - 1);
+    wx[0] = wx[1] = 0.5, nx = 2;
   }
-  return 0.5 * acc;
+  if (!rows.v_sub) {
+    ys[0] = r, wy[0] = 1, ny = 1;
+  } else if (img.chroma_v_cosited) {
+    ys[0] = std::max(0, 2 * r - 1), ys[1] = std::min(2 * r, H - 1),
+    ys[2] = std::min(2 * r + 1, H - 1);
+    wy[0] = 0.25, wy[1] = 0.5, wy[2] = 0.25, ny = 3;
+  } else {
+    ys[0] = std::min(2 * r, H - 1), ys[1] = std::min(2 * r + 1, H - 1);
+    wy[0] = wy[1] = 0.5, ny = 2;
+  }
+  double acc = 0;
+  for (int k = 0; k < ny; ++k) {
+    const std::uint8_t *l = rows.lumaRow(ys[k]);
+    double row = 0;
+    for (int i = 0; i < nx; ++i)
+      row += wx[i] * l[xs[i] * rows.y_es];
+    acc += wy[k] * row;
+  }
+  return acc;
 }
 
 // Greenness (and, with edge, greenness + luma_weight x darkness) of a YUV view over roi: the
-// chroma bilinearly interpolated at each luma sample (co-sited with even luma columns; 4:2:0
-// chroma rows between luma rows), clamped at the chroma plane's borders; in packed 4:2:2 the odd
-// columns' chroma placed by the luma step instead, in 4:2:0 every pixel's chroma corrected by
-// its luma (below). One pass computes the chroma once for both images, row pointers instead of a
+// chroma bilinearly interpolated at each luma sample (sited as the view says), clamped at the
+// chroma plane's borders; in co-sited packed 4:2:2 the odd columns' chroma placed by the luma
+// step instead, in 4:2:0 and in centred 4:2:2 every pixel's chroma corrected by its luma
+// (below). One pass computes the chroma once for both images, row pointers instead of a
 // layout switch per sample.
 void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &green,
                   cv::Mat *edge) {
@@ -723,20 +748,32 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
     return;
   const YuvRows rows(img);
   const int cw = (img.width + 1) / 2, ch = rows.v_sub ? (img.height + 1) / 2 : img.height;
-  // 4:2:0: the footprint luma of every chroma site the roi's pixels read (siteLuma), once each.
+  // Chroma coordinates of luma column x and row y (in chroma samples).
+  const bool hc = img.chroma_h_cosited;
+  const double x_shift = hc ? 0.0 : -0.25,
+               y_shift = !rows.v_sub ? 0.0 : (img.chroma_v_cosited ? 0.0 : -0.25);
+  const double y_scale = rows.v_sub ? 0.5 : 1.0;
+  // The chroma from luma model (4:2:0, and 4:2:2 with centred chroma, where the luma step guide
+  // below does not apply): the footprint luma of every chroma site the roi's pixels read
+  // (siteLuma), once each.
   static thread_local std::vector<double> sites;
   int c_lo = 0, c_n = 0, r_lo = 0;
-  const bool from_luma = rows.v_sub && img.chroma_from_luma;
+  const bool from_luma = img.chroma_from_luma && (rows.v_sub || !hc);
   if (from_luma) {
-    c_lo = std::clamp(roi.x / 2, 0, cw - 1);
+    c_lo = std::clamp(roi.x / 2 - (hc ? 0 : 1), 0, cw - 1);
     c_n = std::min(cw - 1, (roi.x + roi.width - 1) / 2 + 1) - c_lo + 1;
-    r_lo = std::clamp((roi.y - 1) / 2, 0, ch - 1);
-    const int r_n = std::min(ch - 1, (roi.y + roi.height) / 2 + 1) - r_lo + 1;
+    int r_n;
+    if (rows.v_sub) {
+      r_lo = std::clamp((roi.y - 1) / 2, 0, ch - 1);
+      r_n = std::min(ch - 1, (roi.y + roi.height) / 2 + 1) - r_lo + 1;
+    } else {
+      r_lo = roi.y;
+      r_n = roi.height;
+    }
     sites.resize(static_cast<size_t>(c_n) * r_n);
     for (int r = 0; r < r_n; ++r)
       for (int c = 0; c < c_n; ++c)
-        sites[static_cast<size_t>(r) * c_n + c] =
-            siteLuma(rows, img.width, img.height, c_lo + c, r_lo + r);
+        sites[static_cast<size_t>(r) * c_n + c] = siteLuma(rows, img, c_lo + c, r_lo + r);
   }
   auto siteRow = [&](int r) { return &sites[static_cast<size_t>(r - r_lo) * c_n]; };
   static thread_local std::vector<double> slope_u, slope_v, col_u, col_v, col_y;
@@ -745,8 +782,7 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
   int slope_y0 = -1, slope_y1 = -1;
   for (int j = 0; j < roi.height; ++j) {
     const int y = roi.y + j;
-    const double fy =
-        std::clamp(rows.v_sub ? (y - 0.5) * 0.5 : static_cast<double>(y), 0.0, double(ch - 1));
+    const double fy = std::clamp(y * y_scale + y_shift, 0.0, double(ch - 1));
     const int y0 = static_cast<int>(fy);
     const double ay = fy - y0;
     // The row below only where it has weight (never in 4:2:2, whose chroma rows are the luma's).
@@ -814,19 +850,19 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
       }
       auto pixel420 = [&](int i) {
         const int x = roi.x + i;
-        const double fx = std::clamp(x * 0.5, 0.0, double(cw - 1));
+        const double fx = std::clamp(x * 0.5 + x_shift, 0.0, double(cw - 1));
         const int x0 = static_cast<int>(fx) - c_lo, x1 = std::min(x0 + c_lo + 1, cw - 1) - c_lo;
         const double ax = fx - (x0 + c_lo), bx = 1 - ax;
         const double d = ly[x * rows.y_es] - (bx * col_y[x0] + ax * col_y[x1]);
         store(i, bx * col_u[x0] + ax * col_u[x1] + slope_u[x0] * d,
               bx * col_v[x0] + ax * col_v[x1] + slope_v[x0] * d);
       };
-      // The same values two pixels at a time where an even pixel and the odd one after it lie
-      // inside the chroma plane: the even one on its column (ax 0), the odd one halfway.
+      // Co-sited: the same values two pixels at a time where an even pixel and the odd one after
+      // it lie inside the chroma plane: the even one on its column (ax 0), the odd one halfway.
       int i = 0;
       if (roi.x % 2 != 0)
         pixel420(i++);
-      for (; i + 1 < roi.width && (roi.x + i) / 2 + 1 <= cw - 1; i += 2) {
+      for (; hc && i + 1 < roi.width && (roi.x + i) / 2 + 1 <= cw - 1; i += 2) {
         const int x = roi.x + i, c = x / 2 - c_lo;
         const double su = slope_u[c], sv = slope_v[c];
         const double d0 = ly[x * rows.y_es] - col_y[c];
@@ -839,28 +875,28 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
         pixel420(i);
       continue;
     }
-    // Packed 4:2:2: chroma is horizontal only at half resolution, luma at full. Where two
+    // Packed co-sited 4:2:2: chroma is horizontal only at half resolution, luma at full. Where two
     // colours mix in odd pixel x (an edge between chroma columns c = x / 2 and c + 1), the luma
     // tells how much of each: t = (Y(x) - Y(x-1)) / (Y(x+1) - Y(x-1)), and for a mix that is linear
     // in the colour, chroma(c) + t (chroma(c+1) - chroma(c)) is the pixel's own chroma. Only where
     // the luma step is clear of the noise (kGuideMinStep); elsewhere t = 1/2, the bilinear value.
-    const bool guide = rows.packed;
+    const bool guide = rows.packed && hc;
     auto weight = [&](int x) { // x odd, x + 1 inside the row
       const int yl = ly[(x - 1) * rows.y_es], ym = ly[x * rows.y_es], yr = ly[(x + 1) * rows.y_es];
       if (!guide || std::abs(yr - yl) < kGuideMinStep)
         return 0.5;
       return std::clamp(static_cast<double>(ym - yl) / (yr - yl), 0.0, 1.0);
     };
-    // Pixel i in general: fx is a multiple of 0.5, so ax is 0 or 0.5 and (1 - ax) a + ax b is
-    // exactly a or a + (b - a) / 2 (small integers); the rows' weights then give the bilinear
-    // value.
+    // Pixel i in general: fx is a multiple of 0.25 (0.5 co-sited, where ax is 0 or 0.5 and
+    // (1 - ax) a + ax b is exactly a or a + (b - a) / 2 for small integers); the rows' weights
+    // then give the bilinear value.
     auto pixel = [&](int i) {
-      const double fx = std::clamp((roi.x + i) * 0.5, 0.0, double(cw - 1));
+      const double fx = std::clamp((roi.x + i) * 0.5 + x_shift, 0.0, double(cw - 1));
       const int x0 = static_cast<int>(fx), x1 = std::min(x0 + 1, cw - 1);
       const int c0 = x0 * rows.ces, c1 = x1 * rows.ces;
       double hu0 = u0[c0], hu1 = u1[c0], hv0 = v0[c0], hv1 = v1[c0];
       if (fx != x0) {
-        const double t = weight(roi.x + i);
+        const double t = hc ? weight(roi.x + i) : fx - x0;
         hu0 += t * (u0[c1] - u0[c0]);
         hu1 += t * (u1[c1] - u1[c0]);
         hv0 += t * (v0[c1] - v0[c0]);
@@ -868,12 +904,12 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
       }
       store(i, wa * hu0 + ay * hu1, wa * hv0 + ay * hv1);
     };
-    // The same values two pixels at a time where an even pixel and the odd one after it lie
-    // inside the chroma plane (chroma column c and c + 1): no clamps.
+    // Co-sited: the same values two pixels at a time where an even pixel and the odd one after it
+    // lie inside the chroma plane (chroma column c and c + 1): no clamps.
     int i = 0;
     if (roi.x % 2 != 0)
       pixel(i++);
-    for (; i + 1 < roi.width && (roi.x + i) / 2 + 1 <= cw - 1; i += 2) {
+    for (; hc && i + 1 < roi.width && (roi.x + i) / 2 + 1 <= cw - 1; i += 2) {
       const int c0 = (roi.x + i) / 2 * rows.ces, c1 = c0 + rows.ces;
       const int a0 = u0[c0], a1 = u1[c0], b0 = v0[c0], b1 = v1[c0];
       store(i, wa * a0 + ay * a1, wa * b0 + ay * b1);

@@ -14,10 +14,10 @@ enum class PixelLayout {
   BGRx,
   xRGB,
   xBGR,
-  UYVY, // packed 4:2:2, chroma co-sited with the even luma sample
+  UYVY, // packed 4:2:2
   YUY2,
-  I420, // planar 4:2:0 (Y, U, V), chroma co-sited horizontally, centred vertically (MPEG-2)
-  NV12, // Y plane + interleaved UV plane, same siting as I420
+  I420, // planar 4:2:0 (Y, U, V)
+  NV12, // Y plane + interleaved UV plane
 };
 
 struct ImageView {
@@ -31,6 +31,12 @@ struct ImageView {
   // an encoder that averages the chroma over each cell; false: bilinear chroma (for a source that
   // drops chroma samples without filtering, where the luma model does worse).
   bool chroma_from_luma = true;
+  // Where the subsampled chroma sits (GStreamer's chroma-site): horizontally on the even luma
+  // column (co-sited) or halfway between it and the next (centred); 4:2:0 vertically on the even
+  // luma row or halfway between two rows. The default is MPEG-2 (co-sited horizontally, centred
+  // vertically), GStreamer's default for HD; JPEG / MJPEG decoders centre both.
+  bool chroma_h_cosited = true;
+  bool chroma_v_cosited = false;
 
   bool isYuv() const { return layout >= PixelLayout::UYVY; }
   bool valid() const { return width > 0 && height > 0 && plane[0] != nullptr; }

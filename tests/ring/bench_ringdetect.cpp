@@ -57,15 +57,20 @@ using namespace sf::ring;
 
 namespace {
 
-// RING_BENCH_FORMAT=uyvy|uyvy-filtered|uyvy-videoconvert|i420|i420-videoconvert|nv12|nv12-box|nv12-point
+// RING_BENCH_FORMAT=uyvy|uyvy-filtered|uyvy-box|uyvy-videoconvert|i420|i420-videoconvert|nv12|nv12-box|nv12-point
 // (diagnosis): every detector of the run reads its frames in that camera format, converted from the
 // rendered BGR (the conversion then counts in the timing tables; the accuracy tables are what
 // matters in such a run).
 PixelLayout g_format = PixelLayout::BGR;
-bool g_filtered = false; // uyvy-filtered: the chroma low-passed [1 2 1] / 4 before subsampling
-// nv12-box, nv12-point: 4:2:0 chroma as the 2x2 mean or the top-left pixel, sited otherwise
-// than the detector assumes (sftest::Chroma420).
+bool g_filtered = false;     // uyvy-filtered: the chroma low-passed [1 2 1] / 4 before subsampling
+bool g_uyvy_centred = false; // uyvy-box: each pair's mean chroma, sited between them (jpeg)
+// nv12-box, nv12-point: 4:2:0 chroma as the 2x2 mean (chroma-site jpeg) or the top-left pixel
+// (co-sited both ways) (sftest::Chroma420).
 sftest::Chroma420 g_chroma420 = sftest::Chroma420::Mpeg2Filtered;
+// The views say where the converter sited the chroma (ImageView::chroma_h_cosited, _v_cosited),
+// as the element reads it from the caps; RING_BENCH_SITING=mpeg2 makes every view claim MPEG-2
+// instead (a source whose caps do not say, diagnosis).
+bool g_assume_mpeg2 = false;
 // RING_CHROMA_FROM_LUMA=0: 4:2:0 read with bilinear chroma (ImageView::chroma_from_luma).
 bool g_chroma_from_luma = true;
 // uyvy-videoconvert, i420-videoconvert: filtered UYVY (a capture card) or I420 (a decoded
@@ -176,7 +181,9 @@ ImageView convertedView(const cv::Mat &m, PixelLayout layout, bool filtered,
   static thread_local cv::Mat rgb;
   cv::cvtColor(m, rgb, cv::COLOR_BGR2RGB);
   if (layout == PixelLayout::UYVY) {
-    buf = sftest::toUyvy(rgb, m.cols * 2, filtered);
+    buf = g_uyvy_centred ? sftest::toUyvyCentred(rgb, m.cols * 2)
+                         : sftest::toUyvy(rgb, m.cols * 2, filtered);
+    v.chroma_h_cosited = !g_uyvy_centred || g_assume_mpeg2;
     v.plane[0] = buf.data();
     v.stride[0] = m.cols * 2;
     return v;
@@ -184,6 +191,10 @@ ImageView convertedView(const cv::Mat &m, PixelLayout layout, bool filtered,
   int ys = 0, cs = 0;
   buf = layout == PixelLayout::I420 ? sftest::toI420(rgb, ys, cs, g_chroma420)
                                     : sftest::toNv12(rgb, ys, cs, g_chroma420);
+  if (!g_assume_mpeg2) {
+    v.chroma_h_cosited = g_chroma420 != sftest::Chroma420::Box;
+    v.chroma_v_cosited = g_chroma420 == sftest::Chroma420::Point;
+  }
   v.plane[0] = buf.data();
   v.stride[0] = ys;
   v.plane[1] = buf.data() + static_cast<size_t>(ys) * m.rows;
@@ -589,7 +600,10 @@ int main(int argc, char **argv) {
     g_chroma_from_luma = std::atoi(c) != 0;
   if (const char *f = std::getenv("RING_BENCH_FORMAT")) {
     g_filtered = std::strcmp(f, "uyvy-filtered") == 0;
-    if (std::strcmp(f, "uyvy") == 0 || g_filtered)
+    g_uyvy_centred = std::strcmp(f, "uyvy-box") == 0;
+    if (const char *st = std::getenv("RING_BENCH_SITING"))
+      g_assume_mpeg2 = std::strcmp(st, "mpeg2") == 0;
+    if (std::strcmp(f, "uyvy") == 0 || g_filtered || g_uyvy_centred)
       g_format = PixelLayout::UYVY;
     else if (std::strcmp(f, "i420") == 0)
       g_format = PixelLayout::I420;

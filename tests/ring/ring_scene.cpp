@@ -344,6 +344,23 @@ std::vector<std::uint8_t> toUyvy(const cv::Mat &rgb, int stride, bool filter_chr
   return buf;
 }
 
+std::vector<std::uint8_t> toUyvyCentred(const cv::Mat &rgb, int stride) {
+  const int W = rgb.cols, H = rgb.rows;
+  std::vector<std::uint8_t> buf(static_cast<size_t>(stride) * H, 0);
+  for (int j = 0; j < H; ++j)
+    for (int i = 0; i < W; i += 2) {
+      double y0, u0, v0, y1, u1, v1;
+      rgbToYuv(rgb.at<cv::Vec3b>(j, i), y0, u0, v0);
+      rgbToYuv(rgb.at<cv::Vec3b>(j, std::min(W - 1, i + 1)), y1, u1, v1);
+      std::uint8_t *p = &buf[static_cast<size_t>(j) * stride + i * 2];
+      p[0] = q8(0.5 * (u0 + u1)); // the pair's mean: sited between the two pixels
+      p[1] = q8(y0);
+      p[2] = q8(0.5 * (v0 + v1));
+      p[3] = i + 1 < W ? q8(y1) : 16;
+    }
+  return buf;
+}
+
 static std::vector<std::uint8_t> to420(const cv::Mat &rgb, int &ys, int &cs, bool nv12,
                                        Chroma420 filter) {
   const int W = rgb.cols, H = rgb.rows, cw = (W + 1) / 2, ch = (H + 1) / 2;

@@ -66,10 +66,13 @@ std::vector<SceneRing> armRings(const cv::Vec3d &base_center, const cv::Vec3d &d
 // (filter_chroma false) or [1 2 1] / 4 over it and its neighbours (as capture hardware
 // low-passes before subsampling).
 std::vector<std::uint8_t> toUyvy(const cv::Mat &rgb, int stride, bool filter_chroma = false);
+// UYVY whose chroma is each pixel pair's mean, sited between the two (GStreamer's chroma-site
+// jpeg, as JPEG 4:2:2 and software encoders subsample).
+std::vector<std::uint8_t> toUyvyCentred(const cv::Mat &rgb, int stride);
 // 4:2:0 chroma of each 2x2 cell: [1 2 1] / 4 around its even column over both rows (MPEG-2
-// siting, which the detector assumes; the default), or the cell's 2x2 mean (centred, as many
-// software encoders average), or its top-left pixel alone (both sited otherwise than the
-// detector assumes: a model mismatch, for the benchmark's robustness check).
+// siting, the default), or the cell's 2x2 mean (centred both ways, chroma-site jpeg, as JPEG and
+// many software encoders average), or its top-left pixel alone (co-sited both ways, without a
+// filter: the chroma-from-luma model's filter does not match it).
 enum class Chroma420 { Mpeg2Filtered, Box, Point };
 std::vector<std::uint8_t> toI420(const cv::Mat &rgb, int &ystride, int &cstride,
                                  Chroma420 filter = Chroma420::Mpeg2Filtered);

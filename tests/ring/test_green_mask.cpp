@@ -256,21 +256,39 @@ int lumaRef(const ImageView &v, int x, int y) {
   return row[x];
 }
 
-// Luma of 4:2:0 chroma site (c, r)'s footprint: [1 2 1] / 4 around column 2c, rows 2r, 2r + 1.
+// Luma of chroma site (c, r)'s footprint: [1 2 1] / 4 around column 2c (co-sited) or the mean
+// of columns 2c, 2c + 1 (centred); 4:2:0 rows 2r, 2r + 1 (centred) or [1 2 1] / 4 around row 2r
+// (co-sited); 4:2:2 row r. Clamped at the frame.
 double siteLumaRef(const ImageView &v, int c, int r) {
-  double acc = 0;
-  for (int k = 0; k < 2; ++k) {
-    const int y = std::min(2 * r + k, v.height - 1);
-    acc += 0.25 * lumaRef(v, std::max(0, 2 * c - 1), y) +
-           0.5 * lumaRef(v, std::min(2 * c, v.width - 1), y) +
-           0.25 * lumaRef(v, std::min(2 * c + 1, v.width - 1), y);
-  }
-  return 0.5 * acc;
+  const bool packed = v.layout == PixelLayout::UYVY || v.layout == PixelLayout::YUY2;
+  auto clampX = [&](int x) { return std::clamp(x, 0, v.width - 1); };
+  auto clampY = [&](int y) { return std::clamp(y, 0, v.height - 1); };
+  auto row = [&](int y) {
+    if (v.chroma_h_cosited)
+      return 0.25 * lumaRef(v, clampX(2 * c - 1), y) + 0.5 * lumaRef(v, clampX(2 * c), y) +
+             0.25 * lumaRef(v, clampX(2 * c + 1), y);
+    return 0.5 * lumaRef(v, clampX(2 * c), y) + 0.5 * lumaRef(v, clampX(2 * c + 1), y);
+  };
+  if (packed)
+    return row(r);
+  if (v.chroma_v_cosited)
+    return 0.25 * row(clampY(2 * r - 1)) + 0.5 * row(clampY(2 * r)) + 0.25 * row(clampY(2 * r + 1));
+  return 0.5 * row(clampY(2 * r)) + 0.5 * row(clampY(2 * r + 1));
+}
+
+// The chroma grid coordinates of luma pixel (x, y) for the view's siting.
+double chromaXRef(const ImageView &v, int x) {
+  return v.chroma_h_cosited ? x * 0.5 : (x - 0.5) * 0.5;
+}
+double chromaYRef(const ImageView &v, int y) {
+  if (v.layout == PixelLayout::UYVY || v.layout == PixelLayout::YUY2)
+    return y;
+  return v.chroma_v_cosited ? y * 0.5 : (y - 0.5) * 0.5;
 }
 
 // Chroma at continuous chroma-grid coordinates, bilinear, clamped (the reference arithmetic;
-// luma-placed at packed 4:2:2's odd columns; in 4:2:0 corrected by pixel (px, py)'s luma along
-// the four sites' chroma-luma slope).
+// luma-placed at co-sited packed 4:2:2's odd columns; in 4:2:0 and centred 4:2:2 corrected by
+// pixel (px, py)'s luma along the four sites' chroma-luma slope).
 void chromaBilinearRef(const ImageView &v, double fx, double fy, double &u, double &vv,
                        bool guide = true, int px = -1, int py = -1) {
   const bool packed = v.layout == PixelLayout::UYVY || v.layout == PixelLayout::YUY2;
@@ -309,7 +327,7 @@ void chromaBilinearRef(const ImageView &v, double fx, double fy, double &u, doub
   // Packed 4:2:2 at an odd column between two chroma columns: the luma step places the chroma
   // (t, the odd pixel's share of the right-hand colour) where it is at least 8 DN.
   double t = ax;
-  if (guide && packed && ax != 0) {
+  if (guide && packed && v.chroma_h_cosited && ax != 0) {
     const int x = 2 * x0 + 1, y = static_cast<int>(fy);
     const int yl = lumaRef(v, x - 1, y), ym = lumaRef(v, x, y), yr = lumaRef(v, x + 1, y);
     if (std::abs(yr - yl) >= 8)
@@ -318,7 +336,7 @@ void chromaBilinearRef(const ImageView &v, double fx, double fy, double &u, doub
     vv = (1 - ay) * (v00 + t * (v10 - v00)) + ay * (v01 + t * (v11 - v01));
     return;
   }
-  if (guide && !packed && px >= 0) {
+  if (guide && (!packed || !v.chroma_h_cosited) && px >= 0) {
     // The four sites in the order (x0, y0), (x1, y0), (x0, y1), (x1, y1); the second chroma row
     // only where it has weight.
     const int r1 = ay == 0 ? y0 : y1;
@@ -424,33 +442,37 @@ TEST(GreenMask, YuvLayoutsMatchThePerPixelReference) {
       ASSERT_EQ(v.bt709, bt709);
       const cv::Rect roi(std::min(3, width - 1), std::min(2, height - 1),
                          width - std::min(3, width - 1), height - std::min(2, height - 1));
-      // 4:2:0 with the chroma from luma (the default) and without (bilinear); no effect on 4:2:2.
-      for (const bool from_luma : {true, false}) {
-        ImageView vf = v;
-        vf.chroma_from_luma = from_luma;
-        cv::Mat g, e, g2, e2;
-        greenness(vf, roi, g);
-        edgeImage(vf, roi, 2.0, e);
-        greennessAndEdgeImage(vf, roi, 2.0, g2, e2);
-        ASSERT_EQ(g.size(), roi.size());
-        int gbad = 0, ebad = 0;
-        for (int j = 0; j < roi.height; ++j)
-          for (int i = 0; i < roi.width; ++i) {
-            const int x = roi.x + i, y = roi.y + j;
-            double u, vv;
-            chromaBilinearRef(vf, x * 0.5, v_sub ? (y - 0.5) * 0.5 : y, u, vv, !v_sub || from_luma,
-                              x, y);
-            const float gr = static_cast<float>(ku * (u - 128.0) + kv * (vv - 128.0));
-            const double mean = my * (lumaRef(vf, x, y) - 16) + mu * (u - 128) + mv * (vv - 128);
-            const float er = gr + static_cast<float>(2.0 * (255.0 - mean));
-            gbad += g.at<float>(j, i) != gr || g2.at<float>(j, i) != gr;
-            ebad += e.at<float>(j, i) != er || e2.at<float>(j, i) != er;
-          }
-        EXPECT_EQ(gbad, 0) << "layout " << static_cast<int>(l) << " width " << width
-                           << " chroma from luma " << from_luma;
-        EXPECT_EQ(ebad, 0) << "layout " << static_cast<int>(l) << " width " << width
-                           << " chroma from luma " << from_luma;
-      }
+      // 4:2:0 with the chroma from luma (the default) and without (bilinear), which 4:2:2 uses
+      // only with centred chroma; each siting (MPEG-2, JPEG, co-sited).
+      for (const int siting : {0, 1, 2})
+        for (const bool from_luma : {true, false}) {
+          ImageView vf = v;
+          vf.chroma_from_luma = from_luma;
+          vf.chroma_h_cosited = siting != 1;
+          vf.chroma_v_cosited = siting == 2;
+          cv::Mat g, e, g2, e2;
+          greenness(vf, roi, g);
+          edgeImage(vf, roi, 2.0, e);
+          greennessAndEdgeImage(vf, roi, 2.0, g2, e2);
+          ASSERT_EQ(g.size(), roi.size());
+          int gbad = 0, ebad = 0;
+          for (int j = 0; j < roi.height; ++j)
+            for (int i = 0; i < roi.width; ++i) {
+              const int x = roi.x + i, y = roi.y + j;
+              double u, vv;
+              const bool guide = (!v_sub && vf.chroma_h_cosited) || from_luma;
+              chromaBilinearRef(vf, chromaXRef(vf, x), chromaYRef(vf, y), u, vv, guide, x, y);
+              const float gr = static_cast<float>(ku * (u - 128.0) + kv * (vv - 128.0));
+              const double mean = my * (lumaRef(vf, x, y) - 16) + mu * (u - 128) + mv * (vv - 128);
+              const float er = gr + static_cast<float>(2.0 * (255.0 - mean));
+              gbad += g.at<float>(j, i) != gr || g2.at<float>(j, i) != gr;
+              ebad += e.at<float>(j, i) != er || e2.at<float>(j, i) != er;
+            }
+          EXPECT_EQ(gbad, 0) << "layout " << static_cast<int>(l) << " width " << width
+                             << " chroma from luma " << from_luma << " siting " << siting;
+          EXPECT_EQ(ebad, 0) << "layout " << static_cast<int>(l) << " width " << width
+                             << " chroma from luma " << from_luma << " siting " << siting;
+        }
     }
 }
 
@@ -558,6 +580,66 @@ TEST(GreenMask, LumaGuides420ChromaAtBandEdges) {
   std::printf("I420, band-edge pixels %d: mean |greenness - RGB| luma-guided %.2f, bilinear %.2f\n",
               n, guided / n, bilinear / n);
   EXPECT_LT(guided, 0.5 * bilinear);
+}
+
+// Where the source put its chroma (GStreamer's chroma-site) decides where greennessYuv reads it.
+// Centred chroma (each pair's or 2x2 cell's mean, chroma-site jpeg) read with that siting must
+// come out nearer the RGB greenness at a rendered scene's band edges than read as MPEG-2: in
+// 4:2:2 and in 4:2:0 with the chroma from luma (the default), and in bilinear 4:2:0.
+TEST(GreenMask, ChromaSitingOfTheSourceIsHonoured) {
+  const BandEdgeZone bz;
+  const cv::Mat &rgb = bz.rgb, &zone = bz.zone, &gref = bz.gref;
+  const int W = rgb.cols, H = rgb.rows;
+  const std::vector<std::uint8_t> uyvy = sftest::toUyvyCentred(rgb, W * 2);
+  int ys = 0, cs = 0;
+  const std::vector<std::uint8_t> i420 = sftest::toI420(rgb, ys, cs, sftest::Chroma420::Box);
+  ImageView packed;
+  packed.layout = PixelLayout::UYVY;
+  packed.width = W;
+  packed.height = H;
+  packed.plane[0] = uyvy.data();
+  packed.stride[0] = W * 2;
+  ImageView planar;
+  planar.layout = PixelLayout::I420;
+  planar.width = W;
+  planar.height = H;
+  planar.plane[0] = i420.data();
+  planar.stride[0] = ys;
+  planar.plane[1] = i420.data() + static_cast<size_t>(ys) * H;
+  planar.stride[1] = cs;
+  planar.plane[2] = planar.plane[1] + static_cast<size_t>(cs) * ((H + 1) / 2);
+  planar.stride[2] = cs;
+  auto meanError = [&](ImageView v, bool centred) {
+    v.chroma_h_cosited = !centred;
+    v.chroma_v_cosited = false;
+    cv::Mat g;
+    greenness(v, cv::Rect(0, 0, W, H), g);
+    double sum = 0;
+    int n = 0;
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        if (zone.at<std::uint8_t>(y, x)) {
+          sum += std::abs(g.at<float>(y, x) - gref.at<float>(y, x));
+          ++n;
+        }
+    return sum / std::max(1, n);
+  };
+  for (ImageView v : {packed, planar})
+    for (const bool from_luma : {true, false}) {
+      v.chroma_from_luma = from_luma;
+      const double right = meanError(v, true), wrong = meanError(v, false);
+      std::printf("%s, chroma from luma %d: mean |greenness - RGB| at band edges, read as centred "
+                  "%.2f, as MPEG-2 %.2f\n",
+                  v.layout == PixelLayout::UYVY ? "centred UYVY" : "box I420", from_luma, right,
+                  wrong);
+      // The default reads clearly nearer (at most 0.8x); bilinear 4:2:0 nearer. (Bilinear 4:2:2
+      // read as centred is not: read as MPEG-2 it gets the luma-step guide.)
+      if (from_luma) {
+        EXPECT_LT(right, 0.8 * wrong) << static_cast<int>(v.layout);
+      } else if (v.layout == PixelLayout::I420) {
+        EXPECT_LT(right, wrong);
+      }
+    }
 }
 
 // The sub-pixel edge search's image: greenness + w x (255 - (R + G + B) / 3) in every RGB

@@ -183,6 +183,87 @@ GST_START_TEST(test_pixels_only_and_formats) {
 }
 GST_END_TEST;
 
+/* Edge-ellipse centres of one NV12 frame through ringdetect (with calibration) under the given
+ * caps, ring by ring and edge by edge. */
+static std::vector<cv::Point2d> nv12_edge_centres(const std::string &calib, const char *caps,
+                                                  const std::vector<std::uint8_t> &nv12, int ys,
+                                                  int cs, int W, int H) {
+  GstHarness *h = gst_harness_new("ringdetect");
+  g_object_set(h->element, "calibration", calib.c_str(), "ring-diameter", 15.0, "band-width", 3.0,
+               NULL);
+  gst_harness_set_src_caps_str(h, caps);
+  /* The test converter's strides, told to GStreamer through a video meta. */
+  GstBuffer *buf = gst_buffer_new_memdup(nv12.data(), nv12.size());
+  gsize offset[GST_VIDEO_MAX_PLANES] = {0, (gsize)ys * H, 0, 0};
+  gint stride[GST_VIDEO_MAX_PLANES] = {ys, cs, 0, 0};
+  gst_buffer_add_video_meta_full(buf, GST_VIDEO_FRAME_FLAG_NONE, GST_VIDEO_FORMAT_NV12, W, H, 2,
+                                 offset, stride);
+  GstBuffer *out = gst_harness_push_and_pull(h, buf);
+  std::vector<cv::Point2d> c;
+  GstSfDetectionMeta *m = out ? gst_buffer_get_sf_detection_meta(out) : NULL;
+  for (guint i = 0; m && i < gst_sf_detection_meta_get_n_rings(m); ++i) {
+    const GstSfRing *r = gst_sf_detection_meta_get_ring(m, i);
+    for (guint k = 0; k < r->n_edges; ++k)
+      c.emplace_back(r->edges[k].cx, r->edges[k].cy);
+  }
+  if (out)
+    gst_buffer_unref(out);
+  gst_harness_teardown(h);
+  return c;
+}
+
+/* The caps' chroma-site reaches the detector: NV12 whose chroma is each 2x2 cell's mean (sited
+ * in the cell's centre, chroma-site jpeg, as JPEG decoders give it). Read with that siting, the
+ * band edges must come out nearer the truth than read as MPEG-2 (the default when the caps do
+ * not say), summed over the scene's edges. GStreamer 1.22.0's gst_video_info_from_caps drops the
+ * chroma-site of caps without colorimetry; the element must still see it. */
+GST_START_TEST(test_chroma_site_from_caps) {
+  const int W = 1920, H = 1080;
+  sftest::SceneParams p = scene(W, H);
+  std::vector<sftest::RingTruth> truth;
+  const cv::Mat rgb = sftest::renderScene(p, &truth);
+  const std::string calib = write_calibration(p.cam);
+  int ys = 0, cs = 0;
+  const std::vector<std::uint8_t> nv12 = sftest::toNv12(rgb, ys, cs, sftest::Chroma420::Box);
+  auto run = [&](const char *extra) {
+    gchar *caps =
+        g_strdup_printf("video/x-raw,format=NV12,width=%d,height=%d,framerate=30/1%s", W, H, extra);
+    std::vector<cv::Point2d> c = nv12_edge_centres(calib, caps, nv12, ys, cs, W, H);
+    g_free(caps);
+    return c;
+  };
+  /* Sum over the detected edges of the distance to the nearer true edge of the nearest ring. */
+  auto error = [&](const std::vector<cv::Point2d> &c) {
+    double sum = 0;
+    for (const cv::Point2d &q : c) {
+      double best = 1e9;
+      for (const auto &t : truth)
+        for (const auto &e : t.edges)
+          best = std::min(best, std::hypot(q.x - e.cx, q.y - e.cy));
+      sum += best;
+    }
+    return sum;
+  };
+  const std::vector<cv::Point2d> jpeg = run(",chroma-site=jpeg,colorimetry=bt601");
+  const std::vector<cv::Point2d> mpeg2 = run(",chroma-site=mpeg2,colorimetry=bt601");
+  const std::vector<cv::Point2d> unsaid = run(",colorimetry=bt601");
+  fail_unless_equals_int(jpeg.size(), 6);
+  fail_unless_equals_int(mpeg2.size(), 6);
+  fail_unless(unsaid == mpeg2, "caps without chroma-site are read as MPEG-2");
+  const double ej = error(jpeg), em = error(mpeg2);
+  std::printf("box-averaged NV12, edge centre error summed over 6 edges: chroma-site jpeg %.3f px, "
+              "read as mpeg2 %.3f px\n",
+              ej, em);
+  fail_unless(ej < em, "jpeg %f px, mpeg2 %f px", ej, em);
+  /* Without colorimetry in the caps (GStreamer 1.22.0's default replaces the chroma-site). */
+  const std::vector<cv::Point2d> jpeg_only = run(",chroma-site=jpeg");
+  const std::vector<cv::Point2d> plain = run("");
+  fail_unless_equals_int(jpeg_only.size(), 6);
+  fail_unless(jpeg_only != plain, "chroma-site=jpeg is read without colorimetry too");
+  g_unlink(calib.c_str());
+}
+GST_END_TEST;
+
 GST_START_TEST(test_calibration_size_mismatch_is_an_error) {
   sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 80);
   const std::string calib = write_calibration(cam);
@@ -292,6 +373,7 @@ static Suite *ringdetect_suite(void) {
   suite_add_tcase(s, tc);
   tcase_add_test(tc, test_rings_with_pose);
   tcase_add_test(tc, test_pixels_only_and_formats);
+  tcase_add_test(tc, test_chroma_site_from_caps);
   tcase_add_test(tc, test_calibration_size_mismatch_is_an_error);
   tcase_add_test(tc, test_odd_sizes_and_no_rings);
   tcase_add_test(tc, test_pipeline_and_live_properties);
