@@ -695,37 +695,30 @@ constexpr double kChromaFromLumaEps = 64.0;
 // columns 2c and 2c + 1 when it is centred; 4:2:0 vertically the mean of rows 2r and 2r + 1
 // (centred) or [1 2 1] / 4 around row 2r (co-sited); 4:2:2 row r itself. Clamped at the frame.
 double siteLuma(const YuvRows &rows, const ImageView &img, int c, int r) {
-  const int W = img.width, H = img.height;
-  int xs[3], ys[3];
-  double wx[3], wy[3];
-  int nx, ny;
-  if (img.chroma_h_cosited) {
-    xs[0] = std::max(0, 2 * c - 1), xs[1] = std::min(2 * c, W - 1),
-    xs[2] = std::min(2 * c + 1, W - 1);
-    wx[0] = 0.25, wx[1] = 0.5, wx[2] = 0.25, nx = 3;
-  } else {
-    xs[0] = std::min(2 * c, W - 1), xs[1] = std::min(2 * c + 1, W - 1);
-    wx[0] = wx[1] = 0.5, nx = 2;
+  const int W = img.width, H = img.height, es = rows.y_es;
+  if (rows.v_sub && img.chroma_h_cosited && !img.chroma_v_cosited) { // MPEG-2, the usual case
+    const int xl = std::max(0, 2 * c - 1), xm = std::min(2 * c, W - 1),
+              xr = std::min(2 * c + 1, W - 1);
+    double acc = 0;
+    for (int k = 0; k < 2; ++k) {
+      const std::uint8_t *l = rows.lumaRow(std::min(2 * r + k, H - 1));
+      acc += 0.25 * l[xl * es] + 0.5 * l[xm * es] + 0.25 * l[xr * es];
+    }
+    return 0.5 * acc;
   }
-  if (!rows.v_sub) {
-    ys[0] = r, wy[0] = 1, ny = 1;
-  } else if (img.chroma_v_cosited) {
-    ys[0] = std::max(0, 2 * r - 1), ys[1] = std::min(2 * r, H - 1),
-    ys[2] = std::min(2 * r + 1, H - 1);
-    wy[0] = 0.25, wy[1] = 0.5, wy[2] = 0.25, ny = 3;
-  } else {
-    ys[0] = std::min(2 * r, H - 1), ys[1] = std::min(2 * r + 1, H - 1);
-    wy[0] = wy[1] = 0.5, ny = 2;
-  }
-  double acc = 0;
-  for (int k = 0; k < ny; ++k) {
-    const std::uint8_t *l = rows.lumaRow(ys[k]);
-    double row = 0;
-    for (int i = 0; i < nx; ++i)
-      row += wx[i] * l[xs[i] * rows.y_es];
-    acc += wy[k] * row;
-  }
-  return acc;
+  auto row = [&](int y) {
+    const std::uint8_t *l = rows.lumaRow(y);
+    if (img.chroma_h_cosited)
+      return 0.25 * l[std::max(0, 2 * c - 1) * es] + 0.5 * l[std::min(2 * c, W - 1) * es] +
+             0.25 * l[std::min(2 * c + 1, W - 1) * es];
+    return 0.5 * l[std::min(2 * c, W - 1) * es] + 0.5 * l[std::min(2 * c + 1, W - 1) * es];
+  };
+  if (!rows.v_sub)
+    return row(r);
+  if (img.chroma_v_cosited)
+    return 0.25 * row(std::max(0, 2 * r - 1)) + 0.5 * row(std::min(2 * r, H - 1)) +
+           0.25 * row(std::min(2 * r + 1, H - 1));
+  return 0.5 * row(std::min(2 * r, H - 1)) + 0.5 * row(std::min(2 * r + 1, H - 1));
 }
 
 // Greenness (and, with edge, greenness + luma_weight x darkness) of a YUV view over roi: the
@@ -857,19 +850,35 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
         store(i, bx * col_u[x0] + ax * col_u[x1] + slope_u[x0] * d,
               bx * col_v[x0] + ax * col_v[x1] + slope_v[x0] * d);
       };
-      // Co-sited: the same values two pixels at a time where an even pixel and the odd one after
-      // it lie inside the chroma plane: the even one on its column (ax 0), the odd one halfway.
+      // The same values two pixels at a time where both lie inside the chroma plane. Co-sited:
+      // an even pixel on its column (ax 0) and the odd one after it halfway. Centred: odd pixel
+      // 2c + 1 and the even one after it, a quarter and three quarters from site c to c + 1.
       int i = 0;
-      if (roi.x % 2 != 0)
-        pixel420(i++);
-      for (; hc && i + 1 < roi.width && (roi.x + i) / 2 + 1 <= cw - 1; i += 2) {
-        const int x = roi.x + i, c = x / 2 - c_lo;
-        const double su = slope_u[c], sv = slope_v[c];
-        const double d0 = ly[x * rows.y_es] - col_y[c];
-        store(i, col_u[c] + su * d0, col_v[c] + sv * d0);
-        const double d1 = ly[(x + 1) * rows.y_es] - (0.5 * col_y[c] + 0.5 * col_y[c + 1]);
-        store(i + 1, 0.5 * col_u[c] + 0.5 * col_u[c + 1] + su * d1,
-              0.5 * col_v[c] + 0.5 * col_v[c + 1] + sv * d1);
+      if (hc) {
+        if (roi.x % 2 != 0)
+          pixel420(i++);
+        for (; i + 1 < roi.width && (roi.x + i) / 2 + 1 <= cw - 1; i += 2) {
+          const int x = roi.x + i, c = x / 2 - c_lo;
+          const double su = slope_u[c], sv = slope_v[c];
+          const double d0 = ly[x * rows.y_es] - col_y[c];
+          store(i, col_u[c] + su * d0, col_v[c] + sv * d0);
+          const double d1 = ly[(x + 1) * rows.y_es] - (0.5 * col_y[c] + 0.5 * col_y[c + 1]);
+          store(i + 1, 0.5 * col_u[c] + 0.5 * col_u[c + 1] + su * d1,
+                0.5 * col_v[c] + 0.5 * col_v[c + 1] + sv * d1);
+        }
+      } else {
+        if (roi.x % 2 == 0)
+          pixel420(i++);
+        for (; i + 1 < roi.width && (roi.x + i - 1) / 2 + 1 <= cw - 1; i += 2) {
+          const int x = roi.x + i, c = (x - 1) / 2 - c_lo;
+          const double su = slope_u[c], sv = slope_v[c];
+          const double d0 = ly[x * rows.y_es] - (0.75 * col_y[c] + 0.25 * col_y[c + 1]);
+          store(i, 0.75 * col_u[c] + 0.25 * col_u[c + 1] + su * d0,
+                0.75 * col_v[c] + 0.25 * col_v[c + 1] + sv * d0);
+          const double d1 = ly[(x + 1) * rows.y_es] - (0.25 * col_y[c] + 0.75 * col_y[c + 1]);
+          store(i + 1, 0.25 * col_u[c] + 0.75 * col_u[c + 1] + su * d1,
+                0.25 * col_v[c] + 0.75 * col_v[c + 1] + sv * d1);
+        }
       }
       for (; i < roi.width; ++i)
         pixel420(i);

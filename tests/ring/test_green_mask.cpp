@@ -440,39 +440,42 @@ TEST(GreenMask, YuvLayoutsMatchThePerPixelReference) {
       const double my = 1192 / 1024.0, mu = (-401 + 2066) / (3 * 1024.0),
                    mv = (1634 - 832) / (3 * 1024.0);
       ASSERT_EQ(v.bt709, bt709);
-      const cv::Rect roi(std::min(3, width - 1), std::min(2, height - 1),
-                         width - std::min(3, width - 1), height - std::min(2, height - 1));
       // 4:2:0 with the chroma from luma (the default) and without (bilinear), which 4:2:2 uses
-      // only with centred chroma; each siting (MPEG-2, JPEG, co-sited).
-      for (const int siting : {0, 1, 2})
-        for (const bool from_luma : {true, false}) {
-          ImageView vf = v;
-          vf.chroma_from_luma = from_luma;
-          vf.chroma_h_cosited = siting != 1;
-          vf.chroma_v_cosited = siting == 2;
-          cv::Mat g, e, g2, e2;
-          greenness(vf, roi, g);
-          edgeImage(vf, roi, 2.0, e);
-          greennessAndEdgeImage(vf, roi, 2.0, g2, e2);
-          ASSERT_EQ(g.size(), roi.size());
-          int gbad = 0, ebad = 0;
-          for (int j = 0; j < roi.height; ++j)
-            for (int i = 0; i < roi.width; ++i) {
-              const int x = roi.x + i, y = roi.y + j;
-              double u, vv;
-              const bool guide = (!v_sub && vf.chroma_h_cosited) || from_luma;
-              chromaBilinearRef(vf, chromaXRef(vf, x), chromaYRef(vf, y), u, vv, guide, x, y);
-              const float gr = static_cast<float>(ku * (u - 128.0) + kv * (vv - 128.0));
-              const double mean = my * (lumaRef(vf, x, y) - 16) + mu * (u - 128) + mv * (vv - 128);
-              const float er = gr + static_cast<float>(2.0 * (255.0 - mean));
-              gbad += g.at<float>(j, i) != gr || g2.at<float>(j, i) != gr;
-              ebad += e.at<float>(j, i) != er || e2.at<float>(j, i) != er;
-            }
-          EXPECT_EQ(gbad, 0) << "layout " << static_cast<int>(l) << " width " << width
-                             << " chroma from luma " << from_luma << " siting " << siting;
-          EXPECT_EQ(ebad, 0) << "layout " << static_cast<int>(l) << " width " << width
-                             << " chroma from luma " << from_luma << " siting " << siting;
-        }
+      // only with centred chroma; each siting (MPEG-2, JPEG, co-sited); ROIs from an odd and an
+      // even column (the two-pixel loops start on either).
+      for (const int rx : {3, 2})
+        for (const int siting : {0, 1, 2})
+          for (const bool from_luma : {true, false}) {
+            const cv::Rect roi(std::min(rx, width - 1), std::min(2, height - 1),
+                               width - std::min(rx, width - 1), height - std::min(2, height - 1));
+            ImageView vf = v;
+            vf.chroma_from_luma = from_luma;
+            vf.chroma_h_cosited = siting != 1;
+            vf.chroma_v_cosited = siting == 2;
+            cv::Mat g, e, g2, e2;
+            greenness(vf, roi, g);
+            edgeImage(vf, roi, 2.0, e);
+            greennessAndEdgeImage(vf, roi, 2.0, g2, e2);
+            ASSERT_EQ(g.size(), roi.size());
+            int gbad = 0, ebad = 0;
+            for (int j = 0; j < roi.height; ++j)
+              for (int i = 0; i < roi.width; ++i) {
+                const int x = roi.x + i, y = roi.y + j;
+                double u, vv;
+                const bool guide = (!v_sub && vf.chroma_h_cosited) || from_luma;
+                chromaBilinearRef(vf, chromaXRef(vf, x), chromaYRef(vf, y), u, vv, guide, x, y);
+                const float gr = static_cast<float>(ku * (u - 128.0) + kv * (vv - 128.0));
+                const double mean =
+                    my * (lumaRef(vf, x, y) - 16) + mu * (u - 128) + mv * (vv - 128);
+                const float er = gr + static_cast<float>(2.0 * (255.0 - mean));
+                gbad += g.at<float>(j, i) != gr || g2.at<float>(j, i) != gr;
+                ebad += e.at<float>(j, i) != er || e2.at<float>(j, i) != er;
+              }
+            EXPECT_EQ(gbad, 0) << "layout " << static_cast<int>(l) << " width " << width
+                               << " chroma from luma " << from_luma << " siting " << siting;
+            EXPECT_EQ(ebad, 0) << "layout " << static_cast<int>(l) << " width " << width
+                               << " chroma from luma " << from_luma << " siting " << siting;
+          }
     }
 }
 
