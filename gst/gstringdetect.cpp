@@ -511,6 +511,8 @@ static GstFlowReturn gst_ring_detect_transform_ip(GstBaseTransform *trans, GstBu
     view.stride[i] = GST_VIDEO_FRAME_PLANE_STRIDE(&frame, i);
   }
   view.bt709 = GST_VIDEO_INFO_COLORIMETRY(&self->info).matrix == GST_VIDEO_COLOR_MATRIX_BT709;
+  /* JPEG / MJPEG decoders (jpegdec, a V4L2 USB camera) give full-range YUV. */
+  view.full_range = GST_VIDEO_INFO_COLORIMETRY(&self->info).range == GST_VIDEO_COLOR_RANGE_0_255;
   view.chroma_from_luma = chroma_from_luma;
   view.chroma_h_cosited = self->chroma_h_cosited;
   view.chroma_v_cosited = self->chroma_v_cosited;

@@ -31,13 +31,23 @@ GreenTest::GreenTest(const GreenThresholds &t) {
 namespace {
 
 // Limited-range YUV -> RGB in 10-bit fixed point.
+// Limited range (Y 16-235, chroma 16-240) or full range (0-255, JPEG / MJPEG), BT.601 or BT.709;
+// coefficients x 1024, y0 the luma offset.
 struct YuvMatrix {
-  int ky, rv, gu, gv, bu;
-  explicit YuvMatrix(bool bt709)
-      : ky(1192), rv(bt709 ? 1836 : 1634), gu(bt709 ? -218 : -401), gv(bt709 ? -546 : -832),
-        bu(bt709 ? 2163 : 2066) {}
+  int ky, rv, gu, gv, bu, y0;
+  YuvMatrix(bool bt709, bool full_range) {
+    if (full_range) {
+      ky = 1024, y0 = 0;
+      rv = bt709 ? 1613 : 1436, gu = bt709 ? -192 : -352, gv = bt709 ? -479 : -731;
+      bu = bt709 ? 1900 : 1815;
+    } else {
+      ky = 1192, y0 = 16;
+      rv = bt709 ? 1836 : 1634, gu = bt709 ? -218 : -401, gv = bt709 ? -546 : -832;
+      bu = bt709 ? 2163 : 2066;
+    }
+  }
   inline void rgb(int y, int u, int v, int &r, int &g, int &b) const {
-    const int yy = ky * (y - 16) + 512;
+    const int yy = ky * (y - y0) + 512;
     u -= 128;
     v -= 128;
     r = std::clamp((yy + rv * v) >> 10, 0, 255);
@@ -476,22 +486,23 @@ struct YuvRows {
   }
 };
 
-// YuvMatrix::rgb on 8 samples in SSE2 (part of the x86-64 baseline), given as 16-bit Y - 16,
+// YuvMatrix::rgb on 8 samples in SSE2 (part of the x86-64 baseline), given as 16-bit Y - y0,
 // U - 128 and V - 128: _mm_madd_epi16 forms the same 32-bit sums, the arithmetic shift and the
 // saturating packs give its >> 10 and clamp, so the bytes are bit-identical (test_green_mask).
 struct YuvToRgb8 {
-  __m128i kY, kR, kG, kB, one;
+  __m128i kY, kR, kG, kB, one, y0;
   explicit YuvToRgb8(const YuvMatrix &m) {
     // Coefficient pairs as 32-bit lanes (low 16 bits: the first factor's coefficient).
     auto pair = [](int lo, int hi) {
       return _mm_set1_epi32(static_cast<int>((static_cast<unsigned>(hi) << 16) |
                                              (static_cast<unsigned>(lo) & 0xffffu)));
     };
-    kY = pair(m.ky, 512); // (Y - 16, 1) . (ky, 512)
+    kY = pair(m.ky, 512); // (Y - y0, 1) . (ky, 512)
     kR = pair(0, m.rv);   // (U - 128, V - 128) . (0, rv)
     kG = pair(m.gu, m.gv);
     kB = pair(m.bu, 0);
     one = _mm_set1_epi16(1);
+    y0 = _mm_set1_epi16(static_cast<short>(m.y0));
   }
   inline void operator()(__m128i Y, __m128i U, __m128i V, std::uint8_t *r, std::uint8_t *g,
                          std::uint8_t *b) const {
@@ -549,10 +560,10 @@ void yuvSamplesRgb(const YuvRows &rows, const YuvMatrix &m, int y, int x0, int s
   const YuvToRgb8 conv(m);
   i = 0;
   const __m128i z = _mm_setzero_si128();
-  const __m128i k16 = _mm_set1_epi16(16), k128 = _mm_set1_epi16(128);
+  const __m128i k128 = _mm_set1_epi16(128);
   for (; i + 8 <= n; i += 8) {
     const __m128i Y = _mm_sub_epi16(
-        _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i *>(gy + i)), z), k16);
+        _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i *>(gy + i)), z), conv.y0);
     const __m128i U = _mm_sub_epi16(
         _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i *>(gu + i)), z), k128);
     const __m128i V = _mm_sub_epi16(
@@ -588,7 +599,7 @@ int packedPairRgb(const YuvRows &rows, const YuvToRgb8 &conv, int y, int x0, int
   const __m128i sY0 = _mm_cvtsi32_si128(8 * y0_off), sY1 = _mm_cvtsi32_si128(8 * y1_off);
   const __m128i sU = _mm_cvtsi32_si128(8 * u_off), sV = _mm_cvtsi32_si128(8 * v_off);
   const __m128i ff = _mm_set1_epi32(0xff);
-  const __m128i k16 = _mm_set1_epi16(16), k128 = _mm_set1_epi16(128);
+  const __m128i k128 = _mm_set1_epi16(128);
   auto field = [&](__m128i a, __m128i b, __m128i sh) {
     return _mm_packs_epi32(_mm_and_si128(_mm_srl_epi32(a, sh), ff),
                            _mm_and_si128(_mm_srl_epi32(b, sh), ff));
@@ -613,9 +624,9 @@ int packedPairRgb(const YuvRows &rows, const YuvToRgb8 &conv, int y, int x0, int
     }
     const __m128i U = _mm_sub_epi16(field(a, b, sU), k128);
     const __m128i V = _mm_sub_epi16(field(a, b, sV), k128);
-    conv(_mm_sub_epi16(field(a, b, sY0), k16), U, V, p[0] + i, p[1] + i, p[2] + i);
+    conv(_mm_sub_epi16(field(a, b, sY0), conv.y0), U, V, p[0] + i, p[1] + i, p[2] + i);
     if (q)
-      conv(_mm_sub_epi16(field(a, b, sY1), k16), U, V, q[0] + i, q[1] + i, q[2] + i);
+      conv(_mm_sub_epi16(field(a, b, sY1), conv.y0), U, V, q[0] + i, q[1] + i, q[2] + i);
   }
   return i;
 }
@@ -631,7 +642,7 @@ void maskYuv(const ImageView &img, const GreenTest &test, const cv::Rect &roi, i
   alignas(16) std::uint16_t sr[kChunk], sg[kChunk], sb[kChunk];
   const bool vec = simd && cpuHasAvx2();
   const bool dark = test.dark_max4 > 0;
-  const YuvMatrix m(img.bt709);
+  const YuvMatrix m(img.bt709, img.full_range);
   const YuvToRgb8 conv(m);
   const YuvRows rows(img);
   const int x_max = img.width - 1;
@@ -730,11 +741,17 @@ double siteLuma(const YuvRows &rows, const ImageView &img, int c, int r) {
 void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight, cv::Mat &green,
                   cv::Mat *edge) {
   // 2G - R - B of the YUV -> RGB matrix: the luma terms cancel, only chroma is left.
-  const double ku = img.bt709 ? -(2 * 0.2132 + 2.1124) : -(2 * 0.3918 + 2.0172);
-  const double kv = img.bt709 ? -(2 * 0.5329 + 1.7927) : -(2 * 0.8130 + 1.5960);
+  double ku, kv;
+  if (img.full_range) {
+    ku = img.bt709 ? -(2 * 0.187324 + 1.8556) : -(2 * 0.344136 + 1.772);
+    kv = img.bt709 ? -(2 * 0.468124 + 1.5748) : -(2 * 0.714136 + 1.402);
+  } else {
+    ku = img.bt709 ? -(2 * 0.2132 + 2.1124) : -(2 * 0.3918 + 2.0172);
+    kv = img.bt709 ? -(2 * 0.5329 + 1.7927) : -(2 * 0.8130 + 1.5960);
+  }
   // (R + G + B) / 3 of YuvMatrix (limited range), with the chroma sampled as greenness samples
   // it, so that the two terms see the same chroma.
-  const YuvMatrix m(img.bt709);
+  const YuvMatrix m(img.bt709, img.full_range);
   const double my = m.ky / 1024.0, mu = (m.gu + m.bu) / (3 * 1024.0),
                mv = (m.rv + m.gv) / (3 * 1024.0);
   if (roi.width <= 0 || roi.height <= 0)
@@ -791,7 +808,7 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
       qg[i] = g;
       if (qe) {
         const double mean =
-            my * (ly[(roi.x + i) * rows.y_es] - 16) + mu * (u - 128) + mv * (v - 128);
+            my * (ly[(roi.x + i) * rows.y_es] - m.y0) + mu * (u - 128) + mv * (v - 128);
         qe[i] = g + static_cast<float>(luma_weight * (255.0 - mean));
       }
     };
@@ -1201,7 +1218,7 @@ void pixelRgb(const ImageView &img, int x, int y, int &r, int &g, int &b) {
   }
   int yv, u, v;
   chromaNearest(img, x, y, yv, u, v);
-  YuvMatrix(img.bt709).rgb(yv, u, v, r, g, b);
+  YuvMatrix(img.bt709, img.full_range).rgb(yv, u, v, r, g, b);
 }
 
 } // namespace ring

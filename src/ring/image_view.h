@@ -26,7 +26,8 @@ struct ImageView {
   int height = 0;
   const std::uint8_t *plane[3] = {nullptr, nullptr, nullptr};
   int stride[3] = {0, 0, 0}; // bytes per row of each plane
-  bool bt709 = false;        // YUV matrix: BT.709 instead of BT.601 (limited range in both)
+  bool bt709 = false;        // YUV matrix: BT.709 instead of BT.601
+  bool full_range = false;   // YUV range: 0-255 (JPEG, MJPEG decoders) instead of 16-235 / 16-240
   // 4:2:0 (I420, NV12): each pixel's chroma placed by its luma (greenness, green_mask.h), as for
   // an encoder that averages the chroma over each cell; false: bilinear chroma (for a source that
   // drops chroma samples without filtering, where the luma model does worse).

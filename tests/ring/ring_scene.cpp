@@ -308,8 +308,14 @@ cv::Mat renderScene(const SceneParams &p, std::vector<RingTruth> *truth) {
 }
 
 namespace {
-inline void rgbToYuv(const cv::Vec3b &c, double &y, double &u, double &v) {
+inline void rgbToYuv(const cv::Vec3b &c, double &y, double &u, double &v, bool full_range = false) {
   const double r = c[0], g = c[1], b = c[2];
+  if (full_range) { // BT.601 over 0-255 (JPEG)
+    y = 0.299 * r + 0.587 * g + 0.114 * b;
+    u = 128 + (b - y) / 1.772;
+    v = 128 + (r - y) / 1.402;
+    return;
+  }
   y = 16 + (65.481 * r + 128.553 * g + 24.966 * b) / 255.0;
   u = 128 + (-37.797 * r - 74.203 * g + 112.0 * b) / 255.0;
   v = 128 + (112.0 * r - 93.786 * g - 18.214 * b) / 255.0;
@@ -362,7 +368,7 @@ std::vector<std::uint8_t> toUyvyCentred(const cv::Mat &rgb, int stride) {
 }
 
 static std::vector<std::uint8_t> to420(const cv::Mat &rgb, int &ys, int &cs, bool nv12,
-                                       Chroma420 filter) {
+                                       Chroma420 filter, bool full) {
   const int W = rgb.cols, H = rgb.rows, cw = (W + 1) / 2, ch = (H + 1) / 2;
   ys = (W + 3) & ~3;
   cs = nv12 ? ((2 * cw + 3) & ~3) : ((cw + 3) & ~3);
@@ -371,7 +377,7 @@ static std::vector<std::uint8_t> to420(const cv::Mat &rgb, int &ys, int &cs, boo
   for (int j = 0; j < H; ++j)
     for (int i = 0; i < W; ++i) {
       double y, u, v;
-      rgbToYuv(rgb.at<cv::Vec3b>(j, i), y, u, v);
+      rgbToYuv(rgb.at<cv::Vec3b>(j, i), y, u, v, full);
       buf[static_cast<size_t>(j) * ys + i] = q8(y);
     }
   std::uint8_t *up = buf.data() + static_cast<size_t>(ys) * H;
@@ -388,7 +394,7 @@ static std::vector<std::uint8_t> to420(const cv::Mat &rgb, int &ys, int &cs, boo
           for (int di = 0; di < nd; ++di) {
             double y, u, v;
             rgbToYuv(rgb.at<cv::Vec3b>(std::min(H - 1, 2 * cj + dj), std::min(W - 1, 2 * ci + di)),
-                     y, u, v);
+                     y, u, v, full);
             su += u;
             sv += v;
             ++n;
@@ -397,11 +403,11 @@ static std::vector<std::uint8_t> to420(const cv::Mat &rgb, int &ys, int &cs, boo
         for (int dj = 0; dj < 2; ++dj) {
           const int j = std::min(H - 1, 2 * cj + dj), i = std::min(W - 1, 2 * ci);
           double y, u, v;
-          rgbToYuv(rgb.at<cv::Vec3b>(j, i), y, u, v);
+          rgbToYuv(rgb.at<cv::Vec3b>(j, i), y, u, v, full);
           // [1 2 1] horizontal filter around the even column keeps the chroma centred on it.
           double ul, vl, ur, vr;
-          rgbToYuv(rgb.at<cv::Vec3b>(j, std::max(0, i - 1)), y, ul, vl);
-          rgbToYuv(rgb.at<cv::Vec3b>(j, std::min(W - 1, i + 1)), y, ur, vr);
+          rgbToYuv(rgb.at<cv::Vec3b>(j, std::max(0, i - 1)), y, ul, vl, full);
+          rgbToYuv(rgb.at<cv::Vec3b>(j, std::min(W - 1, i + 1)), y, ur, vr, full);
           su += 0.25 * ul + 0.5 * u + 0.25 * ur;
           sv += 0.25 * vl + 0.5 * v + 0.25 * vr;
           ++n;
@@ -418,11 +424,13 @@ static std::vector<std::uint8_t> to420(const cv::Mat &rgb, int &ys, int &cs, boo
   return buf;
 }
 
-std::vector<std::uint8_t> toI420(const cv::Mat &rgb, int &ys, int &cs, Chroma420 filter) {
-  return to420(rgb, ys, cs, false, filter);
+std::vector<std::uint8_t> toI420(const cv::Mat &rgb, int &ys, int &cs, Chroma420 filter,
+                                 bool full_range) {
+  return to420(rgb, ys, cs, false, filter, full_range);
 }
-std::vector<std::uint8_t> toNv12(const cv::Mat &rgb, int &ys, int &cs, Chroma420 filter) {
-  return to420(rgb, ys, cs, true, filter);
+std::vector<std::uint8_t> toNv12(const cv::Mat &rgb, int &ys, int &cs, Chroma420 filter,
+                                 bool full_range) {
+  return to420(rgb, ys, cs, true, filter, full_range);
 }
 
 sf::ring::ImageView packedView(const cv::Mat &m, sf::ring::PixelLayout layout) {

@@ -74,10 +74,13 @@ std::vector<std::uint8_t> toUyvyCentred(const cv::Mat &rgb, int stride);
 // many software encoders average), or its top-left pixel alone (co-sited both ways, without a
 // filter: the chroma-from-luma model's filter does not match it).
 enum class Chroma420 { Mpeg2Filtered, Box, Point };
+// full_range: BT.601 over 0-255 (JPEG, as jpegdec gives it) instead of limited range.
 std::vector<std::uint8_t> toI420(const cv::Mat &rgb, int &ystride, int &cstride,
-                                 Chroma420 filter = Chroma420::Mpeg2Filtered);
+                                 Chroma420 filter = Chroma420::Mpeg2Filtered,
+                                 bool full_range = false);
 std::vector<std::uint8_t> toNv12(const cv::Mat &rgb, int &ystride, int &cstride,
-                                 Chroma420 filter = Chroma420::Mpeg2Filtered);
+                                 Chroma420 filter = Chroma420::Mpeg2Filtered,
+                                 bool full_range = false);
 
 // A view of a packed 3- or 4-byte cv::Mat (no copy) in the given layout.
 sf::ring::ImageView packedView(const cv::Mat &m, sf::ring::PixelLayout layout);

@@ -645,6 +645,109 @@ TEST(GreenMask, ChromaSitingOfTheSourceIsHonoured) {
     }
 }
 
+// Full-range YUV (JPEG and MJPEG decoders: GStreamer colorimetry 1:4:0:0) read as full range:
+// flat 8x8 colour blocks in UYVY, I420 and NV12, BT.601 and BT.709. The bounds are the 8-bit
+// rounding of Y, U and V (+-0.5 each) through the matrix: pixelRgb within 2 DN of the RGB colour
+// (B = Y + 1.772 U: 0.5 + 0.89, plus 0.5 of its own integer rounding); greenness, ku U + kv V,
+// within 0.5 (|ku| + |kv|) = 2.65 of 2G - R - B; the edge image, greenness + 2 (255 - mean) =
+// (ku - 2 mu) U + (kv - 2 mv) V - 2 Y + const, within 0.5 (3.41 + 3.29 + 2) = 4.35 (BT.601; less
+// for BT.709).
+// Read as limited range (luma stretched by 255 / 219 about 16), the same blocks are off by more
+// than 10 DN somewhere.
+TEST(GreenMask, FullRangeYuvIsReadAsFullRange) {
+  const int W = 64, H = 64;
+  std::mt19937 rng(5);
+  std::uniform_int_distribution<int> d(0, 255);
+  cv::Mat rgb(H, W, CV_8UC3);
+  for (int by = 0; by < H / 8; ++by)
+    for (int bx = 0; bx < W / 8; ++bx)
+      rgb(cv::Rect(8 * bx, 8 * by, 8, 8)).setTo(cv::Scalar(d(rng), d(rng), d(rng)));
+  for (const bool bt709 : {false, true}) {
+    const double kr = bt709 ? 0.2126 : 0.299, kb = bt709 ? 0.0722 : 0.114;
+    std::vector<std::uint8_t> Y(W * H), U(W * H), V(W * H);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        const cv::Vec3b c = rgb.at<cv::Vec3b>(y, x);
+        const double yy = kr * c[0] + (1 - kr - kb) * c[1] + kb * c[2];
+        auto q = [](double v) {
+          return static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L));
+        };
+        Y[y * W + x] = q(yy);
+        U[y * W + x] = q(128 + (c[2] - yy) / (2 * (1 - kb)));
+        V[y * W + x] = q(128 + (c[0] - yy) / (2 * (1 - kr)));
+      }
+    // The three layouts from the same samples (flat blocks: any chroma site of a block is it).
+    std::vector<std::uint8_t> uyvy(W * 2 * H), i420(W * H * 3 / 2), nv12(W * H * 3 / 2);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; x += 2) {
+        std::uint8_t *p = &uyvy[y * W * 2 + x * 2];
+        p[0] = U[y * W + x], p[1] = Y[y * W + x], p[2] = V[y * W + x], p[3] = Y[y * W + x + 1];
+      }
+    std::copy(Y.begin(), Y.end(), i420.begin());
+    std::copy(Y.begin(), Y.end(), nv12.begin());
+    for (int cy = 0; cy < H / 2; ++cy)
+      for (int cx = 0; cx < W / 2; ++cx) {
+        const int k = 2 * cy * W + 2 * cx;
+        i420[W * H + cy * (W / 2) + cx] = U[k];
+        i420[W * H * 5 / 4 + cy * (W / 2) + cx] = V[k];
+        nv12[W * H + cy * W + 2 * cx] = U[k];
+        nv12[W * H + cy * W + 2 * cx + 1] = V[k];
+      }
+    ImageView views[3];
+    views[0].layout = PixelLayout::UYVY;
+    views[0].plane[0] = uyvy.data();
+    views[0].stride[0] = W * 2;
+    views[1].layout = PixelLayout::I420;
+    views[1].plane[0] = i420.data();
+    views[1].plane[1] = i420.data() + W * H;
+    views[1].plane[2] = i420.data() + W * H * 5 / 4;
+    views[1].stride[0] = W;
+    views[1].stride[1] = views[1].stride[2] = W / 2;
+    views[2].layout = PixelLayout::NV12;
+    views[2].plane[0] = nv12.data();
+    views[2].plane[1] = nv12.data() + W * H;
+    views[2].stride[0] = views[2].stride[1] = W;
+    for (ImageView v : views) {
+      v.width = W;
+      v.height = H;
+      v.bt709 = bt709;
+      for (const bool full : {true, false}) {
+        v.full_range = full;
+        cv::Mat g, e;
+        greenness(v, cv::Rect(0, 0, W, H), g);
+        edgeImage(v, cv::Rect(0, 0, W, H), 2.0, e);
+        int worst_rgb = 0;
+        double worst_g = 0, worst_e = 0;
+        for (int y = 0; y < H; ++y)
+          for (int x = 0; x < W; ++x) {
+            if (x % 8 < 2 || x % 8 > 5 || y % 8 < 2 || y % 8 > 5)
+              continue; // block interiors: the chroma interpolation reads the block alone
+            const cv::Vec3b c = rgb.at<cv::Vec3b>(y, x);
+            int r, gg, b;
+            pixelRgb(v, x, y, r, gg, b);
+            worst_rgb =
+                std::max({worst_rgb, std::abs(r - c[0]), std::abs(gg - c[1]), std::abs(b - c[2])});
+            const double gref = 2.0 * c[1] - c[0] - c[2];
+            const double eref = gref + 2.0 * (255.0 - (c[0] + c[1] + c[2]) / 3.0);
+            worst_g = std::max(worst_g, std::abs(g.at<float>(y, x) - gref));
+            worst_e = std::max(worst_e, std::abs(e.at<float>(y, x) - eref));
+          }
+        if (full) {
+          EXPECT_LE(worst_rgb, 2) << static_cast<int>(v.layout) << " bt709 " << bt709;
+          EXPECT_LE(worst_g, 2.65) << static_cast<int>(v.layout) << " bt709 " << bt709;
+          EXPECT_LE(worst_e, 4.35) << static_cast<int>(v.layout) << " bt709 " << bt709;
+        } else {
+          std::printf(
+              "layout %d bt709 %d read as limited range: worst RGB %d DN, edge image %.1f\n",
+              static_cast<int>(v.layout), bt709, worst_rgb, worst_e);
+          EXPECT_GT(worst_rgb, 10) << static_cast<int>(v.layout) << " bt709 " << bt709;
+          EXPECT_GT(worst_e, 10.0) << static_cast<int>(v.layout) << " bt709 " << bt709;
+        }
+      }
+    }
+  }
+}
+
 // The sub-pixel edge search's image: greenness + w x (255 - (R + G + B) / 3) in every RGB
 // layout, exactly the greenness at w = 0, clipped ROIs like greenness.
 TEST(GreenMask, EdgeImageIsGreennessPlusWeightedDarkness) {

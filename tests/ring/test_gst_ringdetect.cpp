@@ -264,6 +264,51 @@ GST_START_TEST(test_chroma_site_from_caps) {
 }
 GST_END_TEST;
 
+/* Full-range YUV (jpegdec's colorimetry 1:4:0:0, a V4L2 MJPEG camera) is read as full range: a
+ * dark scene (the RGB frame x 0.15, band G ~ 26 DN; two of its three rings are found in RGB) in
+ * full-range I420 gives the RGB frame's rings with the caps' range, and loses them read as
+ * limited range (luma 16 and below is black there, so the dark bands fall under val-min). */
+GST_START_TEST(test_full_range_yuv) {
+  const int W = 1920, H = 1080;
+  sftest::SceneParams p = scene(W, H);
+  cv::Mat rgb;
+  sftest::renderScene(p, NULL).convertTo(rgb, CV_8UC3, 0.15);
+  auto rings = [&](const char *fmt, const char *extra, GstBuffer *buf) {
+    GstHarness *h = gst_harness_new("ringdetect");
+    gchar *caps = g_strdup_printf("video/x-raw,format=%s,width=%d,height=%d,framerate=30/1%s", fmt,
+                                  W, H, extra);
+    gst_harness_set_src_caps_str(h, caps);
+    g_free(caps);
+    GstBuffer *out = gst_harness_push_and_pull(h, buf);
+    const guint n = out ? gst_sf_buffer_get_n_rings(out) : 0;
+    if (out)
+      gst_buffer_unref(out);
+    gst_harness_teardown(h);
+    return n;
+  };
+  const guint n_rgb = rings("RGB", "", rgb_buffer(rgb));
+  fail_unless(n_rgb >= 2, "the dark RGB frame gives %u rings", n_rgb);
+  int ys = 0, cs = 0;
+  const std::vector<std::uint8_t> i420 =
+      sftest::toI420(rgb, ys, cs, sftest::Chroma420::Mpeg2Filtered, true);
+  auto buffer = [&]() {
+    GstBuffer *buf = gst_buffer_new_memdup(i420.data(), i420.size());
+    gsize offset[GST_VIDEO_MAX_PLANES] = {0, (gsize)ys * H, (gsize)ys * H + (gsize)cs * (H / 2), 0};
+    gint stride[GST_VIDEO_MAX_PLANES] = {ys, cs, cs, 0};
+    gst_buffer_add_video_meta_full(buf, GST_VIDEO_FRAME_FLAG_NONE, GST_VIDEO_FORMAT_I420, W, H, 3,
+                                   offset, stride);
+    return buf;
+  };
+  const guint n_full = rings("I420", ",chroma-site=mpeg2,colorimetry=1:4:0:0", buffer());
+  const guint n_limited = rings("I420", ",chroma-site=mpeg2,colorimetry=bt601", buffer());
+  std::printf("dark scene: RGB %u rings, full-range I420 %u, the same read as limited range %u\n",
+              n_rgb, n_full, n_limited);
+  fail_unless_equals_int(n_full, n_rgb);
+  fail_unless(n_limited < n_rgb, "read as limited range the dark rings must be lost (%u)",
+              n_limited);
+}
+GST_END_TEST;
+
 GST_START_TEST(test_calibration_size_mismatch_is_an_error) {
   sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 80);
   const std::string calib = write_calibration(cam);
@@ -374,6 +419,7 @@ static Suite *ringdetect_suite(void) {
   tcase_add_test(tc, test_rings_with_pose);
   tcase_add_test(tc, test_pixels_only_and_formats);
   tcase_add_test(tc, test_chroma_site_from_caps);
+  tcase_add_test(tc, test_full_range_yuv);
   tcase_add_test(tc, test_calibration_size_mismatch_is_an_error);
   tcase_add_test(tc, test_odd_sizes_and_no_rings);
   tcase_add_test(tc, test_pipeline_and_live_properties);
