@@ -57,7 +57,7 @@ using namespace sf::ring;
 
 namespace {
 
-// RING_BENCH_FORMAT=uyvy|uyvy-filtered|uyvy-box|uyvy-videoconvert|i420|i420-videoconvert|nv12|nv12-box|nv12-point
+// RING_BENCH_FORMAT=uyvy|uyvy-filtered|uyvy-box|uyvy-videoconvert|i420|i420-videoconvert|i420-jpeg|nv12|nv12-box|nv12-point
 // (diagnosis): every detector of the run reads its frames in that camera format, converted from the
 // rendered BGR (the conversion then counts in the timing tables; the accuracy tables are what
 // matters in such a run).
@@ -71,6 +71,10 @@ sftest::Chroma420 g_chroma420 = sftest::Chroma420::Mpeg2Filtered;
 // as the element reads it from the caps; RING_BENCH_SITING=mpeg2 makes every view claim MPEG-2
 // instead (a source whose caps do not say, diagnosis).
 bool g_assume_mpeg2 = false;
+// i420-jpeg: what jpegdec gives for a V4L2 MJPEG camera: I420, each 2x2 cell's mean chroma
+// (libjpeg's h2v2 downsampling), centred (chroma-site jpeg), full range (colorimetry 1:4:0:0).
+// RING_BENCH_RANGE=limited makes its views claim limited range (diagnosis).
+bool g_full_range = false, g_assume_limited = false;
 // RING_CHROMA_FROM_LUMA=0: 4:2:0 read with bilinear chroma (ImageView::chroma_from_luma).
 bool g_chroma_from_luma = true;
 // uyvy-videoconvert, i420-videoconvert: filtered UYVY (a capture card) or I420 (a decoded
@@ -189,8 +193,9 @@ ImageView convertedView(const cv::Mat &m, PixelLayout layout, bool filtered,
     return v;
   }
   int ys = 0, cs = 0;
-  buf = layout == PixelLayout::I420 ? sftest::toI420(rgb, ys, cs, g_chroma420)
-                                    : sftest::toNv12(rgb, ys, cs, g_chroma420);
+  buf = layout == PixelLayout::I420 ? sftest::toI420(rgb, ys, cs, g_chroma420, g_full_range)
+                                    : sftest::toNv12(rgb, ys, cs, g_chroma420, g_full_range);
+  v.full_range = g_full_range && !g_assume_limited;
   if (!g_assume_mpeg2) {
     v.chroma_h_cosited = g_chroma420 != sftest::Chroma420::Box;
     v.chroma_v_cosited = g_chroma420 == sftest::Chroma420::Point;
@@ -607,7 +612,13 @@ int main(int argc, char **argv) {
       g_format = PixelLayout::UYVY;
     else if (std::strcmp(f, "i420") == 0)
       g_format = PixelLayout::I420;
-    else if (std::strcmp(f, "nv12") == 0)
+    else if (std::strcmp(f, "i420-jpeg") == 0) {
+      g_format = PixelLayout::I420;
+      g_chroma420 = sftest::Chroma420::Box;
+      g_full_range = true;
+      if (const char *r = std::getenv("RING_BENCH_RANGE"))
+        g_assume_limited = std::strcmp(r, "limited") == 0;
+    } else if (std::strcmp(f, "nv12") == 0)
       g_format = PixelLayout::NV12;
     else if (std::strcmp(f, "nv12-box") == 0 || std::strcmp(f, "nv12-point") == 0) {
       g_format = PixelLayout::NV12;
