@@ -195,20 +195,14 @@ ImageView convertedView(const cv::Mat &m, PixelLayout layout, bool filtered,
   int ys = 0, cs = 0;
   buf = layout == PixelLayout::I420 ? sftest::toI420(rgb, ys, cs, g_chroma420, g_full_range)
                                     : sftest::toNv12(rgb, ys, cs, g_chroma420, g_full_range);
-  v.full_range = g_full_range && !g_assume_limited;
+  ImageView p = sftest::planarView(buf, layout, m.cols, m.rows, ys, cs);
+  p.chroma_from_luma = g_chroma_from_luma;
+  p.full_range = g_full_range && !g_assume_limited;
   if (!g_assume_mpeg2) {
-    v.chroma_h_cosited = g_chroma420 != sftest::Chroma420::Box;
-    v.chroma_v_cosited = g_chroma420 == sftest::Chroma420::Point;
+    p.chroma_h_cosited = g_chroma420 != sftest::Chroma420::Box;
+    p.chroma_v_cosited = g_chroma420 == sftest::Chroma420::Point;
   }
-  v.plane[0] = buf.data();
-  v.stride[0] = ys;
-  v.plane[1] = buf.data() + static_cast<size_t>(ys) * m.rows;
-  v.stride[1] = cs;
-  if (layout == PixelLayout::I420) {
-    v.plane[2] = v.plane[1] + static_cast<size_t>(cs) * ((m.rows + 1) / 2);
-    v.stride[2] = cs;
-  }
-  return v;
+  return p;
 }
 
 ImageView viewOf(const cv::Mat &m) {

@@ -433,6 +433,23 @@ std::vector<std::uint8_t> toNv12(const cv::Mat &rgb, int &ys, int &cs, Chroma420
   return to420(rgb, ys, cs, true, filter, full_range);
 }
 
+sf::ring::ImageView planarView(const std::vector<std::uint8_t> &buf, sf::ring::PixelLayout layout,
+                               int width, int height, int ys, int cs) {
+  sf::ring::ImageView v;
+  v.layout = layout;
+  v.width = width;
+  v.height = height;
+  v.plane[0] = buf.data();
+  v.stride[0] = ys;
+  v.plane[1] = buf.data() + static_cast<size_t>(ys) * height;
+  v.stride[1] = cs;
+  if (layout == sf::ring::PixelLayout::I420) {
+    v.plane[2] = v.plane[1] + static_cast<size_t>(cs) * ((height + 1) / 2);
+    v.stride[2] = cs;
+  }
+  return v;
+}
+
 sf::ring::ImageView packedView(const cv::Mat &m, sf::ring::PixelLayout layout) {
   sf::ring::ImageView v;
   v.layout = layout;

@@ -84,5 +84,8 @@ std::vector<std::uint8_t> toNv12(const cv::Mat &rgb, int &ystride, int &cstride,
 
 // A view of a packed 3- or 4-byte cv::Mat (no copy) in the given layout.
 sf::ring::ImageView packedView(const cv::Mat &m, sf::ring::PixelLayout layout);
+// A view of toI420's or toNv12's bytes (layout I420 or NV12, the strides they returned).
+sf::ring::ImageView planarView(const std::vector<std::uint8_t> &buf, sf::ring::PixelLayout layout,
+                               int width, int height, int ystride, int cstride);
 
 } // namespace sftest

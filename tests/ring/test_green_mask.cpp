@@ -554,16 +554,7 @@ TEST(GreenMask, LumaGuides420ChromaAtBandEdges) {
   const double ku = -(2 * 0.3918 + 2.0172), kv = -(2 * 0.8130 + 1.5960);
   int ys = 0, cs = 0;
   std::vector<std::uint8_t> i420 = sftest::toI420(rgb, ys, cs);
-  ImageView v;
-  v.layout = PixelLayout::I420;
-  v.width = W;
-  v.height = H;
-  v.plane[0] = i420.data();
-  v.stride[0] = ys;
-  v.plane[1] = i420.data() + static_cast<size_t>(ys) * H;
-  v.stride[1] = cs;
-  v.plane[2] = v.plane[1] + static_cast<size_t>(cs) * ((H + 1) / 2);
-  v.stride[2] = cs;
+  const ImageView v = sftest::planarView(i420, PixelLayout::I420, W, H, ys, cs);
   cv::Mat g;
   greenness(v, cv::Rect(0, 0, W, H), g);
   double guided = 0, bilinear = 0;
@@ -602,16 +593,7 @@ TEST(GreenMask, ChromaSitingOfTheSourceIsHonoured) {
   packed.height = H;
   packed.plane[0] = uyvy.data();
   packed.stride[0] = W * 2;
-  ImageView planar;
-  planar.layout = PixelLayout::I420;
-  planar.width = W;
-  planar.height = H;
-  planar.plane[0] = i420.data();
-  planar.stride[0] = ys;
-  planar.plane[1] = i420.data() + static_cast<size_t>(ys) * H;
-  planar.stride[1] = cs;
-  planar.plane[2] = planar.plane[1] + static_cast<size_t>(cs) * ((H + 1) / 2);
-  planar.stride[2] = cs;
+  const ImageView planar = sftest::planarView(i420, PixelLayout::I420, W, H, ys, cs);
   auto meanError = [&](ImageView v, bool centred) {
     v.chroma_h_cosited = !centred;
     v.chroma_v_cosited = false;

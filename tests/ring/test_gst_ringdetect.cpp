@@ -183,6 +183,18 @@ GST_START_TEST(test_pixels_only_and_formats) {
 }
 GST_END_TEST;
 
+/* A buffer of toI420's or toNv12's bytes, their strides told to GStreamer through a video meta. */
+static GstBuffer *planar_buffer(const std::vector<std::uint8_t> &bytes, GstVideoFormat format,
+                                int W, int H, int ys, int cs) {
+  GstBuffer *buf = gst_buffer_new_memdup(bytes.data(), bytes.size());
+  const gsize c0 = (gsize)ys * H;
+  gsize offset[GST_VIDEO_MAX_PLANES] = {0, c0, c0 + (gsize)cs * ((H + 1) / 2), 0};
+  gint stride[GST_VIDEO_MAX_PLANES] = {ys, cs, cs, 0};
+  gst_buffer_add_video_meta_full(buf, GST_VIDEO_FRAME_FLAG_NONE, format, W, H,
+                                 format == GST_VIDEO_FORMAT_I420 ? 3 : 2, offset, stride);
+  return buf;
+}
+
 /* Edge-ellipse centres of one NV12 frame through ringdetect (with calibration) under the given
  * caps, ring by ring and edge by edge. */
 static std::vector<cv::Point2d> nv12_edge_centres(const std::string &calib, const char *caps,
@@ -192,13 +204,8 @@ static std::vector<cv::Point2d> nv12_edge_centres(const std::string &calib, cons
   g_object_set(h->element, "calibration", calib.c_str(), "ring-diameter", 15.0, "band-width", 3.0,
                NULL);
   gst_harness_set_src_caps_str(h, caps);
-  /* The test converter's strides, told to GStreamer through a video meta. */
-  GstBuffer *buf = gst_buffer_new_memdup(nv12.data(), nv12.size());
-  gsize offset[GST_VIDEO_MAX_PLANES] = {0, (gsize)ys * H, 0, 0};
-  gint stride[GST_VIDEO_MAX_PLANES] = {ys, cs, 0, 0};
-  gst_buffer_add_video_meta_full(buf, GST_VIDEO_FRAME_FLAG_NONE, GST_VIDEO_FORMAT_NV12, W, H, 2,
-                                 offset, stride);
-  GstBuffer *out = gst_harness_push_and_pull(h, buf);
+  GstBuffer *out =
+      gst_harness_push_and_pull(h, planar_buffer(nv12, GST_VIDEO_FORMAT_NV12, W, H, ys, cs));
   std::vector<cv::Point2d> c;
   GstSfDetectionMeta *m = out ? gst_buffer_get_sf_detection_meta(out) : NULL;
   for (guint i = 0; m && i < gst_sf_detection_meta_get_n_rings(m); ++i) {
@@ -291,14 +298,7 @@ GST_START_TEST(test_full_range_yuv) {
   int ys = 0, cs = 0;
   const std::vector<std::uint8_t> i420 =
       sftest::toI420(rgb, ys, cs, sftest::Chroma420::Mpeg2Filtered, true);
-  auto buffer = [&]() {
-    GstBuffer *buf = gst_buffer_new_memdup(i420.data(), i420.size());
-    gsize offset[GST_VIDEO_MAX_PLANES] = {0, (gsize)ys * H, (gsize)ys * H + (gsize)cs * (H / 2), 0};
-    gint stride[GST_VIDEO_MAX_PLANES] = {ys, cs, cs, 0};
-    gst_buffer_add_video_meta_full(buf, GST_VIDEO_FRAME_FLAG_NONE, GST_VIDEO_FORMAT_I420, W, H, 3,
-                                   offset, stride);
-    return buf;
-  };
+  auto buffer = [&]() { return planar_buffer(i420, GST_VIDEO_FORMAT_I420, W, H, ys, cs); };
   const guint n_full = rings("I420", ",chroma-site=mpeg2,colorimetry=1:4:0:0", buffer());
   const guint n_limited = rings("I420", ",chroma-site=mpeg2,colorimetry=bt601", buffer());
   std::printf("dark scene: RGB %u rings, full-range I420 %u, the same read as limited range %u\n",
