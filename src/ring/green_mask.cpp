@@ -30,8 +30,8 @@ GreenTest::GreenTest(const GreenThresholds &t) {
 
 namespace {
 
-// Limited-range YUV -> RGB in 10-bit fixed point.
-// Limited range (Y 16-235, chroma 16-240) or full range (0-255, JPEG / MJPEG), BT.601 or BT.709;
+// YUV -> RGB in 10-bit fixed point: limited range (Y 16-235, chroma 16-240) or full range (0-255,
+// JPEG / MJPEG), BT.601 or BT.709;
 // coefficients x 1024, y0 the luma offset.
 struct YuvMatrix {
   int ky, rv, gu, gv, bu, y0;
@@ -749,7 +749,7 @@ void greennessYuv(const ImageView &img, const cv::Rect &roi, double luma_weight,
     ku = img.bt709 ? -(2 * 0.2132 + 2.1124) : -(2 * 0.3918 + 2.0172);
     kv = img.bt709 ? -(2 * 0.5329 + 1.7927) : -(2 * 0.8130 + 1.5960);
   }
-  // (R + G + B) / 3 of YuvMatrix (limited range), with the chroma sampled as greenness samples
+  // (R + G + B) / 3 of YuvMatrix (its range), with the chroma sampled as greenness samples
   // it, so that the two terms see the same chroma.
   const YuvMatrix m(img.bt709, img.full_range);
   const double my = m.ky / 1024.0, mu = (m.gu + m.bu) / (3 * 1024.0),

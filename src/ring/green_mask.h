@@ -107,11 +107,12 @@ void greenMaskInTiles(const ImageView &img, const GreenThresholds &t, int step, 
 // "Greenness" 2G - R - B (float, full resolution) over roi: linear in the pixel colour, so an
 // anti-aliased edge crosses the mid-level between band and background exactly at the edge. For
 // YUV input it is computed from the chroma planes, bilinearly interpolated at each luma sample
-// with the layout's chroma siting; in packed 4:2:2 (UYVY, YUY2) an odd column's chroma is
-// instead placed between its two chroma samples by the luma step across the pixel, where that
-// step is at least 8 DN (an edge pixel's own mix of the two colours; green_mask.cpp); in 4:2:0
-// (I420, NV12) every pixel's bilinear chroma is moved along the chroma-luma slope of its four
-// chroma sites to its own luma (regularised: flat regions keep the bilinear value).
+// with the view's chroma siting (ImageView::chroma_h_cosited, _v_cosited); in co-sited packed
+// 4:2:2 (UYVY, YUY2) an odd column's chroma is instead placed between its two chroma samples by
+// the luma step across the pixel, where that step is at least 8 DN (an edge pixel's own mix of
+// the two colours; green_mask.cpp); in 4:2:0 (I420, NV12) and centred 4:2:2 every pixel's
+// bilinear chroma is moved along the chroma-luma slope of its nearest chroma sites to its own luma
+// (regularised: flat regions keep the bilinear value; ImageView::chroma_from_luma).
 void greenness(const ImageView &img, const cv::Rect &roi, cv::Mat &out);
 
 // The sub-pixel edge search's image before the blur: greenness plus luma_weight x the darkness
