@@ -72,6 +72,9 @@ def main():
         ("capture-decklink.sh",
          f"{synth} ! video/x-raw,format=UYVY,width={W},height={H},framerate=50/1"),
         ("capture-v4l2.sh", f"{synth} ! video/x-raw,width={W},height={H},framerate=50/1"),
+        # An MJPEG camera: jpegdec's full-range, jpeg-sited I420 reaches ringdetect in place.
+        ("capture-v4l2.sh", f"{synth} ! video/x-raw,width={W},height={H},framerate=50/1 ! "
+                            "jpegenc ! jpegdec"),
         ("hdr-capture.sh",
          f"{synth} exposure-mode=alternate ! video/x-raw,width={W},height={H},framerate=50/1"),
         ("full-chain.sh", f"{synth} ! video/x-raw,format=UYVY,width={W},height={H}"),
