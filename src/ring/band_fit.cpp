@@ -35,6 +35,22 @@ void bandEdgeCircle(const BandModel &m, double w, int side, cv::Vec3d &c, cv::Ve
   c = m.center + (side * hw * sinc) * m.normal + (hw * cosc) * d;
 }
 
+double edgeOutlineDistancePx(const CameraModel &cam, const cv::Vec3d &c, const cv::Vec3d &n,
+                             double R, const cv::Point2d &p) {
+  const cv::Vec3d ray((p.x - cam.cx - 0.5) / cam.fx, (p.y - cam.cy - 0.5) / cam.fy, 1.0);
+  const double den = ray.dot(n);
+  if (std::abs(den) < 1e-9)
+    return 1e9;
+  const cv::Vec3d X = (c.dot(n) / den) * ray;
+  cv::Vec3d r = X - c;
+  r -= r.dot(n) * n;
+  const double nr = cv::norm(r), nx = cv::norm(X);
+  if (nr < 1e-12 || !(X[2] > 0))
+    return 1e9;
+  const double mu = std::max(0.0, -r.dot(X) / (nr * nx));
+  return R * (1 - std::sqrt(std::max(0.0, 1 - mu * mu))) * cam.fx / X[2];
+}
+
 namespace {
 
 struct EdgeGeom {
@@ -762,7 +778,7 @@ void bandPointWeights(const std::vector<cv::Point2d> *const pts[2], const bool u
                       const std::vector<float> *const contrast[2], const BandFitParams &P,
                       std::vector<double> &out) {
   out.clear();
-  bool weighted = P.contrast_weight_power > 0 && contrast;
+  bool weighted = (P.contrast_weight_power > 0 || P.contrast_as_weight) && contrast;
   for (int k = 0; k < 2 && weighted; ++k)
     if (use[k] && (!contrast[k] || contrast[k]->size() != pts[k]->size()))
       weighted = false;
@@ -777,6 +793,11 @@ void bandPointWeights(const std::vector<cv::Point2d> *const pts[2], const bool u
   }
   if (!weighted || out.empty())
     return;
+  if (P.contrast_as_weight) {
+    for (double &v : out)
+      v = std::clamp(v, P.min_point_weight, P.max_point_weight);
+    return;
+  }
   thread_local std::vector<double> tmp;
   tmp = out;
   std::nth_element(tmp.begin(), tmp.begin() + tmp.size() / 2, tmp.end());

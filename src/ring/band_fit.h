@@ -47,6 +47,14 @@ BandModel applyBandStep(const BandModel &m, const double *d, int np);
 void bandEdgeCircle(const BandModel &m, double band_width, int side, cv::Vec3d &center,
                     cv::Vec3d &normal);
 
+// Image distance (px, approximate) of image point p on the edge circle (centre c, unit normal n,
+// radius R, camera frame) from the tube's outline: the point of the circle's plane on p's ray,
+// its surface normal r (radial from c) at cos mu = -r . X / |X| to the viewing ray, lies
+// R (1 - sqrt(1 - mu^2)) of arc from where the tube turns away, seen at fx / z. 0 on the outline
+// and where the surface faces away; large where the plane is seen edge-on (no intersection).
+double edgeOutlineDistancePx(const CameraModel &cam, const cv::Vec3d &c, const cv::Vec3d &n,
+                             double R, const cv::Point2d &p);
+
 struct BandFitParams {
   int iterations = 20;
   double min_sigma_px = 0.05;     // floor of the robust scale (px)
@@ -83,6 +91,9 @@ struct BandFitParams {
   double contrast_weight_power = 0.0;
   double min_point_weight = 0.05;
   double max_point_weight = 4.0;
+  // The contrast vectors hold the points' weights themselves (clamped to [min_point_weight,
+  // max_point_weight], not normalised; RingDetectorParams::outline_weight_px).
+  bool contrast_as_weight = false;
   bool simd = true; // AVX2 + FMA kernels where the CPU has them (false: portable code)
   // The foot-point searches (also the re-seeding ones), the predicted slides and the start's
   // nearest-sample distances 4 at a time in AVX2 where the CPU has it; bit-identical to the

@@ -636,6 +636,9 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     std::swap(bp.center, bp.alt_center);
     std::swap(bp.normal, bp.alt_normal);
   }
+  if (P.outline_weight_px > 0 && P.band_fit.contrast_weight_power == 0 &&
+      outlineWeightedRefit(fit[use], fit_side[use]))
+    stats_.outline_refits++;
   const BandFitResult &f = fit[use];
   // The best fit leaves many of the points unexplained (> 1 px off): the points are not one
   // band's two edges (a wrong edge ellipse of an edge-on band, b/a 0.03, gave a pose 5.7 mm off
@@ -744,6 +747,45 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     *rms = f.rms_px;
   if (inliers)
     *inliers = f.inlier_ratio;
+  return true;
+}
+
+// The chosen band fit f refitted from itself with each point weighed by its distance from the
+// tube's outline under f (RingDetectorParams::outline_weight_px). Its cost and inlier ratio stay
+// the equal-weight fit's: the branch, indeterminate and inlier rules compare equal-weight fits.
+// The centre covariance is then the equal-weight model's at the weighted optimum (refineBand),
+// which over-states the weighted fit's spread (docs/ringdetect.md, fifteenth session).
+bool RingDetector::outlineWeightedRefit(BandFitResult &f, const int side[2]) {
+  const RingDetectorParams &P = params_;
+  const double R = 0.5 * P.ring_diameter_mm, w = P.band_width_mm;
+  const double inv_d = 1.0 / P.outline_weight_px;
+  for (int k = 0; k < 2; ++k) {
+    outline_w_[k].clear();
+    if (!edge_pts_[k])
+      continue;
+    cv::Vec3d c, n;
+    bandEdgeCircle(f.model, w, side[k], c, n);
+    for (const cv::Point2d &p : *edge_pts_[k]) {
+      const double t = std::min(1.0, edgeOutlineDistancePx(cam_, c, n, R, p) * inv_d);
+      outline_w_[k].push_back(static_cast<float>(t * t));
+    }
+  }
+  const std::vector<float> *wk[2] = {edge_pts_[0] ? &outline_w_[0] : nullptr,
+                                     edge_pts_[1] ? &outline_w_[1] : nullptr};
+  BandFitParams bp = P.band_fit;
+  bp.contrast_as_weight = true;
+  bp.min_point_weight = P.outline_weight_floor;
+  bp.max_point_weight = 1.0;
+  if (!fitter_.fit(edge_pts_, side, cam_, R, w, f.model, bp, outline_fit_, wk))
+    return false;
+  // A weighted optimum far from the equal-weight one is not a refinement of it.
+  if (cv::norm(outline_fit_.model.center - f.model.center) >
+          0.05 * cv::norm(f.model.center) + 1.0 ||
+      axisAngleDeg(outline_fit_.model.normal, f.model.normal) > 15.0)
+    return false;
+  outline_fit_.cost = f.cost;
+  outline_fit_.inlier_ratio = f.inlier_ratio;
+  f = outline_fit_;
   return true;
 }
 

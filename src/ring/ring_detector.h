@@ -181,6 +181,15 @@ struct RingDetectorParams {
   // Nor is it when the best fit leaves more than 1 - min_band_inlier_ratio of the points more
   // than BandFitParams::inlier_px from the model (the points are not one band's two edges).
   double min_band_inlier_ratio = 0.9;
+  // > 0: the chosen band fit is refitted with each edge point weighed by (d / outline_weight_px)^2
+  // (at least outline_weight_floor, at most 1), d its image distance from the tube's outline under
+  // that fit (edgeOutlineDistancePx). Points near the outline are located worse: the half-arc
+  // diagnosis (RING_BENCH_HALFARC) measured their offsets from the true edge at 0.50 px RMS within
+  // 2 px of it, 0.15 at 2-4, 0.094 at 4-6, 0.066 at 8-10 and 0.039 beyond 14 px, whose inverse
+  // mean squares follow (d / D)^2 with D 11.6-15.7 px over the bins below 12 px. 0: off. Not
+  // with the contrast weights (contrastWeighted()), which weigh the same points by another rule.
+  double outline_weight_px = 12.0;
+  double outline_weight_floor = 0.05;
   // A lone or inconsistent edge: predict the other one from the band width and search it in the
   // image (RingDetector::predictOtherEdge); taken when this fraction of its samples is found.
   bool predict_edge = true;
@@ -295,6 +304,7 @@ struct DetectorStats {
   int dark_retries = 0;          // candidates re-segmented with the dark rule and refitted
   int dark_only = 0;             // candidates only the dark rule's mask has
   int pair_refits = 0;           // edges refitted to pair with their band's other edge (won)
+  int outline_refits = 0;        // band fits refitted with the outline weights (outline_weight_px)
   BandRejects rejects;
 };
 
@@ -351,10 +361,13 @@ private:
   void poseOf(RingDetection &r);
   bool refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][2], const int chosen[2],
                   double *rms = nullptr, double *inliers = nullptr);
+  bool outlineWeightedRefit(BandFitResult &f, const int side[2]);
   void resolveAndNumber(std::vector<RingDetection> &rings, int width, int height);
 
   RingDetectorParams params_;
-  BandFitResult equal_fit_; // covariance_from_equal_fit
+  BandFitResult equal_fit_;   // covariance_from_equal_fit
+  BandFitResult outline_fit_; // outline_weight_px
+  std::vector<float> outline_w_[2];
   CameraModel cam_;
   bool have_cam_ = false;
   std::uint32_t seed_ = 12345u;

@@ -71,21 +71,6 @@ struct HalfArcDiag {
   static constexpr double kSilCut[3] = {2, 4, 8};
   Acc silcut_edge[3], silcut_normal[3];
   std::vector<cv::Point2d> silcut[3][2];
-  // Image distance (px, approximate) of circle point X from the tube's outline: the surface
-  // normal r makes cos mu = -r . X / |X| with the viewing ray; R (1 - sqrt(1 - mu^2)) of arc
-  // from the outline, seen at f / z.
-  static double silhouetteDistancePx(const sf::CameraModel &cam, const cv::Vec3d &c,
-                                     const cv::Vec3d &n, double R, const cv::Point2d &p) {
-    const cv::Vec3d ray((p.x - cam.cx - 0.5) / cam.fx, (p.y - cam.cy - 0.5) / cam.fy, 1.0);
-    const double den = ray.dot(n);
-    if (std::abs(den) < 1e-9)
-      return 0;
-    const cv::Vec3d X = (c.dot(n) / den) * ray;
-    cv::Vec3d r = X - c;
-    r = cv::normalize(r - r.dot(n) * n);
-    const double mu = std::max(0.0, -r.dot(X) / cv::norm(X));
-    return R * (1 - std::sqrt(std::max(0.0, 1 - mu * mu))) * cam.fx / X[2];
-  }
   sf::ring::BandFitter fitter;
   std::vector<cv::Point2d> exact[2], sub[2];
   std::vector<double> phase;
@@ -301,7 +286,7 @@ struct HalfArcDiag {
         silcut[k][q].clear();
       }
       for (size_t i = 0; i < sub[q].size(); ++i) {
-        const double ds = silhouetteDistancePx(cam, ec[q], en[q], R, sub[q][i]);
+        const double ds = sf::ring::edgeOutlineDistancePx(cam, ec[q], en[q], R, sub[q][i]);
         const double r = orthogonalDistance(te, sub[q][i]);
         if (std::abs(r) <= 1.5)
           sil_bins[std::min(kSilBins - 1, static_cast<int>(ds / 2))].add(r);

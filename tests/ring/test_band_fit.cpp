@@ -547,3 +547,32 @@ TEST(BandFit, ContrastWeightsAreNormalisedAndClamped) {
   for (double v : w)
     EXPECT_EQ(v, 1.0);
 }
+
+// The image distance of an edge point from the tube's outline: a ring of radius 7.5 mm in the
+// plane x = 5 mm, centred at z = 60 mm, its axis across the view. At its point nearest the camera
+// (t = -90 deg, X = (5, 0, 52.5)) the surface normal (0, 0, -1) makes cos mu = 52.5 / |X| with
+// the ray, and the distance is R (1 - sqrt(1 - mu^2)) fx / 52.5; at the outline (the normal
+// perpendicular to the ray: R + 60 sin t = 0) it is 0, and between it grows monotonically; on
+// the far half, facing away, it is 0.
+TEST(BandFit, EdgeOutlineDistanceIsZeroOnTheOutline) {
+  const sf::CameraModel cam = sf::CameraModel::fromFov(1920, 1080, 80);
+  const double R = 7.5;
+  const cv::Vec3d c(5, 0, 60), n(1, 0, 0);
+  auto at = [&](double t) {
+    const cv::Vec3d X(5, R * std::cos(t), 60 + R * std::sin(t));
+    const cv::Point2d p(cam.fx * X[0] / X[2] + cam.cx + 0.5, cam.fy * X[1] / X[2] + cam.cy + 0.5);
+    return edgeOutlineDistancePx(cam, c, n, R, p);
+  };
+  const double t_front = -CV_PI / 2, t_outline = -std::asin(R / 60);
+  const double mu = 52.5 / std::hypot(5.0, 52.5);
+  const double front = R * (1 - std::sqrt(1 - mu * mu)) * cam.fx / 52.5;
+  EXPECT_NEAR(at(t_front), front, 1e-6 * front);
+  EXPECT_NEAR(at(t_outline), 0, 1e-6);
+  double last = at(t_outline);
+  for (double t = t_outline - 0.05; t > t_front; t -= 0.05) {
+    const double d = at(t);
+    EXPECT_GT(d, last) << t;
+    last = d;
+  }
+  EXPECT_NEAR(at(CV_PI / 2), 0, 1e-9); // the far half faces away
+}

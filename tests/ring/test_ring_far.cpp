@@ -509,3 +509,33 @@ TEST(RingFar, InstrumentOutlinesAreNoBandEdges) {
   EXPECT_TRUE(r.found && r.has_pose);
   EXPECT_LT(r.err_mm, 0.01 * r.z_mm);
 }
+
+// The half arcs of rings beyond the working distance (the benchmark's worst: 86-155 mm, end-on
+// and side-on) end at the tube's outline, where the edge points are located worst. Weighing the
+// points by their distance from it (outline_weight_px, the default) must bring these rings'
+// 3-D centres nearer the truth than equal weights, over every posed ring beyond 80 mm of these
+// scenes' frames.
+TEST(RingFar, OutlineWeightsBringFarHalfArcRingsNearer) {
+  const double scenes[][2] = {{50, 4}, {50, 3}, {60, 3}, {70, 3}, {70, 4}, {80, 3}};
+  RingDetectorParams off;
+  off.outline_weight_px = 0;
+  const RingDetectorParams on;
+  ASSERT_GT(on.outline_weight_px, 0);
+  double ss[2] = {0, 0};
+  int n[2] = {0, 0};
+  for (const auto &sc : scenes)
+    for (int w = 0; w < 2; ++w)
+      for (const auto &frame : runAll(sc[0], static_cast<int>(sc[1]), w ? on : off))
+        for (const FrameRing &r : frame)
+          if (r.has_pose && r.z_mm > 80) {
+            ss[w] += r.err_mm * r.err_mm;
+            ++n[w];
+          }
+  ASSERT_GT(n[0], 10);
+  ASSERT_GT(n[1], 10);
+  const double rms_off = std::sqrt(ss[0] / n[0]), rms_on = std::sqrt(ss[1] / n[1]);
+  std::printf("posed rings beyond 80 mm: 3-D centre RMS %.3f mm (n=%d) with outline weights, "
+              "%.3f mm (n=%d) without\n",
+              rms_on, n[1], rms_off, n[0]);
+  EXPECT_LT(rms_on, rms_off);
+}
