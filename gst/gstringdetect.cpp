@@ -83,6 +83,7 @@ enum {
   PROP_BASE_SIDE,
   PROP_TRACK_EDGES,
   PROP_CHROMA_FROM_LUMA,
+  PROP_OUTLINE_WEIGHT,
   PROP_DEBUG_MASK_LOCATION,
 };
 
@@ -104,6 +105,7 @@ enum {
 #define DEFAULT_BASE_SIDE sf::ring::BaseSide::Auto
 #define DEFAULT_TRACK_EDGES TRUE
 #define DEFAULT_CHROMA_FROM_LUMA TRUE
+#define DEFAULT_OUTLINE_WEIGHT 0.0
 
 struct RingDetectImpl {
   sf::ring::RingDetector detector;
@@ -127,6 +129,7 @@ struct _GstRingDetect {
   gint base_side;
   gboolean track_edges;
   gboolean chroma_from_luma;
+  gdouble outline_weight;
   gchar *debug_mask_location;
 
   /* streaming state */
@@ -268,6 +271,9 @@ static void gst_ring_detect_set_property(GObject *object, guint prop_id, const G
   case PROP_CHROMA_FROM_LUMA:
     self->chroma_from_luma = g_value_get_boolean(value);
     break;
+  case PROP_OUTLINE_WEIGHT:
+    self->outline_weight = g_value_get_double(value);
+    break;
   case PROP_DEBUG_MASK_LOCATION:
     g_free(self->debug_mask_location);
     self->debug_mask_location = g_value_dup_string(value);
@@ -340,6 +346,9 @@ static void gst_ring_detect_get_property(GObject *object, guint prop_id, GValue 
     break;
   case PROP_CHROMA_FROM_LUMA:
     g_value_set_boolean(value, self->chroma_from_luma);
+    break;
+  case PROP_OUTLINE_WEIGHT:
+    g_value_set_double(value, self->outline_weight);
     break;
   case PROP_DEBUG_MASK_LOCATION:
     g_value_set_string(value, self->debug_mask_location);
@@ -491,6 +500,7 @@ static GstFlowReturn gst_ring_detect_transform_ip(GstBaseTransform *trans, GstBu
   p.min_edges = self->min_edges;
   p.identity.base_side = (sf::ring::BaseSide)self->base_side;
   p.temporal_start = self->track_edges;
+  p.outline_weight_px = self->outline_weight;
   const bool chroma_from_luma = self->chroma_from_luma;
   gchar *mask_location = g_strdup(self->debug_mask_location);
   GST_OBJECT_UNLOCK(self);
@@ -718,6 +728,18 @@ static void gst_ring_detect_class_init(GstRingDetectClass *klass) {
           "(capture cards), whose chroma the luma step places (see docs/ringdetect.md)",
           DEFAULT_CHROMA_FROM_LUMA, RW_PLAYING));
   g_object_class_install_property(
+      gobject_class, PROP_OUTLINE_WEIGHT,
+      g_param_spec_double(
+          "outline-weight", "Outline weight (px)",
+          "When > 0, each band's pose is refitted with every edge point weighed by (d / this)^2 "
+          "(at least 0.05), d its distance in px from the arm's outline, where the band edges are "
+          "located worst; 12 follows the points' measured error. On the benchmark's arm scenes "
+          "at 12: half-arc edge centres 0.256-0.288 against 0.278-0.315 px, 3-D centre error "
+          "0.037-0.038 against 0.042-0.044 mm. 0 (off) is the default because with it the whole "
+          "chain's alarm-delay benchmark alarms one frame late on 2 of 6 noise seeds (see "
+          "docs/ringdetect.md)",
+          0.0, 100.0, DEFAULT_OUTLINE_WEIGHT, RW_PLAYING));
+  g_object_class_install_property(
       gobject_class, PROP_DEBUG_MASK_LOCATION,
       g_param_spec_string(
           "debug-mask-location", "Debug mask location",
@@ -761,6 +783,7 @@ static void gst_ring_detect_init(GstRingDetect *self) {
   self->expected_rings = DEFAULT_EXPECTED_RINGS;
   self->track_edges = DEFAULT_TRACK_EDGES;
   self->chroma_from_luma = DEFAULT_CHROMA_FROM_LUMA;
+  self->outline_weight = DEFAULT_OUTLINE_WEIGHT;
   self->chroma_h_cosited = TRUE;
   self->chroma_v_cosited = FALSE;
   self->min_edges = DEFAULT_MIN_EDGES;

@@ -636,9 +636,12 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     std::swap(bp.center, bp.alt_center);
     std::swap(bp.normal, bp.alt_normal);
   }
-  if (P.outline_weight_px > 0 && P.band_fit.contrast_weight_power == 0 &&
-      outlineWeightedRefit(fit[use], fit_side[use]))
-    stats_.outline_refits++;
+  bool outline_refit = false;
+  if (P.outline_weight_px > 0 && P.band_fit.contrast_weight_power == 0) {
+    outline_equal_fit_ = fit[use];
+    outline_refit = outlineWeightedRefit(fit[use], fit_side[use]);
+    stats_.outline_refits += outline_refit;
+  }
   const BandFitResult &f = fit[use];
   // The best fit leaves many of the points unexplained (> 1 px off): the points are not one
   // band's two edges (a wrong edge ellipse of an edge-on band, b/a 0.03, gave a pose 5.7 mm off
@@ -656,6 +659,9 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
   // fit's, at its own optimum (refitted from the weighted one): the estimator the calibration
   // was measured for (the weighted fit leaves the biased, dim arc ends' residuals correlated by
   // design, which the covariance's correlation factor reads as noise).
+  // With the outline weights: the equal-weight fit's covariance (the estimator the calibration was
+  // measured for), which bounds the weighted fit's spread (arm scenes: NEES mean 1.73 against
+  // 2.29 with equal weights, the same median sigma_max 0.138 mm).
   const BandFitResult *fc = &f;
   if (P.band_fit.contrast_weight_power > 0 && P.covariance_from_equal_fit) {
     BandFitParams eq = P.band_fit;
@@ -663,8 +669,9 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     if (fitter_.fit(edge_pts_, fit_side[use], cam_, R, w, f.model, eq, equal_fit_))
       fc = &equal_fit_;
   }
-  r.has_cov = cov_est_.bandFit(edge_pts_, cam_, R, w, *fc, P.band_fit, P.covariance, cov_tmp_,
-                               P.covariance_weights ? edge_contrast_ : nullptr);
+  r.has_cov =
+      cov_est_.bandFit(edge_pts_, cam_, R, w, outline_refit ? outline_equal_fit_ : *fc, P.band_fit,
+                       P.covariance, cov_tmp_, P.covariance_weights ? edge_contrast_ : nullptr);
   r.center_cov = cov_tmp_.cov;
   // Another minimum on the same branch, nearly as good (or better) and far from this one: the
   // data do not fix the pose (far rings with short arcs: two minima 5 mm apart at 155 mm, both
@@ -753,8 +760,8 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
 // The chosen band fit f refitted from itself with each point weighed by its distance from the
 // tube's outline under f (RingDetectorParams::outline_weight_px). Its cost and inlier ratio stay
 // the equal-weight fit's: the branch, indeterminate and inlier rules compare equal-weight fits.
-// The centre covariance is then the equal-weight model's at the weighted optimum (refineBand),
-// which over-states the weighted fit's spread (docs/ringdetect.md, fifteenth session).
+// The centre covariance stays the equal-weight fit's (refineBand), which over-states the weighted
+// fit's spread (docs/ringdetect.md, fifteenth session).
 bool RingDetector::outlineWeightedRefit(BandFitResult &f, const int side[2]) {
   const RingDetectorParams &P = params_;
   const double R = 0.5 * P.ring_diameter_mm, w = P.band_width_mm;

@@ -186,9 +186,12 @@ struct RingDetectorParams {
   // that fit (edgeOutlineDistancePx). Points near the outline are located worse: the half-arc
   // diagnosis (RING_BENCH_HALFARC) measured their offsets from the true edge at 0.50 px RMS within
   // 2 px of it, 0.15 at 2-4, 0.094 at 4-6, 0.066 at 8-10 and 0.039 beyond 14 px, whose inverse
-  // mean squares follow (d / D)^2 with D 11.6-15.7 px over the bins below 12 px. 0: off. Not
-  // with the contrast weights (contrastWeighted()), which weigh the same points by another rule.
-  double outline_weight_px = 12.0;
+  // mean squares follow (d / D)^2 with D 11.6-15.7 px over the bins below 12 px, hence 12 px
+  // where it is used. 0: off, the default: at 12 px the benchmark's half arcs meet their goal, but
+  // the whole chain's alarm-delay benchmark then alarms one frame late on 2 of 6 noise seeds
+  // (docs/ringdetect.md, fifteenth session). Not with the contrast weights (contrastWeighted()),
+  // which weigh the same points by another rule.
+  double outline_weight_px = 0.0;
   double outline_weight_floor = 0.05;
   // A lone or inconsistent edge: predict the other one from the band width and search it in the
   // image (RingDetector::predictOtherEdge); taken when this fraction of its samples is found.
@@ -365,8 +368,8 @@ private:
   void resolveAndNumber(std::vector<RingDetection> &rings, int width, int height);
 
   RingDetectorParams params_;
-  BandFitResult equal_fit_;   // covariance_from_equal_fit
-  BandFitResult outline_fit_; // outline_weight_px
+  BandFitResult equal_fit_;                       // covariance_from_equal_fit
+  BandFitResult outline_fit_, outline_equal_fit_; // outline_weight_px
   std::vector<float> outline_w_[2];
   CameraModel cam_;
   bool have_cam_ = false;

@@ -29,6 +29,7 @@
 // RING_BEND_ASYM the band fit's bend-asymmetry prior (0: symmetric);
 // with it RING_BENCH_PROFILES=1 prints a PROF line (greenness profile across the true edge,
 // background to band, -4..+4 px at 0.5 px) for each point within 3 px of the tube's outline;
+// RING_OUTLINE_WEIGHT the band fit's outline weighting distance (px; 0, the default: off);
 // RING_MAX_POINTS, RING_EDGE_SPACING, RING_SHIFT_SMOOTH override the band fit's points per edge,
 // the sub-pixel point spacing and the plateau-shift averaging; RING_DARK_MARGIN the mask's dark
 // rule (DN, 0: off).
@@ -299,6 +300,7 @@ RingDetectorParams paramsFor(const sf::synth::Scene &s, double firstPassSpacing)
   envNumber("RING_HALF_WINDOW", p.edges.half_window);
   envFlag("RING_PROP_SHADING", p.edges.proportional_shading);
   envNumber("RING_LUMA_WEIGHT", p.edge_luma_weight);
+  envNumber("RING_OUTLINE_WEIGHT", p.outline_weight_px); // e.g. 12 (opt-in; 0: off, the default)
   // RING_FOLLOW_WINDOWS=N: plateau windows that follow the crossing, N level updates (0: off).
   if (const char *v = std::getenv("RING_FOLLOW_WINDOWS")) {
     p.edges.follow_crossing = std::atoi(v) > 0;

@@ -405,6 +405,12 @@ GST_START_TEST(test_pipeline_and_live_properties) {
   g_object_set(rd, "chroma-from-luma", FALSE, NULL);
   g_object_get(rd, "chroma-from-luma", &cfl, NULL);
   fail_unless(!cfl);
+  gdouble ow = -1;
+  g_object_get(rd, "outline-weight", &ow, NULL);
+  fail_unless_equals_float(ow, 0.0);
+  g_object_set(rd, "outline-weight", 12.0, NULL);
+  g_object_get(rd, "outline-weight", &ow, NULL);
+  fail_unless_equals_float(ow, 12.0);
   gst_element_set_state(pipe, GST_STATE_NULL);
   gst_object_unref(rd);
   gst_object_unref(pipe);

@@ -512,15 +512,15 @@ TEST(RingFar, InstrumentOutlinesAreNoBandEdges) {
 
 // The half arcs of rings beyond the working distance (the benchmark's worst: 86-155 mm, end-on
 // and side-on) end at the tube's outline, where the edge points are located worst. Weighing the
-// points by their distance from it (outline_weight_px, the default) must bring these rings'
-// 3-D centres nearer the truth than equal weights, over every posed ring beyond 80 mm of these
-// scenes' frames.
+// points by their distance from it (outline_weight_px 12, opt-in) must bring these rings' 3-D
+// centres nearer the truth than equal weights (the default), over every posed ring beyond 80 mm
+// of these scenes' frames.
 TEST(RingFar, OutlineWeightsBringFarHalfArcRingsNearer) {
   const double scenes[][2] = {{50, 4}, {50, 3}, {60, 3}, {70, 3}, {70, 4}, {80, 3}};
-  RingDetectorParams off;
-  off.outline_weight_px = 0;
-  const RingDetectorParams on;
-  ASSERT_GT(on.outline_weight_px, 0);
+  const RingDetectorParams off;
+  ASSERT_EQ(off.outline_weight_px, 0);
+  RingDetectorParams on;
+  on.outline_weight_px = 12;
   double ss[2] = {0, 0};
   int n[2] = {0, 0};
   for (const auto &sc : scenes)
