@@ -110,8 +110,36 @@ GST_START_TEST(test_rings_with_pose) {
   gst_buffer_unmap(out, &a);
   gst_buffer_unmap(copy, &b);
   gst_buffer_unref(copy);
+  std::vector<cv::Vec3d> centres;
+  for (guint i = 0; i < 3; ++i) {
+    const GstSfRing *r = gst_sf_detection_meta_get_ring(m, i);
+    centres.emplace_back(r->center[0], r->center[1], r->center[2]);
+  }
   gst_buffer_unref(out);
-  /* JSON carries the rings. */
+  gst_harness_teardown(h);
+  /* outline-weight reaches the detector: the same frame through a fresh element with 12 px gives
+   * the same rings, as accurate, at (slightly) other centres. */
+  h = gst_harness_new("ringdetect");
+  g_object_set(h->element, "calibration", calib.c_str(), "ring-diameter", 15.0, "band-width", 3.0,
+               "outline-weight", 12.0, NULL);
+  caps = caps_string("RGB", W, H);
+  gst_harness_set_src_caps_str(h, caps);
+  g_free(caps);
+  out = gst_harness_push_and_pull(h, rgb_buffer(rgb));
+  m = gst_buffer_get_sf_detection_meta(out);
+  fail_unless(m != NULL);
+  fail_unless_equals_int(gst_sf_detection_meta_get_n_rings(m), 3);
+  bool moved = false;
+  for (guint i = 0; i < 3; ++i) {
+    const GstSfRing *r = gst_sf_detection_meta_get_ring(m, i);
+    fail_unless(r->has_pose);
+    const cv::Vec3d c(r->center[0], r->center[1], r->center[2]);
+    fail_unless(cv::norm(c - p.rings[i].center) < 0.9, "ring %u centre off by %f mm", i,
+                cv::norm(c - p.rings[i].center));
+    moved = moved || cv::norm(c - centres[i]) > 0;
+  }
+  fail_unless(moved, "outline-weight changed no ring centre");
+  gst_buffer_unref(out);
   gst_harness_teardown(h);
   g_unlink(calib.c_str());
 }
