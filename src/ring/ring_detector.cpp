@@ -411,6 +411,13 @@ bool RingDetector::refitMerged(EdgeWork &w) {
 
 namespace {
 
+// A band fit that ends more than 5 % of the distance + 1 mm or 15 deg from its start found
+// another minimum, not a refinement of the start.
+bool wandered(const BandModel &fit, const BandModel &start) {
+  return cv::norm(fit.center - start.center) > 0.05 * cv::norm(start.center) + 1.0 ||
+         axisAngleDeg(fit.normal, start.normal) > 15.0;
+}
+
 int findRoot(std::vector<int> &par, int i) {
   while (par[i] != i)
     i = par[i] = par[par[i]];
@@ -583,8 +590,7 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
     if (ok[b])
       keepMinimum(fit[b]);
     // A fit that wandered far from its closed-form start found another minimum: keep the start.
-    if (ok[b] && (cv::norm(fit[b].model.center - m.center) > 0.05 * cv::norm(m.center) + 1.0 ||
-                  axisAngleDeg(fit[b].model.normal, m.normal) > 15.0))
+    if (ok[b] && wandered(fit[b].model, m))
       ok[b] = false;
   }
   // Both starts failed: the combined closed form can come from one bad edge (a half-arc fit
@@ -608,8 +614,7 @@ bool RingDetector::refineBand(RingDetection &r, BandPose &bp, CirclePose sol[2][
           if (!fitter_.fit(edge_pts_, side0, cam_, R, w, m, P.band_fit, f, edge_contrast_))
             continue;
           keepMinimum(f);
-          if (cv::norm(f.model.center - m.center) > 0.05 * cv::norm(m.center) + 1.0 ||
-              axisAngleDeg(f.model.normal, m.normal) > 15.0)
+          if (wandered(f.model, m))
             continue;
           const int b =
               axisAngleDeg(f.model.normal, bp.normal) <= axisAngleDeg(f.model.normal, bp.alt_normal)
@@ -785,10 +790,7 @@ bool RingDetector::outlineWeightedRefit(BandFitResult &f, const int side[2]) {
   bp.max_point_weight = 1.0;
   if (!fitter_.fit(edge_pts_, side, cam_, R, w, f.model, bp, outline_fit_, wk))
     return false;
-  // A weighted optimum far from the equal-weight one is not a refinement of it.
-  if (cv::norm(outline_fit_.model.center - f.model.center) >
-          0.05 * cv::norm(f.model.center) + 1.0 ||
-      axisAngleDeg(outline_fit_.model.normal, f.model.normal) > 15.0)
+  if (wandered(outline_fit_.model, f.model)) // not a refinement of the equal-weight fit
     return false;
   outline_fit_.cost = f.cost;
   outline_fit_.inlier_ratio = f.inlier_ratio;
