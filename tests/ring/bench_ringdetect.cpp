@@ -175,35 +175,34 @@ ImageView convertedView(const cv::Mat &m, PixelLayout layout, bool filtered,
                         std::vector<std::uint8_t> &buf) {
   if (layout == PixelLayout::BGR || m.type() != CV_8UC3)
     return sftest::packedView(m, PixelLayout::BGR);
-  ImageView v;
-  v.layout = layout;
-  v.width = m.cols;
-  v.height = m.rows;
-  v.chroma_from_luma = g_chroma_from_luma;
   // The test converters take RGB; the renderer's frames are BGR. (Before the fourteenth session
   // they were encoded as they were, with red and blue swapped: the camera-format figures of the
   // thirteenth session came from scenes with blue tissue and yellow-drifting band highlights.)
   static thread_local cv::Mat rgb;
   cv::cvtColor(m, rgb, cv::COLOR_BGR2RGB);
+  ImageView v;
   if (layout == PixelLayout::UYVY) {
     buf = g_uyvy_centred ? sftest::toUyvyCentred(rgb, m.cols * 2)
                          : sftest::toUyvy(rgb, m.cols * 2, filtered);
-    v.chroma_h_cosited = !g_uyvy_centred || g_assume_mpeg2;
+    v.layout = layout;
+    v.width = m.cols;
+    v.height = m.rows;
     v.plane[0] = buf.data();
     v.stride[0] = m.cols * 2;
-    return v;
+    v.chroma_h_cosited = !g_uyvy_centred || g_assume_mpeg2;
+  } else {
+    int ys = 0, cs = 0;
+    buf = layout == PixelLayout::I420 ? sftest::toI420(rgb, ys, cs, g_chroma420, g_full_range)
+                                      : sftest::toNv12(rgb, ys, cs, g_chroma420, g_full_range);
+    v = sftest::planarView(buf, layout, m.cols, m.rows, ys, cs);
+    v.full_range = g_full_range && !g_assume_limited;
+    if (!g_assume_mpeg2) {
+      v.chroma_h_cosited = g_chroma420 != sftest::Chroma420::Box;
+      v.chroma_v_cosited = g_chroma420 == sftest::Chroma420::Point;
+    }
   }
-  int ys = 0, cs = 0;
-  buf = layout == PixelLayout::I420 ? sftest::toI420(rgb, ys, cs, g_chroma420, g_full_range)
-                                    : sftest::toNv12(rgb, ys, cs, g_chroma420, g_full_range);
-  ImageView p = sftest::planarView(buf, layout, m.cols, m.rows, ys, cs);
-  p.chroma_from_luma = g_chroma_from_luma;
-  p.full_range = g_full_range && !g_assume_limited;
-  if (!g_assume_mpeg2) {
-    p.chroma_h_cosited = g_chroma420 != sftest::Chroma420::Box;
-    p.chroma_v_cosited = g_chroma420 == sftest::Chroma420::Point;
-  }
-  return p;
+  v.chroma_from_luma = g_chroma_from_luma;
+  return v;
 }
 
 ImageView viewOf(const cv::Mat &m) {
